@@ -1,0 +1,277 @@
+r"""The forward operator :math:`A(\beta) = W\,B(\beta)` (paper Sec. 2.4, App. A).
+
+Geometry (binding, ``shared/CONVENTIONS.md``): a body direction **n** is seen at
+:math:`R(t)\mathbf n` with :math:`R(t) = R_y(\beta) R_z(\omega(t-t_0))`; the observer is
+on +x, sky X is 3-D *y* and sky Y is 3-D *z*.  Writing the rotated map in the sky frame
+and using :math:`D^l_{mm'}(0, \beta, \omega\tau) = d^l_{mm'}(\beta)e^{-im'\omega\tau}`,
+every observable :math:`h \in \{X, Y, F\}` is
+
+.. math::
+
+    h(t) = \sum_{l,m} e^{-im\omega(t-t_0)}\,c^h_{lm}(\beta)\,s_{lm},\qquad
+    \mathbf c^h_l(\beta) = d^l(-\beta)\,\mathbf k^h_l ,
+
+so harmonic order *m* oscillates as :math:`e^{-im\omega(t-t_0)}`.  The paper writes
+:math:`e^{+im\omega t}`, the same model with time reversed; its :math:`d^l(-\beta)`
+mixing is unchanged.  This module follows the conventions.
+
+Because :math:`d^l(-\beta) = \mathrm{diag}(i^m)\,\Delta^T\mathrm{diag}(e^{ik\beta})\,\Delta\,
+\mathrm{diag}(i^{-m'})`, each rotated kernel is a trigonometric polynomial in β,
+:math:`c^h_{lm}(\beta) = \sum_{k=-l}^{l} T^h_{lm,k} e^{ik\beta}`, with a β-independent
+table *T* (cached).  Many β cost one matrix product.
+
+Real form.  On real coefficients *a* and with the real sinusoids
+``W = [1, cos ωτ, sin ωτ, cos 2ωτ, sin 2ωτ, ...]`` the same model is ``A = W @ B``
+with, for order ``f > 0`` and :math:`g = \sqrt2(-1)^f c_{l,f}`,
+
+``B[cos f, (l, f)] = Re g``, ``B[sin f, (l, f)] = Im g``,
+``B[cos f, (l, -f)] = Im g``, ``B[sin f, (l, -f)] = -Re g`` and ``B[1, (l, 0)] = c_{l,0}``.
+
+Coefficient (l, m) touches only frequency |m|, so *B* is block-sparse by frequency.
+"""
+
+from __future__ import annotations
+
+from functools import lru_cache
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from bayesmap import _validate
+from bayesmap.harmonics import degrees_orders, index
+from bayesmap.kernels import CHANNELS, kernel
+from bayesmap.rotation import delta
+
+FloatArray = NDArray[np.float64]
+ComplexArray = NDArray[np.complex128]
+
+KINDS = {"astrometry": ("x", "y"), "photometry": ("flux",), "x": ("x",), "y": ("y",), "flux": ("flux",)}
+
+__all__ = [
+    "KINDS",
+    "sinusoids",
+    "complex_sinusoids",
+    "rotated_kernels",
+    "sensitivity",
+    "complex_sensitivity",
+    "factorized",
+    "design_matrix",
+    "design_matrix_gradient",
+    "projected_design",
+]
+
+
+def _phase(times: ArrayLike, period: float, t0: float) -> FloatArray:
+    t = _validate.times(times)
+    P = _validate.positive_scalar(period, "period")
+    t0 = _validate.finite_scalar(t0, "t0")
+    return 2.0 * np.pi * (t - t0) / P
+
+
+def sinusoids(times: ArrayLike, L: int, period: float = 1.0, t0: float = 0.0) -> FloatArray:
+    """Real sinusoid matrix *W*, shape (N, 2L+1): ``[1, cos φ, sin φ, ..., cos Lφ, sin Lφ]``.
+
+    Here ``φ = 2π (t - t0) / period``.  Times may be arbitrary and non-uniform.
+    """
+    L = _validate.degree(L)
+    ph = _phase(times, period, t0)
+    f = np.arange(1, L + 1)
+    W = np.empty((ph.size, 2 * L + 1))
+    W[:, 0] = 1.0
+    W[:, 1::2] = np.cos(ph[:, None] * f)
+    W[:, 2::2] = np.sin(ph[:, None] * f)
+    return W
+
+
+def complex_sinusoids(times: ArrayLike, L: int, period: float = 1.0, t0: float = 0.0) -> ComplexArray:
+    """The paper's complex *W*, shape (N, 2L+1), columns ``exp(-i m ω (t - t0))`` for m = -L..L.
+
+    The sign of the exponent follows the conventions (the paper's is +).
+    """
+    L = _validate.degree(L)
+    ph = _phase(times, period, t0)
+    return np.exp(-1j * ph[:, None] * np.arange(-L, L + 1))
+
+
+@lru_cache(maxsize=16)
+def _trig_tables(L: int) -> ComplexArray:
+    """T[h, p, k]: rotated-kernel table for channel h, packed (l, m>=0) index p, k = -L..L."""
+    npos = (L + 1) * (L + 2) // 2
+    T = np.zeros((len(CHANNELS), npos, 2 * L + 1), dtype=np.complex128)
+    for h, ch in enumerate(CHANNELS):
+        k_all = kernel(L, ch)
+        for l in range(L + 1):
+            D = delta(l)
+            ms = np.arange(-l, l + 1)
+            k_l = k_all[l * l : (l + 1) ** 2]
+            u = D @ ((1j) ** (-ms % 4) * k_l)  # u_k = Σ_m' Δ_km' i^{-m'} k_m'
+            block = ((1j) ** (ms % 4))[:, None] * D.T * u[None, :]  # T_mk = i^m Δ_km u_k
+            p0 = l * (l + 1) // 2
+            T[h, p0 : p0 + l + 1, L - l : L + l + 1] = block[l:]
+    T.setflags(write=False)
+    return T
+
+
+def _channel_ids(channels: tuple[str, ...] | list[str]) -> list[int]:
+    out = []
+    for c in channels:
+        if c not in CHANNELS:
+            raise ValueError(f"expected channels from {CHANNELS}; got {c!r}")
+        out.append(CHANNELS.index(c))
+    return out
+
+
+def rotated_kernels(
+    L: int, beta: ArrayLike, channels: tuple[str, ...] = CHANNELS, *, derivative: bool = False
+) -> ComplexArray:
+    """:math:`c^h_{lm}(\\beta) = [d^l(-\\beta)k^h_l]_m` for m >= 0, packed (l, m) index.
+
+    Returns shape ``beta.shape + (len(channels), (L+1)(L+2)/2)``; with ``derivative``
+    the exact β-derivative instead.
+    """
+    L = _validate.degree(L)
+    b = _validate.latitude_of_sub_observer(beta)
+    k = np.arange(-L, L + 1)
+    E = np.exp(1j * b[..., None] * k)
+    if derivative:
+        E = E * (1j * k)
+    T = _trig_tables(L)[_channel_ids(channels)]
+    return np.einsum("hpk,...k->...hp", T, E)
+
+
+def _real_layout(L: int) -> tuple[NDArray[np.int64], ...]:
+    l, m = degrees_orders(L)
+    packed = lambda ll, mm: ll * (ll + 1) // 2 + mm  # noqa: E731
+    zero = np.flatnonzero(m == 0)
+    pos = np.flatnonzero(m > 0)
+    neg = index(l[pos], -m[pos])
+    return zero, packed(l[zero], 0), pos, neg, packed(l[pos], m[pos]), m[pos]
+
+
+def _real_from_rotated(L: int, c: ComplexArray) -> FloatArray:
+    """Real B (..., 2L+1, n) from packed rotated kernels c (..., npos)."""
+    zero, pz, pos, neg, pp, f = _real_layout(L)
+    B = np.zeros(c.shape[:-1] + (2 * L + 1, (L + 1) ** 2))
+    B[..., 0, zero] = c[..., pz].real
+    g = np.sqrt(2.0) * (-1.0) ** f * c[..., pp]
+    B[..., 2 * f - 1, pos] = g.real
+    B[..., 2 * f, pos] = g.imag
+    B[..., 2 * f - 1, neg] = g.imag
+    B[..., 2 * f, neg] = -g.real
+    return B
+
+
+def sensitivity(
+    L: int, beta: ArrayLike, channels: tuple[str, ...] = CHANNELS, *, derivative: bool = False
+) -> FloatArray:
+    """Real sensitivity matrices *B(β)*, shape ``beta.shape + (n_channels, 2L+1, (L+1)**2)``.
+
+    Rows follow :func:`sinusoids`; columns are real coefficients.  With ``derivative``
+    returns :math:`\\partial B/\\partial\\beta` (exact).
+    """
+    c = rotated_kernels(L, beta, channels, derivative=derivative)
+    return _real_from_rotated(_validate.degree(L), c)
+
+
+def complex_sensitivity(L: int, beta: ArrayLike, channel: str) -> ComplexArray:
+    """The paper's *B^h_β* on complex coefficients, shape ``beta.shape + (2L+1, (L+1)**2)``.
+
+    Rows m = -L..L multiply ``exp(-i m ω τ)`` from :func:`complex_sinusoids`; entry
+    ``[m, (l, m)] = [d^l(-β) k^h_l]_m`` and zero elsewhere.
+    """
+    L = _validate.degree(L)
+    c = rotated_kernels(L, beta, (channel,))[..., 0, :]
+    l, m = degrees_orders(L)
+    p = l * (l + 1) // 2 + np.abs(m)
+    vals = np.where(m >= 0, c[..., p], (-1.0) ** np.abs(m) * np.conj(c[..., p]))
+    B = np.zeros(c.shape[:-1] + (2 * L + 1, (L + 1) ** 2), dtype=np.complex128)
+    B[..., m + L, np.arange(m.size)] = vals
+    return B
+
+
+def factorized(
+    L: int, beta: ArrayLike, times: ArrayLike, period: float = 1.0, t0: float = 0.0,
+    kind: str = "astrometry",
+) -> tuple[FloatArray, FloatArray]:
+    """The factorised form ``(W, B)`` with ``design_matrix == concatenate([W @ B[c] for c])``.
+
+    ``W`` has shape (N, 2L+1); ``B`` has shape ``beta.shape + (n_channels, 2L+1, n)``.
+    """
+    channels = _kind(kind)
+    W = sinusoids(times, L, period, t0)
+    return W, sensitivity(L, beta, channels)
+
+
+def _kind(kind: str) -> tuple[str, ...]:
+    if kind not in KINDS:
+        raise ValueError(f"expected kind in {sorted(KINDS)}; got {kind!r}")
+    return KINDS[kind]
+
+
+def _stack(W: FloatArray, B: FloatArray) -> FloatArray:
+    A = np.einsum("tj,...cjn->...ctn", W, B)
+    return A.reshape(A.shape[:-3] + (A.shape[-3] * A.shape[-2], A.shape[-1]))
+
+
+def design_matrix(
+    L: int, beta: ArrayLike, times: ArrayLike, period: float = 1.0, t0: float = 0.0,
+    kind: str = "astrometry",
+) -> FloatArray:
+    """Design matrix on real coefficients: ``design_matrix(...) @ coeffs`` gives the observables.
+
+    Parameters
+    ----------
+    L : int
+        Maximum degree (``L >= 0``).
+    beta : float or array_like
+        Latitude of the sub-observer point in radians, in [-π/2, π/2].  An array of
+        shape (K,) gives K matrices at once.
+    times : array_like, shape (N,)
+        Observation times (any units, any spacing).
+    period, t0 : float
+        Rotation period (> 0) and reference epoch, in the units of ``times``.
+    kind : {"astrometry", "photometry", "x", "y", "flux"}
+        ``"astrometry"``: shape (2N, n), rows 0..N-1 are X(t_k), rows N..2N-1 are Y(t_k),
+        first moments in stellar radii.  ``"photometry"``: shape (N, n), flux with a
+        uniform unit map giving F = 1.
+
+    Returns
+    -------
+    ndarray, shape ``beta.shape + (rows, (L+1)**2)``
+
+    Raises
+    ------
+    ValueError
+        Negative or non-integer ``L``, non-finite or empty times, ``period <= 0``,
+        β outside [-π/2, π/2], or an unknown ``kind``.
+    """
+    W, B = factorized(L, beta, times, period, t0, kind)
+    return _stack(W, B)
+
+
+def design_matrix_gradient(
+    L: int, beta: ArrayLike, times: ArrayLike, period: float = 1.0, t0: float = 0.0,
+    kind: str = "astrometry",
+) -> FloatArray:
+    """Exact :math:`\\partial A/\\partial\\beta`, same shape as :func:`design_matrix`."""
+    channels = _kind(kind)
+    W = sinusoids(times, L, period, t0)
+    return _stack(W, sensitivity(L, beta, channels, derivative=True))
+
+
+def projected_design(
+    L: int, beta: ArrayLike, times: ArrayLike, projection: ArrayLike, period: float = 1.0,
+    t0: float = 0.0,
+) -> FloatArray:
+    """Design matrix of a channel that observes a linear projection of (X, Y, F) per epoch.
+
+    ``projection`` has shape (N, 3): row k holds the weights of (X, Y, F) at epoch k
+    (e.g. along-scan astrometry at scan angle ψ is ``(sin ψ, cos ψ, 0)``).
+    Returns shape ``beta.shape + (N, (L+1)**2)``.
+    """
+    W = sinusoids(times, L, period, t0)
+    p = _validate.real_array(projection, "projection", ndim=2)
+    if p.shape != (W.shape[0], 3):
+        raise ValueError(f"expected projection of shape ({W.shape[0]}, 3) matching times; got {p.shape}")
+    B = sensitivity(L, beta, CHANNELS)
+    return np.einsum("tc,tj,...cjn->...tn", p, W, B)

@@ -1,0 +1,67 @@
+"""bayesmap: Bayesian stellar surface maps from astrometric jitter and light curves.
+
+The public API (the contract in ``shared/CONVENTIONS.md``) is re-exported here.
+"""
+
+from bayesmap.forward import (
+    complex_sensitivity,
+    complex_sinusoids,
+    design_matrix,
+    design_matrix_gradient,
+    factorized,
+    projected_design,
+    sensitivity,
+    sinusoids,
+)
+from bayesmap.harmonics import (
+    basis,
+    complex_to_real,
+    degrees_orders,
+    evaluate,
+    evaluate_grid,
+    expand,
+    index,
+    lat_lon_grid,
+    n_coeffs,
+    real_to_complex,
+)
+from bayesmap.identifiability import decompose, nullity, rank, rank_by_counting, rank_formula
+from bayesmap.kernels import kernel
+from bayesmap.prior import prior_variance
+from bayesmap.rotation import wigner_d, wigner_d_derivative
+from bayesmap.simulate import gmrf, spot, spots
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "basis",
+    "complex_sensitivity",
+    "complex_sinusoids",
+    "complex_to_real",
+    "decompose",
+    "degrees_orders",
+    "design_matrix",
+    "design_matrix_gradient",
+    "evaluate",
+    "evaluate_grid",
+    "expand",
+    "factorized",
+    "gmrf",
+    "index",
+    "kernel",
+    "lat_lon_grid",
+    "n_coeffs",
+    "nullity",
+    "prior_variance",
+    "projected_design",
+    "rank",
+    "rank_by_counting",
+    "rank_formula",
+    "real_to_complex",
+    "sensitivity",
+    "sinusoids",
+    "spot",
+    "spots",
+    "wigner_d",
+    "wigner_d_derivative",
+]

@@ -93,21 +93,29 @@ def complex_sinusoids(times: ArrayLike, L: int, period: float = 1.0, t0: float =
     return np.exp(-1j * ph[:, None] * np.arange(-L, L + 1))
 
 
+# c^X is purely imaginary and c^Y, c^F are real (d is real, k^X imaginary, k^Y and k^F real).
+_CHANNEL_PHASE = {"x": 1j, "y": 1.0, "flux": 1.0}
+
+
 @lru_cache(maxsize=16)
-def _trig_tables(L: int) -> ComplexArray:
-    """T[h, p, k]: rotated-kernel table for channel h, packed (l, m>=0) index p, k = -L..L."""
+def _trig_tables(L: int) -> FloatArray:
+    """Real tables T[h, 0|1, p, k] with c^h_p(β)/phase_h = Σ_k T[h,0,p,k] cos kβ + T[h,1,p,k] sin kβ.
+
+    h is the channel, p the packed (l, m>=0) index and k = -L..L.
+    """
     npos = (L + 1) * (L + 2) // 2
-    T = np.zeros((len(CHANNELS), npos, 2 * L + 1), dtype=np.complex128)
+    T = np.zeros((len(CHANNELS), 2, npos, 2 * L + 1))
     for h, ch in enumerate(CHANNELS):
-        k_all = kernel(L, ch)
+        k_all = kernel(L, ch) / _CHANNEL_PHASE[ch]
         for l in range(L + 1):
             D = delta(l)
             ms = np.arange(-l, l + 1)
             k_l = k_all[l * l : (l + 1) ** 2]
             u = D @ ((1j) ** (-ms % 4) * k_l)  # u_k = Σ_m' Δ_km' i^{-m'} k_m'
-            block = ((1j) ** (ms % 4))[:, None] * D.T * u[None, :]  # T_mk = i^m Δ_km u_k
+            block = (((1j) ** (ms % 4))[:, None] * D.T * u[None, :])[l:]  # T_mk = i^m Δ_km u_k
             p0 = l * (l + 1) // 2
-            T[h, p0 : p0 + l + 1, L - l : L + l + 1] = block[l:]
+            T[h, 0, p0 : p0 + l + 1, L - l : L + l + 1] = block.real
+            T[h, 1, p0 : p0 + l + 1, L - l : L + l + 1] = -block.imag
     T.setflags(write=False)
     return T
 
@@ -132,11 +140,14 @@ def rotated_kernels(
     L = _validate.degree(L)
     b = _validate.latitude_of_sub_observer(beta)
     k = np.arange(-L, L + 1)
-    E = np.exp(1j * b[..., None] * k)
+    kb = b[..., None] * k
+    cos, sin = np.cos(kb), np.sin(kb)
     if derivative:
-        E = E * (1j * k)
-    T = _trig_tables(L)[_channel_ids(channels)]
-    return np.einsum("hpk,...k->...hp", T, E)
+        cos, sin = -k * sin, k * cos
+    ids = _channel_ids(channels)
+    T = _trig_tables(L)[ids]
+    phase = np.array([_CHANNEL_PHASE[CHANNELS[i]] for i in ids])[:, None]
+    return phase * (np.einsum("hpk,...k->...hp", T[:, 0], cos) + np.einsum("hpk,...k->...hp", T[:, 1], sin))
 
 
 def _real_layout(L: int) -> tuple[NDArray[np.int64], ...]:

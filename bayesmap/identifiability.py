@@ -1,0 +1,205 @@
+r"""What the data can and cannot see: rank, nullity, row- and null-space projections.
+
+For N ≥ 2L+1 distinct epochs within a rotation (or any generic non-uniform set), the
+sinusoid matrix *W* has full column rank, so :math:`\operatorname{rank}A(\beta) =
+\operatorname{rank}B(\beta)`.  *B* is block-diagonal in the frequency :math:`|m|`, so the
+rank is a sum over orders *m* of the rank of a small matrix whose rows are the channels
+(X, Y, F) and whose columns are the degrees :math:`l \ge |m|` that the channel sees:
+
+* astrometry sees :math:`S_A = \{1, 2\} \cup \{\text{odd } l\}`; photometry
+  :math:`S_F = \{0, 1, 2\} \cup \{\text{even } l\}` (the kernel selection rules);
+* a one-channel row has rank 1 if any of its columns is non-zero;
+* at an interior β the X and Y rows of one order are independent when at least two
+  degrees contribute, and proportional (rank 1) when only one does;
+* the X row of order m = 0 vanishes at every β: it is the rotation-averaged X
+  photocentre, and a rotation-averaged (axisymmetric) star has its photocentre on the
+  projected spin axis, X = 0.  (In the model: :math:`k^X` is imaginary and
+  :math:`d^l` real, so :math:`c^X_{l0}` is imaginary, but it must also be real.)
+
+Counting orders gives :func:`rank_by_counting` and its closed forms
+:func:`rank_formula`.  ``L`` even and odd differ because the top degree ``l = L`` is
+observable by astrometry only for odd ``L`` and by photometry only for even ``L``.  The
+paper's Table 1 matches odd ``L`` at β = 0 and pole-on, and the photometric interior
+rank for odd ``L``; its interior astrometric rank 4L-2 misses the m = 0 X row (4L-3
+for odd L, 4L-7 for even L).  :func:`rank` computes the rank numerically from the model;
+the tests check the two against each other.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from bayesmap import _validate
+from bayesmap.forward import design_matrix
+
+FloatArray = NDArray[np.float64]
+
+KINDS = ("astrometry", "photometry", "joint")
+
+__all__ = ["rank", "nullity", "rank_formula", "rank_by_counting", "Decomposition", "decompose", "default_times"]
+
+
+def default_times(L: int) -> FloatArray:
+    """4L+4 uniform epochs over one rotation of unit period (enough for any rank question)."""
+    n = 4 * _validate.degree(L) + 4
+    return np.arange(n) / n
+
+
+def _matrix(L: int, beta: float, times: ArrayLike | None, kind: str) -> FloatArray:
+    if kind not in KINDS:
+        raise ValueError(f"expected kind in {KINDS}; got {kind!r}")
+    t = default_times(L) if times is None else _validate.times(times)
+    if t.size < 2 * L + 1:
+        raise ValueError(
+            f"expected at least 2L+1 = {2 * L + 1} epochs to resolve degree L={L}; got {t.size}"
+        )
+    if kind == "joint":
+        return np.vstack([design_matrix(L, beta, t, kind="astrometry"),
+                          design_matrix(L, beta, t, kind="photometry")])
+    return design_matrix(L, beta, t, kind=kind)
+
+
+def _numerical_rank(A: FloatArray, rtol: float) -> int:
+    s = np.linalg.svd(A, compute_uv=False)
+    return int(np.sum(s > rtol * s[0])) if s.size and s[0] > 0 else 0
+
+
+def rank(L: int, beta: float, *, kind: str = "astrometry", times: ArrayLike | None = None,
+         rtol: float = 1e-9) -> int:
+    """Numerical rank of A(β) from its singular values (relative threshold ``rtol``).
+
+    ``kind`` is "astrometry" (X and Y), "photometry" or "joint".  ``times`` defaults to
+    :func:`default_times`; fewer than 2L+1 epochs raise ``ValueError``.
+    """
+    L = _validate.degree(L)
+    return _numerical_rank(_matrix(L, beta, times, kind), rtol)
+
+
+def nullity(L: int, beta: float, *, kind: str = "astrometry", times: ArrayLike | None = None,
+            rtol: float = 1e-9) -> int:
+    """Dimension of the null space, ``(L+1)**2 - rank``."""
+    return (_validate.degree(L) + 1) ** 2 - rank(L, beta, kind=kind, times=times, rtol=rtol)
+
+
+def _pattern(L: int, m: int, channel: str, regime: str) -> list[int]:
+    """Degrees l (>= |m|) where channel ``channel`` is non-zero at order ``m`` (selection rules)."""
+    am = abs(m)
+    ls = range(am, L + 1)
+    if regime == "equator":  # β = 0: B holds the bare kernels
+        rules = {
+            "x": lambda l: (l % 2 == 1 and am % 2 == 1) or (l == 2 and am == 2),
+            "y": lambda l: (l % 2 == 1 and am % 2 == 0) or (l == 2 and am == 1),
+            "flux": lambda l: (l % 2 == 0 and am % 2 == 0) or (l == 1 and am == 1),
+        }
+    else:  # interior: d^l(-β) fills every order of an observed degree ...
+        rules = {
+            "x": lambda l: (l % 2 == 1 or l == 2) and m != 0,  # ... except X at m = 0 (see notes)
+            "y": lambda l: l % 2 == 1 or l == 2,
+            "flux": lambda l: l % 2 == 0 or l == 1,
+        }
+    return [l for l in ls if rules[channel](l)]
+
+
+def rank_by_counting(L: int, regime: str, kind: str = "astrometry") -> int:
+    """The rank derived by counting, independently of the numerical model.
+
+    For each order m, the generic rank of the (channels × degrees) block is its
+    structural rank (a maximum matching of the zero pattern given by the selection
+    rules), except where physics forces proportional rows: pole-on, X and Y trace a
+    circle (rank 1 per order ±1) and the flux is constant (rank 1 at m = 0).
+
+    ``regime``: "equator" (β = 0), "interior" (0 < |β| < π/2) or "pole" (|β| = π/2).
+    """
+    from scipy.sparse import csr_matrix
+    from scipy.sparse.csgraph import structural_rank
+
+    L = _validate.degree(L)
+    if regime not in ("equator", "interior", "pole"):
+        raise ValueError(f"expected regime 'equator', 'interior' or 'pole'; got {regime!r}")
+    if kind not in KINDS:
+        raise ValueError(f"expected kind in {KINDS}; got {kind!r}")
+    channels = {"astrometry": ("x", "y"), "photometry": ("flux",), "joint": ("x", "y", "flux")}[kind]
+    if regime == "pole":
+        astro = 2 if L >= 1 else 0
+        return {"astrometry": astro, "photometry": 1, "joint": astro + 1}[kind]
+    total = 0
+    for m in range(-L, L + 1):
+        pattern = np.zeros((len(channels), L + 1))
+        for i, ch in enumerate(channels):
+            pattern[i, _pattern(L, m, ch, regime)] = 1.0
+        if pattern.any():
+            total += int(structural_rank(csr_matrix(pattern)))
+    return total
+
+
+def rank_formula(L: int, regime: str, kind: str = "astrometry") -> int:
+    """Closed forms of :func:`rank_by_counting`, valid for L >= 5.
+
+    ======================  ===============  ===============
+    regime / kind           L odd            L even
+    ======================  ===============  ===============
+    equator, astrometry     2L + 5           2L + 3
+    equator, photometry     L + 2            L + 3
+    equator, joint          3L + 7           3L + 6
+    interior, astrometry    4L - 3           4L - 7
+    interior, photometry    2L - 1           2L + 1
+    interior, joint         6L - 4           6L - 6
+    pole, astro/photo/joint 2 / 1 / 3        2 / 1 / 3
+    ======================  ===============  ===============
+    """
+    L = _validate.degree(L)
+    if L < 5:
+        raise ValueError(f"expected L >= 5 for the closed-form ranks (use rank_by_counting); got {L}")
+    odd = L % 2 == 1
+    table = {
+        ("equator", "astrometry"): 2 * L + 5 if odd else 2 * L + 3,
+        ("equator", "photometry"): L + 2 if odd else L + 3,
+        ("interior", "astrometry"): 4 * L - 3 if odd else 4 * L - 7,
+        ("interior", "photometry"): 2 * L - 1 if odd else 2 * L + 1,
+        ("pole", "astrometry"): 2,
+        ("pole", "photometry"): 1,
+    }
+    if regime not in ("equator", "interior", "pole"):
+        raise ValueError(f"expected regime 'equator', 'interior' or 'pole'; got {regime!r}")
+    if kind == "joint":
+        return table[(regime, "astrometry")] + table[(regime, "photometry")]
+    if kind not in KINDS:
+        raise ValueError(f"expected kind in {KINDS}; got {kind!r}")
+    return table[(regime, kind)]
+
+
+@dataclass(frozen=True)
+class Decomposition:
+    """A surface split into the part the data see (row space) and the part they cannot (null)."""
+
+    row: FloatArray
+    null: FloatArray
+    row_fraction: float
+    null_fraction: float
+    rank: int
+
+
+def decompose(coeffs: ArrayLike, beta: float, *, kind: str = "astrometry",
+              times: ArrayLike | None = None, rtol: float = 1e-9) -> Decomposition:
+    """Project real coefficients onto Row(A(β)) and its complement N(A(β)).
+
+    Energy fractions are ``|row|²/|s|²`` and ``|null|²/|s|²`` (Parseval: the same as on
+    the sphere).  Zero the mean (``coeffs[0] = 0``) to reproduce the paper's figure.
+    """
+    s = _validate.real_array(coeffs, "coeffs", ndim=1)
+    L = int(round(np.sqrt(s.size))) - 1
+    if (L + 1) ** 2 != s.size:
+        raise ValueError(f"expected (L+1)**2 coefficients; got {s.size}")
+    A = _matrix(L, beta, times, kind)
+    _, sv, Vt = np.linalg.svd(A, full_matrices=False)
+    r = int(np.sum(sv > rtol * sv[0])) if sv[0] > 0 else 0
+    V = Vt[:r].T
+    row = V @ (V.T @ s)
+    null = s - row
+    e = float(s @ s)
+    if e == 0:
+        raise ValueError("expected a non-zero surface to decompose; got all-zero coefficients")
+    return Decomposition(row, null, float(row @ row) / e, float(null @ null) / e, r)

@@ -1,0 +1,117 @@
+r"""Simulated surfaces: circular spots and random GMRF maps.
+
+A spot is a spherical cap of angular radius :math:`\alpha = \arcsin(r)`, where *r* is
+the radius as a fraction of :math:`R_\star` (the radius of the spot's disc seen face-on).
+Its zonal Legendre expansion is exact,
+
+.. math::
+
+    \int_{\rm cap} Y_l^0\,d\Omega = 2\pi\sqrt{\tfrac{2l+1}{4\pi}}\;
+    \frac{P_{l-1}(\cos\alpha) - P_{l+1}(\cos\alpha)}{2l+1}\quad(l\ge1),\qquad
+    2\pi\sqrt{\tfrac{1}{4\pi}}\,(1-\cos\alpha)\quad(l=0),
+
+and the addition theorem moves it to the spot's centre **n₀**:
+:math:`a_{lm} = c_l\sqrt{4\pi/(2l+1)}\,R_{lm}(\mathbf n_0)`.
+
+**Taper.** Truncating a sharp cap at degree L rings (Gibbs).  ``smoothing = s`` (radians)
+multiplies degree l by :math:`\exp(-l(l+1)s^2/2)`, the heat kernel on the sphere, i.e.
+a Gaussian blur of angular width ≈ s.  The l = 0 term is untouched, so the spot's
+integrated deficit, contrast × area, is preserved exactly; the blur spreads that
+deficit over a wider, shallower patch, so the central contrast drops and the edge
+widens by ≈ s.  With ``s = 0`` (the default) the expansion is the plain truncation.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from bayesmap import _validate
+from bayesmap.harmonics import basis, legendre
+from bayesmap.prior import DEFAULT_MEAN_VARIANCE, prior_variance
+
+FloatArray = NDArray[np.float64]
+
+__all__ = ["spot", "spots", "cap_profile", "gmrf"]
+
+
+def cap_profile(L: int, radius: float) -> FloatArray:
+    """Zonal coefficients ∫_cap Y_l^0 dΩ, l = 0..L, for a cap of sin(angular radius) = ``radius``."""
+    L = _validate.degree(L)
+    r = float(radius)
+    if not np.isfinite(r) or not 0.0 < r < 1.0:
+        raise ValueError(f"expected spot radius as a fraction of R_star in (0, 1); got {radius!r}")
+    x = np.sqrt(1.0 - r * r)  # cos(alpha)
+    l = np.arange(L + 2)
+    Pbar = legendre(L + 1, x)[l * (l + 1) // 2]  # P̄_l0 = N_l P_l
+    N = np.sqrt((2 * l + 1) / (4 * np.pi))
+    P = Pbar / N
+    out = np.empty(L + 1)
+    out[0] = 2 * np.pi * N[0] * (1.0 - x)
+    ll = np.arange(1, L + 1)
+    out[1:] = 2 * np.pi * N[ll] * (P[ll - 1] - P[ll + 1]) / (2 * ll + 1)
+    return out
+
+
+def spots(L: int, radius: ArrayLike, lat: ArrayLike, lon: ArrayLike, *, contrast: ArrayLike = 0.7,
+          smoothing: float = 0.0, background: float = 1.0) -> FloatArray:
+    """Real coefficients of a star of intensity ``background`` with dark circular spots.
+
+    Intensity is ``background - Σ_j contrast_j · cap_j``; overlapping spots add their deficits.
+
+    Parameters
+    ----------
+    L : int
+        Maximum degree.
+    radius, lat, lon, contrast : array_like, broadcast to shape (K,)
+        Spot radii as fractions of R_star in (0, 1); centres in radians; fractional
+        intensity deficits (0.7 = 70% darker than the photosphere; negative = faculae).
+    smoothing : float, optional
+        Gaussian taper width in radians (see the module notes); 0 for none.
+    background : float, optional
+        Unspotted intensity; 1 gives F = 1 for the unspotted star.
+
+    Returns
+    -------
+    ndarray, shape ((L+1)**2,)
+    """
+    L = _validate.degree(L)
+    r, la, lo, c = np.broadcast_arrays(*(np.atleast_1d(_validate.real_array(v, name)) for v, name in
+                                         ((radius, "radius"), (lat, "lat"), (lon, "lon"),
+                                          (contrast, "contrast"))))
+    if r.ndim != 1:
+        raise ValueError(f"expected 1-D spot parameters; got shape {r.shape}")
+    s = float(smoothing)
+    if not np.isfinite(s) or s < 0:
+        raise ValueError(f"expected smoothing >= 0 (radians); got {smoothing!r}")
+    bg = _validate.finite_scalar(background, "background")
+    l = np.arange(L + 1)
+    taper = np.exp(-l * (l + 1) * s * s / 2)
+    out = np.zeros((L + 1) ** 2)
+    out[0] = bg * np.sqrt(4 * np.pi)
+    for rj, laj, loj, cj in zip(r, la, lo, c):
+        prof = cap_profile(L, rj) * taper * np.sqrt(4 * np.pi / (2 * l + 1))
+        out -= cj * np.repeat(prof, 2 * l + 1) * basis(L, laj, loj)
+    return out
+
+
+def spot(L: int, radius: float, lat: float, lon: float, *, contrast: float = 0.7,
+         smoothing: float = 0.0, background: float = 1.0) -> FloatArray:
+    """Real coefficients of a star with one circular spot; see :func:`spots`.
+
+    ``radius`` is a fraction of R_star in (0, 1) (angular radius arcsin(radius));
+    ``lat``/``lon`` in radians.  Raises ``ValueError`` for a radius outside (0, 1).
+    """
+    return spots(L, [radius], [lat], [lon], contrast=[contrast], smoothing=smoothing, background=background)
+
+
+def gmrf(L: int, lam: float, gamma: float, kappa: float, rng: np.random.Generator | int,
+         *, mean_variance: float = DEFAULT_MEAN_VARIANCE, size: int | None = None) -> FloatArray:
+    """Random surface(s) drawn from the GMRF prior N(0, prior_variance(L, lam, gamma, kappa)).
+
+    ``rng`` is a ``numpy.random.Generator`` or an int seed; ``size`` draws several maps.
+    """
+    gen = rng if isinstance(rng, np.random.Generator) else np.random.default_rng(rng)
+    sd = np.sqrt(prior_variance(L, lam, gamma, kappa, mean_variance=mean_variance))
+    shape = (sd.size,) if size is None else (int(size), sd.size)
+    return gen.standard_normal(shape) * sd

@@ -1,0 +1,355 @@
+r"""The linear-Gaussian core: the map marginalised analytically (paper Sec. 3.2).
+
+Model: :math:`\mathbf y = A(\beta)\mathbf a + \mathbf n`, :math:`\mathbf n\sim N(0, D)`,
+:math:`\mathbf a\sim N(0, \Sigma)` with Σ from :func:`bayesmap.prior.prior_variance`.
+The evidence is :math:`\log N(\mathbf y; 0, C)`, :math:`C = D + A\Sigma A^T`.
+
+Structure.  Every channel row is :math:`\tilde w_k^T B(\beta)` with
+:math:`\tilde w_k = p_k\otimes w_k` (projection of (X, Y, F) times the real sinusoids),
+so :math:`A = \tilde W B`, where :math:`\tilde W` (N × r, r = channels × (2L+1)) holds all
+the time dependence and *B* (r × n) all the β dependence.  Once, at construction:
+
+.. math::
+
+    G = \tilde W^T D^{-1}\tilde W = \mathcal L\mathcal L^T,\quad
+    \mathbf v = \mathcal L^{+}\tilde W^T D^{-1}\mathbf y,\quad
+    \chi^2_0 = \min_{\mathbf z}\|\mathbf y - \tilde W\mathbf z\|^2_{D^{-1}},
+
+with :math:`\mathcal L` from an eigendecomposition of *G* (rank q ≤ r).  Per evaluation,
+with the frequency-domain prior covariance :math:`M = B\Sigma B^T` (block-diagonal by
+frequency, built in O(L²)) and :math:`S = I_q + \mathcal L^T M\mathcal L`:
+
+.. math::
+
+    \log N(\mathbf y;0,C) = -\tfrac12\Big[\chi^2_0 + \mathbf v^T S^{-1}\mathbf v
+        + \log|D| + \log|S| + N\log 2\pi\Big],
+
+by Woodbury and the matrix determinant lemma.  Cost O(L³) per call, independent of N;
+no N × N matrix, no explicit inverse, and no :math:`\Sigma^{-1}` or :math:`M^{-1}` (both
+may be singular or huge): *S* ⪰ I is always well conditioned to factor, so λ over many
+decades and the rank-deficient β = 0 and π/2 are safe.  The same factors give the
+conditional posterior of the coefficients,
+
+.. math::
+
+    \bar{\mathbf a} = \Sigma V^T S^{-1}\mathbf v,\qquad
+    \mathrm{Cov} = \Sigma - \Sigma V^T S^{-1} V\Sigma,\qquad V = \mathcal L^T B,
+
+and exact draws by Matheron's rule.  The paper's grid-MAP estimator is the minimiser
+over a β grid of :math:`\min_{\mathbf a}[\|\mathbf y - A\mathbf a\|^2_{D^{-1}} +
+\mathbf a^T\Sigma^{-1}\mathbf a] = \mathbf y^T C^{-1}\mathbf y = \chi^2_0 + \mathbf v^T S^{-1}\mathbf v`,
+i.e. the evidence without its log-determinant (Occam) term.
+"""
+
+from __future__ import annotations
+
+import warnings
+from dataclasses import dataclass, field
+from typing import Sequence
+
+import numpy as np
+import scipy.linalg as sla
+from numpy.typing import ArrayLike, NDArray
+
+from bayesmap import _validate
+from bayesmap.data import AliasingWarning, AstrometricData, Channel, PhotometricData
+from bayesmap.forward import projected_design, rotated_kernels, sensitivity, sinusoids
+from bayesmap.kernels import CHANNELS
+from bayesmap.prior import DEFAULT_MEAN_VARIANCE
+
+FloatArray = NDArray[np.float64]
+
+__all__ = ["SurfaceModel", "Posterior", "GridMAP", "evidence_curve", "grid_map"]
+
+
+@dataclass(frozen=True)
+class Posterior:
+    """Conditional Gaussian posterior of the real coefficients at fixed (β, λ, γ, κ).
+
+    Attributes
+    ----------
+    mean : ndarray (n,)
+    cov : ndarray (n, n)
+    """
+
+    mean: FloatArray
+    cov: FloatArray
+    _sd: FloatArray = field(repr=False)
+    _SVt: FloatArray = field(repr=False)
+    _chol: FloatArray = field(repr=False)
+    _V: FloatArray = field(repr=False)
+    _v: FloatArray = field(repr=False)
+
+    @property
+    def std(self) -> FloatArray:
+        return np.sqrt(np.clip(np.diag(self.cov), 0.0, None))
+
+    def draw(self, rng: np.random.Generator | int, size: int = 1) -> FloatArray:
+        """Exact draws, shape (size, n), by Matheron's rule (cost O(n q) each)."""
+        gen = rng if isinstance(rng, np.random.Generator) else np.random.default_rng(rng)
+        size = _validate.degree(size, "size")
+        a0 = gen.standard_normal((size, self._sd.size)) * self._sd
+        e = gen.standard_normal((size, self._v.size))
+        rhs = self._v[None, :] - a0 @ self._V.T - e
+        x = sla.cho_solve((self._chol, True), rhs.T)
+        return a0 + (self._SVt @ x).T
+
+
+@dataclass(frozen=True)
+class GridMAP:
+    """The paper's estimator on a β grid, with the evidence for comparison.
+
+    ``objective`` is the minimised penalised misfit y^T C^{-1} y per β (paper eq. for
+    ŝ_β); ``beta_hat`` its arg-min and ``coeffs`` the MAP surface there.
+    """
+
+    betas: FloatArray
+    objective: FloatArray
+    log_evidence: FloatArray
+    beta_hat: float
+    coeffs: FloatArray
+
+
+class SurfaceModel:
+    """Marginal likelihood and conditional posterior of a surface map, for any channels.
+
+    Parameters
+    ----------
+    L : int
+        Maximum degree.
+    period : float
+        Rotation period (> 0), in the units of the data times.
+    t0 : float
+        Reference epoch: sub-observer longitude 0 at ``t0``.
+    astrometry : AstrometricData, optional
+    photometry : PhotometricData, optional
+    channels : sequence of Channel, optional
+        Further channels (e.g. along-scan astrometry).
+    mean_variance : float, optional
+        Prior variance of the l = 0 coefficient (see :mod:`bayesmap.prior`).
+
+    Raises
+    ------
+    ValueError
+        No data, bad L or period.  A channel with fewer than 2L+1 epochs warns
+        (:class:`~bayesmap.data.AliasingWarning`): the evidence stays exact, but
+        degree L cannot be resolved without aliasing.
+    """
+
+    def __init__(self, L: int, period: float = 1.0, t0: float = 0.0,
+                 astrometry: AstrometricData | None = None, photometry: PhotometricData | None = None,
+                 *, channels: Sequence[Channel] = (), mean_variance: float = DEFAULT_MEAN_VARIANCE) -> None:
+        self.L = _validate.degree(L)
+        self.period = _validate.positive_scalar(period, "period")
+        self.t0 = _validate.finite_scalar(t0, "t0")
+        self.mean_variance = _validate.positive_scalar(mean_variance, "mean_variance")
+        if astrometry is not None and not isinstance(astrometry, AstrometricData):
+            raise TypeError(f"expected astrometry to be AstrometricData; got {type(astrometry).__name__}")
+        if photometry is not None and not isinstance(photometry, PhotometricData):
+            raise TypeError(f"expected photometry to be PhotometricData; got {type(photometry).__name__}")
+        self.astrometry = astrometry
+        self.photometry = photometry
+        chans: list[Channel] = []
+        if astrometry is not None:
+            chans.extend(astrometry.channels())
+        if photometry is not None:
+            chans.extend(photometry.channels())
+        for c in channels:
+            if not isinstance(c, Channel):
+                raise TypeError(f"expected Channel objects in channels; got {type(c).__name__}")
+            chans.append(c)
+        if not chans:
+            raise ValueError("expected at least one of astrometry, photometry or channels; got none")
+        self.channels: tuple[Channel, ...] = tuple(chans)
+        for c in self.channels:
+            if c.size < 2 * self.L + 1:
+                warnings.warn(
+                    f"channel {c.name!r} has {c.size} epochs, fewer than 2L+1 = {2 * self.L + 1}: "
+                    f"degree L={self.L} is aliased", AliasingWarning, stacklevel=2)
+        self._precompute()
+
+    # ------------------------------------------------------------------ set-up
+    def _precompute(self) -> None:
+        L = self.L
+        nf = 2 * L + 1
+        proj = np.concatenate([c.projection for c in self.channels])
+        used = [i for i in range(3) if np.any(proj[:, i] != 0)]
+        self.used_channels = tuple(CHANNELS[i] for i in used)
+        self.y = np.concatenate([c.values for c in self.channels])
+        sigma = np.concatenate([c.sigma for c in self.channels])
+        t = np.concatenate([c.times for c in self.channels])
+        W = sinusoids(t, L, self.period, self.t0)
+        Wt = (proj[:, used, None] * W[:, None, :]).reshape(t.size, len(used) * nf)  # (N, r)
+        inv_sd = 1.0 / sigma
+        Ws = Wt * inv_sd[:, None]
+        ys = self.y * inv_sd
+        G = Ws.T @ Ws
+        h = Ws.T @ ys
+        evals, Q = np.linalg.eigh(G)
+        keep = evals > evals.max() * 1e-13 * G.shape[0]
+        self._Lg = Q[:, keep] * np.sqrt(evals[keep])  # G ≈ Lg Lg^T   (r, q)
+        self._v = (Q[:, keep].T @ h) / np.sqrt(evals[keep])
+        z = Q[:, keep] @ ((Q[:, keep].T @ h) / evals[keep])
+        self._chi2_0 = float(np.sum((ys - Ws @ z) ** 2))
+        self._G, self._h, self._yDy, self._r = G, h, float(ys @ ys), G.shape[0]
+        self._logdet_D = float(2.0 * np.sum(np.log(sigma)))
+        self.n_data = int(t.size)
+        self.noise_variance = sigma**2
+        # r-index layout of M for the frequency blocks
+        nh = len(used)
+        f = np.arange(1, L + 1)
+        self._ic = np.array([[h_ * nf + 2 * f - 1] for h_ in range(nh)])[:, 0]  # (nh, L)
+        self._is = self._ic + 1
+        self._i0 = np.arange(nh) * nf
+        ll, ff = np.meshgrid(np.arange(L + 1), np.arange(L + 1), indexing="ij")
+        npos = (L + 1) * (L + 2) // 2
+        self._pad = np.where(ll >= ff, ll * (ll + 1) // 2 + ff, npos).T  # (f, l) -> packed index
+        self._wf = np.where(np.arange(L + 1) == 0, 1.0, 2.0)
+
+    @property
+    def n_coeffs(self) -> int:
+        return (self.L + 1) ** 2
+
+    def __repr__(self) -> str:
+        names = ", ".join(f"{c.name}:{c.size}" for c in self.channels)
+        return f"SurfaceModel(L={self.L}, period={self.period}, channels=[{names}])"
+
+    # ------------------------------------------------------------------ pieces
+    def _degree_variance(self, lam: FloatArray, gamma: FloatArray, kappa: FloatArray) -> FloatArray:
+        l = np.arange(1, self.L + 1, dtype=float)
+        var = np.empty(lam.shape + (self.L + 1,))
+        var[..., 0] = self.mean_variance
+        var[..., 1:] = np.exp(kappa[..., None] * (np.log(gamma)[..., None] - np.log(l))) / lam[..., None]
+        return var
+
+    def _prior_factor(self, beta: FloatArray, var: FloatArray) -> FloatArray:
+        """R with M = B Σ B^T = R R^T, shape (K, r, r), its exact zero directions kept exactly zero.
+
+        Per frequency f the complex block is Z_f = F_f F_f^H with F_f = c_f diag(sqrt(w_f σ²_l))
+        (channels × degrees); factoring the small factor F_f, never Z_f itself, keeps structural
+        zeros (pole-on circularity, the m = 0 X row, top-degree proportional rows) at zero
+        instead of at ε‖M‖, which is what keeps rank-deficient β exact for tiny λ.  An LQ
+        factorisation is backward stable row-wise, so a direction that should vanish comes out
+        at ε‖F‖ and contributes only (ε‖F‖)² to S: the same guarantee as an SVD, ten times cheaper.
+        """
+        c = rotated_kernels(self.L, beta, self.used_channels)  # (K, nh, npos)
+        c = np.concatenate([c, np.zeros(c.shape[:-1] + (1,))], axis=-1)[..., self._pad]  # (K, nh, f, l)
+        F = np.moveaxis(c, 2, 1) * np.sqrt(self._wf[None, :, None, None] * var[:, None, None, :])
+        # LQ of each block (QR of F^H): Z_f = F F^H = R^H R, so R^H is a factor of Z_f.
+        us0 = np.swapaxes(np.linalg.qr(np.swapaxes(F[:, 0].real, -1, -2), mode="r"), -1, -2)  # (K, nh, k)
+        us = np.conj(np.swapaxes(np.linalg.qr(np.conj(np.swapaxes(F[:, 1:], -1, -2)), mode="r"), -1, -2))
+        K_, nh, k = us0.shape
+        r = self._r
+        R = np.zeros((K_, r, k + 2 * k * self.L))
+        R[:, self._i0, :k] = us0
+        # f >= 1: columns phi(u s) = [Re; Im] and phi(i u s) = [-Im; Re] on the (cos, sin) rows
+        ucs = np.moveaxis(us, 1, 2).reshape(K_, nh, self.L * k)  # (K, nh, L*k), f-major over columns
+        rows_c = np.repeat(self._ic, k, axis=1)  # (nh, L*k)
+        rows_s = np.repeat(self._is, k, axis=1)
+        colA = k + np.arange(self.L * k)
+        colB = colA + self.L * k
+        R[:, rows_c, colA] = ucs.real
+        R[:, rows_s, colA] = ucs.imag
+        R[:, rows_c, colB] = -ucs.imag
+        R[:, rows_s, colB] = ucs.real
+        return R
+
+    def _terms(self, beta: FloatArray, lam: FloatArray, gamma: FloatArray,
+               kappa: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """(y^T C^-1 y, log|C|) for a batch of valid parameters.
+
+        With M = R R^T: log|C| = log|D| + log|I + R^T G R| and
+        y^T C^-1 y = y^T D^-1 y - w^T (I + R^T G R)^-1 w, w = R^T W̃^T D^-1 y.
+        """
+        var = self._degree_variance(lam, gamma, kappa)
+        R = self._prior_factor(beta, var)
+        S = np.swapaxes(R, 1, 2) @ (self._G @ R)
+        S[:, np.arange(S.shape[1]), np.arange(S.shape[1])] += 1.0
+        C = np.linalg.cholesky(S)
+        w = self._h @ R
+        x = np.linalg.solve(C, w[..., None])[..., 0]  # C is the Cholesky factor of S
+        quad = np.maximum(self._yDy - np.sum(x * x, axis=-1), self._chi2_0)
+        logdet = self._logdet_D + 2.0 * np.sum(np.log(np.diagonal(C, axis1=-2, axis2=-1)), axis=-1)
+        return quad, logdet
+
+    @staticmethod
+    def _broadcast(beta: ArrayLike, lam: ArrayLike, gamma: ArrayLike, kappa: ArrayLike
+                   ) -> tuple[tuple[int, ...], FloatArray, FloatArray, FloatArray, FloatArray, NDArray[np.bool_]]:
+        arrs = np.broadcast_arrays(*(np.asarray(v, dtype=float) for v in (beta, lam, gamma, kappa)))
+        shape = arrs[0].shape
+        b, la, g, k = (a.ravel() for a in arrs)
+        ok = (np.isfinite(b) & np.isfinite(la) & np.isfinite(g) & np.isfinite(k)
+              & (np.abs(b) <= np.pi / 2) & (la > 0) & (g > 0))
+        return shape, b, la, g, k, ok
+
+    # ------------------------------------------------------------------ public
+    def log_evidence(self, beta: ArrayLike, lam: ArrayLike, gamma: ArrayLike, kappa: ArrayLike
+                     ) -> FloatArray | float:
+        r"""Log marginal likelihood :math:`\log N(\mathbf y; 0, D + A\Sigma A^T)`.
+
+        All arguments broadcast; returns a float for scalar input.  Parameters outside
+        the support (|β| > π/2, λ ≤ 0, γ ≤ 0, non-finite) give −inf, never NaN.
+        """
+        shape, b, la, g, k, ok = self._broadcast(beta, lam, gamma, kappa)
+        out = np.full(b.shape, -np.inf)
+        if ok.any():
+            quad, logdet = self._terms(b[ok], la[ok], g[ok], k[ok])
+            out[ok] = -0.5 * (quad + logdet + self.n_data * np.log(2.0 * np.pi))
+        out = out.reshape(shape)
+        return float(out) if out.ndim == 0 else out
+
+    def misfit(self, beta: ArrayLike, lam: ArrayLike, gamma: ArrayLike, kappa: ArrayLike) -> FloatArray | float:
+        """The paper's minimised objective y^T C^{-1} y (data misfit plus GMRF penalty at the MAP)."""
+        shape, b, la, g, k, ok = self._broadcast(beta, lam, gamma, kappa)
+        out = np.full(b.shape, np.inf)
+        if ok.any():
+            out[ok] = self._terms(b[ok], la[ok], g[ok], k[ok])[0]
+        out = out.reshape(shape)
+        return float(out) if out.ndim == 0 else out
+
+    def sensitivity(self, beta: float) -> FloatArray:
+        """B(β) for the channels in use, shape (r, n)."""
+        B = sensitivity(self.L, beta, self.used_channels)
+        return B.reshape(-1, B.shape[-1])
+
+    def posterior(self, beta: float, lam: float, gamma: float, kappa: float) -> Posterior:
+        """Conditional Gaussian posterior of the coefficients at fixed (β, λ, γ, κ)."""
+        b = _validate.latitude_of_sub_observer(beta)
+        if b.ndim != 0:
+            raise ValueError(f"expected a scalar beta; got shape {b.shape}")
+        var = np.repeat(self._degree_variance(np.asarray(_validate.positive_scalar(lam, "lam")),
+                                              np.asarray(_validate.positive_scalar(gamma, "gamma")),
+                                              np.asarray(_validate.finite_scalar(kappa, "kappa"))),
+                        2 * np.arange(self.L + 1) + 1)
+        V = self._Lg.T @ self.sensitivity(float(b))  # (q, n)
+        SVt = var[:, None] * V.T  # (n, q)
+        S = V @ SVt
+        S[np.diag_indices_from(S)] += 1.0
+        chol = np.linalg.cholesky(S)
+        mean = SVt @ sla.cho_solve((chol, True), self._v)
+        U = sla.solve_triangular(chol, SVt.T, lower=True)  # (q, n)
+        cov = np.diag(var) - U.T @ U
+        return Posterior(mean, cov, np.sqrt(var), SVt, chol, V, self._v)
+
+    # ---------------------------------------------------------------- checking
+    def design(self, beta: float) -> FloatArray:
+        """Dense stacked design matrix A(β), shape (N_total, n) (for checks and plots)."""
+        return np.concatenate([projected_design(self.L, beta, c.times, c.projection, self.period, self.t0)
+                               for c in self.channels])
+
+
+def evidence_curve(model: SurfaceModel, betas: ArrayLike, lam: float, gamma: float, kappa: float) -> FloatArray:
+    """Log evidence over a grid of β at fixed hyperparameters (vectorised)."""
+    b = _validate.real_array(betas, "betas", ndim=1)
+    return np.asarray(model.log_evidence(b, lam, gamma, kappa))
+
+
+def grid_map(model: SurfaceModel, betas: ArrayLike, lam: float, gamma: float, kappa: float) -> GridMAP:
+    """The paper's grid-MAP estimator (β̂, ŝ_β̂) at fixed hyperparameters (Sec. 3.2)."""
+    b = _validate.latitude_of_sub_observer(_validate.real_array(betas, "betas", ndim=1))
+    if b.size == 0:
+        raise ValueError("expected at least one beta in the grid; got none")
+    obj = np.asarray(model.misfit(b, lam, gamma, kappa))
+    i = int(np.argmin(obj))
+    return GridMAP(b, obj, np.asarray(model.log_evidence(b, lam, gamma, kappa)), float(b[i]),
+                   model.posterior(float(b[i]), lam, gamma, kappa).mean)

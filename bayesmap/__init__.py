@@ -3,6 +3,7 @@
 The public API (the contract in ``shared/CONVENTIONS.md``) is re-exported here.
 """
 
+from bayesmap.data import AliasingWarning, AstrometricData, Channel, PhotometricData
 from bayesmap.forward import (
     complex_sensitivity,
     complex_sinusoids,
@@ -27,13 +28,33 @@ from bayesmap.harmonics import (
 )
 from bayesmap.identifiability import decompose, nullity, rank, rank_by_counting, rank_formula
 from bayesmap.kernels import kernel
+from bayesmap.linear import GridMAP, Posterior, SurfaceModel, evidence_curve, grid_map
 from bayesmap.prior import prior_variance
 from bayesmap.rotation import wigner_d, wigner_d_derivative
+from bayesmap.sampling import SampleResult, ShortChainWarning, sample
 from bayesmap.simulate import gmrf, spot, spots
+from bayesmap.summaries import MapPosterior, corner_plot, map_posterior, summary, to_inference_data
 
 __version__ = "0.1.0"
 
 __all__ = [
+    "AliasingWarning",
+    "AstrometricData",
+    "Channel",
+    "GridMAP",
+    "MapPosterior",
+    "PhotometricData",
+    "Posterior",
+    "SampleResult",
+    "ShortChainWarning",
+    "SurfaceModel",
+    "corner_plot",
+    "evidence_curve",
+    "grid_map",
+    "map_posterior",
+    "sample",
+    "summary",
+    "to_inference_data",
     "basis",
     "complex_sensitivity",
     "complex_sinusoids",

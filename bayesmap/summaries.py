@@ -1,0 +1,237 @@
+r"""Posterior summaries: the map mixture, arviz InferenceData, corner plots.
+
+**The map posterior is a mixture.** Given the sampled (β, λ, γ, κ)_k, the coefficients
+are Gaussian with mean :math:`\mu_k` and covariance :math:`\Sigma_k`
+(:meth:`bayesmap.SurfaceModel.posterior`).  Marginally they follow the equal-weight
+mixture, whose mean and covariance are
+
+.. math::
+
+    \bar\mu = \langle\mu_k\rangle,\qquad
+    \bar\Sigma = \langle\Sigma_k\rangle + \langle\mu_k\mu_k^T\rangle - \bar\mu\bar\mu^T,
+
+and, the map being linear in the coefficients, the mean and standard-deviation maps
+are :math:`Y\bar\mu` and :math:`\sqrt{\mathrm{diag}(Y\bar\Sigma Y^T)}` exactly — the
+inclination uncertainty is included, not conditioned on a point estimate.  One exact
+coefficient draw per retained sample gives the coefficient draws and derived
+quantities such as the position of the darkest point (the spot).
+
+**On R-hat.** emcee's walkers are not independent chains: the stretch move couples
+them, so arviz's R-hat across walkers is not a convergence test.  bayesmap reports
+emcee's integrated autocorrelation time τ per parameter and the effective sample size
+(``nsteps × nwalkers / τ``), as emcee's documentation recommends; arviz's ESS is shown
+for reference.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from bayesmap.harmonics import basis, degrees_orders, lat_lon_grid
+
+if TYPE_CHECKING:
+    from bayesmap.sampling import SampleResult
+
+FloatArray = NDArray[np.float64]
+
+__all__ = ["MapPosterior", "map_posterior", "to_inference_data", "corner_plot", "summary", "LABELS"]
+
+LABELS = {"beta": r"$\beta$ [rad]", "log10_lam": r"$\log_{10}\lambda$", "gamma": r"$\gamma$",
+          "kappa": r"$\kappa$"}
+
+
+@dataclass(frozen=True)
+class MapPosterior:
+    """Mixture posterior of the surface.
+
+    Attributes
+    ----------
+    lat, lon : ndarray (nlat,), (nlon,)  grid in radians
+    mean_map, std_map : ndarray (nlat, nlon)
+    mean, cov : ndarray (n,), (n, n)  mixture moments of the coefficients
+    draws : ndarray (n_samples, n)  one exact coefficient draw per parameter sample
+    params : ndarray (n_samples, 4)  the (beta, log10_lam, gamma, kappa) of each draw
+    spot_lat, spot_lon : ndarray (n_samples,)  darkest point of each draw (radians)
+    """
+
+    lat: FloatArray
+    lon: FloatArray
+    mean_map: FloatArray
+    std_map: FloatArray
+    mean: FloatArray
+    cov: FloatArray
+    draws: FloatArray
+    params: FloatArray
+    spot_lat: FloatArray
+    spot_lon: FloatArray
+
+    def interval(self, q: float = 0.9) -> dict[str, tuple[float, float, float]]:
+        """Median and central ``q`` interval of the spot latitude and longitude, in degrees."""
+        lo, hi = 50 * (1 - q), 50 * (1 + q)
+        lat = np.degrees(self.spot_lat)
+        # longitude is circular: unwrap around the circular mean before taking quantiles
+        c = np.angle(np.mean(np.exp(1j * self.spot_lon)))
+        lon = np.degrees(c + np.angle(np.exp(1j * (self.spot_lon - c))))
+        out = {}
+        for name, v in (("spot_lat_deg", lat), ("spot_lon_deg", lon)):
+            a, m, b = np.percentile(v, [lo, 50, hi])
+            out[name] = (float(m), float(a), float(b))
+        return out
+
+
+def _darkest(draws: FloatArray, L: int, nlat: int = 45, nlon: int = 90) -> tuple[FloatArray, FloatArray]:
+    lat, lon = lat_lon_grid(nlat, nlon)
+    Y = basis(L, lat[:, None], lon[None, :]).reshape(-1, (L + 1) ** 2)
+    idx = np.argmin(draws @ Y.T, axis=1)
+    LA, LO = np.meshgrid(lat, lon, indexing="ij")
+    return LA.ravel()[idx], LO.ravel()[idx]
+
+
+def _retained(result: "SampleResult", n_samples: int, rng: np.random.Generator) -> FloatArray:
+    c = result.chain[result.burn:].reshape(-1, result.chain.shape[-1])
+    idx = rng.choice(c.shape[0], size=min(n_samples, c.shape[0]), replace=False)
+    return c[np.sort(idx)]
+
+
+def map_posterior(result: "SampleResult", *, n_samples: int = 200, seed: int = 0, nlat: int = 60,
+                  nlon: int = 120) -> MapPosterior:
+    """Mixture mean/std maps and coefficient draws from ``n_samples`` retained samples."""
+    rng = np.random.default_rng(seed)
+    model = result.model
+    params = _retained(result, n_samples, rng)
+    n = model.n_coeffs
+    mean = np.zeros(n)
+    second = np.zeros((n, n))
+    draws = np.empty((params.shape[0], n))
+    for i, (b, ll, g, k) in enumerate(params):
+        post = model.posterior(b, 10.0**ll, g, k)
+        mean += post.mean
+        second += post.cov + np.outer(post.mean, post.mean)
+        draws[i] = post.draw(rng, 1)[0]
+    mean /= params.shape[0]
+    cov = second / params.shape[0] - np.outer(mean, mean)
+    lat, lon = lat_lon_grid(nlat, nlon)
+    Y = basis(model.L, lat[:, None], lon[None, :])  # (nlat, nlon, n)
+    mean_map = Y @ mean
+    var_map = np.einsum("ijn,nm,ijm->ij", Y, cov, Y, optimize=True)
+    slat, slon = _darkest(draws, model.L)
+    return MapPosterior(lat, lon, mean_map, np.sqrt(np.clip(var_map, 0, None)), mean, cov, draws, params,
+                        slat, slon)
+
+
+def _observed(model: Any) -> tuple[dict[str, FloatArray], dict[str, FloatArray], dict[str, list[str]]]:
+    obs: dict[str, FloatArray] = {}
+    const: dict[str, FloatArray] = {}
+    dims: dict[str, list[str]] = {}
+    for i, ch in enumerate(model.channels):
+        key = f"{ch.name}_{i}" if sum(c.name == ch.name for c in model.channels) > 1 else ch.name
+        d = f"{key}_epoch"
+        obs[key] = np.asarray(ch.values)
+        const[f"{key}_time"] = np.asarray(ch.times)
+        const[f"{key}_sigma"] = np.asarray(ch.sigma)
+        const[f"{key}_projection"] = np.asarray(ch.projection)
+        dims[key] = [d]
+        dims[f"{key}_time"] = [d]
+        dims[f"{key}_sigma"] = [d]
+        dims[f"{key}_projection"] = [d, "observable"]
+    return obs, const, dims
+
+
+def to_inference_data(result: "SampleResult", *, thin: int | None = None, coeff_draws: bool = True,
+                      seed: int | None = None) -> Any:
+    """arviz ``InferenceData`` of a run.
+
+    ``posterior`` holds ``beta``, ``inc_deg``, ``lam``, ``log10_lam``, ``gamma``, ``kappa``
+    (chain = walker, draw = step after burn-in, thinned), and with ``coeff_draws`` one
+    exact conditional draw of the coefficients per sample (``coeffs`` with coordinates
+    ``l`` and ``m``) plus the darkest point ``spot_lat_deg``/``spot_lon_deg``.
+    ``sample_stats`` has ``lp`` and ``acceptance_rate``; ``observed_data`` and
+    ``constant_data`` the channels.  Attributes record L, period, t0, τ and the set-up,
+    enough for ``bayesmap report`` to rebuild the model.
+    """
+    import arviz as az
+
+    model = result.model
+    if thin is None:
+        thin = max(1, int(np.ceil(max(result.tau.values()) / 2))) if result.tau else 1
+        thin = max(thin, int(np.ceil((result.nsteps - result.burn) * result.nwalkers / 4000)))
+    p = result.params(thin=thin)
+    post: dict[str, FloatArray] = {k: np.swapaxes(v, 0, 1) for k, v in p.items()}  # (chain, draw)
+    dims: dict[str, list[str]] = {}
+    coords: dict[str, Any] = {}
+    if coeff_draws:
+        rng = np.random.default_rng(result.seed if seed is None else seed)
+        nchain, ndraw = post["beta"].shape
+        draws = np.empty((nchain, ndraw, model.n_coeffs))
+        for c in range(nchain):
+            for d in range(ndraw):
+                post_cd = model.posterior(post["beta"][c, d], post["lam"][c, d], post["gamma"][c, d],
+                                          post["kappa"][c, d])
+                draws[c, d] = post_cd.draw(rng, 1)[0]
+        slat, slon = _darkest(draws.reshape(-1, model.n_coeffs), model.L)
+        post["coeffs"] = draws
+        post["spot_lat_deg"] = np.degrees(slat).reshape(nchain, ndraw)
+        post["spot_lon_deg"] = np.degrees(slon).reshape(nchain, ndraw)
+        dims["coeffs"] = ["coeff"]
+        coords["coeff"] = np.arange(model.n_coeffs)
+    lp = np.swapaxes(result.log_prob[result.burn::thin], 0, 1)
+    acc = np.broadcast_to(result.acceptance[:, None], lp.shape).copy()
+    obs, const, odims = _observed(model)
+    dims.update(odims)
+    coords["observable"] = ["x", "y", "flux"]
+    attrs = {
+        "L": model.L, "period": model.period, "t0": model.t0, "mean_variance": model.mean_variance,
+        "free": ",".join(result.free), "fixed": repr(result.fixed), "bounds": repr(result.bounds),
+        "tau": repr(result.tau), "burn": result.burn, "thin": thin, "nsteps": result.nsteps,
+        "nwalkers": result.nwalkers, "seed": result.seed, "inference_library": "bayesmap+emcee",
+    }
+    idata = az.from_dict(posterior=post, sample_stats={"lp": lp, "acceptance_rate": acc},
+                         observed_data=obs, constant_data=const, coords=coords, dims=dims, attrs=attrs)
+    if coeff_draws:
+        l, m = degrees_orders(model.L)
+        idata.posterior = idata.posterior.assign_coords(l=("coeff", l), m=("coeff", m))
+    return idata
+
+
+def summary(result: "SampleResult", idata: Any | None = None) -> Any:
+    """arviz summary of β, inc_deg and the free hyperparameters, with emcee's τ and ESS added."""
+    import arviz as az
+
+    idata = result.to_inference_data(coeff_draws=False) if idata is None else idata
+    names = ["beta", "inc_deg"] + [("lam" if n == "log10_lam" else n) for n in result.free if n != "beta"]
+    table = az.summary(idata, var_names=names, hdi_prob=0.9, kind="all")
+    kept = (result.nsteps - result.burn) * result.nwalkers
+    taus, ess = [], []
+    for name in table.index:
+        key = {"inc_deg": "beta", "lam": "log10_lam"}.get(name, name)
+        t = result.tau.get(key, np.nan)
+        taus.append(t)
+        ess.append(kept / t if np.isfinite(t) and t > 0 else np.nan)
+    table["tau_emcee"] = taus
+    table["ess_emcee"] = ess
+    return table
+
+
+def corner_plot(result: "SampleResult", *, truths: dict[str, float] | None = None, discard: int | None = None,
+                **kwargs: Any) -> Any:
+    """Corner plot (corner.py) of the free parameters (β, log10 λ, γ, κ); ``truths`` by name.
+
+    ``truths`` may give ``lam`` instead of ``log10_lam``.  Returns the matplotlib Figure.
+    """
+    import corner
+
+    samples = result.free_samples(discard=discard)
+    tr = None
+    if truths:
+        t = dict(truths)
+        if "lam" in t and "log10_lam" not in t:
+            t["log10_lam"] = float(np.log10(t.pop("lam")))
+        tr = [t.get(name) for name in result.free]
+    opts = {"labels": [LABELS[n] for n in result.free], "show_titles": True, "quantiles": [0.05, 0.5, 0.95],
+            "title_fmt": ".3f"}
+    opts.update(kwargs)
+    return corner.corner(samples, truths=tr, **opts)

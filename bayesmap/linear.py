@@ -45,7 +45,7 @@ from __future__ import annotations
 
 import warnings
 from dataclasses import dataclass, field
-from typing import Sequence
+from typing import Any, Sequence
 
 import numpy as np
 import scipy.linalg as sla
@@ -60,6 +60,30 @@ from bayesmap.prior import DEFAULT_MEAN_VARIANCE
 FloatArray = NDArray[np.float64]
 
 __all__ = ["SurfaceModel", "Posterior", "GridMAP", "evidence_curve", "grid_map"]
+
+
+def _pivoted_row_factor(F: NDArray[Any]) -> NDArray[Any]:
+    """Factor ``P`` with ``F F^H = P P^H`` by Gram–Schmidt over the rows of F, largest first.
+
+    F has shape (..., h, n) with few rows h.  Pivoting on the largest remaining row makes
+    the factorisation rank-revealing: a row that is (numerically) a combination of the
+    others leaves a residual of size ε‖F‖, whose column in P then contributes only
+    (ε‖F‖)² to ``S = I + P^H G P``.  Without pivoting a near-zero first row would pick a
+    noise direction and smear a large row over two columns (cancellation at ε‖F‖²).
+    """
+    X = np.array(F, copy=True)
+    h = X.shape[-2]
+    P = np.zeros(X.shape[:-1] + (h,), dtype=X.dtype)
+    for i in range(h):
+        norms = np.sum(np.abs(X) ** 2, axis=-1)  # (..., h)
+        piv = np.argmax(norms, axis=-1)
+        row = np.take_along_axis(X, piv[..., None, None], axis=-2)[..., 0, :]  # (..., n)
+        nrm = np.sqrt(np.take_along_axis(norms, piv[..., None], axis=-1))
+        q = np.divide(row, nrm, out=np.zeros_like(row), where=nrm > 0)
+        c = np.einsum("...jn,...n->...j", X, np.conj(q))
+        P[..., i] = c
+        X -= c[..., None] * q[..., None, :]
+    return P
 
 
 @dataclass(frozen=True)
@@ -228,16 +252,13 @@ class SurfaceModel:
         Per frequency f the complex block is Z_f = F_f F_f^H with F_f = c_f diag(sqrt(w_f σ²_l))
         (channels × degrees); factoring the small factor F_f, never Z_f itself, keeps structural
         zeros (pole-on circularity, the m = 0 X row, top-degree proportional rows) at zero
-        instead of at ε‖M‖, which is what keeps rank-deficient β exact for tiny λ.  An LQ
-        factorisation is backward stable row-wise, so a direction that should vanish comes out
-        at ε‖F‖ and contributes only (ε‖F‖)² to S: the same guarantee as an SVD, ten times cheaper.
+        instead of at ε‖M‖, which is what keeps rank-deficient β exact for tiny λ.
         """
         c = rotated_kernels(self.L, beta, self.used_channels)  # (K, nh, npos)
         c = np.concatenate([c, np.zeros(c.shape[:-1] + (1,))], axis=-1)[..., self._pad]  # (K, nh, f, l)
         F = np.moveaxis(c, 2, 1) * np.sqrt(self._wf[None, :, None, None] * var[:, None, None, :])
-        # LQ of each block (QR of F^H): Z_f = F F^H = R^H R, so R^H is a factor of Z_f.
-        us0 = np.swapaxes(np.linalg.qr(np.swapaxes(F[:, 0].real, -1, -2), mode="r"), -1, -2)  # (K, nh, k)
-        us = np.conj(np.swapaxes(np.linalg.qr(np.conj(np.swapaxes(F[:, 1:], -1, -2)), mode="r"), -1, -2))
+        us0 = _pivoted_row_factor(F[:, 0].real)  # (K, nh, nh): Z_0 = us0 us0^T
+        us = _pivoted_row_factor(F[:, 1:])  # (K, L, nh, nh): Z_f = us us^H
         K_, nh, k = us0.shape
         r = self._r
         R = np.zeros((K_, r, k + 2 * k * self.L))

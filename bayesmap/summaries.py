@@ -158,7 +158,7 @@ def to_inference_data(result: "SampleResult", *, thin: int | None = None, coeff_
     model = result.model
     if thin is None:
         thin = max(1, int(np.ceil(max(result.tau.values()) / 2))) if result.tau else 1
-        thin = max(thin, int(np.ceil((result.nsteps - result.burn) * result.nwalkers / 4000)))
+        thin = max(thin, int(np.ceil((result.nsteps - result.burn) * result.nwalkers / 1000)))
     p = result.params(thin=thin)
     post: dict[str, FloatArray] = {k: np.swapaxes(v, 0, 1) for k, v in p.items()}  # (chain, draw)
     dims: dict[str, list[str]] = {}

@@ -194,6 +194,7 @@ def to_inference_data(result: "SampleResult", *, thin: int | None = None, coeff_
     if coeff_draws:
         l, m = degrees_orders(model.L)
         idata.posterior = idata.posterior.assign_coords(l=("coeff", l), m=("coeff", m))
+    idata.posterior.attrs.update(attrs)  # group attributes survive the netCDF round trip
     return idata
 
 

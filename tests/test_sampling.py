@@ -1,0 +1,172 @@
+"""emcee over β and the hyperparameters: recovery, coverage, resumption, errors."""
+
+import warnings
+
+import numpy as np
+import pytest
+from _sim import spot_data
+
+import bayesmap as bm
+from bayesmap.sampling import _Target
+
+
+def _run(model, **kw):
+    opts = dict(nwalkers=16, nsteps=300, seed=1, progress=False)
+    opts.update(kw)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", bm.ShortChainWarning)
+        return bm.sample(model, **opts)
+
+
+@pytest.fixture(scope="module")
+def joint():
+    beta = 0.9
+    _, ast, pho = spot_data(8, beta, n=80, seed=5, snr=30.0)
+    return beta, ast, pho
+
+
+def _interval(res, q=90):
+    b = res.params(flat=True)["beta"]
+    return np.percentile(b, [50 - q / 2, 50, 50 + q / 2])
+
+
+def test_joint_run_covers_true_beta(joint):
+    beta, ast, pho = joint
+    res = _run(bm.SurfaceModel(8, astrometry=ast, photometry=pho), nsteps=500)
+    lo, med, hi = _interval(res)
+    assert lo <= beta <= hi
+    assert hi - lo < 0.2
+    # a single spot is not a typical GMRF draw: the prior pulls beta down slightly (README)
+    assert abs(med - beta) < 0.06
+    assert res.chain.shape == (500, 16, 4)
+    assert np.all(res.chain[..., 2] == 1.0)  # gamma fixed by default
+    assert 0.1 < res.acceptance.mean() < 0.9
+
+
+def test_photometry_alone_constrains_beta_worse_than_joint(joint):
+    beta, ast, pho = joint
+    res_j = _run(bm.SurfaceModel(8, astrometry=ast, photometry=pho), nsteps=500)
+    res_p = _run(bm.SurfaceModel(8, photometry=pho), nsteps=500)
+    lo_j, med_j, hi_j = _interval(res_j)
+    lo_p, med_p, hi_p = _interval(res_p)
+    # the paper's central claim: wider or more biased without astrometry
+    assert (hi_p - lo_p) > (hi_j - lo_j) or abs(med_p - beta) > abs(med_j - beta)
+    rms_j = np.sqrt(np.mean((res_j.params(flat=True)["beta"] - beta) ** 2))
+    rms_p = np.sqrt(np.mean((res_p.params(flat=True)["beta"] - beta) ** 2))
+    assert rms_p > rms_j
+
+
+def test_beta_interval_coverage_over_prior_simulations():
+    """Data drawn from the model's own prior: 90% intervals must cover ~90% of the time.
+
+    The exact marginal posterior of β at the true hyperparameters is the evidence on a
+    fine grid times p(β) ∝ cos β; 40 independent data sets give a binomial check.
+    """
+    rng = np.random.default_rng(7)
+    L, n, lam, gamma, kappa = 5, 40, 30.0, 1.0, 2.0
+    grid = np.linspace(0.0, np.pi / 2, 721)
+    hits = 0
+    trials = 40
+    for _ in range(trials):
+        beta = np.arcsin(rng.uniform())  # p(beta) ∝ cos beta
+        a = bm.gmrf(L, lam, gamma, kappa, rng, mean_variance=1.0)
+        t = np.sort(rng.uniform(0, 2, n))
+        x, y = np.split(bm.design_matrix(L, beta, t) @ a, 2)
+        f = bm.design_matrix(L, beta, t, kind="photometry") @ a
+        s = 0.02
+        model = bm.SurfaceModel(L, astrometry=bm.AstrometricData(t, x + s * rng.normal(size=n),
+                                                                   y + s * rng.normal(size=n), s),
+                                photometry=bm.PhotometricData(t, f + s * rng.normal(size=n), s),
+                                mean_variance=1.0)
+        logp = np.asarray(model.log_evidence(grid, lam, gamma, kappa)) + np.log(np.cos(grid) + 1e-300)
+        p = np.exp(logp - logp.max())
+        cdf = np.cumsum(p) / p.sum()
+        lo, hi = np.interp([0.05, 0.95], cdf, grid)
+        hits += lo <= beta <= hi
+    # binomial(40, 0.9): mean 36, sd 1.9; accept [30, 40]
+    assert hits >= 30, f"coverage {hits}/{trials}"
+
+
+def test_same_seed_same_chain_different_seed_different(joint):
+    beta, ast, pho = joint
+    model = bm.SurfaceModel(6, astrometry=ast)
+    a = _run(model, nsteps=60, seed=3)
+    b = _run(model, nsteps=60, seed=3)
+    c = _run(model, nsteps=60, seed=4)
+    np.testing.assert_array_equal(a.chain, b.chain)
+    assert not np.array_equal(a.chain, c.chain)
+
+
+def test_resumed_run_equals_uninterrupted_run(joint, tmp_path):
+    beta, ast, pho = joint
+    model = bm.SurfaceModel(6, astrometry=ast, photometry=pho)
+    full = _run(model, nsteps=120, seed=5)
+    path = tmp_path / "run.h5"
+    part = _run(model, nsteps=50, seed=5, backend=path)  # stopped part-way
+    assert part.nsteps == 50
+    resumed = _run(model, nsteps=120, seed=5, backend=path)
+    np.testing.assert_array_equal(resumed.chain, full.chain)
+    np.testing.assert_array_equal(resumed.log_prob, full.log_prob)
+    again = _run(model, nsteps=120, seed=5, backend=path)  # complete: nothing re-run
+    np.testing.assert_array_equal(again.chain, full.chain)
+
+
+def test_resume_refuses_a_different_configuration(joint, tmp_path):
+    beta, ast, pho = joint
+    model = bm.SurfaceModel(6, astrometry=ast)
+    path = tmp_path / "run.h5"
+    _run(model, nsteps=20, seed=5, backend=path)
+    with pytest.raises(ValueError, match="different configuration"):
+        _run(model, nsteps=40, seed=6, backend=path)
+    with pytest.raises(ValueError, match="walkers"):
+        _run(model, nsteps=40, seed=5, backend=path, nwalkers=20)
+
+
+def test_vectorised_log_probability_matches_rows(joint):
+    beta, ast, pho = joint
+    model = bm.SurfaceModel(6, astrometry=ast, photometry=pho)
+    target = _Target(model, ("beta", "log10_lam", "kappa"), {"gamma": 1.0}, dict(bm.sampling.DEFAULT_BOUNDS))
+    theta = np.array([[0.3, 2.0, 2.0], [1.0, 4.0, 3.0], [2.0, 4.0, 3.0], [0.5, 20.0, 2.0]])
+    batch = target(theta)
+    rows = [target(t[None])[0] for t in theta]
+    np.testing.assert_array_equal(batch, rows)
+    assert batch[2] == -np.inf and batch[3] == -np.inf  # outside the prior bounds
+    ref = model.log_evidence(0.3, 100.0, 1.0, 2.0) + np.log(np.cos(0.3))
+    assert batch[0] == pytest.approx(ref)
+
+
+def test_fixed_parameters_and_all_free(joint):
+    beta, ast, pho = joint
+    model = bm.SurfaceModel(5, astrometry=ast)
+    res = _run(model, nsteps=40, fixed={"beta": 0.5, "lam": 100.0})
+    assert res.free == ("gamma", "kappa")
+    assert np.all(res.chain[..., 0] == 0.5) and np.allclose(res.chain[..., 1], 2.0)
+    res = _run(model, nsteps=40, fixed={})
+    assert res.free == ("beta", "log10_lam", "gamma", "kappa")
+
+
+def test_short_chain_warns(joint):
+    beta, ast, pho = joint
+    with pytest.warns(bm.ShortChainWarning, match="50 autocorrelation times"):
+        bm.sample(bm.SurfaceModel(5, astrometry=ast), nwalkers=8, nsteps=30, seed=0, progress=False)
+
+
+def test_sample_bad_input(joint):
+    beta, ast, pho = joint
+    model = bm.SurfaceModel(5, astrometry=ast)
+    with pytest.raises(TypeError, match="SurfaceModel"):
+        bm.sample(ast)
+    with pytest.raises(ValueError, match="nwalkers >= 2 x 3"):
+        bm.sample(model, nwalkers=4, nsteps=10, progress=False)
+    with pytest.raises(ValueError, match="fixed parameters among"):
+        bm.sample(model, fixed={"alpha": 1.0}, progress=False)
+    with pytest.raises(ValueError, match="lower < upper"):
+        bm.sample(model, bounds={"kappa": (3.0, 1.0)}, progress=False)
+    with pytest.raises(ValueError, match="bounds for parameters among"):
+        bm.sample(model, bounds={"lam": (1.0, 2.0)}, progress=False)
+    with pytest.raises(ValueError, match="at least one free parameter"):
+        bm.sample(model, fixed={"beta": 0.1, "lam": 1.0, "gamma": 1.0, "kappa": 2.0}, progress=False)
+    with pytest.raises(ValueError, match="burn < nsteps"):
+        bm.sample(model, nwalkers=8, nsteps=10, burn=10, progress=False)
+    with pytest.raises(ValueError, match="fixed lam"):
+        bm.sample(model, fixed={"lam": -1.0}, progress=False)

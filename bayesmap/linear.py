@@ -71,19 +71,19 @@ def _pivoted_row_factor(F: NDArray[Any]) -> NDArray[Any]:
     (ε‖F‖)² to ``S = I + P^H G P``.  Without pivoting a near-zero first row would pick a
     noise direction and smear a large row over two columns (cancellation at ε‖F‖²).
     """
-    X = np.array(F, copy=True)
-    h = X.shape[-2]
-    P = np.zeros(X.shape[:-1] + (h,), dtype=X.dtype)
+    batch, (h, n) = F.shape[:-2], F.shape[-2:]
+    X = np.array(F, copy=True).reshape(-1, h, n)
+    P = np.zeros((X.shape[0], h, h), dtype=X.dtype)
+    rows = np.arange(X.shape[0])
     for i in range(h):
-        norms = np.sum(np.abs(X) ** 2, axis=-1)  # (..., h)
+        norms = np.sum(X.real**2 + X.imag**2, axis=-1) if np.iscomplexobj(X) else np.sum(X * X, axis=-1)
         piv = np.argmax(norms, axis=-1)
-        row = np.take_along_axis(X, piv[..., None, None], axis=-2)[..., 0, :]  # (..., n)
-        nrm = np.sqrt(np.take_along_axis(norms, piv[..., None], axis=-1))
-        q = np.divide(row, nrm, out=np.zeros_like(row), where=nrm > 0)
-        c = np.einsum("...jn,...n->...j", X, np.conj(q))
-        P[..., i] = c
-        X -= c[..., None] * q[..., None, :]
-    return P
+        nrm = np.sqrt(norms[rows, piv])
+        q = X[rows, piv] / np.where(nrm > 0, nrm, 1.0)[:, None]  # (B, n); a zero row stays zero
+        c = (X @ np.conj(q)[:, :, None])[..., 0]  # (B, h)
+        P[:, :, i] = c
+        X -= c[:, :, None] * q[:, None, :]
+    return P.reshape(batch + (h, h))
 
 
 @dataclass(frozen=True)
@@ -257,8 +257,9 @@ class SurfaceModel:
         c = rotated_kernels(self.L, beta, self.used_channels)  # (K, nh, npos)
         c = np.concatenate([c, np.zeros(c.shape[:-1] + (1,))], axis=-1)[..., self._pad]  # (K, nh, f, l)
         F = np.moveaxis(c, 2, 1) * np.sqrt(self._wf[None, :, None, None] * var[:, None, None, :])
-        us0 = _pivoted_row_factor(F[:, 0].real)  # (K, nh, nh): Z_0 = us0 us0^T
-        us = _pivoted_row_factor(F[:, 1:])  # (K, L, nh, nh): Z_f = us us^H
+        P = _pivoted_row_factor(F)  # (K, L+1, nh, nh): Z_f = P_f P_f^H
+        us0 = P[:, 0].real  # F_0 is real, so is its factor
+        us = P[:, 1:]
         K_, nh, k = us0.shape
         r = self._r
         R = np.zeros((K_, r, k + 2 * k * self.L))

@@ -1,0 +1,136 @@
+"""Benchmark the marginal likelihood and a full joint fit (issue: Bayesian inference).
+
+Usage::
+
+    python benchmarks/bench_inference.py [--quick] [--out benchmarks/output/inference.json]
+
+Measures, in one run on one machine:
+
+* ``SurfaceModel.log_evidence`` (one call, one parameter set) for L = 10, 20, 30 and
+  N = 100 .. 1e5 joint epochs, against the dense Gaussian ``log N(y; 0, D + A Σ A^T)``
+  (whitened Cholesky of the N x N covariance) where that fits in memory;
+* the same per walker when 32 walkers are evaluated in one vectorised call;
+* the wall time of a full joint fit, 32 walkers x 2000 steps, L = 10, N = 100.
+
+Ratios, not absolute times, are the figures of merit: the machine is shared and noisy.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import time
+import warnings
+
+import numpy as np
+
+import bayesmap as bm
+
+
+def best_time(fn, *, min_time=0.3, repeats=5):
+    """Best of ``repeats`` timings, each averaging enough calls to last ``min_time``."""
+    fn()
+    t0 = time.perf_counter()
+    fn()
+    one = max(time.perf_counter() - t0, 1e-7)
+    n = max(1, int(min_time / one))
+    best = np.inf
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        for _ in range(n):
+            fn()
+        best = min(best, (time.perf_counter() - t0) / n)
+    return best
+
+
+def simulate(L, n, seed=0):
+    rng = np.random.default_rng(seed)
+    a = bm.spot(L, 0.2, 0.6, 0.3)
+    t = np.sort(rng.uniform(0, 5, n))
+    beta = 0.8
+    x, y = np.split(bm.design_matrix(L, beta, t) @ a, 2)
+    f = bm.design_matrix(L, beta, t, kind="photometry") @ a
+    s = 1e-3
+    ast = bm.AstrometricData(t, x + s * rng.normal(size=n), y + s * rng.normal(size=n), s)
+    pho = bm.PhotometricData(t, f + s * rng.normal(size=n), s)
+    return ast, pho
+
+
+def dense_log_evidence(model, beta, lam, gamma, kappa):
+    A = model.design(beta)
+    var = bm.prior_variance(model.L, lam, gamma, kappa)
+    sd = np.sqrt(model.noise_variance)
+    C = (A * var) @ A.T / np.outer(sd, sd)
+    C[np.diag_indices_from(C)] += 1.0
+    ch = np.linalg.cholesky(C)
+    z = np.linalg.solve(ch, model.y / sd)  # noqa: dense baseline on purpose
+    return -0.5 * (z @ z + 2 * np.log(np.diag(ch)).sum() + np.log(model.noise_variance).sum()
+                   + model.y.size * np.log(2 * np.pi))
+
+
+def bench_evidence(Ls, Ns, dense_max_rows):
+    rows = []
+    for L in Ls:
+        base = None
+        for n in Ns:
+            ast, pho = simulate(L, n)
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", bm.AliasingWarning)
+                t0 = time.perf_counter()
+                model = bm.SurfaceModel(L, astrometry=ast, photometry=pho)
+                setup = time.perf_counter() - t0
+            args = (0.7, 1e3, 1.0, 2.0)
+            ours = best_time(lambda: model.log_evidence(*args))
+            b32 = np.linspace(0.1, 1.4, 32)
+            ours32 = best_time(lambda: model.log_evidence(b32, 1e3, 1.0, 2.0)) / 32
+            row = {"L": L, "N_epochs": n, "rows": 3 * n, "setup_s": setup, "evidence_s": ours,
+                   "evidence_per_walker_32_s": ours32}
+            if 3 * n <= dense_max_rows:
+                dense = best_time(lambda: dense_log_evidence(model, *args), min_time=0.2, repeats=3)
+                ref = dense_log_evidence(model, *args)
+                row.update(dense_s=dense, speedup=dense / ours,
+                           rel_diff=abs(model.log_evidence(*args) - ref) / abs(ref))
+            if base is None:
+                base = ours
+            row["cost_vs_N100"] = ours / base
+            rows.append(row)
+            print(row, flush=True)
+    return rows
+
+
+def bench_fit(nsteps):
+    ast, pho = simulate(10, 100, seed=1)
+    model = bm.SurfaceModel(10, astrometry=ast, photometry=pho)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", bm.ShortChainWarning)
+        t0 = time.perf_counter()
+        res = bm.sample(model, nwalkers=32, nsteps=nsteps, seed=0, progress=False)
+        wall = time.perf_counter() - t0
+    return {"L": 10, "N_epochs": 100, "nwalkers": 32, "nsteps": nsteps, "wall_s": wall,
+            "tau": res.tau, "acceptance": float(res.acceptance.mean())}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--quick", action="store_true", help="small sizes only (a smoke test)")
+    ap.add_argument("--out", default="benchmarks/output/inference.json")
+    args = ap.parse_args()
+    if args.quick:
+        ev = bench_evidence([10], [100, 1000], dense_max_rows=3000)
+        fit = bench_fit(200)
+    else:
+        ev = bench_evidence([10, 20, 30], [100, 1000, 10_000, 100_000], dense_max_rows=6000)
+        fit = bench_fit(2000)
+    print(fit)
+    meta = {"date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()), "python": platform.python_version(),
+            "numpy": np.__version__, "cpus": os.cpu_count(), "machine": platform.processor() or platform.machine()}
+    os.makedirs(os.path.dirname(args.out) or ".", exist_ok=True)
+    with open(args.out, "w") as fh:
+        json.dump({"meta": meta, "evidence": ev, "fit": fit}, fh, indent=1)
+    print("wrote", args.out)
+
+
+if __name__ == "__main__":
+    main()

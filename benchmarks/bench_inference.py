@@ -70,33 +70,42 @@ def dense_log_evidence(model, beta, lam, gamma, kappa):
                    + model.y.size * np.log(2 * np.pi))
 
 
-def bench_evidence(Ls, Ns, dense_max_rows):
+def bench_evidence(Ls, Ns, dense_max_rows, rounds=7):
+    """Per L: build every N's model, then time them interleaved (best of ``rounds``) so that
+    load on the shared machine hits all sizes alike; N-independence is then a fair ratio."""
     rows = []
+    args = (0.7, 1e3, 1.0, 2.0)
+    b32 = np.linspace(0.1, 1.4, 32)
     for L in Ls:
-        base = None
+        models = {}
+        setup = {}
         for n in Ns:
             ast, pho = simulate(L, n)
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore", bm.AliasingWarning)
                 t0 = time.perf_counter()
-                model = bm.SurfaceModel(L, astrometry=ast, photometry=pho)
-                setup = time.perf_counter() - t0
-            args = (0.7, 1e3, 1.0, 2.0)
-            ours = best_time(lambda: model.log_evidence(*args))
-            b32 = np.linspace(0.1, 1.4, 32)
-            ours32 = best_time(lambda: model.log_evidence(b32, 1e3, 1.0, 2.0)) / 32
-            row = {"L": L, "N_epochs": n, "rows": 3 * n, "setup_s": setup, "evidence_s": ours,
-                   "evidence_per_walker_32_s": ours32}
+                models[n] = bm.SurfaceModel(L, astrometry=ast, photometry=pho)
+                setup[n] = time.perf_counter() - t0
+        single = {n: np.inf for n in Ns}
+        batch = {n: np.inf for n in Ns}
+        for _ in range(rounds):
+            for n in Ns:
+                m = models[n]
+                single[n] = min(single[n], best_time(lambda: m.log_evidence(*args), min_time=0.1, repeats=1))
+                batch[n] = min(batch[n], best_time(lambda: m.log_evidence(b32, 1e3, 1.0, 2.0),
+                                                   min_time=0.1, repeats=1) / 32)
+        for n in Ns:
+            model = models[n]
+            row = {"L": L, "N_epochs": n, "rows": 3 * n, "setup_s": setup[n], "evidence_s": single[n],
+                   "evidence_per_walker_32_s": batch[n], "cost_vs_N100": single[n] / single[Ns[0]],
+                   "batch_cost_vs_N100": batch[n] / batch[Ns[0]]}
             if 3 * n <= dense_max_rows:
                 dense = best_time(lambda: dense_log_evidence(model, *args), min_time=0.2, repeats=3)
                 ref = dense_log_evidence(model, *args)
-                row.update(dense_s=dense, speedup=dense / ours,
-                           rel_diff=abs(model.log_evidence(*args) - ref) / abs(ref))
-            if base is None:
-                base = ours
-            row["cost_vs_N100"] = ours / base
+                row.update(dense_s=dense, speedup=dense / single[n], speedup_per_walker=dense / batch[n],
+                           rel_diff=float(abs(model.log_evidence(*args) - ref) / abs(ref)))
             rows.append(row)
-            print(row, flush=True)
+            print({k: (round(v, 6) if isinstance(v, float) else v) for k, v in row.items()}, flush=True)
     return rows
 
 

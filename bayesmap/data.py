@@ -22,7 +22,7 @@ from bayesmap import _validate
 
 FloatArray = NDArray[np.float64]
 
-__all__ = ["Channel", "AstrometricData", "PhotometricData", "AliasingWarning"]
+__all__ = ["AliasingWarning", "AstrometricData", "Channel", "PhotometricData"]
 
 
 class AliasingWarning(UserWarning):
@@ -98,7 +98,7 @@ class Channel:
 
     @classmethod
     def create(cls, name: str, times: ArrayLike, values: ArrayLike, sigma: ArrayLike,
-               projection: ArrayLike, *, drop_nan: bool = False) -> "Channel":
+               projection: ArrayLike, *, drop_nan: bool = False) -> Channel:
         """Validated channel; ``projection`` is (3,) for a fixed projection or (N, 3)."""
         p = _validate.real_array(projection, f"{name} projection")
         if p.shape == (3,):

@@ -49,15 +49,15 @@ KINDS = {"astrometry": ("x", "y"), "photometry": ("flux",), "x": ("x",), "y": ("
 
 __all__ = [
     "KINDS",
-    "sinusoids",
-    "complex_sinusoids",
-    "rotated_kernels",
-    "sensitivity",
     "complex_sensitivity",
-    "factorized",
+    "complex_sinusoids",
     "design_matrix",
     "design_matrix_gradient",
+    "factorized",
     "projected_design",
+    "rotated_kernels",
+    "sensitivity",
+    "sinusoids",
 ]
 
 
@@ -152,7 +152,7 @@ def rotated_kernels(
 
 def _real_layout(L: int) -> tuple[NDArray[np.int64], ...]:
     l, m = degrees_orders(L)
-    packed = lambda ll, mm: ll * (ll + 1) // 2 + mm  # noqa: E731
+    packed = lambda ll, mm: ll * (ll + 1) // 2 + mm
     zero = np.flatnonzero(m == 0)
     pos = np.flatnonzero(m > 0)
     neg = index(l[pos], -m[pos])

@@ -22,7 +22,7 @@ three-term recursion in degree, which is stable to well beyond ``L = 100``.
 
 from __future__ import annotations
 
-from typing import Callable
+from collections.abc import Callable
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -33,17 +33,18 @@ FloatArray = NDArray[np.float64]
 ComplexArray = NDArray[np.complex128]
 
 __all__ = [
-    "n_coeffs",
-    "index",
-    "degrees_orders",
-    "legendre",
     "basis",
+    "complex_to_real",
+    "degree_of",
+    "degrees_orders",
     "evaluate",
     "evaluate_grid",
     "expand",
-    "real_to_complex",
-    "complex_to_real",
+    "index",
     "lat_lon_grid",
+    "legendre",
+    "n_coeffs",
+    "real_to_complex",
 ]
 
 
@@ -156,15 +157,19 @@ def basis(L: int, lat: ArrayLike, lon: ArrayLike) -> FloatArray:
     return _assemble(L, legendre(L, np.sin(la)), _trig(L, lo))
 
 
+def degree_of(n: int) -> int:
+    """The degree L of a coefficient vector of length ``n = (L+1)**2``; raises otherwise."""
+    L = round(float(np.sqrt(n))) - 1
+    if L < 0 or (L + 1) ** 2 != n:
+        raise ValueError(f"expected a coefficient count (L+1)**2; got {n}")
+    return L
+
+
 def _coeff_array(coeffs: ArrayLike) -> tuple[FloatArray, int]:
     c = _validate.real_array(coeffs, "coeffs")
     if c.ndim not in (1, 2):
         raise ValueError(f"expected coeffs of shape (n,) or (k, n); got shape {c.shape}")
-    n = c.shape[-1]
-    L = int(round(np.sqrt(n))) - 1
-    if (L + 1) ** 2 != n:
-        raise ValueError(f"expected a coefficient count (L+1)**2; got {n}")
-    return c, L
+    return c, degree_of(c.shape[-1])
 
 
 def evaluate(coeffs: ArrayLike, lat: ArrayLike, lon: ArrayLike) -> FloatArray:
@@ -271,7 +276,7 @@ def real_to_complex(coeffs: ArrayLike) -> ComplexArray:
     Works on the last axis.
     """
     a = np.asarray(coeffs, dtype=np.float64)
-    L = int(round(np.sqrt(a.shape[-1]))) - 1
+    L = degree_of(a.shape[-1])
     l, m = degrees_orders(L)
     s = np.zeros(a.shape, dtype=np.complex128)
     zero = m == 0
@@ -287,7 +292,7 @@ def real_to_complex(coeffs: ArrayLike) -> ComplexArray:
 def complex_to_real(coeffs: ArrayLike) -> FloatArray:
     """Inverse of :func:`real_to_complex`, for conjugate-symmetric complex coefficients."""
     s = np.asarray(coeffs, dtype=np.complex128)
-    L = int(round(np.sqrt(s.shape[-1]))) - 1
+    L = degree_of(s.shape[-1])
     l, m = degrees_orders(L)
     a = np.zeros(s.shape, dtype=np.float64)
     zero = m == 0

@@ -34,12 +34,13 @@ from numpy.typing import ArrayLike, NDArray
 
 from bayesmap import _validate
 from bayesmap.forward import design_matrix
+from bayesmap.harmonics import degree_of
 
 FloatArray = NDArray[np.float64]
 
 KINDS = ("astrometry", "photometry", "joint")
 
-__all__ = ["rank", "nullity", "rank_formula", "rank_by_counting", "Decomposition", "decompose", "default_times"]
+__all__ = ["Decomposition", "decompose", "default_times", "nullity", "rank", "rank_by_counting", "rank_formula"]
 
 
 def default_times(L: int) -> FloatArray:
@@ -190,9 +191,7 @@ def decompose(coeffs: ArrayLike, beta: float, *, kind: str = "astrometry",
     the sphere).  Zero the mean (``coeffs[0] = 0``) to reproduce the paper's figure.
     """
     s = _validate.real_array(coeffs, "coeffs", ndim=1)
-    L = int(round(np.sqrt(s.size))) - 1
-    if (L + 1) ** 2 != s.size:
-        raise ValueError(f"expected (L+1)**2 coefficients; got {s.size}")
+    L = degree_of(s.size)
     A = _matrix(L, beta, times, kind)
     _, sv, Vt = np.linalg.svd(A, full_matrices=False)
     r = int(np.sum(sv > rtol * sv[0])) if sv[0] > 0 else 0

@@ -29,6 +29,13 @@ Each factorises into a φ-integral over :math:`[-\pi/2, \pi/2]` and a u-integral
 The paper prints :math:`J_\phi(\pm2) = i\pi/4` for both signs; the integrand is odd in m,
 so :math:`J_\phi(-2) = -i\pi/4` (a brute-force test checks this).
 
+Beyond parity, the surviving u-integrals vanish by orthogonality: with
+:math:`\bar P_l^m \propto (1-u^2)^{m/2} d^m P_l/du^m` and *m* times integrating by parts,
+:math:`I^X_u(l, \pm2)`, :math:`I^Y_u(l, \pm1)` and :math:`I^F_u(l, \pm1)` reduce to
+:math:`\int P_l\,q(u)\,du` with *q* of degree 2 (X, Y) or 1 (F), zero for l > 2
+(astrometry) and l > 1 (photometry).  With the φ-integrals this gives the paper's
+rules: astrometry sees only odd l and l = 2, photometry only even l and l = 1.
+
 The u-integrands are :math:`(1-u^2)^{p/2}` times a polynomial.  For integer powers we
 use Gauss–Legendre, for half-integer powers Gauss–Chebyshev of the second kind; both
 are exact for the degree involved (a "proven quadrature"), and a test checks them
@@ -51,7 +58,7 @@ FloatArray = NDArray[np.float64]
 
 CHANNELS = ("x", "y", "flux")
 
-__all__ = ["CHANNELS", "phi_integral_cos", "phi_integral_sincos", "u_integrals", "kernel"]
+__all__ = ["CHANNELS", "kernel", "phi_integral_cos", "phi_integral_sincos", "u_integrals"]
 
 
 def phi_integral_cos(m: NDArray[np.int64]) -> FloatArray:
@@ -122,9 +129,13 @@ def _kernels(L: int) -> tuple[ComplexArray, ComplexArray, ComplexArray]:
     # P̄_l^{-m} = (-1)^m P̄_l^m (Condon–Shortley), so Y_l^{-m} = (-1)^m conj(Y_l^m).
     sign = np.where(m < 0, (-1.0) ** np.abs(m), 1.0)
     even_lm = (l - m) % 2 == 0
-    kF = np.where(even_lm, sign * IF[packed], 0.0) * phi_integral_cos(m) / np.pi
-    kX = np.where(even_lm, sign * IX[packed], 0.0) * phi_integral_sincos(m) / np.pi
-    kY = np.where(~even_lm, sign * IY[packed], 0.0) * phi_integral_cos(m) / np.pi
+    # Degree rules (orthogonality, see the module notes): astrometry is blind to even l > 2
+    # and to l = 0, photometry to odd l > 1.
+    astro = (l % 2 == 1) | (l == 2)
+    phot = (l % 2 == 0) | (l == 1)
+    kF = np.where(even_lm & phot, sign * IF[packed], 0.0) * phi_integral_cos(m) / np.pi
+    kX = np.where(even_lm & astro, sign * IX[packed], 0.0) * phi_integral_sincos(m) / np.pi
+    kY = np.where(~even_lm & astro, sign * IY[packed], 0.0) * phi_integral_cos(m) / np.pi
     res = tuple(np.asarray(k, dtype=np.complex128) for k in (kX, kY, kF))
     for k in res:
         k.setflags(write=False)

@@ -44,11 +44,11 @@ i.e. the evidence without its log-determinant (Occam) term.
 from __future__ import annotations
 
 import warnings
+from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Any, Sequence
+from typing import Any
 
 import numpy as np
-import scipy.linalg as sla
 from numpy.typing import ArrayLike, NDArray
 
 from bayesmap import _validate
@@ -59,7 +59,16 @@ from bayesmap.prior import DEFAULT_MEAN_VARIANCE
 
 FloatArray = NDArray[np.float64]
 
-__all__ = ["SurfaceModel", "Posterior", "GridMAP", "evidence_curve", "grid_map"]
+__all__ = ["GridMAP", "Posterior", "SurfaceModel", "evidence_curve", "grid_map"]
+
+
+def _cho_solve(chol: FloatArray, b: FloatArray) -> FloatArray:
+    """Solve (C C^T) x = b with the Cholesky factor C (two triangular solves).
+
+    numpy's batched LAPACK solve is used on the triangular factors: on small matrices it is
+    an order of magnitude faster here than scipy's threaded trsm path.
+    """
+    return np.linalg.solve(chol.T, np.linalg.solve(chol, b))
 
 
 def _pivoted_row_factor(F: NDArray[Any]) -> NDArray[Any]:
@@ -115,7 +124,7 @@ class Posterior:
         a0 = gen.standard_normal((size, self._sd.size)) * self._sd
         e = gen.standard_normal((size, self._v.size))
         rhs = self._v[None, :] - a0 @ self._V.T - e
-        x = sla.cho_solve((self._chol, True), rhs.T)
+        x = _cho_solve(self._chol, rhs.T)
         return a0 + (self._SVt @ x).T
 
 
@@ -348,8 +357,8 @@ class SurfaceModel:
         S = V @ SVt
         S[np.diag_indices_from(S)] += 1.0
         chol = np.linalg.cholesky(S)
-        mean = SVt @ sla.cho_solve((chol, True), self._v)
-        U = sla.solve_triangular(chol, SVt.T, lower=True)  # (q, n)
+        mean = SVt @ _cho_solve(chol, self._v)
+        U = np.linalg.solve(chol, SVt.T)  # C^-1 V Σ, (q, n)
         cov = np.diag(var) - U.T @ U
         return Posterior(mean, cov, np.sqrt(var), SVt, chol, V, self._v)
 

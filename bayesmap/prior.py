@@ -32,7 +32,7 @@ FloatArray = NDArray[np.float64]
 
 DEFAULT_MEAN_VARIANCE = 4.0 * np.pi
 
-__all__ = ["prior_variance", "degree_variance", "DEFAULT_MEAN_VARIANCE"]
+__all__ = ["DEFAULT_MEAN_VARIANCE", "degree_variance", "prior_variance"]
 
 
 def degree_variance(L: int, lam: float, gamma: float, kappa: float,

@@ -27,8 +27,9 @@ from __future__ import annotations
 import logging
 import os
 import warnings
+from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Any, Mapping
+from typing import Any
 
 import emcee
 import numpy as np
@@ -50,7 +51,7 @@ DEFAULT_BOUNDS: dict[str, tuple[float, float]] = {
 }
 DEFAULT_FIXED: dict[str, float] = {"gamma": 1.0}
 
-__all__ = ["sample", "SampleResult", "PARAMS", "DEFAULT_BOUNDS", "DEFAULT_FIXED", "ShortChainWarning"]
+__all__ = ["DEFAULT_BOUNDS", "DEFAULT_FIXED", "PARAMS", "SampleResult", "ShortChainWarning", "sample"]
 
 
 class ShortChainWarning(UserWarning):
@@ -197,7 +198,7 @@ class SampleResult:
         return np.stack([p[name] for name in self.free], axis=1)
 
     def map_posterior(self, *, n_samples: int = 200, seed: int | None = None, nlat: int = 60,
-                      nlon: int = 120) -> "Any":
+                      nlon: int = 120) -> Any:
         """The mixture posterior of the map; see :func:`bayesmap.summaries.map_posterior`."""
         from bayesmap.summaries import map_posterior
 

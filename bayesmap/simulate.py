@@ -32,7 +32,7 @@ from bayesmap.prior import DEFAULT_MEAN_VARIANCE, prior_variance
 
 FloatArray = NDArray[np.float64]
 
-__all__ = ["spot", "spots", "cap_profile", "gmrf"]
+__all__ = ["cap_profile", "gmrf", "spot", "spots"]
 
 
 def cap_profile(L: int, radius: float) -> FloatArray:

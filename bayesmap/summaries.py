@@ -38,7 +38,7 @@ if TYPE_CHECKING:
 
 FloatArray = NDArray[np.float64]
 
-__all__ = ["MapPosterior", "map_posterior", "to_inference_data", "corner_plot", "summary", "LABELS"]
+__all__ = ["LABELS", "MapPosterior", "corner_plot", "map_posterior", "summary", "to_inference_data"]
 
 LABELS = {"beta": r"$\beta$ [rad]", "log10_lam": r"$\log_{10}\lambda$", "gamma": r"$\gamma$",
           "kappa": r"$\kappa$"}
@@ -91,13 +91,13 @@ def _darkest(draws: FloatArray, L: int, nlat: int = 45, nlon: int = 90) -> tuple
     return LA.ravel()[idx], LO.ravel()[idx]
 
 
-def _retained(result: "SampleResult", n_samples: int, rng: np.random.Generator) -> FloatArray:
+def _retained(result: SampleResult, n_samples: int, rng: np.random.Generator) -> FloatArray:
     c = result.chain[result.burn:].reshape(-1, result.chain.shape[-1])
     idx = rng.choice(c.shape[0], size=min(n_samples, c.shape[0]), replace=False)
     return c[np.sort(idx)]
 
 
-def map_posterior(result: "SampleResult", *, n_samples: int = 200, seed: int = 0, nlat: int = 60,
+def map_posterior(result: SampleResult, *, n_samples: int = 200, seed: int = 0, nlat: int = 60,
                   nlon: int = 120) -> MapPosterior:
     """Mixture mean/std maps and coefficient draws from ``n_samples`` retained samples."""
     rng = np.random.default_rng(seed)
@@ -141,7 +141,7 @@ def _observed(model: Any) -> tuple[dict[str, FloatArray], dict[str, FloatArray],
     return obs, const, dims
 
 
-def to_inference_data(result: "SampleResult", *, thin: int | None = None, coeff_draws: bool = True,
+def to_inference_data(result: SampleResult, *, thin: int | None = None, coeff_draws: bool = True,
                       seed: int | None = None) -> Any:
     """arviz ``InferenceData`` of a run.
 
@@ -198,7 +198,7 @@ def to_inference_data(result: "SampleResult", *, thin: int | None = None, coeff_
     return idata
 
 
-def summary(result: "SampleResult", idata: Any | None = None) -> Any:
+def summary(result: SampleResult, idata: Any | None = None) -> Any:
     """arviz summary of β, inc_deg and the free hyperparameters, with emcee's τ and ESS added."""
     import arviz as az
 
@@ -217,7 +217,7 @@ def summary(result: "SampleResult", idata: Any | None = None) -> Any:
     return table
 
 
-def corner_plot(result: "SampleResult", *, truths: dict[str, float] | None = None, discard: int | None = None,
+def corner_plot(result: SampleResult, *, truths: dict[str, float] | None = None, discard: int | None = None,
                 **kwargs: Any) -> Any:
     """Corner plot (corner.py) of the free parameters (β, log10 λ, γ, κ); ``truths`` by name.
 

@@ -1,0 +1,360 @@
+"""The ``bayesmap`` command line: demo, simulate, fit and report.
+
+::
+
+    bayesmap demo [--out DIR] [--fast] [--seed N]
+    bayesmap simulate --out DIR [--L 10] [--radius 0.2] [--lat-deg 35] [--lon-deg 0] [--contrast 0.7]
+                      [--beta-deg 52] [--n-epochs 100] [--n-rotations 3] [--period 1] [--snr 50] [--seed 0]
+    bayesmap fit ASTROMETRY.csv [--photometry FILE] --L 10 --period P [--t0 0] --out DIR
+                 [--nwalkers 32] [--nsteps 2000] [--seed 0] [--angular-radius R] [--truth truth.json] [--resume]
+    bayesmap report DIR
+
+Bad input (a malformed data file, a bad option value, a missing file) prints one line
+``bayesmap: error: ...`` to stderr and exits with status 2, without a traceback.
+
+Simulated noise follows the paper: per channel, σ = ‖μ‖₂ / SNR with μ the noiseless
+signal of the surface without its l = 0 term (the paper's zero-mean map), i.e. the
+spot's modulation, separately for X, Y and flux.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib.util
+import json
+import shlex
+import sys
+import time
+import warnings
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from bayesmap.data import AstrometricData, PhotometricData
+from bayesmap.forward import design_matrix
+from bayesmap.io import DataFileError, read_astrometry, read_photometry, write_astrometry, write_photometry
+from bayesmap.linear import SurfaceModel
+from bayesmap.report import single_threaded_blas
+from bayesmap.sampling import SampleResult, sample
+from bayesmap.simulate import spot
+
+__all__ = ["main", "simulate_observations"]
+
+PROG = "bayesmap"
+CHAIN_FILE = "chain.h5"
+
+
+class _UsageError(ValueError):
+    """Bad command-line input found after argument parsing."""
+
+
+# ------------------------------------------------------------------------------ runtime
+def _progress_available() -> bool:
+    return importlib.util.find_spec("tqdm") is not None
+
+
+def _note(msg: str) -> None:
+    print(f"{PROG}: {msg}", file=sys.stderr)
+
+
+# ------------------------------------------------------------------------------ simulation
+def simulate_observations(coeffs: np.ndarray, beta: float, times: np.ndarray, *, period: float = 1.0,
+                          t0: float = 0.0, snr: float = 50.0, rng: np.random.Generator | int = 0
+                          ) -> tuple[AstrometricData, PhotometricData, dict[str, float]]:
+    """Noisy astrometry and photometry of a surface, at SNR = ‖μ‖₂/σ per channel (paper Sec. 4).
+
+    μ is the noiseless signal of the surface without its l = 0 term, per channel X, Y and
+    flux.  Returns the data and ``{"sigma_x", "sigma_y", "sigma_flux"}``.  Raises ``ValueError`` for
+    ``snr <= 0`` or a surface without modulation.
+    """
+    gen = rng if isinstance(rng, np.random.Generator) else np.random.default_rng(rng)
+    c = np.asarray(coeffs, dtype=float)
+    L = round(float(np.sqrt(c.size))) - 1
+    if not np.isfinite(snr) or snr <= 0:
+        raise _UsageError(f"expected --snr > 0; got {snr}")
+    A = design_matrix(L, beta, times, period, t0, "astrometry")
+    F = design_matrix(L, beta, times, period, t0, "photometry")
+    xy, flux = A @ c, F @ c
+    mod = c.copy()
+    mod[0] = 0.0
+    n = times.size
+    mxy = A @ mod
+    sx, sy, sf = (float(np.linalg.norm(mu)) / snr for mu in (mxy[:n], mxy[n:], F @ mod))
+    if min(sx, sy, sf) <= 0:
+        raise _UsageError("expected a surface that modulates every channel; got a signal of zero amplitude "
+                          "(a uniform map, or a symmetric one seen pole-on)")
+    ast = AstrometricData(times, xy[:n] + sx * gen.standard_normal(n), xy[n:] + sy * gen.standard_normal(n), sx,
+                          sigma_y=sy)
+    ph = PhotometricData(times, flux + sf * gen.standard_normal(n), sf)
+    return ast, ph, {"sigma_x": sx, "sigma_y": sy, "sigma_flux": sf}
+
+
+def _simulate(L: int, radius: float, lat_deg: float, lon_deg: float, contrast: float, beta_deg: float,
+              n_epochs: int, n_rotations: float, period: float, snr: float, seed: int
+              ) -> tuple[AstrometricData, PhotometricData, dict[str, Any]]:
+    if not -90.0 <= beta_deg <= 90.0:
+        raise _UsageError(f"expected --beta-deg in [-90, 90]; got {beta_deg}")
+    if not -90.0 <= lat_deg <= 90.0:
+        raise _UsageError(f"expected --lat-deg in [-90, 90]; got {lat_deg}")
+    if n_epochs < 1:
+        raise _UsageError(f"expected --n-epochs >= 1; got {n_epochs}")
+    if not n_rotations > 0 or not period > 0:
+        raise _UsageError(f"expected --n-rotations and --period > 0; got {n_rotations}, {period}")
+    rng = np.random.default_rng(seed)
+    coeffs = spot(L, radius, np.radians(lat_deg), np.radians(lon_deg), contrast=contrast)
+    times = np.sort(rng.uniform(0.0, n_rotations * period, n_epochs))
+    beta = float(np.radians(beta_deg))
+    ast, ph, sig = simulate_observations(coeffs, beta, times, period=period, t0=0.0, snr=snr, rng=rng)
+    truth = {"L": L, "radius": radius, "spot_lat_deg": lat_deg, "spot_lon_deg": lon_deg, "contrast": contrast,
+             "beta": beta, "beta_deg": beta_deg, "inc_deg": 90.0 - beta_deg, "period": period, "t0": 0.0,
+             "n_epochs": n_epochs, "n_rotations": n_rotations, "snr": snr, "seed": seed, **sig,
+             "coeffs": coeffs.tolist()}
+    return ast, ph, truth
+
+
+_REPORT_TRUTH = ("beta", "lam", "gamma", "kappa", "coeffs", "spot_lat_deg", "spot_lon_deg")
+
+
+def _report_truth(truth: dict[str, Any], L: int) -> dict[str, Any]:
+    out = {k: truth[k] for k in _REPORT_TRUTH if k in truth}
+    if "coeffs" in out and len(out["coeffs"]) != (L + 1) ** 2:
+        del out["coeffs"]  # simulated at another degree: cannot be drawn on the fitted grid
+    return out
+
+
+# ------------------------------------------------------------------------------ output
+def _print_result(res: SampleResult, truth: dict[str, Any] | None, report: Path, elapsed: float) -> None:
+    p = res.params(flat=True)
+    inc = np.percentile(p["inc_deg"], [5, 50, 95])
+    beta = np.degrees(np.percentile(p["beta"], [5, 50, 95]))
+    t_inc = f"; truth {90.0 - np.degrees(truth['beta']):.1f}°" if truth and "beta" in truth else ""
+    t_beta = f"; truth {np.degrees(truth['beta']):.1f}°" if truth and "beta" in truth else ""
+    print(f"inclination i = {inc[1]:.1f}° (90% interval {inc[0]:.1f}°–{inc[2]:.1f}°){t_inc}")
+    print(f"sub-observer latitude beta = {beta[1]:.1f}° (90% interval {beta[0]:.1f}°–{beta[2]:.1f}°){t_beta}")
+    taus = ", ".join(f"{k} {v:.0f}" for k, v in res.tau.items())
+    print(f"{res.nwalkers} walkers x {res.nsteps} steps (burn-in {res.burn}), autocorrelation times: {taus}; "
+          f"{elapsed:.1f} s")
+    print(f"report: {report}")
+
+
+def _emit(caught: list[warnings.WarningMessage]) -> None:
+    seen = set()
+    for w in caught:
+        msg = f"warning: {w.category.__name__}: {w.message}"
+        if msg not in seen:
+            seen.add(msg)
+            _note(msg)
+
+
+def _use_agg() -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+
+
+# ------------------------------------------------------------------------------ commands
+def _cmd_demo(args: argparse.Namespace, command: str) -> int:
+    from bayesmap.report import write_report
+
+    t_start = time.perf_counter()
+    L, radius, lat, beta_deg, n, snr = 10, 0.08, 35.0, 52.0, 100, 50.0
+    nwalkers, nsteps = (32, 400) if args.fast else (32, 2000)
+    print(f"{PROG} demo: the paper's main example: a {radius:.0%} R* spot (contrast 0.7) at latitude {lat:g}°, "
+          f"beta = {beta_deg:g}° (inclination {90 - beta_deg:g}°), L = {L}, N = {n} epochs over 3 rotations, "
+          f"joint astrometry + photometry at SNR = {snr:g} per channel")
+    ast, ph, truth = _simulate(L, radius, lat, 0.0, 0.7, beta_deg, n, 3.0, 1.0, snr, args.seed)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    write_astrometry(out / "astrometry.csv", ast)
+    write_photometry(out / "photometry.csv", ph)
+    (out / "truth.json").write_text(json.dumps(truth, indent=1))
+    model = SurfaceModel(L, 1.0, 0.0, ast, ph)
+    print(f"fitting with emcee: {nwalkers} walkers x {nsteps} steps ...", flush=True)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        res = sample(model, nwalkers=nwalkers, nsteps=nsteps, seed=args.seed, progress=False)
+        print("writing the report ...", flush=True)
+        report = write_report(res, out, truth=_report_truth(truth, L), command=command)
+    _emit(caught)
+    _print_result(res, truth, report, time.perf_counter() - t_start)
+    return 0
+
+
+def _cmd_simulate(args: argparse.Namespace, command: str) -> int:
+    ast, ph, truth = _simulate(args.L, args.radius, args.lat_deg, args.lon_deg, args.contrast, args.beta_deg,
+                               args.n_epochs, args.n_rotations, args.period, args.snr, args.seed)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    truth["command"] = command
+    paths = [write_astrometry(out / "astrometry.csv", ast), write_photometry(out / "photometry.csv", ph)]
+    (out / "truth.json").write_text(json.dumps(truth, indent=1))
+    paths.append(out / "truth.json")
+    print(f"wrote {', '.join(map(str, paths))}")
+    print(f"noise sigma: x {truth['sigma_x']:.3g} R*, y {truth['sigma_y']:.3g} R*, flux {truth['sigma_flux']:.3g}")
+    return 0
+
+
+def _read_truth(path: str | None) -> dict[str, Any] | None:
+    if path is None:
+        return None
+    try:
+        with open(path, encoding="utf-8") as fh:
+            truth = json.load(fh)
+    except json.JSONDecodeError as exc:
+        raise _UsageError(f"{path}, line {exc.lineno}: not valid JSON: {exc.msg}") from None
+    if not isinstance(truth, dict):
+        raise _UsageError(f"{path}: expected a JSON object of true parameters; got {type(truth).__name__}")
+    return truth
+
+
+def _cmd_fit(args: argparse.Namespace, command: str) -> int:
+    from bayesmap.report import write_report
+
+    t_start = time.perf_counter()
+    ast = read_astrometry(args.astrometry, angular_radius=args.angular_radius)
+    ph = read_photometry(args.photometry) if args.photometry else None
+    truth = _read_truth(args.truth)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    chain = out / CHAIN_FILE
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        model = SurfaceModel(args.L, args.period, args.t0, ast, ph)
+        if chain.exists() and not args.resume:
+            chain.unlink()
+        elif chain.exists():
+            _note(f"resuming from {chain}")
+        progress = _progress_available()
+        if not progress:
+            _note("note: install tqdm for a progress bar (pip install tqdm)")
+        print(f"fitting {model} with emcee: {args.nwalkers} walkers x {args.nsteps} steps; chain in {chain}",
+              flush=True)
+        try:
+            res = sample(model, nwalkers=args.nwalkers, nsteps=args.nsteps, seed=args.seed, progress=progress,
+                         backend=chain)
+        except KeyboardInterrupt:
+            _note(f"interrupted; the chain so far is in {chain}: rerun the same command with --resume")
+            return 130
+        print("writing the report ...", flush=True)
+        report = write_report(res, out, truth=_report_truth(truth, args.L) if truth else None, command=command)
+    _emit(caught)
+    _print_result(res, truth, report, time.perf_counter() - t_start)
+    return 0
+
+
+def _cmd_report(args: argparse.Namespace, command: str) -> int:
+    from bayesmap.report import render_report
+
+    print(f"report: {render_report(args.dir)}")
+    return 0
+
+
+# ------------------------------------------------------------------------------ parser
+def _positive_int(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive integer; got {text!r}") from None
+    if v < 1:
+        raise argparse.ArgumentTypeError(f"expected a positive integer; got {v}")
+    return v
+
+
+def _positive_float(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive number; got {text!r}") from None
+    if not np.isfinite(v) or v <= 0:
+        raise argparse.ArgumentTypeError(f"expected a positive number; got {text}")
+    return v
+
+
+def _nonneg_int(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a non-negative integer; got {text!r}") from None
+    if v < 0:
+        raise argparse.ArgumentTypeError(f"expected a non-negative integer; got {v}")
+    return v
+
+
+def _parser() -> argparse.ArgumentParser:
+    from bayesmap import __version__
+
+    ap = argparse.ArgumentParser(prog=PROG, description="Bayesian stellar surface maps and inclinations from "
+                                 "astrometric jitter and light curves.")
+    ap.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
+    sub = ap.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    d = sub.add_parser("demo", help="simulate the paper's main example, fit it and write a report")
+    d.add_argument("--out", default="bayesmap-demo", help="output directory (default: bayesmap-demo)")
+    d.add_argument("--fast", action="store_true", help="a short chain (a few hundred steps)")
+    d.add_argument("--seed", type=_nonneg_int, default=0, help="random seed (default 0)")
+
+    s = sub.add_parser("simulate", help="write simulated astrometry.csv, photometry.csv and truth.json")
+    s.add_argument("--out", required=True, help="output directory")
+    s.add_argument("--L", type=_nonneg_int, default=10, help="maximum degree (default 10)")
+    s.add_argument("--radius", type=_positive_float, default=0.2, help="spot radius in R_star (default 0.2)")
+    s.add_argument("--lat-deg", type=float, default=35.0, help="spot latitude, degrees (default 35)")
+    s.add_argument("--lon-deg", type=float, default=0.0, help="spot longitude, degrees (default 0)")
+    s.add_argument("--contrast", type=float, default=0.7, help="fractional intensity deficit (default 0.7)")
+    s.add_argument("--beta-deg", type=float, default=52.0, help="sub-observer latitude, degrees (default 52)")
+    s.add_argument("--n-epochs", type=_positive_int, default=100, help="number of epochs (default 100)")
+    s.add_argument("--n-rotations", type=_positive_float, default=3.0, help="time span in periods (default 3)")
+    s.add_argument("--period", type=_positive_float, default=1.0, help="rotation period (default 1)")
+    s.add_argument("--snr", type=_positive_float, default=50.0, help="SNR = |signal|_2 / sigma per channel "
+                   "(default 50)")
+    s.add_argument("--seed", type=_nonneg_int, default=0, help="random seed (default 0)")
+
+    f = sub.add_parser("fit", help="sample inclination and hyperparameters; write posterior.nc and a report")
+    f.add_argument("astrometry", help="astrometry CSV (time, x, y, sigma or sigma_x, sigma_y)")
+    f.add_argument("--photometry", help="photometry CSV (time, flux, sigma)")
+    f.add_argument("--L", type=_nonneg_int, required=True, help="maximum degree")
+    f.add_argument("--period", type=_positive_float, required=True, help="rotation period (units of time)")
+    f.add_argument("--t0", type=float, default=0.0, help="reference epoch (default 0)")
+    f.add_argument("--out", required=True, help="output directory")
+    f.add_argument("--nwalkers", type=_positive_int, default=32, help="emcee walkers (default 32)")
+    f.add_argument("--nsteps", type=_positive_int, default=2000, help="steps per walker (default 2000)")
+    f.add_argument("--seed", type=_nonneg_int, default=0, help="random seed (default 0)")
+    f.add_argument("--angular-radius", type=_positive_float, default=None,
+                   help="angular stellar radius in the unit of the astrometry file (e.g. uas); "
+                   "default: the file is in stellar radii")
+    f.add_argument("--truth", default=None, help="truth.json of a simulation, shown in the report")
+    f.add_argument("--resume", action="store_true", help=f"continue an interrupted run from OUT/{CHAIN_FILE}")
+
+    r = sub.add_parser("report", help="re-render DIR/report.html from DIR/posterior.nc")
+    r.add_argument("dir", help="directory holding posterior.nc")
+    return ap
+
+
+_COMMANDS = {"demo": _cmd_demo, "simulate": _cmd_simulate, "fit": _cmd_fit, "report": _cmd_report}
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the command line; returns the exit status (0 success, 2 bad input)."""
+    args_list = list(sys.argv[1:] if argv is None else argv)
+    parser = _parser()
+    try:
+        args = parser.parse_args(args_list)
+    except SystemExit as exc:  # --help, --version, or a usage error already printed by argparse
+        return exc.code if isinstance(exc.code, int) else 2
+    command = shlex.join([PROG, *args_list])
+    _use_agg()
+    try:
+        with single_threaded_blas():
+            return _COMMANDS[args.command](args, command)
+    except FileNotFoundError as exc:
+        _note(f"error: no such file: {exc.filename or exc}")
+    except DataFileError as exc:
+        _note(f"error: {exc}")
+    except (ValueError, OSError, ImportError) as exc:
+        _note(f"error: {exc}")
+    return 2
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

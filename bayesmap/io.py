@@ -1,0 +1,331 @@
+"""Reading and writing data files: astrometric and photometric time series.
+
+Formats
+-------
+* **CSV** (any suffix but ``.ecsv``): a header line naming the columns, then one row per
+  epoch.  Fields are separated by commas (or by whitespace if the header has no comma).
+  Blank lines and lines whose first non-blank character is ``#`` are ignored.  Column
+  names are case-insensitive; extra columns are ignored.
+* **ECSV** (suffix ``.ecsv``): read and written with astropy, which is optional
+  (``pip install astropy``).
+
+Columns
+-------
+* astrometry: ``time, x, y, sigma`` — or ``sigma_x, sigma_y`` instead of ``sigma``;
+* photometry: ``time, flux, sigma``.
+
+Units
+-----
+Astrometry is in stellar radii (first moments, ``shared/CONVENTIONS.md``) unless an
+``angular_radius`` is given: then the positions and their errors are in the same angular
+unit as ``angular_radius`` (µas, mas, ...) and are divided by it,
+``x_star = x / angular_radius``.  Flux is in units of the unspotted star's flux.
+
+Errors
+------
+A malformed file — missing column, non-numeric, empty or non-finite cell, ragged row, no
+data, ``sigma <= 0`` — raises :class:`DataFileError` whose message names the file, the
+line (1-based) and the column.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import NDArray
+
+from bayesmap.data import AstrometricData, PhotometricData
+
+FloatArray = NDArray[np.float64]
+PathLike = str | os.PathLike[str]
+
+__all__ = ["DataFileError", "read_astrometry", "read_photometry", "write_astrometry", "write_photometry"]
+
+ASTROMETRY_COLUMNS = ("time", "x", "y", "sigma")
+PHOTOMETRY_COLUMNS = ("time", "flux", "sigma")
+
+
+class DataFileError(ValueError):
+    """A data file that cannot be read; the message names the file, the line and the column.
+
+    Attributes
+    ----------
+    path : str
+    line : int or None   1-based line number
+    column : str or None
+    """
+
+    def __init__(self, path: PathLike, line: int | None, column: str | None, message: str) -> None:
+        self.path = os.fspath(path)
+        self.line = line
+        self.column = column
+        where = self.path
+        if line is not None:
+            where += f", line {line}"
+        if column is not None:
+            where += f", column {column!r}"
+        super().__init__(f"{where}: {message}")
+
+
+@dataclass(frozen=True)
+class _Table:
+    path: str
+    header_line: int
+    columns: dict[str, FloatArray]
+    lines: NDArray[np.int64]  # physical line of each row
+
+
+# ------------------------------------------------------------------------------ parsing
+def _split(line: str, comma: bool) -> list[str]:
+    return [f.strip() for f in line.split(",")] if comma else line.split()
+
+
+def _read_csv(path: PathLike) -> tuple[int, list[str], list[tuple[int, list[str]]], bool]:
+    p = os.fspath(path)
+    with open(p, encoding="utf-8-sig") as fh:
+        raw = fh.read().splitlines()
+    header: list[str] | None = None
+    header_line = 0
+    rows: list[tuple[int, list[str]]] = []
+    comma = True
+    for num, text in enumerate(raw, start=1):
+        s = text.strip()
+        if not s or s.startswith("#"):
+            continue
+        if header is None:
+            comma = "," in s
+            header = [h.lower() for h in _split(s, comma)]
+            header_line = num
+        else:
+            rows.append((num, _split(s, comma)))
+    if header is None:
+        raise DataFileError(p, max(len(raw), 1), None,
+                            "empty file: expected a header line naming the columns, then one row per epoch")
+    return header_line, header, rows, comma
+
+
+def _parse(path: PathLike, required: Sequence[str], optional: Sequence[str] = ()) -> _Table:
+    p = os.fspath(path)
+    header_line, header, rows, comma = _read_csv(p)
+    seen: set[str] = set()
+    for name in header:
+        if name in seen:
+            raise DataFileError(p, header_line, name, "duplicate column name in the header")
+        if name == "":
+            raise DataFileError(p, header_line, f"#{len(seen) + 1}", "empty column name in the header")
+        seen.add(name)
+    for name in required:
+        if name not in header:
+            raise DataFileError(p, header_line, name,
+                                f"missing column; expected columns {', '.join(required)}; got {', '.join(header)}")
+    if not rows:
+        raise DataFileError(p, header_line + 1, None, "no data rows after the header")
+    wanted = [n for n in (*required, *optional) if n in header]
+    idx = {n: header.index(n) for n in wanted}
+    out = {n: np.empty(len(rows)) for n in wanted}
+    lines = np.empty(len(rows), dtype=np.int64)
+    sep = "comma-separated" if comma else "whitespace-separated"
+    for r, (num, fields) in enumerate(rows):
+        lines[r] = num
+        if len(fields) != len(header):
+            col = header[len(fields)] if len(fields) < len(header) else f"extra field {len(header) + 1}"
+            raise DataFileError(p, num, col, f"ragged row: expected {len(header)} {sep} fields "
+                                f"({', '.join(header)}); got {len(fields)}")
+        for n in wanted:
+            cell = fields[idx[n]]
+            if cell == "":
+                raise DataFileError(p, num, n, "empty cell; expected a number")
+            try:
+                out[n][r] = float(cell)
+            except ValueError:
+                raise DataFileError(p, num, n, f"expected a number; got {cell!r}") from None
+    return _Table(p, header_line, out, lines)
+
+
+def _check_values(tab: _Table, positive: Sequence[str]) -> None:
+    for name, arr in tab.columns.items():
+        bad = np.flatnonzero(~np.isfinite(arr))
+        if bad.size:
+            raise DataFileError(tab.path, int(tab.lines[bad[0]]), name,
+                                f"expected a finite number; got {arr[bad[0]]!r}"
+                                + (f" ({bad.size} such rows)" if bad.size > 1 else ""))
+    for name in positive:
+        if name in tab.columns:
+            arr = tab.columns[name]
+            bad = np.flatnonzero(arr <= 0)
+            if bad.size:
+                raise DataFileError(tab.path, int(tab.lines[bad[0]]), name,
+                                    f"expected sigma > 0; got {arr[bad[0]]!r}")
+
+
+def _read_ecsv(path: PathLike, required: Sequence[str], optional: Sequence[str]) -> _Table:
+    p = os.fspath(path)
+    table_cls = _astropy_table("reading")
+    try:
+        t = table_cls.read(p, format="ascii.ecsv")
+    except (ValueError, TypeError, KeyError, OSError) as exc:  # astropy's parse errors
+        raise DataFileError(p, None, None, f"cannot read as ECSV: {exc}") from None
+    names = {c.lower(): c for c in t.colnames}
+    with open(p, encoding="utf-8-sig") as fh:
+        raw = fh.read().splitlines()
+    content = [i + 1 for i, s in enumerate(raw) if s.strip() and not s.strip().startswith("#")]
+    header_line = content[0] if content else 1
+    for name in required:
+        if name not in names:
+            raise DataFileError(p, header_line, name, f"missing column; expected columns {', '.join(required)}; "
+                                f"got {', '.join(t.colnames)}")
+    if len(t) == 0:
+        raise DataFileError(p, header_line + 1, None, "no data rows after the header")
+    cols: dict[str, FloatArray] = {}
+    lines = np.asarray(content[1:1 + len(t)] if len(content) > len(t) else np.arange(len(t)) + header_line + 1,
+                       dtype=np.int64)
+    for name in (*required, *optional):
+        if name not in names:
+            continue
+        col = t[names[name]]
+        try:
+            vals = np.ma.filled(np.ma.asarray(col, dtype=float), np.nan)
+        except (TypeError, ValueError):
+            raise DataFileError(p, header_line, name, f"expected a numeric column; got dtype {col.dtype}") from None
+        cols[name] = np.asarray(vals, dtype=float)
+    return _Table(p, header_line, cols, lines)
+
+
+def _astropy_table(action: str) -> type:
+    try:
+        from astropy.table import Table
+    except ImportError:
+        raise ImportError(f"{action} ECSV files needs astropy, which is not installed: "
+                          "pip install astropy (or use CSV)") from None
+    return Table
+
+
+def _is_ecsv(path: PathLike) -> bool:
+    return Path(os.fspath(path)).suffix.lower() == ".ecsv"
+
+
+def _load(path: PathLike, required: Sequence[str], optional: Sequence[str], positive: Sequence[str]) -> _Table:
+    tab = _read_ecsv(path, required, optional) if _is_ecsv(path) else _parse(path, required, optional)
+    _check_values(tab, positive)
+    return tab
+
+
+def _scale(angular_radius: float | None) -> float:
+    if angular_radius is None:
+        return 1.0
+    try:
+        r = float(angular_radius)
+    except (TypeError, ValueError):
+        raise ValueError(f"expected angular_radius to be a positive number; got {angular_radius!r}") from None
+    if not np.isfinite(r) or r <= 0:
+        raise ValueError(f"expected angular_radius to be a finite number > 0; got {r}")
+    return r
+
+
+# ------------------------------------------------------------------------------ public
+def read_astrometry(path: PathLike, *, angular_radius: float | None = None) -> AstrometricData:
+    """Read astrometric first moments from a CSV (or ECSV) file.
+
+    Parameters
+    ----------
+    path : path
+        Columns ``time, x, y, sigma`` or ``time, x, y, sigma_x, sigma_y``.
+    angular_radius : float, optional
+        Angular stellar radius in the unit of the file's x, y and sigma (e.g. µas).
+        Without it the file is taken to be in stellar radii.
+
+    Returns
+    -------
+    AstrometricData
+        In stellar radii: ``x / angular_radius`` etc.
+
+    Raises
+    ------
+    DataFileError
+        Malformed file (the message names the file, line and column).
+    FileNotFoundError
+        No such file.
+    ValueError
+        ``angular_radius`` not a positive number.
+    ImportError
+        An ``.ecsv`` file without astropy installed.
+    """
+    scale = _scale(angular_radius)
+    p = os.fspath(path)
+    probe = _read_ecsv if _is_ecsv(p) else _parse
+    head = probe(p, ("time", "x", "y"), ("sigma", "sigma_x", "sigma_y"))
+    have = head.columns
+    if "sigma_x" in have or "sigma_y" in have:
+        for name in ("sigma_x", "sigma_y"):
+            if name not in have:
+                raise DataFileError(p, head.header_line, name,
+                                    "missing column; sigma_x and sigma_y must be given together")
+        sx, sy = "sigma_x", "sigma_y"
+    elif "sigma" in have:
+        sx = sy = "sigma"
+    else:
+        raise DataFileError(p, head.header_line, "sigma",
+                            "missing column; expected columns time, x, y and sigma (or sigma_x, sigma_y)")
+    used = {k: have[k] for k in ("time", "x", "y", sx, sy)}
+    tab = _Table(p, head.header_line, used, head.lines)
+    _check_values(tab, (sx, sy))
+    c = tab.columns
+    return AstrometricData(c["time"], c["x"] / scale, c["y"] / scale, c[sx] / scale, sigma_y=c[sy] / scale)
+
+
+def read_photometry(path: PathLike) -> PhotometricData:
+    """Read a light curve with columns ``time, flux, sigma`` from a CSV (or ECSV) file.
+
+    Raises :class:`DataFileError` for a malformed file (naming file, line and column),
+    ``FileNotFoundError`` for a missing one.
+    """
+    tab = _load(path, PHOTOMETRY_COLUMNS, (), ("sigma",))
+    c = tab.columns
+    return PhotometricData(c["time"], c["flux"], c["sigma"])
+
+
+def _write(path: PathLike, names: Sequence[str], cols: Sequence[FloatArray], comments: Sequence[str]) -> Path:
+    p = Path(os.fspath(path))
+    if _is_ecsv(p):
+        table_cls = _astropy_table("writing")
+        t = table_cls([np.asarray(c) for c in cols], names=list(names))
+        t.meta["comments"] = list(comments)
+        t.write(p, format="ascii.ecsv", overwrite=True)
+        return p
+    data = np.column_stack([np.asarray(c, dtype=float) for c in cols])
+    with open(p, "w", encoding="utf-8", newline="\n") as fh:
+        fh.writelines(f"# {c}\n" for c in comments)
+        fh.write(",".join(names) + "\n")
+        fh.writelines(",".join(repr(float(v)) for v in row) + "\n" for row in data)
+    return p
+
+
+def write_astrometry(path: PathLike, data: AstrometricData, *, angular_radius: float | None = None) -> Path:
+    """Write astrometry as CSV (or ECSV for a ``.ecsv`` suffix); exact round trip.
+
+    Writes ``time, x, y, sigma`` when the x and y errors agree, else ``sigma_x, sigma_y``.
+    With ``angular_radius`` the values are written in that angular unit (``x * angular_radius``).
+    """
+    if not isinstance(data, AstrometricData):
+        raise TypeError(f"expected AstrometricData; got {type(data).__name__}")
+    s = _scale(angular_radius)
+    unit = "stellar radii" if angular_radius is None else f"angular units with stellar radius {s!r}"
+    comments = [f"bayesmap astrometry: first moments X, Y and their errors in {unit}"]
+    if np.array_equal(data.sigma, data.sigma_y):
+        names, cols = ("time", "x", "y", "sigma"), (data.times, data.x * s, data.y * s, data.sigma * s)
+    else:
+        names = ("time", "x", "y", "sigma_x", "sigma_y")
+        cols = (data.times, data.x * s, data.y * s, data.sigma * s, data.sigma_y * s)
+    return _write(path, names, cols, comments)
+
+
+def write_photometry(path: PathLike, data: PhotometricData) -> Path:
+    """Write a light curve as CSV (or ECSV for a ``.ecsv`` suffix); exact round trip."""
+    if not isinstance(data, PhotometricData):
+        raise TypeError(f"expected PhotometricData; got {type(data).__name__}")
+    comments = ["bayesmap photometry: flux in units of the unspotted star"]
+    return _write(path, PHOTOMETRY_COLUMNS, (data.times, data.flux, data.sigma), comments)

@@ -1,0 +1,443 @@
+r"""Figures: surface maps, posterior maps, data fits, evidence curves, corner plots.
+
+Every function returns the matplotlib ``Figure`` it drew on; single-panel functions
+accept ``ax=`` to draw into an existing axes.  matplotlib is imported inside each
+function, never at module import, so ``import bayesmap`` stays light.
+
+Geometry (``shared/CONVENTIONS.md``).  The orthographic view shows the disc as seen by
+the observer on +x: sky pixel (X, Y) inside the unit disc is the sky direction
+:math:`\mathbf v = (\sqrt{1-X^2-Y^2}, X, Y)`, the body direction is
+:math:`\mathbf n = R^{-1}\mathbf v` with :math:`R = R_y(\beta)R_z(\phi)`, and the image
+shows :math:`I(\mathbf n)` with sky X to the right and sky Y up.  Mollweide maps show
+longitude increasing to the right, which is the observer's left-to-right on the near
+side at phase 0.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from bayesmap import _validate
+from bayesmap.forward import complex_sensitivity, projected_design
+from bayesmap.harmonics import evaluate, evaluate_grid, lat_lon_grid
+from bayesmap.linear import SurfaceModel, evidence_curve
+
+if TYPE_CHECKING:
+    from matplotlib.axes import Axes
+    from matplotlib.figure import Figure
+
+    from bayesmap.sampling import SampleResult
+    from bayesmap.summaries import MapPosterior
+
+FloatArray = NDArray[np.float64]
+
+__all__ = [
+    "plot_corner",
+    "plot_data_fit",
+    "plot_evidence",
+    "plot_grid",
+    "plot_map",
+    "plot_map_posterior",
+    "plot_sensitivity",
+    "sky_to_body",
+]
+
+_UNITS = {"x": r"$X$ [$R_*$]", "y": r"$Y$ [$R_*$]", "flux": r"flux $F$"}
+
+
+# ---------------------------------------------------------------------------- geometry
+def _rot_y(b: float) -> FloatArray:
+    c, s = np.cos(b), np.sin(b)
+    return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
+
+
+def _rot_z(p: float) -> FloatArray:
+    c, s = np.cos(p), np.sin(p)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def _rotation(beta: float, phase: float) -> FloatArray:
+    """Active rotation R = R_y(β) R_z(φ), body → sky."""
+    return _rot_y(beta) @ _rot_z(phase)
+
+
+def sky_to_body(X: ArrayLike, Y: ArrayLike, beta: float, phase: float) -> tuple[FloatArray, FloatArray]:
+    """Body latitude and longitude (radians) of the visible point at sky position (X, Y).
+
+    ``X``, ``Y`` in stellar radii with ``X² + Y² <= 1``; ``beta`` the sub-observer
+    latitude and ``phase`` = ω(t − t0), both radians.
+    """
+    Xa = _validate.real_array(X, "X")
+    Ya = _validate.real_array(Y, "Y")
+    Xa, Ya = np.broadcast_arrays(Xa, Ya)
+    r2 = Xa**2 + Ya**2
+    if np.any(r2 > 1.0 + 1e-12):
+        raise ValueError(f"expected sky points inside the unit disc; got max X²+Y² = {float(np.max(r2))}")
+    v = np.stack([np.sqrt(np.clip(1.0 - r2, 0.0, None)), Xa, Ya], axis=-1)
+    R = _rotation(_validate.finite_scalar(beta, "beta"), _validate.finite_scalar(phase, "phase"))
+    n = v @ R  # rows: R^T v = R^{-1} v
+    lat = np.arcsin(np.clip(n[..., 2], -1.0, 1.0))
+    lon = np.arctan2(n[..., 1], n[..., 0])
+    return lat, lon
+
+
+def _body_to_sky(n: FloatArray, beta: float, phase: float) -> FloatArray:
+    return n @ _rotation(beta, phase).T
+
+
+# ---------------------------------------------------------------------------- helpers
+def _new_axes(ax: Axes | None, *, projection: str | None = None,
+              figsize: tuple[float, float] = (7.0, 4.2)) -> tuple[Figure, Axes]:
+    import matplotlib.pyplot as plt
+
+    if ax is not None:
+        return ax.figure, ax
+    fig = plt.figure(figsize=figsize, layout="constrained")
+    return fig, fig.add_subplot(projection=projection)
+
+
+def _edges(centres: FloatArray, lo: float, hi: float) -> FloatArray:
+    c = np.asarray(centres, dtype=float)
+    if c.size == 1:
+        return np.array([lo, hi])
+    mid = 0.5 * (c[1:] + c[:-1])
+    return np.clip(np.concatenate([[c[0] - (mid[0] - c[0])], mid, [c[-1] + (c[-1] - mid[-1])]]), lo, hi)
+
+
+def _cmap(name: Any, bad: str = "white") -> Any:
+    import matplotlib
+
+    cm = matplotlib.colormaps[name] if isinstance(name, str) else name
+    return cm.with_extremes(bad=bad)
+
+
+def _mollweide(ax: Axes | None, values: FloatArray, lat: FloatArray, lon: FloatArray, *, cmap: Any,
+               vmin: float | None, vmax: float | None, title: str | None, colorbar: bool,
+               label: str | None) -> Figure:
+    fig, ax = _new_axes(ax, projection="mollweide")
+    v = np.asarray(values, dtype=float)
+    if v.shape != (lat.size, lon.size):
+        raise ValueError(f"expected values of shape (nlat, nlon) = ({lat.size}, {lon.size}); got {v.shape}")
+    mesh = ax.pcolormesh(_edges(lon, -np.pi, np.pi), _edges(lat, -np.pi / 2, np.pi / 2),
+                         np.ma.masked_invalid(v), cmap=_cmap(cmap), vmin=vmin, vmax=vmax,
+                         shading="flat", rasterized=True)
+    import matplotlib.patheffects as pe
+
+    ax.grid(True, color="0.6", lw=0.4, alpha=0.6)
+    ax.tick_params(axis="x", labelsize=7)
+    ax.tick_params(axis="y", labelsize=7)
+    for lbl in ax.get_xticklabels():  # longitude labels sit on the map: outline them for contrast
+        lbl.set_path_effects([pe.withStroke(linewidth=2, foreground="white")])
+    if title is not None:
+        ax.set_title(title)
+    if colorbar:
+        cb = fig.colorbar(mesh, ax=ax, orientation="horizontal", shrink=0.6, pad=0.06, aspect=30)
+        if label:
+            cb.set_label(label)
+    return fig
+
+
+def _check_coeffs(coeffs: ArrayLike) -> FloatArray:
+    c = _validate.real_array(coeffs, "coeffs", ndim=1)
+    L = round(float(np.sqrt(c.size))) - 1
+    if c.size == 0 or (L + 1) ** 2 != c.size:
+        raise ValueError(f"expected coeffs of length (L+1)**2; got {c.size}")
+    return c
+
+
+# ---------------------------------------------------------------------------- maps
+def plot_map(coeffs: ArrayLike, *, kind: str = "mollweide", beta: float = 0.0, phase: float = 0.0,
+             ax: Axes | None = None, cmap: Any = "inferno", vmin: float | None = None,
+             vmax: float | None = None, title: str | None = None, colorbar: bool = True, nlat: int = 90,
+             nlon: int = 180) -> Figure:
+    """Draw a surface map.
+
+    Parameters
+    ----------
+    coeffs : array_like, shape ((L+1)**2,)
+        Real coefficients.
+    kind : {"mollweide", "orthographic"}
+        A latitude/longitude map, or the disc seen by the observer at sub-observer
+        latitude ``beta`` and rotational phase ``phase`` = ω(t − t0) (radians); sky X
+        to the right, sky Y up, with the equator (dashed), the prime meridian (dotted)
+        and the north pole (+) where visible.
+    nlat, nlon : int
+        Grid resolution (the orthographic image is ``nlon`` × ``nlon`` pixels).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+
+    Raises
+    ------
+    ValueError
+        Unknown ``kind`` or coefficients of the wrong length.
+    """
+    c = _check_coeffs(coeffs)
+    if kind == "mollweide":
+        lat, lon = lat_lon_grid(nlat, nlon)
+        return _mollweide(ax, evaluate_grid(c, lat, lon), lat, lon, cmap=cmap, vmin=vmin, vmax=vmax,
+                          title=title, colorbar=colorbar, label="intensity")
+    if kind != "orthographic":
+        raise ValueError(f"expected kind 'mollweide' or 'orthographic'; got {kind!r}")
+    b = float(_validate.latitude_of_sub_observer(beta))
+    ph = _validate.finite_scalar(phase, "phase")
+    npix = _validate.degree(nlon, "nlon")
+    if npix < 2:
+        raise ValueError(f"expected nlon >= 2; got {npix}")
+    s = (np.arange(npix) + 0.5) / npix * 2.0 - 1.0
+    X, Y = np.meshgrid(s, s)  # rows: Y upward with origin="lower"
+    inside = X**2 + Y**2 <= 1.0
+    img = np.full(X.shape, np.nan)
+    lat, lon = sky_to_body(X[inside], Y[inside], b, ph)
+    img[inside] = evaluate(c, lat, lon)
+    fig, ax = _new_axes(ax, figsize=(4.6, 4.2))
+    im = ax.imshow(np.ma.masked_invalid(img), origin="lower", extent=(-1, 1, -1, 1), cmap=_cmap(cmap),
+                   vmin=vmin, vmax=vmax, interpolation="nearest")
+    t = np.linspace(0, 2 * np.pi, 361)
+    ax.plot(np.cos(t), np.sin(t), color="0.3", lw=1.0)
+    for n, style in ((np.stack([np.cos(t), np.sin(t), 0 * t], 1), "--"),  # equator
+                     (np.stack([np.cos(t / 2 - np.pi / 2), 0 * t, np.sin(t / 2 - np.pi / 2)], 1), ":")):
+        v = _body_to_sky(n, b, ph)
+        vis = np.where(v[:, 0] >= 0, 1.0, np.nan)
+        ax.plot(v[:, 1] * vis, v[:, 2] * vis, style, color="0.75", lw=0.8)
+    pole = _body_to_sky(np.array([0.0, 0.0, 1.0]), b, ph)
+    if pole[0] > 0:
+        ax.plot(pole[1], pole[2], "+", color="c", ms=9, mew=1.5)
+    ax.set_xlim(-1.05, 1.05)
+    ax.set_ylim(-1.05, 1.05)
+    ax.set_aspect("equal")
+    ax.set_xlabel(r"sky $X$ [$R_*$]")
+    ax.set_ylabel(r"sky $Y$ [$R_*$]")
+    ax.set_title(title if title is not None
+                 else rf"$\beta$ = {np.degrees(b):.0f}°, phase = {np.degrees(ph) % 360:.0f}°")
+    if colorbar:
+        fig.colorbar(im, ax=ax, shrink=0.8, label="intensity")
+    return fig
+
+
+def plot_grid(values: ArrayLike, lat: ArrayLike, lon: ArrayLike, *, ax: Axes | None = None,
+              cmap: Any = "inferno", vmin: float | None = None, vmax: float | None = None,
+              title: str | None = None, colorbar: bool = True, label: str | None = None) -> Figure:
+    """Mollweide image of a precomputed grid ``values`` of shape (nlat, nlon).
+
+    ``lat`` (nlat,) and ``lon`` (nlon,) are the cell centres in radians, e.g. from
+    :func:`bayesmap.lat_lon_grid`.  Raises ``ValueError`` on mismatched shapes.
+    """
+    la = _validate.real_array(lat, "lat", ndim=1)
+    lo = _validate.real_array(lon, "lon", ndim=1)
+    v = _validate.real_array(values, "values", ndim=2, allow_nan=True)
+    return _mollweide(ax, v, la, lo, cmap=cmap, vmin=vmin, vmax=vmax, title=title, colorbar=colorbar,
+                      label=label)
+
+
+def _wrap_deg(x: float) -> float:
+    return float((x + 180.0) % 360.0 - 180.0)
+
+
+def _darkest_point(values: FloatArray, lat: FloatArray, lon: FloatArray) -> tuple[float, float]:
+    i, j = np.unravel_index(int(np.nanargmin(values)), values.shape)
+    return float(lat[i]), float(lon[j])
+
+
+def plot_map_posterior(map_post: MapPosterior, *, truth: ArrayLike | None = None,
+                       cmap: Any = "inferno") -> Figure:
+    """Truth (if given), posterior-mean and posterior-std maps of a :class:`~bayesmap.MapPosterior`.
+
+    The posterior median of the darkest point (the spot) is marked with a cyan +, and the
+    darkest point of the truth with a white ×.  Truth and mean share one colour scale.
+    """
+    import matplotlib.pyplot as plt
+
+    lat, lon = np.asarray(map_post.lat), np.asarray(map_post.lon)
+    truth_map = None
+    if truth is not None:
+        truth_map = evaluate_grid(_check_coeffs(truth), lat, lon)
+    npanel = 3 if truth_map is not None else 2
+    fig = plt.figure(figsize=(5.2 * npanel, 3.6), layout="constrained")
+    axes = [fig.add_subplot(1, npanel, k + 1, projection="mollweide") for k in range(npanel)]
+    stack = [map_post.mean_map] + ([truth_map] if truth_map is not None else [])
+    vmin = float(min(np.nanmin(s) for s in stack))
+    vmax = float(max(np.nanmax(s) for s in stack))
+    k = 0
+    if truth_map is not None:
+        _mollweide(axes[0], truth_map, lat, lon, cmap=cmap, vmin=vmin, vmax=vmax, title="truth",
+                   colorbar=True, label="intensity")
+        tla, tlo = _darkest_point(truth_map, lat, lon)
+        axes[0].plot(tlo, tla, "x", color="w", ms=8, mew=1.5)
+        k = 1
+    _mollweide(axes[k], map_post.mean_map, lat, lon, cmap=cmap, vmin=vmin, vmax=vmax,
+               title="posterior mean", colorbar=True, label="intensity")
+    _mollweide(axes[k + 1], map_post.std_map, lat, lon, cmap="viridis", vmin=0.0, vmax=None,
+               title="posterior std (uncertainty)", colorbar=True, label="std of intensity")
+    iv = map_post.interval()
+    mla = np.radians(iv["spot_lat_deg"][0])
+    mlo = np.radians(_wrap_deg(iv["spot_lon_deg"][0]))
+    for a in axes[k:]:
+        a.plot(mlo, mla, "+", color="c", ms=11, mew=2, label="median darkest point")
+        if truth_map is not None:
+            a.plot(tlo, tla, "x", color="w", ms=8, mew=1.5, label="true darkest point")
+    return fig
+
+
+# ---------------------------------------------------------------------------- data
+def _draws_and_betas(result: SampleResult, map_post: MapPosterior | None, n_draws: int,
+                     seed: int) -> tuple[FloatArray, FloatArray]:
+    if map_post is None:
+        map_post = result.map_posterior(n_samples=n_draws, seed=seed)
+    draws = np.asarray(map_post.draws)
+    betas = np.asarray(map_post.params)[:, 0]
+    if draws.shape[0] > n_draws:
+        idx = np.sort(np.random.default_rng(seed).choice(draws.shape[0], n_draws, replace=False))
+        draws, betas = draws[idx], betas[idx]
+    return draws, betas
+
+
+def _predict(L: int, betas: FloatArray, draws: FloatArray, times: FloatArray, projection: FloatArray,
+             period: float, t0: float) -> FloatArray:
+    A = projected_design(L, betas, times, projection, period, t0)  # (K, N, n)
+    return np.einsum("ktn,kn->kt", A, draws)
+
+
+def plot_data_fit(result: SampleResult, *, map_post: MapPosterior | None = None, n_draws: int = 100,
+                  seed: int = 0) -> Figure:
+    """Data and posterior-predictive median and 90% band, one panel per channel, folded on the period.
+
+    Predictions use one exact coefficient draw per posterior sample, each with its own β
+    (``map_post.draws`` and ``map_post.params`` if given, else
+    ``result.map_posterior(n_samples=n_draws)``).  A channel whose projection changes from
+    epoch to epoch (e.g. along-scan astrometry) is predicted at its data times only.
+    The legend gives χ²/N of the median prediction.
+    """
+    import matplotlib.pyplot as plt
+
+    n_draws = _validate.degree(n_draws, "n_draws")
+    if n_draws < 1:
+        raise ValueError(f"expected n_draws >= 1; got {n_draws}")
+    model = result.model
+    draws, betas = _draws_and_betas(result, map_post, n_draws, seed)
+    P, t0, L = model.period, model.t0, model.L
+    chans = model.channels
+    fig, axes = plt.subplots(len(chans), 1, figsize=(9.0, 2.3 * len(chans) + 0.6), sharex=True,
+                             layout="constrained", squeeze=False)
+    for ax, ch in zip(axes[:, 0], chans):
+        phase = ((ch.times - t0) / P) % 1.0
+        at_data = _predict(L, betas, draws, ch.times, ch.projection, P, t0)
+        med_data = np.median(at_data, axis=0)
+        chi2 = float(np.mean(((ch.values - med_data) / ch.sigma) ** 2))
+        if np.allclose(ch.projection, ch.projection[0]):
+            fine = np.linspace(0.0, 1.0, 301)
+            pred = _predict(L, betas, draws, t0 + P * fine, np.tile(ch.projection[0], (fine.size, 1)), P, t0)
+            xp = fine
+        else:
+            order = np.argsort(phase)
+            pred, xp = at_data[:, order], phase[order]
+        lo, med, hi = np.percentile(pred, [5, 50, 95], axis=0)
+        ax.errorbar(phase, ch.values, yerr=ch.sigma, fmt="o", ms=3, color="0.25", ecolor="0.6", elinewidth=0.8,
+                    label="data", zorder=1)
+        ax.fill_between(xp, lo, hi, color="C1", alpha=0.35, lw=0, label="90% band", zorder=2)
+        ax.plot(xp, med, color="C1", lw=1.6, label=f"median (χ²/N = {chi2:.2f})", zorder=3)
+        ax.set_ylabel(_UNITS.get(ch.name, ch.name))
+        ax.set_title(f"channel {ch.name!r} ({ch.size} epochs)", fontsize=10, loc="left")
+        ax.legend(fontsize=8, loc="best", ncols=3)
+    axes[-1, 0].set_xlabel(rf"rotational phase $((t - t_0)/P)$ mod 1   (P = {P:g}, $t_0$ = {t0:g})")
+    axes[-1, 0].set_xlim(0, 1)
+    return fig
+
+
+# ---------------------------------------------------------------------------- inclination
+def plot_evidence(model: SurfaceModel, betas: ArrayLike, lam: float, gamma: float, kappa: float, *,
+                  truth: float | None = None, ax: Axes | None = None) -> Figure:
+    r"""Log evidence and the paper's grid-MAP objective vs β, each relative to its maximum.
+
+    Both curves are on a log-likelihood scale: :math:`\log Z(\beta) - \max\log Z` and
+    :math:`-\tfrac12[\mathbf y^TC^{-1}\mathbf y - \min]` (the misfit without the Occam term).
+
+    Parameters
+    ----------
+    model : SurfaceModel
+    betas : array_like (K,)
+        Grid of sub-observer latitudes, radians.
+    lam, gamma, kappa : float
+        Fixed hyperparameters.
+    truth : float, optional
+        True β in radians, marked with a vertical line.
+    """
+    if not isinstance(model, SurfaceModel):
+        raise TypeError(f"expected a SurfaceModel; got {type(model).__name__}")
+    b = _validate.latitude_of_sub_observer(_validate.real_array(betas, "betas", ndim=1))
+    if b.size < 2:
+        raise ValueError(f"expected at least 2 betas in the grid; got {b.size}")
+    logz = evidence_curve(model, b, lam, gamma, kappa)
+    obj = -0.5 * np.asarray(model.misfit(b, lam, gamma, kappa))
+    fig, ax = _new_axes(ax, figsize=(6.5, 3.8))
+    deg = np.degrees(b)
+    dz, do = logz - np.max(logz), obj - np.max(obj)
+    ax.plot(deg, dz, color="C0", lw=1.8, label=r"log evidence $\log Z(\beta)$")
+    ax.plot(deg, do, color="C2", lw=1.4, ls="--", label=r"grid-MAP objective $-\frac{1}{2}y^TC^{-1}y$")
+    ax.plot(deg[np.argmax(dz)], 0.0, "o", color="C0", ms=5)
+    ax.plot(deg[np.argmax(do)], 0.0, "s", color="C2", ms=4, mfc="none")
+    if truth is not None:
+        ax.axvline(np.degrees(float(truth)), color="k", lw=1.0, ls=":", label=f"truth ({np.degrees(truth):.1f}°)")
+    lowest = float(min(np.min(dz), np.min(do)))
+    ax.set_ylim(max(lowest, -60.0) * 1.05 - 1.0, 0.05 * max(1.0, -max(lowest, -60.0)) + 0.5)
+    ax.set_xlabel(r"sub-observer latitude $\beta$ [deg]")
+    ax.set_ylabel(r"$\Delta$ log likelihood")
+    ax.set_title(rf"$\lambda$ = {lam:.3g}, $\gamma$ = {gamma:.3g}, $\kappa$ = {kappa:.3g}", fontsize=10)
+    ax.set_xlim(deg.min(), deg.max())
+    sec = ax.secondary_xaxis("top", functions=(lambda x: 90.0 - x, lambda x: 90.0 - x))
+    sec.set_xlabel(r"inclination $i = 90° - \beta$ [deg]")
+    ax.legend(fontsize=8, loc="lower left")
+    ax.grid(True, alpha=0.3)
+    return fig
+
+
+def plot_corner(result: SampleResult, *, truths: dict[str, float] | None = None) -> Figure:
+    """Corner plot of the free parameters (wraps :func:`bayesmap.corner_plot`); ``truths`` by name."""
+    from bayesmap.summaries import corner_plot
+
+    return corner_plot(result, truths=truths)
+
+
+# ---------------------------------------------------------------------------- sensitivity
+def plot_sensitivity(L: int, beta: float, *, channels: Sequence[str] = ("x", "y", "flux"),
+                     ax: Axes | Sequence[Axes] | None = None) -> Figure:
+    """Images of :math:`|B^h(\\beta)|` per channel (rows m = −L..L, columns the flat (l, m) index).
+
+    Zeros are masked (white): exact zeros and entries at rounding level
+    (``|B| <= 1e-12 max|B|``, e.g. the odd degrees l >= 3 of the flux).  ``ax`` is one axes per channel (a single axes for
+    one channel).  Raises ``ValueError`` for an unknown channel or a mismatched ``ax``.
+    """
+    import matplotlib.pyplot as plt
+
+    L = _validate.degree(L)
+    chans = tuple(channels)
+    if not chans:
+        raise ValueError("expected at least one channel; got none")
+    if ax is None:
+        fig, axs = plt.subplots(1, len(chans), figsize=(4.2 * len(chans) + 0.8, 3.4), squeeze=False,
+                                layout="constrained")
+        axes = list(axs[0])
+    else:
+        axes = [ax] if not isinstance(ax, (list, tuple, np.ndarray)) else list(np.ravel(ax))
+        if len(axes) != len(chans):
+            raise ValueError(f"expected {len(chans)} axes for channels {chans}; got {len(axes)}")
+        fig = axes[0].figure
+    n = (L + 1) ** 2
+    cm = _cmap("viridis")
+    for a, ch in zip(axes, chans):
+        B = np.abs(complex_sensitivity(L, beta, ch))
+        shown = np.ma.masked_less_equal(B, 1e-12 * float(B.max())) if B.max() > 0 else np.ma.masked_all(B.shape)
+        im = a.imshow(shown, origin="lower", aspect="auto", cmap=cm,
+                      extent=(-0.5, n - 0.5, -L - 0.5, L + 0.5), interpolation="nearest", vmin=0.0)
+        for l in range(1, L + 1):
+            a.axvline(l * l - 0.5, color="0.85", lw=0.5)
+        a.set_xlabel("coefficient index n = l² + l + m")
+        a.set_ylabel("row m")
+        a.set_title(rf"$|B^{{{ch}}}(\beta={np.degrees(float(beta)):.0f}°)|$")
+        fig.colorbar(im, ax=a, shrink=0.85)
+    return fig

@@ -14,7 +14,8 @@ and, the map being linear in the coefficients, the mean and standard-deviation m
 are :math:`Y\bar\mu` and :math:`\sqrt{\mathrm{diag}(Y\bar\Sigma Y^T)}` exactly — the
 inclination uncertainty is included, not conditioned on a point estimate.  One exact
 coefficient draw per retained sample gives the coefficient draws and derived
-quantities such as the position of the darkest point (the spot).
+quantities such as the position of the darkest point (the spot), searched over the
+latitudes that are ever visible at the draw's β (the hidden cap is prior-only).
 
 **On R-hat.** emcee's walkers are not independent chains: the stretch move couples
 them, so arviz's R-hat across walkers is not a convergence test.  bayesmap reports
@@ -83,11 +84,20 @@ class MapPosterior:
         return out
 
 
-def _darkest(draws: FloatArray, L: int, nlat: int = 45, nlon: int = 90) -> tuple[FloatArray, FloatArray]:
+def _darkest(draws: FloatArray, L: int, betas: FloatArray, nlat: int = 45,
+             nlon: int = 90) -> tuple[FloatArray, FloatArray]:
+    """Darkest point of each draw among the latitudes ever visible at its β.
+
+    A point at latitude φ comes into view at some phase iff φ > β − π/2.  The cap that
+    never faces the observer is constrained by the prior alone; its random dark patches
+    are not detections, so they are excluded.
+    """
     lat, lon = lat_lon_grid(nlat, nlon)
     Y = basis(L, lat[:, None], lon[None, :]).reshape(-1, (L + 1) ** 2)
-    idx = np.argmin(draws @ Y.T, axis=1)
     LA, LO = np.meshgrid(lat, lon, indexing="ij")
+    vals = draws @ Y.T
+    hidden = LA.ravel()[None, :] <= (np.asarray(betas)[:, None] - np.pi / 2)
+    idx = np.argmin(np.where(hidden, np.inf, vals), axis=1)
     return LA.ravel()[idx], LO.ravel()[idx]
 
 
@@ -118,7 +128,7 @@ def map_posterior(result: SampleResult, *, n_samples: int = 200, seed: int = 0, 
     Y = basis(model.L, lat[:, None], lon[None, :])  # (nlat, nlon, n)
     mean_map = Y @ mean
     var_map = np.einsum("ijn,nm,ijm->ij", Y, cov, Y, optimize=True)
-    slat, slon = _darkest(draws, model.L)
+    slat, slon = _darkest(draws, model.L, params[:, 0])
     return MapPosterior(lat, lon, mean_map, np.sqrt(np.clip(var_map, 0, None)), mean, cov, draws, params,
                         slat, slon)
 
@@ -172,7 +182,7 @@ def to_inference_data(result: SampleResult, *, thin: int | None = None, coeff_dr
                 post_cd = model.posterior(post["beta"][c, d], post["lam"][c, d], post["gamma"][c, d],
                                           post["kappa"][c, d])
                 draws[c, d] = post_cd.draw(rng, 1)[0]
-        slat, slon = _darkest(draws.reshape(-1, model.n_coeffs), model.L)
+        slat, slon = _darkest(draws.reshape(-1, model.n_coeffs), model.L, post["beta"].reshape(-1))
         post["coeffs"] = draws
         post["spot_lat_deg"] = np.degrees(slat).reshape(nchain, ndraw)
         post["spot_lon_deg"] = np.degrees(slon).reshape(nchain, ndraw)

@@ -160,7 +160,7 @@ def _cmd_demo(args: argparse.Namespace, command: str) -> int:
 
     t_start = time.perf_counter()
     L, radius, lat, beta_deg, n, snr = 10, 0.08, 35.0, 52.0, 100, 50.0
-    nwalkers, nsteps = (32, 400) if args.fast else (32, 2000)
+    nwalkers, nsteps = (32, 400) if args.fast else (32, 4000)
     print(f"{PROG} demo: the paper's main example: a {radius:.0%} R* spot (contrast 0.7) at latitude {lat:g}°, "
           f"beta = {beta_deg:g}° (inclination {90 - beta_deg:g}°), L = {L}, N = {n} epochs over 3 rotations, "
           f"joint astrometry + photometry at SNR = {snr:g} per channel")

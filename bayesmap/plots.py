@@ -165,6 +165,8 @@ def plot_map(coeffs: ArrayLike, *, kind: str = "mollweide", beta: float = 0.0, p
         latitude ``beta`` and rotational phase ``phase`` = ω(t − t0) (radians); sky X
         to the right, sky Y up, with the equator (dashed), the prime meridian (dotted)
         and the north pole (+) where visible.
+    ax : matplotlib Axes, optional
+        For ``kind="mollweide"`` an axes made with ``projection="mollweide"``.
     nlat, nlon : int
         Grid resolution (the orthographic image is ``nlon`` × ``nlon`` pixels).
 
@@ -248,8 +250,8 @@ def plot_map_posterior(map_post: MapPosterior, *, truth: ArrayLike | None = None
                        cmap: Any = "inferno") -> Figure:
     """Truth (if given), posterior-mean and posterior-std maps of a :class:`~bayesmap.MapPosterior`.
 
-    The posterior median of the darkest point (the spot) is marked with a cyan +, and the
-    darkest point of the truth with a white ×.  Truth and mean share one colour scale.
+    The posterior median of the darkest point (the spot) is marked with a cyan circle and
+    the darkest point of the truth with a white cross.  Truth and mean share one colour scale.
     """
     import matplotlib.pyplot as plt
 
@@ -258,7 +260,7 @@ def plot_map_posterior(map_post: MapPosterior, *, truth: ArrayLike | None = None
     if truth is not None:
         truth_map = evaluate_grid(_check_coeffs(truth), lat, lon)
     npanel = 3 if truth_map is not None else 2
-    fig = plt.figure(figsize=(5.2 * npanel, 3.6), layout="constrained")
+    fig = plt.figure(figsize=(5.2 * npanel, 4.1), layout="constrained")
     axes = [fig.add_subplot(1, npanel, k + 1, projection="mollweide") for k in range(npanel)]
     stack = [map_post.mean_map] + ([truth_map] if truth_map is not None else [])
     vmin = float(min(np.nanmin(s) for s in stack))
@@ -268,7 +270,7 @@ def plot_map_posterior(map_post: MapPosterior, *, truth: ArrayLike | None = None
         _mollweide(axes[0], truth_map, lat, lon, cmap=cmap, vmin=vmin, vmax=vmax, title="truth",
                    colorbar=True, label="intensity")
         tla, tlo = _darkest_point(truth_map, lat, lon)
-        axes[0].plot(tlo, tla, "x", color="w", ms=8, mew=1.5)
+        axes[0].plot(tlo, tla, "X", mfc="w", mec="k", ms=9, mew=0.8)
         k = 1
     _mollweide(axes[k], map_post.mean_map, lat, lon, cmap=cmap, vmin=vmin, vmax=vmax,
                title="posterior mean", colorbar=True, label="intensity")
@@ -278,9 +280,11 @@ def plot_map_posterior(map_post: MapPosterior, *, truth: ArrayLike | None = None
     mla = np.radians(iv["spot_lat_deg"][0])
     mlo = np.radians(_wrap_deg(iv["spot_lon_deg"][0]))
     for a in axes[k:]:
-        a.plot(mlo, mla, "+", color="c", ms=11, mew=2, label="median darkest point")
         if truth_map is not None:
-            a.plot(tlo, tla, "x", color="w", ms=8, mew=1.5, label="true darkest point")
+            a.plot(tlo, tla, "X", mfc="w", mec="k", ms=9, mew=0.8, label="true darkest point")
+        a.plot(mlo, mla, "o", mfc="none", mec="c", ms=12, mew=2, label="median darkest point (posterior draws)")
+    handles, labels = axes[-1].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="outside lower center", ncols=len(labels), fontsize=9, frameon=False)
     return fig
 
 

@@ -324,7 +324,9 @@ def sample(model: SurfaceModel, nwalkers: int = 32, nsteps: int = 2000, seed: in
     burn = nsteps // 4 if burn is None else _validate.degree(burn, "burn")
     if burn >= nsteps:
         raise ValueError(f"expected burn < nsteps={nsteps}; got {burn}")
-    tau_arr = emcee.autocorr.integrated_time(chain_free[burn:], tol=0, quiet=True)
+    with np.errstate(invalid="ignore", divide="ignore"):  # a walker-constant chain has no τ
+        tau_arr = np.asarray(emcee.autocorr.integrated_time(chain_free[burn:], tol=0, quiet=True))
+    tau_arr = np.where(np.isfinite(tau_arr), tau_arr, np.inf)
     tau = {name: float(t) for name, t in zip(free, tau_arr)}
     kept = nsteps - burn
     if kept < 50 * max(tau_arr):

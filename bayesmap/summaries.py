@@ -167,7 +167,8 @@ def to_inference_data(result: SampleResult, *, thin: int | None = None, coeff_dr
 
     model = result.model
     if thin is None:
-        thin = max(1, int(np.ceil(max(result.tau.values()) / 2))) if result.tau else 1
+        finite = [t for t in result.tau.values() if np.isfinite(t)]
+        thin = max(1, int(np.ceil(max(finite) / 2))) if finite else 1
         thin = max(thin, int(np.ceil((result.nsteps - result.burn) * result.nwalkers / 1000)))
     p = result.params(thin=thin)
     post: dict[str, FloatArray] = {k: np.swapaxes(v, 0, 1) for k, v in p.items()}  # (chain, draw)

@@ -17,15 +17,13 @@ FloatArray = NDArray[np.float64]
 
 def degree(L: Any, name: str = "L") -> int:
     """Return ``L`` as a non-negative int, or raise."""
-    if isinstance(L, bool) or not isinstance(L, numbers.Integral):
-        if isinstance(L, numbers.Real) and float(L).is_integer() and not isinstance(L, bool):
-            L = int(L)
-        else:
-            raise ValueError(f"expected {name} to be a non-negative integer; got {L!r}")
-    L = int(L)
-    if L < 0:
-        raise ValueError(f"expected {name} to be a non-negative integer; got {L}")
-    return L
+    ok = isinstance(L, numbers.Integral) or (isinstance(L, numbers.Real) and float(L).is_integer())
+    if isinstance(L, bool) or not ok:
+        raise ValueError(f"expected {name} to be a non-negative integer; got {L!r}")
+    value = int(float(L))
+    if value < 0:
+        raise ValueError(f"expected {name} to be a non-negative integer; got {value}")
+    return value
 
 
 def real_array(x: Any, name: str, *, ndim: int | None = None, allow_nan: bool = False) -> FloatArray:

@@ -222,9 +222,9 @@ def evaluate_grid(coeffs: ArrayLike, lat: ArrayLike, lon: ArrayLike) -> FloatArr
     cc = np.atleast_2d(c)
     # Per trig column, sum over degrees: (k, nlat, 2L+1)
     weighted = plm[None, :, pcol] * (scale * cc)[:, None, :]
-    per_trig = np.zeros((cc.shape[0], la.size, 2 * L + 1))
-    np.add.at(per_trig, (slice(None), slice(None), tcol), weighted)
-    out = per_trig @ _trig(L, lo).T  # (k, nlat, nlon)
+    onehot = np.zeros((tcol.size, 2 * L + 1))
+    onehot[np.arange(tcol.size), tcol] = 1.0
+    out = (weighted @ onehot) @ _trig(L, lo).T  # (k, nlat, nlon)
     return out if c.ndim == 2 else out[0]
 
 
@@ -258,7 +258,7 @@ def expand(func: Callable[[FloatArray, FloatArray], ArrayLike], L: int, *, overs
     nlon = 2 * nlat
     x, w = np.polynomial.legendre.leggauss(nlat)
     lat = np.arcsin(x)
-    lon = np.arange(nlon) * (2 * np.pi / nlon)
+    lon = np.arange(nlon, dtype=np.float64) * (2 * np.pi / nlon)
     LAT, LON = np.meshgrid(lat, lon, indexing="ij")
     vals = _validate.real_array(func(LAT, LON), "func(lat, lon)")
     if vals.shape != LAT.shape:

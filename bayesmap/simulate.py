@@ -17,8 +17,11 @@ and the addition theorem moves it to the spot's centre **n₀**:
 multiplies degree l by :math:`\exp(-l(l+1)s^2/2)`, the heat kernel on the sphere, i.e.
 a Gaussian blur of angular width ≈ s.  The l = 0 term is untouched, so the spot's
 integrated deficit, contrast × area, is preserved exactly; the blur spreads that
-deficit over a wider, shallower patch, so the central contrast drops and the edge
-widens by ≈ s.  With ``s = 0`` (the default) the expansion is the plain truncation.
+deficit over a wider, shallower patch and widens the edge by ≈ s.  For a spot that L
+resolves, the central contrast drops.  For a spot near the resolution limit the plain
+truncation rings (its minimum sits on a ring around the centre, e.g. L = 20, r = 0.3),
+and a small taper can *raise* the central deficit by removing that ringing.  With
+``s = 0`` (the default) the expansion is the plain truncation.
 """
 
 from __future__ import annotations

@@ -3,9 +3,9 @@
 import mpmath
 import numpy as np
 import pytest
+from _sim import spot_data
 
 import bayesmap as bm
-from _sim import spot_data
 
 PERIOD, T0 = 1.3, 0.2
 
@@ -208,7 +208,7 @@ def test_along_scan_channel_equals_dense(rng):
 
 
 def test_posterior_bad_input(data):
-    L, ast, pho = data
+    L, ast, _pho = data
     model = bm.SurfaceModel(L, PERIOD, T0, astrometry=ast)
     with pytest.raises(ValueError, match="beta in"):
         model.posterior(2.0, 1.0, 1.0, 1.0)

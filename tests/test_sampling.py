@@ -11,7 +11,7 @@ from bayesmap.sampling import _Target
 
 
 def _run(model, **kw):
-    opts = dict(nwalkers=16, nsteps=300, seed=1, progress=False)
+    opts = {"nwalkers": 16, "nsteps": 300, "seed": 1, "progress": False}
     opts.update(kw)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", bm.ShortChainWarning)
@@ -88,7 +88,7 @@ def test_beta_interval_coverage_over_prior_simulations():
 
 
 def test_same_seed_same_chain_different_seed_different(joint):
-    beta, ast, pho = joint
+    _beta, ast, _pho = joint
     model = bm.SurfaceModel(6, astrometry=ast)
     a = _run(model, nsteps=60, seed=3)
     b = _run(model, nsteps=60, seed=3)
@@ -98,7 +98,7 @@ def test_same_seed_same_chain_different_seed_different(joint):
 
 
 def test_resumed_run_equals_uninterrupted_run(joint, tmp_path):
-    beta, ast, pho = joint
+    _beta, ast, pho = joint
     model = bm.SurfaceModel(6, astrometry=ast, photometry=pho)
     full = _run(model, nsteps=120, seed=5)
     path = tmp_path / "run.h5"
@@ -112,7 +112,7 @@ def test_resumed_run_equals_uninterrupted_run(joint, tmp_path):
 
 
 def test_resume_refuses_a_different_configuration(joint, tmp_path):
-    beta, ast, pho = joint
+    _beta, ast, _pho = joint
     model = bm.SurfaceModel(6, astrometry=ast)
     path = tmp_path / "run.h5"
     _run(model, nsteps=20, seed=5, backend=path)
@@ -123,7 +123,7 @@ def test_resume_refuses_a_different_configuration(joint, tmp_path):
 
 
 def test_vectorised_log_probability_matches_rows(joint):
-    beta, ast, pho = joint
+    _beta, ast, pho = joint
     model = bm.SurfaceModel(6, astrometry=ast, photometry=pho)
     target = _Target(model, ("beta", "log10_lam", "kappa"), {"gamma": 1.0}, dict(bm.sampling.DEFAULT_BOUNDS))
     theta = np.array([[0.3, 2.0, 2.0], [1.0, 4.0, 3.0], [2.0, 4.0, 3.0], [0.5, 20.0, 2.0]])
@@ -136,7 +136,7 @@ def test_vectorised_log_probability_matches_rows(joint):
 
 
 def test_fixed_parameters_and_all_free(joint):
-    beta, ast, pho = joint
+    _beta, ast, _pho = joint
     model = bm.SurfaceModel(5, astrometry=ast)
     res = _run(model, nsteps=40, fixed={"beta": 0.5, "lam": 100.0})
     assert res.free == ("gamma", "kappa")
@@ -146,13 +146,13 @@ def test_fixed_parameters_and_all_free(joint):
 
 
 def test_short_chain_warns(joint):
-    beta, ast, pho = joint
+    _beta, ast, _pho = joint
     with pytest.warns(bm.ShortChainWarning, match="50 autocorrelation times"):
         bm.sample(bm.SurfaceModel(5, astrometry=ast), nwalkers=8, nsteps=30, seed=0, progress=False)
 
 
 def test_sample_bad_input(joint):
-    beta, ast, pho = joint
+    _beta, ast, _pho = joint
     model = bm.SurfaceModel(5, astrometry=ast)
     with pytest.raises(TypeError, match="SurfaceModel"):
         bm.sample(ast)

@@ -32,11 +32,11 @@ from typing import Any
 
 import numpy as np
 
+from bayesmap._blas import small_matrix_blas
 from bayesmap.data import AstrometricData, PhotometricData
 from bayesmap.forward import design_matrix
 from bayesmap.io import DataFileError, read_astrometry, read_photometry, write_astrometry, write_photometry
 from bayesmap.linear import SurfaceModel
-from bayesmap.report import single_threaded_blas
 from bayesmap.sampling import SampleResult, sample
 from bayesmap.simulate import spot
 
@@ -160,7 +160,7 @@ def _cmd_demo(args: argparse.Namespace, command: str) -> int:
 
     t_start = time.perf_counter()
     L, radius, lat, beta_deg, n, snr = 10, 0.08, 35.0, 52.0, 100, 50.0
-    nwalkers, nsteps = (32, 400) if args.fast else (32, 4000)
+    nwalkers, nsteps = (32, 400) if args.fast else (32, 2000)
     print(f"{PROG} demo: the paper's main example: a {radius:.0%} R* spot (contrast 0.7) at latitude {lat:g}°, "
           f"beta = {beta_deg:g}° (inclination {90 - beta_deg:g}°), L = {L}, N = {n} epochs over 3 rotations, "
           f"joint astrometry + photometry at SNR = {snr:g} per channel")
@@ -345,7 +345,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     command = shlex.join([PROG, *args_list])
     _use_agg()
     try:
-        with single_threaded_blas():
+        with small_matrix_blas():
             return _COMMANDS[args.command](args, command)
     except FileNotFoundError as exc:
         _note(f"error: no such file: {exc.filename or exc}")

@@ -34,6 +34,7 @@ import os
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -188,16 +189,16 @@ def _read_ecsv(path: PathLike, required: Sequence[str], optional: Sequence[str])
             continue
         col = t[names[name]]
         try:
-            vals = np.ma.filled(np.ma.asarray(col, dtype=float), np.nan)
+            vals: FloatArray = np.ma.filled(np.ma.asarray(col, dtype=float), np.nan)
         except (TypeError, ValueError):
             raise DataFileError(p, header_line, name, f"expected a numeric column; got dtype {col.dtype}") from None
         cols[name] = np.asarray(vals, dtype=float)
     return _Table(p, header_line, cols, lines)
 
 
-def _astropy_table(action: str) -> type:
+def _astropy_table(action: str) -> Any:
     try:
-        from astropy.table import Table
+        from astropy.table import Table  # type: ignore[import-not-found]
     except ImportError:
         raise ImportError(f"{action} ECSV files needs astropy, which is not installed: "
                           "pip install astropy (or use CSV)") from None
@@ -315,6 +316,8 @@ def write_astrometry(path: PathLike, data: AstrometricData, *, angular_radius: f
     s = _scale(angular_radius)
     unit = "stellar radii" if angular_radius is None else f"angular units with stellar radius {s!r}"
     comments = [f"bayesmap astrometry: first moments X, Y and their errors in {unit}"]
+    names: tuple[str, ...]
+    cols: tuple[FloatArray, ...]
     if np.array_equal(data.sigma, data.sigma_y):
         names, cols = ("time", "x", "y", "sigma"), (data.times, data.x * s, data.y * s, data.sigma * s)
     else:

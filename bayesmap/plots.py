@@ -16,7 +16,7 @@ side at phase 0.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -95,9 +95,16 @@ def _new_axes(ax: Axes | None, *, projection: str | None = None,
     import matplotlib.pyplot as plt
 
     if ax is not None:
-        return ax.figure, ax
+        return _root_figure(ax), ax
     fig = plt.figure(figsize=figsize, layout="constrained")
     return fig, fig.add_subplot(projection=projection)
+
+
+def _root_figure(ax: Axes) -> Figure:
+    fig = ax.figure
+    while getattr(fig, "figure", fig) is not fig:  # a SubFigure: climb to the Figure that saves
+        fig = fig.figure
+    return cast("Figure", fig)
 
 
 def _edges(centres: FloatArray, lo: float, hi: float) -> FloatArray:
@@ -393,7 +400,10 @@ def plot_evidence(model: SurfaceModel, betas: ArrayLike, lam: float, gamma: floa
     ax.set_ylabel(r"$\Delta$ log likelihood")
     ax.set_title(rf"$\lambda$ = {lam:.3g}, $\gamma$ = {gamma:.3g}, $\kappa$ = {kappa:.3g}", fontsize=10)
     ax.set_xlim(deg.min(), deg.max())
-    sec = ax.secondary_xaxis("top", functions=(lambda x: 90.0 - x, lambda x: 90.0 - x))
+    def flip(x: Any) -> Any:
+        return 90.0 - np.asarray(x)
+
+    sec = ax.secondary_xaxis("top", functions=(flip, flip))
     sec.set_xlabel(r"inclination $i = 90° - \beta$ [deg]")
     ax.legend(fontsize=8, loc="lower left")
     ax.grid(True, alpha=0.3)
@@ -430,7 +440,7 @@ def plot_sensitivity(L: int, beta: float, *, channels: Sequence[str] = ("x", "y"
         axes = [ax] if not isinstance(ax, (list, tuple, np.ndarray)) else list(np.ravel(ax))
         if len(axes) != len(chans):
             raise ValueError(f"expected {len(chans)} axes for channels {chans}; got {len(axes)}")
-        fig = axes[0].figure
+        fig = _root_figure(axes[0])
     n = (L + 1) ** 2
     cm = _cmap("viridis")
     for a, ch in zip(axes, chans):

@@ -15,8 +15,6 @@ from __future__ import annotations
 
 import ast
 import base64
-import contextlib
-import ctypes
 import datetime as _dt
 import html
 import io as _io
@@ -25,13 +23,13 @@ import os
 import platform
 import re
 import warnings
-from collections.abc import Iterator
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
 
+from bayesmap._blas import small_matrix_blas
 from bayesmap.data import AliasingWarning, Channel
 from bayesmap.harmonics import evaluate_grid
 from bayesmap.linear import SurfaceModel
@@ -44,7 +42,7 @@ if TYPE_CHECKING:
 
 FloatArray = NDArray[np.float64]
 
-__all__ = ["POSTERIOR_FILE", "REPORT_FILE", "load_run", "render_report", "single_threaded_blas", "write_report"]
+__all__ = ["POSTERIOR_FILE", "REPORT_FILE", "load_run", "render_report", "write_report"]
 
 POSTERIOR_FILE = "posterior.nc"
 REPORT_FILE = "report.html"
@@ -53,48 +51,6 @@ _DPI = 100
 
 
 # ------------------------------------------------------------------------------ runtime
-@contextlib.contextmanager
-def single_threaded_blas() -> Iterator[None]:
-    """Context manager: run OpenBLAS single-threaded unless the user chose a thread count.
-
-    Every matrix here is small (≲ 300 × 121): BLAS threads never help and, on a busy
-    machine, spinning threads slow the per-sample posterior solves by 10-30x.  The previous thread counts
-    are restored on exit.  (Linux: finds the loaded OpenBLAS libraries in /proc/self/maps;
-    elsewhere it does nothing.)
-    """
-    if any(v in os.environ for v in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")):
-        yield
-        return
-    restore: list[tuple[Any, int]] = []
-    try:
-        with open("/proc/self/maps", encoding="utf-8", errors="replace") as fh:
-            libs = {ln.split()[-1] for ln in fh if "openblas" in ln.lower() and ln.split()[-1].startswith("/")}
-    except OSError:
-        libs = set()
-    for path in sorted(libs):
-        try:
-            lib = ctypes.CDLL(path)
-        except OSError:
-            continue
-        for suffix in ("64_", "", "_64"):
-            for prefix in ("scipy_openblas", "openblas"):
-                setter = getattr(lib, f"{prefix}_set_num_threads{suffix}", None)
-                getter = getattr(lib, f"{prefix}_get_num_threads{suffix}", None)
-                if setter is not None and getter is not None:
-                    restore.append((setter, int(getter())))
-                    setter(1)
-                    break
-            else:
-                continue
-            break
-    try:
-        yield
-    finally:
-        for setter, n in restore:
-            setter(n)
-
-
-# ------------------------------------------------------------------------------ loading
 def _literal(text: Any) -> Any:
     """Parse a repr()-ed attribute (tolerating numpy 2's ``np.float64(x)`` reprs)."""
     s = re.sub(r"np\.(?:float|int)\d*\(([^()]*)\)", r"\1", str(text))
@@ -398,7 +354,7 @@ def _truth_dict(truth: Any) -> dict[str, Any]:
 
 
 def _render(idata: Any, out: Path) -> Path:
-    with single_threaded_blas():
+    with small_matrix_blas():
         return _render_impl(idata, out)
 
 
@@ -456,7 +412,7 @@ def write_report(result_or_idata: SampleResult | Any, out_dir: str | os.PathLike
     out = Path(os.fspath(out_dir))
     out.mkdir(parents=True, exist_ok=True)
     if isinstance(result_or_idata, SampleResult):
-        with single_threaded_blas():
+        with small_matrix_blas():
             idata = result_or_idata.to_inference_data()
     else:
         idata = result_or_idata

@@ -37,6 +37,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from bayesmap import _validate
+from bayesmap._blas import small_matrix_blas
 from bayesmap.linear import SurfaceModel
 
 FloatArray = NDArray[np.float64]
@@ -310,14 +311,14 @@ def sample(model: SurfaceModel, nwalkers: int = 32, nsteps: int = 2000, seed: in
     if moves is None:
         moves = [(emcee.moves.DEMove(), 0.8), (emcee.moves.DESnookerMove(), 0.2)]
     sampler = emcee.EnsembleSampler(nwalkers, len(free), target, vectorize=True, backend=be, moves=moves)
-    if done == 0:
-        sampler.random_state = np.random.RandomState(seed).get_state()
-        p0 = _initial_state(target, nwalkers, rng)
-        if nsteps:
+    with small_matrix_blas():
+        if done == 0:
+            sampler.random_state = np.random.RandomState(seed).get_state()
+            p0 = _initial_state(target, nwalkers, rng)
             sampler.run_mcmc(p0, nsteps, progress=progress)
-    elif done < nsteps:
-        log.info("resuming %s at step %d of %d", backend, done, nsteps)
-        sampler.run_mcmc(None, nsteps - done, progress=progress)
+        elif done < nsteps:
+            log.info("resuming %s at step %d of %d", backend, done, nsteps)
+            sampler.run_mcmc(None, nsteps - done, progress=progress)
     chain_free = sampler.get_chain()[:nsteps]
     log_prob = sampler.get_log_prob()[:nsteps]
     full = target.full(chain_free.reshape(-1, len(free))).reshape(chain_free.shape[:2] + (len(PARAMS),))

@@ -13,9 +13,16 @@ mixture, whose mean and covariance are
 and, the map being linear in the coefficients, the mean and standard-deviation maps
 are :math:`Y\bar\mu` and :math:`\sqrt{\mathrm{diag}(Y\bar\Sigma Y^T)}` exactly — the
 inclination uncertainty is included, not conditioned on a point estimate.  One exact
-coefficient draw per retained sample gives the coefficient draws and derived
-quantities such as the position of the darkest point (the spot), searched over the
-latitudes that are ever visible at the draw's β (the hidden cap is prior-only).
+coefficient draw per retained sample gives the coefficient draws.
+
+**Spot location.** For each retained sample the darkest point of the conditional mean
+map :math:`E[I\mid\beta,\lambda,\gamma,\kappa,\mathbf y]` is found, among the latitudes
+ever visible at that β (φ > β − π/2; the hidden cap is constrained by the prior alone).
+Its spread is the uncertainty that the inclination and the hyperparameters put on the
+spot position.  The minimum of a single coefficient *draw* is not used: draws carry the
+prior's unconstrained small-scale structure everywhere, and their minima scatter over
+the whole visible star (measured: a 90% interval of about −36° to 52° in latitude for
+the demo's spot at 35°).
 
 **On R-hat.** emcee's walkers are not independent chains: the stretch move couples
 them, so arviz's R-hat across walkers is not a convergence test.  bayesmap reports
@@ -32,6 +39,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import NDArray
 
+from bayesmap._blas import small_matrix_blas
 from bayesmap.harmonics import basis, degrees_orders, lat_lon_grid
 
 if TYPE_CHECKING:
@@ -56,7 +64,8 @@ class MapPosterior:
     mean, cov : ndarray (n,), (n, n)  mixture moments of the coefficients
     draws : ndarray (n_samples, n)  one exact coefficient draw per parameter sample
     params : ndarray (n_samples, 4)  the (beta, log10_lam, gamma, kappa) of each draw
-    spot_lat, spot_lon : ndarray (n_samples,)  darkest point of each draw (radians)
+    spot_lat, spot_lon : ndarray (n_samples,)  darkest visible point of each sample's
+        conditional mean map (radians); see the module notes
     """
 
     lat: FloatArray
@@ -117,18 +126,20 @@ def map_posterior(result: SampleResult, *, n_samples: int = 200, seed: int = 0, 
     mean = np.zeros(n)
     second = np.zeros((n, n))
     draws = np.empty((params.shape[0], n))
-    for i, (b, ll, g, k) in enumerate(params):
-        post = model.posterior(b, 10.0**ll, g, k)
-        mean += post.mean
-        second += post.cov + np.outer(post.mean, post.mean)
-        draws[i] = post.draw(rng, 1)[0]
-    mean /= params.shape[0]
+    means = np.empty((params.shape[0], n))
+    with small_matrix_blas():
+        for i, (b, ll, g, k) in enumerate(params):
+            post = model.posterior(b, 10.0**ll, g, k)
+            means[i] = post.mean
+            second += post.cov + np.outer(post.mean, post.mean)
+            draws[i] = post.draw(rng, 1)[0]
+    mean = means.mean(axis=0)
     cov = second / params.shape[0] - np.outer(mean, mean)
     lat, lon = lat_lon_grid(nlat, nlon)
     Y = basis(model.L, lat[:, None], lon[None, :])  # (nlat, nlon, n)
     mean_map = Y @ mean
     var_map = np.einsum("ijn,nm,ijm->ij", Y, cov, Y, optimize=True)
-    slat, slon = _darkest(draws, model.L, params[:, 0])
+    slat, slon = _darkest(means, model.L, params[:, 0])
     return MapPosterior(lat, lon, mean_map, np.sqrt(np.clip(var_map, 0, None)), mean, cov, draws, params,
                         slat, slon)
 
@@ -158,7 +169,8 @@ def to_inference_data(result: SampleResult, *, thin: int | None = None, coeff_dr
     ``posterior`` holds ``beta``, ``inc_deg``, ``lam``, ``log10_lam``, ``gamma``, ``kappa``
     (chain = walker, draw = step after burn-in, thinned), and with ``coeff_draws`` one
     exact conditional draw of the coefficients per sample (``coeffs`` with coordinates
-    ``l`` and ``m``) plus the darkest point ``spot_lat_deg``/``spot_lon_deg``.
+    ``l`` and ``m``) plus the spot position ``spot_lat_deg``/``spot_lon_deg`` (darkest
+    visible point of each sample's conditional mean map).
     ``sample_stats`` has ``lp`` and ``acceptance_rate``; ``observed_data`` and
     ``constant_data`` the channels.  Attributes record L, period, t0, τ and the set-up,
     enough for ``bayesmap report`` to rebuild the model.
@@ -178,12 +190,15 @@ def to_inference_data(result: SampleResult, *, thin: int | None = None, coeff_dr
         rng = np.random.default_rng(result.seed if seed is None else seed)
         nchain, ndraw = post["beta"].shape
         draws = np.empty((nchain, ndraw, model.n_coeffs))
-        for c in range(nchain):
-            for d in range(ndraw):
-                post_cd = model.posterior(post["beta"][c, d], post["lam"][c, d], post["gamma"][c, d],
-                                          post["kappa"][c, d])
-                draws[c, d] = post_cd.draw(rng, 1)[0]
-        slat, slon = _darkest(draws.reshape(-1, model.n_coeffs), model.L, post["beta"].reshape(-1))
+        means = np.empty_like(draws)
+        with small_matrix_blas():
+            for c in range(nchain):
+                for d in range(ndraw):
+                    post_cd = model.posterior(post["beta"][c, d], post["lam"][c, d], post["gamma"][c, d],
+                                              post["kappa"][c, d])
+                    means[c, d] = post_cd.mean
+                    draws[c, d] = post_cd.draw(rng, 1)[0]
+        slat, slon = _darkest(means.reshape(-1, model.n_coeffs), model.L, post["beta"].reshape(-1))
         post["coeffs"] = draws
         post["spot_lat_deg"] = np.degrees(slat).reshape(nchain, ndraw)
         post["spot_lon_deg"] = np.degrees(slon).reshape(nchain, ndraw)

@@ -32,7 +32,7 @@ from bayesmap.linear import GridMAP, Posterior, SurfaceModel, evidence_curve, gr
 from bayesmap.prior import prior_variance
 from bayesmap.rotation import wigner_d, wigner_d_derivative
 from bayesmap.sampling import SampleResult, ShortChainWarning, sample
-from bayesmap.simulate import gmrf, spot, spots
+from bayesmap.simulate import gmrf, observe, spot, spots
 from bayesmap.summaries import MapPosterior, corner_plot, map_posterior, summary, to_inference_data
 
 __version__ = "0.1.0"
@@ -70,6 +70,7 @@ __all__ = [
     "map_posterior",
     "n_coeffs",
     "nullity",
+    "observe",
     "prior_variance",
     "projected_design",
     "rank",

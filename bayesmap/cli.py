@@ -34,13 +34,12 @@ import numpy as np
 
 from bayesmap._blas import small_matrix_blas
 from bayesmap.data import AstrometricData, PhotometricData
-from bayesmap.forward import design_matrix
 from bayesmap.io import DataFileError, read_astrometry, read_photometry, write_astrometry, write_photometry
 from bayesmap.linear import SurfaceModel
 from bayesmap.sampling import SampleResult, sample
-from bayesmap.simulate import spot
+from bayesmap.simulate import observe, spot
 
-__all__ = ["main", "simulate_observations"]
+__all__ = ["main"]
 
 PROG = "bayesmap"
 CHAIN_FILE = "chain.h5"
@@ -60,37 +59,6 @@ def _note(msg: str) -> None:
 
 
 # ------------------------------------------------------------------------------ simulation
-def simulate_observations(coeffs: np.ndarray, beta: float, times: np.ndarray, *, period: float = 1.0,
-                          t0: float = 0.0, snr: float = 50.0, rng: np.random.Generator | int = 0
-                          ) -> tuple[AstrometricData, PhotometricData, dict[str, float]]:
-    """Noisy astrometry and photometry of a surface, at SNR = ‖μ‖₂/σ per channel (paper Sec. 4).
-
-    μ is the noiseless signal of the surface without its l = 0 term, per channel X, Y and
-    flux.  Returns the data and ``{"sigma_x", "sigma_y", "sigma_flux"}``.  Raises ``ValueError`` for
-    ``snr <= 0`` or a surface without modulation.
-    """
-    gen = rng if isinstance(rng, np.random.Generator) else np.random.default_rng(rng)
-    c = np.asarray(coeffs, dtype=float)
-    L = round(float(np.sqrt(c.size))) - 1
-    if not np.isfinite(snr) or snr <= 0:
-        raise _UsageError(f"expected --snr > 0; got {snr}")
-    A = design_matrix(L, beta, times, period, t0, "astrometry")
-    F = design_matrix(L, beta, times, period, t0, "photometry")
-    xy, flux = A @ c, F @ c
-    mod = c.copy()
-    mod[0] = 0.0
-    n = times.size
-    mxy = A @ mod
-    sx, sy, sf = (float(np.linalg.norm(mu)) / snr for mu in (mxy[:n], mxy[n:], F @ mod))
-    if min(sx, sy, sf) <= 0:
-        raise _UsageError("expected a surface that modulates every channel; got a signal of zero amplitude "
-                          "(a uniform map, or a symmetric one seen pole-on)")
-    ast = AstrometricData(times, xy[:n] + sx * gen.standard_normal(n), xy[n:] + sy * gen.standard_normal(n), sx,
-                          sigma_y=sy)
-    ph = PhotometricData(times, flux + sf * gen.standard_normal(n), sf)
-    return ast, ph, {"sigma_x": sx, "sigma_y": sy, "sigma_flux": sf}
-
-
 def _simulate(L: int, radius: float, lat_deg: float, lon_deg: float, contrast: float, beta_deg: float,
               n_epochs: int, n_rotations: float, period: float, snr: float, seed: int
               ) -> tuple[AstrometricData, PhotometricData, dict[str, Any]]:
@@ -106,7 +74,7 @@ def _simulate(L: int, radius: float, lat_deg: float, lon_deg: float, contrast: f
     coeffs = spot(L, radius, np.radians(lat_deg), np.radians(lon_deg), contrast=contrast)
     times = np.sort(rng.uniform(0.0, n_rotations * period, n_epochs))
     beta = float(np.radians(beta_deg))
-    ast, ph, sig = simulate_observations(coeffs, beta, times, period=period, t0=0.0, snr=snr, rng=rng)
+    ast, ph, sig = observe(coeffs, beta, times, period=period, t0=0.0, snr=snr, rng=rng)
     truth = {"L": L, "radius": radius, "spot_lat_deg": lat_deg, "spot_lon_deg": lon_deg, "contrast": contrast,
              "beta": beta, "beta_deg": beta_deg, "inc_deg": 90.0 - beta_deg, "period": period, "t0": 0.0,
              "n_epochs": n_epochs, "n_rotations": n_rotations, "snr": snr, "seed": seed, **sig,

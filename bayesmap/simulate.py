@@ -30,7 +30,9 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from bayesmap import _validate
-from bayesmap.harmonics import basis, legendre
+from bayesmap.data import AstrometricData, PhotometricData
+from bayesmap.forward import design_matrix
+from bayesmap.harmonics import basis, degree_of, legendre
 from bayesmap.prior import DEFAULT_MEAN_VARIANCE, prior_variance
 
 FloatArray = NDArray[np.float64]
@@ -118,3 +120,38 @@ def gmrf(L: int, lam: float, gamma: float, kappa: float, rng: np.random.Generato
     sd = np.sqrt(prior_variance(L, lam, gamma, kappa, mean_variance=mean_variance))
     shape = (sd.size,) if size is None else (int(size), sd.size)
     return gen.standard_normal(shape) * sd
+
+
+def observe(coeffs: ArrayLike, beta: float, times: ArrayLike, *, period: float = 1.0, t0: float = 0.0,
+            snr: float = 50.0, rng: np.random.Generator | int = 0
+            ) -> tuple[AstrometricData, PhotometricData, dict[str, float]]:
+    """Noisy astrometry and photometry of a surface at SNR = ‖μ‖₂/σ per channel (paper Sec. 3.3).
+
+    μ is the noiseless signal of the surface without its l = 0 term, per channel X, Y and
+    flux, as in the paper.  Returns the data and ``{"sigma_x", "sigma_y", "sigma_flux"}``.
+
+    Raises
+    ------
+    ValueError
+        ``snr <= 0``, or a surface that does not modulate every channel.
+    """
+    gen = rng if isinstance(rng, np.random.Generator) else np.random.default_rng(rng)
+    c = _validate.real_array(coeffs, "coeffs", ndim=1)
+    L = degree_of(c.size)
+    snr = _validate.positive_scalar(snr, "snr")
+    t = _validate.times(times)
+    A = design_matrix(L, beta, t, period, t0, "astrometry")
+    F = design_matrix(L, beta, t, period, t0, "photometry")
+    xy, flux = A @ c, F @ c
+    mod = c.copy()
+    mod[0] = 0.0
+    n = t.size
+    mxy = A @ mod
+    sx, sy, sf = (float(np.linalg.norm(mu)) / snr for mu in (mxy[:n], mxy[n:], F @ mod))
+    if min(sx, sy, sf) <= 0:
+        raise ValueError("expected a surface that modulates every channel; got a signal of zero amplitude "
+                         "(a uniform map, or a symmetric one seen pole-on)")
+    ast = AstrometricData(t, xy[:n] + sx * gen.standard_normal(n), xy[n:] + sy * gen.standard_normal(n), sx,
+                          sigma_y=sy)
+    ph = PhotometricData(t, flux + sf * gen.standard_normal(n), sf)
+    return ast, ph, {"sigma_x": sx, "sigma_y": sy, "sigma_flux": sf}

@@ -289,7 +289,7 @@ def plot_map_posterior(map_post: MapPosterior, *, truth: ArrayLike | None = None
     for a in axes[k:]:
         if truth_map is not None:
             a.plot(tlo, tla, "X", mfc="w", mec="k", ms=9, mew=0.8, label="true darkest point")
-        a.plot(mlo, mla, "o", mfc="none", mec="c", ms=12, mew=2, label="median darkest point (posterior draws)")
+        a.plot(mlo, mla, "o", mfc="none", mec="c", ms=12, mew=2, label="median darkest point (posterior)")
     handles, labels = axes[-1].get_legend_handles_labels()
     fig.legend(handles, labels, loc="outside lower center", ncols=len(labels), fontsize=9, frameon=False)
     return fig

@@ -313,10 +313,11 @@ so R-hat is not shown; τ is emcee's integrated autocorrelation time and ESS (em
 walkers / τ.</p>
 <h2>Spot location</h2>
 {_table(spot_head, spot_rows)}
-<p class="small">Median and 90% interval of the darkest point of one exact posterior draw of the map per
-retained sample (longitude is circular, unwrapped about its circular mean); a wide interval means that the
-draws' minima wander into poorly constrained regions (see the std map). The last column is the darkest point
-of the posterior-mean map.</p>
+<p class="small">Median and 90% interval, over the retained samples of (β, λ, γ, κ), of the darkest point
+of each sample's conditional posterior-mean map, searched over the latitudes ever visible at that β
+(longitude is circular, unwrapped about its circular mean). The spread is the uncertainty that the
+inclination and the hyperparameters put on the spot position; the std map shows the remaining
+pixel-level uncertainty. The last column is the darkest point of the mixture posterior-mean map.</p>
 <h2>Surface maps</h2>
 {fig("maps", "posterior mean and standard deviation maps")}
 {fig("disc", "posterior mean map as seen by the observer")}

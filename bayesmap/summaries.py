@@ -33,6 +33,7 @@ for reference.
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
@@ -215,8 +216,11 @@ def to_inference_data(result: SampleResult, *, thin: int | None = None, coeff_dr
         "tau": repr(result.tau), "burn": result.burn, "thin": thin, "nsteps": result.nsteps,
         "nwalkers": result.nwalkers, "seed": result.seed, "inference_library": "bayesmap+emcee",
     }
-    idata = az.from_dict(posterior=post, sample_stats={"lp": lp, "acceptance_rate": acc},
-                         observed_data=obs, constant_data=const, coords=coords, dims=dims, attrs=attrs)
+    with warnings.catch_warnings():
+        # walkers are the chains: short thinned runs have more chains than draws, which is fine
+        warnings.filterwarnings("ignore", message="More chains .* than draws", category=UserWarning)
+        idata = az.from_dict(posterior=post, sample_stats={"lp": lp, "acceptance_rate": acc},
+                             observed_data=obs, constant_data=const, coords=coords, dims=dims, attrs=attrs)
     if coeff_draws:
         l, m = degrees_orders(model.L)
         idata.posterior = idata.posterior.assign_coords(l=("coeff", l), m=("coeff", m))

@@ -43,25 +43,21 @@ def real_array(x: Any, name: str, *, ndim: int | None = None, allow_nan: bool = 
     return arr
 
 
+def finite_scalar(x: Any, name: str, *, positive: bool = False) -> float:
+    """A finite float (strictly positive with ``positive``), or a ValueError naming ``name``."""
+    what = "a finite number > 0" if positive else "a finite number"
+    try:
+        v = float(x)
+    except (TypeError, ValueError):
+        raise ValueError(f"expected {name} to be {what}; got {x!r}") from None
+    if not np.isfinite(v) or (positive and v <= 0):
+        raise ValueError(f"expected {name} to be {what}; got {v}")
+    return v
+
+
 def positive_scalar(x: Any, name: str) -> float:
     """A finite, strictly positive float."""
-    try:
-        v = float(x)
-    except (TypeError, ValueError):
-        raise ValueError(f"expected {name} to be a positive number; got {x!r}") from None
-    if not np.isfinite(v) or v <= 0:
-        raise ValueError(f"expected {name} to be a finite number > 0; got {v}")
-    return v
-
-
-def finite_scalar(x: Any, name: str) -> float:
-    try:
-        v = float(x)
-    except (TypeError, ValueError):
-        raise ValueError(f"expected {name} to be a finite number; got {x!r}") from None
-    if not np.isfinite(v):
-        raise ValueError(f"expected {name} to be a finite number; got {v}")
-    return v
+    return finite_scalar(x, name, positive=True)
 
 
 def latitude_of_sub_observer(beta: Any) -> FloatArray:

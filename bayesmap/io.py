@@ -39,6 +39,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from bayesmap import _validate
 from bayesmap.data import AstrometricData, PhotometricData
 
 FloatArray = NDArray[np.float64]
@@ -216,15 +217,7 @@ def _load(path: PathLike, required: Sequence[str], optional: Sequence[str], posi
 
 
 def _scale(angular_radius: float | None) -> float:
-    if angular_radius is None:
-        return 1.0
-    try:
-        r = float(angular_radius)
-    except (TypeError, ValueError):
-        raise ValueError(f"expected angular_radius to be a positive number; got {angular_radius!r}") from None
-    if not np.isfinite(r) or r <= 0:
-        raise ValueError(f"expected angular_radius to be a finite number > 0; got {r}")
-    return r
+    return 1.0 if angular_radius is None else _validate.positive_scalar(angular_radius, "angular_radius")
 
 
 # ------------------------------------------------------------------------------ public

@@ -18,14 +18,13 @@ from __future__ import annotations
 
 from functools import cache
 
+import _oracles
 import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
-from scipy.special import sph_harm_y
 
 import bayesmap as bm
 
-SQRT2 = np.sqrt(2.0)
 BETAS = (0.0, 0.3, 0.9, np.pi / 2, -0.6)
 PERIOD = 1.37
 T0 = 0.41
@@ -34,24 +33,6 @@ TIMES = np.sort(np.random.default_rng(7).uniform(-3.0, 7.0, 13))
 
 
 # --------------------------------------------------------------------------- oracle
-def oracle_lm(L: int) -> list[tuple[int, int]]:
-    """(l, m) in the flat order n = l^2 + l + m, written out independently."""
-    return [(l, m) for l in range(L + 1) for m in range(-l, l + 1)]
-
-
-def oracle_real_basis(L: int, colat: np.ndarray, lon: np.ndarray) -> np.ndarray:
-    """Real orthonormal basis of CONVENTIONS.md from scipy's complex Y_l^m; shape (..., n)."""
-    cols = []
-    for l, m in oracle_lm(L):
-        if m == 0:
-            cols.append(sph_harm_y(l, 0, colat, lon).real)
-        elif m > 0:
-            cols.append(SQRT2 * (-1.0) ** m * sph_harm_y(l, m, colat, lon).real)
-        else:
-            cols.append(SQRT2 * (-1.0) ** (-m) * sph_harm_y(l, -m, colat, lon).imag)
-    return np.stack(cols, axis=-1)
-
-
 def hemisphere_rule(L: int) -> tuple[np.ndarray, np.ndarray]:
     """Sky directions v (npts, 3) on the visible hemisphere and weights with sum = 2 pi."""
     nu, npsi = L + 6, 2 * L + 8
@@ -76,7 +57,7 @@ def oracle_design(L: int, beta: float, times: np.ndarray, period: float, t0: flo
         n = R.apply(v, inverse=True)  # body direction seen at sky direction v
         colat = np.arccos(np.clip(n[:, 2], -1.0, 1.0))
         lon = np.arctan2(n[:, 1], n[:, 0])
-        Yb = oracle_real_basis(L, colat, lon)  # (npts, n)
+        Yb = _oracles.real_basis(L, colat, lon)  # (npts, n)
         out["flux"].append((wt * mu) @ Yb / np.pi)
         out["x"].append((wt * mu * v[:, 1]) @ Yb / np.pi)
         out["y"].append((wt * mu * v[:, 2]) @ Yb / np.pi)
@@ -96,7 +77,7 @@ def rel_err(got: np.ndarray, ref: np.ndarray) -> float:
 def oracle_real_to_complex(a: np.ndarray) -> np.ndarray:
     """Complex coefficients s with sum s_lm Y_lm = sum a_lm R_lm, from the CONVENTIONS basis."""
     L = round(np.sqrt(a.size)) - 1
-    pos = {lm: i for i, lm in enumerate(oracle_lm(L))}
+    pos = {lm: i for i, lm in enumerate(_oracles.lm_list(L))}
     s = np.zeros(a.size, dtype=complex)
     for (l, m), i in pos.items():
         if m == 0:
@@ -104,13 +85,13 @@ def oracle_real_to_complex(a: np.ndarray) -> np.ndarray:
         elif m > 0:
             ap, an = a[i], a[pos[(l, -m)]]
             # R_{l,m} = sqrt2 (-1)^m Re Y_l^m, R_{l,-m} = sqrt2 (-1)^m Im Y_l^m, Y_l^{-m} = (-1)^m conj Y_l^m
-            s[i] = (-1.0) ** m * (ap - 1j * an) / SQRT2
-            s[pos[(l, -m)]] = (ap + 1j * an) / SQRT2
+            s[i] = (-1.0) ** m * (ap - 1j * an) / _oracles.SQRT2
+            s[pos[(l, -m)]] = (ap + 1j * an) / _oracles.SQRT2
     return s
 
 
 def degrees(L: int) -> tuple[np.ndarray, np.ndarray]:
-    lm = np.array(oracle_lm(L))
+    lm = np.array(_oracles.lm_list(L))
     return lm[:, 0], lm[:, 1]
 
 

@@ -11,31 +11,12 @@ from __future__ import annotations
 
 import re
 
+import _oracles
 import numpy as np
 import pytest
 from scipy.special import sph_harm_y
 
 import bayesmap as bm
-
-SQRT2 = np.sqrt(2.0)
-
-
-def lm_list(L: int) -> list[tuple[int, int]]:
-    return [(l, m) for l in range(L + 1) for m in range(-l, l + 1)]
-
-
-def scipy_real_basis(L: int, lat: np.ndarray, lon: np.ndarray) -> np.ndarray:
-    colat = np.pi / 2 - np.asarray(lat, dtype=float)
-    lon = np.asarray(lon, dtype=float)
-    cols = []
-    for l, m in lm_list(L):
-        if m == 0:
-            cols.append(sph_harm_y(l, 0, colat, lon).real)
-        elif m > 0:
-            cols.append(SQRT2 * (-1.0) ** m * sph_harm_y(l, m, colat, lon).real)
-        else:
-            cols.append(SQRT2 * (-1.0) ** m * sph_harm_y(l, -m, colat, lon).imag)
-    return np.stack(cols, axis=-1)
 
 
 def scipy_map(coeffs: np.ndarray, lat: np.ndarray, lon: np.ndarray) -> np.ndarray:
@@ -44,13 +25,13 @@ def scipy_map(coeffs: np.ndarray, lat: np.ndarray, lon: np.ndarray) -> np.ndarra
     lat, lon = np.broadcast_arrays(np.asarray(lat, float), np.asarray(lon, float))
     colat = np.pi / 2 - lat
     out = np.zeros(lat.shape)
-    for i, (l, m) in enumerate(lm_list(L)):
+    for i, (l, m) in enumerate(_oracles.lm_list(L)):
         if m == 0:
             out += coeffs[i] * sph_harm_y(l, 0, colat, lon).real
         elif m > 0:
-            out += coeffs[i] * SQRT2 * (-1.0) ** m * sph_harm_y(l, m, colat, lon).real
+            out += coeffs[i] * _oracles.SQRT2 * (-1.0) ** m * sph_harm_y(l, m, colat, lon).real
         else:
-            out += coeffs[i] * SQRT2 * (-1.0) ** m * sph_harm_y(l, -m, colat, lon).imag
+            out += coeffs[i] * _oracles.SQRT2 * (-1.0) ** m * sph_harm_y(l, -m, colat, lon).imag
     return out
 
 
@@ -68,7 +49,7 @@ def test_n_coeffs(L):
 
 def test_index_is_l2_plus_l_plus_m_and_a_bijection():
     L = 9
-    lm = np.array(lm_list(L))
+    lm = np.array(_oracles.lm_list(L))
     idx = bm.index(lm[:, 0], lm[:, 1])
     np.testing.assert_array_equal(idx, np.arange((L + 1) ** 2))
     assert int(bm.index(3, -2)) == 10
@@ -90,7 +71,7 @@ def test_basis_matches_scipy(L, rng):
     lat, lon = random_points(rng, 200)
     got = bm.basis(L, lat, lon)
     assert got.shape == (lat.size, (L + 1) ** 2)
-    assert np.max(np.abs(got - scipy_real_basis(L, lat, lon))) <= 1e-12
+    assert np.max(np.abs(got - _oracles.real_basis(L, np.pi / 2 - np.asarray(lat, dtype=float), lon))) <= 1e-12
 
 
 def test_basis_is_orthonormal_on_the_sphere():
@@ -214,7 +195,7 @@ def test_real_to_complex_matches_conventions(rng):
     lat, lon = random_points(rng, 60)
     colat = np.pi / 2 - lat
     complex_map = np.zeros(lat.size, dtype=complex)
-    for i, (l, m) in enumerate(lm_list(L)):
+    for i, (l, m) in enumerate(_oracles.lm_list(L)):
         complex_map += s[i] * sph_harm_y(l, m, colat, lon)
     real_map = scipy_map(a, lat, lon)
     assert np.max(np.abs(complex_map.imag)) <= 1e-12
@@ -225,7 +206,7 @@ def test_real_to_complex_explicit_values():
     """(l, m) = (1, +-1): s_1^1 = -(a_11 - i a_1-1)/sqrt2, s_1^-1 = (a_11 + i a_1-1)/sqrt2."""
     a = np.array([0.5, 2.0, -1.0, 3.0])  # (0,0), (1,-1), (1,0), (1,1)
     s = bm.real_to_complex(a)
-    np.testing.assert_allclose(s, [0.5, (3.0 + 2.0j) / SQRT2, -1.0, -(3.0 - 2.0j) / SQRT2], rtol=0, atol=1e-15)
+    np.testing.assert_allclose(s, [0.5, (3.0 + 2.0j) / _oracles.SQRT2, -1.0, -(3.0 - 2.0j) / _oracles.SQRT2], rtol=0, atol=1e-15)
 
 
 def test_real_complex_round_trips(rng):
@@ -235,7 +216,7 @@ def test_real_complex_round_trips(rng):
     assert s.shape == a.shape
     np.testing.assert_allclose(bm.complex_to_real(s), a, rtol=0, atol=1e-14)
     # conjugate symmetry s_l^{-m} = (-1)^m conj(s_l^m), as for any real map
-    for i, (l, m) in enumerate(lm_list(L)):
+    for i, (l, m) in enumerate(_oracles.lm_list(L)):
         j = l * l + l - m
         np.testing.assert_allclose(s[:, j], (-1.0) ** m * np.conj(s[:, i]), rtol=0, atol=1e-14)
     # and the other way, from conjugate-symmetric complex coefficients

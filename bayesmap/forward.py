@@ -219,8 +219,28 @@ def _kind(kind: str) -> tuple[str, ...]:
     return KINDS[kind]
 
 
+@lru_cache(maxsize=16)
+def _sparse_rows(L: int) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+    """The (at most two) rows of B that column (l, m) touches: cos |m| and sin |m| (m = 0: row 0)."""
+    _, m = degrees_orders(L)
+    am = np.abs(m)
+    r1 = np.where(am == 0, 0, 2 * am - 1)
+    r2 = np.where(am == 0, 0, 2 * am)
+    return r1, r2
+
+
+def _times_b(W: FloatArray, B: FloatArray) -> FloatArray:
+    """W @ B (..., N, n) using B's two non-zeros per column (2 multiply-adds per entry, not 2L+1)."""
+    L = (W.shape[1] - 1) // 2
+    r1, r2 = _sparse_rows(L)
+    cols = np.arange(r1.size)
+    b1 = B[..., r1, cols]
+    b2 = np.where(r1 == r2, 0.0, B[..., r2, cols])
+    return W[:, r1] * b1[..., None, :] + W[:, r2] * b2[..., None, :]
+
+
 def _stack(W: FloatArray, B: FloatArray) -> FloatArray:
-    A = np.einsum("tj,...cjn->...ctn", W, B)
+    A = _times_b(W, B)  # (..., channels, N, n)
     return A.reshape(A.shape[:-3] + (A.shape[-3] * A.shape[-2], A.shape[-1]))
 
 
@@ -284,5 +304,5 @@ def projected_design(
     p = _validate.real_array(projection, "projection", ndim=2)
     if p.shape != (W.shape[0], 3):
         raise ValueError(f"expected projection of shape ({W.shape[0]}, 3) matching times; got {p.shape}")
-    B = sensitivity(L, beta, CHANNELS)
-    return np.einsum("tc,tj,...cjn->...tn", p, W, B)
+    A = _times_b(W, sensitivity(L, beta, CHANNELS))  # (..., 3, N, n)
+    return np.einsum("tc,...ctn->...tn", p, A)

@@ -91,8 +91,8 @@ def bench_evidence(Ls, Ns, dense_max_rows, rounds=7):
         for _ in range(rounds):
             for n in Ns:
                 m = models[n]
-                single[n] = min(single[n], best_time(lambda: m.log_evidence(*args), min_time=0.1, repeats=1))
-                batch[n] = min(batch[n], best_time(lambda: m.log_evidence(b32, 1e3, 1.0, 2.0),
+                single[n] = min(single[n], best_time(lambda m=m: m.log_evidence(*args), min_time=0.1, repeats=1))
+                batch[n] = min(batch[n], best_time(lambda m=m: m.log_evidence(b32, 1e3, 1.0, 2.0),
                                                    min_time=0.1, repeats=1) / 32)
         for n in Ns:
             model = models[n]
@@ -100,7 +100,7 @@ def bench_evidence(Ls, Ns, dense_max_rows, rounds=7):
                    "evidence_per_walker_32_s": batch[n], "cost_vs_N100": single[n] / single[Ns[0]],
                    "batch_cost_vs_N100": batch[n] / batch[Ns[0]]}
             if 3 * n <= dense_max_rows:
-                dense = best_time(lambda: dense_log_evidence(model, *args), min_time=0.2, repeats=3)
+                dense = best_time(lambda model=model: dense_log_evidence(model, *args), min_time=0.2, repeats=3)
                 ref = dense_log_evidence(model, *args)
                 row.update(dense_s=dense, speedup=dense / single[n], speedup_per_walker=dense / batch[n],
                            rel_diff=float(abs(model.log_evidence(*args) - ref) / abs(ref)))

@@ -65,7 +65,7 @@ def dense_log_evidence(model, beta, lam, gamma, kappa):
     C = (A * var) @ A.T / np.outer(sd, sd)
     C[np.diag_indices_from(C)] += 1.0
     ch = np.linalg.cholesky(C)
-    z = np.linalg.solve(ch, model.y / sd)  # noqa: dense baseline on purpose
+    z = np.linalg.solve(ch, model.y / sd)  # the dense baseline, on purpose
     return -0.5 * (z @ z + 2 * np.log(np.diag(ch)).sum() + np.log(model.noise_variance).sum()
                    + model.y.size * np.log(2 * np.pi))
 

@@ -3,6 +3,7 @@
 The public API (the contract in ``shared/CONVENTIONS.md``) is re-exported here.
 """
 
+from bayesmap import jitter
 from bayesmap.data import AliasingWarning, AstrometricData, Channel, PhotometricData
 from bayesmap.forward import (
     complex_sensitivity,
@@ -65,6 +66,7 @@ __all__ = [
     "gmrf",
     "grid_map",
     "index",
+    "jitter",
     "kernel",
     "lat_lon_grid",
     "map_posterior",

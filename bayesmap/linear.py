@@ -354,9 +354,12 @@ class SurfaceModel:
                         2 * np.arange(self.L + 1) + 1)
         V = self._Lg.T @ self.sensitivity(float(b))  # (q, n)
         SVt = var[:, None] * V.T  # (n, q)
-        S = V @ SVt
-        S[np.diag_indices_from(S)] += 1.0
-        chol = np.linalg.cholesky(S)
+        # S = I + V Σ V^T from the QR of [Σ^½ V^T; I] rather than by forming it: with tiny
+        # noise and a weak prior, V Σ V^T is huge and low-rank, and I + V Σ V^T rounds to a
+        # matrix that Cholesky rejects; the QR keeps the identity part to ε relative.
+        K = np.sqrt(var)[:, None] * V.T  # (n, q)
+        Rs = np.linalg.qr(np.vstack([K, np.eye(K.shape[1])]), mode="r")  # Rs^T Rs = S
+        chol = np.ascontiguousarray((Rs * np.where(np.diag(Rs) < 0, -1.0, 1.0)[:, None]).T)
         mean = SVt @ _cho_solve(chol, self._v)
         U = np.linalg.solve(chol, SVt.T)  # C^-1 V Σ, (q, n)
         cov = np.diag(var) - U.T @ U

@@ -1,0 +1,243 @@
+"""Helpers shared by the example scripts (not part of the bayesmap API).
+
+* :func:`cli` — the ``--out DIR`` / ``--fast`` command line every example accepts, with
+  matplotlib switched to the Agg backend.
+* :func:`spot_surface` — the paper's test surfaces: one dark circular spot plus a small
+  random GMRF component, with the mean (l = 0) coefficient set to zero as in the paper.
+* :func:`simulate`, :func:`make_model`, :func:`reconstruct` — simulate data for one data
+  mode and signal-to-noise ratio, sample it with emcee and score the result
+  (used by ``f_reconstruct.py`` and ``g_gallery.py``).
+
+Definitions used throughout
+---------------------------
+SNR
+    ``||mu_h||_2 / sigma_h`` for each channel h separately (X, Y and flux), as in the
+    paper; ``sigma_h`` is the per-epoch noise standard deviation.
+noiseless
+    No noise is added, but the likelihood still needs a noise level: we use
+    ``sigma_h = NOISELESS_FRACTION * rms(mu_h)`` with ``NOISELESS_FRACTION = 1e-6``
+    (equivalent to SNR = 1e6 * sqrt(N), i.e. 1e7 for N = 100).
+relative MSE
+    ``||a_hat - a_true||^2 / ||a_true||^2`` over all real coefficients; by Parseval the
+    same as the integrated squared map error over the integrated squared true map.
+    (The paper quotes the absolute ||a_hat - a||^2.)
+spot-latitude error
+    Latitude of the darkest point of the estimated (posterior-mean or grid-MAP) map,
+    minus the true spot latitude, in degrees, on a 1° grid.
+"""
+
+from __future__ import annotations
+
+import os
+
+# The matrices here are small (<= a few hundred rows); one BLAS thread is as fast on an idle
+# machine and several times faster on a loaded one.  Import this module before numpy to
+# apply it; an explicit setting in the environment wins.
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
+
+import argparse
+import time
+import warnings
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+import bayesmap as bm
+
+NOISELESS_FRACTION = 1e-6
+#: the paper's grid-MAP hyperparameters (its "α = 1" is bayesmap's κ)
+PAPER_LAM, PAPER_GAMMA, PAPER_KAPPA = 1e-4, 2.0, 1.0
+MODES = ("astrometry", "photometry", "joint")
+
+
+# ----------------------------------------------------------------------------- command line
+def cli(doc: str, argv: list[str] | None = None, **extra: Any) -> argparse.Namespace:
+    """Parse ``--out`` and ``--fast`` (plus ``extra`` name=(type, default, help)); use Agg."""
+    ap = argparse.ArgumentParser(description=doc.strip().splitlines()[0])
+    ap.add_argument("--out", type=Path, default=Path("examples/output"), help="output directory")
+    ap.add_argument("--fast", action="store_true", help="small, quick run (for CI)")
+    for name, (typ, default, helptext) in extra.items():
+        ap.add_argument(f"--{name.replace('_', '-')}", type=typ, default=default, help=helptext)
+    args = ap.parse_args(argv)
+    import matplotlib
+
+    matplotlib.use("Agg")
+    args.out.mkdir(parents=True, exist_ok=True)
+    return args
+
+
+def save(fig: Any, path: Path, *, dpi: int = 130) -> Path:
+    """Save and close a figure, and say so."""
+    import matplotlib.pyplot as plt
+
+    fig.savefig(path, dpi=dpi)
+    plt.close(fig)
+    print(f"wrote {path}")
+    return path
+
+
+class Timer:
+    def __init__(self) -> None:
+        self.t0 = time.perf_counter()
+
+    def __str__(self) -> str:
+        return f"{time.perf_counter() - self.t0:.1f} s"
+
+
+# ----------------------------------------------------------------------------- surfaces
+def spot_surface(L: int, radius: float, lat: float, lon: float = 0.0, *, gmrf_fraction: float = 0.2,
+                 seed: int = 0, contrast: float = 0.7) -> np.ndarray:
+    """One dark spot (radians; radius as a fraction of R_star) plus a small GMRF component.
+
+    The GMRF draw has the paper's prior shape (γ = 2, κ = 1) and is scaled so that its
+    coefficient norm is ``gmrf_fraction`` times that of the spot (mean excluded).  The l = 0
+    coefficient is then set to zero, as in the paper's figures.
+    """
+    s = bm.spot(L, radius, lat, lon, contrast=contrast)
+    s[0] = 0.0
+    if gmrf_fraction > 0:
+        g = bm.gmrf(L, 1.0, PAPER_GAMMA, PAPER_KAPPA, rng=seed)
+        g[0] = 0.0
+        s = s + gmrf_fraction * np.linalg.norm(s) / np.linalg.norm(g) * g
+    return s
+
+
+def darkest_latitude(coeffs: np.ndarray, nlat: int = 180, nlon: int = 360) -> tuple[float, float]:
+    """(lat, lon) in degrees of the darkest point of a map, on a 1° grid."""
+    lat, lon = bm.lat_lon_grid(nlat, nlon)
+    v = bm.evaluate_grid(coeffs, lat, lon)
+    i, j = np.unravel_index(int(np.argmin(v)), v.shape)
+    return float(np.degrees(lat[i])), float(np.degrees(lon[j]))
+
+
+# ----------------------------------------------------------------------------- data
+def simulate(L: int, beta: float, times: np.ndarray, coeffs: np.ndarray) -> dict[str, np.ndarray]:
+    """Noiseless X(t), Y(t) (stellar radii) and flux F(t) of a surface."""
+    n = times.size
+    xy = bm.design_matrix(L, beta, times, kind="astrometry") @ coeffs
+    f = bm.design_matrix(L, beta, times, kind="photometry") @ coeffs
+    return {"x": xy[:n], "y": xy[n:], "flux": f}
+
+
+def make_model(L: int, times: np.ndarray, signal: dict[str, np.ndarray], mode: str, snr: float | None,
+               rng: np.random.Generator, *, noiseless_fraction: float = NOISELESS_FRACTION
+               ) -> tuple[bm.SurfaceModel, dict[str, float]]:
+    """SurfaceModel for one data mode; ``snr=None`` is the noiseless case (see module notes).
+
+    The same noise realisation is used for a channel whatever the mode (draws are made
+    for all three channels, in a fixed order, before selecting).
+    """
+    if mode not in MODES:
+        raise ValueError(f"expected mode in {MODES}; got {mode!r}")
+    sig, noisy = {}, {}
+    for ch in ("x", "y", "flux"):
+        mu = signal[ch]
+        if snr is None:
+            sig[ch] = noiseless_fraction * float(np.sqrt(np.mean(mu**2)))
+            noisy[ch] = mu.copy()
+            rng.standard_normal(mu.size)  # keep the stream aligned with the noisy cases
+        else:
+            sig[ch] = float(np.linalg.norm(mu)) / snr
+            noisy[ch] = mu + sig[ch] * rng.standard_normal(mu.size)
+    kw: dict[str, Any] = {}
+    if mode in ("astrometry", "joint"):
+        kw["astrometry"] = bm.AstrometricData(times, noisy["x"], noisy["y"], sig["x"], sigma_y=sig["y"])
+    if mode in ("photometry", "joint"):
+        kw["photometry"] = bm.PhotometricData(times, noisy["flux"], sig["flux"])
+    return bm.SurfaceModel(L, 1.0, 0.0, **kw), sig
+
+
+# ----------------------------------------------------------------------------- inference
+def grid_map(model: bm.SurfaceModel, betas: np.ndarray) -> bm.GridMAP:
+    """The paper's grid-MAP estimator at the paper's (λ, γ, κ)."""
+    return bm.grid_map(model, betas, PAPER_LAM, PAPER_GAMMA, PAPER_KAPPA)
+
+
+@dataclass
+class Outcome:
+    """Scores of one reconstruction (angles in degrees)."""
+
+    mode: str
+    snr: float | None
+    beta_true: float
+    beta_med: float
+    beta_lo: float
+    beta_hi: float
+    beta_gridmap: float
+    spot_lat_true: float
+    spot_lat_mean: float
+    spot_lat_gridmap: float
+    rel_mse: float
+    rel_mse_gridmap: float
+    tau_max: float
+    acceptance: float
+    short_chain: bool
+    seconds: float
+    inc_med: float
+    inc_lo: float
+    inc_hi: float
+    map_post: Any = field(repr=False, default=None)
+    gridmap: Any = field(repr=False, default=None)
+    std_map: Any = field(repr=False, default=None)  # posterior std of I - mean level, on map_post's grid
+
+    @property
+    def covered(self) -> bool:
+        return self.beta_lo <= self.beta_true <= self.beta_hi
+
+    @property
+    def beta_err(self) -> float:
+        return self.beta_med - self.beta_true
+
+    @property
+    def snr_label(self) -> str:
+        return "noiseless" if self.snr is None else f"{self.snr:g}"
+
+
+def reconstruct(model: bm.SurfaceModel, truth: np.ndarray, beta_true: float, spot_lat_true: float, *,
+                mode: str, snr: float | None, nsteps: int, nwalkers: int = 32, seed: int = 0,
+                n_map: int = 100, nlat: int = 60, nlon: int = 120, n_grid: int = 91) -> Outcome:
+    """emcee over (β, λ, κ) (γ fixed at 1) plus the paper's grid-MAP at fixed (λ, γ, κ)."""
+    clock = time.perf_counter()
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", bm.ShortChainWarning)
+        res = bm.sample(model, nwalkers=nwalkers, nsteps=nsteps, seed=seed, progress=False)
+    short = any(issubclass(w.category, bm.ShortChainWarning) for w in caught)
+    for w in caught:  # re-emit anything unexpected
+        if not issubclass(w.category, bm.ShortChainWarning):
+            warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+    mp = res.map_posterior(n_samples=n_map, seed=seed, nlat=nlat, nlon=nlon)
+    p = res.params(flat=True)
+    b_lo, b_med, b_hi = np.degrees(np.percentile(p["beta"], [5, 50, 95]))
+    i_lo, i_med, i_hi = np.percentile(p["inc_deg"], [5, 50, 95])
+    gm = grid_map(model, np.linspace(0.0, np.pi / 2, n_grid))
+    e = float(truth @ truth)
+    # std of the map without its l = 0 (mean-level) term: astrometry never sees the mean, so its
+    # prior (sd 1 in intensity) would otherwise fill the whole std map
+    Y = bm.basis(model.L, mp.lat[:, None], mp.lon[None, :])[..., 1:]
+    var = np.einsum("ijn,nm,ijm->ij", Y, mp.cov[1:, 1:], Y, optimize=True)
+    return Outcome(
+        mode=mode, snr=snr, beta_true=float(np.degrees(beta_true)), beta_med=float(b_med),
+        beta_lo=float(b_lo), beta_hi=float(b_hi), beta_gridmap=float(np.degrees(gm.beta_hat)),
+        spot_lat_true=float(np.degrees(spot_lat_true)), spot_lat_mean=darkest_latitude(mp.mean)[0],
+        spot_lat_gridmap=darkest_latitude(gm.coeffs)[0],
+        rel_mse=float(np.sum((mp.mean - truth) ** 2) / e),
+        rel_mse_gridmap=float(np.sum((gm.coeffs - truth) ** 2) / e),
+        tau_max=float(max(res.tau.values())), acceptance=float(np.mean(res.acceptance)), short_chain=short,
+        seconds=time.perf_counter() - clock, inc_med=float(i_med), inc_lo=float(i_lo), inc_hi=float(i_hi),
+        map_post=mp, gridmap=gm, std_map=np.sqrt(np.clip(var, 0.0, None)))
+
+
+def table_header() -> str:
+    return (f"{'mode':<11} {'SNR':>9} {'beta':>5} {'b_grid':>6} {'b_med':>6} {'90% CI':>13} {'cov':>3} "
+            f"{'dlat':>6} {'dlat_g':>6} {'relMSE':>7} {'rMSE_g':>7} {'tau':>5}")
+
+
+def table_row(o: Outcome) -> str:
+    ci = f"[{o.beta_lo:5.1f},{o.beta_hi:5.1f}]"
+    return (f"{o.mode:<11} {o.snr_label:>9} {o.beta_true:5.1f} {o.beta_gridmap:6.1f} {o.beta_med:6.1f} {ci:>13} "
+            f"{'yes' if o.covered else 'no':>3} {o.spot_lat_mean - o.spot_lat_true:+6.1f} "
+            f"{o.spot_lat_gridmap - o.spot_lat_true:+6.1f} {o.rel_mse:7.3f} {o.rel_mse_gridmap:7.3f} "
+            f"{o.tau_max:5.1f}{'*' if o.short_chain else ''}")

@@ -16,28 +16,35 @@ the time dependence and *B* (r × n) all the β dependence.  Once, at constructi
     \chi^2_0 = \min_{\mathbf z}\|\mathbf y - \tilde W\mathbf z\|^2_{D^{-1}},
 
 with :math:`\mathcal L` from an eigendecomposition of *G* (rank q ≤ r).  Per evaluation,
-with the frequency-domain prior covariance :math:`M = B\Sigma B^T` (block-diagonal by
-frequency, built in O(L²)) and :math:`S = I_q + \mathcal L^T M\mathcal L`:
+the frequency-domain prior covariance :math:`M = B\Sigma B^T` is block-diagonal by
+frequency (3 × 3 complex blocks, one per order); each block is factored *through its
+square root*, :math:`M = RR^T`, by a pivoted Gram–Schmidt of the small factor
+:math:`B_f\Sigma_f^{1/2}` (never of :math:`M` itself).  With :math:`S = I + R^T G R` and
+:math:`\mathbf w = R^T\tilde W^T D^{-1}\mathbf y`,
 
 .. math::
 
-    \log N(\mathbf y;0,C) = -\tfrac12\Big[\chi^2_0 + \mathbf v^T S^{-1}\mathbf v
+    \log N(\mathbf y;0,C) = -\tfrac12\Big[\mathbf y^T D^{-1}\mathbf y - \mathbf w^T S^{-1}\mathbf w
         + \log|D| + \log|S| + N\log 2\pi\Big],
 
 by Woodbury and the matrix determinant lemma.  Cost O(L³) per call, independent of N;
 no N × N matrix, no explicit inverse, and no :math:`\Sigma^{-1}` or :math:`M^{-1}` (both
-may be singular or huge): *S* ⪰ I is always well conditioned to factor, so λ over many
-decades and the rank-deficient β = 0 and π/2 are safe.  The same factors give the
-conditional posterior of the coefficients,
+may be singular or huge).  *S* ⪰ I is safe to Cholesky-factor, and because *R* is
+rank-revealing, the exact rank deficiencies at β = 0 and π/2 (pole-on circularity, the
+m = 0 X row, proportional top-degree rows) stay exactly zero instead of being smeared
+at ε‖M‖ — forming I + L^T M L directly loses ~1e-4 of the log evidence at λ = 1e-6
+pole-on.  The conditional posterior of the coefficients uses the whitened form,
 
 .. math::
 
-    \bar{\mathbf a} = \Sigma V^T S^{-1}\mathbf v,\qquad
-    \mathrm{Cov} = \Sigma - \Sigma V^T S^{-1} V\Sigma,\qquad V = \mathcal L^T B,
+    \bar{\mathbf a} = \Sigma V^T S_q^{-1}\mathbf v,\qquad
+    \mathrm{Cov} = \Sigma - \Sigma V^T S_q^{-1} V\Sigma,\qquad V = \mathcal L^T B,\quad
+    S_q = I + V\Sigma V^T,
 
-and exact draws by Matheron's rule.  The paper's grid-MAP estimator is the minimiser
+with :math:`S_q` factored by a QR of :math:`[\Sigma^{1/2}V^T; I]` (never formed), and
+exact draws by Matheron's rule.  The paper's grid-MAP estimator is the minimiser
 over a β grid of :math:`\min_{\mathbf a}[\|\mathbf y - A\mathbf a\|^2_{D^{-1}} +
-\mathbf a^T\Sigma^{-1}\mathbf a] = \mathbf y^T C^{-1}\mathbf y = \chi^2_0 + \mathbf v^T S^{-1}\mathbf v`,
+\mathbf a^T\Sigma^{-1}\mathbf a] = \mathbf y^T C^{-1}\mathbf y`,
 i.e. the evidence without its log-determinant (Occam) term.
 """
 
@@ -107,11 +114,11 @@ class Posterior:
 
     mean: FloatArray
     cov: FloatArray
-    _sd: FloatArray = field(repr=False)
-    _SVt: FloatArray = field(repr=False)
-    _chol: FloatArray = field(repr=False)
-    _V: FloatArray = field(repr=False)
-    _v: FloatArray = field(repr=False)
+    _sd: FloatArray = field(repr=False)  # prior standard deviations Σ^½ (n,)
+    _K: FloatArray = field(repr=False)  # Σ^½ V^T (n, q)
+    _Q1: FloatArray = field(repr=False)  # top block of Q in [K; I] = Q R (n, q)
+    _Rt: FloatArray = field(repr=False)  # R^T, lower triangular (q, q)
+    _v: FloatArray = field(repr=False)  # whitened data (q,)
 
     @property
     def std(self) -> FloatArray:
@@ -121,11 +128,10 @@ class Posterior:
         """Exact draws, shape (size, n), by Matheron's rule (cost O(n q) each)."""
         gen = rng if isinstance(rng, np.random.Generator) else np.random.default_rng(rng)
         size = _validate.degree(size, "size")
-        a0 = gen.standard_normal((size, self._sd.size)) * self._sd
+        z0 = gen.standard_normal((size, self._sd.size))  # prior draw, whitened
         e = gen.standard_normal((size, self._v.size))
-        rhs = self._v[None, :] - a0 @ self._V.T - e
-        x = _cho_solve(self._chol, rhs.T)
-        return a0 + (self._SVt @ x).T
+        x = np.linalg.solve(self._Rt, (self._v[None, :] - z0 @ self._K - e).T)
+        return self._sd * (z0 + (self._Q1 @ x).T)
 
 
 @dataclass(frozen=True)
@@ -353,17 +359,20 @@ class SurfaceModel:
                                               np.asarray(_validate.finite_scalar(kappa, "kappa"))),
                         2 * np.arange(self.L + 1) + 1)
         V = self._Lg.T @ self.sensitivity(float(b))  # (q, n)
-        SVt = var[:, None] * V.T  # (n, q)
-        # S = I + V Σ V^T from the QR of [Σ^½ V^T; I] rather than by forming it: with tiny
-        # noise and a weak prior, V Σ V^T is huge and low-rank, and I + V Σ V^T rounds to a
-        # matrix that Cholesky rejects; the QR keeps the identity part to ε relative.
-        K = np.sqrt(var)[:, None] * V.T  # (n, q)
-        Rs = np.linalg.qr(np.vstack([K, np.eye(K.shape[1])]), mode="r")  # Rs^T Rs = S
-        chol = np.ascontiguousarray((Rs * np.where(np.diag(Rs) < 0, -1.0, 1.0)[:, None]).T)
-        mean = SVt @ _cho_solve(chol, self._v)
-        U = np.linalg.solve(chol, SVt.T)  # C^-1 V Σ, (q, n)
-        cov = np.diag(var) - U.T @ U
-        return Posterior(mean, cov, np.sqrt(var), SVt, chol, V, self._v)
+        sd = np.sqrt(var)
+        # Whitened z = Σ^-½ a solves min |K^T z - v|² + |z|² with K = Σ^½ V^T.  The QR of
+        # [K; I] = Q R gives S_q = I + V Σ V^T = R^T R without forming S_q (with tiny noise
+        # and a weak prior it is huge, low-rank, and rounds to an indefinite matrix), and
+        # the mean K S_q^-1 v = Q1 R^-T v without squaring the condition number.
+        K = sd[:, None] * V.T
+        Q, R = np.linalg.qr(np.vstack([K, np.eye(K.shape[1])]))
+        sign = np.where(np.diag(R) < 0, -1.0, 1.0)
+        Q1 = Q[: K.shape[0]] * sign
+        Rt = np.ascontiguousarray((R * sign[:, None]).T)
+        mean = sd * (Q1 @ np.linalg.solve(Rt, self._v))
+        U = sd[:, None] * Q1
+        cov = np.diag(var) - U @ U.T
+        return Posterior(mean, cov, sd, K, Q1, Rt, self._v)
 
     # ---------------------------------------------------------------- checking
     def design(self, beta: float) -> FloatArray:

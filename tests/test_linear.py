@@ -216,3 +216,24 @@ def test_posterior_bad_input(data):
         model.posterior(0.2, 0.0, 1.0, 1.0)
     with pytest.raises(ValueError, match="at least one beta"):
         bm.grid_map(model, [], 1.0, 1.0, 1.0)
+
+
+def test_posterior_with_tiny_noise_and_weak_prior_matches_stacked_least_squares():
+    """σ ≪ signal with the paper's λ = 1e-4: I + VΣVᵀ rounds to an indefinite matrix if formed.
+
+    The posterior mean must still equal the regularised least-squares solution of the
+    stacked system [A/σ; Σ^{-1/2}] a ≈ [y/σ; 0], solved here by an SVD (independent).
+    """
+    _, ast, pho = spot_data(8, 0.9, n=100, seed=1, snr=1e6)
+    model = bm.SurfaceModel(8, astrometry=ast, photometry=pho)
+    post = model.posterior(0.9, 1e-4, 2.0, 1.0)
+    A = model.design(0.9)
+    w = 1.0 / np.sqrt(model.noise_variance)
+    var = bm.prior_variance(8, 1e-4, 2.0, 1.0)
+    M = np.vstack([A * w[:, None], np.diag(1.0 / np.sqrt(var))])
+    ref = np.linalg.lstsq(M, np.concatenate([model.y * w, np.zeros(var.size)]), rcond=None)[0]
+    # the problem itself has condition ~1e9: an mpmath solve puts both at ~2e-6 of the maximum
+    assert np.max(np.abs(post.mean - ref)) < 2e-5 * np.max(np.abs(ref))
+    assert np.all(np.isfinite(post.draw(0, 4)))
+    g = bm.grid_map(model, np.linspace(0, np.pi / 2, 19), 1e-4, 2.0, 1.0)
+    assert np.all(np.isfinite(g.coeffs))

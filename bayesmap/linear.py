@@ -69,15 +69,6 @@ FloatArray = NDArray[np.float64]
 __all__ = ["GridMAP", "Posterior", "SurfaceModel", "evidence_curve", "grid_map"]
 
 
-def _cho_solve(chol: FloatArray, b: FloatArray) -> FloatArray:
-    """Solve (C C^T) x = b with the Cholesky factor C (two triangular solves).
-
-    numpy's batched LAPACK solve is used on the triangular factors: on small matrices it is
-    an order of magnitude faster here than scipy's threaded trsm path.
-    """
-    return np.linalg.solve(chol.T, np.linalg.solve(chol, b))
-
-
 def _pivoted_row_factor(F: NDArray[Any]) -> NDArray[Any]:
     """Factor ``P`` with ``F F^H = P P^H`` by Gram–Schmidt over the rows of F, largest first.
 

@@ -71,11 +71,6 @@ def degrees_orders(L: int) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
     return l.astype(np.int64), m.astype(np.int64)
 
 
-def _positive_index(L: int) -> NDArray[np.int64]:
-    """Position of (l, m >= 0) in the packed triangle used by :func:`legendre`."""
-    return np.array([l * (l + 1) // 2 + m for l in range(L + 1) for m in range(l + 1)])
-
-
 def legendre(L: int, cos_theta: ArrayLike) -> FloatArray:
     r"""Fully normalised associated Legendre functions with the Condon–Shortley phase.
 

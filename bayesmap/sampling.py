@@ -29,7 +29,7 @@ import logging
 import os
 import warnings
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 import emcee
@@ -170,7 +170,6 @@ class SampleResult:
     tau: dict[str, float]
     burn: int
     seed: int
-    extra: dict[str, Any] = field(default_factory=dict)
 
     @property
     def nsteps(self) -> int:

@@ -170,3 +170,35 @@ def test_sample_bad_input(joint):
         bm.sample(model, nwalkers=8, nsteps=10, burn=10, progress=False)
     with pytest.raises(ValueError, match="fixed lam"):
         bm.sample(model, fixed={"lam": -1.0}, progress=False)
+
+
+def test_emcee_beta_quantiles_match_the_exact_grid_posterior_and_cover():
+    """The sampler against the exact 1-D posterior: hyperparameters fixed, β sampled.
+
+    For data drawn from the prior, emcee's β quantiles must match the quadrature of
+    evidence × p(β) on a fine grid, and its 90% intervals must cover the truth at
+    about the nominal rate (binomial(8, 0.9): P(hits <= 5) = 3.8%).
+    """
+    rng = np.random.default_rng(21)
+    L, n, lam, kappa = 5, 40, 30.0, 2.0
+    grid = np.linspace(0.0, np.pi / 2, 2001)
+    hits = 0
+    for trial in range(8):
+        beta = np.arcsin(rng.uniform())
+        a = bm.gmrf(L, lam, 1.0, kappa, rng, mean_variance=1.0)
+        t = np.sort(rng.uniform(0, 2, n))
+        x, y = np.split(bm.design_matrix(L, beta, t) @ a, 2)
+        s = 0.02
+        model = bm.SurfaceModel(L, astrometry=bm.AstrometricData(t, x + s * rng.normal(size=n),
+                                                                   y + s * rng.normal(size=n), s),
+                                mean_variance=1.0)
+        res = _run(model, nwalkers=8, nsteps=700, seed=trial, fixed={"lam": lam, "gamma": 1.0, "kappa": kappa})
+        q_mc = np.percentile(res.params(flat=True)["beta"], [5, 50, 95])
+        logp = np.asarray(model.log_evidence(grid, lam, 1.0, kappa)) + np.log(np.cos(grid) + 1e-300)
+        p = np.exp(logp - logp.max())
+        cdf = np.cumsum(p) / p.sum()
+        q_grid = np.interp([0.05, 0.5, 0.95], cdf, grid)
+        width = q_grid[2] - q_grid[0]
+        np.testing.assert_allclose(q_mc, q_grid, atol=0.15 * width + 0.01)
+        hits += q_mc[0] <= beta <= q_mc[2]
+    assert hits >= 6, f"coverage {hits}/8"

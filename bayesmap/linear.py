@@ -66,6 +66,9 @@ from bayesmap.prior import DEFAULT_MEAN_VARIANCE
 
 FloatArray = NDArray[np.float64]
 
+# |v|² below this keeps the cancellation of the fast evidence path under ~1e-8 (absolute)
+_CANCELLATION_SAFE = 1e8
+
 __all__ = ["GridMAP", "Posterior", "SurfaceModel", "evidence_curve", "grid_map"]
 
 
@@ -215,13 +218,19 @@ class SurfaceModel:
         ys = self.y * inv_sd
         G = Ws.T @ Ws
         h = Ws.T @ ys
-        evals, Q = np.linalg.eigh(G)
+        # Eigendecompose the Jacobi-scaled Gram so that a rank cut is relative per direction:
+        # channels whose noise differs by 1e6 (µas vs R*, or near-noiseless) must not lose the
+        # less precise channel's directions to a cut relative to the most precise one.
+        dg = 1.0 / np.sqrt(np.where(np.diag(G) > 0, np.diag(G), 1.0))
+        evals, Q = np.linalg.eigh(dg[:, None] * G * dg[None, :])
         keep = evals > evals.max() * 1e-13 * G.shape[0]
-        self._Lg = Q[:, keep] * np.sqrt(evals[keep])  # G ≈ Lg Lg^T   (r, q)
-        self._v = (Q[:, keep].T @ h) / np.sqrt(evals[keep])
-        z = Q[:, keep] @ ((Q[:, keep].T @ h) / evals[keep])
+        Qk, ek = Q[:, keep], evals[keep]
+        self._Lg = (Qk * np.sqrt(ek)) / dg[:, None]  # G = Lg Lg^T   (r, q)
+        self._v = (Qk.T @ (dg * h)) / np.sqrt(ek)  # Lg v = h
+        z = dg * (Qk @ ((Qk.T @ (dg * h)) / ek))  # G^+ h
         self._chi2_0 = float(np.sum((ys - Ws @ z) ** 2))
-        self._G, self._h, self._yDy, self._r = G, h, float(ys @ ys), G.shape[0]
+        self._G, self._h, self._r = G, h, G.shape[0]
+        self._vv = float(self._v @ self._v)
         self._logdet_D = float(2.0 * np.sum(np.log(sigma)))
         self.n_data = int(t.size)
         self.noise_variance = sigma**2
@@ -286,18 +295,40 @@ class SurfaceModel:
                kappa: FloatArray) -> tuple[FloatArray, FloatArray]:
         """(y^T C^-1 y, log|C|) for a batch of valid parameters.
 
-        With M = R R^T: log|C| = log|D| + log|I + R^T G R| and
-        y^T C^-1 y = y^T D^-1 y - w^T (I + R^T G R)^-1 w, w = R^T W̃^T D^-1 y.
+        With M = R R^T and P = L^T R (q × r'), S = I + P^T P = I + R^T G R:
+
+            y^T C^-1 y = χ²₀ + v^T (I + P P^T)^-1 v = χ²₀ + |v|² - w^T S^-1 w,  w = R^T h,
+            log|C| = log|D| + log|S|.
+
+        The second form cancels at ε|v|², harmless unless the data are nearly noiseless
+        (|v|² > 1e8); then a QR of the square root is used instead (slower, exact).
+
+        Both terms are sums of non-negative pieces: no cancellation however large the
+        signal-to-noise ratio (the form y^T D^-1 y - w^T S^-1 w loses ε·y^T D^-1 y).
         """
         var = self._degree_variance(lam, gamma, kappa)
         R = self._prior_factor(beta, var)
-        S = np.swapaxes(R, 1, 2) @ (self._G @ R)
-        S[:, np.arange(S.shape[1]), np.arange(S.shape[1])] += 1.0
-        C = np.linalg.cholesky(S)
-        w = self._h @ R
-        x = np.linalg.solve(C, w[..., None])[..., 0]  # C is the Cholesky factor of S
-        quad = np.maximum(self._yDy - np.sum(x * x, axis=-1), self._chi2_0)
-        logdet = self._logdet_D + 2.0 * np.sum(np.log(np.diagonal(C, axis1=-2, axis2=-1)), axis=-1)
+        if self._vv < _CANCELLATION_SAFE:
+            # |v|² - w^T S^-1 w loses only ε|v|² here: the fast Cholesky of S = I + R^T G R.
+            S = np.swapaxes(R, 1, 2) @ (self._G @ R)
+            S[:, np.arange(S.shape[1]), np.arange(S.shape[1])] += 1.0
+            C = np.linalg.cholesky(S)
+            x = np.linalg.solve(C, (self._h @ R)[..., None])[..., 0]
+            quad = self._chi2_0 + np.maximum(self._vv - np.sum(x * x, axis=-1), 0.0)
+            logdet = self._logdet_D + 2.0 * np.sum(np.log(np.diagonal(C, axis1=-2, axis2=-1)), axis=-1)
+            return quad, logdet
+        # Near-noiseless data: one QR of [[P, v], [I, 0]] (P = L^T R).  Its R factor is
+        # [[Rr, ·], [0, ρ]] with Rr^T Rr = I + P^T P (log|S| = 2 Σ log|diag Rr|) and
+        # ρ² = min_z |v - P z|² + |z|² = v^T (I + P P^T)^-1 v: no cancellation at all.
+        P = self._Lg.T @ R  # (K, q, r')
+        K_, q, r = P.shape
+        X = np.zeros((K_, q + r, r + 1))
+        X[:, :q, :r] = P
+        X[:, :q, r] = self._v
+        X[:, q + np.arange(r), np.arange(r)] = 1.0
+        d = np.abs(np.diagonal(np.linalg.qr(X, mode="r"), axis1=-2, axis2=-1))
+        quad = self._chi2_0 + d[:, r] ** 2
+        logdet = self._logdet_D + 2.0 * np.sum(np.log(d[:, :r]), axis=-1)
         return quad, logdet
 
     @staticmethod

@@ -52,9 +52,16 @@ _DPI = 100
 
 # ------------------------------------------------------------------------------ runtime
 def _literal(text: Any) -> Any:
-    """Parse a repr()-ed attribute (tolerating numpy 2's ``np.float64(x)`` reprs)."""
-    s = re.sub(r"np\.(?:float|int)\d*\(([^()]*)\)", r"\1", str(text))
-    return ast.literal_eval(s)
+    """Parse a JSON attribute of ``to_inference_data`` (``Infinity``/``NaN`` allowed).
+
+    Files written before the switch to JSON held ``repr()`` strings; those still parse
+    (numpy 2's ``np.float64(x)`` reprs and ``inf`` included).
+    """
+    try:
+        return json.loads(str(text))
+    except ValueError:
+        s = re.sub(r"np\.(?:float|int)\d*\(([^()]*)\)", r"\1", str(text))
+        return ast.literal_eval(re.sub(r"\binf\b", "1e999", s))
 
 
 def _attrs(idata: Any) -> dict[str, Any]:

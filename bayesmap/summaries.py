@@ -33,6 +33,7 @@ for reference.
 
 from __future__ import annotations
 
+import json
 import warnings
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
@@ -212,8 +213,8 @@ def to_inference_data(result: SampleResult, *, thin: int | None = None, coeff_dr
     coords["observable"] = ["x", "y", "flux"]
     attrs = {
         "L": model.L, "period": model.period, "t0": model.t0, "mean_variance": model.mean_variance,
-        "free": ",".join(result.free), "fixed": repr(result.fixed), "bounds": repr(result.bounds),
-        "tau": repr(result.tau), "burn": result.burn, "thin": thin, "nsteps": result.nsteps,
+        "free": ",".join(result.free), "fixed": json.dumps(result.fixed),
+        "bounds": json.dumps(result.bounds), "tau": json.dumps(result.tau), "burn": result.burn, "thin": thin, "nsteps": result.nsteps,
         "nwalkers": result.nwalkers, "seed": result.seed, "inference_library": "bayesmap+emcee",
     }
     with warnings.catch_warnings():

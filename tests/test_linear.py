@@ -237,3 +237,31 @@ def test_posterior_with_tiny_noise_and_weak_prior_matches_stacked_least_squares(
     assert np.all(np.isfinite(post.draw(0, 4)))
     g = bm.grid_map(model, np.linspace(0, np.pi / 2, 19), 1e-4, 2.0, 1.0)
     assert np.all(np.isfinite(g.coeffs))
+
+
+@pytest.mark.parametrize(("sigma_ast", "sigma_flux"), [(1e-6, 1.0), (1.0, 1e-6), (1e-3, 1e-3)])
+def test_evidence_and_posterior_with_channel_noise_a_million_apart(sigma_ast, sigma_flux):
+    """Astrometry in the wrong units, or a near-noiseless channel, must not bias anything.
+
+    (Found in review: a rank cut on the unscaled Gram dropped the noisier channel, and the
+    y^T D^-1 y - w^T S^-1 w form cancelled for a precise channel; mpmath is the reference.)
+    """
+    rng = np.random.default_rng(3)
+    L, n = 4, 40
+    t = np.sort(rng.uniform(0, 3, n))
+    a = bm.spot(L, 0.3, 0.5, 0.2)
+    x, y = np.split(bm.design_matrix(L, 0.7, t) @ a, 2)
+    f = bm.design_matrix(L, 0.7, t, kind="photometry") @ a
+    ast = bm.AstrometricData(t, x + sigma_ast * rng.normal(size=n), y + sigma_ast * rng.normal(size=n), sigma_ast)
+    pho = bm.PhotometricData(t, f + sigma_flux * rng.normal(size=n), sigma_flux)
+    model = bm.SurfaceModel(L, astrometry=ast, photometry=pho)
+    A = model.design(0.7)
+    var = bm.prior_variance(L, 1e2, 1.0, 2.0)
+    ref = _mp_log_evidence(A, model.y, np.sqrt(model.noise_variance), var, dps=40)
+    assert model.log_evidence(0.7, 1e2, 1.0, 2.0) == pytest.approx(ref, rel=1e-10)
+    post = model.posterior(0.7, 1e2, 1.0, 2.0)
+    P = np.diag(1 / var) + A.T @ (A / model.noise_variance[:, None])
+    mean = np.linalg.solve(P, A.T @ (model.y / model.noise_variance))
+    sd = np.sqrt(np.diag(np.linalg.inv(P)))
+    assert np.max(np.abs(post.mean - mean)) < 1e-5 * np.max(np.abs(mean))
+    np.testing.assert_allclose(post.std, sd, rtol=1e-5)

@@ -7,10 +7,11 @@ Parameters and default priors (all independent):
 * ``lam`` — sampled as :math:`\log_{10}\lambda`, uniform on [-4, 12].
 * ``gamma`` — uniform on [0.5, 20].  **Fixed at 1 by default**: the prior depends on
   (λ, γ) only through :math:`\gamma^\kappa/\lambda`, so γ is not identifiable (see
-  :mod:`bayesmap.prior`).  Pass ``fixed={}`` to sample it anyway.
+  :mod:`bayesmap.prior`).  Pass ``fixed={"gamma": None}`` to sample it anyway.
 * ``kappa`` — uniform on [1, 8] (κ > 1 as in the paper).
 
-Any parameter can be fixed with ``fixed={"name": value}``; bounds are changed with
+Any parameter can be fixed with ``fixed={"name": value}`` (merged into the default
+``{"gamma": 1.0}``; ``None`` frees a parameter); bounds are changed with
 ``bounds={"log10_lam": (lo, hi), ...}``.
 
 The default proposal mixes emcee's differential-evolution moves (see :func:`sample`).
@@ -25,6 +26,7 @@ random state, and calling :func:`sample` again with the same file continues to
 
 from __future__ import annotations
 
+import hashlib
 import logging
 import os
 import warnings
@@ -60,16 +62,23 @@ class ShortChainWarning(UserWarning):
     """The chain is shorter than 50 integrated autocorrelation times."""
 
 
-def _canonical_fixed(fixed: Mapping[str, float] | None) -> dict[str, float]:
-    src = DEFAULT_FIXED if fixed is None else fixed
+def _canonical_fixed(fixed: Mapping[str, float | None] | None) -> dict[str, float]:
+    """Merge ``fixed`` into the defaults; a value of ``None`` frees a parameter."""
+    src: dict[str, float | None] = {**DEFAULT_FIXED, **(fixed or {})}
     out: dict[str, float] = {}
     for name, value in src.items():
+        if name not in ("beta", "lam", "gamma", "kappa", "log10_lam"):
+            raise ValueError(f"expected fixed parameters among ('beta', 'lam', 'gamma', 'kappa'); got {name!r}")
+        if value is None:
+            continue
         if name == "lam":
             out["log10_lam"] = float(np.log10(_validate.positive_scalar(value, "fixed lam")))
-        elif name in PARAMS:
-            out[name] = _validate.finite_scalar(value, f"fixed {name}")
+        elif name == "gamma":
+            out[name] = _validate.positive_scalar(value, "fixed gamma")
         else:
-            raise ValueError(f"expected fixed parameters among {('beta', 'lam', 'gamma', 'kappa')}; got {name!r}")
+            out[name] = _validate.finite_scalar(value, f"fixed {name}")
+    if "beta" in out and abs(out["beta"]) > np.pi / 2:
+        raise ValueError(f"expected fixed beta in [-pi/2, pi/2] (radians); got {out['beta']}")
     return out
 
 
@@ -78,6 +87,8 @@ def _bounds(bounds: Mapping[str, tuple[float, float]] | None) -> dict[str, tuple
     for name, bd in (bounds or {}).items():
         if name not in PARAMS:
             raise ValueError(f"expected bounds for parameters among {PARAMS}; got {name!r}")
+        if len(bd) != 2:
+            raise ValueError(f"expected bounds of {name} as (lower, upper); got {bd!r}")
         lo, hi = (_validate.finite_scalar(v, f"bound of {name}") for v in bd)
         if not lo < hi:
             raise ValueError(f"expected lower < upper bound for {name}; got ({lo}, {hi})")
@@ -222,7 +233,7 @@ class SampleResult:
 def _initial_state(target: _Target, nwalkers: int, rng: np.random.Generator) -> FloatArray:
     n = max(40 * nwalkers, 1000)
     cand = target.prior_draws(rng, n)
-    lp = target(cand)
+    lp = np.concatenate([target(chunk) for chunk in np.array_split(cand, -(-n // 256))])  # bounded memory
     order = np.argsort(-lp)
     best = cand[order[:nwalkers]]
     if not np.all(np.isfinite(lp[order[:nwalkers]])):
@@ -253,7 +264,9 @@ def sample(model: SurfaceModel, nwalkers: int = 32, nsteps: int = 2000, seed: in
     progress : bool
         emcee's progress bar.
     fixed : dict, optional
-        ``{"beta"|"lam"|"gamma"|"kappa": value}``; default ``{"gamma": 1.0}``.
+        ``{"beta"|"lam"|"gamma"|"kappa": value}``, merged into the default
+        ``{"gamma": 1.0}``; a value of ``None`` frees a parameter (``{"gamma": None}``
+        samples all four).
     bounds : dict, optional
         Uniform-prior bounds by name in ``PARAMS`` (``log10_lam`` for λ).
     backend : path, optional
@@ -288,6 +301,9 @@ def sample(model: SurfaceModel, nwalkers: int = 32, nsteps: int = 2000, seed: in
         raise ValueError(f"expected nwalkers >= 2 x {len(free)} free parameters; got {nwalkers}")
     if nsteps < 1:
         raise ValueError(f"expected nsteps >= 1; got {nsteps}")
+    burn = nsteps // 4 if burn is None else _validate.degree(burn, "burn")
+    if burn >= nsteps:
+        raise ValueError(f"expected burn < nsteps={nsteps}; got {burn}")
     target = _Target(model, free, fx, bd)
     rng = np.random.default_rng(seed)
     be = None
@@ -300,9 +316,10 @@ def sample(model: SurfaceModel, nwalkers: int = 32, nsteps: int = 2000, seed: in
                     f"expected backend {os.fspath(backend)!r} to hold {nwalkers} walkers x {len(free)} "
                     f"parameters; it holds {be.shape}")
             stored = _read_config(be)
-            if stored is not None and stored != _config(free, fx, bd, seed, model):
+            now = _config(free, fx, bd, seed, model)
+            if stored is not None and stored != now:
                 raise ValueError(f"backend {os.fspath(backend)!r} was written by a run with a different "
-                                 f"configuration: {stored}")
+                                 f"configuration or data: stored {stored}; this run {now}")
             done = be.iteration
         else:
             be.reset(nwalkers, len(free))
@@ -321,9 +338,6 @@ def sample(model: SurfaceModel, nwalkers: int = 32, nsteps: int = 2000, seed: in
     chain_free = sampler.get_chain()[:nsteps]
     log_prob = sampler.get_log_prob()[:nsteps]
     full = target.full(chain_free.reshape(-1, len(free))).reshape(chain_free.shape[:2] + (len(PARAMS),))
-    burn = nsteps // 4 if burn is None else _validate.degree(burn, "burn")
-    if burn >= nsteps:
-        raise ValueError(f"expected burn < nsteps={nsteps}; got {burn}")
     with np.errstate(invalid="ignore", divide="ignore"):  # a walker-constant chain has no τ
         tau_arr = np.asarray(emcee.autocorr.integrated_time(chain_free[burn:], tol=0, quiet=True))
     tau_arr = np.where(np.isfinite(tau_arr), tau_arr, np.inf)
@@ -340,8 +354,14 @@ def sample(model: SurfaceModel, nwalkers: int = 32, nsteps: int = 2000, seed: in
 
 def _config(free: tuple[str, ...], fixed: dict[str, float], bounds: dict[str, tuple[float, float]],
             seed: int, model: SurfaceModel) -> str:
+    """Everything a resumed run must share with the stored one, including a digest of the data."""
+    digest = hashlib.sha256()
+    for c in model.channels:
+        for arr in (c.times, c.values, c.sigma, c.projection):
+            digest.update(np.ascontiguousarray(arr, dtype=np.float64).tobytes())
     return repr({"free": free, "fixed": sorted(fixed.items()), "bounds": sorted(bounds.items()),
-                 "seed": seed, "L": model.L, "n_data": model.n_data})
+                 "seed": seed, "L": model.L, "period": model.period, "t0": model.t0,
+                 "mean_variance": model.mean_variance, "data_sha256": digest.hexdigest()[:16]})
 
 
 def _write_config(be: emcee.backends.HDFBackend, cfg: str) -> None:

@@ -138,10 +138,10 @@ def test_vectorised_log_probability_matches_rows(joint):
 def test_fixed_parameters_and_all_free(joint):
     _beta, ast, _pho = joint
     model = bm.SurfaceModel(5, astrometry=ast)
-    res = _run(model, nsteps=40, fixed={"beta": 0.5, "lam": 100.0})
+    res = _run(model, nsteps=40, fixed={"beta": 0.5, "lam": 100.0, "gamma": None})
     assert res.free == ("gamma", "kappa")
     assert np.all(res.chain[..., 0] == 0.5) and np.allclose(res.chain[..., 1], 2.0)
-    res = _run(model, nsteps=40, fixed={})
+    res = _run(model, nsteps=40, fixed={"gamma": None})
     assert res.free == ("beta", "log10_lam", "gamma", "kappa")
 
 
@@ -202,3 +202,26 @@ def test_emcee_beta_quantiles_match_the_exact_grid_posterior_and_cover():
         np.testing.assert_allclose(q_mc, q_grid, atol=0.15 * width + 0.01)
         hits += q_mc[0] <= beta <= q_mc[2]
     assert hits >= 6, f"coverage {hits}/8"
+
+
+def test_fixed_merges_with_the_default_and_none_frees(joint):
+    _, ast, _ = joint
+    model = bm.SurfaceModel(5, astrometry=ast)
+    res = _run(model, nsteps=30, fixed={"beta": 0.7})
+    assert res.free == ("log10_lam", "kappa")  # gamma stays fixed at its default
+    assert np.all(res.chain[..., 2] == 1.0)
+    with pytest.raises(ValueError, match=r"fixed beta in \[-pi/2, pi/2\]"):
+        bm.sample(model, fixed={"beta": 2.0}, progress=False)
+    with pytest.raises(ValueError, match=r"as \(lower, upper\)"):
+        bm.sample(model, bounds={"beta": (0.0, 1.0, 2.0)}, progress=False)
+
+
+def test_resume_refuses_different_data_or_period(joint, tmp_path):
+    _, ast, pho = joint
+    path = tmp_path / "run.h5"
+    _run(bm.SurfaceModel(5, astrometry=ast), nsteps=20, seed=5, backend=path)
+    with pytest.raises(ValueError, match="configuration or data"):
+        _run(bm.SurfaceModel(5, period=1.3, astrometry=ast), nsteps=40, seed=5, backend=path)
+    other = bm.AstrometricData(ast.times, ast.x * 1.01, ast.y, ast.sigma)
+    with pytest.raises(ValueError, match="configuration or data"):
+        _run(bm.SurfaceModel(5, astrometry=other), nsteps=40, seed=5, backend=path)

@@ -217,7 +217,7 @@ def test_fixed_merges_with_the_default_and_none_frees(joint):
 
 
 def test_resume_refuses_different_data_or_period(joint, tmp_path):
-    _, ast, pho = joint
+    _, ast, _ = joint
     path = tmp_path / "run.h5"
     _run(bm.SurfaceModel(5, astrometry=ast), nsteps=20, seed=5, backend=path)
     with pytest.raises(ValueError, match="configuration or data"):

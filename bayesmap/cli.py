@@ -174,6 +174,12 @@ def _read_truth(path: str | None) -> dict[str, Any] | None:
         raise _UsageError(f"{path}, line {exc.lineno}: not valid JSON: {exc.msg}") from None
     if not isinstance(truth, dict):
         raise _UsageError(f"{path}: expected a JSON object of true parameters; got {type(truth).__name__}")
+    for key in ("beta", "beta_deg", "inc_deg", "lam", "gamma", "kappa", "spot_lat_deg", "spot_lon_deg"):
+        if key in truth and not isinstance(truth[key], (int, float)):
+            raise _UsageError(f"{path}: expected {key!r} to be a number; got {truth[key]!r}")
+    if "coeffs" in truth and truth["coeffs"] is not None and not (
+            isinstance(truth["coeffs"], list) and all(isinstance(v, (int, float)) for v in truth["coeffs"])):
+        raise _UsageError(f"{path}: expected 'coeffs' to be a list of numbers")
     return truth
 
 
@@ -181,7 +187,9 @@ def _cmd_fit(args: argparse.Namespace, command: str) -> int:
     from bayesmap.report import write_report
 
     t_start = time.perf_counter()
-    ast = read_astrometry(args.astrometry, angular_radius=args.angular_radius)
+    if args.astrometry is None and not args.photometry:
+        raise _UsageError("expected an astrometry file, --photometry FILE, or both; got neither")
+    ast = read_astrometry(args.astrometry, angular_radius=args.angular_radius) if args.astrometry else None
     ph = read_photometry(args.photometry) if args.photometry else None
     truth = _read_truth(args.truth)
     out = Path(args.out)
@@ -191,6 +199,7 @@ def _cmd_fit(args: argparse.Namespace, command: str) -> int:
         warnings.simplefilter("always")
         model = SurfaceModel(args.L, args.period, args.t0, ast, ph)
         if chain.exists() and not args.resume:
+            _note(f"starting afresh: replacing {chain} (use --resume to continue it)")
             chain.unlink()
         elif chain.exists():
             _note(f"resuming from {chain}")
@@ -269,7 +278,8 @@ def _parser() -> argparse.ArgumentParser:
     s.add_argument("--seed", type=_nonneg_int, default=0, help="random seed (default 0)")
 
     f = sub.add_parser("fit", help="sample inclination and hyperparameters; write posterior.nc and a report")
-    f.add_argument("astrometry", help="astrometry CSV (time, x, y, sigma or sigma_x, sigma_y)")
+    f.add_argument("astrometry", nargs="?", default=None,
+                   help="astrometry CSV (time, x, y, sigma or sigma_x, sigma_y); omit for a photometry-only fit")
     f.add_argument("--photometry", help="photometry CSV (time, flux, sigma)")
     f.add_argument("--L", type=_nonneg_int, required=True, help="maximum degree")
     f.add_argument("--period", type=_positive_float, required=True, help="rotation period (units of time)")

@@ -352,8 +352,10 @@ class SurfaceModel:
         shape, b, la, g, k, ok = self._broadcast(beta, lam, gamma, kappa)
         out = np.full(b.shape, -np.inf)
         if ok.any():
-            quad, logdet = self._terms(b[ok], la[ok], g[ok], k[ok])
-            out[ok] = -0.5 * (quad + logdet + self.n_data * np.log(2.0 * np.pi))
+            with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+                quad, logdet = self._terms(b[ok], la[ok], g[ok], k[ok])
+                val = -0.5 * (quad + logdet + self.n_data * np.log(2.0 * np.pi))
+            out[ok] = np.where(np.isnan(val), -np.inf, val)  # overflowing prior variances
         out = out.reshape(shape)
         return float(out) if out.ndim == 0 else out
 

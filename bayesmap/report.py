@@ -353,7 +353,8 @@ def _truth_dict(truth: Any) -> dict[str, Any]:
     out: dict[str, Any] = {}
     for k, v in truth.items():
         if k == "coeffs":
-            out[k] = [float(x) for x in np.asarray(v, dtype=float).ravel()]
+            if v is not None:
+                out[k] = [float(x) for x in np.asarray(v, dtype=float).ravel()]
         elif isinstance(v, (int, float, np.floating, np.integer)):
             out[k] = float(v)
         else:

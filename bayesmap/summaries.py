@@ -95,21 +95,36 @@ class MapPosterior:
         return out
 
 
-def _darkest(draws: FloatArray, L: int, betas: FloatArray, nlat: int = 45,
+def _darkest(coeffs: FloatArray, L: int, betas: FloatArray, nlat: int = 45,
              nlon: int = 90) -> tuple[FloatArray, FloatArray]:
-    """Darkest point of each draw among the latitudes ever visible at its β.
+    """Darkest point of each map among the latitudes ever visible at its β.
 
     A point at latitude φ comes into view at some phase iff φ > β − π/2.  The cap that
     never faces the observer is constrained by the prior alone; its random dark patches
-    are not detections, so they are excluded.
+    are not detections, so they are excluded.  A coarse (nlat × nlon) search is refined on
+    a 21 × 21 grid spanning ± one coarse cell, so positions resolve to ~0.4° (not 4°).
     """
+    coeffs = np.atleast_2d(coeffs)
+    betas = np.asarray(betas, dtype=float).reshape(-1)
     lat, lon = lat_lon_grid(nlat, nlon)
     Y = basis(L, lat[:, None], lon[None, :]).reshape(-1, (L + 1) ** 2)
     LA, LO = np.meshgrid(lat, lon, indexing="ij")
-    vals = draws @ Y.T
-    hidden = LA.ravel()[None, :] <= (np.asarray(betas)[:, None] - np.pi / 2)
+    vals = coeffs @ Y.T
+    hidden = LA.ravel()[None, :] <= (betas[:, None] - np.pi / 2)
     idx = np.argmin(np.where(hidden, np.inf, vals), axis=1)
-    return LA.ravel()[idx], LO.ravel()[idx]
+    lat0, lon0 = LA.ravel()[idx], LO.ravel()[idx]
+    off = np.linspace(-1.0, 1.0, 21)
+    out_lat, out_lon = np.empty_like(lat0), np.empty_like(lon0)
+    for sl in np.array_split(np.arange(lat0.size), max(1, lat0.size // 100)):
+        fla = np.clip(lat0[sl, None, None] + off[None, :, None] * (np.pi / nlat), -np.pi / 2, np.pi / 2)
+        flo = lon0[sl, None, None] + off[None, None, :] * (2 * np.pi / nlon)
+        fla, flo = np.broadcast_arrays(fla, flo)
+        v = np.einsum("sijn,sn->sij", basis(L, fla, flo), coeffs[sl])
+        v = np.where(fla <= betas[sl, None, None] - np.pi / 2, np.inf, v).reshape(len(sl), -1)
+        k = np.argmin(v, axis=1)
+        out_lat[sl] = fla.reshape(len(sl), -1)[np.arange(len(sl)), k]
+        out_lon[sl] = np.angle(np.exp(1j * flo.reshape(len(sl), -1)[np.arange(len(sl)), k]))
+    return out_lat, out_lon
 
 
 def _retained(result: SampleResult, n_samples: int, rng: np.random.Generator) -> FloatArray:

@@ -229,3 +229,17 @@ def test_fit_converts_angular_units(sim: Path, tmp_path: Path, capsys: pytest.Ca
     np.testing.assert_allclose(idata.constant_data["y_sigma"].values, ast.sigma_y, rtol=1e-12)
     assert "flux" not in idata.observed_data  # astrometry only
     capsys.readouterr()
+
+
+def test_photometry_only_fit_and_bad_truth_file(tmp_path):
+    sim = tmp_path / "sim"
+    assert cli.main(["simulate", "--out", str(sim), "--L", "3", "--n-epochs", "30", "--seed", "1"]) == 0
+    out = tmp_path / "fitp"
+    assert cli.main(["fit", "--photometry", str(sim / "photometry.csv"), "--L", "3", "--period", "1",
+                 "--out", str(out), "--nwalkers", "8", "--nsteps", "40"]) == 0
+    assert (out / "report.html").exists()
+    bad = tmp_path / "truth.json"
+    bad.write_text('{"beta": "0.9"}')
+    assert cli.main(["fit", str(sim / "astrometry.csv"), "--L", "3", "--period", "1", "--out", str(tmp_path / "f"),
+                 "--nwalkers", "8", "--nsteps", "20", "--truth", str(bad)]) == 2
+    assert cli.main(["fit", "--L", "3", "--period", "1", "--out", str(tmp_path / "g")]) == 2

@@ -299,7 +299,9 @@ def _write(path: PathLike, names: Sequence[str], cols: Sequence[FloatArray], com
 
 
 def write_astrometry(path: PathLike, data: AstrometricData, *, angular_radius: float | None = None) -> Path:
-    """Write astrometry as CSV (or ECSV for a ``.ecsv`` suffix); exact round trip.
+    """Write astrometry as CSV (or ECSV for a ``.ecsv`` suffix); values are written with full
+    precision (``repr``), so reading back gives identical numbers, up to one rounding when
+    ``angular_radius`` converts units.
 
     Writes ``time, x, y, sigma`` when the x and y errors agree, else ``sigma_x, sigma_y``.
     With ``angular_radius`` the values are written in that angular unit (``x * angular_radius``).
@@ -320,7 +322,7 @@ def write_astrometry(path: PathLike, data: AstrometricData, *, angular_radius: f
 
 
 def write_photometry(path: PathLike, data: PhotometricData) -> Path:
-    """Write a light curve as CSV (or ECSV for a ``.ecsv`` suffix); exact round trip."""
+    """Write a light curve as CSV (or ECSV for a ``.ecsv`` suffix); reading back gives identical numbers."""
     if not isinstance(data, PhotometricData):
         raise TypeError(f"expected PhotometricData; got {type(data).__name__}")
     comments = ["bayesmap photometry: flux in units of the unspotted star"]

@@ -24,8 +24,8 @@ prior's unconstrained small-scale structure everywhere, and their minima scatter
 the whole visible star (measured: a 90% interval of about −36° to 52° in latitude for
 the demo's spot at 35°).
 
-**On R-hat.** emcee's walkers are not independent chains: the stretch move couples
-them, so arviz's R-hat across walkers is not a convergence test.  bayesmap reports
+**On R-hat.** emcee's walkers are not independent chains: its ensemble moves (stretch,
+differential evolution) couple them, so arviz's R-hat across walkers is not a convergence test.  bayesmap reports
 emcee's integrated autocorrelation time τ per parameter and the effective sample size
 (``nsteps × nwalkers / τ``), as emcee's documentation recommends; arviz's ESS is shown
 for reference.
@@ -184,7 +184,9 @@ def to_inference_data(result: SampleResult, *, thin: int | None = None, coeff_dr
     """arviz ``InferenceData`` of a run.
 
     ``posterior`` holds ``beta``, ``inc_deg``, ``lam``, ``log10_lam``, ``gamma``, ``kappa``
-    (chain = walker, draw = step after burn-in, thinned), and with ``coeff_draws`` one
+    (chain = walker, draw = step after burn-in).  By default the chain is thinned by about
+    τ/2 and at most to ~1000 samples in all, since each sample also gets an exact
+    coefficient draw; pass ``thin=1`` to keep every step, and with ``coeff_draws`` one
     exact conditional draw of the coefficients per sample (``coeffs`` with coordinates
     ``l`` and ``m``) plus the spot position ``spot_lat_deg``/``spot_lon_deg`` (darkest
     visible point of each sample's conditional mean map).

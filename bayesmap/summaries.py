@@ -186,9 +186,9 @@ def to_inference_data(result: SampleResult, *, thin: int | None = None, coeff_dr
     ``posterior`` holds ``beta``, ``inc_deg``, ``lam``, ``log10_lam``, ``gamma``, ``kappa``
     (chain = walker, draw = step after burn-in).  By default the chain is thinned by about
     τ/2 and at most to ~1000 samples in all, since each sample also gets an exact
-    coefficient draw; pass ``thin=1`` to keep every step, and with ``coeff_draws`` one
-    exact conditional draw of the coefficients per sample (``coeffs`` with coordinates
-    ``l`` and ``m``) plus the spot position ``spot_lat_deg``/``spot_lon_deg`` (darkest
+    coefficient draw; pass ``thin=1`` to keep every step.  With ``coeff_draws`` it also
+    holds one exact conditional draw of the coefficients per sample (``coeffs`` with
+    coordinates ``l`` and ``m``) and the spot position ``spot_lat_deg``/``spot_lon_deg`` (darkest
     visible point of each sample's conditional mean map).
     ``sample_stats`` has ``lp`` and ``acceptance_rate``; ``observed_data`` and
     ``constant_data`` the channels.  Attributes record L, period, t0, τ and the set-up,

@@ -45,7 +45,7 @@ def cap_profile(L: int, radius: float) -> FloatArray:
     L = _validate.degree(L)
     r = float(radius)
     if not np.isfinite(r) or not 0.0 < r < 1.0:
-        raise ValueError(f"expected spot radius as a fraction of R_star in (0, 1); got {radius!r}")
+        raise ValueError(f"expected spot radius as a fraction of R_star in (0, 1); got {radius}")
     x = np.sqrt(1.0 - r * r)  # cos(alpha)
     l = np.arange(L + 2)
     Pbar = legendre(L + 1, x)[l * (l + 1) // 2]  # P̄_l0 = N_l P_l
@@ -88,7 +88,7 @@ def spots(L: int, radius: ArrayLike, lat: ArrayLike, lon: ArrayLike, *, contrast
         raise ValueError(f"expected 1-D spot parameters; got shape {r.shape}")
     s = float(smoothing)
     if not np.isfinite(s) or s < 0:
-        raise ValueError(f"expected smoothing >= 0 (radians); got {smoothing!r}")
+        raise ValueError(f"expected smoothing >= 0 (radians); got {smoothing}")
     bg = _validate.finite_scalar(background, "background")
     l = np.arange(L + 1)
     taper = np.exp(-l * (l + 1) * s * s / 2)

@@ -21,6 +21,7 @@ import argparse
 import json
 import os
 import platform
+import sys
 import time
 import warnings
 
@@ -28,21 +29,13 @@ import numpy as np
 
 import bayesmap as bm
 
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from bench_forward import best_time as _best_time
+
 
 def best_time(fn, *, min_time=0.3, repeats=5):
-    """Best of ``repeats`` timings, each averaging enough calls to last ``min_time``."""
-    fn()
-    t0 = time.perf_counter()
-    fn()
-    one = max(time.perf_counter() - t0, 1e-7)
-    n = max(1, int(min_time / one))
-    best = np.inf
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        for _ in range(n):
-            fn()
-        best = min(best, (time.perf_counter() - t0) / n)
-    return best
+    """Best per-call seconds: the forward benchmark's timer, shared."""
+    return _best_time(fn, min_sample=min_time, repeats=repeats)["seconds"]
 
 
 def simulate(L, n, seed=0):

@@ -13,7 +13,6 @@ The HTML embeds the figures as base64 data URIs and uses no scripts or external 
 
 from __future__ import annotations
 
-import ast
 import base64
 import datetime as _dt
 import html
@@ -21,7 +20,6 @@ import io as _io
 import json
 import os
 import platform
-import re
 import warnings
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -52,16 +50,8 @@ _DPI = 100
 
 # ------------------------------------------------------------------------------ runtime
 def _literal(text: Any) -> Any:
-    """Parse a JSON attribute of ``to_inference_data`` (``Infinity``/``NaN`` allowed).
-
-    Files written before the switch to JSON held ``repr()`` strings; those still parse
-    (numpy 2's ``np.float64(x)`` reprs and ``inf`` included).
-    """
-    try:
-        return json.loads(str(text))
-    except ValueError:
-        s = re.sub(r"np\.(?:float|int)\d*\(([^()]*)\)", r"\1", str(text))
-        return ast.literal_eval(re.sub(r"\binf\b", "1e999", s))
+    """Parse a JSON attribute written by ``to_inference_data`` (``Infinity``/``NaN`` allowed)."""
+    return json.loads(str(text))
 
 
 def _attrs(idata: Any) -> dict[str, Any]:

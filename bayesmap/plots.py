@@ -23,7 +23,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from bayesmap import _validate
 from bayesmap.forward import complex_sensitivity, projected_design
-from bayesmap.harmonics import evaluate, evaluate_grid, lat_lon_grid
+from bayesmap.harmonics import degree_of, evaluate, evaluate_grid, lat_lon_grid
 from bayesmap.linear import SurfaceModel, evidence_curve
 
 if TYPE_CHECKING:
@@ -150,9 +150,7 @@ def _mollweide(ax: Axes | None, values: FloatArray, lat: FloatArray, lon: FloatA
 
 def _check_coeffs(coeffs: ArrayLike) -> FloatArray:
     c = _validate.real_array(coeffs, "coeffs", ndim=1)
-    L = round(float(np.sqrt(c.size))) - 1
-    if c.size == 0 or (L + 1) ** 2 != c.size:
-        raise ValueError(f"expected coeffs of length (L+1)**2; got {c.size}")
+    degree_of(c.size)  # raises for a count that is not (L+1)**2
     return c
 
 

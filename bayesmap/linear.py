@@ -62,7 +62,7 @@ from bayesmap import _validate
 from bayesmap.data import AliasingWarning, AstrometricData, Channel, PhotometricData
 from bayesmap.forward import projected_design, rotated_kernels, sensitivity, sinusoids
 from bayesmap.kernels import CHANNELS
-from bayesmap.prior import DEFAULT_MEAN_VARIANCE
+from bayesmap.prior import DEFAULT_MEAN_VARIANCE, batched_degree_variance
 
 FloatArray = NDArray[np.float64]
 
@@ -227,7 +227,7 @@ class SurfaceModel:
         Qk, ek = Q[:, keep], evals[keep]
         self._Lg = (Qk * np.sqrt(ek)) / dg[:, None]  # G = Lg Lg^T   (r, q)
         self._v = (Qk.T @ (dg * h)) / np.sqrt(ek)  # Lg v = h
-        z = dg * (Qk @ ((Qk.T @ (dg * h)) / ek))  # G^+ h
+        z = dg * (Qk @ (self._v / np.sqrt(ek)))  # G^+ h
         self._chi2_0 = float(np.sum((ys - Ws @ z) ** 2))
         self._G, self._h, self._r = G, h, G.shape[0]
         self._vv = float(self._v @ self._v)
@@ -237,7 +237,7 @@ class SurfaceModel:
         # r-index layout of M for the frequency blocks
         nh = len(used)
         f = np.arange(1, L + 1)
-        self._ic = np.array([[h_ * nf + 2 * f - 1] for h_ in range(nh)])[:, 0]  # (nh, L)
+        self._ic = np.arange(nh)[:, None] * nf + 2 * f - 1  # (nh, L): cos rows of each channel
         self._is = self._ic + 1
         self._i0 = np.arange(nh) * nf
         ll, ff = np.meshgrid(np.arange(L + 1), np.arange(L + 1), indexing="ij")
@@ -255,11 +255,7 @@ class SurfaceModel:
 
     # ------------------------------------------------------------------ pieces
     def _degree_variance(self, lam: FloatArray, gamma: FloatArray, kappa: FloatArray) -> FloatArray:
-        l = np.arange(1, self.L + 1, dtype=float)
-        var = np.empty(lam.shape + (self.L + 1,))
-        var[..., 0] = self.mean_variance
-        var[..., 1:] = np.exp(kappa[..., None] * (np.log(gamma)[..., None] - np.log(l))) / lam[..., None]
-        return var
+        return batched_degree_variance(self.L, lam, gamma, kappa, self.mean_variance)
 
     def _prior_factor(self, beta: FloatArray, var: FloatArray) -> FloatArray:
         """R with M = B Σ B^T = R R^T, shape (K, r, r), its exact zero directions kept exactly zero.

@@ -43,10 +43,16 @@ def degree_variance(L: int, lam: float, gamma: float, kappa: float,
     gamma = _validate.positive_scalar(gamma, "gamma")
     kappa = _validate.finite_scalar(kappa, "kappa")
     mean_variance = _validate.positive_scalar(mean_variance, "mean_variance")
-    l = np.arange(L + 1, dtype=float)
-    out = np.empty(L + 1)
-    out[0] = mean_variance
-    out[1:] = (gamma / l[1:]) ** kappa / lam
+    return batched_degree_variance(L, np.asarray(lam), np.asarray(gamma), np.asarray(kappa), mean_variance)
+
+
+def batched_degree_variance(L: int, lam: FloatArray, gamma: FloatArray, kappa: FloatArray,
+                            mean_variance: float) -> FloatArray:
+    """:func:`degree_variance` for arrays of already-validated parameters, shape ``lam.shape + (L+1,)``."""
+    l = np.arange(1, L + 1, dtype=float)
+    out = np.empty(np.shape(lam) + (L + 1,))
+    out[..., 0] = mean_variance
+    out[..., 1:] = (gamma[..., None] / l) ** kappa[..., None] / lam[..., None]
     return out
 
 

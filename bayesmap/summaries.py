@@ -133,23 +133,33 @@ def _retained(result: SampleResult, n_samples: int, rng: np.random.Generator) ->
     return c[np.sort(idx)]
 
 
+def _conditional_draws(model: Any, params: FloatArray, rng: np.random.Generator, *,
+                       second_moment: bool = False) -> tuple[FloatArray, FloatArray, FloatArray | None]:
+    """Conditional posterior mean and one exact draw for each (β, log10 λ, γ, κ) row of ``params``.
+
+    With ``second_moment`` also Σ_k (Cov_k + μ_k μ_kᵀ), for the mixture covariance.
+    """
+    n = model.n_coeffs
+    means = np.empty((params.shape[0], n))
+    draws = np.empty_like(means)
+    second = np.zeros((n, n)) if second_moment else None
+    with small_matrix_blas():
+        for i, (b, ll, g, k) in enumerate(params):
+            post = model.posterior(b, 10.0**ll, g, k)
+            means[i] = post.mean
+            draws[i] = post.draw(rng, 1)[0]
+            if second is not None:
+                second += post.cov + np.outer(post.mean, post.mean)
+    return means, draws, second
+
+
 def map_posterior(result: SampleResult, *, n_samples: int = 200, seed: int = 0, nlat: int = 60,
                   nlon: int = 120) -> MapPosterior:
     """Mixture mean/std maps and coefficient draws from ``n_samples`` retained samples."""
     rng = np.random.default_rng(seed)
     model = result.model
     params = _retained(result, n_samples, rng)
-    n = model.n_coeffs
-    mean = np.zeros(n)
-    second = np.zeros((n, n))
-    draws = np.empty((params.shape[0], n))
-    means = np.empty((params.shape[0], n))
-    with small_matrix_blas():
-        for i, (b, ll, g, k) in enumerate(params):
-            post = model.posterior(b, 10.0**ll, g, k)
-            means[i] = post.mean
-            second += post.cov + np.outer(post.mean, post.mean)
-            draws[i] = post.draw(rng, 1)[0]
+    means, draws, second = _conditional_draws(model, params, rng, second_moment=True)
     mean = means.mean(axis=0)
     cov = second / params.shape[0] - np.outer(mean, mean)
     lat, lon = lat_lon_grid(nlat, nlon)
@@ -208,17 +218,10 @@ def to_inference_data(result: SampleResult, *, thin: int | None = None, coeff_dr
     if coeff_draws:
         rng = np.random.default_rng(result.seed if seed is None else seed)
         nchain, ndraw = post["beta"].shape
-        draws = np.empty((nchain, ndraw, model.n_coeffs))
-        means = np.empty_like(draws)
-        with small_matrix_blas():
-            for c in range(nchain):
-                for d in range(ndraw):
-                    post_cd = model.posterior(post["beta"][c, d], post["lam"][c, d], post["gamma"][c, d],
-                                              post["kappa"][c, d])
-                    means[c, d] = post_cd.mean
-                    draws[c, d] = post_cd.draw(rng, 1)[0]
-        slat, slon = _darkest(means.reshape(-1, model.n_coeffs), model.L, post["beta"].reshape(-1))
-        post["coeffs"] = draws
+        params = np.stack([post[k].reshape(-1) for k in ("beta", "log10_lam", "gamma", "kappa")], axis=1)
+        means, draws, _ = _conditional_draws(model, params, rng)
+        slat, slon = _darkest(means, model.L, params[:, 0])
+        post["coeffs"] = draws.reshape(nchain, ndraw, model.n_coeffs)
         post["spot_lat_deg"] = np.degrees(slat).reshape(nchain, ndraw)
         post["spot_lon_deg"] = np.degrees(slon).reshape(nchain, ndraw)
         dims["coeffs"] = ["coeff"]

@@ -10,9 +10,8 @@ import numbers
 from typing import Any
 
 import numpy as np
-from numpy.typing import NDArray
 
-FloatArray = NDArray[np.float64]
+from bayesmap._types import FloatArray
 
 
 def degree(L: Any, name: str = "L") -> int:

@@ -16,11 +16,10 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
 from bayesmap import _validate
-
-FloatArray = NDArray[np.float64]
+from bayesmap._types import FloatArray
 
 __all__ = ["AliasingWarning", "AstrometricData", "Channel", "PhotometricData"]
 

@@ -38,12 +38,10 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from bayesmap import _validate
+from bayesmap._types import ComplexArray, FloatArray
 from bayesmap.harmonics import degrees_orders, index
 from bayesmap.kernels import CHANNELS, kernel
 from bayesmap.rotation import delta
-
-FloatArray = NDArray[np.float64]
-ComplexArray = NDArray[np.complex128]
 
 KINDS = {"astrometry": ("x", "y"), "photometry": ("flux",), "x": ("x",), "y": ("y",), "flux": ("flux",)}
 

@@ -28,9 +28,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from bayesmap import _validate
-
-FloatArray = NDArray[np.float64]
-ComplexArray = NDArray[np.complex128]
+from bayesmap._types import ComplexArray, FloatArray
 
 __all__ = [
     "basis",

@@ -30,13 +30,12 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
 from bayesmap import _validate
+from bayesmap._types import FloatArray
 from bayesmap.forward import design_matrix
 from bayesmap.harmonics import degree_of
-
-FloatArray = NDArray[np.float64]
 
 KINDS = ("astrometry", "photometry", "joint")
 

@@ -40,10 +40,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from bayesmap import _validate
+from bayesmap._types import FloatArray, PathLike
 from bayesmap.data import AstrometricData, PhotometricData
-
-FloatArray = NDArray[np.float64]
-PathLike = str | os.PathLike[str]
 
 __all__ = ["DataFileError", "read_astrometry", "read_photometry", "write_astrometry", "write_photometry"]
 

@@ -51,10 +51,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from bayesmap import _validate
+from bayesmap._types import ComplexArray, FloatArray
 from bayesmap.harmonics import degrees_orders, legendre
-
-ComplexArray = NDArray[np.complex128]
-FloatArray = NDArray[np.float64]
 
 CHANNELS = ("x", "y", "flux")
 

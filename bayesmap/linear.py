@@ -59,12 +59,11 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from bayesmap import _validate
+from bayesmap._types import FloatArray
 from bayesmap.data import AliasingWarning, AstrometricData, Channel, PhotometricData
 from bayesmap.forward import projected_design, rotated_kernels, sensitivity, sinusoids
 from bayesmap.kernels import CHANNELS
 from bayesmap.prior import DEFAULT_MEAN_VARIANCE, batched_degree_variance
-
-FloatArray = NDArray[np.float64]
 
 # |v|² below this keeps the cancellation of the fast evidence path under ~1e-8 (absolute)
 _CANCELLATION_SAFE = 1e8

@@ -19,9 +19,10 @@ from collections.abc import Sequence
 from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
 from bayesmap import _validate
+from bayesmap._types import FloatArray
 from bayesmap.forward import complex_sensitivity, projected_design
 from bayesmap.harmonics import degree_of, evaluate, evaluate_grid, lat_lon_grid
 from bayesmap.linear import SurfaceModel, evidence_curve
@@ -33,7 +34,6 @@ if TYPE_CHECKING:
     from bayesmap.sampling import SampleResult
     from bayesmap.summaries import MapPosterior
 
-FloatArray = NDArray[np.float64]
 
 __all__ = [
     "plot_corner",

@@ -24,11 +24,9 @@ So (λ, γ, κ) are not jointly identifiable from any data; :func:`bayesmap.samp
 from __future__ import annotations
 
 import numpy as np
-from numpy.typing import NDArray
 
 from bayesmap import _validate
-
-FloatArray = NDArray[np.float64]
+from bayesmap._types import FloatArray
 
 DEFAULT_MEAN_VARIANCE = 4.0 * np.pi
 

@@ -25,9 +25,9 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
-from numpy.typing import NDArray
 
 from bayesmap._blas import small_matrix_blas
+from bayesmap._types import FloatArray
 from bayesmap.data import AliasingWarning, Channel
 from bayesmap.harmonics import evaluate_grid
 from bayesmap.linear import SurfaceModel
@@ -38,7 +38,6 @@ if TYPE_CHECKING:
 
     from bayesmap.summaries import MapPosterior
 
-FloatArray = NDArray[np.float64]
 
 __all__ = ["POSTERIOR_FILE", "REPORT_FILE", "load_run", "render_report", "write_report"]
 

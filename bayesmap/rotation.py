@@ -29,11 +29,10 @@ from __future__ import annotations
 from functools import lru_cache
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
 from bayesmap import _validate
-
-FloatArray = NDArray[np.float64]
+from bayesmap._types import FloatArray
 
 __all__ = ["delta", "wigner_d", "wigner_d_derivative"]
 

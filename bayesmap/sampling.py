@@ -36,13 +36,11 @@ from typing import Any
 
 import emcee
 import numpy as np
-from numpy.typing import NDArray
 
 from bayesmap import _validate
 from bayesmap._blas import small_matrix_blas
+from bayesmap._types import FloatArray
 from bayesmap.linear import SurfaceModel
-
-FloatArray = NDArray[np.float64]
 
 log = logging.getLogger(__name__)
 

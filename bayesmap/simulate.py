@@ -27,15 +27,14 @@ and a small taper can *raise* the central deficit by removing that ringing.  Wit
 from __future__ import annotations
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
 from bayesmap import _validate
+from bayesmap._types import FloatArray
 from bayesmap.data import AstrometricData, PhotometricData
 from bayesmap.forward import design_matrix
 from bayesmap.harmonics import basis, degree_of, legendre
 from bayesmap.prior import DEFAULT_MEAN_VARIANCE, prior_variance
-
-FloatArray = NDArray[np.float64]
 
 __all__ = ["cap_profile", "gmrf", "spot", "spots"]
 

@@ -39,15 +39,14 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
-from numpy.typing import NDArray
 
 from bayesmap._blas import small_matrix_blas
+from bayesmap._types import FloatArray
 from bayesmap.harmonics import basis, degrees_orders, lat_lon_grid
 
 if TYPE_CHECKING:
     from bayesmap.sampling import SampleResult
 
-FloatArray = NDArray[np.float64]
 
 __all__ = ["LABELS", "MapPosterior", "corner_plot", "map_posterior", "summary", "to_inference_data"]
 

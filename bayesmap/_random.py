@@ -37,6 +37,6 @@ def stream(seed: int, purpose: str) -> np.random.SeedSequence:
     return np.random.SeedSequence(int(seed)).spawn(len(STREAMS))[STREAMS.index(purpose)]
 
 
-def legacy_state(seed: int, purpose: str = "emcee") -> tuple[Any, ...]:
+def legacy_state(seed: int, purpose: str = "emcee") -> Any:
     """The state tuple of a legacy ``RandomState`` on the ``purpose`` stream (emcee still uses one)."""
     return np.random.RandomState(np.random.MT19937(stream(seed, purpose))).get_state()

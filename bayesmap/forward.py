@@ -39,7 +39,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from bayesmap import _validate
 from bayesmap._types import ComplexArray, FloatArray
-from bayesmap.harmonics import degrees_orders, index
+from bayesmap.harmonics import degrees_orders, index, n_packed, packed_index
 from bayesmap.kernels import CHANNELS, kernel
 from bayesmap.rotation import delta
 
@@ -49,14 +49,26 @@ __all__ = [
     "KINDS",
     "complex_sensitivity",
     "complex_sinusoids",
+    "cos_row",
     "design_matrix",
     "design_matrix_gradient",
     "factorized",
     "projected_design",
     "rotated_kernels",
     "sensitivity",
+    "sin_row",
     "sinusoids",
 ]
+
+
+def cos_row(f: ArrayLike) -> NDArray[np.int64]:
+    """Row of ``cos f φ`` in :func:`sinusoids` and in *B* (f >= 1); row 0 is the constant."""
+    return 2 * np.asarray(f, dtype=np.int64) - 1
+
+
+def sin_row(f: ArrayLike) -> NDArray[np.int64]:
+    """Row of ``sin f φ`` in :func:`sinusoids` and in *B* (f >= 1)."""
+    return 2 * np.asarray(f, dtype=np.int64)
 
 
 def _phase(times: ArrayLike, period: float, t0: float) -> FloatArray:
@@ -76,8 +88,8 @@ def sinusoids(times: ArrayLike, L: int, period: float = 1.0, t0: float = 0.0) ->
     f = np.arange(1, L + 1)
     W = np.empty((ph.size, 2 * L + 1))
     W[:, 0] = 1.0
-    W[:, 1::2] = np.cos(ph[:, None] * f)
-    W[:, 2::2] = np.sin(ph[:, None] * f)
+    W[:, cos_row(f)] = np.cos(ph[:, None] * f)
+    W[:, sin_row(f)] = np.sin(ph[:, None] * f)
     return W
 
 
@@ -101,8 +113,7 @@ def _trig_tables(L: int) -> FloatArray:
 
     h is the channel, p the packed (l, m>=0) index and k = -L..L.
     """
-    npos = (L + 1) * (L + 2) // 2
-    T = np.zeros((len(CHANNELS), 2, npos, 2 * L + 1))
+    T = np.zeros((len(CHANNELS), 2, n_packed(L), 2 * L + 1))
     for h, ch in enumerate(CHANNELS):
         k_all = kernel(L, ch) / _CHANNEL_PHASE[ch]
         for l in range(L + 1):
@@ -111,7 +122,7 @@ def _trig_tables(L: int) -> FloatArray:
             k_l = k_all[l * l : (l + 1) ** 2]
             u = D @ ((1j) ** (-ms % 4) * k_l)  # u_k = Σ_m' Δ_km' i^{-m'} k_m'
             block = (((1j) ** (ms % 4))[:, None] * D.T * u[None, :])[l:]  # T_mk = i^m Δ_km u_k
-            p0 = l * (l + 1) // 2
+            p0 = int(packed_index(l, 0))
             T[h, 0, p0 : p0 + l + 1, L - l : L + l + 1] = block.real
             T[h, 1, p0 : p0 + l + 1, L - l : L + l + 1] = -block.imag
     T.setflags(write=False)
@@ -150,11 +161,10 @@ def rotated_kernels(
 
 def _real_layout(L: int) -> tuple[NDArray[np.int64], ...]:
     l, m = degrees_orders(L)
-    packed = lambda ll, mm: ll * (ll + 1) // 2 + mm
     zero = np.flatnonzero(m == 0)
     pos = np.flatnonzero(m > 0)
     neg = index(l[pos], -m[pos])
-    return zero, packed(l[zero], 0), pos, neg, packed(l[pos], m[pos]), m[pos]
+    return zero, packed_index(l[zero], 0), pos, neg, packed_index(l[pos], m[pos]), m[pos]
 
 
 def _real_from_rotated(L: int, c: ComplexArray) -> FloatArray:
@@ -163,10 +173,10 @@ def _real_from_rotated(L: int, c: ComplexArray) -> FloatArray:
     B = np.zeros(c.shape[:-1] + (2 * L + 1, (L + 1) ** 2))
     B[..., 0, zero] = c[..., pz].real
     g = np.sqrt(2.0) * (-1.0) ** f * c[..., pp]
-    B[..., 2 * f - 1, pos] = g.real
-    B[..., 2 * f, pos] = g.imag
-    B[..., 2 * f - 1, neg] = g.imag
-    B[..., 2 * f, neg] = -g.real
+    B[..., cos_row(f), pos] = g.real
+    B[..., sin_row(f), pos] = g.imag
+    B[..., cos_row(f), neg] = g.imag
+    B[..., sin_row(f), neg] = -g.real
     return B
 
 
@@ -191,7 +201,7 @@ def complex_sensitivity(L: int, beta: ArrayLike, channel: str) -> ComplexArray:
     L = _validate.degree(L)
     c = rotated_kernels(L, beta, (channel,))[..., 0, :]
     l, m = degrees_orders(L)
-    p = l * (l + 1) // 2 + np.abs(m)
+    p = packed_index(l, np.abs(m))
     vals = np.where(m >= 0, c[..., p], (-1.0) ** np.abs(m) * np.conj(c[..., p]))
     B = np.zeros(c.shape[:-1] + (2 * L + 1, (L + 1) ** 2), dtype=np.complex128)
     B[..., m + L, np.arange(m.size)] = vals
@@ -222,8 +232,8 @@ def _sparse_rows(L: int) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
     """The (at most two) rows of B that column (l, m) touches: cos |m| and sin |m| (m = 0: row 0)."""
     _, m = degrees_orders(L)
     am = np.abs(m)
-    r1 = np.where(am == 0, 0, 2 * am - 1)
-    r2 = np.where(am == 0, 0, 2 * am)
+    r1 = np.where(am == 0, 0, cos_row(am))
+    r2 = np.where(am == 0, 0, sin_row(am))
     return r1, r2
 
 

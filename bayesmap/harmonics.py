@@ -42,6 +42,8 @@ __all__ = [
     "lat_lon_grid",
     "legendre",
     "n_coeffs",
+    "n_packed",
+    "packed_index",
     "real_to_complex",
 ]
 
@@ -59,6 +61,16 @@ def index(l: ArrayLike, m: ArrayLike) -> NDArray[np.int64]:
     if np.any(la < 0) or np.any(np.abs(ma) > la):
         raise ValueError(f"expected 0 <= |m| <= l; got l={la.tolist()}, m={ma.tolist()}")
     return la * la + la + ma
+
+
+def packed_index(l: ArrayLike, m: ArrayLike) -> NDArray[np.int64]:
+    """Packed index ``l(l+1)/2 + m`` of (l, m >= 0), the layout of :func:`legendre` and the kernels."""
+    return np.asarray(l, dtype=np.int64) * (np.asarray(l, dtype=np.int64) + 1) // 2 + np.asarray(m, dtype=np.int64)
+
+
+def n_packed(L: int) -> int:
+    """Number of (l, m >= 0) pairs up to degree ``L``: ``(L+1)(L+2)/2``."""
+    return (L + 1) * (L + 2) // 2
 
 
 def degrees_orders(L: int) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
@@ -90,7 +102,7 @@ def legendre(L: int, cos_theta: ArrayLike) -> FloatArray:
     L = _validate.degree(L)
     x = np.asarray(cos_theta, dtype=np.float64)
     s = np.sqrt(np.clip(1.0 - x * x, 0.0, None))
-    out = np.zeros(x.shape + ((L + 1) * (L + 2) // 2,))
+    out = np.zeros(x.shape + (n_packed(L),))
 
     def at(l: int, m: int) -> int:
         return l * (l + 1) // 2 + m

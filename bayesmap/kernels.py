@@ -52,7 +52,7 @@ from numpy.typing import NDArray
 
 from bayesmap import _validate
 from bayesmap._types import ComplexArray, FloatArray
-from bayesmap.harmonics import degrees_orders, legendre
+from bayesmap.harmonics import degrees_orders, legendre, n_packed, packed_index
 
 CHANNELS = ("x", "y", "flux")
 
@@ -105,7 +105,7 @@ def u_integrals(L: int) -> tuple[FloatArray, FloatArray, FloatArray]:
     for weight_even_power, weight in ((False, lambda u: np.sqrt(1 - u * u)),
                                       (True, lambda u: 1 - u * u),
                                       (False, lambda u: u * np.sqrt(1 - u * u))):
-        vals = np.zeros((L + 1) * (L + 2) // 2)
+        vals = np.zeros(n_packed(L))
         for parity in (0, 1):
             # P̄_lm carries (1-u^2)^{m/2}; the total power is an integer iff (m + weight) is even.
             half = (parity == 0) != weight_even_power  # m even & half-power weight -> half-integer
@@ -122,7 +122,7 @@ def u_integrals(L: int) -> tuple[FloatArray, FloatArray, FloatArray]:
 @lru_cache(maxsize=16)
 def _kernels(L: int) -> tuple[ComplexArray, ComplexArray, ComplexArray]:
     l, m = degrees_orders(L)
-    packed = l * (l + 1) // 2 + np.abs(m)
+    packed = packed_index(l, np.abs(m))
     IF, IX, IY = u_integrals(L)
     # P̄_l^{-m} = (-1)^m P̄_l^m (Condon–Shortley), so Y_l^{-m} = (-1)^m conj(Y_l^m).
     sign = np.where(m < 0, (-1.0) ** np.abs(m), 1.0)

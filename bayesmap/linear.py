@@ -51,7 +51,7 @@ i.e. the evidence without its log-determinant (Occam) term.
 from __future__ import annotations
 
 import warnings
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -59,16 +59,19 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from bayesmap import _validate
+from bayesmap._blas import small_matrix_blas
 from bayesmap._types import FloatArray
 from bayesmap.data import AliasingWarning, AstrometricData, Channel, PhotometricData
-from bayesmap.forward import projected_design, rotated_kernels, sensitivity, sinusoids
+from bayesmap.forward import cos_row, projected_design, rotated_kernels, sensitivity, sin_row, sinusoids
+from bayesmap.harmonics import n_packed, packed_index
 from bayesmap.kernels import CHANNELS
+from bayesmap.parameters import PARAMETERS, Parameter
 from bayesmap.prior import DEFAULT_MEAN_VARIANCE, batched_degree_variance
 
 # |v|² below this keeps the cancellation of the fast evidence path under ~1e-8 (absolute)
 _CANCELLATION_SAFE = 1e8
 
-__all__ = ["GridMAP", "Posterior", "SurfaceModel", "evidence_curve", "grid_map"]
+__all__ = ["GridMAP", "Posterior", "SurfaceModel", "conditional_moments", "evidence_curve", "grid_map"]
 
 
 def _pivoted_row_factor(F: NDArray[Any]) -> NDArray[Any]:
@@ -236,17 +239,33 @@ class SurfaceModel:
         # r-index layout of M for the frequency blocks
         nh = len(used)
         f = np.arange(1, L + 1)
-        self._ic = np.arange(nh)[:, None] * nf + 2 * f - 1  # (nh, L): cos rows of each channel
-        self._is = self._ic + 1
+        self._ic = np.arange(nh)[:, None] * nf + cos_row(f)  # (nh, L): cos rows of each channel
+        self._is = np.arange(nh)[:, None] * nf + sin_row(f)
         self._i0 = np.arange(nh) * nf
         ll, ff = np.meshgrid(np.arange(L + 1), np.arange(L + 1), indexing="ij")
-        npos = (L + 1) * (L + 2) // 2
-        self._pad = np.where(ll >= ff, ll * (ll + 1) // 2 + ff, npos).T  # (f, l) -> packed index
+        # (f, l) -> packed (l, f) index of the rotated kernels; l < f points at an appended zero
+        self._pad = np.where(ll >= ff, packed_index(ll, np.minimum(ff, ll)), n_packed(L)).T
         self._wf = np.where(np.arange(L + 1) == 0, 1.0, 2.0)
 
     @property
     def n_coeffs(self) -> int:
         return (self.L + 1) ** 2
+
+    #: The sampled parameters this model uses, in order (see :mod:`bayesmap.parameters`).
+    #: :meth:`log_evidence` and :meth:`posterior` take their model arguments by name.
+    parameters: tuple[Parameter, ...] = tuple(PARAMETERS[n] for n in ("beta", "log10_lam", "gamma", "kappa"))
+
+    def config(self) -> dict[str, Any]:
+        """JSON-ready set-up (everything but the data) that :meth:`from_config` rebuilds the model from."""
+        return {"L": self.L, "period": self.period, "t0": self.t0, "mean_variance": self.mean_variance}
+
+    @classmethod
+    def from_config(cls, config: Mapping[str, Any], channels: Sequence[Channel]) -> SurfaceModel:
+        """The model of :meth:`config` on ``channels`` (no aliasing warning: it was given at fit time)."""
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", AliasingWarning)
+            return cls(int(config["L"]), float(config["period"]), float(config["t0"]), channels=channels,
+                       mean_variance=float(config.get("mean_variance", DEFAULT_MEAN_VARIANCE)))
 
     def __repr__(self) -> str:
         names = ", ".join(f"{c.name}:{c.size}" for c in self.channels)
@@ -388,9 +407,15 @@ class SurfaceModel:
         sign = np.where(np.diag(R) < 0, -1.0, 1.0)
         Q1 = Q[: K.shape[0]] * sign
         Rt = np.ascontiguousarray((R * sign[:, None]).T)
-        mean = sd * (Q1 @ np.linalg.solve(Rt, self._v))
-        U = sd[:, None] * Q1
-        cov = np.diag(var) - U @ U.T
+        with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+            mean = sd * (Q1 @ np.linalg.solve(Rt, self._v))
+            U = sd[:, None] * Q1
+            cov = np.diag(var) - U @ U.T
+        if not (np.all(np.isfinite(mean)) and np.all(np.isfinite(cov))):
+            raise ValueError(
+                f"the conditional posterior overflowed at beta={float(b)}, lam={lam}, gamma={gamma}, "
+                f"kappa={kappa} (largest prior variance {float(np.max(var)):.3g}); expected prior variances "
+                "(1/lam)(gamma/l)^kappa and data scaled so that both stay below ~1e150")
         return Posterior(mean, cov, sd, K, Q1, Rt, self._v)
 
     # ---------------------------------------------------------------- checking
@@ -398,6 +423,28 @@ class SurfaceModel:
         """Dense stacked design matrix A(β), shape (N_total, n) (for checks and plots)."""
         return np.concatenate([projected_design(self.L, beta, c.times, c.projection, self.period, self.t0)
                                for c in self.channels])
+
+
+def conditional_moments(model: SurfaceModel, arguments: Mapping[str, FloatArray], rng: np.random.Generator,
+                        *, second_moment: bool = False) -> tuple[FloatArray, FloatArray, FloatArray | None]:
+    """Conditional posterior mean and one exact draw of the coefficients at each of K parameter sets.
+
+    ``arguments`` maps the model's arguments to (K,) arrays.  Returns means (K, n), draws
+    (K, n) and, with ``second_moment``, Σ_k (Cov_k + μ_k μ_kᵀ) for the mixture covariance.
+    """
+    K = int(np.size(next(iter(arguments.values()))))
+    n = model.n_coeffs
+    means = np.empty((K, n))
+    draws = np.empty_like(means)
+    second = np.zeros((n, n)) if second_moment else None
+    with small_matrix_blas():
+        for i in range(K):
+            post = model.posterior(**{k: float(np.asarray(v).reshape(-1)[i]) for k, v in arguments.items()})
+            means[i] = post.mean
+            draws[i] = post.draw(rng, 1)[0]
+            if second is not None:
+                second += post.cov + np.outer(post.mean, post.mean)
+    return means, draws, second
 
 
 def evidence_curve(model: SurfaceModel, betas: ArrayLike, lam: float, gamma: float, kappa: float) -> FloatArray:

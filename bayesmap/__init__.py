@@ -1,23 +1,17 @@
 """bayesmap: Bayesian stellar surface maps from astrometric jitter and light curves.
 
-The public API (the contract in ``shared/CONVENTIONS.md``) is re-exported here.
+The public API (the contract in ``shared/CONVENTIONS.md``) and what a user calls are
+re-exported here.  Forward-model internals stay in their modules, e.g.
+``bm.forward.sinusoids``, ``bm.forward.projected_design``, ``bm.forward.complex_sensitivity``.
 """
 
-from bayesmap import jitter
+from bayesmap import forward, harmonics, jitter, kernels, parameters, plots, results, rotation
 from bayesmap.data import AliasingWarning, AstrometricData, Channel, PhotometricData
-from bayesmap.forward import (
-    complex_sensitivity,
-    complex_sinusoids,
-    design_matrix,
-    design_matrix_gradient,
-    factorized,
-    projected_design,
-    sensitivity,
-    sinusoids,
-)
+from bayesmap.forward import design_matrix
 from bayesmap.harmonics import (
     basis,
     complex_to_real,
+    darkest_point,
     degrees_orders,
     evaluate,
     evaluate_grid,
@@ -28,64 +22,87 @@ from bayesmap.harmonics import (
     real_to_complex,
 )
 from bayesmap.identifiability import decompose, nullity, rank, rank_by_counting, rank_formula
-from bayesmap.kernels import kernel
+from bayesmap.io import DataFileError, read_astrometry, read_photometry, write_astrometry, write_photometry
 from bayesmap.linear import GridMAP, Posterior, SurfaceModel, evidence_curve, grid_map
+from bayesmap.parameters import PARAMETERS, Cosine, LogUniform, Normal, Parameter, ParameterSpace, Uniform
 from bayesmap.prior import prior_variance
+from bayesmap.report import render_report, write_report
+from bayesmap.results import RunFileError, SampleResult, load, save, to_inference_data
 from bayesmap.rotation import wigner_d, wigner_d_derivative
-from bayesmap.sampling import SampleResult, ShortChainWarning, sample
+from bayesmap.sampling import BackendMismatchError, ShortChainWarning, sample
 from bayesmap.simulate import gmrf, observe, spot, spots
-from bayesmap.summaries import MapPosterior, corner_plot, map_posterior, summary, to_inference_data
+from bayesmap.summaries import MapPosterior, RunSummary, corner_plot, map_posterior, summarize, summary
 
-__version__ = "0.1.0"
+__version__ = "0.2.0"
 
 __all__ = [
+    "PARAMETERS",
     "AliasingWarning",
     "AstrometricData",
+    "BackendMismatchError",
     "Channel",
+    "Cosine",
+    "DataFileError",
     "GridMAP",
+    "LogUniform",
     "MapPosterior",
+    "Normal",
+    "Parameter",
+    "ParameterSpace",
     "PhotometricData",
     "Posterior",
+    "RunFileError",
+    "RunSummary",
     "SampleResult",
     "ShortChainWarning",
     "SurfaceModel",
+    "Uniform",
     "basis",
-    "complex_sensitivity",
-    "complex_sinusoids",
     "complex_to_real",
     "corner_plot",
+    "darkest_point",
     "decompose",
     "degrees_orders",
     "design_matrix",
-    "design_matrix_gradient",
     "evaluate",
     "evaluate_grid",
     "evidence_curve",
     "expand",
-    "factorized",
+    "forward",
     "gmrf",
     "grid_map",
+    "harmonics",
     "index",
     "jitter",
-    "kernel",
+    "kernels",
     "lat_lon_grid",
+    "load",
     "map_posterior",
     "n_coeffs",
     "nullity",
     "observe",
+    "parameters",
+    "plots",
     "prior_variance",
-    "projected_design",
     "rank",
     "rank_by_counting",
     "rank_formula",
+    "read_astrometry",
+    "read_photometry",
     "real_to_complex",
+    "render_report",
+    "results",
+    "rotation",
     "sample",
-    "sensitivity",
-    "sinusoids",
+    "save",
     "spot",
     "spots",
+    "summarize",
     "summary",
     "to_inference_data",
     "wigner_d",
     "wigner_d_derivative",
+    "write_astrometry",
+    "write_photometry",
+    "write_report",
 ]

@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-STREAMS = ("start", "emcee", "coeffs", "simulate")
+STREAMS = ("start", "emcee", "coeffs", "simulate", "subset")
 
 __all__ = ["STREAMS", "generator", "legacy_state", "stream"]
 

@@ -6,15 +6,21 @@
     bayesmap simulate --out DIR [--L 10] [--radius 0.2] [--lat-deg 35] [--lon-deg 0] [--contrast 0.7]
                       [--beta-deg 52] [--n-epochs 100] [--n-rotations 3] [--period 1] [--snr 50] [--seed 0]
     bayesmap fit ASTROMETRY.csv [--photometry FILE] --L 10 --period P [--t0 0] --out DIR
-                 [--nwalkers 32] [--nsteps 2000] [--seed 0] [--angular-radius R] [--truth truth.json] [--resume]
+                 [--nwalkers 32] [--nsteps 2000] [--burn N] [--thin N] [--seed 0] [--angular-radius R]
+                 [--fixed NAME=VALUE ...] [--prior NAME=KIND:A,B ...] [--mean-variance V]
+                 [--truth truth.json] [--restart]
     bayesmap report DIR
+
+``fit`` keeps its chain in ``OUT/chain.h5``.  Run again with the same data and options,
+it **resumes** that chain (and says so); a chain written with other data or options is
+refused with the field that differs.  ``--restart`` starts afresh and keeps the old
+chain as ``chain.h5.bak``.  Ctrl-C stops with one line and leaves the chain and the
+previous ``posterior.nc`` whole; rerun the same command to continue.
 
 Bad input (a malformed data file, a bad option value, a missing file) prints one line
 ``bayesmap: error: ...`` to stderr and exits with status 2, without a traceback.
 
-Simulated noise follows the paper: per channel, σ = ‖μ‖₂ / SNR with μ the noiseless
-signal of the surface without its l = 0 term (the paper's zero-mean map), i.e. the
-spot's modulation, separately for X, Y and flux.
+Simulations use :func:`bayesmap.observe` and its SNR definition.
 """
 
 from __future__ import annotations
@@ -36,7 +42,9 @@ from bayesmap._blas import small_matrix_blas
 from bayesmap.data import AstrometricData, PhotometricData
 from bayesmap.io import DataFileError, read_astrometry, read_photometry, write_astrometry, write_photometry
 from bayesmap.linear import SurfaceModel
-from bayesmap.sampling import SampleResult, sample
+from bayesmap.parameters import Cosine, LogUniform, Normal, Prior, Uniform
+from bayesmap.results import SampleResult
+from bayesmap.sampling import sample
 from bayesmap.simulate import observe, spot
 
 __all__ = ["main"]
@@ -94,7 +102,7 @@ def _report_truth(truth: dict[str, Any], L: int) -> dict[str, Any]:
 
 # ------------------------------------------------------------------------------ output
 def _print_result(res: SampleResult, truth: dict[str, Any] | None, report: Path, elapsed: float) -> None:
-    p = res.params(flat=True)
+    p = res.draws(thin=None, flat=True)
     inc = np.percentile(p["inc_deg"], [5, 50, 95])
     beta = np.degrees(np.percentile(p["beta"], [5, 50, 95]))
     t_inc = f"; truth {90.0 - np.degrees(truth['beta']):.1f}°" if truth and "beta" in truth else ""
@@ -192,30 +200,27 @@ def _cmd_fit(args: argparse.Namespace, command: str) -> int:
     ast = read_astrometry(args.astrometry, angular_radius=args.angular_radius) if args.astrometry else None
     ph = read_photometry(args.photometry) if args.photometry else None
     truth = _read_truth(args.truth)
+    fixed = dict(args.fixed)
+    priors = dict(args.prior)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     chain = out / CHAIN_FILE
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        model = SurfaceModel(args.L, args.period, args.t0, ast, ph)
-        if chain.exists() and not args.resume:
-            _note(f"starting afresh: replacing {chain} (use --resume to continue it)")
-            chain.unlink()
+        extra = {} if args.mean_variance is None else {"mean_variance": args.mean_variance}
+        model = SurfaceModel(args.L, args.period, args.t0, ast, ph, **extra)
+        if chain.exists() and args.restart:
+            _note(f"starting afresh (--restart); the previous chain is kept as {chain}.bak")
         elif chain.exists():
-            _note(f"resuming from {chain}")
+            _note(f"resuming the chain in {chain} (use --restart to start afresh)")
         progress = _progress_available()
-        if not progress:
-            _note("note: install tqdm for a progress bar (pip install tqdm)")
         print(f"fitting {model} with emcee: {args.nwalkers} walkers x {args.nsteps} steps; chain in {chain}",
               flush=True)
-        try:
-            res = sample(model, nwalkers=args.nwalkers, nsteps=args.nsteps, seed=args.seed, progress=progress,
-                         backend=chain)
-        except KeyboardInterrupt:
-            _note(f"interrupted; the chain so far is in {chain}: rerun the same command with --resume")
-            return 130
+        res = sample(model, nwalkers=args.nwalkers, nsteps=args.nsteps, seed=args.seed, progress=progress,
+                     priors=priors, fixed=fixed, backend=chain, restart=args.restart, burn=args.burn)
         print("writing the report ...", flush=True)
-        report = write_report(res, out, truth=_report_truth(truth, args.L) if truth else None, command=command)
+        report = write_report(res, out, truth=_report_truth(truth, args.L) if truth else None, command=command,
+                              thin=args.thin)
     _emit(caught)
     _print_result(res, truth, report, time.perf_counter() - t_start)
     return 0
@@ -242,6 +247,46 @@ def _number(kind: type, lowest: float, what: str) -> Any:
         return v
 
     return parse
+
+
+_PRIOR_KINDS = {"uniform": (Uniform, 2), "loguniform": (LogUniform, 2), "normal": (Normal, 2), "cosine": (Cosine, 2)}
+
+
+def _fixed_option(text: str) -> tuple[str, float | None]:
+    """``NAME=VALUE`` (``VALUE`` = ``free`` frees a parameter fixed by default)."""
+    name, sep, value = text.partition("=")
+    if not sep or not name.strip():
+        raise argparse.ArgumentTypeError(f"expected NAME=VALUE (e.g. gamma=1, or gamma=free); got {text!r}")
+    if value.strip().lower() == "free":
+        return name.strip(), None
+    try:
+        v = float(value)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number or 'free' after {name}=; got {value!r}") from None
+    if not np.isfinite(v):
+        raise argparse.ArgumentTypeError(f"expected a finite value for {name}; got {value!r}")
+    return name.strip(), v
+
+
+def _prior_option(text: str) -> tuple[str, Prior]:
+    """``NAME=KIND:A,B`` with KIND uniform, loguniform, normal (A = mean, B = sd) or cosine."""
+    name, sep, spec = text.partition("=")
+    kind, sep2, args = spec.partition(":")
+    kinds = ", ".join(_PRIOR_KINDS)
+    if not sep or not sep2 or kind.strip().lower() not in _PRIOR_KINDS:
+        raise argparse.ArgumentTypeError(f"expected NAME=KIND:A,B with KIND one of {kinds} "
+                                         f"(e.g. kappa=uniform:0,8 or period=normal:2.37,0.01); got {text!r}")
+    cls, nargs = _PRIOR_KINDS[kind.strip().lower()]
+    try:
+        vals = [float(v) for v in args.split(",")]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected {nargs} numbers after {kind}: in {text!r}") from None
+    if len(vals) != nargs:
+        raise argparse.ArgumentTypeError(f"expected {nargs} numbers after {kind}: in {text!r}; got {len(vals)}")
+    try:
+        return name.strip(), cls(*vals)
+    except (TypeError, ValueError) as exc:
+        raise argparse.ArgumentTypeError(f"{text!r}: {exc}") from None
 
 
 _positive_int = _number(int, 1, "a positive integer")
@@ -291,8 +336,23 @@ def _parser() -> argparse.ArgumentParser:
     f.add_argument("--angular-radius", type=_positive_float, default=None,
                    help="angular stellar radius in the unit of the astrometry file (e.g. uas); "
                    "default: the file is in stellar radii")
+    f.add_argument("--burn", type=_nonneg_int, default=None, help="steps discarded as burn-in (default nsteps/4)")
+    f.add_argument("--thin", type=_positive_int, default=None,
+                   help="keep every THIN-th step in posterior.nc (default: about tau/2, at most ~1000 draws)")
+    f.add_argument("--fixed", type=_fixed_option, action="append", default=[], metavar="NAME=VALUE",
+                   help="fix a parameter (repeatable), e.g. --fixed kappa=3 or --fixed lam=1e4; "
+                   "--fixed gamma=free samples gamma, which is fixed at 1 by default")
+    f.add_argument("--prior", type=_prior_option, action="append", default=[], metavar="NAME=KIND:A,B",
+                   help="prior of a parameter (repeatable): uniform:LO,HI, loguniform:LO,HI, normal:MEAN,SD or "
+                   "cosine:LO,HI, e.g. --prior kappa=uniform:0,8")
+    f.add_argument("--mean-variance", type=_positive_float, default=None,
+                   help="prior variance of the l = 0 coefficient (default 4 pi: unit sd on the mean intensity)")
     f.add_argument("--truth", default=None, help="truth.json of a simulation, shown in the report")
-    f.add_argument("--resume", action="store_true", help=f"continue an interrupted run from OUT/{CHAIN_FILE}")
+    g = f.add_mutually_exclusive_group()
+    g.add_argument("--restart", action="store_true",
+                   help=f"start afresh even if OUT/{CHAIN_FILE} holds a chain (kept as {CHAIN_FILE}.bak)")
+    g.add_argument("--resume", action="store_true",
+                   help=f"continue OUT/{CHAIN_FILE} (the default; kept for old scripts)")
 
     r = sub.add_parser("report", help="re-render DIR/report.html from DIR/posterior.nc")
     r.add_argument("dir", help="directory holding posterior.nc")
@@ -315,6 +375,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         with small_matrix_blas():
             return _COMMANDS[args.command](args, command)
+    except KeyboardInterrupt:
+        where = f" the chain so far is in {Path(args.out) / CHAIN_FILE}; rerun the same command to resume;" \
+            if args.command == "fit" else ""
+        _note(f"interrupted;{where} any earlier posterior.nc and report are unchanged")
+        return 130
     except FileNotFoundError as exc:
         _note(f"error: no such file: {exc.filename or exc}")
     except DataFileError as exc:

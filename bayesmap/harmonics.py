@@ -33,6 +33,7 @@ from bayesmap._types import ComplexArray, FloatArray
 __all__ = [
     "basis",
     "complex_to_real",
+    "darkest_point",
     "degree_of",
     "degrees_orders",
     "evaluate",
@@ -308,3 +309,41 @@ def complex_to_real(coeffs: ArrayLike) -> FloatArray:
     a[..., pos] = np.sqrt(2.0) * s[..., neg].real
     a[..., neg] = np.sqrt(2.0) * s[..., neg].imag
     return a
+
+
+def darkest_point(coeffs: ArrayLike, betas: ArrayLike | None = None, *, nlat: int = 45,
+                  nlon: int = 90) -> tuple[FloatArray, FloatArray]:
+    """Darkest point (latitude, longitude in radians) of each map, among the latitudes ever visible at its β.
+
+    ``coeffs`` is (n,) or (K, n); ``betas`` broadcasts to (K,) (``None``: the whole sphere).
+    This is the one spot finder of the package: summaries, the run file, the plots and
+    the report all use it.
+
+    A point at latitude φ comes into view at some phase iff φ > β − π/2.  The cap that
+    never faces the observer is constrained by the prior alone; its random dark patches
+    are not detections, so they are excluded.  A coarse (nlat × nlon) search is refined on
+    a 21 × 21 grid spanning ± one coarse cell, so positions resolve to ~0.4° (not 4°).
+    """
+    coeffs = np.atleast_2d(np.asarray(coeffs, dtype=float))
+    L = degree_of(coeffs.shape[-1])
+    b = np.full(coeffs.shape[0], -np.pi / 2) if betas is None else np.asarray(betas, dtype=float).reshape(-1)
+    betas = np.broadcast_to(b, (coeffs.shape[0],))
+    lat, lon = lat_lon_grid(nlat, nlon)
+    Y = basis(L, lat[:, None], lon[None, :]).reshape(-1, (L + 1) ** 2)
+    LA, LO = np.meshgrid(lat, lon, indexing="ij")
+    vals = coeffs @ Y.T
+    hidden = LA.ravel()[None, :] <= (betas[:, None] - np.pi / 2)
+    idx = np.argmin(np.where(hidden, np.inf, vals), axis=1)
+    lat0, lon0 = LA.ravel()[idx], LO.ravel()[idx]
+    off = np.linspace(-1.0, 1.0, 21)
+    out_lat, out_lon = np.empty_like(lat0), np.empty_like(lon0)
+    for sl in np.array_split(np.arange(lat0.size), max(1, lat0.size // 100)):
+        fla = np.clip(lat0[sl, None, None] + off[None, :, None] * (np.pi / nlat), -np.pi / 2, np.pi / 2)
+        flo = lon0[sl, None, None] + off[None, None, :] * (2 * np.pi / nlon)
+        fla, flo = np.broadcast_arrays(fla, flo)
+        v = np.einsum("sijn,sn->sij", basis(L, fla, flo), coeffs[sl])
+        v = np.where(fla <= betas[sl, None, None] - np.pi / 2, np.inf, v).reshape(len(sl), -1)
+        k = np.argmin(v, axis=1)
+        out_lat[sl] = fla.reshape(len(sl), -1)[np.arange(len(sl)), k]
+        out_lon[sl] = np.angle(np.exp(1j * flo.reshape(len(sl), -1)[np.arange(len(sl)), k]))
+    return out_lat, out_lon

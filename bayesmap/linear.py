@@ -58,7 +58,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from bayesmap import _validate
+from bayesmap import _random, _validate
 from bayesmap._blas import small_matrix_blas
 from bayesmap._types import FloatArray
 from bayesmap.data import AliasingWarning, AstrometricData, Channel, PhotometricData
@@ -122,7 +122,7 @@ class Posterior:
 
     def draw(self, rng: np.random.Generator | int, size: int = 1) -> FloatArray:
         """Exact draws, shape (size, n), by Matheron's rule (cost O(n q) each)."""
-        gen = rng if isinstance(rng, np.random.Generator) else np.random.default_rng(rng)
+        gen = _random.generator(rng)
         size = _validate.degree(size, "size")
         z0 = gen.standard_normal((size, self._sd.size))  # prior draw, whitened
         e = gen.standard_normal((size, self._v.size))
@@ -348,7 +348,13 @@ class SurfaceModel:
     @staticmethod
     def _broadcast(beta: ArrayLike, lam: ArrayLike, gamma: ArrayLike, kappa: ArrayLike
                    ) -> tuple[tuple[int, ...], FloatArray, FloatArray, FloatArray, FloatArray, NDArray[np.bool_]]:
-        arrs = np.broadcast_arrays(*(np.asarray(v, dtype=float) for v in (beta, lam, gamma, kappa)))
+        raw = [np.asarray(v) for v in (beta, lam, gamma, kappa)]
+        for name, v in zip(("beta", "lam", "gamma", "kappa"), raw):
+            if np.iscomplexobj(v):
+                raise ValueError(f"expected real {name}; got complex values (dtype {v.dtype})")
+            if v.dtype.kind not in "biuf":
+                raise ValueError(f"expected numeric {name}; got dtype {v.dtype}")
+        arrs = np.broadcast_arrays(*(v.astype(float) for v in raw))
         shape = arrs[0].shape
         b, la, g, k = (a.ravel() for a in arrs)
         ok = (np.isfinite(b) & np.isfinite(la) & np.isfinite(g) & np.isfinite(k)

@@ -343,9 +343,11 @@ class ParameterSpace:
                 raise ValueError(f"expected {p.name!r} either fixed or given a prior; got both")
             v = _validate.finite_scalar(value, f"fixed {key}")
             if key != p.name:  # given as the model argument
-                if not np.all(np.isfinite(p.from_argument(np.asarray(v)))):
-                    raise ValueError(f"expected fixed {key} inside its domain; got {v}")
-                v = float(p.from_argument(np.asarray(v)))
+                with np.errstate(invalid="ignore", divide="ignore"):
+                    converted = float(p.from_argument(np.asarray(v)))
+                if not np.isfinite(converted):
+                    raise ValueError(f"expected fixed {key} inside its domain (e.g. lam > 0); got {v}")
+                v = converted
             if not bool(p.in_domain(np.asarray(v))):
                 raise ValueError(f"expected fixed {p.name} in {p.domain}; got {v}")
             fx[p.name] = v
@@ -361,10 +363,13 @@ class ParameterSpace:
             if p.name not in pri:
                 continue  # a fixed parameter's bounds do not matter
             try:
-                lo, hi = (_validate.finite_scalar(v, f"bound of {p.name}") for v in bd)
+                pair = tuple(bd)
             except TypeError:
                 raise ValueError(f"expected bounds of {p.name} as (lower, upper); got {bd!r}") from None
-            if len(tuple(bd)) != 2 or not lo < hi:
+            if len(pair) != 2:
+                raise ValueError(f"expected bounds of {p.name} as (lower, upper); got {bd!r}")
+            lo, hi = (_validate.finite_scalar(v, f"bound of {p.name}") for v in pair)
+            if not lo < hi:
                 raise ValueError(f"expected bounds of {p.name} as (lower, upper) with lower < upper; got {bd!r}")
             if lo < p.domain[0] or hi > p.domain[1] or (p.open_bounds[0] and lo <= p.domain[0]):
                 raise ValueError(f"expected bounds of {p.name} inside its domain {p.domain}; got ({lo}, {hi})")

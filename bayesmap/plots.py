@@ -21,23 +21,24 @@ from typing import TYPE_CHECKING, Any, cast
 import numpy as np
 from numpy.typing import ArrayLike
 
-from bayesmap import _validate
+from bayesmap import _random, _validate
 from bayesmap._types import FloatArray
 from bayesmap.forward import complex_sensitivity, projected_design
-from bayesmap.harmonics import degree_of, evaluate, evaluate_grid, lat_lon_grid
-from bayesmap.linear import SurfaceModel, evidence_curve
+from bayesmap.harmonics import darkest_point, degree_of, evaluate, evaluate_grid, lat_lon_grid
+from bayesmap.linear import SurfaceModel
+from bayesmap.results import SampleResult
+from bayesmap.summaries import MapPosterior, corner_plot, map_posterior
 
 if TYPE_CHECKING:
     from matplotlib.axes import Axes
     from matplotlib.figure import Figure
 
-    from bayesmap.sampling import SampleResult
-    from bayesmap.summaries import MapPosterior
 
 
 __all__ = [
     "plot_corner",
     "plot_data_fit",
+    "plot_disc_views",
     "plot_evidence",
     "plot_grid",
     "plot_map",
@@ -246,11 +247,6 @@ def _wrap_deg(x: float) -> float:
     return float((x + 180.0) % 360.0 - 180.0)
 
 
-def _darkest_point(values: FloatArray, lat: FloatArray, lon: FloatArray) -> tuple[float, float]:
-    i, j = np.unravel_index(int(np.nanargmin(values)), values.shape)
-    return float(lat[i]), float(lon[j])
-
-
 def plot_map_posterior(map_post: MapPosterior, *, truth: ArrayLike | None = None,
                        cmap: Any = "inferno") -> Figure:
     """Truth (if given), posterior-mean and posterior-std maps of a :class:`~bayesmap.MapPosterior`.
@@ -274,7 +270,7 @@ def plot_map_posterior(map_post: MapPosterior, *, truth: ArrayLike | None = None
     if truth_map is not None:
         _mollweide(axes[0], truth_map, lat, lon, cmap=cmap, vmin=vmin, vmax=vmax, title="truth",
                    colorbar=True, label="intensity")
-        tla, tlo = _darkest_point(truth_map, lat, lon)
+        tla, tlo = (float(v[0]) for v in darkest_point(_check_coeffs(np.asarray(truth, dtype=float))))
         axes[0].plot(tlo, tla, "X", mfc="w", mec="k", ms=9, mew=0.8)
         k = 1
     _mollweide(axes[k], map_post.mean_map, lat, lon, cmap=cmap, vmin=vmin, vmax=vmax,
@@ -293,15 +289,41 @@ def plot_map_posterior(map_post: MapPosterior, *, truth: ArrayLike | None = None
     return fig
 
 
+def plot_disc_views(map_post: MapPosterior, beta: float, *, truth: ArrayLike | None = None,
+                    phases_deg: Sequence[float] = (0.0, 90.0, 180.0, 270.0)) -> Figure:
+    """The posterior-mean map (and the truth, if given) as the observer sees it at ``beta``, at several phases."""
+    import matplotlib.pyplot as plt
+
+    truth_c = None if truth is None else _check_coeffs(truth)
+    rows = [("posterior mean", map_post.mean)] + ([("truth", truth_c)] if truth_c is not None else [])
+    phases = np.radians(np.asarray(phases_deg, dtype=float))
+    fig, axes = plt.subplots(len(rows), phases.size, figsize=(3.1 * phases.size + 0.1, 3.3 * len(rows)),
+                             squeeze=False, layout="constrained")
+    vals = [map_post.mean_map.ravel()]
+    if truth_c is not None:
+        vals.append(evaluate_grid(truth_c, map_post.lat, map_post.lon).ravel())
+    vmin, vmax = float(min(v.min() for v in vals)), float(max(v.max() for v in vals))
+    for r, (label, c) in enumerate(rows):
+        for k, ph in enumerate(phases):
+            plot_map(c, kind="orthographic", beta=beta, phase=float(ph), ax=axes[r, k], colorbar=False,
+                     vmin=vmin, vmax=vmax, nlon=120, title=f"{label}, phase {np.degrees(ph):.0f}°")
+            if k:
+                axes[r, k].set_ylabel("")
+    fig.colorbar(axes[0, 0].get_images()[0], ax=axes[:, -1].tolist(), shrink=0.8, label="intensity")
+    fig.suptitle(rf"disc seen by the observer at the posterior-median $\beta$ = {np.degrees(beta):.1f}°"
+                 r" (sky $X$ right, $Y$ up; + north pole)", fontsize=11)
+    return fig
+
+
 # ---------------------------------------------------------------------------- data
 def _draws_and_betas(result: SampleResult, map_post: MapPosterior | None, n_draws: int,
                      seed: int) -> tuple[FloatArray, FloatArray]:
     if map_post is None:
-        map_post = result.map_posterior(n_samples=n_draws, seed=seed)
+        map_post = map_posterior(result, n_samples=n_draws, seed=seed)
     draws = np.asarray(map_post.draws)
-    betas = np.asarray(map_post.params)[:, 0]
+    betas = np.asarray(map_post.params["beta"])
     if draws.shape[0] > n_draws:
-        idx = np.sort(np.random.default_rng(seed).choice(draws.shape[0], n_draws, replace=False))
+        idx = np.sort(_random.generator(seed).choice(draws.shape[0], n_draws, replace=False))
         draws, betas = draws[idx], betas[idx]
     return draws, betas
 
@@ -318,7 +340,7 @@ def plot_data_fit(result: SampleResult, *, map_post: MapPosterior | None = None,
 
     Predictions use one exact coefficient draw per posterior sample, each with its own β
     (``map_post.draws`` and ``map_post.params`` if given, else
-    ``result.map_posterior(n_samples=n_draws)``).  A channel whose projection changes from
+    ``map_posterior(result, n_samples=n_draws)``).  A channel whose projection changes from
     epoch to epoch (e.g. along-scan astrometry) is predicted at its data times only.
     The legend gives χ²/N of the median prediction.
     """
@@ -359,8 +381,9 @@ def plot_data_fit(result: SampleResult, *, map_post: MapPosterior | None = None,
 
 
 # ---------------------------------------------------------------------------- inclination
-def plot_evidence(model: SurfaceModel, betas: ArrayLike, lam: float, gamma: float, kappa: float, *,
-                  truth: float | None = None, ax: Axes | None = None) -> Figure:
+def plot_evidence(model: SurfaceModel, betas: ArrayLike, lam: float | None = None, gamma: float | None = None,
+                  kappa: float | None = None, *, truth: float | None = None, ax: Axes | None = None,
+                  **arguments: float) -> Figure:
     r"""Log evidence and the paper's grid-MAP objective vs β, each relative to its maximum.
 
     Both curves are on a log-likelihood scale: :math:`\log Z(\beta) - \max\log Z` and
@@ -371,18 +394,20 @@ def plot_evidence(model: SurfaceModel, betas: ArrayLike, lam: float, gamma: floa
     model : SurfaceModel
     betas : array_like (K,)
         Grid of sub-observer latitudes, radians.
-    lam, gamma, kappa : float
-        Fixed hyperparameters.
+    lam, gamma, kappa, **arguments : float
+        The model's other arguments, held fixed (by name).
     truth : float, optional
         True β in radians, marked with a vertical line.
     """
+    named = {k: v for k, v in (("lam", lam), ("gamma", gamma), ("kappa", kappa)) if v is not None}
+    named.update(arguments)
     if not isinstance(model, SurfaceModel):
         raise TypeError(f"expected a SurfaceModel; got {type(model).__name__}")
     b = _validate.latitude_of_sub_observer(_validate.real_array(betas, "betas", ndim=1))
     if b.size < 2:
         raise ValueError(f"expected at least 2 betas in the grid; got {b.size}")
-    logz = evidence_curve(model, b, lam, gamma, kappa)
-    obj = -0.5 * np.asarray(model.misfit(b, lam, gamma, kappa))
+    logz = np.asarray(model.log_evidence(beta=b, **named))
+    obj = -0.5 * np.asarray(model.misfit(beta=b, **named))
     fig, ax = _new_axes(ax, figsize=(6.5, 3.8))
     deg = np.degrees(b)
     dz, do = logz - np.max(logz), obj - np.max(obj)
@@ -396,7 +421,7 @@ def plot_evidence(model: SurfaceModel, betas: ArrayLike, lam: float, gamma: floa
     ax.set_ylim(max(lowest, -60.0) * 1.05 - 1.0, 0.05 * max(1.0, -max(lowest, -60.0)) + 0.5)
     ax.set_xlabel(r"sub-observer latitude $\beta$ [deg]")
     ax.set_ylabel(r"$\Delta$ log likelihood")
-    ax.set_title(rf"$\lambda$ = {lam:.3g}, $\gamma$ = {gamma:.3g}, $\kappa$ = {kappa:.3g}", fontsize=10)
+    ax.set_title(", ".join(f"{k} = {v:.3g}" for k, v in named.items()), fontsize=10)
     ax.set_xlim(deg.min(), deg.max())
     def flip(x: Any) -> Any:
         return 90.0 - np.asarray(x)
@@ -410,8 +435,6 @@ def plot_evidence(model: SurfaceModel, betas: ArrayLike, lam: float, gamma: floa
 
 def plot_corner(result: SampleResult, *, truths: dict[str, float] | None = None) -> Figure:
     """Corner plot of the free parameters (wraps :func:`bayesmap.corner_plot`); ``truths`` by name."""
-    from bayesmap.summaries import corner_plot
-
     return corner_plot(result, truths=truths)
 
 

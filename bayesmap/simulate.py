@@ -29,14 +29,14 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike
 
-from bayesmap import _validate
+from bayesmap import _random, _validate
 from bayesmap._types import FloatArray
 from bayesmap.data import AstrometricData, PhotometricData
 from bayesmap.forward import design_matrix
 from bayesmap.harmonics import basis, degree_of, legendre
 from bayesmap.prior import DEFAULT_MEAN_VARIANCE, prior_variance
 
-__all__ = ["cap_profile", "gmrf", "spot", "spots"]
+__all__ = ["cap_profile", "gmrf", "observe", "spot", "spots"]
 
 
 def cap_profile(L: int, radius: float) -> FloatArray:
@@ -115,26 +115,31 @@ def gmrf(L: int, lam: float, gamma: float, kappa: float, rng: np.random.Generato
 
     ``rng`` is a ``numpy.random.Generator`` or an int seed; ``size`` draws several maps.
     """
-    gen = rng if isinstance(rng, np.random.Generator) else np.random.default_rng(rng)
+    gen = _random.generator(rng)
     sd = np.sqrt(prior_variance(L, lam, gamma, kappa, mean_variance=mean_variance))
     shape = (sd.size,) if size is None else (int(size), sd.size)
     return gen.standard_normal(shape) * sd
 
 
 def observe(coeffs: ArrayLike, beta: float, times: ArrayLike, *, period: float = 1.0, t0: float = 0.0,
-            snr: float = 50.0, rng: np.random.Generator | int = 0
+            snr: float = 50.0, rng: np.random.Generator | int = 0, noise: bool = True
             ) -> tuple[AstrometricData, PhotometricData, dict[str, float]]:
     """Noisy astrometry and photometry of a surface at SNR = ‖μ‖₂/σ per channel (paper Sec. 3.3).
 
-    μ is the noiseless signal of the surface without its l = 0 term, per channel X, Y and
-    flux, as in the paper.  Returns the data and ``{"sigma_x", "sigma_y", "sigma_flux"}``.
+    This is bayesmap's one simulator of data, with its one SNR definition: μ is the
+    noiseless signal of the surface without its l = 0 term, per channel X, Y and flux
+    separately, as in the paper, and σ = ‖μ‖₂/SNR is the per-epoch noise of that channel.
+    Noise is drawn for X, then Y, then flux, from ``rng`` (a Generator or an int seed),
+    so one call serves every data mode with the same realisation.  With ``noise=False``
+    the data are the noiseless signal, and σ is still set from ``snr`` (the likelihood
+    needs a noise level).  Returns the data and ``{"sigma_x", "sigma_y", "sigma_flux"}``.
 
     Raises
     ------
     ValueError
         ``snr <= 0``, or a surface that does not modulate every channel.
     """
-    gen = rng if isinstance(rng, np.random.Generator) else np.random.default_rng(rng)
+    gen = _random.generator(rng)
     c = _validate.real_array(coeffs, "coeffs", ndim=1)
     L = degree_of(c.size)
     snr = _validate.positive_scalar(snr, "snr")
@@ -150,7 +155,7 @@ def observe(coeffs: ArrayLike, beta: float, times: ArrayLike, *, period: float =
     if min(sx, sy, sf) <= 0:
         raise ValueError("expected a surface that modulates every channel; got a signal of zero amplitude "
                          "(a uniform map, or a symmetric one seen pole-on)")
-    ast = AstrometricData(t, xy[:n] + sx * gen.standard_normal(n), xy[n:] + sy * gen.standard_normal(n), sx,
-                          sigma_y=sy)
-    ph = PhotometricData(t, flux + sf * gen.standard_normal(n), sf)
+    e = gen.standard_normal((3, n)) * (1.0 if noise else 0.0)
+    ast = AstrometricData(t, xy[:n] + sx * e[0], xy[n:] + sy * e[1], sx, sigma_y=sy)
+    ph = PhotometricData(t, flux + sf * e[2], sf)
     return ast, ph, {"sigma_x": sx, "sigma_y": sy, "sigma_flux": sf}

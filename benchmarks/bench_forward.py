@@ -93,7 +93,7 @@ class Baseline:
             off_block[l * l : (l + 1) ** 2, l * l : (l + 1) ** 2] = 0.0
             assert blk.shape == (2 * l + 1, 2 * l + 1)
         assert not np.any(off_block), "real_to_complex should not mix degrees"
-        self.kernels = {ch: np.asarray(bm.kernel(L, ch)) for ch in CHANNELS}
+        self.kernels = {ch: np.asarray(bm.kernels.kernel(L, ch)) for ch in CHANNELS}
 
     def rotated_kernels(self, beta: float) -> list[list[ComplexArray]]:
         """Per-β set-up: ``c[h][l] = d^l(-β) k^h_l`` for each channel and degree."""
@@ -223,7 +223,7 @@ def run_case(L: int, N: int, n_beta: int, rng: np.random.Generator, max_bytes: f
         beta = betas
     n = bm.n_coeffs(L)
     full_bytes = n_beta * len(CHANNELS) * N * n * 8
-    W, B = bm.factorized(L, beta, times, PERIOD, T0, kind="astrometry")
+    W, B = bm.forward.factorized(L, beta, times, PERIOD, T0, kind="astrometry")
     fact_bytes = W.nbytes + B.nbytes
     del W, B
     bm.design_matrix(L, beta, times[:3], PERIOD, T0, kind="astrometry")  # warm bayesmap's caches
@@ -232,7 +232,7 @@ def run_case(L: int, N: int, n_beta: int, rng: np.random.Generator, max_bytes: f
         "L": L, "N": N, "n_beta": n_beta, "n_coeffs": n,
         "full_bytes": full_bytes, "factorized_bytes": fact_bytes,
     }
-    out["factorized"] = best_time(lambda: bm.factorized(L, beta, times, PERIOD, T0, kind="astrometry"))
+    out["factorized"] = best_time(lambda: bm.forward.factorized(L, beta, times, PERIOD, T0, kind="astrometry"))
     if full_bytes > max_bytes:
         out["factorized_only"] = True
         out["reason"] = (f"full output {n_beta}x{2 * N}x{n} float64 = {full_bytes / 1e9:.2f} GB "
@@ -246,7 +246,7 @@ def run_case(L: int, N: int, n_beta: int, rng: np.random.Generator, max_bytes: f
             lambda: bm.design_matrix(L, beta, times, PERIOD, T0, kind="astrometry"))
 
         def matmul() -> object:
-            W, B = bm.factorized(L, beta, times, PERIOD, T0, kind="astrometry")
+            W, B = bm.forward.factorized(L, beta, times, PERIOD, T0, kind="astrometry")
             return np.matmul(W, B)  # (..., 2, N, n): same numbers as design_matrix, via BLAS
 
         out["matmul"] = best_time(matmul)

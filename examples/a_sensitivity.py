@@ -21,7 +21,7 @@ CHANNELS = ("x", "y", "flux")
 
 def observed(L: int, beta: float, channel: str, tol: float = 1e-12) -> set[tuple[int, int]]:
     """(l, m) pairs with a non-zero rotated kernel in ``channel``."""
-    B = np.abs(bm.complex_sensitivity(L, beta, channel))
+    B = np.abs(bm.forward.complex_sensitivity(L, beta, channel))
     col = B.max(axis=0)
     l, m = bm.degrees_orders(L)
     return {(int(a), int(b)) for a, b, v in zip(l, m, col) if v > tol * B.max()}
@@ -50,7 +50,7 @@ def lm_figure(L: int):
     from matplotlib.colors import ListedColormap, LogNorm
 
     l_all, m_all = bm.degrees_orders(L)
-    vals = {(b, c): np.abs(bm.complex_sensitivity(L, b, c)).max(axis=0) for b in BETAS for c in CHANNELS}
+    vals = {(b, c): np.abs(bm.forward.complex_sensitivity(L, b, c)).max(axis=0) for b in BETAS for c in CHANNELS}
     top = max(v.max() for v in vals.values())
     norm = LogNorm(vmin=1e-4 * top, vmax=top)
     fig, axes = plt.subplots(len(BETAS), len(CHANNELS), figsize=(12, 7.6), layout="constrained",
@@ -111,8 +111,8 @@ def main(argv: list[str] | None = None) -> None:
     print(f"  odd degrees seen by photometry at beta = 0.6: {odd_flux} (paper: only l = 1)")
 
     pole = np.pi / 2
-    cx = bm.complex_sensitivity(L, pole, "x")
-    cy = bm.complex_sensitivity(L, pole, "y")
+    cx = bm.forward.complex_sensitivity(L, pole, "x")
+    cy = bm.forward.complex_sensitivity(L, pole, "y")
     rows_x = sorted({int(r) - L for r in np.nonzero(np.abs(cx) > 1e-12 * np.abs(cx).max())[0]})
     rows_f = sorted({m for _, m in observed(L, pole, "flux")})
     print("\npole-on (beta = pi/2):")
@@ -120,7 +120,7 @@ def main(argv: list[str] | None = None) -> None:
     print(f"  |B^x| == |B^y| to {np.max(np.abs(np.abs(cx) - np.abs(cy))):.1e} (circular photocentre motion)")
     print(f"  photometric orders present: m = {rows_f} (paper: m = 0 only, a constant flux)")
 
-    kx = np.abs(bm.complex_sensitivity(L, 0.0, "x")).max(axis=0)
+    kx = np.abs(bm.forward.complex_sensitivity(L, 0.0, "x")).max(axis=0)
     l_all, _ = bm.degrees_orders(L)
     print("\nlargest |k^x| per odd degree at beta = 0 (sensitivity decays with l):")
     print("  " + ", ".join(f"l={l}: {kx[l_all == l].max():.4f}" for l in range(1, L + 1, 2)))

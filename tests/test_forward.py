@@ -176,7 +176,7 @@ def test_uniform_map_has_unit_flux_and_no_photocentre(beta):
 @pytest.mark.parametrize("beta", [-0.6, 0.0, 0.3, 1.2])
 def test_gradient_matches_central_differences(kind, beta):
     L, h = 6, 1e-6
-    G = bm.design_matrix_gradient(L, beta, TIMES, PERIOD, T0, kind=kind)
+    G = bm.forward.design_matrix_gradient(L, beta, TIMES, PERIOD, T0, kind=kind)
     fd = (bm.design_matrix(L, beta + h, TIMES, PERIOD, T0, kind=kind)
           - bm.design_matrix(L, beta - h, TIMES, PERIOD, T0, kind=kind)) / (2 * h)
     assert G.shape == fd.shape
@@ -187,7 +187,7 @@ def test_gradient_matches_oracle_differences():
     """Central differences of the brute-force oracle (independent of the package)."""
     L, beta, h = 4, 0.7, 1e-5
     times = TIMES[:6]
-    G = bm.design_matrix_gradient(L, beta, times, PERIOD, T0, kind="astrometry")
+    G = bm.forward.design_matrix_gradient(L, beta, times, PERIOD, T0, kind="astrometry")
     up, dn = oracle_design(L, beta + h, times, PERIOD, T0), oracle_design(L, beta - h, times, PERIOD, T0)
     fd = np.vstack([(up["x"] - dn["x"]) / (2 * h), (up["y"] - dn["y"]) / (2 * h)])
     assert np.max(np.abs(G - fd)) <= 1e-8 * np.max(np.abs(fd))
@@ -199,19 +199,19 @@ def test_array_of_betas_equals_separate_calls(kind):
     L = 5
     betas = np.array([-1.2, -0.1, 0.0, 0.8, np.pi / 2])
     stacked = bm.design_matrix(L, betas, TIMES, PERIOD, T0, kind=kind)
-    grads = bm.design_matrix_gradient(L, betas, TIMES, PERIOD, T0, kind=kind)
+    grads = bm.forward.design_matrix_gradient(L, betas, TIMES, PERIOD, T0, kind=kind)
     assert stacked.shape[0] == betas.size
     for k, b in enumerate(betas):
         np.testing.assert_allclose(stacked[k], bm.design_matrix(L, b, TIMES, PERIOD, T0, kind=kind),
                                    rtol=0, atol=1e-15)
-        np.testing.assert_allclose(grads[k], bm.design_matrix_gradient(L, b, TIMES, PERIOD, T0, kind=kind),
+        np.testing.assert_allclose(grads[k], bm.forward.design_matrix_gradient(L, b, TIMES, PERIOD, T0, kind=kind),
                                    rtol=0, atol=1e-14)
 
 
 # --------------------------------------------------------------- factorised forms
 def test_factorized_reproduces_design_matrix():
     L, beta = 6, 0.45
-    W, B = bm.factorized(L, beta, TIMES, PERIOD, T0, kind="astrometry")
+    W, B = bm.forward.factorized(L, beta, TIMES, PERIOD, T0, kind="astrometry")
     ph = 2 * np.pi * (TIMES - T0) / PERIOD
     W_ref = np.ones((TIMES.size, 2 * L + 1))
     for f in range(1, L + 1):
@@ -220,7 +220,7 @@ def test_factorized_reproduces_design_matrix():
     np.testing.assert_allclose(W, W_ref, rtol=0, atol=1e-13)
     A = bm.design_matrix(L, beta, TIMES, PERIOD, T0, kind="astrometry")
     np.testing.assert_allclose(np.vstack([W @ B[0], W @ B[1]]), A, rtol=0, atol=1e-14)
-    Wf, Bf = bm.factorized(L, beta, TIMES, PERIOD, T0, kind="photometry")
+    Wf, Bf = bm.forward.factorized(L, beta, TIMES, PERIOD, T0, kind="photometry")
     np.testing.assert_allclose(Wf @ Bf[0], bm.design_matrix(L, beta, TIMES, PERIOD, T0, kind="photometry"),
                                rtol=0, atol=1e-14)
 
@@ -228,7 +228,7 @@ def test_factorized_reproduces_design_matrix():
 @pytest.mark.parametrize("beta", [0.0, 0.3, -0.6, np.pi / 2])
 def test_complex_form_equals_real_design_matrix(beta, rng):
     L = 6
-    Wc = bm.complex_sinusoids(TIMES, L, PERIOD, T0)
+    Wc = bm.forward.complex_sinusoids(TIMES, L, PERIOD, T0)
     ph = 2 * np.pi * (TIMES - T0) / PERIOD
     np.testing.assert_allclose(Wc, np.exp(-1j * ph[:, None] * np.arange(-L, L + 1)), rtol=0, atol=1e-13)
     a = rng.normal(size=(L + 1) ** 2)
@@ -237,7 +237,7 @@ def test_complex_form_equals_real_design_matrix(beta, rng):
     F = bm.design_matrix(L, beta, TIMES, PERIOD, T0, kind="photometry")
     X, Y = np.split(A @ a, 2)
     for ch, real in (("x", X), ("y", Y), ("flux", F @ a)):
-        Bc = bm.complex_sensitivity(L, beta, ch)
+        Bc = bm.forward.complex_sensitivity(L, beta, ch)
         assert Bc.shape == (2 * L + 1, (L + 1) ** 2)
         model = Wc @ Bc @ s
         scale = np.max(np.abs(real))
@@ -250,9 +250,9 @@ def test_complex_form_against_oracle(rng):
     ref = cached_oracle(L, beta)
     a = rng.normal(size=(L + 1) ** 2)
     s = oracle_real_to_complex(a)
-    Wc = bm.complex_sinusoids(TIMES, L, PERIOD, T0)
+    Wc = bm.forward.complex_sinusoids(TIMES, L, PERIOD, T0)
     for ch in ("x", "y", "flux"):
-        model = Wc @ bm.complex_sensitivity(L, beta, ch) @ s
+        model = Wc @ bm.forward.complex_sensitivity(L, beta, ch) @ s
         assert rel_err(model, ref[ch] @ a) <= 1e-9
 
 
@@ -261,7 +261,7 @@ def test_complex_sensitivity_is_block_sparse_by_order():
     L = 5
     _, m = degrees(L)
     for ch in ("x", "y", "flux"):
-        Bc = bm.complex_sensitivity(L, 0.7, ch)
+        Bc = bm.forward.complex_sensitivity(L, 0.7, ch)
         rows = np.arange(-L, L + 1)
         mask = rows[:, None] != m[None, :]
         assert np.all(Bc[mask] == 0)
@@ -271,7 +271,7 @@ def test_projected_design_scan_angle(rng):
     L, beta = 6, -0.6
     psi = rng.uniform(0, 2 * np.pi, TIMES.size)
     proj = np.column_stack([np.sin(psi), np.cos(psi), np.zeros_like(psi)])
-    P = bm.projected_design(L, beta, TIMES, proj, PERIOD, T0)
+    P = bm.forward.projected_design(L, beta, TIMES, proj, PERIOD, T0)
     A = bm.design_matrix(L, beta, TIMES, PERIOD, T0)
     N = TIMES.size
     expected = np.sin(psi)[:, None] * A[:N] + np.cos(psi)[:, None] * A[N:]
@@ -284,7 +284,7 @@ def test_projected_design_general_weights_against_oracle(rng):
     proj = rng.normal(size=(TIMES.size, 3))
     ref = cached_oracle(L, beta)
     expected = proj[:, :1] * ref["x"] + proj[:, 1:2] * ref["y"] + proj[:, 2:] * ref["flux"]
-    assert rel_err(bm.projected_design(L, beta, TIMES, proj, PERIOD, T0), expected) <= 1e-9
+    assert rel_err(bm.forward.projected_design(L, beta, TIMES, proj, PERIOD, T0), expected) <= 1e-9
 
 
 # ----------------------------------------------------------------- selection rules
@@ -292,7 +292,7 @@ def test_projected_design_general_weights_against_oracle(rng):
 def test_complex_sinusoids_orthogonal_on_uniform_full_rotation(L, N):
     period, t0 = 2.3, -0.4
     t = t0 + period * np.arange(N) / N
-    W = bm.complex_sinusoids(t, L, period, t0)
+    W = bm.forward.complex_sinusoids(t, L, period, t0)
     np.testing.assert_allclose(W.conj().T @ W, N * np.eye(2 * L + 1), rtol=0, atol=1e-11 * N)
 
 
@@ -300,7 +300,7 @@ def test_complex_sinusoids_not_orthogonal_when_undersampled():
     """Control: with N = 2L the sampled frequencies -L and +L alias, so W^H W != N I."""
     L, N = 4, 8
     t = np.arange(N) / N
-    W = bm.complex_sinusoids(t, L)
+    W = bm.forward.complex_sinusoids(t, L)
     assert np.max(np.abs(W.conj().T @ W - N * np.eye(2 * L + 1))) > 1.0
 
 
@@ -447,10 +447,10 @@ def test_unknown_kind_raises():
     with pytest.raises(ValueError, match="kind"):
         bm.design_matrix(3, 0.3, TIMES, kind="spectroscopy")
     with pytest.raises(ValueError, match="kind"):
-        bm.design_matrix_gradient(3, 0.3, TIMES, kind="joint")
+        bm.forward.design_matrix_gradient(3, 0.3, TIMES, kind="joint")
 
 
 @pytest.mark.parametrize("shape", [(13, 2), (12, 3), (3, 13), (13,)])
 def test_projection_of_wrong_shape_raises(shape):
     with pytest.raises(ValueError, match="projection"):
-        bm.projected_design(3, 0.3, TIMES, np.ones(shape))
+        bm.forward.projected_design(3, 0.3, TIMES, np.ones(shape))

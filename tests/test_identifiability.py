@@ -179,7 +179,7 @@ def test_time_averaged_x_photocentre_vanishes(beta, rng):
 
 def test_x_order_zero_row_is_exactly_zero_in_sensitivity():
     for beta in (0.0, 0.4, -1.1, np.pi / 2):
-        B = bm.sensitivity(12, beta, ("x",))
+        B = bm.forward.sensitivity(12, beta, ("x",))
         assert np.all(B[0, 0] == 0.0)
 
 

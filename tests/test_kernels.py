@@ -134,7 +134,7 @@ def test_phi_integral_closed_forms(m):
 @pytest.mark.parametrize("ch", CHANNELS)
 def test_kernel_matches_sympy_exact_integrals(ch):
     ref = sympy_kernels(L_SYMPY)[ch]
-    got = bm.kernel(L_SYMPY, ch)
+    got = bm.kernels.kernel(L_SYMPY, ch)
     assert got.shape == ((L_SYMPY + 1) ** 2,)
     assert np.max(np.abs(got - ref)) <= 1e-13
     assert np.max(np.abs(ref)) > 0.05  # the comparison is not between two zero vectors
@@ -144,7 +144,7 @@ def test_kernel_matches_sympy_exact_integrals(ch):
 def test_kernel_prefix_is_independent_of_L(ch):
     """Degrees l <= 5 of a longer kernel vector equal the sympy values too."""
     n = (L_SYMPY + 1) ** 2
-    got = bm.kernel(17, ch)
+    got = bm.kernels.kernel(17, ch)
     assert got.shape == (18**2,)
     assert np.max(np.abs(got[:n] - sympy_kernels(L_SYMPY)[ch])) <= 1e-13
 
@@ -152,9 +152,9 @@ def test_kernel_prefix_is_independent_of_L(ch):
 def test_channel_phases():
     """k^X is purely imaginary, k^Y and k^F are real (d^l is real, so this fixes c^h too)."""
     ref = sympy_kernels(L_SYMPY)
-    assert np.all(ref["x"].real == 0) and np.all(bm.kernel(12, "x").real == 0)
-    assert np.all(ref["y"].imag == 0) and np.all(bm.kernel(12, "y").imag == 0)
-    assert np.all(ref["flux"].imag == 0) and np.all(bm.kernel(12, "flux").imag == 0)
+    assert np.all(ref["x"].real == 0) and np.all(bm.kernels.kernel(12, "x").real == 0)
+    assert np.all(ref["y"].imag == 0) and np.all(bm.kernels.kernel(12, "y").imag == 0)
+    assert np.all(ref["flux"].imag == 0) and np.all(bm.kernels.kernel(12, "flux").imag == 0)
 
 
 # ------------------------------------------------------------------ selection rules
@@ -162,7 +162,7 @@ def test_channel_phases():
 def test_kernel_zero_pattern(ch):
     """Non-zero exactly where the selection rules allow, and exactly 0.0 elsewhere."""
     L = 12
-    k = bm.kernel(L, ch)
+    k = bm.kernels.kernel(L, ch)
     nz = predicted_nonzero(L, ch)
     assert np.all(k[~nz] == 0.0)
     assert np.all(np.abs(k[nz]) > 1e-5)
@@ -178,7 +178,7 @@ def test_parity_and_phi_integral_zeros_are_exact(ch):
     lm = np.array(lm_list(L))
     l, m = lm[:, 0], lm[:, 1]
     am = np.abs(m)
-    k = bm.kernel(L, ch)
+    k = bm.kernels.kernel(L, ch)
     if ch == "x":
         zero = ((l - m) % 2 == 1) | ((am % 2 == 0) & (am != 2))  # includes every m = 0
         assert np.all(k[m == 0] == 0.0)
@@ -200,7 +200,7 @@ def test_degree_selection_rule_zeros_are_exact(ch):
     lm = np.array(lm_list(L))
     l = lm[:, 0]
     blind = (l % 2 == 1) & (l > 1) if ch == "flux" else (l % 2 == 0) & (l > 2)
-    assert np.all(bm.kernel(L, ch)[blind] == 0.0)
+    assert np.all(bm.kernels.kernel(L, ch)[blind] == 0.0)
 
 
 def test_equator_on_rules():
@@ -209,7 +209,7 @@ def test_equator_on_rules():
     lm = np.array(lm_list(L))
     l, m = lm[:, 0], lm[:, 1]
     am = np.abs(m)
-    kx, ky = bm.kernel(L, "x"), bm.kernel(L, "y")
+    kx, ky = bm.kernels.kernel(L, "x"), bm.kernels.kernel(L, "y")
     sees_x = ((l % 2 == 1) & (am % 2 == 1)) | ((l == 2) & (am == 2))
     sees_y = ((l % 2 == 1) & (am % 2 == 0)) | ((l == 2) & (am == 1))
     assert np.all(np.abs(kx[sees_x]) > 1e-5) and np.all(kx[~sees_x] == 0.0)
@@ -219,7 +219,7 @@ def test_equator_on_rules():
 # ------------------------------------------------------------------- special values
 def test_kx_l2_m_minus2_has_opposite_sign():
     """k^X(2, -2) = -k^X(2, +2) (the paper's Appendix prints +i pi/4 for both phi-integrals)."""
-    k = bm.kernel(2, "x")
+    k = bm.kernels.kernel(2, "x")
     kp, km = k[4 + 2 + 2], k[4 + 2 - 2]
     exact = 1j * np.sqrt(30) / (30 * np.sqrt(np.pi))  # (1/pi) * (2 sqrt30 / (15 sqrt pi)) * (i pi / 4)
     assert abs(kp - exact) <= 1e-15
@@ -229,20 +229,20 @@ def test_kx_l2_m_minus2_has_opposite_sign():
 
 
 def test_uniform_flux_normalisation():
-    assert bm.kernel(0, "flux")[0] == pytest.approx(1 / np.sqrt(4 * np.pi), rel=1e-15)
-    assert bm.kernel(0, "x")[0] == 0.0
-    assert bm.kernel(0, "y")[0] == 0.0
+    assert bm.kernels.kernel(0, "flux")[0] == pytest.approx(1 / np.sqrt(4 * np.pi), rel=1e-15)
+    assert bm.kernels.kernel(0, "x")[0] == 0.0
+    assert bm.kernels.kernel(0, "y")[0] == 0.0
 
 
 def test_dipole_kernels_closed_form():
     """Y_1^0 = sqrt(3/4pi) z: k^F_10 = 0 (z has no mean over the x-hemisphere), k^Y_10 = sqrt(3/4pi)/4."""
-    kY, kF = bm.kernel(1, "y"), bm.kernel(1, "flux")
+    kY, kF = bm.kernels.kernel(1, "y"), bm.kernels.kernel(1, "flux")
     assert kY[2] == pytest.approx(np.sqrt(3 / (4 * np.pi)) / 4, rel=1e-14)
     assert kF[2] == 0.0
 
 
 def test_kernel_is_read_only():
-    k = bm.kernel(3, "x")
+    k = bm.kernels.kernel(3, "x")
     with pytest.raises(ValueError):
         k[0] = 1.0
 
@@ -251,10 +251,10 @@ def test_kernel_is_read_only():
 @pytest.mark.parametrize("ch", ["X", "photometry", "z", ""])
 def test_unknown_channel_raises(ch):
     with pytest.raises(ValueError, match="channel"):
-        bm.kernel(3, ch)
+        bm.kernels.kernel(3, ch)
 
 
 @pytest.mark.parametrize("L", [-1, 1.5])
 def test_bad_degree_raises(L):
     with pytest.raises(ValueError, match="non-negative integer"):
-        bm.kernel(L, "x")
+        bm.kernels.kernel(L, "x")

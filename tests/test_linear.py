@@ -198,7 +198,7 @@ def test_along_scan_channel_equals_dense(rng):
     psi = rng.uniform(0, 2 * np.pi, 40)
     proj = np.stack([np.sin(psi), np.cos(psi), np.zeros(40)], axis=1)
     a = bm.spot(L, 0.3, 0.4, 0.0)
-    A = bm.projected_design(L, 0.5, t, proj)
+    A = bm.forward.projected_design(L, 0.5, t, proj)
     s = 1e-3
     ch = bm.Channel.create("along_scan", t, A @ a + s * rng.normal(size=40), s, proj)
     model = bm.SurfaceModel(L, channels=[ch])

@@ -56,7 +56,7 @@ def result(model: bm.SurfaceModel) -> bm.SampleResult:
 
 @pytest.fixture(scope="module")
 def map_post(result: bm.SampleResult) -> bm.MapPosterior:
-    return result.map_posterior(n_samples=30, nlat=20, nlon=40)
+    return bm.map_posterior(result, n_samples=30, nlat=20, nlon=40)
 
 
 def _images(fig: Figure) -> list[AxesImage]:
@@ -225,7 +225,7 @@ def test_plot_data_fit_along_scan_channel_predicted_at_data_times(truth: np.ndar
     t = np.sort(rng.uniform(0, 2, 25))
     psi = rng.uniform(0, np.pi, 25)
     proj = np.stack([np.sin(psi), np.cos(psi), 0 * psi], 1)
-    vals = bm.projected_design(L, BETA, t, proj, 1.0, 0.0) @ truth + 1e-3 * rng.standard_normal(25)
+    vals = bm.forward.projected_design(L, BETA, t, proj, 1.0, 0.0) @ truth + 1e-3 * rng.standard_normal(25)
     model = bm.SurfaceModel(L, 1.0, 0.0, channels=[bm.Channel.create("al", t, vals, 1e-3, proj)])
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", bm.ShortChainWarning)
@@ -280,7 +280,7 @@ def test_plot_sensitivity_masks_zeros() -> None:
     ims = _images(fig)
     assert len(ims) == 3
     for im, ch in zip(ims, ("x", "y", "flux")):
-        B = np.abs(bm.complex_sensitivity(L, BETA, ch))
+        B = np.abs(bm.forward.complex_sensitivity(L, BETA, ch))
         arr = im.get_array()
         assert arr.shape == (2 * L + 1, (L + 1) ** 2)
         # off-band entries (m != order of the column) are exact zeros, all masked

@@ -102,9 +102,13 @@ def test_summary_table_matches_the_posterior(written: Path, result: bm.SampleRes
 
 def test_spot_intervals_and_provenance(written: Path, result: bm.SampleResult) -> None:
     text = (written / "report.html").read_text()
-    mp = result.map_posterior(n_samples=200)  # the report's draws: same seed, same retained samples
+    idata = az.from_netcdf(written / "posterior.nc")
     spot = _section(text, "Spot location")
     assert "latitude [deg]" in spot and "longitude [deg]" in spot
+    # the spot table formats the stored per-draw spot positions: the same draws as posterior.nc
+    lat = idata.posterior["spot_lat_deg"].values.ravel()
+    lo, med, hi = np.percentile(lat, [5, 50, 95])
+    assert f"<td>{med:.1f}</td><td>{lo:.1f}</td><td>{hi:.1f}</td>" in spot
     prov = text.split("<h2>Provenance</h2>")[1]
     assert "bayesmap fit data.csv --L 3" in prov
     import emcee
@@ -113,7 +117,6 @@ def test_spot_intervals_and_provenance(written: Path, result: bm.SampleResult) -
     for v in (np.__version__, scipy.__version__, emcee.__version__, az.__version__, bm.__version__):
         assert v in prov
     assert re.search(r"\d{4}-\d\d-\d\dT\d\d:\d\d", prov)
-    assert mp.draws.shape[1] == bm.n_coeffs(L)
 
 
 def test_posterior_nc_records_truth_and_reopens(written: Path, truth: dict) -> None:
@@ -124,17 +127,17 @@ def test_posterior_nc_records_truth_and_reopens(written: Path, truth: dict) -> N
     np.testing.assert_allclose(stored["coeffs"], truth["coeffs"])
 
 
-def test_load_run_rebuilds_the_model_exactly(written: Path, result: bm.SampleResult) -> None:
-    idata = az.from_netcdf(written / "posterior.nc")
-    res, attrs = report.load_run(idata)
+def test_load_rebuilds_the_model_exactly(written: Path, result: bm.SampleResult) -> None:
+    res, idata = bm.load(written / "posterior.nc")
     assert res.model.L == L and res.model.period == 1.0
     assert [c.name for c in res.model.channels] == ["x", "y", "flux"]
     # same data and set-up: the same evidence (the oracle is the original model)
     args = (np.array([0.2, 0.9, 1.3]), 50.0, 1.0, 3.0)
     np.testing.assert_allclose(res.model.log_evidence(*args), result.model.log_evidence(*args), rtol=1e-12)
-    np.testing.assert_array_equal(res.chain[..., 0], idata.posterior["beta"].values.T)
+    np.testing.assert_array_equal(res.draws()["beta"], idata.posterior["beta"].values.T)
     assert res.free == result.free and res.tau == pytest.approx(result.tau)
-    assert int(attrs["nsteps"]) == result.nsteps
+    assert res.nsteps == result.nsteps and res.burn == result.burn
+    assert res.space.priors == result.space.priors
 
 
 def test_render_report_from_posterior_nc_alone(tmp_path: Path, written: Path) -> None:
@@ -161,14 +164,45 @@ def test_render_report_errors(tmp_path: Path) -> None:
     with pytest.raises(FileNotFoundError, match="posterior.nc"):
         report.render_report(tmp_path)
     (tmp_path / "posterior.nc").write_text("not a netcdf file")
-    with pytest.raises(ValueError, match="netCDF"):
+    with pytest.raises(bm.RunFileError, match=r"posterior\.nc: cannot be read"):
         report.render_report(tmp_path)
+    assert not (tmp_path / "report.html").exists()
 
 
 def test_write_report_errors(tmp_path: Path, result: bm.SampleResult) -> None:
     with pytest.raises(TypeError, match="truth"):
         report.write_report(result, tmp_path, truth=[0.9])
     foreign = az.from_dict(posterior={"beta": np.zeros((2, 5))})
-    with pytest.raises(ValueError, match="observed_data|attribute"):
+    with pytest.raises(ValueError, match="bayesmap_run"):
         report.write_report(foreign, tmp_path)
     assert not (tmp_path / "posterior.nc").exists()  # nothing written for a foreign file
+
+
+@pytest.mark.parametrize("damage", ["truncate", "garble", "drop_variable"])
+def test_a_damaged_run_file_is_refused_with_its_name_and_never_rendered(
+        tmp_path: Path, written: Path, damage: str) -> None:
+    """A corrupted or partly unreadable posterior.nc names the file and renders nothing."""
+    data = (written / "posterior.nc").read_bytes()
+    nc = tmp_path / "posterior.nc"
+    if damage == "truncate":  # a copy cut short, e.g. a full disk
+        nc.write_bytes(data[: len(data) // 2])
+    elif damage == "garble":  # bytes overwritten in the middle of the file
+        mid = len(data) // 2
+        nc.write_bytes(data[:mid] + bytes(4096) + data[mid + 4096:])
+    else:  # a well-formed file without the posterior draws of a parameter
+        idata = az.from_netcdf(written / "posterior.nc")
+        idata.posterior = idata.posterior.drop_vars("kappa")
+        idata.to_netcdf(str(nc))
+    with pytest.raises(bm.RunFileError, match=re.escape(str(nc))):
+        report.render_report(tmp_path)
+    assert not (tmp_path / "report.html").exists()
+    assert not list(tmp_path.glob("*.png"))
+
+
+def test_report_html_is_rendered_from_the_template_file() -> None:
+    from importlib import resources
+
+    text = resources.files("bayesmap").joinpath("templates/report.html").read_text("utf-8")
+    assert "$summary_table" in text and "$fig_corner" in text
+    src = Path(report.__file__).read_text()
+    assert "<!DOCTYPE html>" not in src  # the structure lives in the template, not in Python

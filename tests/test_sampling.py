@@ -26,7 +26,7 @@ def joint():
 
 
 def _interval(res, q=90):
-    b = res.params(flat=True)["beta"]
+    b = res.draws(thin=1, flat=True)["beta"]
     return np.percentile(b, [50 - q / 2, 50, 50 + q / 2])
 
 
@@ -38,8 +38,9 @@ def test_joint_run_covers_true_beta(joint):
     assert hi - lo < 0.2
     # a single spot is not a typical GMRF draw: the prior pulls beta down slightly (README)
     assert abs(med - beta) < 0.06
-    assert res.chain.shape == (500, 16, 4)
-    assert np.all(res.chain[..., 2] == 1.0)  # gamma fixed by default
+    assert res.chain.shape == (500, 16, 3)  # the free parameters only
+    assert res.free == ("beta", "log10_lam", "kappa")
+    assert np.all(res.draws(thin=1)["gamma"] == 1.0)  # gamma fixed by default
     assert 0.1 < res.acceptance.mean() < 0.9
 
 
@@ -51,8 +52,8 @@ def test_photometry_alone_constrains_beta_worse_than_joint(joint):
     lo_p, med_p, hi_p = _interval(res_p)
     # the paper's central claim: wider or more biased without astrometry
     assert (hi_p - lo_p) > (hi_j - lo_j) or abs(med_p - beta) > abs(med_j - beta)
-    rms_j = np.sqrt(np.mean((res_j.params(flat=True)["beta"] - beta) ** 2))
-    rms_p = np.sqrt(np.mean((res_p.params(flat=True)["beta"] - beta) ** 2))
+    rms_j = np.sqrt(np.mean((res_j.draws(thin=1, flat=True)["beta"] - beta) ** 2))
+    rms_p = np.sqrt(np.mean((res_p.draws(thin=1, flat=True)["beta"] - beta) ** 2))
     assert rms_p > rms_j
 
 
@@ -116,22 +117,23 @@ def test_resume_refuses_a_different_configuration(joint, tmp_path):
     model = bm.SurfaceModel(6, astrometry=ast)
     path = tmp_path / "run.h5"
     _run(model, nsteps=20, seed=5, backend=path)
-    with pytest.raises(ValueError, match="different configuration"):
+    with pytest.raises(bm.BackendMismatchError, match="seed: stored 5; this run 6"):
         _run(model, nsteps=40, seed=6, backend=path)
-    with pytest.raises(ValueError, match="walkers"):
+    with pytest.raises(bm.BackendMismatchError, match="nwalkers: stored 16; this run 20"):
         _run(model, nsteps=40, seed=5, backend=path, nwalkers=20)
 
 
 def test_vectorised_log_probability_matches_rows(joint):
     _beta, ast, pho = joint
     model = bm.SurfaceModel(6, astrometry=ast, photometry=pho)
-    target = _Target(model, ("beta", "log10_lam", "kappa"), {"gamma": 1.0}, dict(bm.sampling.DEFAULT_BOUNDS))
+    target = _Target(model, bm.ParameterSpace.create(model.parameters))
     theta = np.array([[0.3, 2.0, 2.0], [1.0, 4.0, 3.0], [2.0, 4.0, 3.0], [0.5, 20.0, 2.0]])
     batch = target(theta)
     rows = [target(t[None])[0] for t in theta]
     np.testing.assert_array_equal(batch, rows)
     assert batch[2] == -np.inf and batch[3] == -np.inf  # outside the prior bounds
-    ref = model.log_evidence(0.3, 100.0, 1.0, 2.0) + np.log(np.cos(0.3))
+    # normalised priors: cos(beta) on [0, pi/2], uniform log10_lam on [-4, 12] and kappa on [1, 8]
+    ref = model.log_evidence(0.3, 100.0, 1.0, 2.0) + np.log(np.cos(0.3)) - np.log(16.0) - np.log(7.0)
     assert batch[0] == pytest.approx(ref)
 
 
@@ -140,7 +142,8 @@ def test_fixed_parameters_and_all_free(joint):
     model = bm.SurfaceModel(5, astrometry=ast)
     res = _run(model, nsteps=40, fixed={"beta": 0.5, "lam": 100.0, "gamma": None})
     assert res.free == ("gamma", "kappa")
-    assert np.all(res.chain[..., 0] == 0.5) and np.allclose(res.chain[..., 1], 2.0)
+    d = res.draws(thin=1)
+    assert np.all(d["beta"] == 0.5) and np.allclose(d["log10_lam"], 2.0) and np.allclose(d["lam"], 100.0)
     res = _run(model, nsteps=40, fixed={"gamma": None})
     assert res.free == ("beta", "log10_lam", "gamma", "kappa")
 
@@ -156,14 +159,18 @@ def test_sample_bad_input(joint):
     model = bm.SurfaceModel(5, astrometry=ast)
     with pytest.raises(TypeError, match="SurfaceModel"):
         bm.sample(ast)
-    with pytest.raises(ValueError, match="nwalkers >= 2 x 3"):
+    with pytest.raises(ValueError, match="nwalkers >= 6 for 3 free parameter"):
         bm.sample(model, nwalkers=4, nsteps=10, progress=False)
     with pytest.raises(ValueError, match="fixed parameters among"):
         bm.sample(model, fixed={"alpha": 1.0}, progress=False)
     with pytest.raises(ValueError, match="lower < upper"):
         bm.sample(model, bounds={"kappa": (3.0, 1.0)}, progress=False)
-    with pytest.raises(ValueError, match="bounds for parameters among"):
-        bm.sample(model, bounds={"lam": (1.0, 2.0)}, progress=False)
+    with pytest.raises(ValueError, match="bounds among the model's parameters"):
+        bm.sample(model, bounds={"alpha": (1.0, 2.0)}, progress=False)
+    with pytest.raises(TypeError, match="bayesmap prior"):
+        bm.sample(model, priors={"kappa": (1.0, 2.0)}, progress=False)
+    with pytest.raises(ValueError, match="either fixed or given a prior"):
+        bm.sample(model, priors={"kappa": bm.Uniform(1, 2)}, fixed={"kappa": 1.5}, progress=False)
     with pytest.raises(ValueError, match="at least one free parameter"):
         bm.sample(model, fixed={"beta": 0.1, "lam": 1.0, "gamma": 1.0, "kappa": 2.0}, progress=False)
     with pytest.raises(ValueError, match="burn < nsteps"):
@@ -193,7 +200,7 @@ def test_emcee_beta_quantiles_match_the_exact_grid_posterior_and_cover():
                                                                    y + s * rng.normal(size=n), s),
                                 mean_variance=1.0)
         res = _run(model, nwalkers=8, nsteps=700, seed=trial, fixed={"lam": lam, "gamma": 1.0, "kappa": kappa})
-        q_mc = np.percentile(res.params(flat=True)["beta"], [5, 50, 95])
+        q_mc = np.percentile(res.draws(thin=1, flat=True)["beta"], [5, 50, 95])
         logp = np.asarray(model.log_evidence(grid, lam, 1.0, kappa)) + np.log(np.cos(grid) + 1e-300)
         p = np.exp(logp - logp.max())
         cdf = np.cumsum(p) / p.sum()
@@ -209,8 +216,8 @@ def test_fixed_merges_with_the_default_and_none_frees(joint):
     model = bm.SurfaceModel(5, astrometry=ast)
     res = _run(model, nsteps=30, fixed={"beta": 0.7})
     assert res.free == ("log10_lam", "kappa")  # gamma stays fixed at its default
-    assert np.all(res.chain[..., 2] == 1.0)
-    with pytest.raises(ValueError, match=r"fixed beta in \[-pi/2, pi/2\]"):
+    assert np.all(res.draws(thin=1)["gamma"] == 1.0)
+    with pytest.raises(ValueError, match=r"fixed beta in \(-1.57"):
         bm.sample(model, fixed={"beta": 2.0}, progress=False)
     with pytest.raises(ValueError, match=r"as \(lower, upper\)"):
         bm.sample(model, bounds={"beta": (0.0, 1.0, 2.0)}, progress=False)
@@ -220,8 +227,8 @@ def test_resume_refuses_different_data_or_period(joint, tmp_path):
     _, ast, _ = joint
     path = tmp_path / "run.h5"
     _run(bm.SurfaceModel(5, astrometry=ast), nsteps=20, seed=5, backend=path)
-    with pytest.raises(ValueError, match="configuration or data"):
+    with pytest.raises(bm.BackendMismatchError, match="model.period: stored 1.0; this run 1.3"):
         _run(bm.SurfaceModel(5, period=1.3, astrometry=ast), nsteps=40, seed=5, backend=path)
     other = bm.AstrometricData(ast.times, ast.x * 1.01, ast.y, ast.sigma)
-    with pytest.raises(ValueError, match="configuration or data"):
+    with pytest.raises(bm.BackendMismatchError, match="data_sha256"):
         _run(bm.SurfaceModel(5, astrometry=other), nsteps=40, seed=5, backend=path)

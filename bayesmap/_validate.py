@@ -15,7 +15,9 @@ from bayesmap._types import FloatArray
 
 
 def degree(L: Any, name: str = "L") -> int:
-    """Return ``L`` as a non-negative int, or raise."""
+    """Return ``L`` as a non-negative int, or raise (complex, bool, fractional and negative refused)."""
+    if _is_complex(L):
+        raise ValueError(f"expected {name} to be a non-negative integer; got complex {L!r}")
     ok = isinstance(L, numbers.Integral) or (isinstance(L, numbers.Real) and float(L).is_integer())
     if isinstance(L, bool) or not ok:
         raise ValueError(f"expected {name} to be a non-negative integer; got {L!r}")
@@ -25,10 +27,61 @@ def degree(L: Any, name: str = "L") -> int:
     return value
 
 
+def _is_complex(x: Any) -> bool:
+    """True for a complex scalar or array (a complex dtype, or complex objects in an object array)."""
+    if isinstance(x, complex | np.complexfloating):
+        return True
+    if getattr(getattr(x, "dtype", None), "kind", None) == "c":
+        return True
+    if isinstance(x, np.ndarray) and x.dtype == object:
+        return any(_is_complex(v) for v in x.flat)
+    return False
+
+
+def _complex_message(name: str, what: str, x: Any) -> str:
+    if np.ndim(x) == 0:
+        got = f"complex value {complex(x)}"
+    elif np.asarray(x).dtype == object:
+        got = "an object array holding complex numbers"
+    else:
+        got = f"complex dtype {np.asarray(x).dtype}"
+    return (f"expected {name} to be real ({what}); got {got}. The imaginary part is not dropped "
+            "silently: pass the real part (x.real) if that is what you mean")
+
+
 def real_array(x: Any, name: str, *, ndim: int | None = None, allow_nan: bool = False) -> FloatArray:
-    """Convert ``x`` to a float64 array, refusing non-numeric, ragged or non-finite input."""
+    """Convert ``x`` to a float64 array, refusing complex, non-numeric, ragged or non-finite input.
+
+    Parameters
+    ----------
+    x : array_like
+        Real numbers (floats, ints, or strings that parse as numbers).
+    name : str
+        Used in error messages.
+    ndim : int, optional
+        Required number of dimensions.
+    allow_nan : bool, optional
+        Let NaN and inf through (the caller handles them).
+
+    Returns
+    -------
+    ndarray of float64
+
+    Raises
+    ------
+    ValueError
+        Complex input (any complex dtype, even with a zero imaginary part: numpy would
+        otherwise drop the imaginary part with only a ``ComplexWarning``), non-numeric or
+        ragged input, the wrong number of dimensions, or non-finite values.
+    """
     try:
-        arr = np.asarray(x, dtype=np.float64)
+        raw = np.asarray(x)
+    except (TypeError, ValueError) as exc:  # ragged nesting
+        raise ValueError(f"expected {name} to be numeric array-like; got {type(x).__name__} ({exc})") from None
+    if _is_complex(raw):
+        raise ValueError(_complex_message(name, "a float array", raw))
+    try:
+        arr = np.asarray(raw, dtype=np.float64)
     except (TypeError, ValueError) as exc:
         raise ValueError(f"expected {name} to be numeric array-like; got {type(x).__name__} ({exc})") from None
     if ndim is not None and arr.ndim != ndim:
@@ -43,8 +96,14 @@ def real_array(x: Any, name: str, *, ndim: int | None = None, allow_nan: bool = 
 
 
 def finite_scalar(x: Any, name: str, *, positive: bool = False) -> float:
-    """A finite float (strictly positive with ``positive``), or a ValueError naming ``name``."""
+    """A finite real float (strictly positive with ``positive``), or a ValueError naming ``name``.
+
+    Complex input is refused, even with a zero imaginary part (``float()`` of a numpy
+    complex scalar would silently drop it).
+    """
     what = "a finite number > 0" if positive else "a finite number"
+    if _is_complex(x):
+        raise ValueError(_complex_message(name, what, x))
     try:
         v = float(x)
     except (TypeError, ValueError):

@@ -7,6 +7,19 @@ is a single channel with weights (sin ψ, cos ψ, 0); it needs no new model code
 
 Units: X, Y are first moments in stellar radii (CONVENTIONS.md); flux is in units of
 the flux of a uniform unit-intensity star.  Channels may have different times.
+
+Noise scale.  The prior puts coefficients of order one on these units, so the noise
+``sigma`` must lie in [:data:`SIGMA_MIN`, :data:`SIGMA_MAX`] = [1e-12, 1e100] and every
+value must have ``|value| / sigma <= ``:data:`MAX_SIGNIFICANCE` (1e100; its square enters
+χ²).  Outside, the containers raise a ``ValueError`` naming the column and the row: the
+data are then almost surely in the wrong unit (radians or µas instead of stellar radii).
+
+The lower bound is where the evidence stops being computable in float64 with an O(1)
+prior, not where the data become implausible: for sigma below ~1e-13 the log evidence
+depends on the 1e-16 rounding of the design matrix at the 1e-8 level (the problem's
+condition number is (prior sd / sigma)²), and below ~1e-22 the fast evidence path of
+:class:`bayesmap.SurfaceModel` fails to Cholesky-factor ``I + RᵀGR``.  Real data
+(ppm photometry, µas astrometry of a mas-sized star) sit many decades above it.
 """
 
 from __future__ import annotations
@@ -21,7 +34,20 @@ from numpy.typing import ArrayLike
 from bayesmap import _validate
 from bayesmap._types import FloatArray
 
-__all__ = ["AliasingWarning", "AstrometricData", "Channel", "PhotometricData"]
+__all__ = ["MAX_SIGNIFICANCE", "SIGMA_MAX", "SIGMA_MIN", "AliasingWarning", "AstrometricData", "Channel",
+           "PhotometricData"]
+
+#: Smallest accepted noise standard deviation (see the module docstring).
+SIGMA_MIN = 1e-12
+#: Largest accepted noise standard deviation; ``1/sigma**2`` stays far from underflow.
+SIGMA_MAX = 1e100
+#: Largest accepted ``|value| / sigma``; its square, a χ² term, stays far from overflow.
+MAX_SIGNIFICANCE = 1e100
+
+#: How to fix a sigma or value out of range; shared with :mod:`bayesmap.io`.
+RESCALE_HINT = ("rescale the data: the model works in stellar radii (astrometry: give angular positions and "
+                "errors, e.g. in µas, with the star's angular radius, read_astrometry(..., angular_radius=...)) "
+                "and in units of the unspotted star's flux (photometry)")
 
 
 class AliasingWarning(UserWarning):
@@ -34,8 +60,45 @@ def _frozen(a: FloatArray) -> FloatArray:
     return a
 
 
-def _columns(label: str, drop_nan: bool, **cols: Any) -> dict[str, FloatArray]:
-    """Validate equal-length 1-D numeric columns; refuse (or drop) non-finite rows."""
+def sigma_problem(sigma: FloatArray) -> tuple[int, str] | None:
+    """First row whose noise is not acceptable, and what was expected there; ``None`` if all are.
+
+    ``sigma`` must be finite.  The expectation is ``"sigma > 0"`` or, for a positive sigma
+    outside [SIGMA_MIN, SIGMA_MAX], ``"sigma in [1e-12, 1e+100]"``.  Shared by the containers
+    (which name the row) and :mod:`bayesmap.io` (which names the line).
+    """
+    bad = np.flatnonzero(sigma <= 0)
+    if bad.size:
+        return int(bad[0]), "sigma > 0"
+    bad = np.flatnonzero((sigma < SIGMA_MIN) | (sigma > SIGMA_MAX))
+    if bad.size:
+        return int(bad[0]), f"sigma in [{SIGMA_MIN:g}, {SIGMA_MAX:g}]"
+    return None
+
+
+def significance_problem(values: FloatArray, sigma: FloatArray) -> int | None:
+    """First row with ``|values| / sigma > MAX_SIGNIFICANCE`` (finite, positive sigma), or ``None``."""
+    with np.errstate(over="ignore"):
+        bad = np.flatnonzero(np.abs(values) > MAX_SIGNIFICANCE * sigma)
+    return int(bad[0]) if bad.size else None
+
+
+def significance_message(what: str, value: float, sig: float, where: str = "") -> str:
+    """The error text for a value that :func:`significance_problem` found; ``where`` e.g. ``" at row 3"``."""
+    with np.errstate(over="ignore"):
+        ratio = abs(value) / sig
+    return (f"expected |{what}| / sigma <= {MAX_SIGNIFICANCE:g} (its square enters chi^2); got "
+            f"|{value!r}| / {sig!r} = {ratio:.3g}{where}; {RESCALE_HINT}")
+
+
+def _columns(label: str, drop_nan: bool, *, pairs: tuple[tuple[str, str], ...] = (),
+             **cols: Any) -> dict[str, FloatArray]:
+    """Validate equal-length 1-D numeric columns; refuse (or drop) non-finite rows.
+
+    Columns named ``sigma*`` must lie in [SIGMA_MIN, SIGMA_MAX]; each ``(value, sigma)``
+    pair in ``pairs`` must have ``|value| / sigma <= MAX_SIGNIFICANCE``.  Rows in the
+    messages are indices into the input, before any NaN row is dropped.
+    """
     out: dict[str, FloatArray] = {}
     for name, v in cols.items():
         arr = _validate.real_array(v, f"{label} {name}", allow_nan=True)
@@ -55,6 +118,7 @@ def _columns(label: str, drop_nan: bool, **cols: Any) -> dict[str, FloatArray]:
     bad = np.zeros(t.size, dtype=bool)
     for arr in out.values():
         bad |= ~np.isfinite(arr)
+    row = np.arange(t.size)
     if bad.any():
         rows = np.flatnonzero(bad)
         shown = ", ".join(map(str, rows[:10])) + (" ..." if rows.size > 10 else "")
@@ -66,12 +130,24 @@ def _columns(label: str, drop_nan: bool, **cols: Any) -> dict[str, FloatArray]:
         warnings.warn(f"dropping {rows.size} non-finite row(s) from {label}: {shown}", UserWarning,
                       stacklevel=3)
         out = {k: v[~bad] for k, v in out.items()}
+        row = row[~bad]
         if out["times"].size == 0:
             raise ValueError(f"expected at least one finite epoch in {label}; every row had NaN or inf")
     for name, arr in out.items():
-        if name.startswith("sigma") and np.any(arr <= 0):
-            i = int(np.flatnonzero(arr <= 0)[0])
-            raise ValueError(f"expected {label} {name} > 0; got {arr[i]} at row {i}")
+        if name.startswith("sigma"):
+            problem = sigma_problem(arr)
+            if problem is not None:
+                i, expected = problem
+                got = f"got {float(arr[i])!r} at row {row[i]}"
+                if expected == "sigma > 0":
+                    raise ValueError(f"expected {label} {name} > 0; {got}")
+                raise ValueError(f"expected {label} {name} in [{SIGMA_MIN:g}, {SIGMA_MAX:g}]; {got}; "
+                                 f"{RESCALE_HINT}")
+    for vname, sname in pairs:
+        j = significance_problem(out[vname], out[sname])
+        if j is not None:
+            raise ValueError(significance_message(f"{label} {vname}", float(out[vname][j]),
+                                                  float(out[sname][j]), f" at row {row[j]}"))
     return out
 
 
@@ -98,14 +174,23 @@ class Channel:
     @classmethod
     def create(cls, name: str, times: ArrayLike, values: ArrayLike, sigma: ArrayLike,
                projection: ArrayLike, *, drop_nan: bool = False) -> Channel:
-        """Validated channel; ``projection`` is (3,) for a fixed projection or (N, 3)."""
+        """Validated channel; ``projection`` is (3,) for a fixed projection or (N, 3).
+
+        Raises
+        ------
+        ValueError
+            Empty, ragged, complex, non-numeric or non-finite input, a projection of the
+            wrong shape, sigma outside [SIGMA_MIN, SIGMA_MAX] = [1e-12, 1e100] (sigma <= 0
+            included), or ``|values| / sigma > 1e100``.
+        """
         p = _validate.real_array(projection, f"{name} projection")
         if p.shape == (3,):
-            cols = _columns(name, drop_nan, times=times, values=values, sigma=sigma)
+            cols = _columns(name, drop_nan, pairs=(("values", "sigma"),), times=times, values=values,
+                            sigma=sigma)
             proj = np.tile(p, (cols["times"].size, 1))
         elif p.ndim == 2 and p.shape[1] == 3:
-            cols = _columns(name, drop_nan, times=times, values=values, sigma=sigma,
-                            px=p[:, 0], py=p[:, 1], pf=p[:, 2])
+            cols = _columns(name, drop_nan, pairs=(("values", "sigma"),), times=times, values=values,
+                            sigma=sigma, px=p[:, 0], py=p[:, 1], pf=p[:, 2])
             proj = np.stack([cols["px"], cols["py"], cols["pf"]], axis=1)
         else:
             raise ValueError(f"expected {name} projection of shape (3,) or (N, 3); got {p.shape}")
@@ -124,7 +209,8 @@ class AstrometricData:
     ----------
     times, x, y : array_like, shape (N,)
     sigma : float or array_like (N,)
-        Noise standard deviation of x (and of y unless ``sigma_y`` is given), > 0.
+        Noise standard deviation of x (and of y unless ``sigma_y`` is given), in stellar
+        radii, within [SIGMA_MIN, SIGMA_MAX] = [1e-12, 1e100].
     sigma_y : float or array_like (N,), optional
     drop_nan : bool, optional
         Drop rows holding NaN/inf (with a warning) instead of raising.
@@ -132,12 +218,14 @@ class AstrometricData:
     Raises
     ------
     ValueError
-        Empty, ragged, non-numeric or non-finite input, or sigma <= 0.
+        Empty, ragged, complex, non-numeric or non-finite input; sigma <= 0 or outside
+        [1e-12, 1e100]; ``|x| / sigma`` or ``|y| / sigma_y`` above 1e100.
     """
 
     def __init__(self, times: ArrayLike, x: ArrayLike, y: ArrayLike, sigma: ArrayLike,
                  *, sigma_y: ArrayLike | None = None, drop_nan: bool = False) -> None:
-        cols = _columns("astrometry", drop_nan, times=times, x=x, y=y, sigma=sigma,
+        cols = _columns("astrometry", drop_nan, pairs=(("x", "sigma"), ("y", "sigma_y")),
+                        times=times, x=x, y=y, sigma=sigma,
                         sigma_y=sigma if sigma_y is None else sigma_y)
         self.times = _frozen(cols["times"])
         self.x = _frozen(cols["x"])
@@ -164,13 +252,20 @@ class PhotometricData:
     Parameters
     ----------
     times, flux : array_like, shape (N,)
-    sigma : float or array_like (N,), > 0
+    sigma : float or array_like (N,)
+        Noise standard deviation, within [SIGMA_MIN, SIGMA_MAX] = [1e-12, 1e100].
     drop_nan : bool, optional
         Drop rows holding NaN/inf (with a warning) instead of raising.
+
+    Raises
+    ------
+    ValueError
+        Empty, ragged, complex, non-numeric or non-finite input; sigma <= 0 or outside
+        [1e-12, 1e100]; ``|flux| / sigma`` above 1e100.
     """
 
     def __init__(self, times: ArrayLike, flux: ArrayLike, sigma: ArrayLike, *, drop_nan: bool = False) -> None:
-        cols = _columns("photometry", drop_nan, times=times, flux=flux, sigma=sigma)
+        cols = _columns("photometry", drop_nan, pairs=(("flux", "sigma"),), times=times, flux=flux, sigma=sigma)
         self.times = _frozen(cols["times"])
         self.flux = _frozen(cols["flux"])
         self.sigma = _frozen(cols["sigma"])

@@ -21,15 +21,26 @@ Astrometry is in stellar radii (first moments, ``shared/CONVENTIONS.md``) unless
 unit as ``angular_radius`` (µas, mas, ...) and are divided by it,
 ``x_star = x / angular_radius``.  Flux is in units of the unspotted star's flux.
 
+Encoding
+--------
+Files are UTF-8 text (a leading byte-order mark is allowed); line endings ``\n``,
+``\r\n`` or ``\r``.  Line numbers count those line breaks, as text editors do.
+
 Errors
 ------
 A malformed file — missing column, non-numeric, empty or non-finite cell, ragged row, no
-data, ``sigma <= 0`` — raises :class:`DataFileError` whose message names the file, the
-line (1-based) and the column.
+data, ``sigma <= 0`` or outside [1e-12, 1e100] (:data:`bayesmap.data.SIGMA_MIN`,
+:data:`~bayesmap.data.SIGMA_MAX`, in stellar radii after ``angular_radius``), a value
+with ``|value| / sigma > 1e100`` — raises :class:`DataFileError` whose message names the
+file, the line (1-based) and the column.  So does a file that is not UTF-8 text: bytes
+that are not UTF-8 (e.g. Latin-1), a binary file, UTF-16/32 text, or a compressed file
+(gzip, bzip2, xz, zip, zstd: decompress it first); the line is that of the first
+offending byte.
 """
 
 from __future__ import annotations
 
+import codecs
 import os
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -41,7 +52,14 @@ from numpy.typing import NDArray
 
 from bayesmap import _validate
 from bayesmap._types import FloatArray, PathLike
-from bayesmap.data import AstrometricData, PhotometricData
+from bayesmap.data import (
+    RESCALE_HINT,
+    AstrometricData,
+    PhotometricData,
+    sigma_problem,
+    significance_message,
+    significance_problem,
+)
 
 __all__ = ["DataFileError", "read_astrometry", "read_photometry", "write_astrometry", "write_photometry"]
 
@@ -79,6 +97,92 @@ class _Table:
     lines: NDArray[np.int64]  # physical line of each row
 
 
+# ------------------------------------------------------------------------------ text
+# (magic bytes, format, command that decompresses it)
+_COMPRESSED = (
+    (b"\x1f\x8b", "gzip", "gunzip"),
+    (b"\xfd7zXZ\x00", "xz", "unxz"),
+    (b"PK\x03\x04", "zip", "unzip"),
+    (b"PK\x05\x06", "zip", "unzip"),
+    (b"(\xb5/\xfd", "zstd", "unzstd"),
+)
+_WIDE_BOMS = ((codecs.BOM_UTF32_LE, "UTF-32"), (codecs.BOM_UTF32_BE, "UTF-32"),
+              (codecs.BOM_UTF16_LE, "UTF-16"), (codecs.BOM_UTF16_BE, "UTF-16"))
+# bytes that do not occur in text: C0 controls other than \t \n \v \f \r, and DEL
+_CONTROL = bytes([*range(0x09), *range(0x0E, 0x20), 0x7F])
+
+
+def _split_lines(text: str) -> list[str]:
+    """Lines split at ``\n``, ``\r\n`` and ``\r`` only, as editors number them."""
+    lines = text.replace("\r\n", "\n").replace("\r", "\n").split("\n")
+    return lines[:-1] if lines and lines[-1] == "" else lines
+
+
+def _line_at(data: bytes, offset: int) -> int:
+    """1-based line of byte ``offset``, counted as :func:`_split_lines` counts."""
+    prefix = data[:offset].decode("utf-8", errors="replace")
+    return prefix.replace("\r\n", "\n").replace("\r", "\n").count("\n") + 1
+
+
+def _compression(data: bytes) -> tuple[str, str] | None:
+    for magic, kind, tool in _COMPRESSED:
+        if data.startswith(magic):
+            return kind, tool
+    # bzip2: "BZh", a block-size digit, then a block or end-of-stream magic
+    if data[:3] == b"BZh" and data[3:4].isdigit() and data[4:10] in (b"1AY&SY", b"\x17rE8P\x90"):
+        return "bzip2", "bunzip2"
+    return None
+
+
+def _looks_binary(data: bytes) -> bool:
+    sample = data[:4096]
+    odd = sum(sample.count(b) for b in _CONTROL) + sum(1 for b in sample if b >= 0x80)
+    return b"\x00" in data or odd > 0.3 * max(len(sample), 1)
+
+
+def _read_text(path: PathLike) -> list[str]:
+    """The lines of a UTF-8 text file, or a :class:`DataFileError` naming the line of the first bad byte.
+
+    Raises
+    ------
+    DataFileError
+        A compressed (gzip, bzip2, xz, zip, zstd), binary, UTF-16/32 or non-UTF-8 file.
+    FileNotFoundError
+        No such file.
+    """
+    p = os.fspath(path)
+    with open(p, "rb") as fh:
+        data = fh.read()
+    packed = _compression(data)
+    if packed is not None:
+        kind, tool = packed
+        raise DataFileError(p, 1, None, f"this is a {kind}-compressed file (starts with bytes "
+                            f"{data[:4].hex(' ')}), not a text table; decompress it first "
+                            f"(e.g. `{tool} {Path(p).name}`) and read the decompressed file")
+    for bom, enc in _WIDE_BOMS:
+        if data.startswith(bom):
+            raise DataFileError(p, 1, None, f"expected UTF-8 text; got {enc} text (byte-order mark "
+                                f"{bom.hex(' ')}): save the file as UTF-8")
+    data = data.removeprefix(codecs.BOM_UTF8)
+    nul = data.find(b"\x00")
+    if nul >= 0:
+        raise DataFileError(p, _line_at(data, nul), None, f"this looks like a binary file, not a text table: "
+                            f"NUL byte at byte offset {nul}")
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        line = _line_at(data, exc.start)
+        if _looks_binary(data):
+            raise DataFileError(p, line, None, "this looks like a binary file, not a text table: byte "
+                                f"0x{data[exc.start]:02x} at byte offset {exc.start} is not UTF-8 text") from None
+        start = max(data.rfind(b"\n", 0, exc.start), data.rfind(b"\r", 0, exc.start)) + 1
+        shown = data[start:exc.start + 20].decode("utf-8", errors="replace").splitlines()[0][:60]
+        raise DataFileError(p, line, None, f"expected UTF-8 text; got byte 0x{data[exc.start]:02x}, which is "
+                            f"not valid UTF-8, in {shown!r} (perhaps Latin-1 or Windows-1252): save the file "
+                            "as UTF-8, e.g. `iconv -f latin1 -t utf-8`") from None
+    return _split_lines(text)
+
+
 # ------------------------------------------------------------------------------ parsing
 def _split(line: str, comma: bool) -> list[str]:
     return [f.strip() for f in line.split(",")] if comma else line.split()
@@ -86,8 +190,7 @@ def _split(line: str, comma: bool) -> list[str]:
 
 def _read_csv(path: PathLike) -> tuple[int, list[str], list[tuple[int, list[str]]], bool]:
     p = os.fspath(path)
-    with open(p, encoding="utf-8-sig") as fh:
-        raw = fh.read().splitlines()
+    raw = _read_text(p)
     header: list[str] | None = None
     header_line = 0
     rows: list[tuple[int, list[str]]] = []
@@ -146,7 +249,10 @@ def _parse(path: PathLike, required: Sequence[str], optional: Sequence[str] = ()
     return _Table(p, header_line, out, lines)
 
 
-def _check_values(tab: _Table, positive: Sequence[str]) -> None:
+def _check_values(tab: _Table, positive: Sequence[str], pairs: Sequence[tuple[str, str]] = (),
+                  scale: float = 1.0) -> None:
+    """Finite cells; the ``positive`` (sigma) columns, divided by ``scale``, within the accepted range;
+    ``|value| / sigma`` of each ``(value, sigma)`` pair within :data:`bayesmap.data.MAX_SIGNIFICANCE`."""
     for name, arr in tab.columns.items():
         bad = np.flatnonzero(~np.isfinite(arr))
         if bad.size:
@@ -156,22 +262,33 @@ def _check_values(tab: _Table, positive: Sequence[str]) -> None:
     for name in positive:
         if name in tab.columns:
             arr = tab.columns[name]
-            bad = np.flatnonzero(arr <= 0)
-            if bad.size:
-                raise DataFileError(tab.path, int(tab.lines[bad[0]]), name,
-                                    f"expected sigma > 0; got {arr[bad[0]]!r}")
+            problem = sigma_problem(arr / scale)
+            if problem is None:
+                continue
+            i, expected = problem
+            got = f"got {float(arr[i])!r}"
+            if expected != "sigma > 0":
+                if scale != 1.0:
+                    got += f", {float(arr[i] / scale)!r} stellar radii with angular_radius={scale:g}"
+                got += f"; {RESCALE_HINT}"
+            raise DataFileError(tab.path, int(tab.lines[i]), name, f"expected {expected}; {got}")
+    for vname, sname in pairs:
+        v, sg = tab.columns[vname], tab.columns[sname]
+        j = significance_problem(v, sg)
+        if j is not None:
+            raise DataFileError(tab.path, int(tab.lines[j]), vname,
+                                significance_message(vname, float(v[j]), float(sg[j])))
 
 
 def _read_ecsv(path: PathLike, required: Sequence[str], optional: Sequence[str]) -> _Table:
     p = os.fspath(path)
+    raw = _read_text(p)  # encoding, binary and compression errors with a line, before astropy
     table_cls = _astropy_table("reading")
     try:
         t = table_cls.read(p, format="ascii.ecsv")
     except (ValueError, TypeError, KeyError, OSError) as exc:  # astropy's parse errors
         raise DataFileError(p, None, None, f"cannot read as ECSV: {exc}") from None
     names = {c.lower(): c for c in t.colnames}
-    with open(p, encoding="utf-8-sig") as fh:
-        raw = fh.read().splitlines()
     content = [i + 1 for i, s in enumerate(raw) if s.strip() and not s.strip().startswith("#")]
     header_line = content[0] if content else 1
     for name in required:
@@ -208,9 +325,10 @@ def _is_ecsv(path: PathLike) -> bool:
     return Path(os.fspath(path)).suffix.lower() == ".ecsv"
 
 
-def _load(path: PathLike, required: Sequence[str], optional: Sequence[str], positive: Sequence[str]) -> _Table:
+def _load(path: PathLike, required: Sequence[str], optional: Sequence[str], positive: Sequence[str],
+          pairs: Sequence[tuple[str, str]] = ()) -> _Table:
     tab = _read_ecsv(path, required, optional) if _is_ecsv(path) else _parse(path, required, optional)
-    _check_values(tab, positive)
+    _check_values(tab, positive, pairs)
     return tab
 
 
@@ -238,7 +356,8 @@ def read_astrometry(path: PathLike, *, angular_radius: float | None = None) -> A
     Raises
     ------
     DataFileError
-        Malformed file (the message names the file, line and column).
+        Malformed file, or not UTF-8 text (binary, compressed, Latin-1, ...); the message
+        names the file, line and column.
     FileNotFoundError
         No such file.
     ValueError
@@ -264,7 +383,7 @@ def read_astrometry(path: PathLike, *, angular_radius: float | None = None) -> A
                             "missing column; expected columns time, x, y and sigma (or sigma_x, sigma_y)")
     used = {k: have[k] for k in ("time", "x", "y", sx, sy)}
     tab = _Table(p, head.header_line, used, head.lines)
-    _check_values(tab, (sx, sy))
+    _check_values(tab, (sx, sy), (("x", sx), ("y", sy)), scale)
     c = tab.columns
     return AstrometricData(c["time"], c["x"] / scale, c["y"] / scale, c[sx] / scale, sigma_y=c[sy] / scale)
 
@@ -272,10 +391,11 @@ def read_astrometry(path: PathLike, *, angular_radius: float | None = None) -> A
 def read_photometry(path: PathLike) -> PhotometricData:
     """Read a light curve with columns ``time, flux, sigma`` from a CSV (or ECSV) file.
 
-    Raises :class:`DataFileError` for a malformed file (naming file, line and column),
-    ``FileNotFoundError`` for a missing one.
+    Raises :class:`DataFileError` for a malformed file or one that is not UTF-8 text
+    (binary, compressed, Latin-1, ...), naming file, line and column; ``FileNotFoundError``
+    for a missing one.
     """
-    tab = _load(path, PHOTOMETRY_COLUMNS, (), ("sigma",))
+    tab = _load(path, PHOTOMETRY_COLUMNS, (), ("sigma",), (("flux", "sigma"),))
     c = tab.columns
     return PhotometricData(c["time"], c["flux"], c["sigma"])
 

@@ -219,3 +219,134 @@ def test_ecsv_round_trip(tmp_path: Path, rng: np.random.Generator) -> None:
     d = bm.AstrometricData(np.arange(6.0), rng.normal(size=6), rng.normal(size=6), 0.1)
     back = io.read_astrometry(io.write_astrometry(tmp_path / "a.ecsv", d))
     np.testing.assert_array_equal(back.x, d.x)
+
+
+# ------------------------------------------------------------------ bytes that are not UTF-8 text
+def _write_bytes(tmp_path: Path, data: bytes, name: str = "data.csv") -> Path:
+    p = tmp_path / name
+    p.write_bytes(data)
+    return p
+
+
+READERS = [io.read_astrometry, io.read_photometry]
+SUFFIXES = ["data.csv", "data.ecsv"]  # the ECSV path checks the bytes before it needs astropy
+
+
+@pytest.mark.parametrize("name", SUFFIXES)
+@pytest.mark.parametrize("reader", READERS)
+def test_latin1_byte_names_its_line(tmp_path: Path, name: str, reader) -> None:
+    data = b"# caf\xc3\xa9 is UTF-8 here\ntime,x,y,flux,sigma\n0,1,2,1,0.1\n1,1,2,1,0.1 # caf\xe9\n"
+    err = _raises(_write_bytes(tmp_path, data, name), 4, None, "not valid UTF-8", reader=reader)
+    assert "0xe9" in str(err) and "Latin-1" in str(err)
+
+
+@pytest.mark.parametrize("newline", [b"\n", b"\r\n", b"\r"])
+def test_line_of_a_bad_byte_counts_every_line_ending(tmp_path: Path, newline: bytes) -> None:
+    lines = [b"time,flux,sigma", b"0,1,0.1", b"", b"# comment", b"1,0.99\xff,0.1", b"2,1,0.1"]
+    _raises(_write_bytes(tmp_path, newline.join(lines) + newline), 5, None, "UTF-8", reader=io.read_photometry)
+
+
+def test_bad_byte_after_a_utf8_bom_names_its_line(tmp_path: Path) -> None:
+    data = b"\xef\xbb\xbftime,flux,sigma\n0,1,0.1\n1,\xe9,0.1\n"
+    _raises(_write_bytes(tmp_path, data), 3, None, "UTF-8", reader=io.read_photometry)
+
+
+def test_utf8_bom_still_reads(tmp_path: Path) -> None:
+    d = io.read_astrometry(_write_bytes(tmp_path, b"\xef\xbb\xbf" + GOOD.encode()))
+    np.testing.assert_array_equal(d.times, [0.0, 0.5, 1.0])
+
+
+def test_non_ascii_utf8_comments_still_read(tmp_path: Path) -> None:
+    text = "# σ in µas, star of radius 200 µas — naïve café\ntime,x,y,sigma\n0,10,-20,2\n"
+    d = io.read_astrometry(_write_bytes(tmp_path, text.encode("utf-8")), angular_radius=200.0)
+    np.testing.assert_allclose(d.x, [0.05])
+
+
+@pytest.mark.parametrize("name", SUFFIXES)
+def test_nul_bytes_look_binary(tmp_path: Path, name: str) -> None:
+    data = b"time,flux,sigma\n0,1,0.1\n\n1,1\x00\x00\x00,0.1\n"
+    _raises(_write_bytes(tmp_path, data, name), 4, None, "looks like a binary file", reader=io.read_photometry)
+
+
+def test_high_bytes_without_nul_look_binary(tmp_path: Path) -> None:
+    data = b"time,flux,sigma\n" + bytes(range(0x80, 0x100)) * 8
+    err = _raises(_write_bytes(tmp_path, data), 2, None, "looks like a binary file", reader=io.read_photometry)
+    assert "0x80" in str(err)
+
+
+@pytest.mark.parametrize("drop_nul", [False, True])
+def test_random_bytes_look_binary(tmp_path: Path, rng: np.random.Generator, drop_nul: bool) -> None:
+    data = rng.bytes(5000)
+    if drop_nul:
+        data = data.replace(b"\x00", b"")
+    with pytest.raises(DataFileError, match="looks like a binary file") as info:
+        io.read_astrometry(_write_bytes(tmp_path, data))
+    assert str(tmp_path) in str(info.value)
+    assert isinstance(info.value.line, int) and f"line {info.value.line}:" in str(info.value)
+
+
+@pytest.mark.parametrize("bom", [b"\xff\xfe", b"\xfe\xff"])
+def test_utf16_is_refused_with_advice(tmp_path: Path, bom: bytes) -> None:
+    enc = "utf-16-le" if bom == b"\xff\xfe" else "utf-16-be"
+    p = _write_bytes(tmp_path, bom + "time,flux,sigma\n0,1,0.1\n".encode(enc))
+    _raises(p, 1, None, "got UTF-16 text.*save the file as UTF-8", reader=io.read_photometry)
+
+
+def _gzip(b: bytes) -> bytes:
+    import gzip
+    return gzip.compress(b)
+
+
+def _bz2(b: bytes) -> bytes:
+    import bz2
+    return bz2.compress(b)
+
+
+def _xz(b: bytes) -> bytes:
+    import lzma
+    return lzma.compress(b)
+
+
+def _zip(b: bytes) -> bytes:
+    import io as pyio
+    import zipfile
+    buf = pyio.BytesIO()
+    with zipfile.ZipFile(buf, "w", compression=zipfile.ZIP_DEFLATED) as z:
+        z.writestr("data.csv", b)
+    return buf.getvalue()
+
+
+@pytest.mark.parametrize(("compress", "kind"), [(_gzip, "gzip"), (_bz2, "bzip2"), (_xz, "xz"), (_zip, "zip")])
+@pytest.mark.parametrize("name", ["data.csv", "data.csv.gz", "data.ecsv"])
+def test_compressed_file_says_decompress_first(tmp_path: Path, compress, kind: str, name: str) -> None:
+    p = _write_bytes(tmp_path, compress(GOOD.encode()), name)
+    err = _raises(p, 1, None, f"{kind}-compressed file")
+    assert "decompress it first" in str(err)
+
+
+def test_text_starting_like_bzip2_is_still_text(tmp_path: Path) -> None:
+    # "BZh" alone is not the bzip2 magic: a header naming a column BZh9 is fine
+    d = io.read_photometry(_write(tmp_path, "BZh9,time,flux,sigma\n1,0,1,0.1\n"))
+    np.testing.assert_array_equal(d.flux, [1.0])
+
+
+# ------------------------------------------------------------------ noise scale (bayesmap.data.SIGMA_MIN/MAX)
+@pytest.mark.parametrize("value", ["1e-13", "1e-200", "1e101"])
+def test_sigma_out_of_range_names_line(tmp_path: Path, value: str) -> None:
+    p = _write(tmp_path, f"time,x,y,sigma_x,sigma_y\n0,1,2,0.1,0.1\n1,1,2,0.1,{value}\n")
+    err = _raises(p, 3, "sigma_y", r"sigma in \[1e-12, 1e\+100\]")
+    assert repr(float(value)) in str(err) and "rescale" in str(err)
+
+
+def test_sigma_out_of_range_after_angular_radius(tmp_path: Path) -> None:
+    # 1 µas errors on a star given as 1e13 µas across: 1e-13 stellar radii
+    p = _write(tmp_path, "time,x,y,sigma\n0,1,2,1\n")
+    with pytest.raises(DataFileError, match="angular_radius=1e\\+13") as info:
+        io.read_astrometry(p, angular_radius=1e13)
+    assert info.value.line == 2 and info.value.column == "sigma"
+
+
+def test_value_too_significant_names_line(tmp_path: Path) -> None:
+    p = _write(tmp_path, "time,flux,sigma\n0,1,0.1\n1,1e300,1e-10\n")
+    err = _raises(p, 3, "flux", "chi\\^2", reader=io.read_photometry)
+    assert "1e+100" in str(err)

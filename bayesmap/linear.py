@@ -398,10 +398,14 @@ class SurfaceModel:
         b = _validate.latitude_of_sub_observer(beta)
         if b.ndim != 0:
             raise ValueError(f"expected a scalar beta; got shape {b.shape}")
-        var = np.repeat(self._degree_variance(np.asarray(_validate.positive_scalar(lam, "lam")),
-                                              np.asarray(_validate.positive_scalar(gamma, "gamma")),
-                                              np.asarray(_validate.finite_scalar(kappa, "kappa"))),
-                        2 * np.arange(self.L + 1) + 1)
+        with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+            var = np.repeat(self._degree_variance(np.asarray(_validate.positive_scalar(lam, "lam")),
+                                                  np.asarray(_validate.positive_scalar(gamma, "gamma")),
+                                                  np.asarray(_validate.finite_scalar(kappa, "kappa"))),
+                            2 * np.arange(self.L + 1) + 1)
+        if not np.all(np.isfinite(var)):
+            raise ValueError(f"expected finite prior variances (1/lam)(gamma/l)^kappa; got an overflow at lam={lam}, "
+                             f"gamma={gamma}, kappa={kappa}: the conditional posterior overflowed")
         V = self._Lg.T @ self.sensitivity(float(b))  # (q, n)
         sd = np.sqrt(var)
         # Whitened z = Σ^-½ a solves min |K^T z - v|² + |z|² with K = Σ^½ V^T.  The QR of

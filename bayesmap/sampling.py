@@ -36,8 +36,11 @@ from __future__ import annotations
 import hashlib
 import logging
 import os
+import signal
+import threading
 import warnings
-from collections.abc import Mapping
+from collections.abc import Iterator, Mapping
+from contextlib import contextmanager
 from dataclasses import dataclass
 from typing import Any
 
@@ -181,6 +184,39 @@ def _open_backend(path: PathLike, config: dict[str, Any], nwalkers: int, n_free:
     return be
 
 
+@contextmanager
+def _deferred_interrupt() -> Iterator[list[bool]]:
+    """Hold a Ctrl-C until the current step is saved (a second Ctrl-C interrupts at once).
+
+    A KeyboardInterrupt raised inside the log-probability would make emcee print a
+    traceback mid-step; deferring it to the step boundary gives a clean stop.  Outside
+    the main thread signals cannot be handled, and nothing is deferred.
+    """
+    flag = [False]
+    if threading.current_thread() is not threading.main_thread():
+        yield flag
+        return
+    previous = signal.getsignal(signal.SIGINT)
+
+    def handler(signum: int, frame: Any) -> None:
+        if flag[0]:
+            raise KeyboardInterrupt
+        flag[0] = True
+
+    signal.signal(signal.SIGINT, handler)
+    try:
+        yield flag
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
+def _run(sampler: emcee.EnsembleSampler, start: Any, steps: int, progress: bool) -> None:
+    with _deferred_interrupt() as interrupted:
+        for _ in sampler.sample(start, iterations=steps, progress=progress, store=True):
+            if interrupted[0]:
+                raise KeyboardInterrupt
+
+
 def sample(model: SurfaceModel, nwalkers: int = 32, nsteps: int = 2000, seed: int = 0,
            progress: bool = True, *, priors: Mapping[str, Prior] | None = None,
            fixed: Mapping[str, float | None] | None = None,
@@ -262,10 +298,10 @@ def sample(model: SurfaceModel, nwalkers: int = 32, nsteps: int = 2000, seed: in
         if done == 0:
             sampler.random_state = _random.legacy_state(seed, "emcee")
             p0 = _initial_state(target, nwalkers, np.random.default_rng(_random.stream(seed, "start")))
-            sampler.run_mcmc(p0, nsteps, progress=progress)
+            _run(sampler, p0, nsteps, progress)
         elif done < nsteps:
             log.info("resuming %s at step %d of %d", backend, done, nsteps)
-            sampler.run_mcmc(None, nsteps - done, progress=progress)
+            _run(sampler, sampler.get_last_sample(), nsteps - done, progress)
     chain = sampler.get_chain()[:nsteps]
     log_prob = sampler.get_log_prob()[:nsteps]
     with np.errstate(invalid="ignore", divide="ignore"):  # a walker-constant chain has no τ

@@ -144,7 +144,7 @@ def test_counters_stay_consistent_after_a_kill_between_writes(sim: Path, referen
                                                               kill_at: int) -> None:
     """SIGKILL after a step's data but before its counter; resuming must not count the step twice."""
     proc = subprocess.run([sys.executable, "-c", _KILLER, str(kill_at), *_fit_args(sim, tmp_path)],
-                          env=ENV, capture_output=True, text=True, timeout=300)
+                          check=False, env=ENV, capture_output=True, text=True, timeout=300)
     assert proc.returncode == -signal.SIGKILL, proc.stderr
     assert bm.sampling.RunBackend(str(tmp_path / "chain.h5"), read_only=True).iteration == kill_at - 1
     assert cli.main(_fit_args(sim, tmp_path)) == 0

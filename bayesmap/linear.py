@@ -325,12 +325,20 @@ class SurfaceModel:
         if self._vv < _CANCELLATION_SAFE:
             # |v|² - w^T S^-1 w loses only ε|v|² here: the fast Cholesky of S = I + R^T G R.
             S = np.swapaxes(R, 1, 2) @ (self._G @ R)
-            S[:, np.arange(S.shape[1]), np.arange(S.shape[1])] += 1.0
-            C = np.linalg.cholesky(S)
-            x = np.linalg.solve(C, (self._h @ R)[..., None])[..., 0]
-            quad = self._chi2_0 + np.maximum(self._vv - np.sum(x * x, axis=-1), 0.0)
-            logdet = self._logdet_D + 2.0 * np.sum(np.log(np.diagonal(C, axis1=-2, axis2=-1)), axis=-1)
-            return quad, logdet
+            d = np.arange(S.shape[1])
+            # S = I + R^T G R is safe to factor while its spread is modest; a prior far above the
+            # noise (S ~ 1e16 and more) rounds it indefinite or loses digits: take the QR path then
+            if np.all(S[:, d, d] < _CANCELLATION_SAFE ** 2):
+                S[:, d, d] += 1.0
+                try:
+                    C = np.linalg.cholesky(S)
+                except np.linalg.LinAlgError:
+                    C = None
+                if C is not None:
+                    x = np.linalg.solve(C, (self._h @ R)[..., None])[..., 0]
+                    quad = self._chi2_0 + np.maximum(self._vv - np.sum(x * x, axis=-1), 0.0)
+                    logdet = self._logdet_D + 2.0 * np.sum(np.log(np.diagonal(C, axis1=-2, axis2=-1)), axis=-1)
+                    return quad, logdet
         # Near-noiseless data: one QR of [[P, v], [I, 0]] (P = L^T R).  Its R factor is
         # [[Rr, ·], [0, ρ]] with Rr^T Rr = I + P^T P (log|S| = 2 Σ log|diag Rr|) and
         # ρ² = min_z |v - P z|² + |z|² = v^T (I + P P^T)^-1 v: no cancellation at all.
@@ -418,7 +426,11 @@ class SurfaceModel:
         Q1 = Q[: K.shape[0]] * sign
         Rt = np.ascontiguousarray((R * sign[:, None]).T)
         with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
-            mean = sd * (Q1 @ np.linalg.solve(Rt, self._v))
+            if np.linalg.norm(K) < 1.0:
+                # weak data: Q1's absolute error ε would swamp K ~ sd/σ; use S_q^-1 = R^-1 R^-T directly
+                mean = sd * (K @ np.linalg.solve(Rt.T, np.linalg.solve(Rt, self._v)))
+            else:
+                mean = sd * (Q1 @ np.linalg.solve(Rt, self._v))
             U = sd[:, None] * Q1
             cov = np.diag(var) - U @ U.T
         if not (np.all(np.isfinite(mean)) and np.all(np.isfinite(cov))):

@@ -176,13 +176,9 @@ def test_posterior_mean_matches_the_dense_gaussian(rng, sigma):
     _check_posterior_mean(rng, sigma)
 
 
-@pytest.mark.xfail(strict=True, reason="linear.py SurfaceModel.posterior forms the mean through Q1 of "
-                   "qr([K; I]), whose absolute error ε swamps K ~ sd/σ once the data are uninformative "
-                   "(relative error ~1e-7 at σ = 1e10, ~50% at 1e50); mean = sd * (K @ solve(R, solve(R^T, v))) "
-                   "would not (use it for weak data, ‖K‖ < 1; it is worse than Q1 for strong data).  "
-                   "Remove this mark with that fix.")
-@pytest.mark.parametrize("sigma", [1e50, 1e100])
+@pytest.mark.parametrize("sigma", [1e10, 1e50, 1e100])
 def test_posterior_mean_matches_the_dense_gaussian_for_uninformative_data(rng, sigma):
+    """Weak data: the mean goes through S_q^-1 directly (Q1's absolute error would swamp it)."""
     _check_posterior_mean(rng, sigma)
 
 

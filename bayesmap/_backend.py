@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import json
 import os
+import time
 from collections.abc import Mapping
 from typing import Any
 
@@ -38,6 +39,24 @@ __all__ = ["CONFIG_ATTR", "RunBackend", "config_mismatch", "flatten"]
 
 class RunBackend(emcee.backends.HDFBackend):  # type: ignore[misc]
     """HDF5 backend whose counters and random state stay consistent after a kill at any moment."""
+
+    def open(self, mode: str = "r") -> Any:
+        """Open the file, waiting up to ~10 s while another process holds its lock.
+
+        HDF5 locks a file while it is open; a user reading ``chain.h5`` at the moment a
+        step is saved would otherwise make the running fit fail.
+        """
+        delay, waited = 0.01, 0.0
+        while True:
+            try:
+                return super().open(mode)
+            except OSError as exc:
+                busy = any(w in str(exc).lower() for w in ("lock", "already open"))
+                if not busy or waited > 10.0:
+                    raise
+                time.sleep(delay)
+                waited += delay
+                delay = min(2 * delay, 0.5)
 
     def reset(self, nwalkers: int, ndim: int) -> None:
         super().reset(nwalkers, ndim)

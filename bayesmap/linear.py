@@ -326,9 +326,10 @@ class SurfaceModel:
             # |v|² - w^T S^-1 w loses only ε|v|² here: the fast Cholesky of S = I + R^T G R.
             S = np.swapaxes(R, 1, 2) @ (self._G @ R)
             d = np.arange(S.shape[1])
-            # S = I + R^T G R is safe to factor while its spread is modest; a prior far above the
-            # noise (S ~ 1e16 and more) rounds it indefinite or loses digits: take the QR path then
-            if np.all(S[:, d, d] < _CANCELLATION_SAFE ** 2):
+            # S = I + R^T G R is safe to factor while its spread is modest.  A prior far above the
+            # noise makes it ill-conditioned: measured, diag(S) ~ 3e11 at λ = 1e-6 loses 3e-9 of the
+            # log evidence (and ~1e16 rounds it indefinite); the QR path is exact there (4e-13)
+            if np.all(S[:, d, d] < _CANCELLATION_SAFE):
                 S[:, d, d] += 1.0
                 try:
                     C = np.linalg.cholesky(S)

@@ -4,8 +4,9 @@
   matplotlib switched to the Agg backend.
 * :func:`spot_surface` — the paper's test surfaces: one dark circular spot plus a small
   random GMRF component, with the mean (l = 0) coefficient set to zero as in the paper.
-* :func:`simulate`, :func:`make_model`, :func:`reconstruct` — simulate data for one data
-  mode and signal-to-noise ratio, sample it with emcee and score the result
+* :func:`simulate` (noiseless signals, for printing), :func:`make_model` (data for one
+  mode and signal-to-noise ratio, from :func:`bayesmap.observe`), :func:`reconstruct` —
+  sample it with emcee and score the result
   (used by ``f_reconstruct.py`` and ``g_gallery.py``).
 
 Definitions used throughout
@@ -23,7 +24,7 @@ relative MSE
     (The paper quotes the absolute ||a_hat - a||^2.)
 spot-latitude error
     Latitude of the darkest point of the estimated (posterior-mean or grid-MAP) map,
-    minus the true spot latitude, in degrees, on a 1° grid.
+    minus the true spot latitude, in degrees (:func:`bayesmap.darkest_point`, ~0.4°).
 """
 
 from __future__ import annotations
@@ -105,12 +106,10 @@ def spot_surface(L: int, radius: float, lat: float, lon: float = 0.0, *, gmrf_fr
     return s
 
 
-def darkest_latitude(coeffs: np.ndarray, nlat: int = 180, nlon: int = 360) -> tuple[float, float]:
-    """(lat, lon) in degrees of the darkest point of a map, on a 1° grid."""
-    lat, lon = bm.lat_lon_grid(nlat, nlon)
-    v = bm.evaluate_grid(coeffs, lat, lon)
-    i, j = np.unravel_index(int(np.argmin(v)), v.shape)
-    return float(np.degrees(lat[i])), float(np.degrees(lon[j]))
+def darkest_latitude(coeffs: np.ndarray) -> tuple[float, float]:
+    """(lat, lon) in degrees of the darkest point of a map (bayesmap's one spot finder)."""
+    lat, lon = bm.darkest_point(coeffs)
+    return float(np.degrees(lat[0])), float(np.degrees(lon[0]))
 
 
 # ----------------------------------------------------------------------------- data
@@ -122,32 +121,25 @@ def simulate(L: int, beta: float, times: np.ndarray, coeffs: np.ndarray) -> dict
     return {"x": xy[:n], "y": xy[n:], "flux": f}
 
 
-def make_model(L: int, times: np.ndarray, signal: dict[str, np.ndarray], mode: str, snr: float | None,
+def make_model(L: int, beta: float, times: np.ndarray, coeffs: np.ndarray, mode: str, snr: float | None,
                rng: np.random.Generator, *, noiseless_fraction: float = NOISELESS_FRACTION
                ) -> tuple[bm.SurfaceModel, dict[str, float]]:
-    """SurfaceModel for one data mode; ``snr=None`` is the noiseless case (see module notes).
+    """SurfaceModel for one data mode, simulated by :func:`bayesmap.observe`; ``snr=None`` is noiseless.
 
-    The same noise realisation is used for a channel whatever the mode (draws are made
-    for all three channels, in a fixed order, before selecting).
+    The same noise realisation is used for a channel whatever the mode (``observe`` draws
+    X, Y and flux noise in a fixed order).  Noiseless data have σ = ``noiseless_fraction``
+    × rms(μ) per channel, i.e. ``observe`` at SNR = √N / ``noiseless_fraction`` without noise.
     """
     if mode not in MODES:
         raise ValueError(f"expected mode in {MODES}; got {mode!r}")
-    sig, noisy = {}, {}
-    for ch in ("x", "y", "flux"):
-        mu = signal[ch]
-        if snr is None:
-            sig[ch] = noiseless_fraction * float(np.sqrt(np.mean(mu**2)))
-            noisy[ch] = mu.copy()
-            rng.standard_normal(mu.size)  # keep the stream aligned with the noisy cases
-        else:
-            sig[ch] = float(np.linalg.norm(mu)) / snr
-            noisy[ch] = mu + sig[ch] * rng.standard_normal(mu.size)
+    level = np.sqrt(times.size) / noiseless_fraction if snr is None else snr
+    ast, ph, sig = bm.observe(coeffs, beta, times, snr=level, rng=rng, noise=snr is not None)
     kw: dict[str, Any] = {}
     if mode in ("astrometry", "joint"):
-        kw["astrometry"] = bm.AstrometricData(times, noisy["x"], noisy["y"], sig["x"], sigma_y=sig["y"])
+        kw["astrometry"] = ast
     if mode in ("photometry", "joint"):
-        kw["photometry"] = bm.PhotometricData(times, noisy["flux"], sig["flux"])
-    return bm.SurfaceModel(L, 1.0, 0.0, **kw), sig
+        kw["photometry"] = ph
+    return bm.SurfaceModel(L, 1.0, 0.0, **kw), {"x": sig["sigma_x"], "y": sig["sigma_y"], "flux": sig["sigma_flux"]}
 
 
 # ----------------------------------------------------------------------------- inference
@@ -208,8 +200,8 @@ def reconstruct(model: bm.SurfaceModel, truth: np.ndarray, beta_true: float, spo
     for w in caught:  # re-emit anything unexpected
         if not issubclass(w.category, bm.ShortChainWarning):
             warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
-    mp = res.map_posterior(n_samples=n_map, seed=seed, nlat=nlat, nlon=nlon)
-    p = res.params(flat=True)
+    mp = bm.map_posterior(res, n_samples=n_map, seed=seed, nlat=nlat, nlon=nlon)
+    p = res.draws(flat=True)
     b_lo, b_med, b_hi = np.degrees(np.percentile(p["beta"], [5, 50, 95]))
     i_lo, i_med, i_hi = np.percentile(p["inc_deg"], [5, 50, 95])
     gm = grid_map(model, np.linspace(0.0, np.pi / 2, n_grid))

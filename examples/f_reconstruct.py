@@ -156,8 +156,8 @@ def main(argv: list[str] | None = None) -> None:
         for isnr, snr in enumerate(SNRS):
             outs = []
             for mode in C.MODES:
-                model, _ = C.make_model(L, times, signal, mode, snr, np.random.default_rng(100 + 10 * ic + isnr),
-                                        noiseless_fraction=nl_frac)
+                model, _ = C.make_model(L, beta, times, truth, mode, snr,
+                                        np.random.default_rng(100 + 10 * ic + isnr), noiseless_fraction=nl_frac)
                 o = C.reconstruct(model, truth, beta, np.radians(spec["lat"]), mode=mode, snr=snr, nsteps=nsteps,
                                   seed=1, n_map=n_map, nlat=grid[0], nlon=grid[1], n_grid=n_grid)
                 n_short += o.short_chain

@@ -47,10 +47,9 @@ def run_config(job: tuple) -> list[dict]:
     L, N, nsteps, n_map = settings
     times = np.sort(np.random.default_rng(0).uniform(0.0, 3.0, N))
     truth = C.spot_surface(L, radius, np.radians(lat), seed=1000 + k)
-    signal = C.simulate(L, beta, times, truth)
     rows = []
     for mode in C.MODES:
-        model, _ = C.make_model(L, times, signal, mode, snr, np.random.default_rng(2000 + k))
+        model, _ = C.make_model(L, beta, times, truth, mode, snr, np.random.default_rng(2000 + k))
         o = C.reconstruct(model, truth, beta, np.radians(lat), mode=mode, snr=snr, nsteps=nsteps, seed=k,
                           n_map=n_map, nlat=20, nlon=40)
         rows.append({

@@ -281,3 +281,18 @@ def test_complex_parameters_are_refused_not_truncated(sim: Path) -> None:
         model.log_evidence(0.5 + 0.1j, 10.0, 1.0, 3.0)
     with pytest.raises(ValueError, match="expected real kappa"):
         model.log_evidence(0.5, 10.0, 1.0, np.array([3.0 + 0j]))
+
+
+def test_a_reader_holding_the_chain_file_does_not_break_the_writer(tmp_path: Path) -> None:
+    """HDF5 locks an open file: a user reading chain.h5 mid-step must delay the fit, not kill it."""
+    path = tmp_path / "chain.h5"
+    be = bm.sampling.RunBackend(str(path))
+    be.reset(4, 2)
+    reader = subprocess.Popen([sys.executable, "-c", f"import h5py, time; f = h5py.File({str(path)!r}, 'r'); "
+                               "print('open', flush=True); time.sleep(1.0); f.close()"], stdout=subprocess.PIPE,
+                              text=True)
+    assert reader.stdout is not None and reader.stdout.readline().strip() == "open"
+    start = time.monotonic()
+    be.write_config({"seed": 1})  # opens for writing while the reader holds the file
+    assert time.monotonic() - start > 0.2 and be.read_config() == {"seed": 1}
+    reader.wait(timeout=30)

@@ -6,6 +6,7 @@ re-exported here.  Forward-model internals stay in their modules, e.g.
 """
 
 from bayesmap import forward, harmonics, jitter, kernels, parameters, plots, results, rotation
+from bayesmap._version import __version__
 from bayesmap.data import AliasingWarning, AstrometricData, Channel, PhotometricData
 from bayesmap.forward import design_matrix
 from bayesmap.harmonics import (
@@ -33,8 +34,6 @@ from bayesmap.sampling import BackendMismatchError, ShortChainWarning, sample
 from bayesmap.simulate import gmrf, observe, spot, spots
 from bayesmap.summaries import MapPosterior, RunSummary, corner_plot, map_posterior, summarize, summary
 
-__version__ = "0.2.0"
-
 __all__ = [
     "PARAMETERS",
     "AliasingWarning",
@@ -57,6 +56,7 @@ __all__ = [
     "ShortChainWarning",
     "SurfaceModel",
     "Uniform",
+    "__version__",
     "basis",
     "complex_to_real",
     "corner_plot",

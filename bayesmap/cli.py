@@ -39,6 +39,7 @@ from typing import Any
 import numpy as np
 
 from bayesmap._blas import small_matrix_blas
+from bayesmap._version import __version__
 from bayesmap.data import AstrometricData, PhotometricData
 from bayesmap.io import DataFileError, read_astrometry, read_photometry, write_astrometry, write_photometry
 from bayesmap.linear import SurfaceModel
@@ -295,8 +296,6 @@ _positive_float = _number(float, np.nextafter(0.0, 1.0), "a positive number")
 
 
 def _parser() -> argparse.ArgumentParser:
-    from bayesmap import __version__
-
     ap = argparse.ArgumentParser(prog=PROG, description="Bayesian stellar surface maps and inclinations from "
                                  "astrometric jitter and light curves.")
     ap.add_argument("--version", action="version", version=f"%(prog)s {__version__}")

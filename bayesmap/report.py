@@ -31,6 +31,7 @@ import numpy as np
 from bayesmap import results
 from bayesmap._blas import small_matrix_blas
 from bayesmap._types import PathLike
+from bayesmap._version import __version__
 from bayesmap.plots import plot_corner, plot_data_fit, plot_disc_views, plot_evidence, plot_map_posterior
 from bayesmap.results import SampleResult
 from bayesmap.summaries import RunSummary, summarize
@@ -55,9 +56,7 @@ def _versions() -> dict[str, str]:
     import emcee
     import scipy
 
-    import bayesmap
-
-    return {"bayesmap": bayesmap.__version__, "numpy": np.__version__, "scipy": scipy.__version__,
+    return {"bayesmap": __version__, "numpy": np.__version__, "scipy": scipy.__version__,
             "emcee": emcee.__version__, "arviz": arviz.__version__, "python": platform.python_version()}
 
 

@@ -243,3 +243,48 @@ def test_photometry_only_fit_and_bad_truth_file(tmp_path):
     assert cli.main(["fit", str(sim / "astrometry.csv"), "--L", "3", "--period", "1", "--out", str(tmp_path / "f"),
                  "--nwalkers", "8", "--nsteps", "20", "--truth", str(bad)]) == 2
     assert cli.main(["fit", "--L", "3", "--period", "1", "--out", str(tmp_path / "g")]) == 2
+
+
+# ------------------------------------------------------------------ parity with bm.sample
+def test_fit_options_reach_the_sampler_and_the_run_file(sim: Path, tmp_path: Path) -> None:
+    args = _fit_args(sim, tmp_path, "--fixed", "kappa=3", "--prior", "beta=normal:0.9,0.2", "--fixed",
+                     "gamma=free", "--burn", "10", "--thin", "5", "--mean-variance", "2.5", "--seed", "7",
+                     nsteps=40)
+    assert cli.main(args) == 0
+    res, idata = bm.load(tmp_path / "posterior.nc")
+    assert res.free == ("beta", "log10_lam", "gamma") and res.fixed == {"kappa": 3.0}
+    assert res.space.priors["beta"] == bm.Normal(0.9, 0.2, -np.pi / 2, np.pi / 2)
+    assert res.burn == 10 and res.thin == 5 and res.seed == 7 and res.model.mean_variance == 2.5
+    assert idata.posterior.sizes["draw"] == 6  # steps 10, 15, ..., 35
+    np.testing.assert_array_equal(idata.posterior["kappa"].values, 3.0)
+
+
+@pytest.mark.parametrize(("option", "message"), [
+    (["--fixed", "kappa"], "NAME=VALUE"),
+    (["--fixed", "kappa=abc"], "a number or 'free'"),
+    (["--prior", "kappa=cauchy:0,1"], "KIND one of uniform, loguniform, normal, cosine"),
+    (["--prior", "kappa=uniform:0"], "2 numbers"),
+    (["--prior", "kappa=uniform:3,1"], "lo < hi"),
+    (["--fixed", "alpha=1"], "among the model's parameters"),
+    (["--nwalkers", "3", "--fixed", "beta=0.5", "--fixed", "lam=100"], "nwalkers >= 4"),
+    (["--burn", "80"], "burn < nsteps"),
+])
+def test_bad_fit_options_exit_2_with_one_line(sim: Path, tmp_path: Path, option: list[str], message: str,
+                                              capsys: pytest.CaptureFixture[str]) -> None:
+    assert cli.main(_fit_args(sim, tmp_path, *option)) == 2
+    err = capsys.readouterr().err
+    assert message in err and "Traceback" not in err, err
+
+
+@pytest.mark.parametrize(("content", "message"), [
+    (b"time,x,y,sigma\n0.0,0.1,0.2,0.01\n0.5,0.1\xe9,0.2,0.01\n", "line 3"),
+    (b"\x1f\x8b\x08\x00\x00\x00\x00\x00\x00\x03", "gzip"),
+    (b"time,x,y,sigma\n\x00\x01\x02\x03\n", "binary"),
+])
+def test_undecodable_input_names_the_file_and_line(tmp_path: Path, content: bytes, message: str,
+                                                   capsys: pytest.CaptureFixture[str]) -> None:
+    bad = tmp_path / "astrometry.csv"
+    bad.write_bytes(content)
+    assert cli.main(["fit", str(bad), "--L", "2", "--period", "1", "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert str(bad) in err and message in err and "Traceback" not in err, err

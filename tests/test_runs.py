@@ -288,9 +288,8 @@ def test_a_reader_holding_the_chain_file_does_not_break_the_writer(tmp_path: Pat
     path = tmp_path / "chain.h5"
     be = bm.sampling.RunBackend(str(path))
     be.reset(4, 2)
-    reader = subprocess.Popen([sys.executable, "-c", f"import h5py, time; f = h5py.File({str(path)!r}, 'r'); "
-                               "print('open', flush=True); time.sleep(1.0); f.close()"], stdout=subprocess.PIPE,
-                              text=True)
+    code = f"import h5py, time; f = h5py.File({str(path)!r}, 'r'); print('open', flush=True); time.sleep(1.0)"
+    reader = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True)
     assert reader.stdout is not None and reader.stdout.readline().strip() == "open"
     start = time.monotonic()
     be.write_config({"seed": 1})  # opens for writing while the reader holds the file

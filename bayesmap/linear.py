@@ -322,27 +322,41 @@ class SurfaceModel:
         """
         var = self._degree_variance(lam, gamma, kappa)
         R = self._prior_factor(beta, var)
+        quad = np.empty(R.shape[0])
+        logdet = np.empty(R.shape[0])
+        exact = np.ones(R.shape[0], dtype=bool)
         if self._vv < _CANCELLATION_SAFE:
-            # |v|² - w^T S^-1 w loses only ε|v|² here: the fast Cholesky of S = I + R^T G R.
+            # |v|² - w^T S^-1 w loses only ε|v|² here: the fast Cholesky of S = I + R^T G R, for the
+            # parameter sets whose S has a modest spread.  A prior far above the noise makes S
+            # ill-conditioned: measured, diag(S) ~ 3e11 at λ = 1e-6 loses 3e-9 of the log evidence
+            # (and ~1e16 rounds it indefinite), while the QR path is exact there (4e-13).
             S = np.swapaxes(R, 1, 2) @ (self._G @ R)
             d = np.arange(S.shape[1])
-            # S = I + R^T G R is safe to factor while its spread is modest.  A prior far above the
-            # noise makes it ill-conditioned: measured, diag(S) ~ 3e11 at λ = 1e-6 loses 3e-9 of the
-            # log evidence (and ~1e16 rounds it indefinite); the QR path is exact there (4e-13)
-            if np.all(S[:, d, d] < _CANCELLATION_SAFE):
-                S[:, d, d] += 1.0
+            fast = np.max(S[:, d, d], axis=-1) < _CANCELLATION_SAFE
+            if fast.any():
+                Sf = S[fast]
+                Sf[:, d, d] += 1.0
                 try:
-                    C = np.linalg.cholesky(S)
+                    C = np.linalg.cholesky(Sf)
                 except np.linalg.LinAlgError:
-                    C = None
-                if C is not None:
-                    x = np.linalg.solve(C, (self._h @ R)[..., None])[..., 0]
-                    quad = self._chi2_0 + np.maximum(self._vv - np.sum(x * x, axis=-1), 0.0)
-                    logdet = self._logdet_D + 2.0 * np.sum(np.log(np.diagonal(C, axis1=-2, axis2=-1)), axis=-1)
-                    return quad, logdet
-        # Near-noiseless data: one QR of [[P, v], [I, 0]] (P = L^T R).  Its R factor is
-        # [[Rr, ·], [0, ρ]] with Rr^T Rr = I + P^T P (log|S| = 2 Σ log|diag Rr|) and
-        # ρ² = min_z |v - P z|² + |z|² = v^T (I + P P^T)^-1 v: no cancellation at all.
+                    fast[:] = False
+                else:
+                    x = np.linalg.solve(C, (self._h @ R[fast])[..., None])[..., 0]
+                    quad[fast] = self._chi2_0 + np.maximum(self._vv - np.sum(x * x, axis=-1), 0.0)
+                    logdet[fast] = self._logdet_D + 2.0 * np.sum(np.log(np.diagonal(C, axis1=-2, axis2=-1)),
+                                                                 axis=-1)
+            exact = ~fast
+        if exact.any():
+            quad[exact], logdet[exact] = self._terms_qr(R[exact])
+        return quad, logdet
+
+    def _terms_qr(self, R: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """:meth:`_terms` without cancellation, for near-noiseless data or ill-conditioned S.
+
+        One QR of [[P, v], [I, 0]] (P = L^T R).  Its R factor is [[Rr, ·], [0, ρ]] with
+        Rr^T Rr = I + P^T P (log|S| = 2 Σ log|diag Rr|) and ρ² = min_z |v - P z|² + |z|²
+        = v^T (I + P P^T)^-1 v: no cancellation at all.
+        """
         P = self._Lg.T @ R  # (K, q, r')
         K_, q, r = P.shape
         X = np.zeros((K_, q + r, r + 1))
@@ -350,9 +364,7 @@ class SurfaceModel:
         X[:, :q, r] = self._v
         X[:, q + np.arange(r), np.arange(r)] = 1.0
         d = np.abs(np.diagonal(np.linalg.qr(X, mode="r"), axis1=-2, axis2=-1))
-        quad = self._chi2_0 + d[:, r] ** 2
-        logdet = self._logdet_D + 2.0 * np.sum(np.log(d[:, :r]), axis=-1)
-        return quad, logdet
+        return self._chi2_0 + d[:, r] ** 2, self._logdet_D + 2.0 * np.sum(np.log(d[:, :r]), axis=-1)
 
     @staticmethod
     def _broadcast(beta: ArrayLike, lam: ArrayLike, gamma: ArrayLike, kappa: ArrayLike

@@ -34,7 +34,11 @@ def test_every_example_is_covered():
     assert scripts == set(EXPECTED), f"examples without a smoke test: {sorted(scripts - set(EXPECTED))}"
 
 
-@pytest.mark.parametrize("script", sorted(EXPECTED))
+SLOW = {"f_reconstruct.py"}  # the longest: run in CI's slow set (pytest -m slow)
+
+
+@pytest.mark.parametrize("script", [pytest.param(s, marks=pytest.mark.slow) if s in SLOW else s
+                                    for s in sorted(EXPECTED)])
 def test_example_runs_fast(script, tmp_path):
     env = dict(os.environ, MPLBACKEND="Agg")
     proc = subprocess.run([sys.executable, str(EXAMPLES / script), "--fast", "--out", str(tmp_path)],

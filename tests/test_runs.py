@@ -174,7 +174,8 @@ def test_real_kills_at_random_moments_lose_nothing(sim: Path, tmp_path: Path) ->
         proc.kill()
         proc.wait()
         done.append(int(bm.sampling.RunBackend(str(out / "chain.h5"), read_only=True).iteration))
-    assert done == sorted(done) and 0 < done[-1] < nsteps, done  # killed mid-run, and progress was kept
+    # progress was kept across kills, and at least one kill landed mid-chain (a late one may hit the report)
+    assert done == sorted(done) and 0 < done[0] < nsteps, done
     assert cli.main(args) == 0
     chain, acc, _ = _chain(out / "chain.h5")
     ref_chain, ref_acc, _ = _chain(ref / "chain.h5")

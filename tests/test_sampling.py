@@ -179,6 +179,7 @@ def test_sample_bad_input(joint):
         bm.sample(model, fixed={"lam": -1.0}, progress=False)
 
 
+@pytest.mark.slow
 def test_emcee_beta_quantiles_match_the_exact_grid_posterior_and_cover():
     """The sampler against the exact 1-D posterior: hyperparameters fixed, β sampled.
 

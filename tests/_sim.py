@@ -2,9 +2,20 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 
 import bayesmap as bm
+
+CLI_L = 3
+CLI_SIM = ["--L", str(CLI_L), "--n-epochs", "30", "--radius", "0.3", "--snr", "40", "--seed", "1"]
+
+
+def cli_fit_args(d: Path, out: Path, *extra: str, nsteps: int) -> list[str]:
+    """``bayesmap fit`` of the files that ``bayesmap simulate ... CLI_SIM`` wrote to ``d``."""
+    return ["fit", str(d / "astrometry.csv"), "--photometry", str(d / "photometry.csv"), "--L", str(CLI_L),
+            "--period", "1", "--out", str(out), "--nwalkers", "8", "--nsteps", str(nsteps), *extra]
 
 
 def spot_data(L: int, beta: float, *, n: int = 60, seed: int = 0, snr: float = 30.0, radius: float = 0.25,

@@ -18,3 +18,15 @@ import pytest
 def rng() -> np.random.Generator:
     """A fresh generator with the suite's seed in every test, so tests do not depend on order."""
     return np.random.default_rng(20261213)
+
+
+@pytest.fixture(scope="session")
+def sim(tmp_path_factory: pytest.TempPathFactory):
+    """Files written by ``bayesmap simulate`` with the small set-up of ``_sim.CLI_SIM``."""
+    from _sim import CLI_SIM
+
+    from bayesmap import cli
+
+    d = tmp_path_factory.mktemp("sim")
+    assert cli.main(["simulate", "--out", str(d), *CLI_SIM]) == 0
+    return d

@@ -17,25 +17,17 @@ import arviz as az
 import emcee
 import numpy as np
 import pytest
+from _sim import CLI_L, CLI_SIM, cli_fit_args
 
 import bayesmap as bm
 from bayesmap import cli, io
 
-L = 3
-SIM = ["--L", str(L), "--n-epochs", "30", "--radius", "0.3", "--snr", "40", "--seed", "1"]
+L = CLI_L
+SIM = CLI_SIM
 
 
 def _fit_args(d: Path, out: Path, *extra: str, nsteps: int = 80) -> list[str]:
-    return ["fit", str(d / "astrometry.csv"), "--photometry", str(d / "photometry.csv"), "--L", str(L),
-            "--period", "1", "--out", str(out), "--nwalkers", "8", "--nsteps", str(nsteps),
-            "--truth", str(d / "truth.json"), *extra]
-
-
-@pytest.fixture(scope="module")
-def sim(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    d = tmp_path_factory.mktemp("sim")
-    assert cli.main(["simulate", "--out", str(d), *SIM]) == 0
-    return d
+    return cli_fit_args(d, out, "--truth", str(d / "truth.json"), *extra, nsteps=nsteps)
 
 
 @pytest.fixture(scope="module")

@@ -20,27 +20,18 @@ import emcee
 import h5py
 import numpy as np
 import pytest
+from _sim import CLI_L, cli_fit_args
 
 import bayesmap as bm
 from bayesmap import cli
 
-L = 3
-SIM = ["--L", str(L), "--n-epochs", "30", "--radius", "0.3", "--snr", "40", "--seed", "1"]
+L = CLI_L
 ENV = {**os.environ, "MPLBACKEND": "Agg", "OPENBLAS_NUM_THREADS": "1"}
 
 
 def _fit_args(d: Path, out: Path, *extra: str, nsteps: int = 60) -> list[str]:
     """A small fit; 60 steps take a few seconds (long enough to be killed part-way in a subprocess)."""
-    return ["fit", str(d / "astrometry.csv"), "--photometry", str(d / "photometry.csv"), "--L", str(L),
-            "--period", "1", "--out", str(out), "--nwalkers", "8", "--nsteps", str(nsteps), "--seed", "3",
-            *extra]
-
-
-@pytest.fixture(scope="module")
-def sim(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    d = tmp_path_factory.mktemp("sim")
-    assert cli.main(["simulate", "--out", str(d), *SIM]) == 0
-    return d
+    return cli_fit_args(d, out, "--seed", "3", *extra, nsteps=nsteps)
 
 
 @pytest.fixture(scope="module")

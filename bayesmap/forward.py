@@ -222,6 +222,8 @@ def factorized(
 
 
 def _kind(kind: str) -> tuple[str, ...]:
+    if kind in ("celestial", "along_scan"):
+        raise ValueError(f"expected kind in {sorted(KINDS)} here; kind={kind!r} needs design_matrix")
     if kind not in KINDS:
         raise ValueError(f"expected kind in {sorted(KINDS)}; got {kind!r}")
     return KINDS[kind]
@@ -252,11 +254,20 @@ def _stack(W: FloatArray, B: FloatArray) -> FloatArray:
     return A.reshape(A.shape[:-3] + (A.shape[-3] * A.shape[-2], A.shape[-1]))
 
 
+def _sky_angle(value: ArrayLike, name: str, *, lo: float, hi: float, what: str) -> FloatArray:
+    a = _validate.real_array(value, name)
+    bad = (a < lo) | (a >= hi)
+    if np.any(bad):
+        worst = float(a.ravel()[np.flatnonzero(bad.ravel())[0]])
+        raise ValueError(f"expected {name} in {what} (radians); got {worst}")
+    return a
+
+
 def design_matrix(
     L: int, beta: ArrayLike, times: ArrayLike, period: float = 1.0, t0: float = 0.0,
-    kind: str = "astrometry",
+    kind: str = "astrometry", *, position_angle: float = 0.0, scan_angle: ArrayLike | None = None,
 ) -> FloatArray:
-    """Design matrix on real coefficients: ``design_matrix(...) @ coeffs`` gives the observables.
+    r"""Design matrix on real coefficients: ``design_matrix(...) @ coeffs`` gives the observables.
 
     Parameters
     ----------
@@ -269,10 +280,22 @@ def design_matrix(
         Observation times (any units, any spacing).
     period, t0 : float
         Rotation period (> 0) and reference epoch, in the units of ``times``.
-    kind : {"astrometry", "photometry", "x", "y", "flux"}
+    kind : {"astrometry", "photometry", "x", "y", "flux", "celestial", "along_scan"}
         ``"astrometry"``: shape (2N, n), rows 0..N-1 are X(t_k), rows N..2N-1 are Y(t_k),
         first moments in stellar radii.  ``"photometry"``: shape (N, n), flux with a
-        uniform unit map giving F = 1.
+        uniform unit map giving F = 1.  ``"celestial"``: shape (2N, n), rows Δα*(t_k)
+        then Δδ(t_k), in stellar radii, for the projected spin axis at position angle
+        Ω (``shared/CONVENTIONS.md``):
+
+        .. math:: \Deltalpha^* = -X\cos\Omega + Y\sin\Omega,\qquad
+                  \Delta\delta = X\sin\Omega + Y\cos\Omega.
+
+        ``"along_scan"``: shape (N, n), row k the Gaia along-scan abscissa
+        :math:`w_k = X\sin(\Omega-\psi_k) + Y\cos(\Omega-\psi_k)` at scan angle ψ_k.
+    position_angle : float
+        Ω in [0, 2π), from celestial north through east (``celestial``, ``along_scan``).
+    scan_angle : array_like (N,)
+        ψ_k in [-2π, 2π), from north through east (``along_scan`` only).
 
     Returns
     -------
@@ -282,10 +305,26 @@ def design_matrix(
     ------
     ValueError
         Negative or non-integer ``L``, non-finite or empty times, ``period <= 0``,
-        β outside [-π/2, π/2], or an unknown ``kind``.
+        β, Ω or ψ out of range, a scan angle per epoch missing or of the wrong shape,
+        or an unknown ``kind``.
     """
-    W, B = factorized(L, beta, times, period, t0, kind)
-    return _stack(W, B)
+    if kind not in ("celestial", "along_scan"):
+        W, B = factorized(L, beta, times, period, t0, kind)
+        return _stack(W, B)
+    om = float(_sky_angle(position_angle, "position_angle", lo=0.0, hi=2 * np.pi, what="[0, 2π)"))
+    A = design_matrix(L, beta, times, period, t0, "astrometry")
+    n = A.shape[-2] // 2
+    AX, AY = A[..., :n, :], A[..., n:, :]
+    if kind == "celestial":
+        if scan_angle is not None:
+            raise ValueError("expected no scan_angle for kind='celestial' (it is for 'along_scan'); got one")
+        return np.concatenate([-np.cos(om) * AX + np.sin(om) * AY, np.sin(om) * AX + np.cos(om) * AY], axis=-2)
+    if scan_angle is None:
+        raise ValueError(f"expected scan_angle of shape ({n},) for kind='along_scan'; got none")
+    psi = _sky_angle(scan_angle, "scan_angle", lo=-2 * np.pi, hi=2 * np.pi, what="[-2π, 2π)")
+    if psi.shape != (n,):
+        raise ValueError(f"expected scan_angle of shape ({n},) matching times (N={n}); got {psi.shape}")
+    return np.sin(om - psi)[:, None] * AX + np.cos(om - psi)[:, None] * AY
 
 
 def design_matrix_gradient(

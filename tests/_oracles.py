@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+from scipy.spatial.transform import Rotation
 from scipy.special import sph_harm_y
 
 SQRT2 = np.sqrt(2.0)
@@ -26,3 +27,34 @@ def real_basis(L: int, colat: np.ndarray, lon: np.ndarray) -> np.ndarray:
         else:
             cols.append(SQRT2 * (-1.0) ** (-m) * sph_harm_y(l, -m, colat, lon).imag)
     return np.stack(cols, axis=-1)
+
+
+def hemisphere_rule(L: int) -> tuple[np.ndarray, np.ndarray]:
+    """Sky directions v (npts, 3) on the visible hemisphere and weights with sum = 2 pi."""
+    nu, npsi = L + 6, 2 * L + 8
+    u, w = np.polynomial.legendre.leggauss(nu)
+    u, w = 0.5 * (u + 1.0), 0.5 * w
+    psi = np.arange(npsi) * (2.0 * np.pi / npsi)
+    U, PSI = np.meshgrid(u, psi, indexing="ij")
+    s = np.sqrt(1.0 - U**2)
+    v = np.stack([U, s * np.cos(PSI), s * np.sin(PSI)], axis=-1).reshape(-1, 3)
+    wt = (w[:, None] * np.full(npsi, 2.0 * np.pi / npsi)).ravel()
+    return v, wt
+
+
+def oracle_design(L: int, beta: float, times: np.ndarray, period: float, t0: float) -> dict[str, np.ndarray]:
+    """Brute-force design matrices {"x", "y", "flux"}, each (N, (L+1)^2), by quadrature."""
+    v, wt = hemisphere_rule(L)
+    mu = v[:, 0]
+    out: dict[str, list[np.ndarray]] = {"x": [], "y": [], "flux": []}
+    for t in times:
+        phase = 2.0 * np.pi * (t - t0) / period
+        R = Rotation.from_rotvec([0.0, beta, 0.0]) * Rotation.from_rotvec([0.0, 0.0, phase])
+        n = R.apply(v, inverse=True)  # body direction seen at sky direction v
+        colat = np.arccos(np.clip(n[:, 2], -1.0, 1.0))
+        lon = np.arctan2(n[:, 1], n[:, 0])
+        Yb = real_basis(L, colat, lon)  # (npts, n)
+        out["flux"].append((wt * mu) @ Yb / np.pi)
+        out["x"].append((wt * mu * v[:, 1]) @ Yb / np.pi)
+        out["y"].append((wt * mu * v[:, 2]) @ Yb / np.pi)
+    return {k: np.array(val) for k, val in out.items()}

@@ -163,6 +163,13 @@ class Channel:
     sigma : ndarray (N,), > 0
     projection : ndarray (N, 3)
         Weights of (X, Y, F) at each epoch.
+    frame : {"spin", "sky"}
+        ``"spin"``: X, Y are the moments of the conventions' sky frame, whose +Y is the
+        projected spin axis (the default, and what :class:`AstrometricData` holds).
+        ``"sky"``: X, Y are those moments turned by the position angle Ω onto fixed sky
+        axes, :math:`(X'', Y'') = (X\cos\Omega - Y\sin\Omega,\; X\sin\Omega + Y\cos\Omega)`,
+        so that Δα* = −X'' and Δδ = Y''; along-scan data are ``(−sin ψ, cos ψ, 0)``.
+        A model with a sky-frame channel samples Ω.
     """
 
     name: str
@@ -170,10 +177,11 @@ class Channel:
     values: FloatArray
     sigma: FloatArray
     projection: FloatArray
+    frame: str = "spin"
 
     @classmethod
     def create(cls, name: str, times: ArrayLike, values: ArrayLike, sigma: ArrayLike,
-               projection: ArrayLike, *, drop_nan: bool = False) -> Channel:
+               projection: ArrayLike, *, drop_nan: bool = False, frame: str = "spin") -> Channel:
         """Validated channel; ``projection`` is (3,) for a fixed projection or (N, 3).
 
         Raises
@@ -194,8 +202,10 @@ class Channel:
             proj = np.stack([cols["px"], cols["py"], cols["pf"]], axis=1)
         else:
             raise ValueError(f"expected {name} projection of shape (3,) or (N, 3); got {p.shape}")
+        if frame not in ("spin", "sky"):
+            raise ValueError(f"expected channel frame 'spin' or 'sky'; got {frame!r}")
         return cls(name, _frozen(cols["times"]), _frozen(cols["values"]), _frozen(cols["sigma"]),
-                   _frozen(proj))
+                   _frozen(proj), frame)
 
     @property
     def size(self) -> int:

@@ -153,7 +153,7 @@ def _columns(label: str, drop_nan: bool, *, pairs: tuple[tuple[str, str], ...] =
 
 @dataclass(frozen=True)
 class Channel:
-    """One observed linear functional of the star per epoch.
+    r"""One observed linear functional of the star per epoch.
 
     Attributes
     ----------

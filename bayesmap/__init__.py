@@ -9,6 +9,7 @@ from bayesmap import forward, harmonics, jitter, kernels, parameters, plots, res
 from bayesmap._version import __version__
 from bayesmap.data import AliasingWarning, AstrometricData, Channel, PhotometricData
 from bayesmap.forward import design_matrix
+from bayesmap.gridmap import GridMAP, evidence_curve, grid_map
 from bayesmap.harmonics import (
     basis,
     complex_to_real,
@@ -24,7 +25,7 @@ from bayesmap.harmonics import (
 )
 from bayesmap.identifiability import decompose, nullity, rank, rank_by_counting, rank_formula
 from bayesmap.io import DataFileError, read_astrometry, read_photometry, write_astrometry, write_photometry
-from bayesmap.linear import GridMAP, Posterior, SurfaceModel, evidence_curve, grid_map
+from bayesmap.linear import Posterior, SurfaceModel
 from bayesmap.parameters import PARAMETERS, Cosine, LogUniform, Normal, Parameter, ParameterSpace, Uniform
 from bayesmap.prior import prior_variance
 from bayesmap.report import render_report, write_report

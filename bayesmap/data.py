@@ -289,3 +289,118 @@ class PhotometricData:
 
     def __repr__(self) -> str:
         return f"PhotometricData(N={len(self)})"
+
+
+class AlongScanData:
+    r"""Gaia along-scan abscissae w(t) at scan position angles ψ, one value per CCD transit.
+
+    Along-scan astrometry is one channel in the sky frame (:class:`Channel`, ``frame="sky"``):
+    with :math:`\Delta\alpha^* = -X''` and :math:`\Delta\delta = Y''`,
+
+    .. math:: w_k = \Delta\alpha^*_k \sin\psi_k + \Delta\delta_k \cos\psi_k
+                  = -X''_k \sin\psi_k + Y''_k \cos\psi_k
+                  = X_k \sin(\Omega - \psi_k) + Y_k \cos(\Omega - \psi_k),
+
+    so the channel's projection of (X'', Y'', F) is :math:`(-\sin\psi_k, \cos\psi_k, 0)`
+    (``shared/CONVENTIONS.md``, "Along-scan abscissa").
+
+    Parameters
+    ----------
+    times : array_like, shape (N,)
+        Observation times in days.
+    w : array_like, shape (N,)
+        Along-scan abscissae in the data's unit: stellar radii, or an angle (mas for Gaia)
+        when the model is given the star's angular radius.  Stored as given.
+    sigma : float or array_like (N,)
+        Noise standard deviation of ``w``, same unit, within
+        [SIGMA_MIN, SIGMA_MAX] = [1e-12, 1e100].
+    scan_angle : array_like, shape (N,)
+        Scan position angle ψ_k in radians, from celestial north through east, each in
+        [-2π, 2π).
+    parallax_factor : array_like (N,), optional
+        Along-scan parallax factor f_ϖ of each value (Gaia's ``parallax_factor_al``).
+        Without it the parallax is not a nuisance (see :meth:`nuisance_design`).
+    reference_epoch : float, optional
+        Time origin of the proper motions, in days on the scale of ``times``: the
+        proper-motion time is :math:`\tau_k = (t_k - t_\mathrm{ref}) / 365.25` Julian years.
+    drop_nan : bool, optional
+        Drop rows holding NaN/inf (with a warning) instead of raising.
+
+    Attributes
+    ----------
+    times, w, sigma, scan_angle : ndarray (N,)
+    parallax_factor : ndarray (N,) or None
+    reference_epoch : float
+
+    Raises
+    ------
+    ValueError
+        Empty, ragged, complex, non-numeric or non-finite input (NaN/inf only without
+        ``drop_nan``); a scan angle outside [-2π, 2π) (the row is named); sigma <= 0 or
+        outside [1e-12, 1e100]; ``|w| / sigma`` above 1e100; a non-finite or complex
+        ``reference_epoch``.
+    """
+
+    #: Days in a Julian year, the unit of the proper-motion time τ.
+    JULIAN_YEAR_DAYS = 365.25
+
+    def __init__(self, times: ArrayLike, w: ArrayLike, sigma: ArrayLike, scan_angle: ArrayLike,
+                 parallax_factor: ArrayLike | None = None, reference_epoch: float = 0.0,
+                 *, drop_nan: bool = False) -> None:
+        label = "along-scan data"
+        psi = _validate.real_array(scan_angle, f"{label} scan_angle", allow_nan=True)
+        with np.errstate(invalid="ignore"):
+            out_of_range = np.isfinite(psi) & ((psi < -2 * np.pi) | (psi >= 2 * np.pi))
+        if out_of_range.any():
+            i = int(np.flatnonzero(out_of_range.ravel())[0])
+            raise ValueError(f"expected {label} scan_angle in [-2π, 2π) (radians); got "
+                             f"{float(psi.ravel()[i])!r} at row {i} (degrees? convert with np.radians)")
+        extra = {} if parallax_factor is None else {"parallax_factor": parallax_factor}
+        cols = _columns(label, drop_nan, pairs=(("w", "sigma"),), times=times, w=w, sigma=sigma,
+                        scan_angle=psi, **extra)
+        self.reference_epoch = _validate.finite_scalar(reference_epoch, f"{label} reference_epoch")
+        self.times = _frozen(cols["times"])
+        self.w = _frozen(cols["w"])
+        self.sigma = _frozen(cols["sigma"])
+        self.scan_angle = _frozen(cols["scan_angle"])
+        self.parallax_factor: FloatArray | None = (
+            None if parallax_factor is None else _frozen(cols["parallax_factor"]))
+
+    def __len__(self) -> int:
+        return int(self.times.size)
+
+    def channels(self) -> tuple[Channel]:
+        """The one sky-frame channel ``"w"``, with projection (−sin ψ_k, cos ψ_k, 0) of (X'', Y'', F)."""
+        proj = np.stack([-np.sin(self.scan_angle), np.cos(self.scan_angle), np.zeros(len(self))], axis=1)
+        return (Channel("w", self.times, self.w, self.sigma, _frozen(proj), frame="sky"),)
+
+    def nuisance_design(self) -> tuple[tuple[str, ...], FloatArray]:
+        r"""Design of the standard astrometric nuisances (``shared/CONVENTIONS.md``).
+
+        .. math:: w_k \mathrel{+}= \Delta\alpha^*_0 \sin\psi_k + \Delta\delta_0 \cos\psi_k
+                  + \varpi f_{\varpi,k} + (\mu_{\alpha^*} \sin\psi_k + \mu_\delta \cos\psi_k)\,\tau_k,
+                  \qquad \tau_k = (t_k - t_\mathrm{ref}) / 365.25.
+
+        Returns
+        -------
+        names : tuple of str
+            ``("ra_offset", "dec_offset", "parallax", "pmra", "pmdec")``; without parallax
+            factors ``"parallax"`` is left out (four columns).
+        design : ndarray, shape (N, 5) or (N, 4)
+            Column j is the change of ``w`` per unit of nuisance ``names[j]``: offsets and
+            parallax in the unit of ``w``, proper motions in that unit per Julian year.
+        """
+        s, c = np.sin(self.scan_angle), np.cos(self.scan_angle)
+        tau = (self.times - self.reference_epoch) / self.JULIAN_YEAR_DAYS
+        names: tuple[str, ...] = ("ra_offset", "dec_offset")
+        cols = [s, c]
+        if self.parallax_factor is not None:
+            names += ("parallax",)
+            cols.append(self.parallax_factor)
+        names += ("pmra", "pmdec")
+        cols += [tau * s, tau * c]
+        return names, _frozen(np.stack(cols, axis=1))
+
+    def __repr__(self) -> str:
+        px = "with" if self.parallax_factor is not None else "without"
+        return f"AlongScanData(N={len(self)}, {px} parallax factors, reference_epoch={self.reference_epoch:g})"

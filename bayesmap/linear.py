@@ -42,26 +42,24 @@ pole-on.  The conditional posterior of the coefficients uses the whitened form,
     S_q = I + V\Sigma V^T,
 
 with :math:`S_q` factored by a QR of :math:`[\Sigma^{1/2}V^T; I]` (never formed), and
-exact draws by Matheron's rule.  The paper's grid-MAP estimator is the minimiser
-over a β grid of :math:`\min_{\mathbf a}[\|\mathbf y - A\mathbf a\|^2_{D^{-1}} +
-\mathbf a^T\Sigma^{-1}\mathbf a] = \mathbf y^T C^{-1}\mathbf y`,
-i.e. the evidence without its log-determinant (Occam) term.
+exact draws by Matheron's rule.  The paper's grid-MAP estimator (:mod:`bayesmap.gridmap`) minimises
+:meth:`SurfaceModel.misfit`, the evidence without its log-determinant (Occam) term.
 """
 
 from __future__ import annotations
 
 import warnings
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from bayesmap import _random, _validate
-from bayesmap._blas import small_matrix_blas
 from bayesmap._types import FloatArray
 from bayesmap.data import AliasingWarning, AstrometricData, Channel, PhotometricData
+from bayesmap.distributions import Cosine
 from bayesmap.forward import cos_row, projected_design, rotated_kernels, sensitivity, sin_row, sinusoids
 from bayesmap.harmonics import n_packed, packed_index
 from bayesmap.kernels import CHANNELS
@@ -71,7 +69,7 @@ from bayesmap.prior import DEFAULT_MEAN_VARIANCE, batched_degree_variance
 # |v|² below this keeps the cancellation of the fast evidence path under ~1e-8 (absolute)
 _CANCELLATION_SAFE = 1e8
 
-__all__ = ["GridMAP", "Posterior", "SurfaceModel", "conditional_moments", "evidence_curve", "grid_map"]
+__all__ = ["Posterior", "SurfaceModel"]
 
 
 def _pivoted_row_factor(F: NDArray[Any]) -> NDArray[Any]:
@@ -130,21 +128,6 @@ class Posterior:
         return self._sd * (z0 + (self._Q1 @ x).T)
 
 
-@dataclass(frozen=True)
-class GridMAP:
-    """The paper's estimator on a β grid, with the evidence for comparison.
-
-    ``objective`` is the minimised penalised misfit y^T C^{-1} y per β (paper eq. for
-    ŝ_β); ``beta_hat`` its arg-min and ``coeffs`` the MAP surface there.
-    """
-
-    betas: FloatArray
-    objective: FloatArray
-    log_evidence: FloatArray
-    beta_hat: float
-    coeffs: FloatArray
-
-
 class SurfaceModel:
     """Marginal likelihood and conditional posterior of a surface map, for any channels.
 
@@ -173,7 +156,8 @@ class SurfaceModel:
 
     def __init__(self, L: int, period: float = 1.0, t0: float = 0.0,
                  astrometry: AstrometricData | None = None, photometry: PhotometricData | None = None,
-                 *, channels: Sequence[Channel] = (), mean_variance: float = DEFAULT_MEAN_VARIANCE) -> None:
+                 *, channels: Sequence[Channel] = (), mean_variance: float = DEFAULT_MEAN_VARIANCE,
+                 sky_orientation: bool | None = None) -> None:
         self.L = _validate.degree(L)
         self.period = _validate.positive_scalar(period, "period")
         self.t0 = _validate.finite_scalar(t0, "t0")
@@ -196,6 +180,17 @@ class SurfaceModel:
         if not chans:
             raise ValueError("expected at least one of astrometry, photometry or channels; got none")
         self.channels: tuple[Channel, ...] = tuple(chans)
+        frames = {c.frame for c in self.channels if np.any(c.projection[:, :2] != 0)}
+        if frames == {"spin", "sky"}:
+            raise ValueError("expected astrometry in one frame: got channels with the spin axis along +Y "
+                             "(frame 'spin', e.g. AstrometricData) and channels on sky axes (frame 'sky', e.g. "
+                             "along-scan data) together")
+        self.sky = ("sky" in frames) if sky_orientation is None else bool(sky_orientation)
+        if not self.sky and "sky" in frames:
+            raise ValueError("expected sky_orientation=True (or None) for channels on sky axes (frame 'sky')")
+        if self.sky:  # either pole may face us, and the spin axis points anywhere on the sky
+            self.parameters = (replace(PARAMETERS["beta"], prior=Cosine(-np.pi / 2, np.pi / 2)),
+                               PARAMETERS["position_angle"], *type(self).parameters[1:])
         for c in self.channels:
             if c.size < 2 * self.L + 1:
                 warnings.warn(
@@ -208,7 +203,7 @@ class SurfaceModel:
         L = self.L
         nf = 2 * L + 1
         proj = np.concatenate([c.projection for c in self.channels])
-        used = [i for i in range(3) if np.any(proj[:, i] != 0)]
+        used = [i for i in range(3) if np.any(proj[:, i] != 0) or (self.sky and i < 2)]
         self.used_channels = tuple(CHANNELS[i] for i in used)
         self.y = np.concatenate([c.values for c in self.channels])
         sigma = np.concatenate([c.sigma for c in self.channels])
@@ -257,7 +252,8 @@ class SurfaceModel:
 
     def config(self) -> dict[str, Any]:
         """JSON-ready set-up (everything but the data) that :meth:`from_config` rebuilds the model from."""
-        return {"L": self.L, "period": self.period, "t0": self.t0, "mean_variance": self.mean_variance}
+        return {"L": self.L, "period": self.period, "t0": self.t0, "mean_variance": self.mean_variance,
+                "sky_orientation": self.sky}
 
     @classmethod
     def from_config(cls, config: Mapping[str, Any], channels: Sequence[Channel]) -> SurfaceModel:
@@ -265,7 +261,8 @@ class SurfaceModel:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", AliasingWarning)
             return cls(int(config["L"]), float(config["period"]), float(config["t0"]), channels=channels,
-                       mean_variance=float(config.get("mean_variance", DEFAULT_MEAN_VARIANCE)))
+                       mean_variance=float(config.get("mean_variance", DEFAULT_MEAN_VARIANCE)),
+                       sky_orientation=bool(config.get("sky_orientation", False)))
 
     def __repr__(self) -> str:
         names = ", ".join(f"{c.name}:{c.size}" for c in self.channels)
@@ -305,8 +302,25 @@ class SurfaceModel:
         R[:, rows_s, colB] = ucs.real
         return R
 
+    def _turn(self, Z: FloatArray, omega: FloatArray) -> FloatArray:
+        r"""Turn the X and Y row blocks of Z (K, r, ·) by the position angle Ω (sky-frame models).
+
+        The sky-frame moments are :math:`X'' = X\cos\Omega - Y\sin\Omega`,
+        :math:`Y'' = X\sin\Omega + Y\cos\Omega`; Ω mixes only these rows, so the data Gram
+        and projections stay Ω-independent and the evidence N-independent.
+        """
+        if not self.sky:
+            return Z
+        nf = 2 * self.L + 1
+        c, s = np.cos(omega)[:, None, None], np.sin(omega)[:, None, None]
+        X, Y = Z[:, :nf], Z[:, nf:2 * nf]
+        out = Z.copy()
+        out[:, :nf] = c * X - s * Y
+        out[:, nf:2 * nf] = s * X + c * Y
+        return out
+
     def _terms(self, beta: FloatArray, lam: FloatArray, gamma: FloatArray,
-               kappa: FloatArray) -> tuple[FloatArray, FloatArray]:
+               kappa: FloatArray, omega: FloatArray | None = None) -> tuple[FloatArray, FloatArray]:
         """(y^T C^-1 y, log|C|) for a batch of valid parameters.
 
         With M = R R^T and P = L^T R (q × r'), S = I + P^T P = I + R^T G R:
@@ -322,6 +336,8 @@ class SurfaceModel:
         """
         var = self._degree_variance(lam, gamma, kappa)
         R = self._prior_factor(beta, var)
+        if omega is not None:
+            R = self._turn(R, omega)
         quad = np.empty(R.shape[0])
         logdet = np.empty(R.shape[0])
         exact = np.ones(R.shape[0], dtype=bool)
@@ -366,59 +382,66 @@ class SurfaceModel:
         d = np.abs(np.diagonal(np.linalg.qr(X, mode="r"), axis1=-2, axis2=-1))
         return self._chi2_0 + d[:, r] ** 2, self._logdet_D + 2.0 * np.sum(np.log(d[:, :r]), axis=-1)
 
-    @staticmethod
-    def _broadcast(beta: ArrayLike, lam: ArrayLike, gamma: ArrayLike, kappa: ArrayLike
-                   ) -> tuple[tuple[int, ...], FloatArray, FloatArray, FloatArray, FloatArray, NDArray[np.bool_]]:
-        raw = [np.asarray(v) for v in (beta, lam, gamma, kappa)]
-        for name, v in zip(("beta", "lam", "gamma", "kappa"), raw):
+    def _broadcast(self, beta: ArrayLike, lam: ArrayLike, gamma: ArrayLike, kappa: ArrayLike,
+                   position_angle: ArrayLike) -> tuple[tuple[int, ...], list[FloatArray], NDArray[np.bool_]]:
+        names = ("beta", "lam", "gamma", "kappa", "position_angle")
+        raw = [np.asarray(v) for v in (beta, lam, gamma, kappa, position_angle)]
+        for name, v in zip(names, raw):
             if np.iscomplexobj(v):
                 raise ValueError(f"expected real {name}; got complex values (dtype {v.dtype})")
             if v.dtype.kind not in "biuf":
                 raise ValueError(f"expected numeric {name}; got dtype {v.dtype}")
-        arrs = np.broadcast_arrays(*(v.astype(float) for v in raw))
-        shape = arrs[0].shape
-        b, la, g, k = (a.ravel() for a in arrs)
-        ok = (np.isfinite(b) & np.isfinite(la) & np.isfinite(g) & np.isfinite(k)
+        if not self.sky and np.any(raw[4] != 0):
+            raise ValueError("expected position_angle = 0 for a model whose astrometry has the spin axis along +Y "
+                             "(frame 'spin'); the position angle needs sky-frame data or sky_orientation=True")
+        arrs = [a.ravel() for a in np.broadcast_arrays(*(v.astype(float) for v in raw))]
+        b, la, g, k, om = arrs
+        ok = (np.isfinite(b) & np.isfinite(la) & np.isfinite(g) & np.isfinite(k) & np.isfinite(om)
               & (np.abs(b) <= np.pi / 2) & (la > 0) & (g > 0))
-        return shape, b, la, g, k, ok
+        return np.broadcast_shapes(*(v.shape for v in raw)), arrs, ok
 
     # ------------------------------------------------------------------ public
-    def log_evidence(self, beta: ArrayLike, lam: ArrayLike, gamma: ArrayLike, kappa: ArrayLike
-                     ) -> FloatArray | float:
+    def log_evidence(self, beta: ArrayLike, lam: ArrayLike, gamma: ArrayLike, kappa: ArrayLike,
+                     position_angle: ArrayLike = 0.0) -> FloatArray | float:
         r"""Log marginal likelihood :math:`\log N(\mathbf y; 0, D + A\Sigma A^T)`.
 
         All arguments broadcast; returns a float for scalar input.  Parameters outside
         the support (|β| > π/2, λ ≤ 0, γ ≤ 0, non-finite) give −inf, never NaN.
+        ``position_angle`` (Ω, radians) matters for sky-frame models only.
         """
-        shape, b, la, g, k, ok = self._broadcast(beta, lam, gamma, kappa)
+        shape, (b, la, g, k, om), ok = self._broadcast(beta, lam, gamma, kappa, position_angle)
         out = np.full(b.shape, -np.inf)
         if ok.any():
             with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
-                quad, logdet = self._terms(b[ok], la[ok], g[ok], k[ok])
+                quad, logdet = self._terms(b[ok], la[ok], g[ok], k[ok], om[ok])
                 val = -0.5 * (quad + logdet + self.n_data * np.log(2.0 * np.pi))
             out[ok] = np.where(np.isnan(val), -np.inf, val)  # overflowing prior variances
         out = out.reshape(shape)
         return float(out) if out.ndim == 0 else out
 
-    def misfit(self, beta: ArrayLike, lam: ArrayLike, gamma: ArrayLike, kappa: ArrayLike) -> FloatArray | float:
+    def misfit(self, beta: ArrayLike, lam: ArrayLike, gamma: ArrayLike, kappa: ArrayLike,
+               position_angle: ArrayLike = 0.0) -> FloatArray | float:
         """The paper's minimised objective y^T C^{-1} y (data misfit plus GMRF penalty at the MAP)."""
-        shape, b, la, g, k, ok = self._broadcast(beta, lam, gamma, kappa)
+        shape, (b, la, g, k, om), ok = self._broadcast(beta, lam, gamma, kappa, position_angle)
         out = np.full(b.shape, np.inf)
         if ok.any():
-            out[ok] = self._terms(b[ok], la[ok], g[ok], k[ok])[0]
+            out[ok] = self._terms(b[ok], la[ok], g[ok], k[ok], om[ok])[0]
         out = out.reshape(shape)
         return float(out) if out.ndim == 0 else out
 
-    def sensitivity(self, beta: float) -> FloatArray:
-        """B(β) for the channels in use, shape (r, n)."""
+    def sensitivity(self, beta: float, position_angle: float = 0.0) -> FloatArray:
+        """B(β) for the channels in use, shape (r, n); X and Y turned by Ω for sky-frame models."""
         B = sensitivity(self.L, beta, self.used_channels)
-        return B.reshape(-1, B.shape[-1])
+        return self._turn(B.reshape(1, -1, B.shape[-1]), np.atleast_1d(float(position_angle)))[0]
 
-    def posterior(self, beta: float, lam: float, gamma: float, kappa: float) -> Posterior:
-        """Conditional Gaussian posterior of the coefficients at fixed (β, λ, γ, κ)."""
+    def posterior(self, beta: float, lam: float, gamma: float, kappa: float,
+                  position_angle: float = 0.0) -> Posterior:
+        """Conditional Gaussian posterior of the coefficients at fixed parameters."""
         b = _validate.latitude_of_sub_observer(beta)
         if b.ndim != 0:
             raise ValueError(f"expected a scalar beta; got shape {b.shape}")
+        om = _validate.finite_scalar(position_angle, "position_angle")
+        self._broadcast(b, 1.0, 1.0, 1.0, om)  # refuses Ω != 0 for a spin-frame model
         with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
             var = np.repeat(self._degree_variance(np.asarray(_validate.positive_scalar(lam, "lam")),
                                                   np.asarray(_validate.positive_scalar(gamma, "gamma")),
@@ -427,7 +450,7 @@ class SurfaceModel:
         if not np.all(np.isfinite(var)):
             raise ValueError(f"expected finite prior variances (1/lam)(gamma/l)^kappa; got an overflow at lam={lam}, "
                              f"gamma={gamma}, kappa={kappa}: the conditional posterior overflowed")
-        V = self._Lg.T @ self.sensitivity(float(b))  # (q, n)
+        V = self._Lg.T @ self.sensitivity(float(b), om)  # (q, n)
         sd = np.sqrt(var)
         # Whitened z = Σ^-½ a solves min |K^T z - v|² + |z|² with K = Σ^½ V^T.  The QR of
         # [K; I] = Q R gives S_q = I + V Σ V^T = R^T R without forming S_q (with tiny noise
@@ -454,46 +477,19 @@ class SurfaceModel:
         return Posterior(mean, cov, sd, K, Q1, Rt, self._v)
 
     # ---------------------------------------------------------------- checking
-    def design(self, beta: float) -> FloatArray:
-        """Dense stacked design matrix A(β), shape (N_total, n) (for checks and plots)."""
-        return np.concatenate([projected_design(self.L, beta, c.times, c.projection, self.period, self.t0)
-                               for c in self.channels])
+    def projections(self, position_angle: float = 0.0) -> list[FloatArray]:
+        """Each channel's weights of the model's (X, Y, F), (N, 3): sky-frame weights turned back by Ω."""
+        out = []
+        for c in self.channels:
+            p = np.array(c.projection)
+            if self.sky:
+                co, si = np.cos(position_angle), np.sin(position_angle)
+                p[:, 0], p[:, 1] = c.projection[:, 0] * co + c.projection[:, 1] * si, \
+                    -c.projection[:, 0] * si + c.projection[:, 1] * co
+            out.append(p)
+        return out
 
-
-def conditional_moments(model: SurfaceModel, arguments: Mapping[str, FloatArray], rng: np.random.Generator,
-                        *, second_moment: bool = False) -> tuple[FloatArray, FloatArray, FloatArray | None]:
-    """Conditional posterior mean and one exact draw of the coefficients at each of K parameter sets.
-
-    ``arguments`` maps the model's arguments to (K,) arrays.  Returns means (K, n), draws
-    (K, n) and, with ``second_moment``, Σ_k (Cov_k + μ_k μ_kᵀ) for the mixture covariance.
-    """
-    K = int(np.size(next(iter(arguments.values()))))
-    n = model.n_coeffs
-    means = np.empty((K, n))
-    draws = np.empty_like(means)
-    second = np.zeros((n, n)) if second_moment else None
-    with small_matrix_blas():
-        for i in range(K):
-            post = model.posterior(**{k: float(np.asarray(v).reshape(-1)[i]) for k, v in arguments.items()})
-            means[i] = post.mean
-            draws[i] = post.draw(rng, 1)[0]
-            if second is not None:
-                second += post.cov + np.outer(post.mean, post.mean)
-    return means, draws, second
-
-
-def evidence_curve(model: SurfaceModel, betas: ArrayLike, lam: float, gamma: float, kappa: float) -> FloatArray:
-    """Log evidence over a grid of β at fixed hyperparameters (vectorised)."""
-    b = _validate.real_array(betas, "betas", ndim=1)
-    return np.asarray(model.log_evidence(b, lam, gamma, kappa))
-
-
-def grid_map(model: SurfaceModel, betas: ArrayLike, lam: float, gamma: float, kappa: float) -> GridMAP:
-    """The paper's grid-MAP estimator (β̂, ŝ_β̂) at fixed hyperparameters (Sec. 3.2)."""
-    b = _validate.latitude_of_sub_observer(_validate.real_array(betas, "betas", ndim=1))
-    if b.size == 0:
-        raise ValueError("expected at least one beta in the grid; got none")
-    obj = np.asarray(model.misfit(b, lam, gamma, kappa))
-    i = int(np.argmin(obj))
-    return GridMAP(b, obj, np.asarray(model.log_evidence(b, lam, gamma, kappa)), float(b[i]),
-                   model.posterior(float(b[i]), lam, gamma, kappa).mean)
+    def design(self, beta: float, position_angle: float = 0.0) -> FloatArray:
+        """Dense stacked design matrix A(β, Ω), shape (N_total, n) (for checks and plots)."""
+        return np.concatenate([projected_design(self.L, beta, c.times, p, self.period, self.t0)
+                               for c, p in zip(self.channels, self.projections(position_angle))])

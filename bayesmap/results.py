@@ -44,10 +44,11 @@ from typing import Any
 import numpy as np
 
 from bayesmap import _random
+from bayesmap._blas import small_matrix_blas
 from bayesmap._types import FloatArray, PathLike
 from bayesmap.data import Channel
 from bayesmap.harmonics import darkest_point, degrees_orders
-from bayesmap.linear import SurfaceModel, conditional_moments
+from bayesmap.linear import SurfaceModel
 from bayesmap.parameters import ParameterSpace
 
 SCHEMA_VERSION = 1
@@ -206,6 +207,28 @@ def run_record(result: SampleResult, thin: int) -> dict[str, Any]:
                 "seed": result.seed, "tau": dict(result.tau), "moves": result.moves,
                 "acceptance": [float(a) for a in result.acceptance]},
     }
+
+
+def conditional_moments(model: SurfaceModel, arguments: Mapping[str, FloatArray], rng: np.random.Generator,
+                        *, second_moment: bool = False) -> tuple[FloatArray, FloatArray, FloatArray | None]:
+    """Conditional posterior mean and one exact draw of the coefficients at each of K parameter sets.
+
+    ``arguments`` maps the model's arguments to (K,) arrays.  Returns means (K, n), draws
+    (K, n) and, with ``second_moment``, Σ_k (Cov_k + μ_k μ_kᵀ) for the mixture covariance.
+    """
+    K = int(np.size(next(iter(arguments.values()))))
+    n = model.n_coeffs
+    means = np.empty((K, n))
+    draws = np.empty_like(means)
+    second = np.zeros((n, n)) if second_moment else None
+    with small_matrix_blas():
+        for i in range(K):
+            post = model.posterior(**{k: float(np.asarray(v).reshape(-1)[i]) for k, v in arguments.items()})
+            means[i] = post.mean
+            draws[i] = post.draw(rng, 1)[0]
+            if second is not None:
+                second += post.cov + np.outer(post.mean, post.mean)
+    return means, draws, second
 
 
 def spot_and_draws(result: SampleResult, named: Mapping[str, FloatArray], rng: np.random.Generator,

@@ -86,7 +86,7 @@ def test_space_unpacks_packs_and_converts_by_name() -> None:
 
 
 def test_space_errors() -> None:
-    params = tuple(bm.PARAMETERS.values())
+    params = bm.SurfaceModel.parameters
     with pytest.raises(ValueError, match="fixed parameters among"):
         bm.ParameterSpace.create(params, fixed={"alpha": 1.0})
     with pytest.raises(ValueError, match="priors among"):

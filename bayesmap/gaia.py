@@ -19,8 +19,8 @@ Each row is one field-of-view transit of one source.  Per CCD (an array per row)
 Per transit (a scalar per row): ``source_id``, ``parallax_factor_al`` (f_ϖ) and
 ``obs_time_bary_corr`` (ns, added to the time).  Column names are matched without
 regard to case; other columns are ignored.  A column that carries a unit (ECSV,
-VOTable, FITS) is converted from it; a column without one (CSV) is taken to be in the
-unit above.
+VOTable, FITS) is converted from it (a unit that astropy does not know is taken to be the
+one above, with a warning); a column without one (CSV) is taken to be in the unit above.
 
 Quirks of the archive's files that are handled
 -----------------------------------------------
@@ -92,7 +92,7 @@ _FALSE = frozenset({"false", "f", "0"}) | _MISSING
 _FITS_TRUE, _FITS_FALSE = 84, 70  # ord("T"), ord("F")
 
 
-def read_gaia_epoch_astrometry(path: PathLike, *, source_id: int | None = None) -> AlongScanData:
+def read_gaia_epoch_astrometry(path: PathLike, *, source_id: int | np.integer[Any] | None = None) -> AlongScanData:
     r"""Read a Gaia DR4 EPOCH_ASTROMETRY file into along-scan data.
 
     Parameters
@@ -101,7 +101,8 @@ def read_gaia_epoch_astrometry(path: PathLike, *, source_id: int | None = None) 
         A CSV, ECSV, VOTable or FITS file from the Gaia archive (see the module
         docstring for the suffixes, columns and quirks handled).
     source_id : int, optional
-        The source to read; needed when the file holds more than one.
+        The source to read (a Python or numpy integer); needed when the file holds more
+        than one.
 
     Returns
     -------
@@ -132,7 +133,8 @@ def read_gaia_epoch_astrometry(path: PathLike, *, source_id: int | None = None) 
     Warns
     -----
     UserWarning
-        Used CCD values dropped because their transit's parallax factor is missing.
+        Used CCD values dropped because their transit's parallax factor is missing; a
+        column unit that astropy does not know (the documented unit is assumed).
     """
     p = os.fspath(path)
     if source_id is not None and (isinstance(source_id, bool) or not isinstance(source_id, numbers.Integral)):
@@ -142,30 +144,9 @@ def read_gaia_epoch_astrometry(path: PathLike, *, source_id: int | None = None) 
     cols = _find_columns(p, table)
     rows, sid = _select_source(p, table[cols["source_id"]], source_id)
 
-    ccd: dict[str, list[FloatArray]] = {}
-    for name, unit in CCD_COLUMNS.items():
-        col = table[cols[name]]
-        scale = _unit_scale(p, name, col, unit)
-        ccd[name] = [_float_cell(p, name, int(i), col[i]) * scale for i in rows]
-    flag_col = table[cols[FLAG_COLUMN]]
-    used = [_flag_cell(p, cols[FLAG_COLUMN], int(i), flag_col[i]) for i in rows]
-    scalars = {name: _scalar_column(p, name, table[cols[name]], rows) * _unit_scale(p, name, table[cols[name]], unit)
-               for name, unit in TRANSIT_COLUMNS.items()}
-
-    for k, i in enumerate(rows):
-        sizes = {name: ccd[name][k].size for name in CCD_COLUMNS} | {FLAG_COLUMN: used[k].size}
-        if len(set(sizes.values())) > 1:
-            got = ", ".join(f"{n} {s}" for n, s in sizes.items())
-            raise DataFileError(p, None, None, f"expected per-CCD arrays of one length in table row {i}; got {got}")
-
-    counts = np.array([u.size for u in used], dtype=np.int64)
-    row_of = np.repeat(rows, counts)
-    ccd_of = np.concatenate([np.arange(n) for n in counts]) if counts.size else np.zeros(0, np.int64)
-    flat = {name: _concat(ccd[name]) for name in CCD_COLUMNS}
-    flag = np.concatenate(used) if used else np.zeros(0, dtype=bool)
-    times = (flat["obs_time_tcb"] + np.repeat(scalars["obs_time_bary_corr"], counts)) / NS_PER_DAY \
-        - J2017_5_DAYS_AFTER_J2010
-    plx = np.repeat(scalars["parallax_factor_al"], counts)
+    flat, flag, row_of, ccd_of = _ccd_values(p, table, cols, rows)
+    times = flat["obs_time_tcb"] / NS_PER_DAY - J2017_5_DAYS_AFTER_J2010
+    plx = flat["parallax_factor_al"]
     w, sigma, psi_deg = flat["centroid_pos_al"], flat["centroid_pos_error_al"], flat["scan_pos_angle"]
     keep = flag & np.isfinite(w) & np.isfinite(sigma) & np.isfinite(psi_deg) & np.isfinite(times)
     if not keep.any():
@@ -186,12 +167,35 @@ def read_gaia_epoch_astrometry(path: PathLike, *, source_id: int | None = None) 
         keep &= ~no_plx
     _check_values(p, w[keep], sigma[keep], psi_deg[keep], row_of[keep], ccd_of[keep])
 
-    order = np.argsort(times[keep], kind="stable")
-    try:
-        return AlongScanData(times[keep][order], w[keep][order], sigma[keep][order],
-                             np.radians(psi_deg[keep][order]), plx[keep][order], 0.0)
-    except ValueError as exc:  # anything the checks above did not name
-        raise DataFileError(p, None, None, str(exc)) from None
+    order = np.flatnonzero(keep)[np.argsort(times[keep], kind="stable")]
+    return AlongScanData(times[order], w[order], sigma[order], np.radians(psi_deg[order]), plx[order], 0.0)
+
+
+def _ccd_values(p: str, table: Any, cols: dict[str, str], rows: NDArray[np.int64]) -> tuple[
+        dict[str, FloatArray], NDArray[np.bool_], NDArray[np.int64], NDArray[np.int64]]:
+    """Every CCD value of ``rows``, flattened: the per-CCD columns in their units (with the
+    barycentric correction added to ``obs_time_tcb``) and each transit's parallax factor;
+    the ``used_by_agis_al`` flags; and the table row and CCD index of each value."""
+    ccd: dict[str, list[FloatArray]] = {}
+    for name, unit in CCD_COLUMNS.items():
+        col = table[cols[name]]
+        scale = _unit_scale(p, name, col, unit)
+        ccd[name] = [_float_cell(p, name, int(i), col[i]) * scale for i in rows]
+    flag_col = table[cols[FLAG_COLUMN]]
+    used = [_flag_cell(p, cols[FLAG_COLUMN], int(i), flag_col[i]) for i in rows]
+    for k, i in enumerate(rows):
+        sizes = {name: ccd[name][k].size for name in CCD_COLUMNS} | {FLAG_COLUMN: used[k].size}
+        if len(set(sizes.values())) > 1:
+            got = ", ".join(f"{n} {s}" for n, s in sizes.items())
+            raise DataFileError(p, None, None, f"expected per-CCD arrays of one length in table row {i}; got {got}")
+    counts = np.array([u.size for u in used], dtype=np.int64)
+    flat = {name: np.concatenate(ccd[name]) for name in CCD_COLUMNS}
+    for name, scalar_unit in TRANSIT_COLUMNS.items():
+        col = table[cols[name]]
+        flat[name] = np.repeat(_scalar_column(p, name, col, rows) * _unit_scale(p, name, col, scalar_unit), counts)
+    flat["obs_time_tcb"] = flat["obs_time_tcb"] + flat.pop("obs_time_bary_corr")
+    ccd_of = np.concatenate([np.arange(n, dtype=np.int64) for n in counts])
+    return flat, np.concatenate(used), np.repeat(rows, counts), ccd_of
 
 
 def _read_table(p: str) -> Any:
@@ -230,7 +234,7 @@ def _find_columns(p: str, table: Any) -> dict[str, str]:
     return {name: lower[name] for name in REQUIRED_COLUMNS}
 
 
-def _select_source(p: str, col: Any, source_id: int | None) -> tuple[NDArray[np.int64], int]:
+def _select_source(p: str, col: Any, source_id: int | np.integer[Any] | None) -> tuple[NDArray[np.int64], int]:
     """Indices of the rows of one source, and its id."""
     kind = col.dtype.kind
     if kind in "iu":
@@ -266,7 +270,14 @@ def _unit_scale(p: str, name: str, col: Any, unit: str | None) -> float:
     from astropy import units as u
 
     own = getattr(col, "unit", None)
-    if own is None or isinstance(own, u.UnrecognizedUnit):
+    if isinstance(own, u.UnrecognizedUnit):  # e.g. 'uas', which the FITS unit standard lacks
+        own = u.Unit(str(own), parse_strict="silent")
+    if own is None:
+        return 1.0
+    if isinstance(own, u.UnrecognizedUnit):
+        warnings.warn(f"{p}: column {name!r} has unit {str(own)!r}, which astropy does not know; taking it "
+                      f"to be in {unit or 'dimensionless'} units", UserWarning,
+                      stacklevel=4)  # the caller of read_gaia_epoch_astrometry
         return 1.0
     try:
         return float(own.to(u.dimensionless_unscaled if unit is None else u.Unit(unit)))
@@ -293,7 +304,7 @@ def _as_text(cell: Any) -> str | None:
     if isinstance(cell, bytes | np.bytes_):
         return cell.decode("ascii", errors="replace")
     if isinstance(cell, str):
-        return cell
+        return str(cell)  # not np.str_, whose repr would show in the messages
     return None
 
 
@@ -352,10 +363,6 @@ def _scalar_column(p: str, name: str, col: Any, rows: NDArray[np.int64]) -> Floa
             raise DataFileError(p, None, name, f"expected one value per transit in table row {i}; got {v.size}")
         out[k] = v[0] if v.size else np.nan
     return out
-
-
-def _concat(parts: list[FloatArray]) -> FloatArray:
-    return np.concatenate(parts) if parts else np.zeros(0)
 
 
 def _check_values(p: str, w: FloatArray, sigma: FloatArray, psi_deg: FloatArray, rows: NDArray[np.int64],

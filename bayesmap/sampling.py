@@ -140,16 +140,30 @@ def run_config(model: SurfaceModel, space: ParameterSpace, seed: int, nwalkers: 
             "nwalkers": nwalkers, "moves": moves}
 
 
+_START_WINDOW = 25.0  # nats below the best prior draw that a starting point may lie
+
+
 def _initial_state(target: _Target, nwalkers: int, rng: np.random.Generator) -> FloatArray:
+    """Walkers start at the best points of a prior draw, within 25 nats of the best one.
+
+    Points of comparable probability in separate modes all stay (e.g. the ±β of
+    photometry).  A hopeless local mode does not: differential evolution moves a walker
+    by differences between other walkers, so one started alone in a mode 50 nats down
+    (measured: β ≈ 0 for along-scan data whose truth is β = −0.7) never leaves it and
+    drags the intervals.  If fewer candidates qualify, they are reused with a jitter.
+    """
     n = max(40 * nwalkers, 1000)
     cand = target.space.draw(rng, n)
     lp = np.concatenate([target(chunk) for chunk in np.array_split(cand, -(-n // 256))])  # bounded memory
     order = np.argsort(-lp)
-    best = cand[order[:nwalkers]]
-    if not np.all(np.isfinite(lp[order[:nwalkers]])):
+    if not np.isfinite(lp[order[0]]):
         raise ValueError("could not find starting points with finite probability; check the data and priors")
-    # a small jitter keeps walkers distinct even if candidates coincide
-    jitter = rng.normal(0.0, 1e-5, best.shape) * target.space.widths()
+    good = order[lp[order] >= lp[order[0]] - _START_WINDOW]
+    pick = good[np.arange(nwalkers) % good.size]
+    best = cand[pick]
+    # a small jitter keeps walkers distinct; reused candidates get a larger one
+    scale = np.where((np.arange(nwalkers) < good.size)[:, None], 1e-5, 1e-3)
+    jitter = rng.normal(0.0, 1.0, best.shape) * scale * target.space.widths()
     lo = np.array([target.space.priors[n].lo for n in target.space.free])
     hi = np.array([target.space.priors[n].hi for n in target.space.free])
     return np.clip(best + jitter, lo, hi)

@@ -7,8 +7,9 @@ re-exported here.  Forward-model internals stay in their modules, e.g.
 
 from bayesmap import forward, harmonics, jitter, kernels, parameters, plots, results, rotation
 from bayesmap._version import __version__
-from bayesmap.data import AliasingWarning, AstrometricData, Channel, PhotometricData
+from bayesmap.data import AliasingWarning, AlongScanData, AstrometricData, Channel, PhotometricData
 from bayesmap.forward import design_matrix
+from bayesmap.gaia import read_gaia_epoch_astrometry
 from bayesmap.gridmap import GridMAP, evidence_curve, grid_map
 from bayesmap.harmonics import (
     basis,
@@ -38,6 +39,7 @@ from bayesmap.summaries import MapPosterior, RunSummary, corner_plot, map_poster
 __all__ = [
     "PARAMETERS",
     "AliasingWarning",
+    "AlongScanData",
     "AstrometricData",
     "BackendMismatchError",
     "Channel",
@@ -89,6 +91,7 @@ __all__ = [
     "rank_by_counting",
     "rank_formula",
     "read_astrometry",
+    "read_gaia_epoch_astrometry",
     "read_photometry",
     "real_to_complex",
     "render_report",

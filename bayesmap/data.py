@@ -3,7 +3,8 @@
 A *channel* is (times, a linear projection of (X, Y, F) per epoch, values, sigma).
 ``AstrometricData`` is two channels (X with weights (1, 0, 0) and Y with (0, 1, 0));
 ``PhotometricData`` is one (weights (0, 0, 1)).  Along-scan astrometry at scan angle ψ
-is a single channel with weights (sin ψ, cos ψ, 0); it needs no new model code.
+(:class:`AlongScanData`) is a single channel on sky axes (``frame="sky"``) with weights
+(−sin ψ, cos ψ, 0) of the sky-frame moments (X'', Y''), i.e. w = Δα* sin ψ + Δδ cos ψ.
 
 Units: X, Y are first moments in stellar radii (CONVENTIONS.md); flux is in units of
 the flux of a uniform unit-intensity star.  Channels may have different times.
@@ -34,7 +35,7 @@ from numpy.typing import ArrayLike
 from bayesmap import _validate
 from bayesmap._types import FloatArray
 
-__all__ = ["MAX_SIGNIFICANCE", "SIGMA_MAX", "SIGMA_MIN", "AliasingWarning", "AstrometricData", "Channel",
+__all__ = ["MAX_SIGNIFICANCE", "SIGMA_MAX", "SIGMA_MIN", "AliasingWarning", "AlongScanData", "AstrometricData", "Channel",
            "PhotometricData"]
 
 #: Smallest accepted noise standard deviation (see the module docstring).

@@ -57,8 +57,9 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from bayesmap import _random, _validate
+from bayesmap._linalg import pivoted_row_factor
 from bayesmap._types import FloatArray
-from bayesmap.data import AliasingWarning, AstrometricData, Channel, PhotometricData
+from bayesmap.data import AliasingWarning, AlongScanData, AstrometricData, Channel, PhotometricData
 from bayesmap.distributions import Cosine
 from bayesmap.forward import cos_row, projected_design, rotated_kernels, sensitivity, sin_row, sinusoids
 from bayesmap.harmonics import n_packed, packed_index
@@ -70,30 +71,6 @@ from bayesmap.prior import DEFAULT_MEAN_VARIANCE, batched_degree_variance
 _CANCELLATION_SAFE = 1e8
 
 __all__ = ["Posterior", "SurfaceModel"]
-
-
-def _pivoted_row_factor(F: NDArray[Any]) -> NDArray[Any]:
-    """Factor ``P`` with ``F F^H = P P^H`` by Gram–Schmidt over the rows of F, largest first.
-
-    F has shape (..., h, n) with few rows h.  Pivoting on the largest remaining row makes
-    the factorisation rank-revealing: a row that is (numerically) a combination of the
-    others leaves a residual of size ε‖F‖, whose column in P then contributes only
-    (ε‖F‖)² to ``S = I + P^H G P``.  Without pivoting a near-zero first row would pick a
-    noise direction and smear a large row over two columns (cancellation at ε‖F‖²).
-    """
-    batch, (h, n) = F.shape[:-2], F.shape[-2:]
-    X = np.array(F, copy=True).reshape(-1, h, n)
-    P = np.zeros((X.shape[0], h, h), dtype=X.dtype)
-    rows = np.arange(X.shape[0])
-    for i in range(h):
-        norms = np.sum(X.real**2 + X.imag**2, axis=-1) if np.iscomplexobj(X) else np.sum(X * X, axis=-1)
-        piv = np.argmax(norms, axis=-1)
-        nrm = np.sqrt(norms[rows, piv])
-        q = X[rows, piv] / np.where(nrm > 0, nrm, 1.0)[:, None]  # (B, n); a zero row stays zero
-        c = (X @ np.conj(q)[:, :, None])[..., 0]  # (B, h)
-        P[:, :, i] = c
-        X -= c[:, :, None] * q[:, None, :]
-    return P.reshape(batch + (h, h))
 
 
 @dataclass(frozen=True)
@@ -141,10 +118,19 @@ class SurfaceModel:
         Reference epoch: sub-observer longitude 0 at ``t0``.
     astrometry : AstrometricData, optional
     photometry : PhotometricData, optional
+    along_scan : AlongScanData, optional
+        Gaia-like along-scan abscissae, in stellar radii (sky frame).  The star's
+        parallax and proper motion are not modelled yet: subtract them first.
     channels : sequence of Channel, optional
-        Further channels (e.g. along-scan astrometry).
+        Further channels.
     mean_variance : float, optional
         Prior variance of the l = 0 coefficient (see :mod:`bayesmap.prior`).
+    sky_orientation : bool, optional
+        Sample the position angle Ω and β over [−π/2, π/2].  Default: exactly when a
+        channel is on sky axes (``frame="sky"``, e.g. ``along_scan``).  Photometry alone
+        cannot see Ω nor the sign of β: (β, Ω) and (−β, Ω + π) with the map mirrored
+        give the same light curve; astrometry sees the sense in which the photocentre
+        turns and tells them apart.
 
     Raises
     ------
@@ -156,8 +142,8 @@ class SurfaceModel:
 
     def __init__(self, L: int, period: float = 1.0, t0: float = 0.0,
                  astrometry: AstrometricData | None = None, photometry: PhotometricData | None = None,
-                 *, channels: Sequence[Channel] = (), mean_variance: float = DEFAULT_MEAN_VARIANCE,
-                 sky_orientation: bool | None = None) -> None:
+                 *, along_scan: AlongScanData | None = None, channels: Sequence[Channel] = (),
+                 mean_variance: float = DEFAULT_MEAN_VARIANCE, sky_orientation: bool | None = None) -> None:
         self.L = _validate.degree(L)
         self.period = _validate.positive_scalar(period, "period")
         self.t0 = _validate.finite_scalar(t0, "t0")
@@ -173,6 +159,10 @@ class SurfaceModel:
             chans.extend(astrometry.channels())
         if photometry is not None:
             chans.extend(photometry.channels())
+        if along_scan is not None:
+            if not isinstance(along_scan, AlongScanData):
+                raise TypeError(f"expected along_scan to be AlongScanData; got {type(along_scan).__name__}")
+            chans.extend(along_scan.channels())
         for c in channels:
             if not isinstance(c, Channel):
                 raise TypeError(f"expected Channel objects in channels; got {type(c).__name__}")
@@ -283,7 +273,7 @@ class SurfaceModel:
         c = rotated_kernels(self.L, beta, self.used_channels)  # (K, nh, npos)
         c = np.concatenate([c, np.zeros(c.shape[:-1] + (1,))], axis=-1)[..., self._pad]  # (K, nh, f, l)
         F = np.moveaxis(c, 2, 1) * np.sqrt(self._wf[None, :, None, None] * var[:, None, None, :])
-        P = _pivoted_row_factor(F)  # (K, L+1, nh, nh): Z_f = P_f P_f^H
+        P = pivoted_row_factor(F)  # (K, L+1, nh, nh): Z_f = P_f P_f^H
         us0 = P[:, 0].real  # F_0 is real, so is its factor
         us = P[:, 1:]
         K_, nh, k = us0.shape

@@ -195,3 +195,22 @@ def test_emcee_matches_the_exact_posterior_of_beta_and_omega_and_finds_the_sign(
     back, idata = bm.load(tmp_path / "posterior.nc")
     assert back.model.sky and "position_angle" in idata.posterior and "position_angle_deg" in idata.posterior
     np.testing.assert_array_equal(bm.summary(back).values, bm.summary(res).values)
+
+
+def test_along_scan_data_feeds_the_model_through_its_sky_channel() -> None:
+    rng = np.random.default_rng(6)
+    t = np.sort(rng.uniform(0.0, 3.0, 50))
+    psi = rng.uniform(-np.pi, np.pi, 50)
+    a = bm.spot(4, 0.3, 0.5, 0.0)
+    w = bm.design_matrix(4, 0.5, t, kind="along_scan", position_angle=1.0, scan_angle=psi) @ a
+    data = bm.AlongScanData(t, w + 1e-4 * rng.standard_normal(50), 1e-4, psi)
+    model = bm.SurfaceModel(4, along_scan=data)
+    assert model.sky and [c.frame for c in model.channels] == ["sky"]
+    ch = _along_scan_channel(t, psi, data.w, 1e-4)
+    same = bm.SurfaceModel(4, channels=[ch])
+    args = (np.array([0.5, -0.5]), 1e3, 1.0, 2.0, np.array([1.0, 1.0 + np.pi]))
+    np.testing.assert_array_equal(model.log_evidence(*args), same.log_evidence(*args))
+    z = model.log_evidence(*args)
+    assert z[0] - z[1] > 100  # the mirrored orientation is excluded by the astrometry
+    with pytest.raises(TypeError, match="AlongScanData"):
+        bm.SurfaceModel(4, along_scan=ch)

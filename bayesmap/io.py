@@ -6,7 +6,7 @@ Formats
   epoch.  Fields are separated by commas (or by whitespace if the header has no comma).
   Blank lines and lines whose first non-blank character is ``#`` are ignored.  Column
   names are case-insensitive; extra columns are ignored.
-* **ECSV** (suffix ``.ecsv``): read and written with astropy, which is optional
+* **ECSV** (suffix ``.ecsv``): read and written with astropy (a core dependency)
   (``pip install astropy``).
 
 Columns

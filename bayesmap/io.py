@@ -7,7 +7,6 @@ Formats
   Blank lines and lines whose first non-blank character is ``#`` are ignored.  Column
   names are case-insensitive; extra columns are ignored.
 * **ECSV** (suffix ``.ecsv``): read and written with astropy (a core dependency)
-  (``pip install astropy``).
 
 Columns
 -------

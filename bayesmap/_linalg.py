@@ -2,12 +2,16 @@
 
 from __future__ import annotations
 
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["pivoted_row_factor"]
+from bayesmap import _random, _validate
+from bayesmap._types import FloatArray
+
+__all__ = ["Posterior", "gaussian_posterior", "pivoted_row_factor"]
 
 
 def pivoted_row_factor(F: NDArray[Any]) -> NDArray[Any]:
@@ -32,3 +36,68 @@ def pivoted_row_factor(F: NDArray[Any]) -> NDArray[Any]:
         P[:, :, i] = c
         X -= c[:, :, None] * q[:, None, :]
     return P.reshape(batch + (h, h))
+
+
+@dataclass(frozen=True)
+class Posterior:
+    """Conditional Gaussian posterior of the real coefficients at fixed (β, λ, γ, κ).
+
+    Attributes
+    ----------
+    mean : ndarray (n,)
+    cov : ndarray (n, n)
+    """
+
+    mean: FloatArray
+    cov: FloatArray
+    _sd: FloatArray = field(repr=False)  # prior standard deviations Σ^½ (n,)
+    _K: FloatArray = field(repr=False)  # Σ^½ V^T (n, q)
+    _Q1: FloatArray = field(repr=False)  # top block of Q in [K; I] = Q R (n, q)
+    _Rt: FloatArray = field(repr=False)  # R^T, lower triangular (q, q)
+    _v: FloatArray = field(repr=False)  # whitened data (q,)
+    _size: int = field(default=0, repr=False)  # leading entries that are map coefficients (0: all)
+
+    @property
+    def std(self) -> FloatArray:
+        return np.sqrt(np.clip(np.diag(self.cov), 0.0, None))
+
+    def draw(self, rng: np.random.Generator | int, size: int = 1) -> FloatArray:
+        """Exact draws, shape (size, n), by Matheron's rule (cost O(n q) each)."""
+        gen = _random.generator(rng)
+        size = _validate.degree(size, "size")
+        z0 = gen.standard_normal((size, self._sd.size))  # prior draw, whitened
+        e = gen.standard_normal((size, self._v.size))
+        x = np.linalg.solve(self._Rt, (self._v[None, :] - z0 @ self._K - e).T)
+        out = self._sd * (z0 + (self._Q1 @ x).T)
+        return out[:, : self._size] if self._size else out
+
+
+def gaussian_posterior(V: FloatArray, var: FloatArray, v: FloatArray, where: str) -> Posterior:
+    """Conditional Gaussian of coefficients with prior variances ``var`` given whitened data ``v = V a + e``.
+
+    ``V`` is (q, n): the whitened design.  ``where`` names the parameters in errors.
+    """
+    sd = np.sqrt(var)
+    # Whitened z = Σ^-½ a solves min |K^T z - v|² + |z|² with K = Σ^½ V^T.  The QR of
+    # [K; I] = Q R gives S_q = I + V Σ V^T = R^T R without forming S_q (with tiny noise
+    # and a weak prior it is huge, low-rank, and rounds to an indefinite matrix), and
+    # the mean K S_q^-1 v = Q1 R^-T v without squaring the condition number.
+    K = sd[:, None] * V.T
+    Q, R = np.linalg.qr(np.vstack([K, np.eye(K.shape[1])]))
+    sign = np.where(np.diag(R) < 0, -1.0, 1.0)
+    Q1 = Q[: K.shape[0]] * sign
+    Rt = np.ascontiguousarray((R * sign[:, None]).T)
+    with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+        if np.linalg.norm(K) < 1.0:
+            # weak data: Q1's absolute error ε would swamp K ~ sd/σ; use S_q^-1 = R^-1 R^-T directly
+            mean = sd * (K @ np.linalg.solve(Rt.T, np.linalg.solve(Rt, v)))
+        else:
+            mean = sd * (Q1 @ np.linalg.solve(Rt, v))
+        U = sd[:, None] * Q1
+        cov = np.diag(var) - U @ U.T
+    if not (np.all(np.isfinite(mean)) and np.all(np.isfinite(cov))):
+        raise ValueError(
+            f"the conditional posterior overflowed at {where} (largest prior variance "
+            f"{float(np.max(var)):.3g}); expected prior variances "
+            "(1/lam)(gamma/l)^kappa and data scaled so that both stay below ~1e150")
+    return Posterior(mean, cov, sd, K, Q1, Rt, v)

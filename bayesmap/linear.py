@@ -27,43 +27,39 @@ square root*, :math:`M = RR^T`, by a pivoted Gram–Schmidt of the small factor
     \log N(\mathbf y;0,C) = -\tfrac12\Big[\mathbf y^T D^{-1}\mathbf y - \mathbf w^T S^{-1}\mathbf w
         + \log|D| + \log|S| + N\log 2\pi\Big],
 
-by Woodbury and the matrix determinant lemma.  Cost O(L³) per call, independent of N;
-no N × N matrix, no explicit inverse, and no :math:`\Sigma^{-1}` or :math:`M^{-1}` (both
-may be singular or huge).  *S* ⪰ I is safe to Cholesky-factor, and because *R* is
-rank-revealing, the exact rank deficiencies at β = 0 and π/2 (pole-on circularity, the
-m = 0 X row, proportional top-degree rows) stay exactly zero instead of being smeared
-at ε‖M‖ — forming I + L^T M L directly loses ~1e-4 of the log evidence at λ = 1e-6
-pole-on.  The conditional posterior of the coefficients uses the whitened form,
-
-.. math::
-
-    \bar{\mathbf a} = \Sigma V^T S_q^{-1}\mathbf v,\qquad
-    \mathrm{Cov} = \Sigma - \Sigma V^T S_q^{-1} V\Sigma,\qquad V = \mathcal L^T B,\quad
-    S_q = I + V\Sigma V^T,
-
-with :math:`S_q` factored by a QR of :math:`[\Sigma^{1/2}V^T; I]` (never formed), and
-exact draws by Matheron's rule.  The paper's grid-MAP estimator (:mod:`bayesmap.gridmap`) minimises
-:meth:`SurfaceModel.misfit`, the evidence without its log-determinant (Occam) term.
+by Woodbury and the determinant lemma: O(L³) per call, independent of N, with no N × N
+matrix and no explicit inverse.  *R* is rank-revealing, so the exact rank deficiencies
+at β = 0 and π/2 stay exactly zero (forming I + LᵀML directly loses ~1e-4 of the log
+evidence at λ = 1e-6 pole-on).  The position angle Ω and the angular radius θ★ only
+turn and scale the astrometric rows of *R*, and the linear nuisances
+(:mod:`bayesmap.nuisances`) add fixed columns to W̃ and a fixed block to *R*: all stay
+N-independent.  The conditional posterior uses the whitened form
+(:func:`bayesmap._linalg.gaussian_posterior`), exact draws by Matheron's rule.  The
+paper's grid-MAP estimator (:mod:`bayesmap.gridmap`) minimises :meth:`SurfaceModel.misfit`.
 """
 
 from __future__ import annotations
 
 import warnings
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field, replace
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from bayesmap import _random, _validate
-from bayesmap._linalg import pivoted_row_factor
+from bayesmap import _validate
+from bayesmap._linalg import Posterior, gaussian_posterior, pivoted_row_factor
 from bayesmap._types import FloatArray
 from bayesmap.data import AliasingWarning, AlongScanData, AstrometricData, Channel, PhotometricData
 from bayesmap.distributions import Cosine
 from bayesmap.forward import cos_row, projected_design, rotated_kernels, sensitivity, sin_row, sinusoids
 from bayesmap.harmonics import n_packed, packed_index
 from bayesmap.kernels import CHANNELS
+from bayesmap.nuisances import DEFAULT_SCALE as DEFAULT_NUISANCE_SCALE
+from bayesmap.nuisances import NuisancePosterior, Nuisances
+from bayesmap.nuisances import build as build_nuisances
+from bayesmap.nuisances import from_record as nuisances_from_record
 from bayesmap.parameters import PARAMETERS, Parameter
 from bayesmap.prior import DEFAULT_MEAN_VARIANCE, batched_degree_variance
 
@@ -71,38 +67,6 @@ from bayesmap.prior import DEFAULT_MEAN_VARIANCE, batched_degree_variance
 _CANCELLATION_SAFE = 1e8
 
 __all__ = ["Posterior", "SurfaceModel"]
-
-
-@dataclass(frozen=True)
-class Posterior:
-    """Conditional Gaussian posterior of the real coefficients at fixed (β, λ, γ, κ).
-
-    Attributes
-    ----------
-    mean : ndarray (n,)
-    cov : ndarray (n, n)
-    """
-
-    mean: FloatArray
-    cov: FloatArray
-    _sd: FloatArray = field(repr=False)  # prior standard deviations Σ^½ (n,)
-    _K: FloatArray = field(repr=False)  # Σ^½ V^T (n, q)
-    _Q1: FloatArray = field(repr=False)  # top block of Q in [K; I] = Q R (n, q)
-    _Rt: FloatArray = field(repr=False)  # R^T, lower triangular (q, q)
-    _v: FloatArray = field(repr=False)  # whitened data (q,)
-
-    @property
-    def std(self) -> FloatArray:
-        return np.sqrt(np.clip(np.diag(self.cov), 0.0, None))
-
-    def draw(self, rng: np.random.Generator | int, size: int = 1) -> FloatArray:
-        """Exact draws, shape (size, n), by Matheron's rule (cost O(n q) each)."""
-        gen = _random.generator(rng)
-        size = _validate.degree(size, "size")
-        z0 = gen.standard_normal((size, self._sd.size))  # prior draw, whitened
-        e = gen.standard_normal((size, self._v.size))
-        x = np.linalg.solve(self._Rt, (self._v[None, :] - z0 @ self._K - e).T)
-        return self._sd * (z0 + (self._Q1 @ x).T)
 
 
 class SurfaceModel:
@@ -143,7 +107,10 @@ class SurfaceModel:
     def __init__(self, L: int, period: float = 1.0, t0: float = 0.0,
                  astrometry: AstrometricData | None = None, photometry: PhotometricData | None = None,
                  *, along_scan: AlongScanData | None = None, channels: Sequence[Channel] = (),
-                 mean_variance: float = DEFAULT_MEAN_VARIANCE, sky_orientation: bool | None = None) -> None:
+                 mean_variance: float = DEFAULT_MEAN_VARIANCE, sky_orientation: bool | None = None,
+                 angular_radius: float | None = None, nuisances: bool | Nuisances | None = None,
+                 nuisance_columns: Mapping[str, ArrayLike] | None = None,
+                 nuisance_scale: float = DEFAULT_NUISANCE_SCALE) -> None:
         self.L = _validate.degree(L)
         self.period = _validate.positive_scalar(period, "period")
         self.t0 = _validate.finite_scalar(t0, "t0")
@@ -181,6 +148,18 @@ class SurfaceModel:
         if self.sky:  # either pole may face us, and the spin axis points anywhere on the sky
             self.parameters = (replace(PARAMETERS["beta"], prior=Cosine(-np.pi / 2, np.pi / 2)),
                                PARAMETERS["position_angle"], *type(self).parameters[1:])
+        if angular_radius is not None:  # astrometry in mas: θ★ scales its rows (fixed unless given a prior)
+            theta = _validate.positive_scalar(angular_radius, "angular_radius")
+            self.parameters = (*self.parameters, replace(PARAMETERS["angular_radius"], fixed=theta))
+        self.angular_radius = None if angular_radius is None else float(angular_radius)
+        y = np.concatenate([c.values for c in self.channels])
+        if isinstance(nuisances, Nuisances):
+            self.nuisances = nuisances
+        else:
+            self.nuisances = build_nuisances(
+                self.channels, y, astrometry=astrometry, along_scan=along_scan,
+                offsets=(along_scan is not None) if nuisances is None else bool(nuisances),
+                extra=nuisance_columns, scale=nuisance_scale)
         for c in self.channels:
             if c.size < 2 * self.L + 1:
                 warnings.warn(
@@ -200,6 +179,8 @@ class SurfaceModel:
         t = np.concatenate([c.times for c in self.channels])
         W = sinusoids(t, L, self.period, self.t0)
         Wt = (proj[:, used, None] * W[:, None, :]).reshape(t.size, len(used) * nf)  # (N, r)
+        self._r_map = Wt.shape[1]
+        Wt = np.concatenate([Wt, self.nuisances.columns], axis=1)  # nuisances join the projection
         inv_sd = 1.0 / sigma
         Ws = Wt * inv_sd[:, None]
         ys = self.y * inv_sd
@@ -243,16 +224,22 @@ class SurfaceModel:
     def config(self) -> dict[str, Any]:
         """JSON-ready set-up (everything but the data) that :meth:`from_config` rebuilds the model from."""
         return {"L": self.L, "period": self.period, "t0": self.t0, "mean_variance": self.mean_variance,
-                "sky_orientation": self.sky}
+                "sky_orientation": self.sky, "angular_radius": self.angular_radius,
+                "nuisance_names": list(self.nuisances.names), "nuisance_sd": [float(v) for v in self.nuisances.sd]}
 
     @classmethod
-    def from_config(cls, config: Mapping[str, Any], channels: Sequence[Channel]) -> SurfaceModel:
+    def from_config(cls, config: Mapping[str, Any], channels: Sequence[Channel],
+                    nuisance_columns: FloatArray | None = None) -> SurfaceModel:
         """The model of :meth:`config` on ``channels`` (no aliasing warning: it was given at fit time)."""
+        cols = np.zeros((sum(c.size for c in channels), 0)) if nuisance_columns is None else nuisance_columns
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", AliasingWarning)
+            theta = config.get("angular_radius")
             return cls(int(config["L"]), float(config["period"]), float(config["t0"]), channels=channels,
                        mean_variance=float(config.get("mean_variance", DEFAULT_MEAN_VARIANCE)),
-                       sky_orientation=bool(config.get("sky_orientation", False)))
+                       sky_orientation=bool(config.get("sky_orientation", False)),
+                       angular_radius=None if theta is None else float(theta),
+                       nuisances=nuisances_from_record(config, cols))
 
     def __repr__(self) -> str:
         names = ", ".join(f"{c.name}:{c.size}" for c in self.channels)
@@ -277,7 +264,7 @@ class SurfaceModel:
         us0 = P[:, 0].real  # F_0 is real, so is its factor
         us = P[:, 1:]
         K_, nh, k = us0.shape
-        r = self._r
+        r = self._r_map
         R = np.zeros((K_, r, k + 2 * k * self.L))
         R[:, self._i0, :k] = us0
         # f >= 1: columns phi(u s) = [Re; Im] and phi(i u s) = [-Im; Re] on the (cos, sin) rows
@@ -292,25 +279,37 @@ class SurfaceModel:
         R[:, rows_s, colB] = ucs.real
         return R
 
-    def _turn(self, Z: FloatArray, omega: FloatArray) -> FloatArray:
-        r"""Turn the X and Y row blocks of Z (K, r, ·) by the position angle Ω (sky-frame models).
+    def _frame(self, Z: FloatArray, omega: FloatArray, theta: FloatArray, *, columns: bool) -> FloatArray:
+        r"""The astrometric row blocks of Z (K, r_map, c) turned by Ω and scaled by θ★, plus the nuisance block.
 
-        The sky-frame moments are :math:`X'' = X\cos\Omega - Y\sin\Omega`,
-        :math:`Y'' = X\sin\Omega + Y\cos\Omega`; Ω mixes only these rows, so the data Gram
-        and projections stay Ω-independent and the evidence N-independent.
+        Sky-frame moments are :math:`X'' = X\cos\Omega - Y\sin\Omega`,
+        :math:`Y'' = X\sin\Omega + Y\cos\Omega`, and in angular units θ★ multiplies both.
+        Ω and θ★ touch only these rows, so the data Gram and projections stay
+        parameter-independent and the evidence N-independent.  The nuisances append a
+        fixed block: diag(s) for a prior factor, the identity for sensitivities
+        (``columns=False`` keeps the columns, for :meth:`posterior`).
         """
-        if not self.sky:
-            return Z
         nf = 2 * self.L + 1
-        c, s = np.cos(omega)[:, None, None], np.sin(omega)[:, None, None]
-        X, Y = Z[:, :nf], Z[:, nf:2 * nf]
         out = Z.copy()
-        out[:, :nf] = c * X - s * Y
-        out[:, nf:2 * nf] = s * X + c * Y
-        return out
+        if self.sky:
+            c, s = np.cos(omega)[:, None, None], np.sin(omega)[:, None, None]
+            X, Y = Z[:, :nf], Z[:, nf:2 * nf]
+            out[:, :nf] = c * X - s * Y
+            out[:, nf:2 * nf] = s * X + c * Y
+        astro = [i for i, ch in enumerate(self.used_channels) if ch in ("x", "y")]
+        for i in astro:
+            out[:, i * nf:(i + 1) * nf] *= theta[:, None, None]
+        k = self.nuisances.size
+        if not k:
+            return out
+        aug = np.zeros((Z.shape[0], Z.shape[1] + k, Z.shape[2] + k))
+        aug[:, : Z.shape[1], : Z.shape[2]] = out
+        d = np.arange(k)
+        aug[:, Z.shape[1] + d, Z.shape[2] + d] = self.nuisances.sd if columns else 1.0
+        return aug
 
-    def _terms(self, beta: FloatArray, lam: FloatArray, gamma: FloatArray,
-               kappa: FloatArray, omega: FloatArray | None = None) -> tuple[FloatArray, FloatArray]:
+    def _terms(self, beta: FloatArray, lam: FloatArray, gamma: FloatArray, kappa: FloatArray,
+               omega: FloatArray | None = None, theta: FloatArray | None = None) -> tuple[FloatArray, FloatArray]:
         """(y^T C^-1 y, log|C|) for a batch of valid parameters.
 
         With M = R R^T and P = L^T R (q × r'), S = I + P^T P = I + R^T G R:
@@ -325,9 +324,8 @@ class SurfaceModel:
         signal-to-noise ratio (the form y^T D^-1 y - w^T S^-1 w loses ε·y^T D^-1 y).
         """
         var = self._degree_variance(lam, gamma, kappa)
-        R = self._prior_factor(beta, var)
-        if omega is not None:
-            R = self._turn(R, omega)
+        R = self._frame(self._prior_factor(beta, var), np.zeros_like(beta) if omega is None else omega,
+                        np.ones_like(beta) if theta is None else theta, columns=True)
         quad = np.empty(R.shape[0])
         logdet = np.empty(R.shape[0])
         exact = np.ones(R.shape[0], dtype=bool)
@@ -373,9 +371,12 @@ class SurfaceModel:
         return self._chi2_0 + d[:, r] ** 2, self._logdet_D + 2.0 * np.sum(np.log(d[:, :r]), axis=-1)
 
     def _broadcast(self, beta: ArrayLike, lam: ArrayLike, gamma: ArrayLike, kappa: ArrayLike,
-                   position_angle: ArrayLike) -> tuple[tuple[int, ...], list[FloatArray], NDArray[np.bool_]]:
-        names = ("beta", "lam", "gamma", "kappa", "position_angle")
-        raw = [np.asarray(v) for v in (beta, lam, gamma, kappa, position_angle)]
+                   position_angle: ArrayLike, angular_radius: ArrayLike | None
+                   ) -> tuple[tuple[int, ...], list[FloatArray], NDArray[np.bool_]]:
+        theta = (1.0 if self.angular_radius is None else self.angular_radius) if angular_radius is None \
+            else angular_radius
+        names = ("beta", "lam", "gamma", "kappa", "position_angle", "angular_radius")
+        raw = [np.asarray(v) for v in (beta, lam, gamma, kappa, position_angle, theta)]
         for name, v in zip(names, raw):
             if np.iscomplexobj(v):
                 raise ValueError(f"expected real {name}; got complex values (dtype {v.dtype})")
@@ -384,54 +385,64 @@ class SurfaceModel:
         if not self.sky and np.any(raw[4] != 0):
             raise ValueError("expected position_angle = 0 for a model whose astrometry has the spin axis along +Y "
                              "(frame 'spin'); the position angle needs sky-frame data or sky_orientation=True")
+        if self.angular_radius is None and np.any(raw[5] != 1.0):
+            raise ValueError("expected no angular_radius for a model in stellar radii; build the model with "
+                             "angular_radius=... to fit astrometry in angular units")
         arrs = [a.ravel() for a in np.broadcast_arrays(*(v.astype(float) for v in raw))]
-        b, la, g, k, om = arrs
+        b, la, g, k, om, th = arrs
         ok = (np.isfinite(b) & np.isfinite(la) & np.isfinite(g) & np.isfinite(k) & np.isfinite(om)
-              & (np.abs(b) <= np.pi / 2) & (la > 0) & (g > 0))
+              & np.isfinite(th) & (np.abs(b) <= np.pi / 2) & (la > 0) & (g > 0) & (th > 0))
         return np.broadcast_shapes(*(v.shape for v in raw)), arrs, ok
 
     # ------------------------------------------------------------------ public
     def log_evidence(self, beta: ArrayLike, lam: ArrayLike, gamma: ArrayLike, kappa: ArrayLike,
-                     position_angle: ArrayLike = 0.0) -> FloatArray | float:
-        r"""Log marginal likelihood :math:`\log N(\mathbf y; 0, D + A\Sigma A^T)`.
+                     position_angle: ArrayLike = 0.0, angular_radius: ArrayLike | None = None
+                     ) -> FloatArray | float:
+        r"""Log marginal likelihood :math:`\log N(\mathbf y; 0, D + A\Sigma A^T + N S N^T)`.
 
         All arguments broadcast; returns a float for scalar input.  Parameters outside
-        the support (|β| > π/2, λ ≤ 0, γ ≤ 0, non-finite) give −inf, never NaN.
-        ``position_angle`` (Ω, radians) matters for sky-frame models only.
+        the support (|β| > π/2, λ ≤ 0, γ ≤ 0, θ★ ≤ 0, non-finite) give −inf, never NaN,
+        as a log density should.  ``position_angle`` (Ω, radians) matters for sky-frame
+        models, ``angular_radius`` (θ★, mas; default the model's) for angular units.
         """
-        shape, (b, la, g, k, om), ok = self._broadcast(beta, lam, gamma, kappa, position_angle)
+        shape, (b, la, g, k, om, th), ok = self._broadcast(beta, lam, gamma, kappa, position_angle,
+                                                           angular_radius)
         out = np.full(b.shape, -np.inf)
         if ok.any():
             with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
-                quad, logdet = self._terms(b[ok], la[ok], g[ok], k[ok], om[ok])
+                quad, logdet = self._terms(b[ok], la[ok], g[ok], k[ok], om[ok], th[ok])
                 val = -0.5 * (quad + logdet + self.n_data * np.log(2.0 * np.pi))
             out[ok] = np.where(np.isnan(val), -np.inf, val)  # overflowing prior variances
         out = out.reshape(shape)
         return float(out) if out.ndim == 0 else out
 
     def misfit(self, beta: ArrayLike, lam: ArrayLike, gamma: ArrayLike, kappa: ArrayLike,
-               position_angle: ArrayLike = 0.0) -> FloatArray | float:
+               position_angle: ArrayLike = 0.0, angular_radius: ArrayLike | None = None) -> FloatArray | float:
         """The paper's minimised objective y^T C^{-1} y (data misfit plus GMRF penalty at the MAP)."""
-        shape, (b, la, g, k, om), ok = self._broadcast(beta, lam, gamma, kappa, position_angle)
+        shape, (b, la, g, k, om, th), ok = self._broadcast(beta, lam, gamma, kappa, position_angle,
+                                                           angular_radius)
         out = np.full(b.shape, np.inf)
         if ok.any():
-            out[ok] = self._terms(b[ok], la[ok], g[ok], k[ok], om[ok])[0]
+            out[ok] = self._terms(b[ok], la[ok], g[ok], k[ok], om[ok], th[ok])[0]
         out = out.reshape(shape)
         return float(out) if out.ndim == 0 else out
 
-    def sensitivity(self, beta: float, position_angle: float = 0.0) -> FloatArray:
-        """B(β) for the channels in use, shape (r, n); X and Y turned by Ω for sky-frame models."""
+    def sensitivity(self, beta: float, position_angle: float = 0.0, angular_radius: float | None = None
+                    ) -> FloatArray:
+        """B(β) for the channels in use, turned by Ω and scaled by θ★, with the nuisances' identity block."""
         B = sensitivity(self.L, beta, self.used_channels)
-        return self._turn(B.reshape(1, -1, B.shape[-1]), np.atleast_1d(float(position_angle)))[0]
+        theta = (self.angular_radius or 1.0) if angular_radius is None else float(angular_radius)
+        return self._frame(B.reshape(1, -1, B.shape[-1]), np.atleast_1d(float(position_angle)),
+                           np.atleast_1d(theta), columns=False)[0]
 
-    def posterior(self, beta: float, lam: float, gamma: float, kappa: float,
-                  position_angle: float = 0.0) -> Posterior:
-        """Conditional Gaussian posterior of the coefficients at fixed parameters."""
+    def _joint_posterior(self, beta: float, lam: float, gamma: float, kappa: float, position_angle: float,
+                         angular_radius: float | None) -> Posterior:
         b = _validate.latitude_of_sub_observer(beta)
         if b.ndim != 0:
             raise ValueError(f"expected a scalar beta; got shape {b.shape}")
         om = _validate.finite_scalar(position_angle, "position_angle")
-        self._broadcast(b, 1.0, 1.0, 1.0, om)  # refuses Ω != 0 for a spin-frame model
+        th = None if angular_radius is None else _validate.positive_scalar(angular_radius, "angular_radius")
+        self._broadcast(b, 1.0, 1.0, 1.0, om, th)  # refuses Ω or θ★ the model does not have
         with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
             var = np.repeat(self._degree_variance(np.asarray(_validate.positive_scalar(lam, "lam")),
                                                   np.asarray(_validate.positive_scalar(gamma, "gamma")),
@@ -440,31 +451,30 @@ class SurfaceModel:
         if not np.all(np.isfinite(var)):
             raise ValueError(f"expected finite prior variances (1/lam)(gamma/l)^kappa; got an overflow at lam={lam}, "
                              f"gamma={gamma}, kappa={kappa}: the conditional posterior overflowed")
-        V = self._Lg.T @ self.sensitivity(float(b), om)  # (q, n)
-        sd = np.sqrt(var)
-        # Whitened z = Σ^-½ a solves min |K^T z - v|² + |z|² with K = Σ^½ V^T.  The QR of
-        # [K; I] = Q R gives S_q = I + V Σ V^T = R^T R without forming S_q (with tiny noise
-        # and a weak prior it is huge, low-rank, and rounds to an indefinite matrix), and
-        # the mean K S_q^-1 v = Q1 R^-T v without squaring the condition number.
-        K = sd[:, None] * V.T
-        Q, R = np.linalg.qr(np.vstack([K, np.eye(K.shape[1])]))
-        sign = np.where(np.diag(R) < 0, -1.0, 1.0)
-        Q1 = Q[: K.shape[0]] * sign
-        Rt = np.ascontiguousarray((R * sign[:, None]).T)
-        with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
-            if np.linalg.norm(K) < 1.0:
-                # weak data: Q1's absolute error ε would swamp K ~ sd/σ; use S_q^-1 = R^-1 R^-T directly
-                mean = sd * (K @ np.linalg.solve(Rt.T, np.linalg.solve(Rt, self._v)))
-            else:
-                mean = sd * (Q1 @ np.linalg.solve(Rt, self._v))
-            U = sd[:, None] * Q1
-            cov = np.diag(var) - U @ U.T
-        if not (np.all(np.isfinite(mean)) and np.all(np.isfinite(cov))):
-            raise ValueError(
-                f"the conditional posterior overflowed at beta={float(b)}, lam={lam}, gamma={gamma}, "
-                f"kappa={kappa} (largest prior variance {float(np.max(var)):.3g}); expected prior variances "
-                "(1/lam)(gamma/l)^kappa and data scaled so that both stay below ~1e150")
-        return Posterior(mean, cov, sd, K, Q1, Rt, self._v)
+        var = np.concatenate([var, self.nuisances.sd ** 2])
+        V = self._Lg.T @ self.sensitivity(float(b), om, th)  # (q, n + k)
+        return gaussian_posterior(V, var, self._v, f"beta={float(b)}, lam={lam}, gamma={gamma}, kappa={kappa}")
+
+    def posterior(self, beta: float, lam: float, gamma: float, kappa: float, position_angle: float = 0.0,
+                  angular_radius: float | None = None) -> Posterior:
+        """Conditional Gaussian posterior of the map coefficients at fixed parameters (nuisances marginalised)."""
+        j = self._joint_posterior(beta, lam, gamma, kappa, position_angle, angular_radius)
+        n = self.n_coeffs
+        return replace(j, mean=j.mean[:n], cov=j.cov[:n, :n], _size=n)
+
+    def nuisance_posterior(self, beta: float, lam: float, gamma: float, kappa: float,
+                           position_angle: float = 0.0, angular_radius: float | None = None) -> NuisancePosterior:
+        """Conditional Gaussian of the linear nuisances at fixed parameters (the map marginalised).
+
+        ``.names`` as in :mod:`bayesmap.nuisances`; ``.mean``, ``.cov`` in the data's units
+        (mas, mas/yr for Gaia data).  Raises ``ValueError`` if the model has none.
+        """
+        if not self.nuisances.size:
+            raise ValueError("expected a model with linear nuisances (along_scan data, nuisances=True or "
+                             "nuisance_columns=...); this one has none")
+        j = self._joint_posterior(beta, lam, gamma, kappa, position_angle, angular_radius)
+        n = self.n_coeffs
+        return NuisancePosterior(self.nuisances.names, j.mean[n:], j.cov[n:, n:])
 
     # ---------------------------------------------------------------- checking
     def projections(self, position_angle: float = 0.0) -> list[FloatArray]:
@@ -479,7 +489,12 @@ class SurfaceModel:
             out.append(p)
         return out
 
-    def design(self, beta: float, position_angle: float = 0.0) -> FloatArray:
-        """Dense stacked design matrix A(β, Ω), shape (N_total, n) (for checks and plots)."""
-        return np.concatenate([projected_design(self.L, beta, c.times, p, self.period, self.t0)
-                               for c, p in zip(self.channels, self.projections(position_angle))])
+    def design(self, beta: float, position_angle: float = 0.0, angular_radius: float | None = None) -> FloatArray:
+        """Dense stacked design matrix A(β, Ω, θ★) of the map, (N_total, n); nuisance columns are separate."""
+        theta = (self.angular_radius or 1.0) if angular_radius is None else float(angular_radius)
+        blocks = []
+        for c, p in zip(self.channels, self.projections(position_angle)):
+            p = p.copy()
+            p[:, :2] *= theta
+            blocks.append(projected_design(self.L, beta, c.times, p, self.period, self.t0))
+        return np.concatenate(blocks)

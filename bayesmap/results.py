@@ -191,6 +191,9 @@ def _observed(model: SurfaceModel) -> tuple[dict[str, FloatArray], dict[str, Flo
         for suffix in ("time", "sigma"):
             dims[f"{key}_{suffix}"] = [d]
         dims[f"{key}_projection"] = [d, "observable"]
+    if model.nuisances.size:
+        const["nuisance_columns"] = np.asarray(model.nuisances.columns)
+        dims["nuisance_columns"] = ["nuisance_row", "nuisance"]
     return obs, const, dims
 
 
@@ -203,6 +206,7 @@ def run_record(result: SampleResult, thin: int) -> dict[str, Any]:
         "model": result.model.config(),
         "parameters": result.space.to_dict(),
         "channels": [_channel_key(result.model, i) for i in range(len(result.model.channels))],
+        "channel_frames": [c.frame for c in result.model.channels],
         "run": {"nsteps": result.nsteps, "burn": result.burn, "thin": thin, "nwalkers": result.nwalkers,
                 "seed": result.seed, "tau": dict(result.tau), "moves": result.moves,
                 "acceptance": [float(a) for a in result.acceptance]},
@@ -326,7 +330,7 @@ def _model_class(path: str) -> type[SurfaceModel]:
     return obj
 
 
-def _channels(idata: Any, keys: list[str]) -> list[Channel]:
+def _channels(idata: Any, keys: list[str], frames: list[str] | None = None) -> list[Channel]:
     for group in ("observed_data", "constant_data"):
         if not hasattr(idata, group):
             raise ValueError(f"expected an {group} group; the file has {list(idata.groups())}")
@@ -338,7 +342,8 @@ def _channels(idata: Any, keys: list[str]) -> list[Channel]:
         except KeyError as exc:
             raise ValueError(f"expected the values, time, sigma and projection of channel {key!r}; "
                              f"missing {exc}") from None
-        chans.append(Channel.create(key.rsplit("_", 1)[0] if key[-1].isdigit() else key, t, values, s, p))
+        chans.append(Channel.create(key.rsplit("_", 1)[0] if key[-1].isdigit() else key, t, values, s, p,
+                                    frame=frames[len(chans)] if frames else "spin"))
     if not chans:
         raise ValueError("expected at least one observed channel; got none")
     return chans
@@ -362,7 +367,8 @@ def from_inference_data(idata: Any) -> SampleResult:
         if int(rec["schema"]) != SCHEMA_VERSION:
             raise ValueError(f"expected run-file schema {SCHEMA_VERSION}; got {rec['schema']}")
         cls = _model_class(str(rec["model_class"]))
-        model = cls.from_config(rec["model"], _channels(idata, list(rec["channels"])))
+        cols = idata.constant_data["nuisance_columns"].values if "nuisance_columns" in idata.constant_data else None
+        model = cls.from_config(rec["model"], _channels(idata, list(rec["channels"]), rec.get("channel_frames")), cols)
         space = ParameterSpace.from_dict(model.parameters, rec["parameters"])
         nsteps, burn, thin, nwalkers = (int(run[k]) for k in ("nsteps", "burn", "thin", "nwalkers"))
         tau = {str(k): float(v) for k, v in dict(run["tau"]).items()}

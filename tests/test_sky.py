@@ -204,8 +204,9 @@ def test_along_scan_data_feeds_the_model_through_its_sky_channel() -> None:
     a = bm.spot(4, 0.3, 0.5, 0.0)
     w = bm.design_matrix(4, 0.5, t, kind="along_scan", position_angle=1.0, scan_angle=psi) @ a
     data = bm.AlongScanData(t, w + 1e-4 * rng.standard_normal(50), 1e-4, psi)
-    model = bm.SurfaceModel(4, along_scan=data)
+    model = bm.SurfaceModel(4, along_scan=data, nuisances=False)
     assert model.sky and [c.frame for c in model.channels] == ["sky"]
+    assert bm.SurfaceModel(4, along_scan=data).nuisances.names == ("ra_offset", "dec_offset", "pmra", "pmdec")
     ch = _along_scan_channel(t, psi, data.w, 1e-4)
     same = bm.SurfaceModel(4, channels=[ch])
     args = (np.array([0.5, -0.5]), 1e3, 1.0, 2.0, np.array([1.0, 1.0 + np.pi]))

@@ -334,7 +334,7 @@ def _channels(idata: Any, keys: list[str], frames: list[str] | None = None) -> l
     for group in ("observed_data", "constant_data"):
         if not hasattr(idata, group):
             raise ValueError(f"expected an {group} group; the file has {list(idata.groups())}")
-    chans = []
+    chans: list[Channel] = []
     for key in keys:
         try:
             values = idata.observed_data[key].values

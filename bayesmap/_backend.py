@@ -164,6 +164,7 @@ def config_mismatch(stored: Mapping[str, Any], now: Mapping[str, Any]) -> list[s
     a, b = flatten(stored), flatten(now)
     out = []
     for key in sorted(set(a) | set(b)):
-        if a.get(key, "<missing>") != b.get(key, "<missing>"):
-            out.append(f"{key}: stored {a.get(key, '<missing>')!r}; this run {b.get(key, '<missing>')!r}")
+        if key not in a or key not in b or a[key] != b[key]:
+            out.append(f"{key}: stored {a[key]!r}" if key in a else f"{key}: not stored")
+            out[-1] += f"; this run {b[key]!r}" if key in b else "; absent in this run"
     return out

@@ -32,7 +32,8 @@ import shlex
 import sys
 import time
 import warnings
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
@@ -45,7 +46,7 @@ from bayesmap.io import DataFileError, read_astrometry, read_photometry, write_a
 from bayesmap.linear import SurfaceModel
 from bayesmap.parameters import Cosine, LogUniform, Normal, Prior, Uniform
 from bayesmap.results import SampleResult
-from bayesmap.sampling import sample
+from bayesmap.sampling import ResumeWarning, sample
 from bayesmap.simulate import observe, spot
 
 __all__ = ["main"]
@@ -116,13 +117,21 @@ def _print_result(res: SampleResult, truth: dict[str, Any] | None, report: Path,
     print(f"report: {report}")
 
 
-def _emit(caught: list[warnings.WarningMessage]) -> None:
-    seen = set()
-    for w in caught:
-        msg = f"warning: {w.category.__name__}: {w.message}"
-        if msg not in seen:
-            seen.add(msg)
-            _note(msg)
+@contextmanager
+def _warnings_as_notes() -> Iterator[None]:
+    """Print each warning at once as one ``bayesmap: warning: ...`` line (each text once), not at the end."""
+    seen: set[str] = set()
+
+    def show(message: Any, category: type[Warning], *args: Any, **kwargs: Any) -> None:
+        text = str(message) if issubclass(category, ResumeWarning) else f"warning: {category.__name__}: {message}"
+        if text not in seen:
+            seen.add(text)
+            _note(text)
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("always")
+        warnings.showwarning = show
+        yield
 
 
 def _use_agg() -> None:
@@ -149,12 +158,10 @@ def _cmd_demo(args: argparse.Namespace, command: str) -> int:
     (out / "truth.json").write_text(json.dumps(truth, indent=1))
     model = SurfaceModel(L, 1.0, 0.0, ast, ph)
     print(f"fitting with emcee: {nwalkers} walkers x {nsteps} steps ...", flush=True)
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always")
+    with _warnings_as_notes():
         res = sample(model, nwalkers=nwalkers, nsteps=nsteps, seed=args.seed, progress=False)
         print("writing the report ...", flush=True)
         report = write_report(res, out, truth=_report_truth(truth, L), command=command)
-    _emit(caught)
     _print_result(res, truth, report, time.perf_counter() - t_start)
     return 0
 
@@ -206,14 +213,11 @@ def _cmd_fit(args: argparse.Namespace, command: str) -> int:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     chain = out / CHAIN_FILE
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always")
+    with _warnings_as_notes():
         extra = {} if args.mean_variance is None else {"mean_variance": args.mean_variance}
         model = SurfaceModel(args.L, args.period, args.t0, ast, ph, **extra)
         if chain.exists() and args.restart:
             _note(f"starting afresh (--restart); the previous chain is kept as {chain}.bak")
-        elif chain.exists():
-            _note(f"resuming the chain in {chain} (use --restart to start afresh)")
         progress = _progress_available()
         print(f"fitting {model} with emcee: {args.nwalkers} walkers x {args.nsteps} steps; chain in {chain}",
               flush=True)
@@ -222,7 +226,6 @@ def _cmd_fit(args: argparse.Namespace, command: str) -> int:
         print("writing the report ...", flush=True)
         report = write_report(res, out, truth=_report_truth(truth, args.L) if truth else None, command=command,
                               thin=args.thin)
-    _emit(caught)
     _print_result(res, truth, report, time.perf_counter() - t_start)
     return 0
 
@@ -276,7 +279,7 @@ def _prior_option(text: str) -> tuple[str, Prior]:
     kinds = ", ".join(_PRIOR_KINDS)
     if not sep or not sep2 or kind.strip().lower() not in _PRIOR_KINDS:
         raise argparse.ArgumentTypeError(f"expected NAME=KIND:A,B with KIND one of {kinds} "
-                                         f"(e.g. kappa=uniform:0,8 or period=normal:2.37,0.01); got {text!r}")
+                                         f"(e.g. kappa=uniform:0,8 or beta=normal:0.9,0.1); got {text!r}")
     cls, nargs = _PRIOR_KINDS[kind.strip().lower()]
     try:
         vals = [float(v) for v in args.split(",")]
@@ -380,7 +383,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         _note(f"interrupted;{where} any earlier posterior.nc and report are unchanged")
         return 130
     except FileNotFoundError as exc:
-        _note(f"error: no such file: {exc.filename or exc}")
+        _note(f"error: no such file: {exc.filename}" if exc.filename else f"error: {exc}")
     except DataFileError as exc:
         _note(f"error: {exc}")
     except (ValueError, OSError, ImportError) as exc:

@@ -256,7 +256,7 @@ def _check_values(tab: _Table, positive: Sequence[str], pairs: Sequence[tuple[st
         bad = np.flatnonzero(~np.isfinite(arr))
         if bad.size:
             raise DataFileError(tab.path, int(tab.lines[bad[0]]), name,
-                                f"expected a finite number; got {arr[bad[0]]!r}"
+                                f"expected a finite number; got {float(arr[bad[0]])}"
                                 + (f" ({bad.size} such rows)" if bad.size > 1 else ""))
     for name in positive:
         if name in tab.columns:

@@ -160,6 +160,9 @@ class SurfaceModel:
                 self.channels, y, astrometry=astrometry, along_scan=along_scan,
                 offsets=(along_scan is not None) if nuisances is None else bool(nuisances),
                 extra=nuisance_columns, scale=nuisance_scale)
+        if self.L == 0 and any(np.any(c.projection[:, :2] != 0) for c in self.channels):
+            warnings.warn("degree L=0: astrometry sees no degree-0 harmonic and carries no information; use L >= 1",
+                          AliasingWarning, stacklevel=2)
         for c in self.channels:
             if c.size < 2 * self.L + 1:
                 warnings.warn(
@@ -217,8 +220,7 @@ class SurfaceModel:
     def n_coeffs(self) -> int:
         return (self.L + 1) ** 2
 
-    #: The sampled parameters this model uses, in order (see :mod:`bayesmap.parameters`).
-    #: :meth:`log_evidence` and :meth:`posterior` take their model arguments by name.
+    #: The sampled parameters this model uses, in order (:mod:`bayesmap.parameters`); arguments by name.
     parameters: tuple[Parameter, ...] = tuple(PARAMETERS[n] for n in ("beta", "log10_lam", "gamma", "kappa"))
 
     def config(self) -> dict[str, Any]:
@@ -252,10 +254,8 @@ class SurfaceModel:
     def _prior_factor(self, beta: FloatArray, var: FloatArray) -> FloatArray:
         """R with M = B Σ B^T = R R^T, shape (K, r, r), its exact zero directions kept exactly zero.
 
-        Per frequency f the complex block is Z_f = F_f F_f^H with F_f = c_f diag(sqrt(w_f σ²_l))
-        (channels × degrees); factoring the small factor F_f, never Z_f itself, keeps structural
-        zeros (pole-on circularity, the m = 0 X row, top-degree proportional rows) at zero
-        instead of at ε‖M‖, which is what keeps rank-deficient β exact for tiny λ.
+        Per frequency f, Z_f = F_f F_f^H with F_f = c_f diag(sqrt(w_f σ²_l)); factoring F_f, never
+        Z_f, keeps structural zeros at zero instead of at ε‖M‖ (exact rank-deficient β at tiny λ).
         """
         c = rotated_kernels(self.L, beta, self.used_channels)  # (K, nh, npos)
         c = np.concatenate([c, np.zeros(c.shape[:-1] + (1,))], axis=-1)[..., self._pad]  # (K, nh, f, l)

@@ -190,7 +190,20 @@ class ParameterSpace:
             raise ValueError(f"expected {what} among the model's parameters {known}; got {name!r}")
 
         fx: dict[str, float] = {p.name: p.fixed for p in params if p.fixed is not None}
-        user_priors = {lookup(k, "priors").name: _as_prior(k, v) for k, v in (priors or {}).items()}
+        user_priors: dict[str, Prior] = {}
+        for key, value in (priors or {}).items():
+            p = lookup(key, "priors")
+            if key != p.name:
+                raise ValueError(f"expected a prior on {p.name!r}, the sampled parameter ({p.argument} is derived "
+                                 f"from it); got one on {key!r}: e.g. LogUniform(a, b) on lam is "
+                                 "Uniform(log10 a, log10 b) on log10_lam")
+            user_priors[p.name] = _as_prior(key, value)
+        seen: dict[str, str] = {}
+        for key in fixed or {}:
+            p = lookup(key, "fixed parameters")
+            if p.name in seen:
+                raise ValueError(f"expected {p.name!r} fixed once; got both {seen[p.name]!r} and {key!r}")
+            seen[p.name] = key
         for name in user_priors:
             fx.pop(name, None)
         for key, value in (fixed or {}).items():
@@ -227,7 +240,12 @@ class ParameterSpace:
                 raise ValueError(f"expected bounds of {p.name} as (lower, upper); got {bd!r}") from None
             if len(pair) != 2:
                 raise ValueError(f"expected bounds of {p.name} as (lower, upper); got {bd!r}")
-            lo, hi = (_validate.finite_scalar(v, f"bound of {p.name}") for v in pair)
+            lo, hi = (_validate.finite_scalar(v, f"bound of {key}") for v in pair)
+            if key != p.name:  # bounds of the model argument (lam): map them to the sampled parameter
+                with np.errstate(invalid="ignore", divide="ignore"):
+                    lo, hi = (float(p.from_argument(np.asarray(v))) for v in (lo, hi))
+                if not (np.isfinite(lo) and np.isfinite(hi)):
+                    raise ValueError(f"expected bounds of {key} inside its domain (e.g. lam > 0); got {bd!r}")
             if not lo < hi:
                 raise ValueError(f"expected bounds of {p.name} as (lower, upper) with lower < upper; got {bd!r}")
             if lo < p.domain[0] or hi > p.domain[1] or (p.open_bounds[0] and lo <= p.domain[0]):

@@ -57,11 +57,15 @@ from bayesmap.results import SampleResult
 
 log = logging.getLogger(__name__)
 
-__all__ = ["BackendMismatchError", "ShortChainWarning", "min_walkers", "sample"]
+__all__ = ["BackendMismatchError", "ResumeWarning", "ShortChainWarning", "min_walkers", "sample"]
 
 
 class ShortChainWarning(UserWarning):
     """The chain is shorter than 50 integrated autocorrelation times."""
+
+
+class ResumeWarning(UserWarning):
+    """A chain file already holds steps of this run: :func:`sample` continues it."""
 
 
 class BackendMismatchError(ValueError):
@@ -177,18 +181,18 @@ def _open_backend(path: PathLike, config: dict[str, Any], nwalkers: int, n_free:
         log.info("restart: kept the previous chain as %s.bak", p)
     if os.path.exists(p) and not existing_group(p):
         raise BackendMismatchError(f"{p}: expected an HDF5 chain file written by bayesmap; it is not an emcee "
-                                   "HDF5 file (pass restart=True / --restart to replace it, keeping a .bak copy)")
+                                   "HDF5 file (restart=True, or --restart, replaces it and keeps a .bak copy)")
     be = RunBackend(p)
     if be.initialized and be.iteration > 0:
         if not be.is_bayesmap():
             raise BackendMismatchError(f"{p}: expected a chain file written by bayesmap; it holds an emcee chain "
                                        "without bayesmap's configuration (written by plain emcee or an older "
-                                       "bayesmap); pass restart=True / --restart to start afresh")
+                                       "bayesmap); restart=True, or --restart, starts afresh")
         stored = be.read_config() or {}
         diff = config_mismatch(stored, config)
         if diff:
             raise BackendMismatchError(f"{p}: cannot resume: the stored run differs in " + "; ".join(diff)
-                                       + " (pass restart=True / --restart to start afresh, keeping a .bak copy)")
+                                       + " (restart=True, or --restart, starts afresh and keeps a .bak copy)")
         if be.shape != (nwalkers, n_free):
             raise BackendMismatchError(f"{p}: expected {nwalkers} walkers x {n_free} parameters; it holds "
                                        f"{be.shape}")
@@ -211,6 +215,9 @@ def _deferred_interrupt() -> Iterator[list[bool]]:
         yield flag
         return
     previous = signal.getsignal(signal.SIGINT)
+    if previous is signal.SIG_IGN:  # e.g. a background job: the caller asked for SIGINT to be ignored
+        yield flag
+        return
 
     def handler(signum: int, frame: Any) -> None:
         if flag[0]:
@@ -307,6 +314,10 @@ def sample(model: SurfaceModel, nwalkers: int = 32, nsteps: int = 2000, seed: in
         be = _open_backend(backend, run_config(model, space, seed, nwalkers, moves_text), nwalkers,
                            space.n_free, restart)
         done = be.iteration
+        if done:
+            warnings.warn(f"resuming the chain in {os.fspath(backend)} at step {done} of {nsteps} "
+                          "(restart=True, or --restart, starts afresh and keeps it as a .bak)", ResumeWarning,
+                          stacklevel=2)
     sampler = emcee.EnsembleSampler(nwalkers, space.n_free, target, vectorize=True, backend=be, moves=moves)
     with small_matrix_blas():
         if done == 0:
@@ -314,7 +325,6 @@ def sample(model: SurfaceModel, nwalkers: int = 32, nsteps: int = 2000, seed: in
             p0 = _initial_state(target, nwalkers, np.random.default_rng(_random.stream(seed, "start")))
             _run(sampler, p0, nsteps, progress)
         elif done < nsteps:
-            log.info("resuming %s at step %d of %d", backend, done, nsteps)
             _run(sampler, sampler.get_last_sample(), nsteps - done, progress)
     chain = sampler.get_chain()[:nsteps]
     log_prob = sampler.get_log_prob()[:nsteps]

@@ -95,6 +95,11 @@ def test_space_errors() -> None:
         bm.ParameterSpace.create(params, fixed={"gamma": -1.0})
     with pytest.raises(ValueError, match="inside its domain"):
         bm.ParameterSpace.create(params, bounds={"beta": (-2.0, 1.0)})
+    with pytest.raises(ValueError, match="a prior on 'log10_lam'"):
+        bm.ParameterSpace.create(params, priors={"lam": bm.Uniform(100.0, 1000.0)})  # not silently in log10
+    with pytest.raises(ValueError, match="fixed once"):
+        bm.ParameterSpace.create(params, fixed={"lam": 1e3, "log10_lam": 5.0})
+    assert bm.ParameterSpace.create(params, bounds={"lam": (100.0, 1e6)}).priors["log10_lam"] == bm.Uniform(2, 6)
     with pytest.raises(ValueError, match="3 free values"):
         bm.ParameterSpace.create(params).unpack(np.zeros((2, 2)))
 

@@ -176,8 +176,10 @@ def test_real_kills_at_random_moments_lose_nothing(sim: Path, tmp_path: Path) ->
 
 # ------------------------------------------------------------------ Ctrl-C
 def _one_line(err: str) -> None:
+    """The interrupt is one line; besides it only bayesmap's own notes and tqdm's bar, and no traceback."""
     lines = [ln for ln in err.splitlines() if ln.strip() and "it/s]" not in ln]  # not tqdm's progress bar
-    assert len(lines) == 1 and "interrupted" in lines[0] and "Traceback" not in err, err
+    assert "Traceback" not in err and all(ln.startswith("bayesmap: ") for ln in lines), err
+    assert len([ln for ln in lines if "interrupted" in ln]) == 1, err
 
 
 def test_ctrl_c_while_sampling_prints_one_line_and_keeps_the_old_files(
@@ -193,9 +195,7 @@ def test_ctrl_c_while_sampling_prints_one_line_and_keeps_the_old_files(
     monkeypatch.setattr(cli, "sample", interrupted)
     capsys.readouterr()
     assert cli.main(_fit_args(sim, tmp_path, nsteps=80)) == 130
-    err = capsys.readouterr().err
-    assert "resuming the chain" in err  # the note before sampling, then the one line of the interrupt
-    _one_line(err.split("\n", 1)[1])
+    _one_line(capsys.readouterr().err)
     assert {n: (tmp_path / n).read_bytes() for n in before} == before
 
 
@@ -211,7 +211,7 @@ def test_ctrl_c_while_writing_the_report_keeps_the_old_files(
 
     monkeypatch.setattr(bm.report, "plot_corner", interrupted)
     assert cli.main(_fit_args(sim, tmp_path, nsteps=70)) == 130
-    _one_line(capsys.readouterr().err.split("\n", 1)[1])
+    _one_line(capsys.readouterr().err)
     assert {n: (tmp_path / n).read_bytes() for n in before} == before
     assert not list(tmp_path.glob(".*part"))  # no temporary file left behind
 

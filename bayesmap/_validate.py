@@ -104,6 +104,8 @@ def finite_scalar(x: Any, name: str, *, positive: bool = False) -> float:
     what = "a finite number > 0" if positive else "a finite number"
     if _is_complex(x):
         raise ValueError(_complex_message(name, what, x))
+    if isinstance(x, (str, bytes)):
+        raise ValueError(f"expected {name} to be {what}; got {x!r} (text, not a number)")  # noqa: TRY004 (ValueError, as for any non-number)
     try:
         v = float(x)
     except (TypeError, ValueError):

@@ -103,7 +103,13 @@ def _report_truth(truth: dict[str, Any], L: int) -> dict[str, Any]:
 
 
 # ------------------------------------------------------------------------------ output
-def _print_result(res: SampleResult, truth: dict[str, Any] | None, report: Path, elapsed: float) -> None:
+def _report_note(res: SampleResult, thin: int | None) -> None:
+    th = res.default_thin() if thin is None else thin
+    n = res.draws(thin=th)["beta"].size
+    print(f"writing the report ({n} stored draws, each with an exact map draw; thin {th}) ...", flush=True)
+
+
+def _print_result(res: SampleResult, truth: dict[str, Any] | None, report: Path, timing: str) -> None:
     p = res.draws(thin=None, flat=True)
     inc = np.percentile(p["inc_deg"], [5, 50, 95])
     beta = np.degrees(np.percentile(p["beta"], [5, 50, 95]))
@@ -113,7 +119,7 @@ def _print_result(res: SampleResult, truth: dict[str, Any] | None, report: Path,
     print(f"sub-observer latitude beta = {beta[1]:.1f}° (90% interval {beta[0]:.1f}°–{beta[2]:.1f}°){t_beta}")
     taus = ", ".join(f"{k} {v:.0f}" for k, v in res.tau.items())
     print(f"{res.nwalkers} walkers x {res.nsteps} steps (burn-in {res.burn}), autocorrelation times: {taus}; "
-          f"{elapsed:.1f} s")
+          f"{timing}")
     print(f"report: {report}")
 
 
@@ -147,7 +153,7 @@ def _cmd_demo(args: argparse.Namespace, command: str) -> int:
     t_start = time.perf_counter()
     L, radius, lat, beta_deg, n, snr = 10, 0.08, 35.0, 52.0, 100, 50.0
     nwalkers, nsteps = (32, 400) if args.fast else (32, 2000)
-    print(f"{PROG} demo: the paper's main example: a {radius:.0%} R* spot (contrast 0.7) at latitude {lat:g}°, "
+    print(f"{PROG} demo: the paper's main example: a spot of radius {radius:.0%} R* (contrast 0.7) at latitude {lat:g}°, "
           f"beta = {beta_deg:g}° (inclination {90 - beta_deg:g}°), L = {L}, N = {n} epochs over 3 rotations, "
           f"joint astrometry + photometry at SNR = {snr:g} per channel")
     ast, ph, truth = _simulate(L, radius, lat, 0.0, 0.7, beta_deg, n, 3.0, 1.0, snr, args.seed)
@@ -160,9 +166,11 @@ def _cmd_demo(args: argparse.Namespace, command: str) -> int:
     print(f"fitting with emcee: {nwalkers} walkers x {nsteps} steps ...", flush=True)
     with _warnings_as_notes():
         res = sample(model, nwalkers=nwalkers, nsteps=nsteps, seed=args.seed, progress=False)
-        print("writing the report ...", flush=True)
+        t_fit = time.perf_counter()
+        _report_note(res, None)
         report = write_report(res, out, truth=_report_truth(truth, L), command=command)
-    _print_result(res, truth, report, time.perf_counter() - t_start)
+    t_end = time.perf_counter()
+    _print_result(res, truth, report, f"fit {t_fit - t_start:.1f} s, report {t_end - t_fit:.1f} s")
     return 0
 
 
@@ -223,10 +231,12 @@ def _cmd_fit(args: argparse.Namespace, command: str) -> int:
               flush=True)
         res = sample(model, nwalkers=args.nwalkers, nsteps=args.nsteps, seed=args.seed, progress=progress,
                      priors=priors, fixed=fixed, backend=chain, restart=args.restart, burn=args.burn)
-        print("writing the report ...", flush=True)
+        t_fit = time.perf_counter()
+        _report_note(res, args.thin)
         report = write_report(res, out, truth=_report_truth(truth, args.L) if truth else None, command=command,
                               thin=args.thin)
-    _print_result(res, truth, report, time.perf_counter() - t_start)
+    t_end = time.perf_counter()
+    _print_result(res, truth, report, f"reading and sampling {t_fit - t_start:.1f} s, report {t_end - t_fit:.1f} s")
     return 0
 
 

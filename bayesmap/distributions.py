@@ -31,7 +31,10 @@ class Prior:
     kind: ClassVar[str] = ""
 
     def __post_init__(self) -> None:
-        lo, hi = float(self.lo), float(self.hi)
+        try:
+            lo, hi = float(self.lo), float(self.hi)
+        except (TypeError, ValueError):
+            raise ValueError(f"expected real {type(self).__name__} bounds; got ({self.lo!r}, {self.hi!r})") from None
         if math.isnan(lo) or math.isnan(hi) or not lo < hi:
             raise ValueError(f"expected {type(self).__name__} bounds lo < hi; got ({self.lo}, {self.hi})")
         object.__setattr__(self, "lo", lo)

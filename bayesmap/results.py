@@ -415,6 +415,9 @@ def save(result_or_idata: SampleResult | Any, path: PathLike) -> Any:
     folder = os.path.dirname(os.path.abspath(target))
     fd, tmp = tempfile.mkstemp(prefix=".posterior-", suffix=".nc.part", dir=folder)
     os.close(fd)
+    umask = os.umask(0)
+    os.umask(umask)
+    os.chmod(tmp, 0o666 & ~umask)  # like any other output file, not mkstemp's 0600
     try:
         idata.to_netcdf(tmp)
         os.replace(tmp, target)

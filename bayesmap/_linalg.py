@@ -11,7 +11,7 @@ from numpy.typing import NDArray
 from bayesmap import _random, _validate
 from bayesmap._types import FloatArray
 
-__all__ = ["Posterior", "gaussian_posterior", "pivoted_row_factor"]
+__all__ = ["Posterior", "gaussian_posterior", "nuisance_gaussian", "pivoted_row_factor"]
 
 
 def pivoted_row_factor(F: NDArray[Any]) -> NDArray[Any]:
@@ -101,3 +101,33 @@ def gaussian_posterior(V: FloatArray, var: FloatArray, v: FloatArray, where: str
             f"{float(np.max(var)):.3g}); expected prior variances "
             "(1/lam)(gamma/l)^kappa and data scaled so that both stay below ~1e150")
     return Posterior(mean, cov, sd, K, Q1, Rt, v)
+
+
+def _inverse_root(X: FloatArray) -> FloatArray:
+    """Upper-triangular R with I + X Xᵀ = RᵀR for X (q, m): the R of the QR of [Xᵀ; I_q]."""
+    q = X.shape[0]
+    R = np.asarray(np.linalg.qr(np.vstack([X.T, np.eye(q)]), mode="r"))
+    return R * np.where(np.diag(R) < 0, -1.0, 1.0)[:, None]
+
+
+def nuisance_gaussian(V: FloatArray, map_var: FloatArray, nuisances: Any, v: FloatArray) -> Any:
+    """Marginal Gaussian of the nuisances, the map integrated out, without cancellation.
+
+    Whitened data v = V_a Σ_a^½ z_a + V_b s z_b + e (z ~ N(0, I)).  With the map in the
+    noise, C_a = I + V_a Σ_a V_aᵀ = R_aᵀR_a (QR, never formed), W = R_a^-T V_b s, and the
+    posterior of z_b has precision I + WᵀW = R_bᵀR_b: Cov_b = s R_b^-1 R_b^-T s and mean
+    s R_b^-1 R_b^-T Wᵀ R_a^-T v.  Both are sums of positive terms: with broad priors the
+    nuisance covariance is the WLS one to rounding (the subtraction Σ − UUᵀ loses it all).
+    """
+    from bayesmap.nuisances import NuisancePosterior
+
+    n = map_var.size
+    s = nuisances.sd
+    Va = V[:, :n] * np.sqrt(map_var)[None, :]
+    Ra = _inverse_root(Va)  # (q, q)
+    W = np.linalg.solve(Ra.T, V[:, n:] * s[None, :])
+    Rb = _inverse_root(W.T)  # (k, k): I + WᵀW = RbᵀRb
+    Rinv = np.linalg.solve(Rb, np.eye(Rb.shape[0]))
+    mean = s * (Rinv @ (Rinv.T @ (W.T @ np.linalg.solve(Ra.T, v))))
+    cov = (s[:, None] * (Rinv @ Rinv.T)) * s[None, :]
+    return NuisancePosterior(tuple(nuisances.names), mean, cov)

@@ -49,7 +49,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from bayesmap import _validate
-from bayesmap._linalg import Posterior, gaussian_posterior, pivoted_row_factor
+from bayesmap._linalg import Posterior, gaussian_posterior, nuisance_gaussian, pivoted_row_factor
 from bayesmap._types import FloatArray
 from bayesmap.data import AliasingWarning, AlongScanData, AstrometricData, Channel, PhotometricData
 from bayesmap.distributions import Cosine
@@ -282,12 +282,8 @@ class SurfaceModel:
     def _frame(self, Z: FloatArray, omega: FloatArray, theta: FloatArray, *, columns: bool) -> FloatArray:
         r"""The astrometric row blocks of Z (K, r_map, c) turned by Ω and scaled by θ★, plus the nuisance block.
 
-        Sky-frame moments are :math:`X'' = X\cos\Omega - Y\sin\Omega`,
-        :math:`Y'' = X\sin\Omega + Y\cos\Omega`, and in angular units θ★ multiplies both.
-        Ω and θ★ touch only these rows, so the data Gram and projections stay
-        parameter-independent and the evidence N-independent.  The nuisances append a
-        fixed block: diag(s) for a prior factor, the identity for sensitivities
-        (``columns=False`` keeps the columns, for :meth:`posterior`).
+        X'' = X cos Ω − Y sin Ω, Y'' = X sin Ω + Y cos Ω, times θ★: only these rows change, so the
+        Gram stays fixed.  The nuisance block is diag(s) (``columns=True``) or the identity.
         """
         nf = 2 * self.L + 1
         out = Z.copy()
@@ -435,14 +431,17 @@ class SurfaceModel:
         return self._frame(B.reshape(1, -1, B.shape[-1]), np.atleast_1d(float(position_angle)),
                            np.atleast_1d(theta), columns=False)[0]
 
-    def _joint_posterior(self, beta: float, lam: float, gamma: float, kappa: float, position_angle: float,
-                         angular_radius: float | None) -> Posterior:
+    def _joint_check(self, beta: float, position_angle: float, angular_radius: float | None
+                     ) -> tuple[float, float, float | None]:
         b = _validate.latitude_of_sub_observer(beta)
         if b.ndim != 0:
             raise ValueError(f"expected a scalar beta; got shape {b.shape}")
         om = _validate.finite_scalar(position_angle, "position_angle")
         th = None if angular_radius is None else _validate.positive_scalar(angular_radius, "angular_radius")
         self._broadcast(b, 1.0, 1.0, 1.0, om, th)  # refuses Ω or θ★ the model does not have
+        return float(b), om, th
+
+    def _map_variance(self, lam: float, gamma: float, kappa: float) -> FloatArray:
         with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
             var = np.repeat(self._degree_variance(np.asarray(_validate.positive_scalar(lam, "lam")),
                                                   np.asarray(_validate.positive_scalar(gamma, "gamma")),
@@ -451,7 +450,12 @@ class SurfaceModel:
         if not np.all(np.isfinite(var)):
             raise ValueError(f"expected finite prior variances (1/lam)(gamma/l)^kappa; got an overflow at lam={lam}, "
                              f"gamma={gamma}, kappa={kappa}: the conditional posterior overflowed")
-        var = np.concatenate([var, self.nuisances.sd ** 2])
+        return var
+
+    def _joint_posterior(self, beta: float, lam: float, gamma: float, kappa: float, position_angle: float,
+                         angular_radius: float | None) -> Posterior:
+        b, om, th = self._joint_check(beta, position_angle, angular_radius)
+        var = np.concatenate([self._map_variance(lam, gamma, kappa), self.nuisances.sd ** 2])
         V = self._Lg.T @ self.sensitivity(float(b), om, th)  # (q, n + k)
         return gaussian_posterior(V, var, self._v, f"beta={float(b)}, lam={lam}, gamma={gamma}, kappa={kappa}")
 
@@ -469,25 +473,19 @@ class SurfaceModel:
         ``.names`` as in :mod:`bayesmap.nuisances`; ``.mean``, ``.cov`` in the data's units
         (mas, mas/yr for Gaia data).  Raises ``ValueError`` if the model has none.
         """
+        self._joint_check(beta, position_angle, angular_radius)
         if not self.nuisances.size:
             raise ValueError("expected a model with linear nuisances (along_scan data, nuisances=True or "
                              "nuisance_columns=...); this one has none")
-        j = self._joint_posterior(beta, lam, gamma, kappa, position_angle, angular_radius)
-        n = self.n_coeffs
-        return NuisancePosterior(self.nuisances.names, j.mean[n:], j.cov[n:, n:])
+        return nuisance_gaussian(self._Lg.T @ self.sensitivity(beta, position_angle, angular_radius),
+                                 self._map_variance(lam, gamma, kappa), self.nuisances, self._v)
 
     # ---------------------------------------------------------------- checking
     def projections(self, position_angle: float = 0.0) -> list[FloatArray]:
         """Each channel's weights of the model's (X, Y, F), (N, 3): sky-frame weights turned back by Ω."""
-        out = []
-        for c in self.channels:
-            p = np.array(c.projection)
-            if self.sky:
-                co, si = np.cos(position_angle), np.sin(position_angle)
-                p[:, 0], p[:, 1] = c.projection[:, 0] * co + c.projection[:, 1] * si, \
-                    -c.projection[:, 0] * si + c.projection[:, 1] * co
-            out.append(p)
-        return out
+        co, si = (np.cos(position_angle), np.sin(position_angle)) if self.sky else (1.0, 0.0)
+        turn = np.array([[co, -si, 0.0], [si, co, 0.0], [0.0, 0.0, 1.0]])
+        return [np.asarray(c.projection) @ turn for c in self.channels]
 
     def design(self, beta: float, position_angle: float = 0.0, angular_radius: float | None = None) -> FloatArray:
         """Dense stacked design matrix A(β, Ω, θ★) of the map, (N_total, n); nuisance columns are separate."""

@@ -33,7 +33,7 @@ from bayesmap.report import render_report, write_report
 from bayesmap.results import RunFileError, SampleResult, load, save, to_inference_data
 from bayesmap.rotation import wigner_d, wigner_d_derivative
 from bayesmap.sampling import BackendMismatchError, ShortChainWarning, sample
-from bayesmap.simulate import gmrf, observe, spot, spots
+from bayesmap.simulate import gaia_scan_law, gmrf, observe, observe_along_scan, spot, spots
 from bayesmap.summaries import MapPosterior, RunSummary, corner_plot, map_posterior, summarize, summary
 
 __all__ = [
@@ -72,6 +72,7 @@ __all__ = [
     "evidence_curve",
     "expand",
     "forward",
+    "gaia_scan_law",
     "gmrf",
     "grid_map",
     "harmonics",
@@ -84,6 +85,7 @@ __all__ = [
     "n_coeffs",
     "nullity",
     "observe",
+    "observe_along_scan",
     "parameters",
     "plots",
     "prior_variance",

@@ -31,12 +31,12 @@ from numpy.typing import ArrayLike
 
 from bayesmap import _random, _validate
 from bayesmap._types import FloatArray
-from bayesmap.data import AstrometricData, PhotometricData
+from bayesmap.data import AlongScanData, AstrometricData, PhotometricData
 from bayesmap.forward import design_matrix
 from bayesmap.harmonics import basis, degree_of, legendre
 from bayesmap.prior import DEFAULT_MEAN_VARIANCE, prior_variance
 
-__all__ = ["cap_profile", "gmrf", "observe", "spot", "spots"]
+__all__ = ["cap_profile", "gaia_scan_law", "gmrf", "observe", "observe_along_scan", "spot", "spots"]
 
 
 def cap_profile(L: int, radius: float) -> FloatArray:
@@ -159,3 +159,61 @@ def observe(coeffs: ArrayLike, beta: float, times: ArrayLike, *, period: float =
     ast = AstrometricData(t, xy[:n] + sx * e[0], xy[n:] + sy * e[1], sx, sigma_y=sy)
     ph = PhotometricData(t, flux + sf * e[2], sf)
     return ast, ph, {"sigma_x": sx, "sigma_y": sy, "sigma_flux": sf}
+
+
+def gaia_scan_law(span_days: float = 1826.0, *, n_pairs: int = 35, ecliptic_latitude: float = 0.5,
+                  ecliptic_longitude: float = 1.0, rng: np.random.Generator | int = 0
+                  ) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """A small, Gaia-like scan pattern: (times in days, scan angles ψ, along-scan parallax factors).
+
+    **A toy, not Gaia's scanning law.**  It keeps the features that matter for a fit:
+    transits come in pairs 106.5 minutes apart (the two fields of view), pair epochs are
+    random over ``span_days`` about J2017.5 (t = 0), and the scan angle turns slowly
+    (a 63-day precession term plus scatter) and changes by a few degrees within a pair.
+    The parallax factor is the parallactic displacement of a star at the given ecliptic
+    coordinates (radians) projected on the scan direction, with the ecliptic taken as the
+    equator (obliquity ignored) and a circular Earth orbit.  Times in days from J2017.5.
+    """
+    gen = _random.generator(rng)
+    span = _validate.positive_scalar(span_days, "span_days")
+    n = _validate.degree(n_pairs, "n_pairs")
+    if n < 1:
+        raise ValueError(f"expected n_pairs >= 1; got {n}")
+    t0 = np.sort(gen.uniform(-span / 2, span / 2, n))
+    times = np.stack([t0, t0 + 106.5 / 1440.0], axis=1).ravel()
+    psi0 = 2 * np.pi * times / 63.0 + 0.3 * np.repeat(gen.standard_normal(n), 2)
+    psi = np.angle(np.exp(1j * (psi0 + np.repeat(gen.uniform(-0.05, 0.05, n), 2))))  # in (-π, π]
+    lam_sun = 2 * np.pi * (times / 365.25) + 1.75  # the Sun's longitude, roughly right near 2017.5
+    d_east = np.sin(lam_sun - ecliptic_longitude)  # parallactic displacement per unit parallax
+    d_north = np.sin(ecliptic_latitude) * np.cos(lam_sun - ecliptic_longitude)
+    fpar = d_east * np.sin(psi) + d_north * np.cos(psi)
+    return times, psi, fpar
+
+
+def observe_along_scan(coeffs: ArrayLike, beta: float, times: ArrayLike, scan_angle: ArrayLike, *,
+                       position_angle: float = 0.0, angular_radius: float = 1.0, sigma: float,
+                       parallax_factor: ArrayLike | None = None, period: float = 1.0, t0: float = 0.0,
+                       astrometric: dict[str, float] | None = None, rng: np.random.Generator | int = 0
+                       ) -> AlongScanData:
+    """Simulated along-scan abscissae: the linear spot signal, the star's motion and noise.
+
+    ``w = θ★ [X sin(Ω − ψ) + Y cos(Ω − ψ)] + nuisances + N(0, σ²)`` in the unit of
+    ``angular_radius`` (mas), with ``astrometric`` giving any of ``ra_offset``,
+    ``dec_offset``, ``parallax`` (needs ``parallax_factor``), ``pmra``, ``pmdec``
+    (``shared/CONVENTIONS.md``).  The sibling of :func:`observe` for Gaia-like data.
+    """
+    gen = _random.generator(rng)
+    c = _validate.real_array(coeffs, "coeffs", ndim=1)
+    t = _validate.times(times)
+    theta = _validate.positive_scalar(angular_radius, "angular_radius")
+    s = _validate.positive_scalar(sigma, "sigma")
+    w = theta * design_matrix(degree_of(c.size), beta, t, period, t0, "along_scan", position_angle=position_angle,
+                              scan_angle=scan_angle) @ c
+    clean = AlongScanData(t, np.zeros(t.size), s, scan_angle, parallax_factor=parallax_factor)
+    names, N = clean.nuisance_design()
+    extra = set(astrometric or {}) - set(names)
+    if extra:
+        raise ValueError(f"expected astrometric parameters among {names}; got {sorted(extra)}")
+    b = np.array([float((astrometric or {}).get(k, 0.0)) for k in names])
+    return AlongScanData(t, w + N @ b + s * gen.standard_normal(t.size), s, scan_angle,
+                         parallax_factor=parallax_factor)

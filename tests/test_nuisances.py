@@ -146,3 +146,50 @@ def test_nuisance_and_angular_radius_errors() -> None:
         bm.SurfaceModel(L, along_scan=data, angular_radius=-1.0)
     extra = bm.SurfaceModel(L, along_scan=data, nuisance_columns={"jump": (data.times > 0).astype(float)})
     assert extra.nuisances.names[-1] == "jump"
+
+
+def test_joint_gaia_like_fits_cover_beta_omega_parallax_and_proper_motion() -> None:
+    """20 isotropic spin axes, GMRF maps, parallax and proper motion on a Gaia-like scan pattern.
+
+    The exact posterior at fixed hyperparameters: (β, Ω) on a grid, and the nuisances as the
+    mixture over that grid of their conditional Gaussians.  Each 90% interval must cover
+    its truth at about the nominal rate (binomial(20, 0.9): P(hits <= 14) = 1.1%).
+    """
+    from scipy.special import ndtr
+
+    rng = np.random.default_rng(12)
+    lam, L_, trials = 30.0, 4, 20
+    hits = {"beta": 0, "position_angle": 0, "parallax": 0, "pmra": 0, "pmdec": 0}
+    betas = np.linspace(-np.pi / 2, np.pi / 2, 61)
+    omegas = np.arange(48) * (2 * np.pi / 48)
+    B, O = np.meshgrid(betas, omegas, indexing="ij")
+    for _ in range(trials):
+        beta, omega = float(np.arcsin(rng.uniform(-1, 1))), float(rng.uniform(0, 2 * np.pi))
+        truth = {"ra_offset": rng.normal(0, 0.5), "dec_offset": rng.normal(0, 0.5), "parallax": rng.uniform(5, 60),
+                 "pmra": rng.normal(0, 100), "pmdec": rng.normal(0, 100)}
+        t, psi, fpar = bm.gaia_scan_law(n_pairs=40, rng=rng)
+        a = bm.gmrf(L_, lam, 1.0, 2.0, rng, mean_variance=1.0)
+        data = bm.observe_along_scan(a, beta, t, psi, position_angle=omega, angular_radius=THETA, sigma=3e-3,
+                                     parallax_factor=fpar, period=3.1, astrometric=truth, rng=rng)
+        f = bm.design_matrix(L_, beta, t, period=3.1, kind="photometry") @ a
+        ph = bm.PhotometricData(t, f + 3e-3 * rng.standard_normal(t.size), 3e-3)
+        model = bm.SurfaceModel(L_, period=3.1, along_scan=data, photometry=ph, angular_radius=THETA,
+                                mean_variance=1.0)
+        logp = np.asarray(model.log_evidence(B, lam, 1.0, 2.0, O)) + np.log(np.cos(B) + 1e-300)
+        p = np.exp(logp - logp.max())
+        p /= p.sum()
+        lo, hi = np.interp([0.05, 0.95], np.cumsum(p.sum(axis=1)), betas)
+        hits["beta"] += lo - 0.03 <= beta <= hi + 0.03
+        po = p.sum(axis=0)
+        keep = np.argsort(-po)[: np.searchsorted(np.cumsum(np.sort(po)[::-1]), 0.9) + 1]
+        hits["position_angle"] += int(np.argmin(np.abs(np.angle(np.exp(1j * (omegas - omega)))))) in keep
+        # nuisances: the mixture over the grid points that hold 99.9% of the mass
+        order = np.argsort(-p.ravel())
+        top = order[: np.searchsorted(np.cumsum(p.ravel()[order]), 0.999) + 1]
+        w = p.ravel()[top] / p.ravel()[top].sum()
+        posts = [model.nuisance_posterior(B.ravel()[i], lam, 1.0, 2.0, O.ravel()[i]) for i in top]
+        for name in ("parallax", "pmra", "pmdec"):
+            j = posts[0].names.index(name)
+            cdf = sum(wi * ndtr((truth[name] - q.mean[j]) / q.std[j]) for wi, q in zip(w, posts))
+            hits[name] += 0.05 <= cdf <= 0.95
+    assert all(h >= 15 for h in hits.values()), hits

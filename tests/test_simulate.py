@@ -219,3 +219,29 @@ def test_gmrf_bad_prior_parameters_raise():
         bm.gmrf(4, 0.0, 1.0, 2.0, 0)
     with pytest.raises(ValueError, match="gamma"):
         bm.gmrf(4, 1.0, -1.0, 2.0, 0)
+
+
+def test_gaia_scan_law_pairs_and_parallax_factors():
+    t, psi, f = bm.gaia_scan_law(1826.0, n_pairs=30, ecliptic_latitude=0.4, rng=3)
+    assert t.shape == psi.shape == f.shape == (60,)
+    gaps = np.diff(t)[::2] * 1440.0
+    np.testing.assert_allclose(gaps, 106.5, atol=1e-6)  # the two fields of view
+    assert np.all(np.abs(psi) <= np.pi) and np.all(np.abs(f) <= 1.0)
+    assert np.all(np.abs(np.diff(psi)[::2]) < 0.2)  # the scan angle barely turns within a pair
+    with pytest.raises(ValueError, match="n_pairs >= 1"):
+        bm.gaia_scan_law(n_pairs=0)
+
+
+def test_observe_along_scan_adds_the_motion_to_the_spot_signal():
+    t, psi, f = bm.gaia_scan_law(n_pairs=20, rng=4)
+    c = bm.spot(4, 0.3, 0.5, 0.0)
+    motion = {"ra_offset": 1.0, "parallax": 20.0, "pmdec": -30.0}
+    d = bm.observe_along_scan(c, 0.4, t, psi, position_angle=1.2, angular_radius=0.3, sigma=1e-9,
+                              parallax_factor=f, period=2.0, astrometric=motion, rng=5)
+    names, N = d.nuisance_design()
+    spot_w = 0.3 * bm.design_matrix(4, 0.4, t, period=2.0, kind="along_scan", position_angle=1.2,
+                                    scan_angle=psi) @ c
+    b = np.array([motion.get(k, 0.0) for k in names])
+    np.testing.assert_allclose(d.w, spot_w + N @ b, atol=1e-7)
+    with pytest.raises(ValueError, match="astrometric parameters among"):
+        bm.observe_along_scan(c, 0.4, t, psi, sigma=1e-3, astrometric={"parallax": 1.0})  # no factors given

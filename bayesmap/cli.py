@@ -42,7 +42,15 @@ import numpy as np
 from bayesmap._blas import small_matrix_blas
 from bayesmap._version import __version__
 from bayesmap.data import AstrometricData, PhotometricData
-from bayesmap.io import DataFileError, read_astrometry, read_photometry, write_astrometry, write_photometry
+from bayesmap.gaia import read_gaia_epoch_astrometry
+from bayesmap.io import (
+    DataFileError,
+    read_along_scan,
+    read_astrometry,
+    read_photometry,
+    write_astrometry,
+    write_photometry,
+)
 from bayesmap.linear import SurfaceModel
 from bayesmap.parameters import Cosine, LogUniform, Normal, Prior, Uniform
 from bayesmap.results import SampleResult
@@ -117,6 +125,11 @@ def _print_result(res: SampleResult, truth: dict[str, Any] | None, report: Path,
     t_beta = f"; truth {np.degrees(truth['beta']):.1f}°" if truth and "beta" in truth else ""
     print(f"inclination i = {inc[1]:.1f}° (90% interval {inc[0]:.1f}°–{inc[2]:.1f}°){t_inc}")
     print(f"sub-observer latitude beta = {beta[1]:.1f}° (90% interval {beta[0]:.1f}°–{beta[2]:.1f}°){t_beta}")
+    if "position_angle" in res.free:
+        c = np.angle(np.mean(np.exp(1j * p["position_angle"])))
+        om = np.degrees(np.percentile(c + np.angle(np.exp(1j * (p["position_angle"] - c))), [5, 50, 95])) % 360
+        print(f"position angle of the spin axis Omega = {om[1]:.1f}° (90% interval {om[0]:.1f}°–{om[2]:.1f}°, "
+              "north through east)")
     taus = ", ".join(f"{k} {v:.0f}" for k, v in res.tau.items())
     print(f"{res.nwalkers} walkers x {res.nsteps} steps (burn-in {res.burn}), autocorrelation times: {taus}; "
           f"{timing}")
@@ -211,9 +224,22 @@ def _cmd_fit(args: argparse.Namespace, command: str) -> int:
     from bayesmap.report import write_report
 
     t_start = time.perf_counter()
-    if args.astrometry is None and not args.photometry:
-        raise _UsageError("expected an astrometry file, --photometry FILE, or both; got neither")
+    sky = args.gaia or args.along_scan
+    if args.astrometry is None and not args.photometry and not sky:
+        raise _UsageError("expected an astrometry file, --gaia FILE, --along-scan FILE or --photometry FILE; "
+                          "got none")
+    if sky and args.astrometry:
+        raise _UsageError("expected one kind of astrometry: a 2-D astrometry file or --gaia/--along-scan, not both")
+    if args.gaia and args.along_scan:
+        raise _UsageError("expected --gaia or --along-scan, not both")
+    if sky and args.angular_radius is None:
+        raise _UsageError("expected --angular-radius (mas) with --gaia or --along-scan: their positions are angles")
     ast = read_astrometry(args.astrometry, angular_radius=args.angular_radius) if args.astrometry else None
+    scan = None
+    if args.gaia:
+        scan = read_gaia_epoch_astrometry(args.gaia, source_id=args.source_id)
+    elif args.along_scan:
+        scan = read_along_scan(args.along_scan)
     ph = read_photometry(args.photometry) if args.photometry else None
     truth = _read_truth(args.truth)
     fixed = dict(args.fixed)
@@ -222,7 +248,9 @@ def _cmd_fit(args: argparse.Namespace, command: str) -> int:
     out.mkdir(parents=True, exist_ok=True)
     chain = out / CHAIN_FILE
     with _warnings_as_notes():
-        extra = {} if args.mean_variance is None else {"mean_variance": args.mean_variance}
+        extra: dict[str, Any] = {} if args.mean_variance is None else {"mean_variance": args.mean_variance}
+        if scan is not None:  # along-scan data stay in mas; θ★ scales the model (and may get a --prior)
+            extra.update(along_scan=scan, angular_radius=args.angular_radius)
         model = SurfaceModel(args.L, args.period, args.t0, ast, ph, **extra)
         if chain.exists() and args.restart:
             _note(f"starting afresh (--restart); the previous chain is kept as {chain}.bak")
@@ -338,6 +366,11 @@ def _parser() -> argparse.ArgumentParser:
     f.add_argument("astrometry", nargs="?", default=None,
                    help="astrometry CSV (time, x, y, sigma or sigma_x, sigma_y); omit for a photometry-only fit")
     f.add_argument("--photometry", help="photometry CSV (time, flux, sigma)")
+    f.add_argument("--gaia", metavar="FILE", help="Gaia DR4 EPOCH_ASTROMETRY file (CSV, ECSV, VOTable or FITS): "
+                   "along-scan abscissae in mas, times in days from J2017.5; needs --angular-radius (mas)")
+    f.add_argument("--source-id", type=int, default=None, help="the source in a --gaia file with several")
+    f.add_argument("--along-scan", metavar="FILE", help="along-scan CSV/ECSV (time [d], w, sigma, scan_angle [rad]"
+                   "[, parallax_factor]), w and sigma in mas; needs --angular-radius (mas)")
     f.add_argument("--L", type=_nonneg_int, required=True, help="maximum degree")
     f.add_argument("--period", type=_positive_float, required=True, help="rotation period (units of time)")
     f.add_argument("--t0", type=float, default=0.0, help="reference epoch (default 0)")
@@ -346,8 +379,8 @@ def _parser() -> argparse.ArgumentParser:
     f.add_argument("--nsteps", type=_positive_int, default=2000, help="steps per walker (default 2000)")
     f.add_argument("--seed", type=_nonneg_int, default=0, help="random seed (default 0)")
     f.add_argument("--angular-radius", type=_positive_float, default=None,
-                   help="angular stellar radius in the unit of the astrometry file (e.g. uas); "
-                   "default: the file is in stellar radii")
+                   help="angular stellar radius in the unit of the astrometry file (e.g. uas); default: the file "
+                   "is in stellar radii. With --gaia/--along-scan: theta* in mas, fixed unless given a --prior")
     f.add_argument("--burn", type=_nonneg_int, default=None, help="steps discarded as burn-in (default nsteps/4)")
     f.add_argument("--thin", type=_positive_int, default=None,
                    help="keep every THIN-th step in posterior.nc (default: about tau/2, at most ~1000 draws)")

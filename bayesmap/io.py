@@ -53,6 +53,7 @@ from bayesmap import _validate
 from bayesmap._types import FloatArray, PathLike
 from bayesmap.data import (
     RESCALE_HINT,
+    AlongScanData,
     AstrometricData,
     PhotometricData,
     sigma_problem,
@@ -60,10 +61,12 @@ from bayesmap.data import (
     significance_problem,
 )
 
-__all__ = ["DataFileError", "read_astrometry", "read_photometry", "write_astrometry", "write_photometry"]
+__all__ = ["DataFileError", "read_along_scan", "read_astrometry", "read_photometry", "write_along_scan",
+           "write_astrometry", "write_photometry"]
 
 ASTROMETRY_COLUMNS = ("time", "x", "y", "sigma")
 PHOTOMETRY_COLUMNS = ("time", "flux", "sigma")
+ALONG_SCAN_COLUMNS = ("time", "w", "sigma", "scan_angle")
 
 
 class DataFileError(ValueError):
@@ -399,6 +402,20 @@ def read_photometry(path: PathLike) -> PhotometricData:
     return PhotometricData(c["time"], c["flux"], c["sigma"])
 
 
+def read_along_scan(path: PathLike) -> AlongScanData:
+    """Read along-scan abscissae with columns ``time, w, sigma, scan_angle`` [, ``parallax_factor``].
+
+    The CSV/ECSV layout of :class:`~bayesmap.AlongScanData`: one row per CCD value, times in
+    days (from the proper-motion reference epoch), ``w`` and ``sigma`` in one angular unit
+    (mas for Gaia), ``scan_angle`` ψ in radians.  For the Gaia archive's own product use
+    :func:`bayesmap.read_gaia_epoch_astrometry`.  Raises :class:`DataFileError` as the
+    other readers do.
+    """
+    tab = _load(path, ALONG_SCAN_COLUMNS, ("parallax_factor",), ("sigma",), (("w", "sigma"),))
+    c = tab.columns
+    return AlongScanData(c["time"], c["w"], c["sigma"], c["scan_angle"], parallax_factor=c.get("parallax_factor"))
+
+
 def _write(path: PathLike, names: Sequence[str], cols: Sequence[FloatArray], comments: Sequence[str]) -> Path:
     p = Path(os.fspath(path))
     if _is_ecsv(p):
@@ -444,3 +461,14 @@ def write_photometry(path: PathLike, data: PhotometricData) -> Path:
         raise TypeError(f"expected PhotometricData; got {type(data).__name__}")
     comments = ["bayesmap photometry: flux in units of the unspotted star"]
     return _write(path, PHOTOMETRY_COLUMNS, (data.times, data.flux, data.sigma), comments)
+
+
+def write_along_scan(path: PathLike, data: AlongScanData) -> Path:
+    """Write :class:`~bayesmap.AlongScanData` in the layout :func:`read_along_scan` reads (full precision)."""
+    names = ["time", "w", "sigma", "scan_angle"]
+    cols = [data.times, data.w, data.sigma, data.scan_angle]
+    if data.parallax_factor is not None:
+        names.append("parallax_factor")
+        cols.append(data.parallax_factor)
+    note = "bayesmap along-scan data: time [d], w and sigma [angular unit, e.g. mas], scan_angle [rad]"
+    return _write(path, names, cols, [note])

@@ -89,8 +89,8 @@ def _figures(res: SampleResult, summ: RunSummary, truth: Mapping[str, Any]) -> d
         "disc": lambda: plot_disc_views(summ.map, med["beta"], truth=coeffs),
         "corner": lambda: plot_corner(res, truths=truths or None),
         "data_fit": lambda: plot_data_fit(res, map_post=summ.map, n_draws=100, seed=res.seed),
-        "evidence": lambda: plot_evidence(res.model, np.linspace(0.0, np.pi / 2, 181), truth=truths.get("beta"),
-                                          **others),
+        "evidence": lambda: plot_evidence(res.model, np.linspace(-np.pi / 2 if res.model.sky else 0.0, np.pi / 2,
+                                                                 181), truth=truths.get("beta"), **others),
     }
     return {name: _png(make()) for name, make in makers.items()}
 

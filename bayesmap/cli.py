@@ -128,7 +128,8 @@ def _print_result(res: SampleResult, truth: dict[str, Any] | None, report: Path,
     if "position_angle" in res.free:
         c = np.angle(np.mean(np.exp(1j * p["position_angle"])))
         om = np.degrees(np.percentile(c + np.angle(np.exp(1j * (p["position_angle"] - c))), [5, 50, 95])) % 360
-        print(f"position angle of the spin axis Omega = {om[1]:.1f}° (90% interval {om[0]:.1f}°–{om[2]:.1f}°, "
+        wraps = " through 0°" if om[0] > om[2] else ""
+        print(f"position angle of the spin axis Omega = {om[1]:.1f}° (90% interval {om[0]:.1f}°–{om[2]:.1f}°{wraps}, "
               "north through east)")
     taus = ", ".join(f"{k} {v:.0f}" for k, v in res.tau.items())
     print(f"{res.nwalkers} walkers x {res.nsteps} steps (burn-in {res.burn}), autocorrelation times: {taus}; "

@@ -34,6 +34,7 @@ from bayesmap._types import PathLike
 from bayesmap._version import __version__
 from bayesmap.plots import plot_corner, plot_data_fit, plot_disc_views, plot_evidence, plot_map_posterior
 from bayesmap.results import SampleResult
+from bayesmap.skyplots import plot_along_scan_residuals, plot_sky_orientation
 from bayesmap.summaries import RunSummary, summarize
 
 if TYPE_CHECKING:
@@ -92,6 +93,12 @@ def _figures(res: SampleResult, summ: RunSummary, truth: Mapping[str, Any]) -> d
         "evidence": lambda: plot_evidence(res.model, np.linspace(-np.pi / 2 if res.model.sky else 0.0, np.pi / 2,
                                                                  181), truth=truths.get("beta"), **others),
     }
+    if res.model.sky:  # sky orientation and along-scan residuals
+        d = res.draws(flat=True)
+        makers["sky"] = lambda: plot_sky_orientation(d["beta"], d["position_angle"])
+        if summ.nuisances is not None and any(c.frame == "sky" for c in res.model.channels):
+            nmean = np.array([summ.nuisances[n][0] for n in res.model.nuisances.names])
+            makers["along_scan"] = lambda: plot_along_scan_residuals(res, nmean, map_post=summ.map, seed=res.seed)
     return {name: _png(make()) for name, make in makers.items()}
 
 
@@ -171,6 +178,21 @@ def _html(res: SampleResult, summ: RunSummary, images: Mapping[str, bytes], trut
             ("rendered", _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")), ("file", e(str(prov["file"])))]
     ver_rows = [[e(k), e(str(prov["versions"].get(k, "—"))), e(v)] for k, v in _versions().items()]
     fields = {f"fig_{k}": base64.b64encode(v).decode("ascii") for k, v in images.items()}
+    sky = ""
+    if "sky" in images:
+        sky += ('<h2>Sky orientation</h2><p class="small">Position angle Ω of the projected spin axis, north through '
+                "east; β &lt; 0 turns the south pole toward us.</p>"
+                f'<img alt="spin axis on the sky" src="data:image/png;base64,{fields["fig_sky"]}">')
+    if summ.nuisances:
+        rows_n = [[e(n), _fmt(m), _fmt(sd), _fmt(lo), _fmt(hi)] for n, (m, sd, lo, hi) in summ.nuisances.items()]
+        sky += ("<h2>Linear nuisances</h2>" + _table(["nuisance", "mean", "sd", "5%", "95%"], rows_n)
+                + '<p class="small">Marginalised analytically with the map; the mixture over the posterior '
+                "samples of each one's conditional Gaussian. Offsets and parallax in the data's unit (mas for Gaia), "
+                "proper motions per Julian year.</p>")
+    if "along_scan" in images:
+        sky += ('<h2>Along-scan residuals</h2><img alt="along-scan data and residuals against time" '
+                f'src="data:image/png;base64,{fields["fig_along_scan"]}">')
+    fields["sky_sections"] = sky
     fields.update(key=key, warning=f'<p class="warn">{e(summ.short_chain)}</p>' if summ.short_chain else "",
                   summary_table=_table(head, rows), spot_table=_table(spot_head, spot_rows),
                   setup_table=_kv_table(setup), provenance_table=_kv_table(info),

@@ -51,7 +51,7 @@ from bayesmap._types import FloatArray
 from bayesmap.harmonics import basis, darkest_point, lat_lon_grid
 from bayesmap.results import SampleResult, spot_and_draws, to_inference_data
 
-__all__ = ["MapPosterior", "RunSummary", "corner_plot", "map_posterior", "summarize", "summary"]
+__all__ = ["MapPosterior", "RunSummary", "corner_plot", "map_posterior", "nuisance_summary", "summarize", "summary"]
 
 
 @dataclass(frozen=True)
@@ -174,6 +174,38 @@ class RunSummary:
     spot_mean_map: tuple[float, float]
     short_chain: str | None
     medians: Mapping[str, float]
+    nuisances: Mapping[str, tuple[float, float, float, float]] | None = None
+
+
+def nuisance_summary(result: SampleResult, *, max_draws: int = 300, seed: int | None = None
+                     ) -> dict[str, tuple[float, float, float, float]] | None:
+    """Mixture posterior of the linear nuisances over the kept draws: name -> (mean, sd, 5%, 95%).
+
+    The marginal posterior of each nuisance is the mixture, over the sampled parameters,
+    of its conditional Gaussian (:meth:`~bayesmap.SurfaceModel.nuisance_posterior`);
+    mean and sd are its exact moments and the interval comes from one exact draw per
+    component (at most ``max_draws`` components, a seeded subset).  None without nuisances.
+    """
+    if not result.model.nuisances.size:
+        return None
+    named = _samples(result, None)
+    total = next(iter(named.values())).size
+    rng = np.random.default_rng(_random.stream(result.seed if seed is None else seed, "subset"))
+    pick = np.sort(rng.choice(total, min(max_draws, total), replace=False))
+    args = result.space.arguments({k: v[pick] for k, v in named.items()})
+    means, variances, draws = [], [], []
+    with small_matrix_blas():
+        for i in range(pick.size):
+            post = result.model.nuisance_posterior(**{k: float(np.ravel(v)[i]) for k, v in args.items()})
+            means.append(post.mean)
+            variances.append(post.std ** 2)
+            draws.append(post.mean + post.std * rng.standard_normal(post.mean.size))
+    m, v, d = np.array(means), np.array(variances), np.array(draws)
+    mean = m.mean(axis=0)
+    sd = np.sqrt(np.clip((v + m**2).mean(axis=0) - mean**2, 0.0, None))
+    lo, hi = np.percentile(d, [5, 95], axis=0)
+    return {name: (float(mean[j]), float(sd[j]), float(lo[j]), float(hi[j]))
+            for j, name in enumerate(result.model.nuisances.names)}
 
 
 def summarize(result: SampleResult, idata: Any | None = None) -> RunSummary:
@@ -187,7 +219,7 @@ def summarize(result: SampleResult, idata: Any | None = None) -> RunSummary:
         short = (f"The chain after burn-in ({result.kept_steps} steps) is shorter than 50 autocorrelation "
                  f"times (max τ = {max(finite):.1f} steps): run longer before trusting the intervals.")
     medians = {k: float(np.median(v)) for k, v in result.draws(thin=None, flat=True).items()}
-    return RunSummary(table, mp, mp.interval(), mp.mean_map_darkest(), short, medians)
+    return RunSummary(table, mp, mp.interval(), mp.mean_map_darkest(), short, medians, nuisance_summary(result))
 
 
 def corner_plot(result: SampleResult, *, truths: Mapping[str, float] | None = None, **kwargs: Any) -> Any:

@@ -63,7 +63,8 @@ def test_a_dr4_file_goes_through_the_reader_the_fit_and_the_report(tmp_path: Pat
     assert res.model.sky and res.model.nuisances.names == ("ra_offset", "dec_offset", "parallax", "pmra", "pmdec")
     assert {"position_angle", "beta"} <= set(res.free)
     html = (out / "report.html").read_text(encoding="utf-8")
-    assert "position angle Ω" in html
+    assert "position angle Ω" in html and "Sky orientation" in html and "Linear nuisances" in html
+    assert "Along-scan residuals" in html and (out / "sky.png").is_file() and (out / "along_scan.png").is_file()
     post = res.model.nuisance_posterior(-0.5, 1e2, 1.0, 2.0, 2.0)
     z = (post.mean - np.array([TRUTH[n] for n in post.names])) / post.std
     assert np.all(np.abs(z) < 5), z

@@ -26,6 +26,7 @@ EXPECTED = {
     "f_reconstruct.py": [f"recon_{case}_{noise}.png" for case in ("small_midlat", "toi3884_like")
                          for noise in ("noiseless", "snr100", "snr10")] + ["recon_overview.png"],
     "g_gallery.py": ["gallery_summary.png", "gallery.csv"],
+    "h_gaia_mdwarf.py": ["gaia_mdwarf.png"],
 }
 
 

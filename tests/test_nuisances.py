@@ -192,4 +192,42 @@ def test_joint_gaia_like_fits_cover_beta_omega_parallax_and_proper_motion() -> N
             j = posts[0].names.index(name)
             cdf = sum(wi * ndtr((truth[name] - q.mean[j]) / q.std[j]) for wi, q in zip(w, posts))
             hits[name] += 0.05 <= cdf <= 0.95
+    print("coverage over", trials, "simulations:", hits)
+    assert all(h >= 15 for h in hits.values()), hits
+
+
+@pytest.mark.slow
+def test_emcee_joint_fits_cover_beta_omega_and_the_parallax_over_20_simulations() -> None:
+    """The sampler, not only the exact grid: 20 Gaia-like data sets drawn from the prior, emcee over
+    (β, Ω) at fixed hyperparameters, and the nuisances from the mixture over the kept draws."""
+    import warnings
+
+    rng = np.random.default_rng(21)
+    lam, L_, trials = 30.0, 3, 20
+    hits = {"beta": 0, "position_angle": 0, "parallax": 0}
+    for _ in range(trials):
+        beta, omega = float(np.arcsin(rng.uniform(-1, 1))), float(rng.uniform(0, 2 * np.pi))
+        truth = {"parallax": rng.uniform(5, 60), "pmra": rng.normal(0, 100), "pmdec": rng.normal(0, 100)}
+        t, psi, fpar = bm.gaia_scan_law(n_pairs=30, rng=rng)
+        a = bm.gmrf(L_, lam, 1.0, 2.0, rng, mean_variance=1.0)
+        data = bm.observe_along_scan(a, beta, t, psi, position_angle=omega, angular_radius=THETA, sigma=3e-3,
+                                     parallax_factor=fpar, period=3.1, astrometric=truth, rng=rng)
+        f = bm.design_matrix(L_, beta, t, period=3.1, kind="photometry") @ a
+        ph = bm.PhotometricData(t, f + 3e-3 * rng.standard_normal(t.size), 3e-3)
+        model = bm.SurfaceModel(L_, period=3.1, along_scan=data, photometry=ph, angular_radius=THETA,
+                                mean_variance=1.0)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", bm.ShortChainWarning)
+            res = bm.sample(model, nwalkers=16, nsteps=400, seed=int(rng.integers(1 << 30)), progress=False,
+                            fixed={"lam": lam, "gamma": 1.0, "kappa": 2.0})
+        d = res.draws(flat=True)
+        lo, hi = np.percentile(d["beta"], [5, 95])
+        hits["beta"] += lo <= beta <= hi
+        c = np.angle(np.mean(np.exp(1j * d["position_angle"])))  # Ω: central interval about the circular mean
+        lo, hi = np.percentile(np.angle(np.exp(1j * (d["position_angle"] - c))), [5, 95])
+        hits["position_angle"] += lo <= np.angle(np.exp(1j * (omega - c))) <= hi
+        s = bm.summaries.nuisance_summary(res, max_draws=100)
+        assert s is not None
+        hits["parallax"] += s["parallax"][2] <= truth["parallax"] <= s["parallax"][3]
+    print("coverage over", trials, "simulations:", hits)
     assert all(h >= 15 for h in hits.values()), hits

@@ -231,3 +231,22 @@ def test_emcee_joint_fits_cover_beta_omega_and_the_parallax_over_20_simulations(
         hits["parallax"] += s["parallax"][2] <= truth["parallax"] <= s["parallax"][3]
     print("coverage over", trials, "simulations:", hits)
     assert all(h >= 15 for h in hits.values()), hits
+
+
+@pytest.mark.parametrize("L_", [4, 5, 8])
+@pytest.mark.parametrize("beta", [0.0, 0.5, np.pi / 2])
+def test_a_y_offset_is_degenerate_with_the_m0_y_row_except_pole_on(L_: int, beta: float) -> None:
+    t = np.sort(np.random.default_rng(0).uniform(0.0, 3.0, 60))
+    n = t.size
+    A = bm.design_matrix(L_, beta, t)
+    ox = np.r_[np.ones(n), np.zeros(n)][:, None]
+    oy = np.r_[np.zeros(n), np.ones(n)][:, None]
+
+    def rank(M: np.ndarray) -> int:
+        return int(np.linalg.matrix_rank(M, tol=1e-9 * np.linalg.norm(M, 2)))
+
+    r = rank(A)
+    assert rank(np.hstack([A, ox])) == r + 1  # X has no m = 0 part: an X offset is always identified
+    pole_on = np.isclose(beta, np.pi / 2)
+    assert rank(np.hstack([A, oy])) == r + (1 if pole_on else 0)  # Y's m = 0 row absorbs a Y offset
+    assert rank(np.hstack([A, ox, oy])) == r + (2 if pole_on else 1)

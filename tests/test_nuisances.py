@@ -148,6 +148,20 @@ def test_nuisance_and_angular_radius_errors() -> None:
     assert extra.nuisances.names[-1] == "jump"
 
 
+def _prior_star(rng: np.random.Generator, L_: int, lam: float, n_pairs: int, motion) -> tuple:
+    """An isotropic spin axis, a GMRF map, ``motion(rng)`` nuisances: joint along-scan + photometry model."""
+    beta, omega = float(np.arcsin(rng.uniform(-1, 1))), float(rng.uniform(0, 2 * np.pi))
+    truth = motion(rng)
+    t, psi, fpar = bm.gaia_scan_law(n_pairs=n_pairs, rng=rng)
+    a = bm.gmrf(L_, lam, 1.0, 2.0, rng, mean_variance=1.0)
+    data = bm.observe_along_scan(a, beta, t, psi, position_angle=omega, angular_radius=THETA, sigma=3e-3,
+                                 parallax_factor=fpar, period=3.1, astrometric=truth, rng=rng)
+    f = bm.design_matrix(L_, beta, t, period=3.1, kind="photometry") @ a
+    ph = bm.PhotometricData(t, f + 3e-3 * rng.standard_normal(t.size), 3e-3)
+    model = bm.SurfaceModel(L_, period=3.1, along_scan=data, photometry=ph, angular_radius=THETA, mean_variance=1.0)
+    return beta, omega, truth, model
+
+
 def test_joint_gaia_like_fits_cover_beta_omega_parallax_and_proper_motion() -> None:
     """20 isotropic spin axes, GMRF maps, parallax and proper motion on a Gaia-like scan pattern.
 
@@ -164,17 +178,9 @@ def test_joint_gaia_like_fits_cover_beta_omega_parallax_and_proper_motion() -> N
     omegas = np.arange(48) * (2 * np.pi / 48)
     B, O = np.meshgrid(betas, omegas, indexing="ij")
     for _ in range(trials):
-        beta, omega = float(np.arcsin(rng.uniform(-1, 1))), float(rng.uniform(0, 2 * np.pi))
-        truth = {"ra_offset": rng.normal(0, 0.5), "dec_offset": rng.normal(0, 0.5), "parallax": rng.uniform(5, 60),
-                 "pmra": rng.normal(0, 100), "pmdec": rng.normal(0, 100)}
-        t, psi, fpar = bm.gaia_scan_law(n_pairs=40, rng=rng)
-        a = bm.gmrf(L_, lam, 1.0, 2.0, rng, mean_variance=1.0)
-        data = bm.observe_along_scan(a, beta, t, psi, position_angle=omega, angular_radius=THETA, sigma=3e-3,
-                                     parallax_factor=fpar, period=3.1, astrometric=truth, rng=rng)
-        f = bm.design_matrix(L_, beta, t, period=3.1, kind="photometry") @ a
-        ph = bm.PhotometricData(t, f + 3e-3 * rng.standard_normal(t.size), 3e-3)
-        model = bm.SurfaceModel(L_, period=3.1, along_scan=data, photometry=ph, angular_radius=THETA,
-                                mean_variance=1.0)
+        beta, omega, truth, model = _prior_star(rng, L_, lam, 40, lambda r: {
+            "ra_offset": r.normal(0, 0.5), "dec_offset": r.normal(0, 0.5), "parallax": r.uniform(5, 60),
+            "pmra": r.normal(0, 100), "pmdec": r.normal(0, 100)})
         logp = np.asarray(model.log_evidence(B, lam, 1.0, 2.0, O)) + np.log(np.cos(B) + 1e-300)
         p = np.exp(logp - logp.max())
         p /= p.sum()
@@ -206,16 +212,8 @@ def test_emcee_joint_fits_cover_beta_omega_and_the_parallax_over_20_simulations(
     lam, L_, trials = 30.0, 3, 20
     hits = {"beta": 0, "position_angle": 0, "parallax": 0}
     for _ in range(trials):
-        beta, omega = float(np.arcsin(rng.uniform(-1, 1))), float(rng.uniform(0, 2 * np.pi))
-        truth = {"parallax": rng.uniform(5, 60), "pmra": rng.normal(0, 100), "pmdec": rng.normal(0, 100)}
-        t, psi, fpar = bm.gaia_scan_law(n_pairs=30, rng=rng)
-        a = bm.gmrf(L_, lam, 1.0, 2.0, rng, mean_variance=1.0)
-        data = bm.observe_along_scan(a, beta, t, psi, position_angle=omega, angular_radius=THETA, sigma=3e-3,
-                                     parallax_factor=fpar, period=3.1, astrometric=truth, rng=rng)
-        f = bm.design_matrix(L_, beta, t, period=3.1, kind="photometry") @ a
-        ph = bm.PhotometricData(t, f + 3e-3 * rng.standard_normal(t.size), 3e-3)
-        model = bm.SurfaceModel(L_, period=3.1, along_scan=data, photometry=ph, angular_radius=THETA,
-                                mean_variance=1.0)
+        beta, omega, truth, model = _prior_star(rng, L_, lam, 30, lambda r: {
+            "parallax": r.uniform(5, 60), "pmra": r.normal(0, 100), "pmdec": r.normal(0, 100)})
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", bm.ShortChainWarning)
             res = bm.sample(model, nwalkers=16, nsteps=400, seed=int(rng.integers(1 << 30)), progress=False,

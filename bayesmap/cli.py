@@ -56,6 +56,7 @@ from bayesmap.parameters import Cosine, LogUniform, Normal, Prior, Uniform
 from bayesmap.results import SampleResult
 from bayesmap.sampling import ResumeWarning, sample
 from bayesmap.simulate import observe, spot
+from bayesmap.summaries import circular_unwrap
 
 __all__ = ["main"]
 
@@ -126,11 +127,9 @@ def _print_result(res: SampleResult, truth: dict[str, Any] | None, report: Path,
     print(f"inclination i = {inc[1]:.1f}° (90% interval {inc[0]:.1f}°–{inc[2]:.1f}°){t_inc}")
     print(f"sub-observer latitude beta = {beta[1]:.1f}° (90% interval {beta[0]:.1f}°–{beta[2]:.1f}°){t_beta}")
     if "position_angle" in res.free:
-        c = np.angle(np.mean(np.exp(1j * p["position_angle"])))
-        om = np.degrees(np.percentile(c + np.angle(np.exp(1j * (p["position_angle"] - c))), [5, 50, 95])) % 360
-        wraps = " through 0°" if om[0] > om[2] else ""
-        print(f"position angle of the spin axis Omega = {om[1]:.1f}° (90% interval {om[0]:.1f}°–{om[2]:.1f}°{wraps}, "
-              "north through east)")
+        om = np.degrees(np.percentile(circular_unwrap(p["position_angle"], 2 * np.pi), [5, 50, 95]))
+        print(f"position angle of the spin axis Omega = {om[1] % 360:.1f}° (90% interval {om[0]:.1f}° to "
+              f"{om[2]:.1f}°, about the circular mean; north through east)")
     taus = ", ".join(f"{k} {v:.0f}" for k, v in res.tau.items())
     print(f"{res.nwalkers} walkers x {res.nsteps} steps (burn-in {res.burn}), autocorrelation times: {taus}; "
           f"{timing}")
@@ -233,8 +232,18 @@ def _cmd_fit(args: argparse.Namespace, command: str) -> int:
         raise _UsageError("expected one kind of astrometry: a 2-D astrometry file or --gaia/--along-scan, not both")
     if args.gaia and args.along_scan:
         raise _UsageError("expected --gaia or --along-scan, not both")
-    if sky and args.angular_radius is None:
-        raise _UsageError("expected --angular-radius (mas) with --gaia or --along-scan: their positions are angles")
+    priors = dict(args.prior)
+    theta = args.angular_radius
+    if sky and theta is None and "angular_radius" in priors:  # the prior sets θ★; its centre is the nominal value
+        pr = priors["angular_radius"]
+        theta = float(getattr(pr, "mu", 0.5 * (pr.lo + pr.hi)))
+    if sky and theta is None:
+        raise _UsageError("expected --angular-radius (mas), or --prior angular_radius=..., with --gaia or "
+                          "--along-scan: their positions are angles")
+    if args.source_id is not None and not args.gaia:
+        raise _UsageError("expected --source-id only with --gaia")
+    if args.angular_radius is not None and not (sky or args.astrometry):
+        raise _UsageError("expected --angular-radius only with astrometry (it scales positions, not flux)")
     ast = read_astrometry(args.astrometry, angular_radius=args.angular_radius) if args.astrometry else None
     scan = None
     if args.gaia:
@@ -244,14 +253,13 @@ def _cmd_fit(args: argparse.Namespace, command: str) -> int:
     ph = read_photometry(args.photometry) if args.photometry else None
     truth = _read_truth(args.truth)
     fixed = dict(args.fixed)
-    priors = dict(args.prior)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     chain = out / CHAIN_FILE
     with _warnings_as_notes():
         extra: dict[str, Any] = {} if args.mean_variance is None else {"mean_variance": args.mean_variance}
         if scan is not None:  # along-scan data stay in mas; θ★ scales the model (and may get a --prior)
-            extra.update(along_scan=scan, angular_radius=args.angular_radius)
+            extra.update(along_scan=scan, angular_radius=theta)
         model = SurfaceModel(args.L, args.period, args.t0, ast, ph, **extra)
         if chain.exists() and args.restart:
             _note(f"starting afresh (--restart); the previous chain is kept as {chain}.bak")

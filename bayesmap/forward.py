@@ -309,6 +309,9 @@ def design_matrix(
         or an unknown ``kind``.
     """
     if kind not in ("celestial", "along_scan"):
+        if position_angle != 0.0 or scan_angle is not None:
+            raise ValueError(f"expected position_angle and scan_angle only with kind='celestial' or 'along_scan'; "
+                             f"kind={kind!r} is in the frame of the projected spin axis")
         W, B = factorized(L, beta, times, period, t0, kind)
         return _stack(W, B)
     om = float(_sky_angle(position_angle, "position_angle", lo=0.0, hi=2 * np.pi, what="[0, 2π)"))

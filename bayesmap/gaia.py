@@ -256,7 +256,7 @@ def _select_source(p: str, col: Any, source_id: int | np.integer[Any] | None) ->
     if source_id is None:
         if len(present) > 1:
             raise DataFileError(p, None, "source_id", f"the file holds {len(present)} sources ({shown}); pass "
-                                "source_id= to choose one")
+                                "source_id= (--source-id on the command line) to choose one")
         return np.arange(arr.size), int(present[0])
     rows = np.flatnonzero(arr == int(source_id))
     if rows.size == 0:

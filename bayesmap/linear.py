@@ -4,29 +4,15 @@ Model: :math:`\mathbf y = A(\beta)\mathbf a + \mathbf n`, :math:`\mathbf n\sim N
 :math:`\mathbf a\sim N(0, \Sigma)` with Σ from :func:`bayesmap.prior.prior_variance`.
 The evidence is :math:`\log N(\mathbf y; 0, C)`, :math:`C = D + A\Sigma A^T`.
 
-Structure.  Every channel row is :math:`\tilde w_k^T B(\beta)` with
-:math:`\tilde w_k = p_k\otimes w_k` (projection of (X, Y, F) times the real sinusoids),
-so :math:`A = \tilde W B`, where :math:`\tilde W` (N × r, r = channels × (2L+1)) holds all
-the time dependence and *B* (r × n) all the β dependence.  Once, at construction:
-
-.. math::
-
-    G = \tilde W^T D^{-1}\tilde W = \mathcal L\mathcal L^T,\quad
-    \mathbf v = \mathcal L^{+}\tilde W^T D^{-1}\mathbf y,\quad
-    \chi^2_0 = \min_{\mathbf z}\|\mathbf y - \tilde W\mathbf z\|^2_{D^{-1}},
-
-with :math:`\mathcal L` from an eigendecomposition of *G* (rank q ≤ r).  Per evaluation,
-the frequency-domain prior covariance :math:`M = B\Sigma B^T` is block-diagonal by
-frequency (3 × 3 complex blocks, one per order); each block is factored *through its
-square root*, :math:`M = RR^T`, by a pivoted Gram–Schmidt of the small factor
-:math:`B_f\Sigma_f^{1/2}` (never of :math:`M` itself).  With :math:`S = I + R^T G R` and
-:math:`\mathbf w = R^T\tilde W^T D^{-1}\mathbf y`,
-
-.. math::
-
-    \log N(\mathbf y;0,C) = -\tfrac12\Big[\mathbf y^T D^{-1}\mathbf y - \mathbf w^T S^{-1}\mathbf w
-        + \log|D| + \log|S| + N\log 2\pi\Big],
-
+Structure.  Every channel row is :math:`(p_k\otimes w_k)^T B(\beta)` (projection of (X, Y, F)
+times the real sinusoids), so :math:`A = \tilde W B`: :math:`\tilde W` (N × r) holds all the
+time dependence, *B* all the β dependence.  Once: :math:`G = \tilde W^T D^{-1}\tilde W =
+\mathcal L\mathcal L^T` (eigendecomposition, rank q), :math:`\mathbf v = \mathcal L^{+}\tilde
+W^T D^{-1}\mathbf y` and the residual χ²₀.  Per evaluation the frequency-domain prior
+covariance :math:`M = B\Sigma B^T` (block-diagonal by order) is factored through its square
+root, :math:`M = RR^T`, by a pivoted Gram–Schmidt of :math:`B_f\Sigma_f^{1/2}`; with
+:math:`S = I + R^T G R`, :math:`\log N(\mathbf y;0,C) = -\tfrac12[\chi^2_0 + |\mathbf v|^2 -
+\mathbf w^T S^{-1}\mathbf w + \log|D| + \log|S| + N\log 2\pi]`, :math:`\mathbf w = R^T\mathcal L\mathbf v`,
 by Woodbury and the determinant lemma: O(L³) per call, independent of N, with no N × N
 matrix and no explicit inverse.  *R* is rank-revealing, so the exact rank deficiencies
 at β = 0 and π/2 stay exactly zero (forming I + LᵀML directly loses ~1e-4 of the log
@@ -83,8 +69,8 @@ class SurfaceModel:
     astrometry : AstrometricData, optional
     photometry : PhotometricData, optional
     along_scan : AlongScanData, optional
-        Gaia-like along-scan abscissae, in stellar radii (sky frame).  The star's
-        parallax and proper motion are not modelled yet: subtract them first.
+        Gaia-like along-scan abscissae (sky frame), in mas with ``angular_radius``; the
+        five standard nuisances are marginalised by default.
     channels : sequence of Channel, optional
         Further channels.
     mean_variance : float, optional
@@ -94,7 +80,16 @@ class SurfaceModel:
         channel is on sky axes (``frame="sky"``, e.g. ``along_scan``).  Photometry alone
         cannot see Ω nor the sign of β: (β, Ω) and (−β, Ω + π) with the map mirrored
         give the same light curve; astrometry sees the sense in which the photocentre
-        turns and tells them apart.
+        turns and tells them apart.  Astrometry alone has its own exact symmetry:
+        (β, Ω + π) with the map's l ≥ 1 part negated (a dark spot for a bright one)
+        gives the same abscissae, so the map's sign needs photometry.
+    angular_radius : float, optional
+        θ★ in mas: astrometric inputs are then in mas.  Fixed unless given a prior.
+    nuisances, nuisance_columns, nuisance_scale
+        Linear nuisances marginalised with the map (:mod:`bayesmap.nuisances`): ``None``
+        (the five standard ones for along-scan data), True (also x/y offsets for 2-D
+        astrometry), False, or a :class:`~bayesmap.nuisances.Nuisances`; extra columns by
+        name; the prior width factor.
 
     Raises
     ------
@@ -458,6 +453,11 @@ class SurfaceModel:
         var = np.concatenate([self._map_variance(lam, gamma, kappa), self.nuisances.sd ** 2])
         V = self._Lg.T @ self.sensitivity(float(b), om, th)  # (q, n + k)
         return gaussian_posterior(V, var, self._v, f"beta={float(b)}, lam={lam}, gamma={gamma}, kappa={kappa}")
+
+    def joint_posterior(self, beta: float, lam: float, gamma: float, kappa: float, position_angle: float = 0.0,
+                        angular_radius: float | None = None) -> Posterior:
+        """Conditional Gaussian of the map coefficients and the nuisances together, (n + k,)."""
+        return self._joint_posterior(beta, lam, gamma, kappa, position_angle, angular_radius)
 
     def posterior(self, beta: float, lam: float, gamma: float, kappa: float, position_angle: float = 0.0,
                   angular_radius: float | None = None) -> Posterior:

@@ -221,15 +221,16 @@ class ParameterSpace:
                     raise ValueError(f"expected fixed {key} inside its domain (e.g. lam > 0); got {v}")
                 v = converted
             if not bool(p.in_domain(np.asarray(v))):
-                raise ValueError(f"expected fixed {p.name} in {p.domain}; got {v}")
+                lo, hi = p.domain
+                span = f"{'(' if p.open_bounds[0] else '['}{lo:g}, {hi:g}{')' if p.open_bounds[1] else ']'}"
+                raise ValueError(f"expected fixed {p.name} in {span} ({p.text}); got {v}")
             fx[p.name] = v
         pri: dict[str, Prior] = {}
         for p in params:
             if p.name in fx:
                 continue
             prior = user_priors.get(p.name, p.prior)
-            prior = prior.truncate(*p.domain)
-            pri[p.name] = prior
+            pri[p.name] = prior if p.periodic else prior.truncate(*p.domain)  # an angle's prior wraps instead
         for key, bd in (bounds or {}).items():
             p = lookup(key, "bounds")
             if p.name not in pri:
@@ -311,14 +312,26 @@ class ParameterSpace:
         lp: FloatArray | None = None
         for name in self.free:
             v = np.asarray(named[name], dtype=float)
-            term = np.where(self[name].in_domain(v), self.priors[name].log_prob(v), -np.inf)
+            p = self[name]
+            if p.periodic:  # the density of the wrapped prior: sum over the images of v
+                span = p.domain[1] - p.domain[0]
+                images = np.stack([self.priors[name].log_prob(v + k * span) for k in range(-3, 4)])
+                with np.errstate(divide="ignore"):
+                    dens = np.log(np.sum(np.exp(images), axis=0))
+                term = np.where(p.in_domain(v), dens, -np.inf)
+            else:
+                term = np.where(p.in_domain(v), self.priors[name].log_prob(v), -np.inf)
             lp = term if lp is None else lp + term
         assert lp is not None  # at least one free parameter, by construction
         return lp
 
     def draw(self, rng: np.random.Generator, size: int) -> FloatArray:
         """(size, n_free) prior draws of the free parameters; priors must have finite support or be Normal."""
-        return np.stack([self.priors[n].sample(rng, size) for n in self.free], axis=1)
+        cols = []
+        for n in self.free:
+            x, p = self.priors[n].sample(rng, size), self[n]
+            cols.append(p.domain[0] + np.mod(x - p.domain[0], p.domain[1] - p.domain[0]) if p.periodic else x)
+        return np.stack(cols, axis=1)
 
     def widths(self) -> FloatArray:
         """A scale per free parameter: the prior's range, or 2 sd for an unbounded Normal."""

@@ -335,24 +335,30 @@ def _predict(L: int, betas: FloatArray, draws: FloatArray, times: FloatArray, pr
 
 
 def plot_data_fit(result: SampleResult, *, map_post: MapPosterior | None = None, n_draws: int = 100,
-                  seed: int = 0) -> Figure:
+                  seed: int = 0, channels: Sequence[int] | None = None) -> Figure:
     """Data and posterior-predictive median and 90% band, one panel per channel, folded on the period.
 
     Predictions use one exact coefficient draw per posterior sample, each with its own β
     (``map_post.draws`` and ``map_post.params`` if given, else
     ``map_posterior(result, n_samples=n_draws)``).  A channel whose projection changes from
     epoch to epoch (e.g. along-scan astrometry) is predicted at its data times only.
-    The legend gives χ²/N of the median prediction.
+    The legend gives χ²/N of the median prediction.  ``channels`` picks channels by index
+    (default: all); sky-frame channels are refused here (their prediction needs Ω, θ★ and
+    the nuisances: see :func:`bayesmap.skyplots.plot_along_scan_residuals`).
     """
     import matplotlib.pyplot as plt
 
+    picked = list(range(len(result.model.channels))) if channels is None else [int(i) for i in channels]
+    if not picked or any(result.model.channels[i].frame == "sky" for i in picked):
+        raise ValueError("expected at least one spin-frame channel to plot; sky-frame (along-scan) channels "
+                         "are drawn by bayesmap.skyplots.plot_along_scan_residuals")
     n_draws = _validate.degree(n_draws, "n_draws")
     if n_draws < 1:
         raise ValueError(f"expected n_draws >= 1; got {n_draws}")
     model = result.model
     draws, betas = _draws_and_betas(result, map_post, n_draws, seed)
     P, t0, L = model.period, model.t0, model.L
-    chans = model.channels
+    chans = [model.channels[i] for i in picked]
     fig, axes = plt.subplots(len(chans), 1, figsize=(9.0, 2.3 * len(chans) + 0.6), sharex=True,
                              layout="constrained", squeeze=False)
     for ax, ch in zip(axes[:, 0], chans):

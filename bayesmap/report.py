@@ -85,11 +85,12 @@ def _figures(res: SampleResult, summ: RunSummary, truth: Mapping[str, Any]) -> d
     others: dict[str, Any] = {p.argument: float(p.to_argument(np.asarray(med[p.name]))) for p in res.space.parameters
               if p.name != "beta"}
     truths = {k: float(v) for k, v in truth.items() if isinstance(v, (int, float))}
+    spin = [i for i, c in enumerate(res.model.channels) if c.frame != "sky"]
     makers: dict[str, Callable[[], Figure]] = {
         "maps": lambda: plot_map_posterior(summ.map, truth=coeffs),
         "disc": lambda: plot_disc_views(summ.map, med["beta"], truth=coeffs),
         "corner": lambda: plot_corner(res, truths=truths or None),
-        "data_fit": lambda: plot_data_fit(res, map_post=summ.map, n_draws=100, seed=res.seed),
+        "data_fit": lambda: plot_data_fit(res, map_post=summ.map, n_draws=100, seed=res.seed, channels=spin),
         "evidence": lambda: plot_evidence(res.model, np.linspace(-np.pi / 2 if res.model.sky else 0.0, np.pi / 2,
                                                                  181), truth=truths.get("beta"), **others),
     }
@@ -99,6 +100,8 @@ def _figures(res: SampleResult, summ: RunSummary, truth: Mapping[str, Any]) -> d
         if summ.nuisances is not None and any(c.frame == "sky" for c in res.model.channels):
             nmean = np.array([summ.nuisances[n][0] for n in res.model.nuisances.names])
             makers["along_scan"] = lambda: plot_along_scan_residuals(res, nmean, map_post=summ.map, seed=res.seed)
+    if not spin:
+        del makers["data_fit"]  # along-scan data only: the along-scan figure shows the fit
     return {name: _png(make()) for name, make in makers.items()}
 
 
@@ -184,7 +187,8 @@ def _html(res: SampleResult, summ: RunSummary, images: Mapping[str, bytes], trut
                 "east; β &lt; 0 turns the south pole toward us.</p>"
                 f'<img alt="spin axis on the sky" src="data:image/png;base64,{fields["fig_sky"]}">')
     if summ.nuisances:
-        rows_n = [[e(n), _fmt(m), _fmt(sd), _fmt(lo), _fmt(hi)] for n, (m, sd, lo, hi) in summ.nuisances.items()]
+        rows_n = [[e(n), _fmt(m, 8), _fmt(sd, 3), _fmt(lo, 8), _fmt(hi, 8)] for n, (m, sd, lo, hi) in
+                  summ.nuisances.items()]
         sky += ("<h2>Linear nuisances</h2>" + _table(["nuisance", "mean", "sd", "5%", "95%"], rows_n)
                 + '<p class="small">Marginalised analytically with the map; the mixture over the posterior '
                 "samples of each one's conditional Gaussian. Offsets and parallax in the data's unit (mas for Gaia), "
@@ -193,8 +197,16 @@ def _html(res: SampleResult, summ: RunSummary, images: Mapping[str, bytes], trut
         sky += ('<h2>Along-scan residuals</h2><img alt="along-scan data and residuals against time" '
                 f'src="data:image/png;base64,{fields["fig_along_scan"]}">')
     fields["sky_sections"] = sky
-    fields.update(key=key, warning=f'<p class="warn">{e(summ.short_chain)}</p>' if summ.short_chain else "",
-                  summary_table=_table(head, rows), spot_table=_table(spot_head, spot_rows),
+    fields["data_fit_section"] = (f'<img alt="data with posterior predictive bands" src="data:image/png;base64,'
+                                  f'{fields["fig_data_fit"]}">' if "fig_data_fit" in fields else
+                                  '<p class="small">Along-scan data only: see "Along-scan residuals".</p>')
+    warn = summ.short_chain or ""
+    if res.model.sky and not any(np.any(c.projection[:, 2] != 0) for c in res.model.channels):
+        warn += (" Astrometry alone cannot tell a dark spot at position angle Ω from a bright one at Ω + π "
+                 "(the abscissae are identical), so the mean map averages the two and Ω may show two modes "
+                 "180° apart: add photometry to fix the sign.")
+    fields["warning"] = f'<p class="warn">{e(warn.strip())}</p>' if warn.strip() else ""
+    fields.update(key=key, summary_table=_table(head, rows), spot_table=_table(spot_head, spot_rows),
                   setup_table=_kv_table(setup), provenance_table=_kv_table(info),
                   versions_table=_table(["package", "version (run)", "version (render)"], ver_rows))
     return _template().substitute(fields)

@@ -13,7 +13,7 @@ from numpy.typing import ArrayLike
 from bayesmap import _validate
 from bayesmap.plots import _new_axes
 from bayesmap.results import SampleResult
-from bayesmap.summaries import MapPosterior, map_posterior
+from bayesmap.summaries import MapPosterior, circular_unwrap, map_posterior
 
 if TYPE_CHECKING:
     from matplotlib.axes import Axes
@@ -42,10 +42,10 @@ def plot_sky_orientation(beta: ArrayLike, position_angle: ArrayLike, *, n_lines:
     for k in idx:  # east is to the left: x = -sin Ω, y = cos Ω for the +Y (north spin) direction
         ex, ny = -np.sin(om[k]) * np.cos(b[k]), np.cos(om[k]) * np.cos(b[k])
         ax.plot([-ex, ex], [-ny, ny], color="C0", alpha=0.05, lw=1.0)
-    c = float(np.angle(np.mean(np.exp(1j * om))))
+    c = float(np.median(circular_unwrap(om, 2 * np.pi)))
     bm_ = float(np.median(b))
     ex, ny = -np.sin(c) * np.cos(bm_), np.cos(c) * np.cos(bm_)
-    ax.plot([-ex, ex], [-ny, ny], color="C3", lw=2.5, label=f"median Ω = {np.degrees(c) % 360:.1f}°")
+    ax.plot([-ex, ex], [-ny, ny], color="C3", lw=2.5, label=f"median Ω = {np.degrees(c) % 360:.1f}° (about the circular mean)")
     ax.plot(ex, ny, "o", color="C3", ms=8, mfc="C3" if bm_ > 0 else "white", mew=2,
             label="north pole (visible)" if bm_ > 0 else "north pole end (south pole faces us)")
     ax.annotate("N", (0, 1.18), ha="center", fontsize=12)
@@ -64,10 +64,13 @@ def plot_sky_orientation(beta: ArrayLike, position_angle: ArrayLike, *, n_lines:
 
 def plot_along_scan_residuals(result: SampleResult, nuisance_mean: ArrayLike, *, map_post: MapPosterior | None = None,
                               n_draws: int = 60, seed: int = 0) -> Figure:
-    """Along-scan data minus the nuisances' posterior mean against time, with the map's prediction; and residuals.
+    """Along-scan data minus the nuisances' posterior mean against time, with the model; and residuals.
 
-    Top: w − N b̄ (the star's motion removed) and the 90% band of the spot signal from
-    ``n_draws`` exact map draws, each at its own (β, Ω, θ★).  Bottom: (w − N b̄ − median)/σ.
+    Each of ``n_draws`` posterior samples gets one exact joint draw of the map and the
+    nuisances (:meth:`~bayesmap.SurfaceModel.joint_posterior`) at its own (β, Ω, θ★): the
+    prediction is the map's signal plus that draw's motion, so offsets traded between the
+    map's m = 0 terms and the nuisances do not widen the band.  Top: w − N b̄ with the
+    90% range of the predictions minus N b̄ at each epoch; bottom: (w − median prediction)/σ.
     """
     import matplotlib.pyplot as plt
 
@@ -76,32 +79,34 @@ def plot_along_scan_residuals(result: SampleResult, nuisance_mean: ArrayLike, *,
     if not k:
         raise ValueError("expected a model with along-scan (sky-frame) data; got none")
     mp = map_posterior(result, n_samples=n_draws, seed=seed) if map_post is None else map_post
-    pick = np.arange(min(n_draws, mp.draws.shape[0]))
+    rng = np.random.default_rng(seed)
+    n = model.n_coeffs
+    N = model.nuisances.columns
+    shift = N @ _validate.real_array(nuisance_mean, "nuisance_mean", ndim=1)
+    preds = []
+    for j in range(min(n_draws, mp.draws.shape[0])):
+        args = result.space.arguments({name: np.asarray(v[j]) for name, v in mp.params.items()})
+        scalar = {a: float(v) for a, v in args.items()}
+        z = model.joint_posterior(**scalar).draw(rng, 1)[0]
+        A = model.design(scalar["beta"], scalar.get("position_angle", 0.0), scalar.get("angular_radius"))
+        preds.append(A @ z[:n] + N @ z[n:])
+    lo, med, hi = np.percentile(np.array(preds), [5, 50, 95], axis=0)
     rows = np.cumsum([0] + [c.size for c in model.channels])
-    shift = model.nuisances.columns @ _validate.real_array(nuisance_mean, "nuisance_mean", ndim=1)
     fig, axes = plt.subplots(2, 1, figsize=(9.0, 5.2), sharex=True, layout="constrained",
                              gridspec_kw={"height_ratios": [2, 1]})
     for i in k:
         c = model.channels[i]
         sl = slice(rows[i], rows[i + 1])
-        preds = []
-        for j in pick:
-            args = result.space.arguments({n: np.asarray(v[j]) for n, v in mp.params.items()})
-            A = model.design(float(args["beta"]), float(args.get("position_angle", 0.0)),
-                             None if model.angular_radius is None else float(args.get("angular_radius",
-                                                                                      model.angular_radius)))
-            preds.append(A[sl] @ mp.draws[j])
-        lo, med, hi = np.percentile(np.array(preds), [5, 50, 95], axis=0)
         y = c.values - shift[sl]
-        order = np.argsort(c.times)
-        axes[0].errorbar(c.times, y, yerr=c.sigma, fmt="o", ms=2.5, color="0.3", ecolor="0.7", label="data − motion")
-        axes[0].fill_between(c.times[order], lo[order], hi[order], color="C1", alpha=0.35, lw=0, label="90% band")
-        axes[1].plot(c.times, (y - med) / c.sigma, "o", ms=2.5, color="C0")
+        axes[0].vlines(c.times, lo[sl] - shift[sl], hi[sl] - shift[sl], color="C1", lw=4, alpha=0.5,
+                       label="model, 90% range")
+        axes[0].errorbar(c.times, y, yerr=c.sigma, fmt="o", ms=2.5, color="0.2", ecolor="0.6", elinewidth=0.8,
+                         label="data − mean motion")
+        axes[1].plot(c.times, (c.values - med[sl]) / c.sigma, "o", ms=2.5, color="C0")
+    handles, labels = axes[0].get_legend_handles_labels()
+    axes[0].legend(handles[:2], labels[:2], fontsize=8)
     axes[0].set_ylabel("w − N b̄ [data unit]")
-    axes[0].legend(fontsize=8)
     axes[1].axhline(0.0, color="k", lw=0.8)
     axes[1].set_ylabel("residual / σ")
     axes[1].set_xlabel("time [d]")
     return fig
-
-

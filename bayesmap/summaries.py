@@ -51,7 +51,8 @@ from bayesmap._types import FloatArray
 from bayesmap.harmonics import basis, darkest_point, lat_lon_grid
 from bayesmap.results import SampleResult, spot_and_draws, to_inference_data
 
-__all__ = ["MapPosterior", "RunSummary", "corner_plot", "map_posterior", "nuisance_summary", "summarize", "summary"]
+__all__ = ["MapPosterior", "RunSummary", "circular_unwrap", "corner_plot", "map_posterior", "nuisance_summary", "summarize",
+           "summary"]
 
 
 @dataclass(frozen=True)
@@ -132,11 +133,34 @@ def map_posterior(result: SampleResult, *, n_samples: int | None = None, seed: i
                         slat, slon)
 
 
+def circular_unwrap(values: Any, period: float) -> FloatArray:
+    """Angles unwrapped onto the period centred on their circular mean (quantiles then mean something).
+
+    The result lies in [c − period/2, c + period/2) with c the circular mean; it may leave
+    [0, period) — an interval "350°–10°" reads −10°–10°.
+    """
+    v = np.asarray(values, dtype=float)
+    k = 2 * np.pi / period
+    c = np.angle(np.mean(np.exp(1j * k * v))) / k
+    return c + np.angle(np.exp(1j * k * (v - c))) / k
+
+
+def _period_of(space: Any, name: str) -> float | None:
+    """The period of a periodic parameter (radians) or of its derived degrees; None otherwise."""
+    p = space[space.source(name)]
+    if not p.periodic:
+        return None
+    span = p.domain[1] - p.domain[0]
+    return float(np.degrees(span)) if name.endswith("_deg") else float(span)
+
+
 def summary(result: SampleResult, idata: Any | None = None) -> Any:
     """Table (pandas) of every free parameter and its derived quantities.
 
     Columns: arviz's ``az.summary`` of the run file's draws (mean, sd, 90% HDI, ESS,
     ...), the median and the central 90% interval (``median``, ``q5``, ``q95``), and
+    for an angle (the position angle) the mean, sd and quantiles about its circular mean
+    (:func:`circular_unwrap`); then
     emcee's τ (``tau_emcee``, steps) and ESS (``ess_emcee``).  ``idata`` may pass the
     run's InferenceData to avoid rebuilding it.
     """
@@ -153,7 +177,13 @@ def summary(result: SampleResult, idata: Any | None = None) -> Any:
     with warnings.catch_warnings():
         warnings.filterwarnings("ignore", message="More chains .* than draws", category=UserWarning)
         table = az.summary(idata, var_names=names, hdi_prob=0.9, kind="all")
-    q = {n: np.percentile(np.asarray(idata.posterior[n].values, dtype=float).ravel(), [5, 50, 95]) for n in names}
+    period = {n: _period_of(space, n) for n in names}
+    vals = {n: np.asarray(idata.posterior[n].values, dtype=float).ravel() for n in names}
+    for n, per in period.items():  # an angle: centre on its circular mean, so quantiles and moments mean something
+        if per is not None:
+            vals[n] = circular_unwrap(vals[n], per)
+            table.loc[n, "mean"], table.loc[n, "sd"] = float(np.mean(vals[n])), float(np.std(vals[n]))
+    q = {n: np.percentile(vals[n], [5, 50, 95]) for n in names}
     table["median"] = [q[n][1] for n in table.index]
     table["q5"] = [q[n][0] for n in table.index]
     table["q95"] = [q[n][2] for n in table.index]
@@ -245,4 +275,13 @@ def corner_plot(result: SampleResult, *, truths: Mapping[str, float] | None = No
     opts = {"labels": [space[n].label for n in space.free], "show_titles": True,
             "quantiles": [0.05, 0.5, 0.95], "title_fmt": ".3f"}
     opts.update(kwargs)
-    return corner.corner(result.free_samples(), truths=tr, **opts)
+    samples = result.free_samples().copy()
+    for j, name in enumerate(space.free):
+        per = _period_of(space, name)
+        if per is not None:
+            samples[:, j] = circular_unwrap(samples[:, j], per)
+            t_j = None if tr is None else tr[j]
+            if tr is not None and t_j is not None:
+                c = float(np.mean(samples[:, j]))
+                tr[j] = c + float(np.angle(np.exp(1j * (t_j - c))))
+    return corner.corner(samples, truths=tr, **opts)

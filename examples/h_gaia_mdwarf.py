@@ -14,7 +14,7 @@ hyperparameters, the map and the five astrometric nuisances marginalised:
 
 Found (2000 steps, seed 0): photometry gives P(β < 0) = 0.50 and a flat Ω; along-scan
 astrometry alone finds the sign of β (P = 0.96) but keeps a second Ω mode 180° away
-(at this inclination the sky image of the spot track is nearly symmetric); joint data
+(exact: a bright spot at Ω + π moves the photocentre as this dark one does); joint data
 give β = −27.7° [−29.6°, −25.8°] (truth −28°) and Ω = 117° (truth 115°), and the
 parallax to 1e-4 mas.
 

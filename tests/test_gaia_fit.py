@@ -75,9 +75,13 @@ def test_gaia_options_are_checked(tmp_path: Path, capsys: pytest.CaptureFixture[
     path = write_csv(tmp_path / "epoch.csv", rows)
     base = ["fit", "--gaia", str(path), "--L", "3", "--period", "3", "--out", str(tmp_path / "o")]
     assert cli.main(base) == 2
-    assert "expected --angular-radius (mas) with --gaia" in capsys.readouterr().err
+    assert "expected --angular-radius (mas), or --prior angular_radius=..., with --gaia" in capsys.readouterr().err
     assert cli.main([*base, "--angular-radius", "0.3", "--along-scan", str(path)]) == 2
     assert "not both" in capsys.readouterr().err
+    assert cli.main([*base[:1], "--photometry", str(path), *base[3:], "--source-id", "1"]) == 2
+    assert "--source-id only with --gaia" in capsys.readouterr().err
+    # a prior on θ★ alone is enough: its centre is the nominal value
+    assert cli.main([*base, "--prior", "angular_radius=normal:0.3,0.03", "--nwalkers", "16", "--nsteps", "20"]) == 0
 
 
 def test_along_scan_csv_round_trip(tmp_path: Path) -> None:

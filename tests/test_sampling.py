@@ -220,7 +220,7 @@ def test_fixed_merges_with_the_default_and_none_frees(joint):
     res = _run(model, nsteps=30, fixed={"beta": 0.7})
     assert res.free == ("log10_lam", "kappa")  # gamma stays fixed at its default
     assert np.all(res.draws(thin=1)["gamma"] == 1.0)
-    with pytest.raises(ValueError, match=r"fixed beta in \(-1.57"):
+    with pytest.raises(ValueError, match=r"fixed beta in \[-1.5708, 1.5708\] \(β \[rad\]\); got 2.0"):
         bm.sample(model, fixed={"beta": 2.0}, progress=False)
     with pytest.raises(ValueError, match=r"as \(lower, upper\)"):
         bm.sample(model, bounds={"beta": (0.0, 1.0, 2.0)}, progress=False)

@@ -215,3 +215,24 @@ def test_along_scan_data_feeds_the_model_through_its_sky_channel() -> None:
     assert z[0] - z[1] > 100  # the mirrored orientation is excluded by the astrometry
     with pytest.raises(TypeError, match="AlongScanData"):
         bm.SurfaceModel(4, along_scan=ch)
+
+
+def test_astrometry_alone_cannot_tell_a_dark_spot_at_omega_from_a_bright_one_at_omega_plus_pi() -> None:
+    """(β, Ω + π) with the map's l >= 1 part negated gives identical abscissae; photometry breaks it."""
+    rng = np.random.default_rng(9)
+    t, psi, fpar = bm.gaia_scan_law(n_pairs=30, rng=rng)
+    a = bm.spot(5, 0.3, 0.5, 0.2)
+    data = bm.observe_along_scan(a, -0.6, t, psi, position_angle=1.2, angular_radius=0.3, sigma=1e-3,
+                                 parallax_factor=fpar, period=3.1, rng=rng)
+    flipped = -a
+    flipped[0] = a[0]
+    w = lambda c, om: 0.3 * bm.design_matrix(5, -0.6, t, period=3.1, kind="along_scan", position_angle=om,
+                                             scan_angle=psi) @ c
+    np.testing.assert_allclose(w(a, 1.2), w(flipped, 1.2 + np.pi), atol=1e-15)
+    alone = bm.SurfaceModel(5, 3.1, along_scan=data, angular_radius=0.3)
+    assert alone.log_evidence(-0.6, 1e2, 1.0, 2.0, 1.2) == pytest.approx(
+        alone.log_evidence(-0.6, 1e2, 1.0, 2.0, 1.2 + np.pi), abs=1e-8)
+    f = bm.design_matrix(5, -0.6, t, period=3.1, kind="photometry") @ a
+    ph = bm.PhotometricData(t, f + 1e-3 * rng.standard_normal(t.size), 1e-3)
+    joint = bm.SurfaceModel(5, 3.1, along_scan=data, photometry=ph, angular_radius=0.3)
+    assert joint.log_evidence(-0.6, 1e2, 1.0, 2.0, 1.2) - joint.log_evidence(-0.6, 1e2, 1.0, 2.0, 1.2 + np.pi) > 20

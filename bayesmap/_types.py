@@ -9,7 +9,6 @@ from numpy.typing import NDArray
 
 FloatArray = NDArray[np.float64]
 ComplexArray = NDArray[np.complex128]
-IntArray = NDArray[np.int64]
 PathLike = str | os.PathLike[str]
 
-__all__ = ["ComplexArray", "FloatArray", "IntArray", "PathLike"]
+__all__ = ["ComplexArray", "FloatArray", "PathLike"]

@@ -35,7 +35,7 @@ from bayesmap._version import __version__
 from bayesmap.plots import plot_corner, plot_data_fit, plot_disc_views, plot_evidence, plot_map_posterior
 from bayesmap.results import SampleResult
 from bayesmap.skyplots import plot_along_scan_residuals, plot_sky_orientation
-from bayesmap.summaries import RunSummary, summarize
+from bayesmap.summaries import MapPosterior, RunSummary, map_posterior, summarize
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
@@ -213,10 +213,11 @@ def _html(res: SampleResult, summ: RunSummary, images: Mapping[str, bytes], trut
 
 
 # ------------------------------------------------------------------------------ public
-def _render(res: SampleResult, idata: Any, out: Path) -> tuple[dict[str, bytes], str]:
+def _render(res: SampleResult, idata: Any, out: Path, map_post: MapPosterior | None = None
+            ) -> tuple[dict[str, bytes], str]:
     """The figures (PNG bytes) and the HTML of a report, in memory: nothing is written here."""
     with small_matrix_blas():
-        summ = summarize(res, idata)
+        summ = summarize(res, idata, map_post)
         prov = results.provenance(idata)
         prov["file"] = os.fspath(out / POSTERIOR_FILE)
         images = _figures(res, summ, prov["truth"])
@@ -281,16 +282,19 @@ def write_report(result_or_idata: SampleResult | Any, out_dir: PathLike, *,
     """
     out = Path(os.fspath(out_dir))
     out.mkdir(parents=True, exist_ok=True)
+    mp = None
     if isinstance(result_or_idata, SampleResult):
-        with small_matrix_blas():
-            idata = results.to_inference_data(result_or_idata, thin=thin)
+        with small_matrix_blas():  # one pass of conditional posteriors serves the run file and the maps
+            mp = map_posterior(result_or_idata, thin=thin)
+            idata = results.to_inference_data(result_or_idata, thin=thin,
+                                              precomputed=(mp.draws, mp.spot_lat, mp.spot_lon))
     else:
         idata = result_or_idata
     tr = _truth_dict(truth)
     res = results.from_inference_data(idata)  # fail early, before writing, on a foreign InferenceData
     results.annotate(idata, truth=tr or None, command=command, versions=_versions(),
                      created=_dt.datetime.now(_dt.UTC).isoformat(timespec="seconds"))
-    images, text = _render(res, idata, out)  # everything first, so an interrupt leaves the old files whole
+    images, text = _render(res, idata, out, mp)  # everything first, so an interrupt leaves the old files whole
     results.save(idata, out / POSTERIOR_FILE)
     return _write_files(out, images, text)
 

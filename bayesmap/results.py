@@ -246,13 +246,17 @@ def spot_and_draws(result: SampleResult, named: Mapping[str, FloatArray], rng: n
 
 
 def to_inference_data(result: SampleResult, *, thin: int | None = None, coeff_draws: bool = True,
-                      seed: int | None = None) -> Any:
+                      seed: int | None = None,
+                      precomputed: tuple[FloatArray, FloatArray, FloatArray] | None = None) -> Any:
     """arviz ``InferenceData`` of a run, in the schema of this module.
 
     ``thin=None`` is :meth:`SampleResult.default_thin`; pass ``thin=1`` to keep every
     step after burn-in (each also gets an exact coefficient draw with ``coeff_draws``).
     Coefficient draws use the ``coeffs`` stream of ``seed`` (default: the run's seed),
-    independent of the streams of the starting points and of emcee.
+    independent of the streams of the starting points and of emcee.  ``precomputed``
+    passes (draws, spot_lat, spot_lon) already made for these samples in walker-major
+    order, e.g. by :func:`bayesmap.map_posterior` with the same ``thin`` and seed, which
+    makes exactly these (the report does so instead of computing them twice).
     """
     import arviz as az
 
@@ -266,7 +270,13 @@ def to_inference_data(result: SampleResult, *, thin: int | None = None, coeff_dr
         rng = np.random.default_rng(_random.stream(result.seed if seed is None else seed, "coeffs"))
         nchain, ndraw = post[space.names[0]].shape
         named = {n: post[n].reshape(-1) for n in space.names}
-        _, draws, slat, slon, _ = spot_and_draws(result, named, rng)
+        if precomputed is None:
+            _, draws, slat, slon, _ = spot_and_draws(result, named, rng)
+        else:
+            draws, slat, slon = (np.asarray(a, dtype=float) for a in precomputed)
+            if draws.shape != (nchain * ndraw, model.n_coeffs) or {slat.shape, slon.shape} != {(nchain * ndraw,)}:
+                raise ValueError(f"expected precomputed draws of shape ({nchain * ndraw}, {model.n_coeffs}); got "
+                                 f"{draws.shape}")
         post["coeffs"] = draws.reshape(nchain, ndraw, model.n_coeffs)
         post["spot_lat_deg"] = np.degrees(slat).reshape(nchain, ndraw)
         post["spot_lon_deg"] = np.degrees(slon).reshape(nchain, ndraw)

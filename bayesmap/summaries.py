@@ -238,11 +238,14 @@ def nuisance_summary(result: SampleResult, *, max_draws: int = 300, seed: int | 
             for j, name in enumerate(result.model.nuisances.names)}
 
 
-def summarize(result: SampleResult, idata: Any | None = None) -> RunSummary:
-    """Everything the report formats: :func:`summary`, :func:`map_posterior` and the spot location."""
+def summarize(result: SampleResult, idata: Any | None = None, map_post: MapPosterior | None = None) -> RunSummary:
+    """Everything the report formats: :func:`summary`, :func:`map_posterior` and the spot location.
+
+    ``map_post`` reuses a :func:`map_posterior` of the run file's draws already computed.
+    """
     table = summary(result, idata)
     with small_matrix_blas():
-        mp = map_posterior(result)
+        mp = map_posterior(result) if map_post is None else map_post
     finite = [t for t in result.tau.values() if np.isfinite(t)]
     short = None
     if finite and result.kept_steps < 50 * max(finite):

@@ -104,3 +104,14 @@ def test_summary_is_identical_after_a_round_trip_through_the_run_file(result, tm
     assert b.loc["beta", "ess_emcee"] == pytest.approx(kept / result.tau["beta"])
     sa, sb = bm.summarize(result), bm.summarize(back)
     assert sa.spot == sb.spot and sa.medians == sb.medians
+
+
+def test_the_report_path_reuses_the_map_posteriors_draws_exactly(result):
+    """write_report computes the conditional posteriors once; the run file it writes is unchanged by that."""
+    plain = result.to_inference_data()
+    mp = bm.map_posterior(result, nlat=6, nlon=12)
+    reused = result.to_inference_data(precomputed=(mp.draws, mp.spot_lat, mp.spot_lon))
+    for name in ("coeffs", "spot_lat_deg", "spot_lon_deg"):
+        np.testing.assert_array_equal(reused.posterior[name].values, plain.posterior[name].values)
+    with pytest.raises(ValueError, match="precomputed draws"):
+        result.to_inference_data(precomputed=(mp.draws[:3], mp.spot_lat, mp.spot_lon))

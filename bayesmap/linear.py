@@ -147,15 +147,15 @@ class SurfaceModel:
             theta = _validate.positive_scalar(angular_radius, "angular_radius")
             self.parameters = (*self.parameters, replace(PARAMETERS["angular_radius"], fixed=theta))
         self.angular_radius = None if angular_radius is None else float(angular_radius)
-        y = np.concatenate([c.values for c in self.channels])
+        self.y = np.concatenate([c.values for c in self.channels])
         if isinstance(nuisances, Nuisances):
             self.nuisances = nuisances
         else:
             self.nuisances = build_nuisances(
-                self.channels, y, astrometry=astrometry, along_scan=along_scan,
+                self.channels, self.y, astrometry=astrometry, along_scan=along_scan,
                 offsets=(along_scan is not None) if nuisances is None else bool(nuisances),
                 extra=nuisance_columns, scale=nuisance_scale)
-        if self.L == 0 and any(np.any(c.projection[:, :2] != 0) for c in self.channels):
+        if self.L == 0 and frames:  # some channel is astrometric
             warnings.warn("degree L=0: astrometry sees no degree-0 harmonic and carries no information; use L >= 1",
                           AliasingWarning, stacklevel=2)
         for c in self.channels:
@@ -172,7 +172,6 @@ class SurfaceModel:
         proj = np.concatenate([c.projection for c in self.channels])
         used = [i for i in range(3) if np.any(proj[:, i] != 0) or (self.sky and i < 2)]
         self.used_channels = tuple(CHANNELS[i] for i in used)
-        self.y = np.concatenate([c.values for c in self.channels])
         sigma = np.concatenate([c.sigma for c in self.channels])
         t = np.concatenate([c.times for c in self.channels])
         W = sinusoids(t, L, self.period, self.t0)

@@ -198,16 +198,14 @@ class ParameterSpace:
                                  f"from it); got one on {key!r}: e.g. LogUniform(a, b) on lam is "
                                  "Uniform(log10 a, log10 b) on log10_lam")
             user_priors[p.name] = _as_prior(key, value)
+        for name in user_priors:
+            fx.pop(name, None)
         seen: dict[str, str] = {}
-        for key in fixed or {}:
+        for key, value in (fixed or {}).items():
             p = lookup(key, "fixed parameters")
             if p.name in seen:
                 raise ValueError(f"expected {p.name!r} fixed once; got both {seen[p.name]!r} and {key!r}")
             seen[p.name] = key
-        for name in user_priors:
-            fx.pop(name, None)
-        for key, value in (fixed or {}).items():
-            p = lookup(key, "fixed parameters")
             if value is None:
                 fx.pop(p.name, None)
                 continue

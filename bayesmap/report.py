@@ -201,7 +201,7 @@ def _html(res: SampleResult, summ: RunSummary, images: Mapping[str, bytes], trut
                                   f'{fields["fig_data_fit"]}">' if "fig_data_fit" in fields else
                                   '<p class="small">Along-scan data only: see "Along-scan residuals".</p>')
     warn = summ.short_chain or ""
-    if res.model.sky and not any(np.any(c.projection[:, 2] != 0) for c in res.model.channels):
+    if res.model.sky and "flux" not in res.model.used_channels:
         warn += (" Astrometry alone cannot tell a dark spot at position angle Ω from a bright one at Ω + π "
                  "(the abscissae are identical), so the mean map averages the two and Ω may show two modes "
                  "180° apart: add photometry to fix the sign.")

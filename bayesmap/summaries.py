@@ -251,7 +251,10 @@ def summarize(result: SampleResult, idata: Any | None = None, map_post: MapPoste
     if finite and result.kept_steps < 50 * max(finite):
         short = (f"The chain after burn-in ({result.kept_steps} steps) is shorter than 50 autocorrelation "
                  f"times (max τ = {max(finite):.1f} steps): run longer before trusting the intervals.")
-    medians = {k: float(np.median(v)) for k, v in result.draws(thin=None, flat=True).items()}
+    medians = {}
+    for k, v in result.draws(thin=None, flat=True).items():  # an angle's median about its circular mean
+        per = _period_of(result.space, k)
+        medians[k] = float(np.median(v if per is None else circular_unwrap(v, per)))
     return RunSummary(table, mp, mp.interval(), mp.mean_map_darkest(), short, medians, nuisance_summary(result))
 
 

@@ -40,7 +40,8 @@ from numpy.typing import ArrayLike, NDArray
 from bayesmap import _validate
 from bayesmap._types import ComplexArray, FloatArray
 from bayesmap.harmonics import degrees_orders, index, n_packed, packed_index
-from bayesmap.kernels import CHANNELS, kernel
+from bayesmap.kernels import CHANNELS, limb_darkening_weights, power_kernel
+from bayesmap.kernels import limb_darkening as _limb_darkening
 from bayesmap.rotation import delta
 
 KINDS = {"astrometry": ("x", "y"), "photometry": ("flux",), "x": ("x",), "y": ("y",), "flux": ("flux",)}
@@ -107,15 +108,16 @@ def complex_sinusoids(times: ArrayLike, L: int, period: float = 1.0, t0: float =
 _CHANNEL_PHASE = {"x": 1j, "y": 1.0, "flux": 1.0}
 
 
-@lru_cache(maxsize=16)
-def _trig_tables(L: int) -> FloatArray:
+@lru_cache(maxsize=32)
+def _trig_tables(L: int, power: int = 1) -> FloatArray:
     """Real tables T[h, 0|1, p, k] with c^h_p(β)/phase_h = Σ_k T[h,0,p,k] cos kβ + T[h,1,p,k] sin kβ.
 
-    h is the channel, p the packed (l, m>=0) index and k = -L..L.
+    h is the channel, p the packed (l, m>=0) index and k = -L..L; the kernel is that of
+    weight μ^power (:func:`bayesmap.kernels.power_kernel`).
     """
     T = np.zeros((len(CHANNELS), 2, n_packed(L), 2 * L + 1))
     for h, ch in enumerate(CHANNELS):
-        k_all = kernel(L, ch) / _CHANNEL_PHASE[ch]
+        k_all = power_kernel(L, ch, power) / _CHANNEL_PHASE[ch]
         for l in range(L + 1):
             D = delta(l)
             ms = np.arange(-l, l + 1)
@@ -139,24 +141,37 @@ def _channel_ids(channels: tuple[str, ...] | list[str]) -> list[int]:
 
 
 def rotated_kernels(
-    L: int, beta: ArrayLike, channels: tuple[str, ...] = CHANNELS, *, derivative: bool = False
+    L: int, beta: ArrayLike, channels: tuple[str, ...] = CHANNELS, *, derivative: bool = False,
+    limb_darkening: ArrayLike = (),
 ) -> ComplexArray:
-    """:math:`c^h_{lm}(\\beta) = [d^l(-\\beta)k^h_l]_m` for m >= 0, packed (l, m) index.
+    """:math:`c^h_{lm}(\beta) = [d^l(-\beta)k^h_l]_m` for m >= 0, packed (l, m) index.
 
     Returns shape ``beta.shape + (len(channels), (L+1)(L+2)/2)``; with ``derivative``
-    the exact β-derivative instead.
+    the exact β-derivative instead.  ``limb_darkening`` is (u_1, ..., u_K), or an array
+    ``beta.shape + (K,)`` of one law per β: the kernels are then Σ_p a_p(u) k^(p)/N(u)
+    (:mod:`bayesmap.kernels`), the rotated pieces of each power mixed per β.
     """
     L = _validate.degree(L)
     b = _validate.latitude_of_sub_observer(beta)
+    u = _limb_darkening(limb_darkening)
     k = np.arange(-L, L + 1)
     kb = b[..., None] * k
     cos, sin = np.cos(kb), np.sin(kb)
     if derivative:
         cos, sin = -k * sin, k * cos
     ids = _channel_ids(channels)
-    T = _trig_tables(L)[ids]
     phase = np.array([_CHANNEL_PHASE[CHANNELS[i]] for i in ids])[:, None]
-    return phase * (np.einsum("hpk,...k->...hp", T[:, 0], cos) + np.einsum("hpk,...k->...hp", T[:, 1], sin))
+    if not u.size:
+        T = _trig_tables(L)[ids]
+        return phase * (np.einsum("hpk,...k->...hp", T[:, 0], cos) + np.einsum("hpk,...k->...hp", T[:, 1], sin))
+    if u.shape[:-1] not in ((), b.shape):
+        raise ValueError(f"expected limb_darkening of shape (K,) or {b.shape + (u.shape[-1],)} for beta of shape "
+                         f"{b.shape}; got {u.shape}")
+    w = limb_darkening_weights(u)  # (..., P)
+    T = np.stack([_trig_tables(L, p)[ids] for p in range(1, w.shape[-1] + 1)])  # (P, h, 2, np, k)
+    Tw = np.einsum("...P,Phcpk->...hcpk", w, T)
+    return phase * (np.einsum("...hpk,...k->...hp", Tw[..., 0, :, :], cos)
+                    + np.einsum("...hpk,...k->...hp", Tw[..., 1, :, :], sin))
 
 
 def _real_layout(L: int) -> tuple[NDArray[np.int64], ...]:
@@ -181,25 +196,26 @@ def _real_from_rotated(L: int, c: ComplexArray) -> FloatArray:
 
 
 def sensitivity(
-    L: int, beta: ArrayLike, channels: tuple[str, ...] = CHANNELS, *, derivative: bool = False
+    L: int, beta: ArrayLike, channels: tuple[str, ...] = CHANNELS, *, derivative: bool = False,
+    limb_darkening: ArrayLike = (),
 ) -> FloatArray:
     """Real sensitivity matrices *B(β)*, shape ``beta.shape + (n_channels, 2L+1, (L+1)**2)``.
 
     Rows follow :func:`sinusoids`; columns are real coefficients.  With ``derivative``
-    returns :math:`\\partial B/\\partial\\beta` (exact).
+    returns :math:`\\partial B/\\partial\\beta` (exact); ``limb_darkening`` as in :func:`rotated_kernels`.
     """
-    c = rotated_kernels(L, beta, channels, derivative=derivative)
+    c = rotated_kernels(L, beta, channels, derivative=derivative, limb_darkening=limb_darkening)
     return _real_from_rotated(_validate.degree(L), c)
 
 
-def complex_sensitivity(L: int, beta: ArrayLike, channel: str) -> ComplexArray:
+def complex_sensitivity(L: int, beta: ArrayLike, channel: str, limb_darkening: ArrayLike = ()) -> ComplexArray:
     """The paper's *B^h_β* on complex coefficients, shape ``beta.shape + (2L+1, (L+1)**2)``.
 
     Rows m = -L..L multiply ``exp(-i m ω τ)`` from :func:`complex_sinusoids`; entry
     ``[m, (l, m)] = [d^l(-β) k^h_l]_m`` and zero elsewhere.
     """
     L = _validate.degree(L)
-    c = rotated_kernels(L, beta, (channel,))[..., 0, :]
+    c = rotated_kernels(L, beta, (channel,), limb_darkening=limb_darkening)[..., 0, :]
     l, m = degrees_orders(L)
     p = packed_index(l, np.abs(m))
     vals = np.where(m >= 0, c[..., p], (-1.0) ** np.abs(m) * np.conj(c[..., p]))
@@ -210,7 +226,7 @@ def complex_sensitivity(L: int, beta: ArrayLike, channel: str) -> ComplexArray:
 
 def factorized(
     L: int, beta: ArrayLike, times: ArrayLike, period: float = 1.0, t0: float = 0.0,
-    kind: str = "astrometry",
+    kind: str = "astrometry", limb_darkening: ArrayLike = (),
 ) -> tuple[FloatArray, FloatArray]:
     """The factorised form ``(W, B)`` with ``design_matrix == concatenate([W @ B[c] for c])``.
 
@@ -218,7 +234,7 @@ def factorized(
     """
     channels = _kind(kind)
     W = sinusoids(times, L, period, t0)
-    return W, sensitivity(L, beta, channels)
+    return W, sensitivity(L, beta, channels, limb_darkening=limb_darkening)
 
 
 def _kind(kind: str) -> tuple[str, ...]:
@@ -266,6 +282,7 @@ def _sky_angle(value: ArrayLike, name: str, *, lo: float, hi: float, what: str) 
 def design_matrix(
     L: int, beta: ArrayLike, times: ArrayLike, period: float = 1.0, t0: float = 0.0,
     kind: str = "astrometry", *, position_angle: float = 0.0, scan_angle: ArrayLike | None = None,
+    limb_darkening: ArrayLike = (),
 ) -> FloatArray:
     r"""Design matrix on real coefficients: ``design_matrix(...) @ coeffs`` gives the observables.
 
@@ -296,6 +313,9 @@ def design_matrix(
         Ω in [0, 2π), from celestial north through east (``celestial``, ``along_scan``).
     scan_angle : array_like (N,)
         ψ_k in [-2π, 2π), from north through east (``along_scan`` only).
+    limb_darkening : sequence of float
+        (u_1, ..., u_K) of the polynomial law ℓ(μ) = [1 − Σ u_k (1 − μ)^k]/N(u) for every
+        kind (``shared/CONVENTIONS.md``); ``()`` is none.  A uniform map keeps F = 1.
 
     Returns
     -------
@@ -306,16 +326,16 @@ def design_matrix(
     ValueError
         Negative or non-integer ``L``, non-finite or empty times, ``period <= 0``,
         β, Ω or ψ out of range, a scan angle per epoch missing or of the wrong shape,
-        or an unknown ``kind``.
+        an unknown ``kind``, or limb darkening that is not finite or has N(u) <= 0.
     """
     if kind not in ("celestial", "along_scan"):
         if position_angle != 0.0 or scan_angle is not None:
             raise ValueError(f"expected position_angle and scan_angle only with kind='celestial' or 'along_scan'; "
                              f"kind={kind!r} is in the frame of the projected spin axis")
-        W, B = factorized(L, beta, times, period, t0, kind)
+        W, B = factorized(L, beta, times, period, t0, kind, limb_darkening)
         return _stack(W, B)
     om = float(_sky_angle(position_angle, "position_angle", lo=0.0, hi=2 * np.pi, what="[0, 2π)"))
-    A = design_matrix(L, beta, times, period, t0, "astrometry")
+    A = design_matrix(L, beta, times, period, t0, "astrometry", limb_darkening=limb_darkening)
     n = A.shape[-2] // 2
     AX, AY = A[..., :n, :], A[..., n:, :]
     if kind == "celestial":
@@ -332,17 +352,17 @@ def design_matrix(
 
 def design_matrix_gradient(
     L: int, beta: ArrayLike, times: ArrayLike, period: float = 1.0, t0: float = 0.0,
-    kind: str = "astrometry",
+    kind: str = "astrometry", limb_darkening: ArrayLike = (),
 ) -> FloatArray:
     """Exact :math:`\\partial A/\\partial\\beta`, same shape as :func:`design_matrix`."""
     channels = _kind(kind)
     W = sinusoids(times, L, period, t0)
-    return _stack(W, sensitivity(L, beta, channels, derivative=True))
+    return _stack(W, sensitivity(L, beta, channels, derivative=True, limb_darkening=limb_darkening))
 
 
 def projected_design(
     L: int, beta: ArrayLike, times: ArrayLike, projection: ArrayLike, period: float = 1.0,
-    t0: float = 0.0,
+    t0: float = 0.0, limb_darkening: ArrayLike = (),
 ) -> FloatArray:
     """Design matrix of a channel that observes a linear projection of (X, Y, F) per epoch.
 
@@ -354,5 +374,5 @@ def projected_design(
     p = _validate.real_array(projection, "projection", ndim=2)
     if p.shape != (W.shape[0], 3):
         raise ValueError(f"expected projection of shape ({W.shape[0]}, 3) matching times; got {p.shape}")
-    A = _times_b(W, sensitivity(L, beta, CHANNELS))  # (..., 3, N, n)
+    A = _times_b(W, sensitivity(L, beta, CHANNELS, limb_darkening=limb_darkening))  # (..., 3, N, n)
     return np.einsum("tc,...ctn->...tn", p, A)

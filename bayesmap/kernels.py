@@ -41,14 +41,40 @@ use Gauss–Legendre, for half-integer powers Gauss–Chebyshev of the second ki
 are exact for the degree involved (a "proven quadrature"), and a test checks them
 against sympy's exact integrals.  Selection rules are applied exactly: a kernel that
 parity or the φ-integral makes zero is stored as 0.0.
+Limb darkening (``shared/CONVENTIONS.md``).  The profile
+:math:`\ell(\mu) = [1 - \sum_k u_k (1-\mu)^k]/N(u)` multiplies the weight μ of every
+observable, so :math:`\mu\,N\ell = \sum_p a_p(u)\,\mu^p` with :math:`a_1 = 1 - \sum_k u_k`
+and :math:`a_{j+1} = -\sum_{k\ge j} \binom kj (-1)^j u_k` (j ≥ 1); quadratic law:
+:math:`a = (1-u_1-u_2,\; u_1+2u_2,\; -u_2)`.  The kernel of weight :math:`\mu^p` factorises
+as above with :math:`\cos^p\phi` in the φ-integral and :math:`(1-u^2)^{p/2}` in the
+u-integral (``power_kernel``), and the limb-darkened kernel is
+:math:`\sum_p a_p(u) k^{(p)}/N(u)`, linear in *u* up to the scalar *N(u)*.
+
+Selection rules for weight μ^p, by the same orthogonality argument written about the
+line of sight: :math:`\mu^p H(\mu) = \sum_l c_l P_l(\mu)` with
+:math:`c_l \propto \int_0^1 \mu^p P_l\,d\mu`, which vanishes when l > p and l − p is even
+(the integrand is then even and orthogonal to every polynomial of degree < l); the
+astrometric weight :math:`\mu^p\sin\theta'\cos\phi'` projects on :math:`P_l^1`, giving
+:math:`\int_0^1 \mu^p(1-\mu^2)P_l'\,d\mu`, zero when l > p + 1 and l + p is odd.  So
+
+* photometry with μ^p sees l ≤ p and every l with l − p odd;
+* astrometry with μ^p sees l ≤ p + 1 and every l with l + p even (l ≥ 1).
+
+p = 1 is the paper's odd/even picture.  The μ² term, with weight :math:`a_2 = u_1 + 2u_2`,
+gives photometry every odd degree and astrometry every even degree: with any limb
+darkening that has :math:`u_1 + 2u_2 \ne 0` both observables see every degree, and the
+paper's odd/even split, and the rank table built on it, no longer hold
+(:mod:`bayesmap.identifiability`).  The μ³ term adds nothing new beyond l ≤ 4.
+
 """
 
 from __future__ import annotations
 
 from functools import lru_cache
+from math import comb
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 from bayesmap import _validate
 from bayesmap._types import ComplexArray, FloatArray
@@ -56,30 +82,40 @@ from bayesmap.harmonics import degrees_orders, legendre, n_packed, packed_index
 
 CHANNELS = ("x", "y", "flux")
 
-__all__ = ["CHANNELS", "kernel", "phi_integral_cos", "phi_integral_sincos", "u_integrals"]
+__all__ = [
+    "CHANNELS",
+    "kernel",
+    "limb_darkening",
+    "limb_darkening_weights",
+    "normalisation",
+    "phi_integral_cos",
+    "phi_integral_sincos",
+    "power_kernel",
+    "u_integrals",
+]
 
 
-def phi_integral_cos(m: NDArray[np.int64]) -> FloatArray:
-    """Closed form of ∫_{-π/2}^{π/2} cos φ e^{imφ} dφ (real)."""
-    m = np.asarray(m)
-    out = np.zeros(m.shape)
-    out[np.abs(m) == 1] = np.pi / 2
-    even = m % 2 == 0
-    me = m[even].astype(float)
-    out[even] = -2.0 * np.cos(me * np.pi / 2) / (me * me - 1.0)
+def _half_circle(n: NDArray[np.int64]) -> FloatArray:
+    """∫_{-π/2}^{π/2} e^{inφ} dφ for integer n, exactly: π at 0, 0 for even n, 2(-1)^((n-1)/2)/n for odd n."""
+    n = np.asarray(n, dtype=np.int64)
+    out = np.zeros(n.shape)
+    out[n == 0] = np.pi
+    odd = n % 2 != 0
+    no = n[odd]
+    out[odd] = 2.0 * np.where(((no - 1) // 2) % 2 == 0, 1.0, -1.0) / no
     return out
 
 
-def phi_integral_sincos(m: NDArray[np.int64]) -> ComplexArray:
-    """Closed form of ∫_{-π/2}^{π/2} sin φ cos φ e^{imφ} dφ (purely imaginary)."""
-    m = np.asarray(m)
-    out = np.zeros(m.shape, dtype=np.complex128)
-    two = np.abs(m) == 2
-    out[two] = 1j * np.sign(m[two]) * np.pi / 4
-    odd = m % 2 != 0
-    mo = m[odd].astype(float)
-    out[odd] = -2j * np.sin(mo * np.pi / 2) / (mo * mo - 4.0)
-    return out
+def phi_integral_cos(m: ArrayLike, p: int = 1) -> FloatArray:
+    """∫_{-π/2}^{π/2} cos^p φ e^{imφ} dφ (real), from cos^p φ = 2^{-p} Σ_q C(p,q) e^{i(p-2q)φ}."""
+    m = np.abs(np.asarray(m, dtype=np.int64))  # even in m; |m| makes I_p(m) = I_p(-m) bit for bit
+    return sum(comb(p, q) * _half_circle(m + p - 2 * q) for q in range(p + 1)) / 2.0**p  # type: ignore[return-value]
+
+
+def phi_integral_sincos(m: ArrayLike, p: int = 1) -> ComplexArray:
+    """∫_{-π/2}^{π/2} sin φ cos^p φ e^{imφ} dφ (purely imaginary), = [I_p(m+1) − I_p(m−1)]/(2i)."""
+    m = np.asarray(m, dtype=np.int64)
+    return -0.5j * (phi_integral_cos(m + 1, p) - phi_integral_cos(m - 1, p))
 
 
 def _rule(n: int, half_integer: bool) -> tuple[FloatArray, FloatArray]:
@@ -95,52 +131,101 @@ def _rule(n: int, half_integer: bool) -> tuple[FloatArray, FloatArray]:
     return np.cos(theta), np.pi / (n + 1) * np.sin(theta)
 
 
-@lru_cache(maxsize=16)
-def u_integrals(L: int) -> tuple[FloatArray, FloatArray, FloatArray]:
-    """The three u-integrals ``(I^F_u, I^X_u, I^Y_u)`` for all (l, m>=0) packed as in :func:`legendre`."""
-    L = _validate.degree(L)
-    n = L // 2 + 4
+def _power(p: int) -> int:
+    if isinstance(p, bool) or not isinstance(p, (int, np.integer)) or p < 1:
+        raise ValueError(f"expected a power p >= 1 of mu (an integer); got {p!r}")
+    return int(p)
+
+
+@lru_cache(maxsize=64)
+def u_integrals(L: int, p: int = 1) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """The u-integrals ``(I^F_u, I^X_u, I^Y_u)`` of weight μ^p for all (l, m>=0), packed as in :func:`legendre`.
+
+    Weights (1-u²)^{p/2}, (1-u²)^{(p+1)/2} and u(1-u²)^{p/2}; with P̄_lm ∝ (1-u²)^{m/2}·poly
+    the integrand is a polynomial or sqrt(1-u²) times one, and the rule is exact for it.
+    """
+    L, p = _validate.degree(L), _power(p)
+    packed_m = np.concatenate([np.arange(l + 1) for l in range(L + 1)])
     out = []
-    # weight power p/2 for (flux, x, y): sqrt(1-u^2), (1-u^2), u sqrt(1-u^2)
-    for weight_even_power, weight in ((False, lambda u: np.sqrt(1 - u * u)),
-                                      (True, lambda u: 1 - u * u),
-                                      (False, lambda u: u * np.sqrt(1 - u * u))):
+    for a, b in ((p, 0), (p + 1, 0), (p, 1)):  # (1-u^2)^{a/2} u^b for flux, x, y
         vals = np.zeros(n_packed(L))
         for parity in (0, 1):
-            # P̄_lm carries (1-u^2)^{m/2}; the total power is an integer iff (m + weight) is even.
-            half = (parity == 0) != weight_even_power  # m even & half-power weight -> half-integer
-            u, w = _rule(n + L // 2 + 2, half)
-            P = legendre(L, u)
-            I = (w * weight(u)) @ P
-            packed_m = np.concatenate([np.arange(l + 1) for l in range(L + 1)])
+            u, w = _rule(L + p + 4, (a + parity) % 2 == 1)  # degree <= a + b + L < 2n
+            g = (1.0 - u * u) ** (a / 2.0) * u**b
             sel = packed_m % 2 == parity
-            vals[sel] = I[sel]
+            vals[sel] = ((w * g) @ legendre(L, u))[sel]
         out.append(vals)
     return out[0], out[1], out[2]
 
 
-@lru_cache(maxsize=16)
-def _kernels(L: int) -> tuple[ComplexArray, ComplexArray, ComplexArray]:
+def _seen(l: NDArray[np.int64], p: int, channel: str) -> NDArray[np.bool_]:
+    """Degrees a weight μ^p can see (module notes); the others vanish by orthogonality."""
+    if channel == "flux":
+        return np.asarray((l <= p) | ((l - p) % 2 == 1))
+    return np.asarray((l >= 1) & ((l <= p + 1) | ((l + p) % 2 == 0)))
+
+
+@lru_cache(maxsize=64)
+def _power_kernels(L: int, p: int) -> tuple[ComplexArray, ComplexArray, ComplexArray]:
     l, m = degrees_orders(L)
     packed = packed_index(l, np.abs(m))
-    IF, IX, IY = u_integrals(L)
+    IF, IX, IY = u_integrals(L, p)
     # P̄_l^{-m} = (-1)^m P̄_l^m (Condon–Shortley), so Y_l^{-m} = (-1)^m conj(Y_l^m).
     sign = np.where(m < 0, (-1.0) ** np.abs(m), 1.0)
-    even_lm = (l - m) % 2 == 0
-    # Degree rules (orthogonality, see the module notes): astrometry is blind to even l > 2
-    # and to l = 0, photometry to odd l > 1.
-    astro = (l % 2 == 1) | (l == 2)
-    phot = (l % 2 == 0) | (l == 1)
-    kF = np.where(even_lm & phot, sign * IF[packed], 0.0) * phi_integral_cos(m) / np.pi
-    kX = np.where(even_lm & astro, sign * IX[packed], 0.0) * phi_integral_sincos(m) / np.pi
-    kY = np.where(~even_lm & astro, sign * IY[packed], 0.0) * phi_integral_cos(m) / np.pi
+    even_lm = (l - m) % 2 == 0  # u-parity: flux and x need l - m even, y odd
+    kF = np.where(even_lm & _seen(l, p, "flux"), sign * IF[packed], 0.0) * phi_integral_cos(m, p) / np.pi
+    kX = np.where(even_lm & _seen(l, p, "x"), sign * IX[packed], 0.0) * phi_integral_sincos(m, p) / np.pi
+    kY = np.where(~even_lm & _seen(l, p, "y"), sign * IY[packed], 0.0) * phi_integral_cos(m, p) / np.pi
     res = tuple(np.asarray(k, dtype=np.complex128) for k in (kX, kY, kF))
     for k in res:
         k.setflags(write=False)
     return res  # type: ignore[return-value]
 
 
-def kernel(L: int, channel: str) -> ComplexArray:
+def _channel(channel: str) -> int:
+    if channel not in CHANNELS:
+        raise ValueError(f"expected channel in {CHANNELS}; got {channel!r}")
+    return CHANNELS.index(channel)
+
+
+def power_kernel(L: int, channel: str, p: int = 1) -> ComplexArray:
+    """Kernel of weight μ^p (in place of μ) over the complex flat index; p = 1 is :func:`kernel`."""
+    return _power_kernels(_validate.degree(L), _power(p))[_channel(channel)]
+
+
+def limb_darkening(u: ArrayLike) -> FloatArray:
+    """Validated limb-darkening coefficients (u_1, ..., u_K) of the polynomial law, shape (..., K).
+
+    ``()`` (or an empty array) is no limb darkening.  Raises ``ValueError`` for non-finite
+    or non-numeric values, or for N(u) <= 0 (a profile whose disc-integrated flux is not positive).
+    """
+    arr = _validate.real_array(u, "limb_darkening") if np.size(u) else np.zeros(0)
+    if arr.ndim == 0:
+        arr = arr[None]
+    if arr.size and np.any(normalisation(arr) <= 0):
+        raise ValueError(f"expected limb darkening with N(u) = 1 - sum 2 u_k/((k+1)(k+2)) > 0; got u = {arr.tolist()}")
+    return arr
+
+
+def normalisation(u: ArrayLike) -> FloatArray:
+    """N(u) = 1 − Σ_k 2u_k/((k+1)(k+2)) over the last axis: ∫ ℓ μ dΩ/π = 1 for a uniform map."""
+    a = np.asarray(u, dtype=float)
+    k = np.arange(1, a.shape[-1] + 1) if a.ndim else np.ones(1)
+    return np.asarray(1.0 - np.sum(2.0 * a / ((k + 1) * (k + 2)), axis=-1))
+
+
+def limb_darkening_weights(u: ArrayLike) -> FloatArray:
+    """a_p(u)/N(u) for p = 1..K+1 (last axis): μ ℓ(μ) = Σ_p a_p μ^p / N(u) (module notes)."""
+    a = np.asarray(u, dtype=float)
+    K = a.shape[-1]
+    out = np.zeros(a.shape[:-1] + (K + 1,))
+    out[..., 0] = 1.0 - np.sum(a, axis=-1)
+    for j in range(1, K + 1):
+        out[..., j] = -sum(comb(k, j) * (-1.0) ** j * a[..., k - 1] for k in range(j, K + 1))
+    return out / normalisation(a)[..., None]
+
+
+def kernel(L: int, channel: str, limb_darkening: ArrayLike = ()) -> ComplexArray:
     """Kernel vector :math:`k^h_{lm}` over the complex flat index for ``channel``.
 
     Parameters
@@ -149,12 +234,20 @@ def kernel(L: int, channel: str) -> ComplexArray:
         Maximum degree.
     channel : {"x", "y", "flux"}
         Sky X moment, sky Y moment or flux.
+    limb_darkening : sequence of float
+        Coefficients (u_1, ..., u_K) of the polynomial law (``shared/CONVENTIONS.md``);
+        ``()`` is none (ℓ = 1).
 
     Returns
     -------
-    ndarray, shape ((L+1)**2,), complex (read-only, cached).
+    ndarray, shape ((L+1)**2,), complex (read-only and cached without limb darkening).
     """
     L = _validate.degree(L)
-    if channel not in CHANNELS:
-        raise ValueError(f"expected channel in {CHANNELS}; got {channel!r}")
-    return _kernels(L)[CHANNELS.index(channel)]
+    h = _channel(channel)
+    u = globals()["limb_darkening"](limb_darkening)
+    if u.ndim != 1:
+        raise ValueError(f"expected limb_darkening as one sequence (u_1, ..., u_K); got shape {u.shape}")
+    if not u.size:
+        return _power_kernels(L, 1)[h]
+    w = limb_darkening_weights(u)
+    return sum(w[p - 1] * _power_kernels(L, p)[h] for p in range(1, u.size + 2))  # type: ignore[return-value]

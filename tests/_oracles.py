@@ -42,10 +42,23 @@ def hemisphere_rule(L: int) -> tuple[np.ndarray, np.ndarray]:
     return v, wt
 
 
-def oracle_design(L: int, beta: float, times: np.ndarray, period: float, t0: float) -> dict[str, np.ndarray]:
-    """Brute-force design matrices {"x", "y", "flux"}, each (N, (L+1)^2), by quadrature."""
-    v, wt = hemisphere_rule(L)
+def limb_profile(mu: np.ndarray, u: tuple[float, ...]) -> np.ndarray:
+    """l(mu) = [1 - sum_k u_k (1 - mu)^k] / N(u), N(u) = 1 - sum_k 2 u_k / ((k+1)(k+2)) (CONVENTIONS.md)."""
+    num = 1.0 - sum(uk * (1.0 - mu) ** k for k, uk in enumerate(u, start=1))
+    norm = 1.0 - sum(2.0 * uk / ((k + 1) * (k + 2)) for k, uk in enumerate(u, start=1))
+    return num / norm
+
+
+def oracle_design(L: int, beta: float, times: np.ndarray, period: float, t0: float,
+                  limb_darkening: tuple[float, ...] = ()) -> dict[str, np.ndarray]:
+    """Brute-force design matrices {"x", "y", "flux"}, each (N, (L+1)^2), by quadrature.
+
+    The integrand carries the limb-darkening profile l(mu); the rule is exact for it (after
+    the psi-integral the integrand is a polynomial in mu of degree <= L + K + 2).
+    """
+    v, wt = hemisphere_rule(L + len(limb_darkening))
     mu = v[:, 0]
+    wt = wt * limb_profile(mu, tuple(limb_darkening))
     out: dict[str, list[np.ndarray]] = {"x": [], "y": [], "flux": []}
     for t in times:
         phase = 2.0 * np.pi * (t - t0) / period

@@ -185,3 +185,32 @@ def test_limb_darkening_per_beta_batch_equals_separate_calls():
         np.testing.assert_allclose(got[i], bm.forward.rotated_kernels(5, betas[i], limb_darkening=laws[i]), atol=1e-15)
     with pytest.raises(ValueError, match="shape"):
         bm.forward.rotated_kernels(5, betas, limb_darkening=laws[:2])
+
+
+# ------------------------------------------------------------------ ranks with limb darkening
+REGIMES = (("equator", 0.0), ("interior", 0.7), ("interior", -1.1), ("pole", np.pi / 2))
+
+
+@pytest.mark.parametrize("law", [(0.5, 0.2), (0.6,), (0.4, -0.2), (0.3, 0.1, 0.2)])
+def test_rank_by_counting_matches_numerical_rank_with_limb_darkening(law):
+    for L in range(1, 10):
+        for regime, beta in REGIMES:
+            for kind in ("astrometry", "photometry", "joint"):
+                assert bm.rank(L, beta, kind=kind, limb_darkening=law) == \
+                    bm.rank_by_counting(L, regime, kind, limb_darkening=law), (law, L, regime, kind)
+
+
+def test_limb_darkened_rank_formula():
+    for L in range(2, 12):
+        for regime, beta in REGIMES:
+            for kind in ("astrometry", "photometry", "joint"):
+                want = bm.rank(L, beta, kind=kind, limb_darkening=(0.45, 0.2))
+                assert bm.rank_formula(L, regime, kind, limb_darkening=(0.45, 0.2)) == want, (L, regime, kind)
+    for L in range(2, 13):  # the linear law: the same, except the joint rank at the equator
+        for regime, beta in REGIMES:
+            for kind in ("astrometry", "photometry", "joint"):
+                want = bm.rank(L, beta, kind=kind, limb_darkening=(0.6,))
+                assert bm.rank_formula(L, regime, kind, limb_darkening=(0.6,)) == want, (L, regime, kind)
+    assert bm.rank_formula(10, "interior", "astrometry", limb_darkening=(0.6,)) == 39
+    with pytest.raises(ValueError, match="rank_by_counting"):
+        bm.rank_formula(10, "interior", "joint", limb_darkening=(0.4, -0.2))

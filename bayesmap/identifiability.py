@@ -42,8 +42,8 @@ from bayesmap import _validate
 from bayesmap._types import FloatArray
 from bayesmap.forward import design_matrix
 from bayesmap.harmonics import degree_of
-from bayesmap.kernels import phi_integral_cos, phi_integral_sincos
 from bayesmap.kernels import limb_darkening as _limb_darkening
+from bayesmap.kernels import phi_integral_cos, phi_integral_sincos
 
 KINDS = ("astrometry", "photometry", "joint")
 

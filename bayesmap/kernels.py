@@ -81,15 +81,18 @@ from bayesmap._types import ComplexArray, FloatArray
 from bayesmap.harmonics import degrees_orders, legendre, n_packed, packed_index
 
 CHANNELS = ("x", "y", "flux")
+LAWS = {"linear": 1, "quadratic": 2}  # the laws by name and their number of coefficients
 
 __all__ = [
     "CHANNELS",
+    "LAWS",
     "kernel",
     "limb_darkening",
     "limb_darkening_weights",
     "normalisation",
     "phi_integral_cos",
     "phi_integral_sincos",
+    "physical_limb_darkening",
     "power_kernel",
     "u_integrals",
 ]
@@ -251,3 +254,18 @@ def kernel(L: int, channel: str, limb_darkening: ArrayLike = ()) -> ComplexArray
         return _power_kernels(L, 1)[h]
     w = limb_darkening_weights(u)
     return sum(w[p - 1] * _power_kernels(L, p)[h] for p in range(1, u.size + 2))  # type: ignore[return-value]
+
+
+def physical_limb_darkening(u: ArrayLike) -> NDArray[np.bool_]:
+    """Whether each law (..., K) is physical: ℓ ≥ 0 and decreasing toward the limb.
+
+    Linear: 0 ≤ u₁ ≤ 1.  Quadratic: the triangle u₁ ≥ 0, u₁ + u₂ ≤ 1, u₁ + 2u₂ ≥ 0
+    (Kipping 2013; uniform on it is his uniform prior in (q₁, q₂)).  Longer laws: no
+    constraint is imposed.
+    """
+    a = np.asarray(u, dtype=float)
+    if a.shape[-1] == 1:
+        return np.asarray((a[..., 0] >= 0) & (a[..., 0] <= 1))
+    if a.shape[-1] == 2:
+        return np.asarray((a[..., 0] >= 0) & (a[..., 0] + a[..., 1] <= 1) & (a[..., 0] + 2 * a[..., 1] >= 0))
+    return np.ones(a.shape[:-1], dtype=bool)

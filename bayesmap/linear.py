@@ -19,7 +19,12 @@ at β = 0 and π/2 stay exactly zero (forming I + LᵀML directly loses ~1e-4 of
 evidence at λ = 1e-6 pole-on).  The position angle Ω and the angular radius θ★ only
 turn and scale the astrometric rows of *R*, and the linear nuisances
 (:mod:`bayesmap.nuisances`) add fixed columns to W̃ and a fixed block to *R*: all stay
-N-independent.  The conditional posterior uses the whitened form
+N-independent.  Limb darkening enters the rotated kernels linearly,
+B(β, u) = [B₁(β) + Σ_p a_p(u) B_p(β)]/N(u), from precomputed tables per power of μ
+(:mod:`bayesmap.kernels`); the physical triangle of the quadratic law (Kipping 2013) is the
+support of (u1, u2).  A free period changes the Gram itself; it depends on ω only through
+sums of e^{ijωt_k} with fixed weights, evaluated in O(L) per weight near the model's period
+and O(N·L) elsewhere (:mod:`bayesmap._gram`).  The conditional posterior uses the whitened form
 (:func:`bayesmap._linalg.gaussian_posterior`), exact draws by Matheron's rule.  The
 paper's grid-MAP estimator (:mod:`bayesmap.gridmap`) minimises :meth:`SurfaceModel.misfit`.
 """
@@ -35,22 +40,22 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from bayesmap import _validate
-from bayesmap._linalg import Posterior, gaussian_posterior, nuisance_gaussian, pivoted_row_factor
+from bayesmap._evidence import CANCELLATION_SAFE, fast_terms, frame, prior_factor, qr_terms
+from bayesmap._gram import PeriodGram, Projection, project
+from bayesmap._linalg import Posterior, gaussian_posterior, nuisance_gaussian
 from bayesmap._types import FloatArray
 from bayesmap.data import AliasingWarning, AlongScanData, AstrometricData, Channel, PhotometricData
-from bayesmap.distributions import Cosine
+from bayesmap.distributions import Cosine, Uniform
 from bayesmap.forward import cos_row, projected_design, rotated_kernels, sensitivity, sin_row, sinusoids
 from bayesmap.harmonics import n_packed, packed_index
-from bayesmap.kernels import CHANNELS
+from bayesmap.kernels import CHANNELS, LAWS, physical_limb_darkening
+from bayesmap.kernels import limb_darkening as _limb_darkening
 from bayesmap.nuisances import DEFAULT_SCALE as DEFAULT_NUISANCE_SCALE
 from bayesmap.nuisances import NuisancePosterior, Nuisances
 from bayesmap.nuisances import build as build_nuisances
 from bayesmap.nuisances import from_record as nuisances_from_record
 from bayesmap.parameters import PARAMETERS, Parameter
 from bayesmap.prior import DEFAULT_MEAN_VARIANCE, batched_degree_variance
-
-# |v|² below this keeps the cancellation of the fast evidence path under ~1e-8 (absolute)
-_CANCELLATION_SAFE = 1e8
 
 __all__ = ["Posterior", "SurfaceModel"]
 
@@ -85,6 +90,12 @@ class SurfaceModel:
         gives the same abscissae, so the map's sign needs photometry.
     angular_radius : float, optional
         θ★ in mas: astrometric inputs are then in mas.  Fixed unless given a prior.
+    limb_darkening : sequence of float or {"linear", "quadratic"}
+        The polynomial law of ``shared/CONVENTIONS.md`` for every channel: (u1,) or
+        (u1, u2) fixed there unless freed (``fixed={"u1": None}`` or a prior), or a law by
+        name, sampled with the physical priors (uniform on [0, 1], or on the triangle).
+        Default: none.  The period is the parameter ``period``, fixed at ``period`` unless
+        given a prior (``priors={"period": bm.Normal(P, sd)}``).
     nuisances, nuisance_columns, nuisance_scale
         Linear nuisances marginalised with the map (:mod:`bayesmap.nuisances`): ``None``
         (the five standard ones for along-scan data), True (also x/y offsets for 2-D
@@ -105,7 +116,8 @@ class SurfaceModel:
                  mean_variance: float = DEFAULT_MEAN_VARIANCE, sky_orientation: bool | None = None,
                  angular_radius: float | None = None, nuisances: bool | Nuisances | None = None,
                  nuisance_columns: Mapping[str, ArrayLike] | None = None,
-                 nuisance_scale: float = DEFAULT_NUISANCE_SCALE) -> None:
+                 nuisance_scale: float = DEFAULT_NUISANCE_SCALE,
+                 limb_darkening: Sequence[float] | str = ()) -> None:
         self.L = _validate.degree(L)
         self.period = _validate.positive_scalar(period, "period")
         self.t0 = _validate.finite_scalar(t0, "t0")
@@ -147,6 +159,8 @@ class SurfaceModel:
             theta = _validate.positive_scalar(angular_radius, "angular_radius")
             self.parameters = (*self.parameters, replace(PARAMETERS["angular_radius"], fixed=theta))
         self.angular_radius = None if angular_radius is None else float(angular_radius)
+        self.parameters = (*self.parameters, replace(PARAMETERS["period"], fixed=self.period))
+        self._set_limb_darkening(limb_darkening)
         self.y = np.concatenate([c.values for c in self.channels])
         if isinstance(nuisances, Nuisances):
             self.nuisances = nuisances
@@ -174,30 +188,13 @@ class SurfaceModel:
         self.used_channels = tuple(CHANNELS[i] for i in used)
         sigma = np.concatenate([c.sigma for c in self.channels])
         t = np.concatenate([c.times for c in self.channels])
-        W = sinusoids(t, L, self.period, self.t0)
-        Wt = (proj[:, used, None] * W[:, None, :]).reshape(t.size, len(used) * nf)  # (N, r)
-        self._r_map = Wt.shape[1]
-        Wt = np.concatenate([Wt, self.nuisances.columns], axis=1)  # nuisances join the projection
-        inv_sd = 1.0 / sigma
-        Ws = Wt * inv_sd[:, None]
-        ys = self.y * inv_sd
-        G = Ws.T @ Ws
-        h = Ws.T @ ys
-        # Eigendecompose the Jacobi-scaled Gram so that a rank cut is relative per direction:
-        # channels whose noise differs by 1e6 (µas vs R*, or near-noiseless) must not lose the
-        # less precise channel's directions to a cut relative to the most precise one.
-        dg = 1.0 / np.sqrt(np.where(np.diag(G) > 0, np.diag(G), 1.0))
-        evals, Q = np.linalg.eigh(dg[:, None] * G * dg[None, :])
-        keep = evals > evals.max() * 1e-13 * G.shape[0]
-        Qk, ek = Q[:, keep], evals[keep]
-        self._Lg = (Qk * np.sqrt(ek)) / dg[:, None]  # G = Lg Lg^T   (r, q)
-        self._v = (Qk.T @ (dg * h)) / np.sqrt(ek)  # Lg v = h
-        z = dg * (Qk @ (self._v / np.sqrt(ek)))  # G^+ h
-        self._chi2_0 = float(np.sum((ys - Ws @ z) ** 2))
-        self._G, self._h, self._r = G, h, G.shape[0]
-        self._vv = float(self._v @ self._v)
+        self._rows = (t, proj[:, used], sigma)
+        self._r_map = len(used) * nf
+        self._proj = self._project(self.period)
+        self._r = self._proj.G.shape[0]
         self._logdet_D = float(2.0 * np.sum(np.log(sigma)))
         self.n_data = int(t.size)
+        self._period_gram: PeriodGram | None = None  # built when a period other than the model's is asked for
         self.noise_variance = sigma**2
         # r-index layout of M for the frequency blocks
         nh = len(used)
@@ -210,6 +207,41 @@ class SurfaceModel:
         self._pad = np.where(ll >= ff, packed_index(ll, np.minimum(ff, ll)), n_packed(L)).T
         self._wf = np.where(np.arange(L + 1) == 0, 1.0, 2.0)
 
+    def _set_limb_darkening(self, law: Sequence[float] | str) -> None:
+        if isinstance(law, str):
+            if law not in LAWS:
+                raise ValueError(f"expected limb_darkening as (u1,), (u1, u2) or one of {sorted(LAWS)}; got {law!r}")
+            K, values = LAWS[law], None
+        else:
+            u = _limb_darkening(law)
+            if u.ndim != 1 or u.size > 2:
+                raise ValueError(f"expected limb_darkening as (u1,) or (u1, u2); got {np.asarray(law).tolist()}")
+            K, values = u.size, u
+            if K and not bool(physical_limb_darkening(u)):
+                raise ValueError(f"expected physical limb darkening (linear: 0 <= u1 <= 1; quadratic: u1 >= 0, "
+                                 f"u1 + u2 <= 1, u1 + 2 u2 >= 0); got {u.tolist()}")
+        self.n_limb = K
+        self.limb_darkening = None if values is None else tuple(float(v) for v in values)
+        for k in range(K):
+            p = PARAMETERS[f"u{k + 1}"]
+            if K == 1:
+                p = replace(p, prior=Uniform(0.0, 1.0), domain=(0.0, 1.0))
+            self.parameters = (*self.parameters, replace(p, fixed=None if values is None else float(values[k])))
+
+    def _project(self, period: float) -> Projection:
+        """The data projected on the time basis at ``period``, the nuisance columns joined."""
+        t, proj, sigma = self._rows
+        W = sinusoids(t, self.L, period, self.t0)
+        Wt = (proj[:, :, None] * W[:, None, :]).reshape(t.size, proj.shape[1] * W.shape[1])
+        return project(np.concatenate([Wt, self.nuisances.columns], axis=1), self.y, sigma)
+
+    def _gram_at(self) -> PeriodGram:
+        if self._period_gram is None:
+            t, proj, sigma = self._rows
+            self._period_gram = PeriodGram(self.L, t, sigma, self.y, proj, self.nuisances.columns, self.t0,
+                                           2 * np.pi / self.period)
+        return self._period_gram
+
     @property
     def n_coeffs(self) -> int:
         return (self.L + 1) ** 2
@@ -219,8 +251,10 @@ class SurfaceModel:
 
     def config(self) -> dict[str, Any]:
         """JSON-ready set-up (everything but the data) that :meth:`from_config` rebuilds the model from."""
+        law: list[float] | str = list(self.limb_darkening or ()) if self.limb_darkening is not None or \
+            not self.n_limb else {v: k for k, v in LAWS.items()}[self.n_limb]
         return {"L": self.L, "period": self.period, "t0": self.t0, "mean_variance": self.mean_variance,
-                "sky_orientation": self.sky, "angular_radius": self.angular_radius,
+                "sky_orientation": self.sky, "angular_radius": self.angular_radius, "limb_darkening": law,
                 "nuisance_names": list(self.nuisances.names), "nuisance_sd": [float(v) for v in self.nuisances.sd]}
 
     @classmethod
@@ -235,7 +269,8 @@ class SurfaceModel:
                        mean_variance=float(config.get("mean_variance", DEFAULT_MEAN_VARIANCE)),
                        sky_orientation=bool(config.get("sky_orientation", False)),
                        angular_radius=None if theta is None else float(theta),
-                       nuisances=nuisances_from_record(config, cols))
+                       nuisances=nuisances_from_record(config, cols),
+                       limb_darkening=config.get("limb_darkening", ()))
 
     def __repr__(self) -> str:
         names = ", ".join(f"{c.name}:{c.size}" for c in self.channels)
@@ -245,128 +280,71 @@ class SurfaceModel:
     def _degree_variance(self, lam: FloatArray, gamma: FloatArray, kappa: FloatArray) -> FloatArray:
         return batched_degree_variance(self.L, lam, gamma, kappa, self.mean_variance)
 
-    def _prior_factor(self, beta: FloatArray, var: FloatArray) -> FloatArray:
-        """R with M = B Σ B^T = R R^T, shape (K, r, r), its exact zero directions kept exactly zero.
-
-        Per frequency f, Z_f = F_f F_f^H with F_f = c_f diag(sqrt(w_f σ²_l)); factoring F_f, never
-        Z_f, keeps structural zeros at zero instead of at ε‖M‖ (exact rank-deficient β at tiny λ).
-        """
-        c = rotated_kernels(self.L, beta, self.used_channels)  # (K, nh, npos)
-        c = np.concatenate([c, np.zeros(c.shape[:-1] + (1,))], axis=-1)[..., self._pad]  # (K, nh, f, l)
-        F = np.moveaxis(c, 2, 1) * np.sqrt(self._wf[None, :, None, None] * var[:, None, None, :])
-        P = pivoted_row_factor(F)  # (K, L+1, nh, nh): Z_f = P_f P_f^H
-        us0 = P[:, 0].real  # F_0 is real, so is its factor
-        us = P[:, 1:]
-        K_, nh, k = us0.shape
-        r = self._r_map
-        R = np.zeros((K_, r, k + 2 * k * self.L))
-        R[:, self._i0, :k] = us0
-        # f >= 1: columns phi(u s) = [Re; Im] and phi(i u s) = [-Im; Re] on the (cos, sin) rows
-        ucs = np.moveaxis(us, 1, 2).reshape(K_, nh, self.L * k)  # (K, nh, L*k), f-major over columns
-        rows_c = np.repeat(self._ic, k, axis=1)  # (nh, L*k)
-        rows_s = np.repeat(self._is, k, axis=1)
-        colA = k + np.arange(self.L * k)
-        colB = colA + self.L * k
-        R[:, rows_c, colA] = ucs.real
-        R[:, rows_s, colA] = ucs.imag
-        R[:, rows_c, colB] = -ucs.imag
-        R[:, rows_s, colB] = ucs.real
-        return R
+    def _prior_factor(self, beta: FloatArray, var: FloatArray, u: FloatArray) -> FloatArray:
+        """R with M = B Σ B^T = R R^T, shape (K, r, r) (:func:`bayesmap._evidence.prior_factor`)."""
+        c = rotated_kernels(self.L, beta, self.used_channels, limb_darkening=u)  # (K, nh, npos)
+        return prior_factor(c, var, self._pad, self._wf, (self._i0, self._ic, self._is), self._r_map, self.L)
 
     def _frame(self, Z: FloatArray, omega: FloatArray, theta: FloatArray, *, columns: bool) -> FloatArray:
-        r"""The astrometric row blocks of Z (K, r_map, c) turned by Ω and scaled by θ★, plus the nuisance block.
-
-        X'' = X cos Ω − Y sin Ω, Y'' = X sin Ω + Y cos Ω, times θ★: only these rows change, so the
-        Gram stays fixed.  The nuisance block is diag(s) (``columns=True``) or the identity.
-        """
-        nf = 2 * self.L + 1
-        out = Z.copy()
-        if self.sky:
-            c, s = np.cos(omega)[:, None, None], np.sin(omega)[:, None, None]
-            X, Y = Z[:, :nf], Z[:, nf:2 * nf]
-            out[:, :nf] = c * X - s * Y
-            out[:, nf:2 * nf] = s * X + c * Y
+        """Z turned by Ω, scaled by θ★, with the nuisance block (:func:`bayesmap._evidence.frame`)."""
         astro = [i for i, ch in enumerate(self.used_channels) if ch in ("x", "y")]
-        for i in astro:
-            out[:, i * nf:(i + 1) * nf] *= theta[:, None, None]
-        k = self.nuisances.size
-        if not k:
-            return out
-        aug = np.zeros((Z.shape[0], Z.shape[1] + k, Z.shape[2] + k))
-        aug[:, : Z.shape[1], : Z.shape[2]] = out
-        d = np.arange(k)
-        aug[:, Z.shape[1] + d, Z.shape[2] + d] = self.nuisances.sd if columns else 1.0
-        return aug
+        return frame(Z, omega if self.sky else None, theta, self.L, astro,
+                     self.nuisances.sd if columns else np.ones(self.nuisances.size))
 
     def _terms(self, beta: FloatArray, lam: FloatArray, gamma: FloatArray, kappa: FloatArray,
-               omega: FloatArray | None = None, theta: FloatArray | None = None) -> tuple[FloatArray, FloatArray]:
-        """(y^T C^-1 y, log|C|) for a batch of valid parameters.
+               omega: FloatArray, theta: FloatArray, period: FloatArray, u: FloatArray
+               ) -> tuple[FloatArray, FloatArray]:
+        """(y^T C^-1 y, log|C|) for a batch of valid parameters (:mod:`bayesmap._evidence`).
 
-        With M = R R^T and P = L^T R (q × r'), S = I + P^T P = I + R^T G R:
-
-            y^T C^-1 y = χ²₀ + v^T (I + P P^T)^-1 v = χ²₀ + |v|² - w^T S^-1 w,  w = R^T h,
-            log|C| = log|D| + log|S|.
-
-        The second form cancels at ε|v|², harmless unless the data are nearly noiseless
-        (|v|² > 1e8); then a QR of the square root is used instead (slower, exact).
-
-        Both terms are sums of non-negative pieces: no cancellation however large the
-        signal-to-noise ratio (the form y^T D^-1 y - w^T S^-1 w loses ε·y^T D^-1 y).
+        At the model's period the Gram is the one projected at set-up; the fast Cholesky form
+        serves the parameter sets with |v|² and diag(S) below 1e8, the exact QR form the rest.
+        At another period the Gram is G(ω) (:mod:`bayesmap._gram`); the fast form then needs
+        yᵀD⁻¹y < 1e8, and the exact form projects the data at that period.
         """
         var = self._degree_variance(lam, gamma, kappa)
-        R = self._frame(self._prior_factor(beta, var), np.zeros_like(beta) if omega is None else omega,
-                        np.ones_like(beta) if theta is None else theta, columns=True)
-        quad = np.empty(R.shape[0])
-        logdet = np.empty(R.shape[0])
-        exact = np.ones(R.shape[0], dtype=bool)
-        if self._vv < _CANCELLATION_SAFE:
-            # |v|² - w^T S^-1 w loses only ε|v|² here: the fast Cholesky of S = I + R^T G R, for the
-            # parameter sets whose S has a modest spread.  A prior far above the noise makes S
-            # ill-conditioned: measured, diag(S) ~ 3e11 at λ = 1e-6 loses 3e-9 of the log evidence
-            # (and ~1e16 rounds it indefinite), while the QR path is exact there (4e-13).
-            S = np.swapaxes(R, 1, 2) @ (self._G @ R)
-            d = np.arange(S.shape[1])
-            fast = np.max(S[:, d, d], axis=-1) < _CANCELLATION_SAFE
-            if fast.any():
-                Sf = S[fast]
-                Sf[:, d, d] += 1.0
-                try:
-                    C = np.linalg.cholesky(Sf)
-                except np.linalg.LinAlgError:
-                    fast[:] = False
-                else:
-                    x = np.linalg.solve(C, (self._h @ R[fast])[..., None])[..., 0]
-                    quad[fast] = self._chi2_0 + np.maximum(self._vv - np.sum(x * x, axis=-1), 0.0)
-                    logdet[fast] = self._logdet_D + 2.0 * np.sum(np.log(np.diagonal(C, axis1=-2, axis2=-1)),
-                                                                 axis=-1)
-            exact = ~fast
-        if exact.any():
-            quad[exact], logdet[exact] = self._terms_qr(R[exact])
+        R = self._frame(self._prior_factor(beta, var, u), omega, theta, columns=True)
+        quad = np.full(R.shape[0], np.nan)
+        logdet = np.full(R.shape[0], np.nan)
+        here = period == self.period
+        pr = self._proj
+        if here.any() and pr.vv < CANCELLATION_SAFE:
+            q, ld, ok = fast_terms(R[here], pr.G, pr.h, pr.chi2_0, pr.vv, self._logdet_D)
+            quad[here], logdet[here] = q, ld
+            here[here] = ~ok
+        if here.any():
+            quad[here], logdet[here] = qr_terms(R[here], pr.Lg, pr.v, pr.chi2_0, self._logdet_D)
+        away = period != self.period
+        if away.any():
+            pg = self._gram_at()
+            rest = away.copy()
+            if pg.yDy < CANCELLATION_SAFE:
+                G, h = pg.gram(2 * np.pi / period[away])
+                q, ld, ok = fast_terms(R[away], G, h, 0.0, pg.yDy, self._logdet_D)
+                quad[away], logdet[away] = q, ld
+                rest[away] = ~ok
+            for i in np.flatnonzero(rest):  # exact, from the rows at that period (rare: costs O(N r²))
+                p_i = self._project(float(period[i]))
+                quad[i], logdet[i] = (v[0] for v in qr_terms(R[i:i + 1], p_i.Lg, p_i.v, p_i.chi2_0,
+                                                             self._logdet_D))
         return quad, logdet
 
-    def _terms_qr(self, R: FloatArray) -> tuple[FloatArray, FloatArray]:
-        """:meth:`_terms` without cancellation, for near-noiseless data or ill-conditioned S.
-
-        One QR of [[P, v], [I, 0]] (P = L^T R).  Its R factor is [[Rr, ·], [0, ρ]] with
-        Rr^T Rr = I + P^T P (log|S| = 2 Σ log|diag Rr|) and ρ² = min_z |v - P z|² + |z|²
-        = v^T (I + P P^T)^-1 v: no cancellation at all.
-        """
-        P = self._Lg.T @ R  # (K, q, r')
-        K_, q, r = P.shape
-        X = np.zeros((K_, q + r, r + 1))
-        X[:, :q, :r] = P
-        X[:, :q, r] = self._v
-        X[:, q + np.arange(r), np.arange(r)] = 1.0
-        d = np.abs(np.diagonal(np.linalg.qr(X, mode="r"), axis1=-2, axis2=-1))
-        return self._chi2_0 + d[:, r] ** 2, self._logdet_D + 2.0 * np.sum(np.log(d[:, :r]), axis=-1)
-
     def _broadcast(self, beta: ArrayLike, lam: ArrayLike, gamma: ArrayLike, kappa: ArrayLike,
-                   position_angle: ArrayLike, angular_radius: ArrayLike | None
-                   ) -> tuple[tuple[int, ...], list[FloatArray], NDArray[np.bool_]]:
+                   position_angle: ArrayLike, angular_radius: ArrayLike | None, period: ArrayLike | None,
+                   u: tuple[ArrayLike | None, ...]) -> tuple[tuple[int, ...], list[FloatArray], NDArray[np.bool_]]:
         theta = (1.0 if self.angular_radius is None else self.angular_radius) if angular_radius is None \
             else angular_radius
-        names = ("beta", "lam", "gamma", "kappa", "position_angle", "angular_radius")
-        raw = [np.asarray(v) for v in (beta, lam, gamma, kappa, position_angle, theta)]
+        given = [v for v in u[self.n_limb:] if v is not None]
+        if given:
+            raise ValueError(f"expected no limb-darkening coefficient beyond the model's law (u1..u{self.n_limb}); "
+                             "build the model with limb_darkening=... to fit one")
+        law = [(self.limb_darkening[k] if self.limb_darkening else np.nan) if u[k] is None else u[k]
+               for k in range(self.n_limb)]
+        if any(v is None for v in u[: self.n_limb]) and self.limb_darkening is None:
+            raise ValueError("expected u1, u2 for a model whose limb darkening is sampled; got none")
+        names = ("beta", "lam", "gamma", "kappa", "position_angle", "angular_radius", "period",
+                 *(f"u{k + 1}" for k in range(self.n_limb)))
+        raw = [np.asarray(v) for v in (beta, lam, gamma, kappa, position_angle, theta,
+                                       self.period if period is None else period, *law)]
         for name, v in zip(names, raw):
             if np.iscomplexobj(v):
                 raise ValueError(f"expected real {name}; got complex values (dtype {v.dtype})")
@@ -379,61 +357,74 @@ class SurfaceModel:
             raise ValueError("expected no angular_radius for a model in stellar radii; build the model with "
                              "angular_radius=... to fit astrometry in angular units")
         arrs = [a.ravel() for a in np.broadcast_arrays(*(v.astype(float) for v in raw))]
-        b, la, g, k, om, th = arrs
-        ok = (np.isfinite(b) & np.isfinite(la) & np.isfinite(g) & np.isfinite(k) & np.isfinite(om)
-              & np.isfinite(th) & (np.abs(b) <= np.pi / 2) & (la > 0) & (g > 0) & (th > 0))
+        b, la, g, th, P = arrs[0], arrs[1], arrs[2], arrs[5], arrs[6]
+        ok = np.all([np.isfinite(a) for a in arrs], axis=0) & (np.abs(b) <= np.pi / 2) & (la > 0) & (g > 0) \
+            & (th > 0) & (P > 0)
+        if self.n_limb:
+            ok &= physical_limb_darkening(np.stack(arrs[7:], axis=-1))
         return np.broadcast_shapes(*(v.shape for v in raw)), arrs, ok
+
+    @staticmethod
+    def _law(arrs: list[FloatArray], ok: NDArray[np.bool_]) -> FloatArray:
+        return np.stack([a[ok] for a in arrs[7:]], axis=-1) if len(arrs) > 7 else np.zeros((int(ok.sum()), 0))
 
     # ------------------------------------------------------------------ public
     def log_evidence(self, beta: ArrayLike, lam: ArrayLike, gamma: ArrayLike, kappa: ArrayLike,
-                     position_angle: ArrayLike = 0.0, angular_radius: ArrayLike | None = None
+                     position_angle: ArrayLike = 0.0, angular_radius: ArrayLike | None = None,
+                     period: ArrayLike | None = None, u1: ArrayLike | None = None, u2: ArrayLike | None = None
                      ) -> FloatArray | float:
         r"""Log marginal likelihood :math:`\log N(\mathbf y; 0, D + A\Sigma A^T + N S N^T)`.
 
         All arguments broadcast; returns a float for scalar input.  Parameters outside
-        the support (|β| > π/2, λ ≤ 0, γ ≤ 0, θ★ ≤ 0, non-finite) give −inf, never NaN,
-        as a log density should.  ``position_angle`` (Ω, radians) matters for sky-frame
-        models, ``angular_radius`` (θ★, mas; default the model's) for angular units.
+        the support (|β| > π/2, λ ≤ 0, γ ≤ 0, θ★ ≤ 0, P ≤ 0, unphysical limb darkening,
+        non-finite) give −inf, never NaN, as a log density should.  ``position_angle``
+        (Ω, radians) matters for sky-frame models, ``angular_radius`` (θ★, mas; default the
+        model's) for angular units, ``period`` (default the model's) and ``u1``, ``u2``
+        (default the model's law) for every model.
         """
-        shape, (b, la, g, k, om, th), ok = self._broadcast(beta, lam, gamma, kappa, position_angle,
-                                                           angular_radius)
-        out = np.full(b.shape, -np.inf)
+        shape, arrs, ok = self._broadcast(beta, lam, gamma, kappa, position_angle, angular_radius, period, (u1, u2))
+        out = np.full(arrs[0].shape, -np.inf)
         if ok.any():
             with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
-                quad, logdet = self._terms(b[ok], la[ok], g[ok], k[ok], om[ok], th[ok])
+                quad, logdet = self._terms(*(a[ok] for a in arrs[:7]), self._law(arrs, ok))
                 val = -0.5 * (quad + logdet + self.n_data * np.log(2.0 * np.pi))
             out[ok] = np.where(np.isnan(val), -np.inf, val)  # overflowing prior variances
         out = out.reshape(shape)
         return float(out) if out.ndim == 0 else out
 
     def misfit(self, beta: ArrayLike, lam: ArrayLike, gamma: ArrayLike, kappa: ArrayLike,
-               position_angle: ArrayLike = 0.0, angular_radius: ArrayLike | None = None) -> FloatArray | float:
+               position_angle: ArrayLike = 0.0, angular_radius: ArrayLike | None = None,
+               period: ArrayLike | None = None, u1: ArrayLike | None = None, u2: ArrayLike | None = None
+               ) -> FloatArray | float:
         """The paper's minimised objective y^T C^{-1} y (data misfit plus GMRF penalty at the MAP)."""
-        shape, (b, la, g, k, om, th), ok = self._broadcast(beta, lam, gamma, kappa, position_angle,
-                                                           angular_radius)
-        out = np.full(b.shape, np.inf)
+        shape, arrs, ok = self._broadcast(beta, lam, gamma, kappa, position_angle, angular_radius, period, (u1, u2))
+        out = np.full(arrs[0].shape, np.inf)
         if ok.any():
-            out[ok] = self._terms(b[ok], la[ok], g[ok], k[ok], om[ok], th[ok])[0]
+            out[ok] = self._terms(*(a[ok] for a in arrs[:7]), self._law(arrs, ok))[0]
         out = out.reshape(shape)
         return float(out) if out.ndim == 0 else out
 
-    def sensitivity(self, beta: float, position_angle: float = 0.0, angular_radius: float | None = None
-                    ) -> FloatArray:
-        """B(β) for the channels in use, turned by Ω and scaled by θ★, with the nuisances' identity block."""
-        B = sensitivity(self.L, beta, self.used_channels)
-        theta = (self.angular_radius or 1.0) if angular_radius is None else float(angular_radius)
-        return self._frame(B.reshape(1, -1, B.shape[-1]), np.atleast_1d(float(position_angle)),
-                           np.atleast_1d(theta), columns=False)[0]
-
-    def _joint_check(self, beta: float, position_angle: float, angular_radius: float | None
-                     ) -> tuple[float, float, float | None]:
+    def _scalars(self, beta: float, position_angle: float, angular_radius: float | None, period: float | None,
+                 u1: float | None, u2: float | None) -> tuple[float, float, float, float, FloatArray]:
+        """Validated scalar (β, Ω, θ★, P, u) of one parameter set; refuses what the model does not have."""
         b = _validate.latitude_of_sub_observer(beta)
         if b.ndim != 0:
             raise ValueError(f"expected a scalar beta; got shape {b.shape}")
         om = _validate.finite_scalar(position_angle, "position_angle")
         th = None if angular_radius is None else _validate.positive_scalar(angular_radius, "angular_radius")
-        self._broadcast(b, 1.0, 1.0, 1.0, om, th)  # refuses Ω or θ★ the model does not have
-        return float(b), om, th
+        P = self.period if period is None else _validate.positive_scalar(period, "period")
+        _, arrs, ok = self._broadcast(b, 1.0, 1.0, 1.0, om, th, P, (u1, u2))
+        if not ok[0]:
+            raise ValueError(f"expected physical limb darkening; got u = {[float(a[0]) for a in arrs[7:]]}")
+        theta = (self.angular_radius or 1.0) if th is None else th
+        return float(b), om, theta, P, self._law(arrs, ok)[0]
+
+    def sensitivity(self, beta: float, position_angle: float = 0.0, angular_radius: float | None = None,
+                    period: float | None = None, u1: float | None = None, u2: float | None = None) -> FloatArray:
+        """B(β, u) for the channels in use, turned by Ω and scaled by θ★, with the nuisances' identity block."""
+        b, om, theta, _, u = self._scalars(beta, position_angle, angular_radius, period, u1, u2)
+        B = sensitivity(self.L, b, self.used_channels, limb_darkening=u)
+        return self._frame(B.reshape(1, -1, B.shape[-1]), np.atleast_1d(om), np.atleast_1d(theta), columns=False)[0]
 
     def _map_variance(self, lam: float, gamma: float, kappa: float) -> FloatArray:
         with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
@@ -446,38 +437,48 @@ class SurfaceModel:
                              f"gamma={gamma}, kappa={kappa}: the conditional posterior overflowed")
         return var
 
-    def _joint_posterior(self, beta: float, lam: float, gamma: float, kappa: float, position_angle: float,
-                         angular_radius: float | None) -> Posterior:
-        b, om, th = self._joint_check(beta, position_angle, angular_radius)
-        var = np.concatenate([self._map_variance(lam, gamma, kappa), self.nuisances.sd ** 2])
-        V = self._Lg.T @ self.sensitivity(float(b), om, th)  # (q, n + k)
-        return gaussian_posterior(V, var, self._v, f"beta={float(b)}, lam={lam}, gamma={gamma}, kappa={kappa}")
+    def _projection(self, period: float) -> Projection:
+        if period == self.period:
+            return self._proj
+        cached = getattr(self, "_proj_cache", None)
+        if cached is None or cached[0] != period:
+            cached = (period, self._project(period))
+            self._proj_cache = cached
+        return cached[1]
 
     def joint_posterior(self, beta: float, lam: float, gamma: float, kappa: float, position_angle: float = 0.0,
-                        angular_radius: float | None = None) -> Posterior:
+                        angular_radius: float | None = None, period: float | None = None, u1: float | None = None,
+                        u2: float | None = None) -> Posterior:
         """Conditional Gaussian of the map coefficients and the nuisances together, (n + k,)."""
-        return self._joint_posterior(beta, lam, gamma, kappa, position_angle, angular_radius)
+        B = self.sensitivity(beta, position_angle, angular_radius, period, u1, u2)
+        pr = self._projection(self.period if period is None else float(period))
+        var = np.concatenate([self._map_variance(lam, gamma, kappa), self.nuisances.sd ** 2])
+        return gaussian_posterior(pr.Lg.T @ B, var, pr.v, f"beta={float(beta)}, lam={lam}, gamma={gamma}, "
+                                  f"kappa={kappa}")
 
     def posterior(self, beta: float, lam: float, gamma: float, kappa: float, position_angle: float = 0.0,
-                  angular_radius: float | None = None) -> Posterior:
+                  angular_radius: float | None = None, period: float | None = None, u1: float | None = None,
+                  u2: float | None = None) -> Posterior:
         """Conditional Gaussian posterior of the map coefficients at fixed parameters (nuisances marginalised)."""
-        j = self._joint_posterior(beta, lam, gamma, kappa, position_angle, angular_radius)
+        j = self.joint_posterior(beta, lam, gamma, kappa, position_angle, angular_radius, period, u1, u2)
         n = self.n_coeffs
         return replace(j, mean=j.mean[:n], cov=j.cov[:n, :n], _size=n)
 
     def nuisance_posterior(self, beta: float, lam: float, gamma: float, kappa: float,
-                           position_angle: float = 0.0, angular_radius: float | None = None) -> NuisancePosterior:
+                           position_angle: float = 0.0, angular_radius: float | None = None,
+                           period: float | None = None, u1: float | None = None, u2: float | None = None
+                           ) -> NuisancePosterior:
         """Conditional Gaussian of the linear nuisances at fixed parameters (the map marginalised).
 
         ``.names`` as in :mod:`bayesmap.nuisances`; ``.mean``, ``.cov`` in the data's units
         (mas, mas/yr for Gaia data).  Raises ``ValueError`` if the model has none.
         """
-        self._joint_check(beta, position_angle, angular_radius)
+        B = self.sensitivity(beta, position_angle, angular_radius, period, u1, u2)
         if not self.nuisances.size:
             raise ValueError("expected a model with linear nuisances (along_scan data, nuisances=True or "
                              "nuisance_columns=...); this one has none")
-        return nuisance_gaussian(self._Lg.T @ self.sensitivity(beta, position_angle, angular_radius),
-                                 self._map_variance(lam, gamma, kappa), self.nuisances, self._v)
+        pr = self._projection(self.period if period is None else float(period))
+        return nuisance_gaussian(pr.Lg.T @ B, self._map_variance(lam, gamma, kappa), self.nuisances, pr.v)
 
     # ---------------------------------------------------------------- checking
     def projections(self, position_angle: float = 0.0) -> list[FloatArray]:
@@ -486,12 +487,13 @@ class SurfaceModel:
         turn = np.array([[co, -si, 0.0], [si, co, 0.0], [0.0, 0.0, 1.0]])
         return [np.asarray(c.projection) @ turn for c in self.channels]
 
-    def design(self, beta: float, position_angle: float = 0.0, angular_radius: float | None = None) -> FloatArray:
-        """Dense stacked design matrix A(β, Ω, θ★) of the map, (N_total, n); nuisance columns are separate."""
-        theta = (self.angular_radius or 1.0) if angular_radius is None else float(angular_radius)
+    def design(self, beta: float, position_angle: float = 0.0, angular_radius: float | None = None,
+               period: float | None = None, u1: float | None = None, u2: float | None = None) -> FloatArray:
+        """Dense stacked design matrix A(β, Ω, θ★, P, u) of the map, (N_total, n); nuisance columns are separate."""
+        b, om, theta, P, u = self._scalars(beta, position_angle, angular_radius, period, u1, u2)
         blocks = []
-        for c, p in zip(self.channels, self.projections(position_angle)):
+        for c, p in zip(self.channels, self.projections(om)):
             p = p.copy()
             p[:, :2] *= theta
-            blocks.append(projected_design(self.L, beta, c.times, p, self.period, self.t0))
+            blocks.append(projected_design(self.L, b, c.times, p, P, self.t0, limb_darkening=u))
         return np.concatenate(blocks)

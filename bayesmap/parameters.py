@@ -95,6 +95,9 @@ class Parameter:
     periodic : bool
         An angle: sampled values are wrapped into ``domain`` (which must be finite), so
         walkers cross the seam instead of meeting a wall.
+    requires_prior : bool
+        Freeing it needs a prior from the user (the period: a periodogram's Gaussian, or a
+        log-uniform range); the declared ``prior`` is not used as a default.
     """
 
     name: str
@@ -109,6 +112,7 @@ class Parameter:
     fixed: float | None = None
     open_bounds: tuple[bool, bool] = field(default=(False, False))
     periodic: bool = False
+    requires_prior: bool = False
 
     def __post_init__(self) -> None:
         if not self.argument:
@@ -139,6 +143,13 @@ PARAMETERS: dict[str, Parameter] = {p.name: p for p in (
     Parameter("position_angle", Uniform(0.0, 2 * np.pi), (0.0, 2 * np.pi), r"$\Omega$ [rad]",
               "position angle Ω of the spin axis [rad]", open_bounds=(False, True), periodic=True,
               derived=(Derived("position_angle_deg", np.degrees, "position angle Ω [deg]"),)),
+    # the model sets the period's fixed value; freeing it needs the user's prior (requires_prior)
+    Parameter("period", LogUniform(1e-3, 1e4), (0.0, np.inf), r"$P$", "rotation period P (units of time)",
+              open_bounds=(True, False), requires_prior=True),
+    # limb darkening: the box of the quadratic law's physical triangle (Kipping 2013), which the model
+    # imposes on (u1, u2) jointly: u1 >= 0, u1 + u2 <= 1, u1 + 2 u2 >= 0
+    Parameter("u1", Uniform(0.0, 2.0), (0.0, 2.0), r"$u_1$", "limb darkening u₁"),
+    Parameter("u2", Uniform(-1.0, 1.0), (-1.0, 1.0), r"$u_2$", "limb darkening u₂"),
 )}
 """The standard declarations, by name (``shared/CONVENTIONS.md``)."""
 
@@ -227,6 +238,9 @@ class ParameterSpace:
         for p in params:
             if p.name in fx:
                 continue
+            if p.requires_prior and p.name not in user_priors:
+                raise ValueError(f"expected a prior for the free parameter {p.name!r} ({p.text}), e.g. "
+                                 f"priors={{{p.name!r}: bm.Normal(mu, sd)}} or bm.LogUniform(lo, hi); got none")
             prior = user_priors.get(p.name, p.prior)
             pri[p.name] = prior if p.periodic else prior.truncate(*p.domain)  # an angle's prior wraps instead
         for key, bd in (bounds or {}).items():

@@ -244,7 +244,7 @@ def test_fit_options_reach_the_sampler_and_the_run_file(sim: Path, tmp_path: Pat
                      nsteps=40)
     assert cli.main(args) == 0
     res, idata = bm.load(tmp_path / "posterior.nc")
-    assert res.free == ("beta", "log10_lam", "gamma") and res.fixed == {"kappa": 3.0}
+    assert res.free == ("beta", "log10_lam", "gamma") and res.fixed == {"kappa": 3.0, "period": 1.0}
     assert res.space.priors["beta"] == bm.Normal(0.9, 0.2, -np.pi / 2, np.pi / 2)
     assert res.burn == 10 and res.thin == 5 and res.seed == 7 and res.model.mean_variance == 2.5
     assert idata.posterior.sizes["draw"] == 6  # steps 10, 15, ..., 35

@@ -51,8 +51,8 @@ def test_the_five_standard_nuisances_are_marginalised_by_default() -> None:
     data, _ = _gaia_like(np.random.default_rng(0))
     model = bm.SurfaceModel(L, period=3.1, along_scan=data, angular_radius=THETA)
     assert model.nuisances.names == ("ra_offset", "dec_offset", "parallax", "pmra", "pmdec")
-    assert [p.name for p in model.parameters][-1] == "angular_radius"
-    assert model.parameters[-1].fixed == THETA  # fixed at the given value unless given a prior
+    assert {p.name: p.fixed for p in model.parameters}["angular_radius"] == THETA
+    # fixed at the given value unless given a prior
 
 
 @pytest.mark.parametrize(("beta", "omega", "theta"), [(0.6, 2.2, THETA), (-0.9, 5.0, 0.5), (0.0, 0.3, 0.2),

@@ -111,7 +111,7 @@ def test_positional_and_named_calls_agree() -> None:
     a = model.log_evidence(0.7, 1e3, 1.0, 3.0)
     b = model.log_evidence(beta=0.7, lam=1e3, gamma=1.0, kappa=3.0)
     assert a == b
-    assert [p.name for p in model.parameters] == ["beta", "log10_lam", "gamma", "kappa"]
+    assert [p.name for p in model.parameters] == ["beta", "log10_lam", "gamma", "kappa", "period"]
 
 
 # ------------------------------------------------------------------ a new parameter in one place
@@ -142,22 +142,26 @@ class ToyModel(bm.SurfaceModel):
 
     parameters = (*bm.SurfaceModel.parameters, NOISE_SCALE)
 
-    def log_evidence(self, beta, lam, gamma, kappa, noise_scale=1.0):  # type: ignore[override]
-        b, la, g, k, s = np.broadcast_arrays(*(np.asarray(v, dtype=float) for v in
-                                               (beta, lam, gamma, kappa, noise_scale)))
-        quad, logdet = self._terms(b.ravel(), (la * s * s).ravel(), g.ravel(), k.ravel())
+    def _base_terms(self, beta, lam, gamma, kappa, noise_scale, period):
+        P = self.period if period is None else period
+        b, la, g, k, s, P = (a.ravel() for a in np.broadcast_arrays(
+            *(np.asarray(v, dtype=float) for v in (beta, lam, gamma, kappa, noise_scale, P))))
+        quad, logdet = self._terms(b, la * s * s, g, k, np.zeros_like(b), np.ones_like(b), P, np.zeros((b.size, 0)))
+        return quad, logdet, s, np.broadcast_shapes(*(np.shape(v) for v in (beta, lam, gamma, kappa, noise_scale)))
+
+    def log_evidence(self, beta, lam, gamma, kappa, noise_scale=1.0, period=None):  # type: ignore[override]
+        quad, logdet, s, shape = self._base_terms(beta, lam, gamma, kappa, noise_scale, period)
         n = self.n_data
-        out = -0.5 * (quad / s.ravel() ** 2 + logdet + 2 * n * np.log(s.ravel()) + n * np.log(2 * np.pi))
-        return out.reshape(b.shape)
+        out = -0.5 * (quad / s**2 + logdet + 2 * n * np.log(s) + n * np.log(2 * np.pi))
+        return out.reshape(shape)
 
-    def misfit(self, beta, lam, gamma, kappa, noise_scale=1.0):  # type: ignore[override]
-        b, la, g, k, s = np.broadcast_arrays(*(np.asarray(v, dtype=float) for v in
-                                               (beta, lam, gamma, kappa, noise_scale)))
-        return (self._terms(b.ravel(), (la * s * s).ravel(), g.ravel(), k.ravel())[0] / s.ravel() ** 2).reshape(b.shape)
+    def misfit(self, beta, lam, gamma, kappa, noise_scale=1.0, period=None):  # type: ignore[override]
+        quad, _, s, shape = self._base_terms(beta, lam, gamma, kappa, noise_scale, period)
+        return (quad / s**2).reshape(shape)
 
-    def posterior(self, beta, lam, gamma, kappa, noise_scale=1.0):  # type: ignore[override]
+    def posterior(self, beta, lam, gamma, kappa, noise_scale=1.0, period=None):  # type: ignore[override]
         s = float(noise_scale)
-        base = super().posterior(beta, lam * s * s, gamma, kappa)
+        base = super().posterior(beta, lam * s * s, gamma, kappa, period=period)
         fields = {f.name: getattr(base, f.name) for f in dataclasses.fields(Posterior)}
         fields["cov"] = base.cov * s * s
         return _ScaledPosterior(**fields, scale=s)

@@ -91,7 +91,7 @@ def _simulate(rng: np.random.Generator, L: int, beta: float, omega: float, n: in
 def test_sky_model_declares_the_full_sphere_and_the_position_angle() -> None:
     ch, ph, _ = _simulate(np.random.default_rng(1), 4, 0.5, 2.0)
     model = bm.SurfaceModel(4, channels=[ch], photometry=ph, mean_variance=1.0)
-    assert [p.name for p in model.parameters] == ["beta", "position_angle", "log10_lam", "gamma", "kappa"]
+    assert [p.name for p in model.parameters] == ["beta", "position_angle", "log10_lam", "gamma", "kappa", "period"]
     assert model.parameters[0].prior == bm.Cosine(-np.pi / 2, np.pi / 2)
     spin = bm.SurfaceModel(4, photometry=ph)
     assert "position_angle" not in [p.name for p in spin.parameters]

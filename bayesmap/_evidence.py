@@ -18,10 +18,13 @@ which is all the fast form needs.
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
+from numpy.typing import NDArray
 
 from bayesmap._linalg import pivoted_row_factor
-from bayesmap._types import FloatArray
+from bayesmap._types import ComplexArray, FloatArray
 
 # |v|² (or yᵀD⁻¹y) and diag(S) below this keep the cancellation of the fast path under ~1e-8
 CANCELLATION_SAFE = 1e8
@@ -29,8 +32,8 @@ CANCELLATION_SAFE = 1e8
 __all__ = ["CANCELLATION_SAFE", "fast_terms", "frame", "prior_factor", "qr_terms"]
 
 
-def prior_factor(c: FloatArray, var: FloatArray, pad: FloatArray, wf: FloatArray, layout: tuple[FloatArray, ...],
-                 r: int, L: int) -> FloatArray:
+def prior_factor(c: ComplexArray, var: FloatArray, pad: NDArray[Any], wf: FloatArray,
+                 layout: tuple[NDArray[Any], ...], r: int, L: int) -> FloatArray:
     """R with M = B Σ B^T = R R^T, shape (K, r, r'), its exact zero directions kept exactly zero.
 
     ``c`` are the rotated kernels (K, nh, npos).  Per frequency f, Z_f = F_f F_f^H with
@@ -87,7 +90,7 @@ def frame(Z: FloatArray, omega: FloatArray | None, theta: FloatArray, L: int, as
 
 
 def fast_terms(R: FloatArray, G: FloatArray, h: FloatArray, base: float, total: float, logdet_D: float
-               ) -> tuple[FloatArray, FloatArray, FloatArray]:
+               ) -> tuple[FloatArray, FloatArray, NDArray[np.bool_]]:
     """(quad, logdet, ok) by a Cholesky of S = I + RᵀGR, for the sets whose S has a modest spread.
 
     ``G`` is (r, r) or (K, r, r), ``h`` (r,) or (K, r); quad = base + max(total − |x|², 0)

@@ -149,9 +149,14 @@ class PeriodGram:
         self.pairs = pairs
         weights = np.array(second + first).reshape(len(second) + len(first), times.size)
         self.n_second = len(second)
-        # each weight vector only over the rows where it is non-zero (a channel's own rows)
+        # each weight vector only over the rows where it is non-zero (a channel's own rows), grouped by row set
         self.rows = [np.flatnonzero(w) for w in weights]
         self.weights = [w[r] for w, r in zip(weights, self.rows)]
+        groups: dict[bytes, list[int]] = {}
+        for i, r in enumerate(self.rows):
+            groups.setdefault(r.tobytes(), []).append(i)
+        self.groups = [(self.rows[ids[0]], np.array(ids), np.stack([self.weights[i] for i in ids]))
+                       for ids in groups.values()]
         self.G_nn = columns.T @ (columns * iv[:, None])
         self.h_n = columns.T @ (values * iv)
         self.yDy = float(np.sum(values**2 * iv))
@@ -170,17 +175,20 @@ class PeriodGram:
 
     # ---------------------------------------------------------------- the sums
     def direct(self, omega: FloatArray) -> NDArray[np.complex128]:
-        """Z (K, n_w, 2L+1) by the O(N·L) sums: powers of e^{iωτ}, one weighted sum per weight vector."""
+        """Z (K, n_w, 2L+1) by the O(N·L) sums: powers of e^{iωτ} per row set, one product per set."""
         omega = np.atleast_1d(omega)
         out = np.empty((omega.size, len(self.weights), 2 * self.L + 1), dtype=np.complex128)
-        for i, om in enumerate(omega):
-            z = np.exp(1j * om * self.tau)
-            E = np.empty((self.tau.size, 2 * self.L + 1), dtype=np.complex128)
-            E[:, 0] = 1.0
-            if self.L:
-                E[:, 1:] = np.cumprod(np.broadcast_to(z[:, None], (z.size, 2 * self.L)), axis=1)
-            for w_i, (w, r) in enumerate(zip(self.weights, self.rows)):
-                out[i, w_i] = w @ E[r]
+        for rows, ids, Wg in self.groups:
+            tau = self.tau[rows]
+            for i, om in enumerate(omega):
+                E = np.empty((tau.size, 2 * self.L + 1), dtype=np.complex128)
+                E[:, 0] = 1.0
+                if self.L:
+                    z = np.exp(1j * om * tau)
+                    E[:, 1] = z
+                    for j in range(2, 2 * self.L + 1):
+                        np.multiply(E[:, j - 1], z, out=E[:, j])
+                out[i, ids] = Wg @ E
         return out
 
     def series(self, omega: FloatArray) -> NDArray[np.complex128]:

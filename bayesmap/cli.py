@@ -258,6 +258,7 @@ def _cmd_fit(args: argparse.Namespace, command: str) -> int:
     chain = out / CHAIN_FILE
     with _warnings_as_notes():
         extra: dict[str, Any] = {} if args.mean_variance is None else {"mean_variance": args.mean_variance}
+        extra["limb_darkening"] = args.limb_darkening
         if scan is not None:  # along-scan data stay in mas; θ★ scales the model (and may get a --prior)
             extra.update(along_scan=scan, angular_radius=theta)
         model = SurfaceModel(args.L, args.period, args.t0, ast, ph, **extra)
@@ -317,6 +318,20 @@ def _fixed_option(text: str) -> tuple[str, float | None]:
     if not np.isfinite(v):
         raise argparse.ArgumentTypeError(f"expected a finite value for {name}; got {value!r}")
     return name.strip(), v
+
+
+def _law_option(text: str) -> tuple[float, ...] | str:
+    """``linear``, ``quadratic`` (sampled) or ``U1[,U2]`` (fixed unless freed)."""
+    if text.strip().lower() in ("linear", "quadratic"):
+        return text.strip().lower()
+    try:
+        vals = tuple(float(v) for v in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected 'linear', 'quadratic' or U1[,U2] (e.g. 0.4,0.25); got {text!r}"
+                                         ) from None
+    if not 1 <= len(vals) <= 2 or not all(np.isfinite(vals)):
+        raise argparse.ArgumentTypeError(f"expected one or two finite coefficients U1[,U2]; got {text!r}")
+    return vals
 
 
 def _prior_option(text: str) -> tuple[str, Prior]:
@@ -399,6 +414,9 @@ def _parser() -> argparse.ArgumentParser:
     f.add_argument("--prior", type=_prior_option, action="append", default=[], metavar="NAME=KIND:A,B",
                    help="prior of a parameter (repeatable): uniform:LO,HI, loguniform:LO,HI, normal:MEAN,SD or "
                    "cosine:LO,HI, e.g. --prior kappa=uniform:0,8")
+    f.add_argument("--limb-darkening", type=_law_option, default=(), metavar="LAW",
+                   help="limb darkening of every channel: 'linear' or 'quadratic' (sampled, physical priors) or "
+                   "U1[,U2] (fixed; --fixed u1=free samples it). A free period: --prior period=normal:P,SD")
     f.add_argument("--mean-variance", type=_positive_float, default=None,
                    help="prior variance of the l = 0 coefficient (default 4 pi: unit sd on the mean intensity)")
     f.add_argument("--truth", default=None, help="truth.json of a simulation, shown in the report")

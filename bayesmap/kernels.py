@@ -118,7 +118,7 @@ def phi_integral_cos(m: ArrayLike, p: int = 1) -> FloatArray:
 def phi_integral_sincos(m: ArrayLike, p: int = 1) -> ComplexArray:
     """∫_{-π/2}^{π/2} sin φ cos^p φ e^{imφ} dφ (purely imaginary), = [I_p(m+1) − I_p(m−1)]/(2i)."""
     m = np.asarray(m, dtype=np.int64)
-    return -0.5j * (phi_integral_cos(m + 1, p) - phi_integral_cos(m - 1, p))
+    return np.asarray(-0.5j * (phi_integral_cos(m + 1, p) - phi_integral_cos(m - 1, p)), dtype=np.complex128)
 
 
 def _rule(n: int, half_integer: bool) -> tuple[FloatArray, FloatArray]:

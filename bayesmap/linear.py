@@ -365,7 +365,7 @@ class SurfaceModel:
         return np.broadcast_shapes(*(v.shape for v in raw)), arrs, ok
 
     @staticmethod
-    def _law(arrs: list[FloatArray], ok: NDArray[np.bool_]) -> FloatArray:
+    def _law(arrs: list[FloatArray], ok: NDArray[np.bool_]) -> FloatArray:  # (K, n_limb) from the broadcast
         return np.stack([a[ok] for a in arrs[7:]], axis=-1) if len(arrs) > 7 else np.zeros((int(ok.sum()), 0))
 
     # ------------------------------------------------------------------ public
@@ -386,7 +386,8 @@ class SurfaceModel:
         out = np.full(arrs[0].shape, -np.inf)
         if ok.any():
             with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
-                quad, logdet = self._terms(*(a[ok] for a in arrs[:7]), self._law(arrs, ok))
+                b_, la_, g_, k_, om_, th_, P_ = (a[ok] for a in arrs[:7])
+                quad, logdet = self._terms(b_, la_, g_, k_, om_, th_, P_, self._law(arrs, ok))
                 val = -0.5 * (quad + logdet + self.n_data * np.log(2.0 * np.pi))
             out[ok] = np.where(np.isnan(val), -np.inf, val)  # overflowing prior variances
         out = out.reshape(shape)
@@ -400,7 +401,8 @@ class SurfaceModel:
         shape, arrs, ok = self._broadcast(beta, lam, gamma, kappa, position_angle, angular_radius, period, (u1, u2))
         out = np.full(arrs[0].shape, np.inf)
         if ok.any():
-            out[ok] = self._terms(*(a[ok] for a in arrs[:7]), self._law(arrs, ok))[0]
+            b_, la_, g_, k_, om_, th_, P_ = (a[ok] for a in arrs[:7])
+            out[ok] = self._terms(b_, la_, g_, k_, om_, th_, P_, self._law(arrs, ok))[0]
         out = out.reshape(shape)
         return float(out) if out.ndim == 0 else out
 
@@ -480,7 +482,6 @@ class SurfaceModel:
         pr = self._projection(self.period if period is None else float(period))
         return nuisance_gaussian(pr.Lg.T @ B, self._map_variance(lam, gamma, kappa), self.nuisances, pr.v)
 
-    # ---------------------------------------------------------------- checking
     def projections(self, position_angle: float = 0.0) -> list[FloatArray]:
         """Each channel's weights of the model's (X, Y, F), (N, 3): sky-frame weights turned back by Ω."""
         co, si = (np.cos(position_angle), np.sin(position_angle)) if self.sky else (1.0, 0.0)

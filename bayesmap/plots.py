@@ -317,21 +317,31 @@ def plot_disc_views(map_post: MapPosterior, beta: float, *, truth: ArrayLike | N
 
 # ---------------------------------------------------------------------------- data
 def _draws_and_betas(result: SampleResult, map_post: MapPosterior | None, n_draws: int,
-                     seed: int) -> tuple[FloatArray, FloatArray]:
+                     seed: int) -> tuple[FloatArray, dict[str, FloatArray]]:
+    """Coefficient draws and the parameters of each (β, and the period and limb darkening if any)."""
     if map_post is None:
         map_post = map_posterior(result, n_samples=n_draws, seed=seed)
     draws = np.asarray(map_post.draws)
-    betas = np.asarray(map_post.params["beta"])
+    names = ["beta"] + [n for n in ("period", "u1", "u2") if n in map_post.params]
+    params = {n: np.asarray(map_post.params[n], dtype=float) for n in names}
     if draws.shape[0] > n_draws:
         idx = np.sort(_random.generator(seed).choice(draws.shape[0], n_draws, replace=False))
-        draws, betas = draws[idx], betas[idx]
-    return draws, betas
+        draws, params = draws[idx], {n: v[idx] for n, v in params.items()}
+    return draws, params
 
 
-def _predict(L: int, betas: FloatArray, draws: FloatArray, times: FloatArray, projection: FloatArray,
-             period: float, t0: float) -> FloatArray:
-    A = projected_design(L, betas, times, projection, period, t0)  # (K, N, n)
-    return np.einsum("ktn,kn->kt", A, draws)
+def _predict(model: Any, params: dict[str, FloatArray], draws: FloatArray, times: FloatArray,
+             projection: FloatArray) -> FloatArray:
+    """Each draw's prediction at its own β, period and limb darkening (one batch when only β varies)."""
+    P = params.get("period", np.full(draws.shape[0], model.period))
+    law = np.stack([params[n] for n in ("u1", "u2") if n in params], axis=-1) if "u1" in params \
+        else np.zeros((draws.shape[0], 0))
+    if np.all(P == P[0]) and np.all(law == law[:1]):
+        A = projected_design(model.L, params["beta"], times, projection, float(P[0]), model.t0,
+                             limb_darkening=law[0])  # (K, N, n)
+        return np.einsum("ktn,kn->kt", A, draws)
+    return np.stack([projected_design(model.L, params["beta"][k], times, projection, float(P[k]), model.t0,
+                                      limb_darkening=law[k]) @ draws[k] for k in range(draws.shape[0])])
 
 
 def plot_data_fit(result: SampleResult, *, map_post: MapPosterior | None = None, n_draws: int = 100,
@@ -356,19 +366,19 @@ def plot_data_fit(result: SampleResult, *, map_post: MapPosterior | None = None,
     if n_draws < 1:
         raise ValueError(f"expected n_draws >= 1; got {n_draws}")
     model = result.model
-    draws, betas = _draws_and_betas(result, map_post, n_draws, seed)
-    P, t0, L = model.period, model.t0, model.L
+    draws, params = _draws_and_betas(result, map_post, n_draws, seed)
+    P, t0 = float(np.median(params.get("period", [model.period]))), model.t0  # fold on the median period
     chans = [model.channels[i] for i in picked]
     fig, axes = plt.subplots(len(chans), 1, figsize=(9.0, 2.3 * len(chans) + 0.6), sharex=True,
                              layout="constrained", squeeze=False)
     for ax, ch in zip(axes[:, 0], chans):
         phase = ((ch.times - t0) / P) % 1.0
-        at_data = _predict(L, betas, draws, ch.times, ch.projection, P, t0)
+        at_data = _predict(model, params, draws, ch.times, ch.projection)
         med_data = np.median(at_data, axis=0)
         chi2 = float(np.mean(((ch.values - med_data) / ch.sigma) ** 2))
         if np.allclose(ch.projection, ch.projection[0]):
             fine = np.linspace(0.0, 1.0, 301)
-            pred = _predict(L, betas, draws, t0 + P * fine, np.tile(ch.projection[0], (fine.size, 1)), P, t0)
+            pred = _predict(model, params, draws, t0 + P * fine, np.tile(ch.projection[0], (fine.size, 1)))
             xp = fine
         else:
             order = np.argsort(phase)

@@ -101,7 +101,7 @@ def _simulate(L: int, radius: float, lat_deg: float, lon_deg: float, contrast: f
     return ast, ph, truth
 
 
-_REPORT_TRUTH = ("beta", "lam", "gamma", "kappa", "coeffs", "spot_lat_deg", "spot_lon_deg")
+_REPORT_TRUTH = ("beta", "lam", "gamma", "kappa", "period", "u1", "u2", "coeffs", "spot_lat_deg", "spot_lon_deg")
 
 
 def _report_truth(truth: dict[str, Any], L: int) -> dict[str, Any]:

@@ -5,7 +5,7 @@ re-exported here.  Forward-model internals stay in their modules, e.g.
 ``bm.forward.sinusoids``, ``bm.forward.projected_design``, ``bm.forward.complex_sensitivity``.
 """
 
-from bayesmap import forward, harmonics, jitter, kernels, parameters, plots, results, rotation
+from bayesmap import forward, harmonics, interop, jitter, kernels, parameters, plots, results, rotation
 from bayesmap._version import __version__
 from bayesmap.data import AliasingWarning, AlongScanData, AstrometricData, Channel, PhotometricData
 from bayesmap.forward import design_matrix
@@ -25,6 +25,7 @@ from bayesmap.harmonics import (
     real_to_complex,
 )
 from bayesmap.identifiability import decompose, nullity, rank, rank_by_counting, rank_formula
+from bayesmap.interop import from_starry, to_starry
 from bayesmap.io import DataFileError, read_astrometry, read_photometry, write_astrometry, write_photometry
 from bayesmap.linear import Posterior, SurfaceModel
 from bayesmap.parameters import PARAMETERS, Cosine, LogUniform, Normal, Parameter, ParameterSpace, Uniform
@@ -72,11 +73,13 @@ __all__ = [
     "evidence_curve",
     "expand",
     "forward",
+    "from_starry",
     "gaia_scan_law",
     "gmrf",
     "grid_map",
     "harmonics",
     "index",
+    "interop",
     "jitter",
     "kernels",
     "lat_lon_grid",
@@ -106,6 +109,7 @@ __all__ = [
     "summarize",
     "summary",
     "to_inference_data",
+    "to_starry",
     "wigner_d",
     "wigner_d_derivative",
     "write_astrometry",

@@ -158,10 +158,12 @@ def to_starry(coeffs: ArrayLike) -> FloatArray:
     -------
     ndarray, shape (..., (L+1)**2)
         starry's :math:`y_{lm}` at flat index ``l**2 + l + m``
-        (``jaxoplanet.starry.Ylm.from_dense(to_starry(coeffs))``).  They are not divided
-        by :math:`y_{00}`: jaxoplanet's ``Surface(normalize=True)`` (its default) does that
-        and keeps :math:`y_{00}` as the amplitude, so the flux is unchanged.  A uniform
-        bayesmap map ``a_00 = 2√π`` (I = 1) has :math:`y_{00} = π`.
+        (``jaxoplanet.starry.Ylm.from_dense(to_starry(coeffs), normalize=False)``).  They
+        are not divided by :math:`y_{00}`.  Mind that ``Ylm.from_dense`` does divide by
+        default, which rescales the flux to :math:`y_{00} = 1`; with
+        ``normalize=False`` there, ``Surface`` (``normalize=True``, its default) keeps
+        :math:`y_{00}` as the amplitude and the flux is unchanged.  A uniform bayesmap map
+        ``a_00 = 2√π`` (I = 1) has :math:`y_{00} = π`.
 
     Raises
     ------

@@ -132,20 +132,25 @@ def jaxoplanet_starry():
     from jaxoplanet.starry import Surface, Ylm
     from jaxoplanet.starry.light_curves import surface_light_curve
 
+    @jax.jit
+    def _flux(y, inc, phase, times, period, u):  # u: array of static length, so one compilation per K
+        # Ylm.from_dense divides by y_00 unless told not to; Surface then keeps y_00 as the amplitude.
+        surface = Surface(y=Ylm.from_dense(y, normalize=False), inc=inc, u=tuple(u), period=period, phase=phase)
+        theta = surface.rotational_phase(times)  # 2 pi t / P + phase
+        return jax.vmap(lambda th: surface_light_curve(surface, theta=th))(theta)
+
     def light_curve(y: np.ndarray, beta: float, times: np.ndarray, period: float, t0: float,
                     u: tuple[float, ...] = ()) -> np.ndarray:
         """jaxoplanet's flux of starry map y at inc = pi/2 - beta, phase theta = omega (t - t0)."""
-        surface = Surface(y=Ylm.from_dense(jax.numpy.asarray(y)), inc=np.pi / 2 - beta, u=u, period=period,
-                          phase=-2.0 * np.pi * t0 / period)
-        theta = surface.rotational_phase(jax.numpy.asarray(times))  # 2 pi t / P + phase
-        return np.asarray(jax.vmap(lambda th: surface_light_curve(surface, theta=th))(theta))
+        return np.asarray(_flux(y, np.pi / 2 - beta, -2.0 * np.pi * t0 / period, times, period,
+                                 np.asarray(u, dtype=float)))
 
     return light_curve
 
 
 def _random_starry_map(rng: np.random.Generator, L: int) -> np.ndarray:
     y = 0.3 * rng.normal(size=(L + 1) ** 2) / (1.0 + np.repeat(np.arange(L + 1), 2 * np.arange(L + 1) + 1))
-    y[0] = 1.0
+    y[0] = 1.7  # not 1, so the overall scale is tested too
     return y
 
 

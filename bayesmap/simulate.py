@@ -36,7 +36,7 @@ from bayesmap.forward import design_matrix
 from bayesmap.harmonics import basis, degree_of, legendre
 from bayesmap.prior import DEFAULT_MEAN_VARIANCE, prior_variance
 
-__all__ = ["cap_profile", "gaia_scan_law", "gmrf", "observe", "observe_along_scan", "spot", "spots"]
+__all__ = ["PHOTOCENTRE_MODES", "cap_profile", "gaia_scan_law", "gmrf", "observe", "observe_along_scan", "spot", "spots"]
 
 
 def cap_profile(L: int, radius: float) -> FloatArray:
@@ -121,10 +121,30 @@ def gmrf(L: int, lam: float, gamma: float, kappa: float, rng: np.random.Generato
     return gen.standard_normal(shape) * sd
 
 
+#: The observable of :func:`observe` and :func:`observe_along_scan`: the true photocentre or its linearisation.
+PHOTOCENTRE_MODES = ("exact", "linear")
+
+
+def _photocentre_mode(photocentre: str) -> str:
+    if photocentre not in PHOTOCENTRE_MODES:
+        raise ValueError(f"expected photocentre in {PHOTOCENTRE_MODES}; got {photocentre!r}")
+    return photocentre
+
+
+def _positive_flux(flux: FloatArray) -> FloatArray:
+    bad = np.flatnonzero(~(flux > 0))
+    if bad.size:
+        k = int(bad[0])
+        raise ValueError(f"expected a flux F(t) > 0 at every epoch for the exact photocentre (X, Y)/F; got "
+                         f"F = {float(flux[k])!r} at epoch {k} (a map without its l = 0 term? use "
+                         "photocentre='linear' for the first moments)")
+    return flux
+
+
 def observe(coeffs: ArrayLike, beta: float, times: ArrayLike, *, period: float = 1.0, t0: float = 0.0,
-            snr: float = 50.0, rng: np.random.Generator | int = 0, noise: bool = True
-            ) -> tuple[AstrometricData, PhotometricData, dict[str, float]]:
-    """Noisy astrometry and photometry of a surface at SNR = ‖μ‖₂/σ per channel (paper Sec. 3.3).
+            snr: float = 50.0, rng: np.random.Generator | int = 0, noise: bool = True,
+            photocentre: str = "exact") -> tuple[AstrometricData, PhotometricData, dict[str, float]]:
+    r"""Noisy astrometry and photometry of a surface at SNR = ‖μ‖₂/σ per channel (paper Sec. 3.3).
 
     This is bayesmap's one simulator of data, with its one SNR definition: μ is the
     noiseless signal of the surface without its l = 0 term, per channel X, Y and flux
@@ -134,10 +154,30 @@ def observe(coeffs: ArrayLike, beta: float, times: ArrayLike, *, period: float =
     the data are the noiseless signal, and σ is still set from ``snr`` (the likelihood
     needs a noise level).  Returns the data and ``{"sigma_x", "sigma_y", "sigma_flux"}``.
 
+    **Photocentre.**  A star is seen at its photocentre, the flux-weighted mean position
+    (``shared/CONVENTIONS.md``, "Observables"):
+
+    .. math:: x_k = X(t_k)/F(t_k),\qquad y_k = Y(t_k)/F(t_k).
+
+    ``photocentre="exact"`` (the default) returns that; ``"linear"`` returns the first
+    moments (X, Y) themselves, the linearised observable that :class:`bayesmap.SurfaceModel`
+    fits (``F ≈ 1``), bit for bit as before this option existed.  The relative difference
+    is ≈ 1 − F, the spot's flux deficit: ~0.2% for a 5% R★ spot of contrast 0.7, ~6% for
+    30% R★.  :func:`bayesmap.photocentre.relinearize` corrects the model for it.
+
+    **σ in both modes** is set from the linear moments, as defined above, so the two modes
+    share σ and the noise draws and differ only by the signal (a clean measure of the
+    linearisation bias).  Defining it on the exact signal minus its mean instead would
+    change σ for "linear" too (the Y moment has a non-zero rotation mean, which the l = 0
+    rule keeps) and couple the noise to the nonlinearity under study; the exact signal's
+    own ‖x − x̄‖₂/σ differs from ``snr`` by O(1 − F).
+
     Raises
     ------
     ValueError
-        ``snr <= 0``, or a surface that does not modulate every channel.
+        ``snr <= 0``, a surface that does not modulate every channel, an unknown
+        ``photocentre``, or (for "exact") a flux F(t_k) ≤ 0 at some epoch, where the
+        photocentre is undefined (e.g. a map with its l = 0 term removed).
     """
     gen = _random.generator(rng)
     c = _validate.real_array(coeffs, "coeffs", ndim=1)
@@ -155,6 +195,8 @@ def observe(coeffs: ArrayLike, beta: float, times: ArrayLike, *, period: float =
     if min(sx, sy, sf) <= 0:
         raise ValueError("expected a surface that modulates every channel; got a signal of zero amplitude "
                          "(a uniform map, or a symmetric one seen pole-on)")
+    if _photocentre_mode(photocentre) == "exact":
+        xy = xy / np.tile(_positive_flux(flux), 2)
     e = gen.standard_normal((3, n)) * (1.0 if noise else 0.0)
     ast = AstrometricData(t, xy[:n] + sx * e[0], xy[n:] + sy * e[1], sx, sigma_y=sy)
     ph = PhotometricData(t, flux + sf * e[2], sf)
@@ -193,22 +235,28 @@ def gaia_scan_law(span_days: float = 1826.0, *, n_pairs: int = 35, ecliptic_lati
 def observe_along_scan(coeffs: ArrayLike, beta: float, times: ArrayLike, scan_angle: ArrayLike, *,
                        position_angle: float = 0.0, angular_radius: float = 1.0, sigma: float,
                        parallax_factor: ArrayLike | None = None, period: float = 1.0, t0: float = 0.0,
-                       astrometric: dict[str, float] | None = None, rng: np.random.Generator | int = 0
-                       ) -> AlongScanData:
-    """Simulated along-scan abscissae: the linear spot signal, the star's motion and noise.
+                       astrometric: dict[str, float] | None = None, rng: np.random.Generator | int = 0,
+                       photocentre: str = "exact") -> AlongScanData:
+    """Simulated along-scan abscissae: the spot's photocentre signal, the star's motion and noise.
 
-    ``w = θ★ [X sin(Ω − ψ) + Y cos(Ω − ψ)] + nuisances + N(0, σ²)`` in the unit of
+    ``w = θ★ [X sin(Ω − ψ) + Y cos(Ω − ψ)] / F + nuisances + N(0, σ²)`` in the unit of
     ``angular_radius`` (mas), with ``astrometric`` giving any of ``ra_offset``,
     ``dec_offset``, ``parallax`` (needs ``parallax_factor``), ``pmra``, ``pmdec``
-    (``shared/CONVENTIONS.md``).  The sibling of :func:`observe` for Gaia-like data.
+    (``shared/CONVENTIONS.md``).  The sibling of :func:`observe` for Gaia-like data;
+    ``photocentre="linear"`` drops the ``/ F`` (the linearised observable, as before), and
+    "exact" raises ``ValueError`` where F ≤ 0.  Only the spot signal is divided by F: the
+    star's motion moves the whole disc.
     """
     gen = _random.generator(rng)
     c = _validate.real_array(coeffs, "coeffs", ndim=1)
     t = _validate.times(times)
     theta = _validate.positive_scalar(angular_radius, "angular_radius")
     s = _validate.positive_scalar(sigma, "sigma")
-    w = theta * design_matrix(degree_of(c.size), beta, t, period, t0, "along_scan", position_angle=position_angle,
+    L = degree_of(c.size)
+    w = theta * design_matrix(L, beta, t, period, t0, "along_scan", position_angle=position_angle,
                               scan_angle=scan_angle) @ c
+    if _photocentre_mode(photocentre) == "exact":
+        w = w / _positive_flux(design_matrix(L, beta, t, period, t0, "photometry") @ c)
     clean = AlongScanData(t, np.zeros(t.size), s, scan_angle, parallax_factor=parallax_factor)
     names, N = clean.nuisance_design()
     extra = set(astrometric or {}) - set(names)

@@ -5,7 +5,7 @@ re-exported here.  Forward-model internals stay in their modules, e.g.
 ``bm.forward.sinusoids``, ``bm.forward.projected_design``, ``bm.forward.complex_sensitivity``.
 """
 
-from bayesmap import forward, harmonics, jitter, kernels, parameters, plots, results, rotation
+from bayesmap import forward, harmonics, jitter, kernels, parameters, photocentre, plots, results, rotation
 from bayesmap._version import __version__
 from bayesmap.data import AliasingWarning, AlongScanData, AstrometricData, Channel, PhotometricData
 from bayesmap.forward import design_matrix
@@ -28,6 +28,7 @@ from bayesmap.identifiability import decompose, nullity, rank, rank_by_counting,
 from bayesmap.io import DataFileError, read_astrometry, read_photometry, write_astrometry, write_photometry
 from bayesmap.linear import Posterior, SurfaceModel
 from bayesmap.parameters import PARAMETERS, Cosine, LogUniform, Normal, Parameter, ParameterSpace, Uniform
+from bayesmap.photocentre import RelinearizedModel, map_parameters, relinearize
 from bayesmap.prior import prior_variance
 from bayesmap.report import render_report, write_report
 from bayesmap.results import RunFileError, SampleResult, load, save, to_inference_data
@@ -53,6 +54,7 @@ __all__ = [
     "ParameterSpace",
     "PhotometricData",
     "Posterior",
+    "RelinearizedModel",
     "RunFileError",
     "RunSummary",
     "SampleResult",
@@ -81,12 +83,14 @@ __all__ = [
     "kernels",
     "lat_lon_grid",
     "load",
+    "map_parameters",
     "map_posterior",
     "n_coeffs",
     "nullity",
     "observe",
     "observe_along_scan",
     "parameters",
+    "photocentre",
     "plots",
     "prior_variance",
     "rank",
@@ -96,6 +100,7 @@ __all__ = [
     "read_gaia_epoch_astrometry",
     "read_photometry",
     "real_to_complex",
+    "relinearize",
     "render_report",
     "results",
     "rotation",

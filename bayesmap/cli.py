@@ -5,10 +5,11 @@
     bayesmap demo [--out DIR] [--fast] [--seed N]
     bayesmap simulate --out DIR [--L 10] [--radius 0.2] [--lat-deg 35] [--lon-deg 0] [--contrast 0.7]
                       [--beta-deg 52] [--n-epochs 100] [--n-rotations 3] [--period 1] [--snr 50] [--seed 0]
+                      [--photocentre exact|linear]
     bayesmap fit ASTROMETRY.csv [--photometry FILE] --L 10 --period P [--t0 0] --out DIR
                  [--nwalkers 32] [--nsteps 2000] [--burn N] [--thin N] [--seed 0] [--angular-radius R]
                  [--fixed NAME=VALUE ...] [--prior NAME=KIND:A,B ...] [--mean-variance V]
-                 [--truth truth.json] [--restart]
+                 [--photocentre linear|exact] [--truth truth.json] [--restart]
     bayesmap report DIR
 
 ``fit`` keeps its chain in ``OUT/chain.h5``.  Run again with the same data and options,
@@ -53,6 +54,7 @@ from bayesmap.io import (
 )
 from bayesmap.linear import SurfaceModel
 from bayesmap.parameters import Cosine, LogUniform, Normal, Prior, Uniform
+from bayesmap.photocentre import relinearize
 from bayesmap.results import SampleResult
 from bayesmap.sampling import ResumeWarning, sample
 from bayesmap.simulate import observe, spot
@@ -79,8 +81,8 @@ def _note(msg: str) -> None:
 
 # ------------------------------------------------------------------------------ simulation
 def _simulate(L: int, radius: float, lat_deg: float, lon_deg: float, contrast: float, beta_deg: float,
-              n_epochs: int, n_rotations: float, period: float, snr: float, seed: int
-              ) -> tuple[AstrometricData, PhotometricData, dict[str, Any]]:
+              n_epochs: int, n_rotations: float, period: float, snr: float, seed: int,
+              photocentre: str = "exact") -> tuple[AstrometricData, PhotometricData, dict[str, Any]]:
     if not -90.0 <= beta_deg <= 90.0:
         raise _UsageError(f"expected --beta-deg in [-90, 90]; got {beta_deg}")
     if not -90.0 <= lat_deg <= 90.0:
@@ -93,8 +95,8 @@ def _simulate(L: int, radius: float, lat_deg: float, lon_deg: float, contrast: f
     coeffs = spot(L, radius, np.radians(lat_deg), np.radians(lon_deg), contrast=contrast)
     times = np.sort(rng.uniform(0.0, n_rotations * period, n_epochs))
     beta = float(np.radians(beta_deg))
-    ast, ph, sig = observe(coeffs, beta, times, period=period, t0=0.0, snr=snr, rng=rng)
-    truth = {"L": L, "radius": radius, "spot_lat_deg": lat_deg, "spot_lon_deg": lon_deg, "contrast": contrast,
+    ast, ph, sig = observe(coeffs, beta, times, period=period, t0=0.0, snr=snr, rng=rng, photocentre=photocentre)
+    truth = {"photocentre": photocentre, "L": L, "radius": radius, "spot_lat_deg": lat_deg, "spot_lon_deg": lon_deg, "contrast": contrast,
              "beta": beta, "beta_deg": beta_deg, "inc_deg": 90.0 - beta_deg, "period": period, "t0": 0.0,
              "n_epochs": n_epochs, "n_rotations": n_rotations, "snr": snr, "seed": seed, **sig,
              "coeffs": coeffs.tolist()}
@@ -189,7 +191,8 @@ def _cmd_demo(args: argparse.Namespace, command: str) -> int:
 
 def _cmd_simulate(args: argparse.Namespace, command: str) -> int:
     ast, ph, truth = _simulate(args.L, args.radius, args.lat_deg, args.lon_deg, args.contrast, args.beta_deg,
-                               args.n_epochs, args.n_rotations, args.period, args.snr, args.seed)
+                               args.n_epochs, args.n_rotations, args.period, args.snr, args.seed,
+                               args.photocentre)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     truth["command"] = command
@@ -261,6 +264,8 @@ def _cmd_fit(args: argparse.Namespace, command: str) -> int:
         if scan is not None:  # along-scan data stay in mas; θ★ scales the model (and may get a --prior)
             extra.update(along_scan=scan, angular_radius=theta)
         model = SurfaceModel(args.L, args.period, args.t0, ast, ph, **extra)
+        if args.photocentre == "exact":
+            model = _relinearized(model, priors, fixed, args.seed)
         if chain.exists() and args.restart:
             _note(f"starting afresh (--restart); the previous chain is kept as {chain}.bak")
         progress = _progress_available()
@@ -275,6 +280,20 @@ def _cmd_fit(args: argparse.Namespace, command: str) -> int:
     t_end = time.perf_counter()
     _print_result(res, truth, report, f"reading and sampling {t_fit - t_start:.1f} s, report {t_end - t_fit:.1f} s")
     return 0
+
+
+def _relinearized(model: SurfaceModel, priors: dict[str, Any], fixed: dict[str, Any], seed: int) -> SurfaceModel:
+    """``--photocentre exact``: the model relinearised about its mean flux (:func:`bayesmap.photocentre.relinearize`)."""
+    if not any(np.any(c.projection[:, :2] != 0) for c in model.channels):
+        raise _UsageError("expected astrometry with --photocentre exact (it corrects positions, not flux)")
+    print("relinearising the photocentre (X, Y)/F about the mean flux (MAP fits) ...", flush=True)
+    out = relinearize(model, iterations=3, priors=priors, fixed=fixed, rng=seed)
+    rec = out.photocentre
+    flux = np.concatenate([f for f in rec["mean_flux"] if f is not None])
+    change = rec["flux_change"]
+    print(f"mean flux F over the astrometric epochs {flux.min():.4f} to {flux.max():.4f}, after {rec['iterations']} "
+          f"iteration(s){'' if change is None else f'; last relative change {change:.1e}'}", flush=True)
+    return out
 
 
 def _cmd_report(args: argparse.Namespace, command: str) -> int:
@@ -370,6 +389,8 @@ def _parser() -> argparse.ArgumentParser:
     s.add_argument("--snr", type=_positive_float, default=50.0, help="SNR = |signal|_2 / sigma per channel "
                    "(default 50)")
     s.add_argument("--seed", type=_nonneg_int, default=0, help="random seed (default 0)")
+    s.add_argument("--photocentre", choices=("exact", "linear"), default="exact",
+                   help="exact (default): positions (X, Y)/F; linear: the first moments (X, Y)")
 
     f = sub.add_parser("fit", help="sample inclination and hyperparameters; write posterior.nc and a report")
     f.add_argument("astrometry", nargs="?", default=None,
@@ -401,6 +422,9 @@ def _parser() -> argparse.ArgumentParser:
                    "cosine:LO,HI, e.g. --prior kappa=uniform:0,8")
     f.add_argument("--mean-variance", type=_positive_float, default=None,
                    help="prior variance of the l = 0 coefficient (default 4 pi: unit sd on the mean intensity)")
+    f.add_argument("--photocentre", choices=("linear", "exact"), default="linear",
+                   help="linear (default): fit the first moments (X, Y), i.e. F = 1; exact: fit (X, Y)/F, "
+                   "relinearised about the flux of the MAP mean map (3 iterations) before sampling")
     f.add_argument("--truth", default=None, help="truth.json of a simulation, shown in the report")
     g = f.add_mutually_exclusive_group()
     g.add_argument("--restart", action="store_true",

@@ -22,9 +22,10 @@ changes by less than ``tol``.  The error left is second order, in
 :math:`(F - \bar F)/F` times the signal.
 
 Without photometry :math:`\bar F` comes from the astrometry-only posterior mean, whose
-flux the astrometry constrains poorly (it sees no l = 0 term, and only the l ≥ 1 part that
-moves the photocentre); the prior's unit mean intensity then sets the level, and the
-correction is only as good as that guess.  A warning says so.
+flux the astrometry constrains poorly: it sees no l = 0 term (so :func:`mean_flux` puts a
+unit photosphere there, a_00 = √(4π)), and of l ≥ 1 only the part that moves the
+photocentre.  The correction is then partial and only as good as that guess; a warning
+says so.  (Exact (X, Y)/F is also blind to the map's overall scale, which F = 1 fixes.)
 
 **Why not multiply by the photometry?**  ``x · f`` with simultaneous photometry f is
 ≈ X, but (i) it needs photometry at every astrometric epoch (Gaia's CCD transits and a
@@ -52,7 +53,7 @@ from bayesmap.forward import design_matrix
 from bayesmap.linear import SurfaceModel
 from bayesmap.parameters import ParameterSpace
 
-__all__ = ["RelinearizedModel", "astrometric_channels", "map_parameters", "mean_flux", "relinearize"]
+__all__ = ["RelinearizedModel", "astrometric_channels", "divide_by_flux", "map_parameters", "mean_flux", "relinearize"]
 
 
 class RelinearizedModel(SurfaceModel):
@@ -65,7 +66,9 @@ class RelinearizedModel(SurfaceModel):
     and :meth:`from_config` (a run file) gives the same model back.
     """
 
-    photocentre: dict[str, Any] = {"mode": "linear"}
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        self.photocentre: dict[str, Any] = {"mode": "linear"}  # set by from_config
 
     def config(self) -> dict[str, Any]:
         return {**super().config(), "photocentre": self.photocentre}
@@ -83,7 +86,8 @@ class RelinearizedModel(SurfaceModel):
                 f is not None and len(f) != c.size for f, c in zip(flux, channels)):
             raise ValueError("expected the record's mean_flux to hold one list per channel (None for the ones "
                              "left alone), each of the channel's length")
-        model.photocentre = dict(record)  # type: ignore[attr-defined]
+        assert isinstance(model, RelinearizedModel)
+        model.photocentre = dict(record)
         return model
 
     def linear_channels(self) -> tuple[Channel, ...]:
@@ -133,10 +137,19 @@ def mean_flux(model: SurfaceModel, params: Mapping[str, float], times: Any) -> F
     ``params`` are model arguments by name (``beta``, ``lam``, ``gamma``, ``kappa`` and, as
     the model has them, ``position_angle``, ``angular_radius``), as :func:`map_parameters`
     returns them.  ``times`` in the model's time unit; returns shape (N,).
+
+    Without photometry the l = 0 coefficient is unconstrained (astrometry does not see it)
+    and its posterior mean is the prior's, 0, which would give F̄ ≈ 0.  It is then set to
+    √(4π), a unit-intensity photosphere (F = 1 unspotted), so F̄ = 1 + the flux of the
+    l ≥ 1 part of the mean map.  The spot's own l = 0 deficit is missed: the correction is
+    then partial (about the part of the deficit that varies with phase).
     """
     post = model.posterior(**{k: float(v) for k, v in params.items()})
+    mean = np.array(post.mean)
+    if "flux" not in model.used_channels:
+        mean[0] = np.sqrt(4 * np.pi)
     A = design_matrix(model.L, float(params["beta"]), times, model.period, model.t0, "photometry")
-    return np.asarray(A @ post.mean)
+    return np.asarray(A @ mean)
 
 
 def map_parameters(model: SurfaceModel, *, priors: Mapping[str, Any] | None = None,
@@ -175,10 +188,36 @@ def map_parameters(model: SurfaceModel, *, priors: Mapping[str, Any] | None = No
     return {k: float(np.asarray(v).ravel()[0]) for k, v in args.items()}
 
 
-def _divided(model: SurfaceModel, base: Sequence[Channel], which: Sequence[int],
-             flux: Sequence[FloatArray | None], record: dict[str, Any]) -> RelinearizedModel:
-    chans = [c if f is None else _scaled(c, 1.0 / f) for c, f in zip(base, flux)]
-    rec = {**record, "mean_flux": [None if f is None else [float(v) for v in f] for f in flux]}
+def divide_by_flux(model: SurfaceModel, flux: Sequence[Any], *, record: Mapping[str, Any] | None = None
+                   ) -> RelinearizedModel:
+    """``model`` with each astrometric channel's projection rows divided by a reference flux F̄.
+
+    ``flux`` holds one entry per channel of ``model`` (in ``model.channels`` order): an
+    array of the channel's length, finite and > 0, for each astrometric channel
+    (:func:`astrometric_channels`), and ``None`` for the others.  ``record`` adds to the
+    result's ``photocentre`` record.  Everything else (σ, nuisances, priors, Ω, θ★) is kept.
+
+    Raises
+    ------
+    ValueError
+        A flux of the wrong length, not finite or ≤ 0; a flux given for a photometric
+        channel or missing for an astrometric one.
+    """
+    base = model.linear_channels() if isinstance(model, RelinearizedModel) else model.channels
+    which = set(astrometric_channels(model))
+    if len(flux) != len(base):
+        raise ValueError(f"expected one flux entry per channel ({len(base)}: "
+                         f"{[c.name for c in base]}); got {len(flux)}")
+    checked: list[FloatArray | None] = []
+    for i, (c, f) in enumerate(zip(base, flux)):
+        if (f is None) == (i in which):
+            what = "an array of mean fluxes" if i in which else "None (it is not astrometric)"
+            raise ValueError(f"expected {what} for channel {i} ({c.name!r}); got "
+                             f"{'None' if f is None else 'an array'}")
+        checked.append(None if f is None else _checked_flux(f, c))
+    chans = [c if f is None else _scaled(c, 1.0 / f) for c, f in zip(base, checked)]
+    rec = {"mode": "exact", **(record or {}),
+           "mean_flux": [None if f is None else [float(v) for v in f] for f in checked]}
     out = RelinearizedModel.from_config({**model.config(), "photocentre": rec}, chans, model.nuisances.columns)
     assert isinstance(out, RelinearizedModel)
     return out
@@ -241,23 +280,22 @@ def relinearize(model: SurfaceModel, params: Mapping[str, float] | None = None, 
         warnings.warn("relinearising without photometry: the mean flux comes from the astrometry-only posterior, "
                       "which constrains the flux poorly; the correction is only as good as that guess",
                       UserWarning, stacklevel=2)
-    base = model.linear_channels() if isinstance(model, RelinearizedModel) else model.channels
     current: SurfaceModel = model  # a relinearised model's mean map is the better first F̄
     theta = None if params is None else dict(params)
-    prev: list[FloatArray] | None = None
+    prev: FloatArray | None = None
     change = np.inf
     out: RelinearizedModel | None = None
     for it in range(n_it):
         if theta is None or (refit and it > 0):
             theta = map_parameters(current, priors=priors, fixed=fixed, rng=rng)
-        flux: list[FloatArray | None] = [None] * len(base)
+        flux: list[FloatArray | None] = [None] * len(model.channels)
         for i in which:
-            flux[i] = _checked_flux(mean_flux(current, theta, base[i].times), base[i])
+            flux[i] = _checked_flux(mean_flux(current, theta, model.channels[i].times), model.channels[i])
+        stacked = np.concatenate([f for f in flux if f is not None])
         if prev is not None:
-            change = max(float(np.max(np.abs(f - p) / f)) for f, p in zip((flux[i] for i in which), prev)
-                         if f is not None)
-        prev = [f for f in (flux[i] for i in which) if f is not None]
-        out = _divided(model, base, which, flux, {"mode": "exact", "iterations": it + 1, "reference": theta,
+            change = float(np.max(np.abs(stacked - prev) / stacked))
+        prev = stacked
+        out = divide_by_flux(model, flux, record={"iterations": it + 1, "reference": theta,
                                                   "flux_change": None if not np.isfinite(change) else change})
         current = out
         if change < tol:

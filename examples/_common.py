@@ -133,7 +133,8 @@ def make_model(L: int, beta: float, times: np.ndarray, coeffs: np.ndarray, mode:
     if mode not in MODES:
         raise ValueError(f"expected mode in {MODES}; got {mode!r}")
     level = np.sqrt(times.size) / noiseless_fraction if snr is None else snr
-    ast, ph, sig = bm.observe(coeffs, beta, times, snr=level, rng=rng, noise=snr is not None)
+    # the paper's surfaces have no l = 0 term (F ~ 0), so only the linearised observable exists
+    ast, ph, sig = bm.observe(coeffs, beta, times, snr=level, rng=rng, noise=snr is not None, photocentre="linear")
     kw: dict[str, Any] = {}
     if mode in ("astrometry", "joint"):
         kw["astrometry"] = ast

@@ -40,7 +40,8 @@ def simulate(seed: int = 0) -> tuple[bm.AlongScanData, bm.PhotometricData, np.nd
     t, psi, fpar = bm.gaia_scan_law(1826.0, n_pairs=60, ecliptic_latitude=0.6, rng=rng)
     coeffs = bm.spot(L, 0.3, np.radians(-30.0), 0.4, contrast=0.6)
     scan = bm.observe_along_scan(coeffs, BETA, t, psi, position_angle=OMEGA, angular_radius=THETA, sigma=5e-4,
-                                 parallax_factor=fpar, period=PERIOD, astrometric=MOTION, rng=rng)
+                                 parallax_factor=fpar, period=PERIOD, astrometric=MOTION, rng=rng,
+                                 photocentre="linear")  # the linear observable its README numbers were made with
     f = bm.design_matrix(L, BETA, t, period=PERIOD, kind="photometry") @ coeffs
     phot = bm.PhotometricData(t, f + 2e-4 * rng.standard_normal(t.size), 2e-4)
     return scan, phot, coeffs

@@ -8,14 +8,18 @@ astrometry + photometry at SNR 30, 100, 300 per channel; two noise seeds per lat
 Fits (the fast path, not emcee: :func:`bayesmap.photocentre.map_parameters`, the maximum of
 prior × evidence over β, log10 λ and κ, γ = 1 fixed, as ``bayesmap fit`` samples them):
 
-* ``linear``: the package's linear model, first moments X, Y;
+* ``ref``: the linear model on the *same* data simulated with ``photocentre="linear"``
+  (same σ and noise draws): no linearisation error at all, only noise and the prior's
+  pull, i.e. the floor the other fits should reach;
+* ``linear``: the package's linear model, first moments X, Y, on the exact data;
 * ``relin``: :func:`bayesmap.photocentre.relinearize` (3 iterations, refitting each time);
 * ``mult``: the other option, astrometry multiplied by the simultaneous photometry,
   x·f ≈ X, with the noise propagated to first order, σ² = σ_x² f² + x² σ_f² (its
   correlation with the flux channel, x σ_f², cannot be held by the model and is dropped).
 
-Scores per fit: Δβ = β̂ − β (degrees) and Δβ / σ_β, with σ_β the sd of the β posterior
-at the fitted hyperparameters (on a grid, prior cos β); the spot-latitude error of the
+Scores per fit: Δβ = β̂ − β (degrees); the linearisation shift (β̂ − β̂_ref) / σ_β, with
+σ_β the sd of the β posterior at the fitted hyperparameters (on a grid, prior cos β; it
+is narrower than the full posterior, which also integrates over λ and κ); the spot-latitude error of the
 darkest point of the posterior-mean map (``bayesmap.darkest_point``); the map error
 ‖â − a‖₂ / ‖a − a_unspotted‖₂ (coefficients, i.e. L2 over the sphere by Parseval,
 relative to the spot's own deficit map).  Each table cell is the mean over the 6 data sets.
@@ -46,8 +50,8 @@ RADII = (0.05, 0.10, 0.20, 0.30, 0.40)
 SNRS = (30.0, 100.0, 300.0)
 LATS = (20.0, 45.0, 60.0)
 SEEDS = (0, 1)
-METHODS = ("linear", "relin", "mult")
-FIELDS = ("radius", "snr", "lat_deg", "seed", "method", "beta_deg", "dbeta_deg", "sigma_beta_deg", "z_beta",
+METHODS = ("ref", "linear", "relin", "mult")
+FIELDS = ("radius", "snr", "lat_deg", "seed", "method", "beta_deg", "dbeta_deg", "sigma_beta_deg", "z_beta", "shift",
           "lat_fit_deg", "dlat_deg", "map_err", "iterations")
 BETA_GRID = np.linspace(0.0, np.pi / 2, 361)
 
@@ -87,9 +91,14 @@ def run(job: tuple) -> list[dict]:
     rng = np.random.default_rng([seed, int(radius * 100), int(snr), int(lat)])
     truth = bm.spot(L, radius, np.radians(lat), LON, contrast=0.7)
     times = np.sort(rng.uniform(0.0, 3.0, N))
+    state = rng.bit_generator.state
     ast, ph, _ = bm.observe(truth, BETA, times, snr=snr, rng=rng)
+    rng.bit_generator.state = state  # the same noise draws for the linear data
+    ast_l, ph_l, _ = bm.observe(truth, BETA, times, snr=snr, rng=rng, photocentre="linear")
     rows = []
     base = {"radius": radius, "snr": snr, "lat_deg": lat, "seed": seed}
+    ref = bm.SurfaceModel(L, 1.0, 0.0, ast_l, ph_l)
+    rows.append({**base, "method": "ref", **score(ref, map_parameters(ref), truth, lat), "iterations": 0})
     lin = bm.SurfaceModel(L, 1.0, 0.0, ast, ph)
     p_lin = map_parameters(lin)
     rows.append({**base, "method": "linear", **score(lin, p_lin, truth, lat), "iterations": 0})
@@ -99,21 +108,25 @@ def run(job: tuple) -> list[dict]:
     mul = bm.SurfaceModel(L, 1.0, 0.0, multiplied(ast, ph), ph)
     p_mul = map_parameters(mul)
     rows.append({**base, "method": "mult", **score(mul, p_mul, truth, lat), "iterations": 0})
+    for r in rows:
+        r["shift"] = (r["beta_deg"] - rows[0]["beta_deg"]) / r["sigma_beta_deg"]
     return rows
 
 
 def table(rows: list[dict], radii: tuple, snrs: tuple) -> str:
-    def cell(r: float, s: float, key: str, fmt: str) -> str:
+    def cell(r: float, s: float, key: str, fmt: str, methods: tuple = METHODS) -> str:
         vals = []
-        for m in METHODS:
+        for m in methods:
             v = [row[key] for row in rows if row["radius"] == r and row["snr"] == s and row["method"] == m]
             vals.append(format(float(np.mean(v)), fmt))
         return " / ".join(vals)
 
-    out = ["| spot radius | SNR | Δβ [deg] | Δβ / σ_β | Δlat [deg] | map error |",
-           "|---|---|---|---|---|---|"]
+    out = [("| spot radius | SNR | σ_β [deg] | Δβ [deg]: ref / linear / relin / mult | shift (β̂ − β̂_ref)/σ_β: "
+           "linear / relin / mult | Δlat [deg]: ref / linear / relin / mult | map error: ref / linear / relin / mult |"),
+           "|---|---|---|---|---|---|---|"]
     for r, s in itertools.product(radii, snrs):
-        out.append(f"| {r:.0%} | {s:g} | {cell(r, s, 'dbeta_deg', '+.2f')} | {cell(r, s, 'z_beta', '+.1f')} | "
+        out.append(f"| {r:.0%} | {s:g} | {cell(r, s, 'sigma_beta_deg', '.2f', ('ref',))} | "
+                   f"{cell(r, s, 'dbeta_deg', '+.2f')} | {cell(r, s, 'shift', '+.2f', METHODS[1:])} | "
                    f"{cell(r, s, 'dlat_deg', '+.1f')} | {cell(r, s, 'map_err', '.3f')} |")
     return "\n".join(out)
 
@@ -123,15 +136,15 @@ def figure(rows: list[dict], radii: tuple, snrs: tuple, path) -> None:
 
     fig, axes = plt.subplots(1, len(snrs), figsize=(4 * len(snrs), 3.4), squeeze=False, sharey=True)
     for ax, s in zip(axes[0], snrs):
-        for m, mk in zip(METHODS, "os^"):
-            z = [np.mean([row["z_beta"] for row in rows if row["radius"] == r and row["snr"] == s
+        for m, mk in zip(METHODS[1:], "os^"):
+            z = [np.mean([row["shift"] for row in rows if row["radius"] == r and row["snr"] == s
                           and row["method"] == m]) for r in radii]
             ax.plot(np.array(radii) * 100, z, marker=mk, label=m)
         ax.axhspan(-1, 1, color="0.9")
         ax.axhline(0, color="k", lw=0.5)
         ax.set_title(f"SNR {s:g}")
         ax.set_xlabel("spot radius [% R★]")
-    axes[0, 0].set_ylabel("mean (β̂ − β) / σ_β")
+    axes[0, 0].set_ylabel("mean (β̂ − β̂_ref) / σ_β")
     axes[0, 0].legend()
     fig.tight_layout()
     C.save(fig, path)
@@ -154,7 +167,7 @@ def main() -> None:
         w.writeheader()
         w.writerows(rows)
     md = table(rows, radii, snrs)
-    cells = "mean over " + f"{len(lats) * len(seeds)} data sets per row; linear / relin / mult"
+    cells = f"mean over {len(lats) * len(seeds)} data sets per row"
     (args.out / "photocentre_bias.md").write_text(md + "\n")
     print(md)
     print(cells)

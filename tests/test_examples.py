@@ -27,6 +27,7 @@ EXPECTED = {
                          for noise in ("noiseless", "snr100", "snr10")] + ["recon_overview.png"],
     "g_gallery.py": ["gallery_summary.png", "gallery.csv"],
     "h_gaia_mdwarf.py": ["gaia_mdwarf.png"],
+    "i_photocentre_bias.py": ["photocentre_bias.png", "photocentre_bias.csv", "photocentre_bias.md"],
 }
 
 

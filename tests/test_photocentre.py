@@ -284,15 +284,27 @@ def _beta_fit(model: bm.SurfaceModel) -> tuple[float, float]:
 
 @pytest.mark.parametrize("seed", [0, 1, 2])
 def test_relinearisation_removes_the_beta_bias_of_a_30_percent_spot(seed):
-    """Exact (X, Y)/F data of a 30% R★ spot at SNR 300: the linear fit's β is off by more than its
-    error, the relinearised one's is not.  (At SNR 300 the linear bias is ~3 σ_β; three seeds.)"""
+    """Exact (X, Y)/F data of a 30% R★ spot (latitude 60°, SNR 300): the linear fit's β moves by
+    more than its error, the relinearised fit's does not.
+
+    The bias is measured against the same fit of the same data simulated with
+    ``photocentre="linear"`` (same σ, same noise draws): that isolates the linearisation
+    from the noise and the prior's pull, which move all fits alike (here by ~2 σ_β, because
+    σ_β at the MAP hyperparameters is narrower than the full posterior; so the truth is
+    checked only loosely).  Measured: linear +1.7–1.8 σ_β, relinearised 0.01 σ_β, seeds 0–3.
+    """
     L, beta = 10, 0.7
     rng = np.random.default_rng(100 + seed)
-    a = bm.spot(L, 0.30, np.radians(45.0), 0.3)
-    ast, ph, _ = bm.observe(a, beta, np.sort(rng.uniform(0.0, 3.0, 100)), snr=300.0, rng=rng)
+    a = bm.spot(L, 0.30, np.radians(60.0), 0.3)
+    t = np.sort(rng.uniform(0.0, 3.0, 100))
+    state = rng.bit_generator.state
+    ast, ph, _ = bm.observe(a, beta, t, snr=300.0, rng=rng)
+    rng.bit_generator.state = state
+    ast_l, ph_l, _ = bm.observe(a, beta, t, snr=300.0, rng=rng, photocentre="linear")
+    b_ref, _ = _beta_fit(bm.SurfaceModel(L, 1.0, 0.0, ast_l, ph_l))
     lin = bm.SurfaceModel(L, 1.0, 0.0, ast, ph)
     b_lin, s_lin = _beta_fit(lin)
     b_rel, s_rel = _beta_fit(relinearize(lin, iterations=3))
-    assert abs(b_lin - beta) > 1.5 * s_lin, (b_lin, s_lin)
-    assert abs(b_rel - beta) < 1.0 * s_rel, (b_rel, s_rel)
-    assert abs(b_rel - beta) < 0.5 * abs(b_lin - beta)
+    assert b_lin - b_ref > 1.2 * s_lin, (b_lin, b_ref, s_lin)  # β̂ high, as in the README table
+    assert abs(b_rel - b_ref) < 0.2 * s_rel, (b_rel, b_ref, s_rel)
+    assert abs(b_rel - beta) < 3.0 * s_rel and abs(b_rel - beta) < abs(b_lin - beta)

@@ -308,3 +308,41 @@ def test_relinearisation_removes_the_beta_bias_of_a_30_percent_spot(seed):
     assert b_lin - b_ref > 1.2 * s_lin, (b_lin, b_ref, s_lin)  # β̂ high, as in the README table
     assert abs(b_rel - b_ref) < 0.2 * s_rel, (b_rel, b_ref, s_rel)
     assert abs(b_rel - beta) < 3.0 * s_rel and abs(b_rel - beta) < abs(b_lin - beta)
+
+
+# ----------------------------------------------------------------------- the command line
+def test_cli_fit_photocentre_exact_relinearises_and_records_it(sim, tmp_path, capsys):
+    from _sim import cli_fit_args
+
+    from bayesmap import cli
+
+    truth = __import__("json").loads((sim / "truth.json").read_text())
+    assert truth["photocentre"] == "exact"  # bayesmap simulate writes the exact photocentre by default
+    out = tmp_path / "fit"
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        assert cli.main(cli_fit_args(sim, out, "--photocentre", "exact", nsteps=12)) == 0
+    stdout = capsys.readouterr().out
+    assert "relinearising the photocentre" in stdout and "mean flux F over the astrometric epochs" in stdout
+    res, idata = bm.load(out / "posterior.nc")
+    assert type(res.model) is bm.RelinearizedModel and res.model.photocentre["mode"] == "exact"
+    flux = np.asarray(res.model.photocentre["mean_flux"][0])
+    np.testing.assert_allclose(res.model.channels[0].projection[:, 0], 1.0 / flux, rtol=1e-15)
+    np.testing.assert_array_equal(idata.constant_data["x_projection"].values[:, 0], 1.0 / flux)
+    # photometry alone cannot be relinearised: one clear line, status 2
+    code = cli.main(["fit", "--photocentre", "exact", "--photometry", str(sim / "photometry.csv"), "--L", "3",
+                     "--period", "1", "--out", str(tmp_path / "ph"), "--nsteps", "5", "--nwalkers", "8"])
+    assert code == 2 and "expected astrometry with --photocentre exact" in capsys.readouterr().err
+
+
+def test_cli_simulate_linear_photocentre_is_the_old_data(tmp_path):
+    from _sim import CLI_SIM
+
+    from bayesmap import cli, io
+
+    assert cli.main(["simulate", "--out", str(tmp_path / "e"), *CLI_SIM]) == 0
+    assert cli.main(["simulate", "--out", str(tmp_path / "l"), *CLI_SIM, "--photocentre", "linear"]) == 0
+    e, lin = (io.read_astrometry(tmp_path / d / "astrometry.csv") for d in ("e", "l"))
+    ph = io.read_photometry(tmp_path / "e" / "photometry.csv")
+    np.testing.assert_array_equal(ph.flux, io.read_photometry(tmp_path / "l" / "photometry.csv").flux)
+    assert not np.allclose(e.x, lin.x, rtol=1e-4, atol=0)

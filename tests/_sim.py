@@ -19,10 +19,16 @@ def cli_fit_args(d: Path, out: Path, *extra: str, nsteps: int) -> list[str]:
 
 
 def spot_data(L: int, beta: float, *, n: int = 60, seed: int = 0, snr: float = 30.0, radius: float = 0.25,
-              lat: float = 0.6, lon: float = 0.4, period: float = 1.0, t0: float = 0.0):
-    """Joint astrometry + photometry of one spot; returns (truth coeffs, astrometry, photometry)."""
+              lat: float = 0.6, lon: float = 0.4, period: float = 1.0, t0: float = 0.0,
+              photocentre: str = "exact"):
+    """Joint astrometry + photometry of one spot; returns (truth coeffs, astrometry, photometry).
+
+    ``photocentre`` as in :func:`bayesmap.observe`: "linear" gives data the linear model fits
+    exactly (for numerical checks at SNRs where the 1 − F nonlinearity is many σ).
+    """
     rng = np.random.default_rng(seed)
     a = bm.spot(L, radius, lat, lon)
     t = np.sort(rng.uniform(0.0, 3.0 * period, n))
-    ast, pho, _ = bm.observe(a, beta, t, period=period, t0=t0, snr=snr, rng=rng)  # the one simulator
+    ast, pho, _ = bm.observe(a, beta, t, period=period, t0=t0, snr=snr, rng=rng,  # the one simulator
+                             photocentre=photocentre)
     return a, ast, pho

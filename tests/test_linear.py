@@ -224,7 +224,9 @@ def test_posterior_with_tiny_noise_and_weak_prior_matches_stacked_least_squares(
     The posterior mean must still equal the regularised least-squares solution of the
     stacked system [A/σ; Σ^{-1/2}] a ≈ [y/σ; 0], solved here by an SVD (independent).
     """
-    _, ast, pho = spot_data(8, 0.9, n=100, seed=1, snr=1e6)
+    # linear data: at SNR 1e6 the exact photocentre's 1 − F misfit is ~1e4 σ, which worsens the
+    # conditioning this numerical check was calibrated for (the claim is about the solver)
+    _, ast, pho = spot_data(8, 0.9, n=100, seed=1, snr=1e6, photocentre="linear")
     model = bm.SurfaceModel(8, astrometry=ast, photometry=pho)
     post = model.posterior(0.9, 1e-4, 2.0, 1.0)
     A = model.design(0.9)

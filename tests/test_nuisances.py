@@ -154,8 +154,10 @@ def _prior_star(rng: np.random.Generator, L_: int, lam: float, n_pairs: int, mot
     truth = motion(rng)
     t, psi, fpar = bm.gaia_scan_law(n_pairs=n_pairs, rng=rng)
     a = bm.gmrf(L_, lam, 1.0, 2.0, rng, mean_variance=1.0)
+    # data from the model under test (a coverage check): the linear observable; a prior draw's
+    # flux can also be <= 0, where the exact photocentre is undefined
     data = bm.observe_along_scan(a, beta, t, psi, position_angle=omega, angular_radius=THETA, sigma=3e-3,
-                                 parallax_factor=fpar, period=3.1, astrometric=truth, rng=rng)
+                                 parallax_factor=fpar, period=3.1, astrometric=truth, rng=rng, photocentre="linear")
     f = bm.design_matrix(L_, beta, t, period=3.1, kind="photometry") @ a
     ph = bm.PhotometricData(t, f + 3e-3 * rng.standard_normal(t.size), 3e-3)
     model = bm.SurfaceModel(L_, period=3.1, along_scan=data, photometry=ph, angular_radius=THETA, mean_variance=1.0)

@@ -241,6 +241,7 @@ def test_observe_along_scan_adds_the_motion_to_the_spot_signal():
     names, N = d.nuisance_design()
     spot_w = 0.3 * bm.design_matrix(4, 0.4, t, period=2.0, kind="along_scan", position_angle=1.2,
                                     scan_angle=psi) @ c
+    spot_w /= bm.design_matrix(4, 0.4, t, period=2.0, kind="photometry") @ c  # the exact photocentre (default)
     b = np.array([motion.get(k, 0.0) for k in names])
     np.testing.assert_allclose(d.w, spot_w + N @ b, atol=1e-7)
     with pytest.raises(ValueError, match="astrometric parameters among"):

@@ -5,7 +5,7 @@ re-exported here.  Forward-model internals stay in their modules, e.g.
 ``bm.forward.sinusoids``, ``bm.forward.projected_design``, ``bm.forward.complex_sensitivity``.
 """
 
-from bayesmap import forward, harmonics, interop, jitter, kernels, parameters, plots, results, rotation
+from bayesmap import forward, harmonics, interop, jitter, kernels, parameters, photocentre, plots, results, rotation
 from bayesmap._version import __version__
 from bayesmap.data import AliasingWarning, AlongScanData, AstrometricData, Channel, PhotometricData
 from bayesmap.forward import design_matrix
@@ -29,6 +29,7 @@ from bayesmap.interop import from_starry, to_starry
 from bayesmap.io import DataFileError, read_astrometry, read_photometry, write_astrometry, write_photometry
 from bayesmap.linear import Posterior, SurfaceModel
 from bayesmap.parameters import PARAMETERS, Cosine, LogUniform, Normal, Parameter, ParameterSpace, Uniform
+from bayesmap.photocentre import RelinearizedModel, map_parameters, relinearize
 from bayesmap.prior import prior_variance
 from bayesmap.report import render_report, write_report
 from bayesmap.results import RunFileError, SampleResult, load, save, to_inference_data
@@ -54,6 +55,7 @@ __all__ = [
     "ParameterSpace",
     "PhotometricData",
     "Posterior",
+    "RelinearizedModel",
     "RunFileError",
     "RunSummary",
     "SampleResult",
@@ -84,12 +86,14 @@ __all__ = [
     "kernels",
     "lat_lon_grid",
     "load",
+    "map_parameters",
     "map_posterior",
     "n_coeffs",
     "nullity",
     "observe",
     "observe_along_scan",
     "parameters",
+    "photocentre",
     "plots",
     "prior_variance",
     "rank",
@@ -99,6 +103,7 @@ __all__ = [
     "read_gaia_epoch_astrometry",
     "read_photometry",
     "real_to_complex",
+    "relinearize",
     "render_report",
     "results",
     "rotation",

@@ -5,7 +5,18 @@ re-exported here.  Forward-model internals stay in their modules, e.g.
 ``bm.forward.sinusoids``, ``bm.forward.projected_design``, ``bm.forward.complex_sensitivity``.
 """
 
-from bayesmap import forward, harmonics, interop, jitter, kernels, parameters, photocentre, plots, results, rotation
+from bayesmap import (
+    forward,
+    harmonics,
+    interop,
+    jitter,
+    kernels,
+    parameters,
+    photocentre,
+    plots,
+    results,
+    rotation,
+)
 from bayesmap._version import __version__
 from bayesmap.data import AliasingWarning, AlongScanData, AstrometricData, Channel, PhotometricData
 from bayesmap.forward import design_matrix

@@ -52,6 +52,7 @@ from bayesmap.io import (
     write_astrometry,
     write_photometry,
 )
+from bayesmap.kernels import physical_limb_darkening
 from bayesmap.linear import SurfaceModel
 from bayesmap.parameters import Cosine, LogUniform, Normal, Prior, Uniform
 from bayesmap.photocentre import relinearize
@@ -82,7 +83,8 @@ def _note(msg: str) -> None:
 # ------------------------------------------------------------------------------ simulation
 def _simulate(L: int, radius: float, lat_deg: float, lon_deg: float, contrast: float, beta_deg: float,
               n_epochs: int, n_rotations: float, period: float, snr: float, seed: int,
-              photocentre: str = "exact") -> tuple[AstrometricData, PhotometricData, dict[str, Any]]:
+              photocentre: str = "exact", limb_darkening: tuple[float, ...] = ()
+              ) -> tuple[AstrometricData, PhotometricData, dict[str, Any]]:
     if not -90.0 <= beta_deg <= 90.0:
         raise _UsageError(f"expected --beta-deg in [-90, 90]; got {beta_deg}")
     if not -90.0 <= lat_deg <= 90.0:
@@ -92,14 +94,18 @@ def _simulate(L: int, radius: float, lat_deg: float, lon_deg: float, contrast: f
     if not n_rotations > 0 or not period > 0:
         raise _UsageError(f"expected --n-rotations and --period > 0; got {n_rotations}, {period}")
     rng = np.random.default_rng(seed)
+    if limb_darkening and not bool(physical_limb_darkening(np.asarray(limb_darkening))):
+        raise _UsageError(f"expected physical limb darkening (linear: 0 <= u1 <= 1; quadratic: u1 >= 0, "
+                          f"u1 + u2 <= 1, u1 + 2 u2 >= 0); got {list(limb_darkening)}")
     coeffs = spot(L, radius, np.radians(lat_deg), np.radians(lon_deg), contrast=contrast)
     times = np.sort(rng.uniform(0.0, n_rotations * period, n_epochs))
     beta = float(np.radians(beta_deg))
-    ast, ph, sig = observe(coeffs, beta, times, period=period, t0=0.0, snr=snr, rng=rng, photocentre=photocentre)
+    ast, ph, sig = observe(coeffs, beta, times, period=period, t0=0.0, snr=snr, rng=rng, photocentre=photocentre,
+                           limb_darkening=limb_darkening)
     truth = {"photocentre": photocentre, "L": L, "radius": radius, "spot_lat_deg": lat_deg, "spot_lon_deg": lon_deg, "contrast": contrast,
              "beta": beta, "beta_deg": beta_deg, "inc_deg": 90.0 - beta_deg, "period": period, "t0": 0.0,
              "n_epochs": n_epochs, "n_rotations": n_rotations, "snr": snr, "seed": seed, **sig,
-             "coeffs": coeffs.tolist()}
+             "coeffs": coeffs.tolist(), **{f"u{k + 1}": float(u) for k, u in enumerate(limb_darkening)}}
     return ast, ph, truth
 
 
@@ -192,7 +198,7 @@ def _cmd_demo(args: argparse.Namespace, command: str) -> int:
 def _cmd_simulate(args: argparse.Namespace, command: str) -> int:
     ast, ph, truth = _simulate(args.L, args.radius, args.lat_deg, args.lon_deg, args.contrast, args.beta_deg,
                                args.n_epochs, args.n_rotations, args.period, args.snr, args.seed,
-                               args.photocentre)
+                               args.photocentre, tuple(args.limb_darkening))
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     truth["command"] = command
@@ -343,6 +349,11 @@ def _law_option(text: str) -> tuple[float, ...] | str:
     """``linear``, ``quadratic`` (sampled) or ``U1[,U2]`` (fixed unless freed)."""
     if text.strip().lower() in ("linear", "quadratic"):
         return text.strip().lower()
+    return _coefficients_option(text)
+
+
+def _coefficients_option(text: str) -> tuple[float, ...]:
+    """``U1[,U2]``: one or two finite limb-darkening coefficients."""
     try:
         vals = tuple(float(v) for v in text.split(","))
     except ValueError:
@@ -406,6 +417,8 @@ def _parser() -> argparse.ArgumentParser:
     s.add_argument("--seed", type=_nonneg_int, default=0, help="random seed (default 0)")
     s.add_argument("--photocentre", choices=("exact", "linear"), default="exact",
                    help="exact (default): positions (X, Y)/F; linear: the first moments (X, Y)")
+    s.add_argument("--limb-darkening", type=_coefficients_option, default=(), metavar="U1[,U2]",
+                   help="limb darkening of the simulated star (polynomial law), e.g. 0.4,0.25 (default none)")
 
     f = sub.add_parser("fit", help="sample inclination and hyperparameters; write posterior.nc and a report")
     f.add_argument("astrometry", nargs="?", default=None,

@@ -135,8 +135,8 @@ def mean_flux(model: SurfaceModel, params: Mapping[str, float], times: Any) -> F
     """F̄(t) = A_F(β, t) ā: the flux of the conditional-posterior mean map ā at ``params``.
 
     ``params`` are model arguments by name (``beta``, ``lam``, ``gamma``, ``kappa`` and, as
-    the model has them, ``position_angle``, ``angular_radius``), as :func:`map_parameters`
-    returns them.  ``times`` in the model's time unit; returns shape (N,).
+    the model has them, ``position_angle``, ``angular_radius``, ``period``, ``u1``, ``u2``),
+    as :func:`map_parameters` returns them; F̄ is evaluated at that period and limb darkening.  ``times`` in the model's time unit; returns shape (N,).
 
     Without photometry the l = 0 coefficient is unconstrained (astrometry does not see it)
     and its posterior mean is the prior's, 0, which would give F̄ ≈ 0.  It is then set to
@@ -148,7 +148,10 @@ def mean_flux(model: SurfaceModel, params: Mapping[str, float], times: Any) -> F
     mean = np.array(post.mean)
     if "flux" not in model.used_channels:
         mean[0] = np.sqrt(4 * np.pi)
-    A = design_matrix(model.L, float(params["beta"]), times, model.period, model.t0, "photometry")
+    P = float(params.get("period", model.period))
+    law = [float(params[f"u{k + 1}"]) if f"u{k + 1}" in params else float((model.limb_darkening or ())[k])
+           for k in range(model.n_limb)]
+    A = design_matrix(model.L, float(params["beta"]), times, P, model.t0, "photometry", limb_darkening=law)
     return np.asarray(A @ mean)
 
 

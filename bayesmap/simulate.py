@@ -143,7 +143,8 @@ def _positive_flux(flux: FloatArray) -> FloatArray:
 
 def observe(coeffs: ArrayLike, beta: float, times: ArrayLike, *, period: float = 1.0, t0: float = 0.0,
             snr: float = 50.0, rng: np.random.Generator | int = 0, noise: bool = True,
-            photocentre: str = "exact") -> tuple[AstrometricData, PhotometricData, dict[str, float]]:
+            photocentre: str = "exact", limb_darkening: ArrayLike = ()
+            ) -> tuple[AstrometricData, PhotometricData, dict[str, float]]:
     r"""Noisy astrometry and photometry of a surface at SNR = ‖μ‖₂/σ per channel (paper Sec. 3.3).
 
     This is bayesmap's one simulator of data, with its one SNR definition: μ is the
@@ -153,6 +154,7 @@ def observe(coeffs: ArrayLike, beta: float, times: ArrayLike, *, period: float =
     so one call serves every data mode with the same realisation.  With ``noise=False``
     the data are the noiseless signal, and σ is still set from ``snr`` (the likelihood
     needs a noise level).  Returns the data and ``{"sigma_x", "sigma_y", "sigma_flux"}``.
+    ``limb_darkening`` (u_1, ..., u_K) applies the polynomial law to every channel.
 
     **Photocentre.**  A star is seen at its photocentre, the flux-weighted mean position
     (``shared/CONVENTIONS.md``, "Observables"):
@@ -184,8 +186,8 @@ def observe(coeffs: ArrayLike, beta: float, times: ArrayLike, *, period: float =
     L = degree_of(c.size)
     snr = _validate.positive_scalar(snr, "snr")
     t = _validate.times(times)
-    A = design_matrix(L, beta, t, period, t0, "astrometry")
-    F = design_matrix(L, beta, t, period, t0, "photometry")
+    A = design_matrix(L, beta, t, period, t0, "astrometry", limb_darkening=limb_darkening)
+    F = design_matrix(L, beta, t, period, t0, "photometry", limb_darkening=limb_darkening)
     xy, flux = A @ c, F @ c
     mod = c.copy()
     mod[0] = 0.0
@@ -236,7 +238,7 @@ def observe_along_scan(coeffs: ArrayLike, beta: float, times: ArrayLike, scan_an
                        position_angle: float = 0.0, angular_radius: float = 1.0, sigma: float,
                        parallax_factor: ArrayLike | None = None, period: float = 1.0, t0: float = 0.0,
                        astrometric: dict[str, float] | None = None, rng: np.random.Generator | int = 0,
-                       photocentre: str = "exact") -> AlongScanData:
+                       photocentre: str = "exact", limb_darkening: ArrayLike = ()) -> AlongScanData:
     """Simulated along-scan abscissae: the spot's photocentre signal, the star's motion and noise.
 
     ``w = θ★ [X sin(Ω − ψ) + Y cos(Ω − ψ)] / F + nuisances + N(0, σ²)`` in the unit of
@@ -254,9 +256,10 @@ def observe_along_scan(coeffs: ArrayLike, beta: float, times: ArrayLike, scan_an
     s = _validate.positive_scalar(sigma, "sigma")
     L = degree_of(c.size)
     w = theta * design_matrix(L, beta, t, period, t0, "along_scan", position_angle=position_angle,
+                              limb_darkening=limb_darkening,
                               scan_angle=scan_angle) @ c
     if _photocentre_mode(photocentre) == "exact":
-        w = w / _positive_flux(design_matrix(L, beta, t, period, t0, "photometry") @ c)
+        w = w / _positive_flux(design_matrix(L, beta, t, period, t0, "photometry", limb_darkening=limb_darkening) @ c)
     clean = AlongScanData(t, np.zeros(t.size), s, scan_angle, parallax_factor=parallax_factor)
     names, N = clean.nuisance_design()
     extra = set(astrometric or {}) - set(names)

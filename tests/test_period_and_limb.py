@@ -194,3 +194,28 @@ def test_cli_fit_with_free_period_and_limb_darkening(tmp_path):
     assert "u2" in res2.free and res2.fixed["u1"] == 0.4
     assert cli.main(cli_fit_args(d, tmp_path / "fit3", "--limb-darkening", "0.9,0.5", nsteps=5)) == 2
     assert cli.main(cli_fit_args(d, tmp_path / "fit4", "--limb-darkening", "cubic", nsteps=5)) == 2
+
+
+def test_limb_darkening_is_recovered_by_the_evidence():
+    """Joint data of a limb-darkened star: on a grid of (u1, u2) over the physical triangle, with the
+    other parameters at their truth, the posterior puts the truth inside its 2-sigma region and the
+    law without limb darkening far below it."""
+    law = (0.55, 0.15)
+    c = bm.spot(L, 0.3, 0.5, 0.4)
+    t = np.sort(np.random.default_rng(5).uniform(0.0, 12.0, 300))
+    ast, ph, _ = bm.observe(c, 0.6, t, period=P_TRUE, snr=300.0, rng=5, photocentre="linear", limb_darkening=law)
+    model = bm.SurfaceModel(L, P_TRUE, astrometry=ast, photometry=ph, limb_darkening="quadratic")
+    u1, u2 = np.meshgrid(np.linspace(0.0, 1.2, 61), np.linspace(-0.4, 0.6, 51), indexing="ij")
+    ok = bm.kernels.physical_limb_darkening(np.stack([u1, u2], axis=-1))
+    # λ by the evidence at the true law, on a grid (a spot is no GMRF draw: the λ of its own variance
+    # is ~100x too strong a prior here, and then the prior, not the data, sets the law)
+    lams = np.logspace(-4, 2, 13) / np.var(c[1:])
+    lam = float(lams[np.argmax(model.log_evidence(0.6, lams, 1.0, 3.0, u1=law[0], u2=law[1]))])
+    logz = np.where(ok, model.log_evidence(0.6, lam, 1.0, 3.0, u1=u1, u2=u2), -np.inf)
+    p = np.exp(logz - logz.max())
+    p /= p.sum()
+    m1, m2 = np.sum(p * u1), np.sum(p * u2)
+    s1, s2 = np.sqrt(np.sum(p * (u1 - m1) ** 2)), np.sqrt(np.sum(p * (u2 - m2) ** 2))
+    assert abs(m1 - law[0]) < 2 * s1 + 0.02 and abs(m2 - law[1]) < 2 * s2 + 0.02, (m1, s1, m2, s2)
+    none = bm.SurfaceModel(L, P_TRUE, astrometry=ast, photometry=ph).log_evidence(0.6, lam, 1.0, 3.0)
+    assert logz.max() - none > 20.0

@@ -41,6 +41,13 @@ from typing import Any
 import numpy as np
 
 from bayesmap._blas import small_matrix_blas
+from bayesmap._cli_options import coefficients_option as _coefficients_option
+from bayesmap._cli_options import fixed_option as _fixed_option
+from bayesmap._cli_options import law_option as _law_option
+from bayesmap._cli_options import nonneg_int as _nonneg_int
+from bayesmap._cli_options import positive_float as _positive_float
+from bayesmap._cli_options import positive_int as _positive_int
+from bayesmap._cli_options import prior_option as _prior_option
 from bayesmap._version import __version__
 from bayesmap.data import AstrometricData, PhotometricData
 from bayesmap.gaia import read_gaia_epoch_astrometry
@@ -54,7 +61,6 @@ from bayesmap.io import (
 )
 from bayesmap.kernels import physical_limb_darkening
 from bayesmap.linear import SurfaceModel
-from bayesmap.parameters import Cosine, LogUniform, Normal, Prior, Uniform
 from bayesmap.photocentre import relinearize
 from bayesmap.results import SampleResult
 from bayesmap.sampling import ResumeWarning, sample
@@ -311,85 +317,6 @@ def _cmd_report(args: argparse.Namespace, command: str) -> int:
 
 
 # ------------------------------------------------------------------------------ parser
-def _number(kind: type, lowest: float, what: str) -> Any:
-    """An argparse ``type=`` that parses ``kind`` and requires a finite value >= ``lowest``."""
-
-    def parse(text: str) -> Any:
-        try:
-            v = kind(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"expected {what}; got {text!r}") from None
-        if not np.isfinite(v) or v < lowest:
-            raise argparse.ArgumentTypeError(f"expected {what}; got {v}")
-        return v
-
-    return parse
-
-
-_PRIOR_KINDS = {"uniform": (Uniform, 2), "loguniform": (LogUniform, 2), "normal": (Normal, 2), "cosine": (Cosine, 2)}
-
-
-def _fixed_option(text: str) -> tuple[str, float | None]:
-    """``NAME=VALUE`` (``VALUE`` = ``free`` frees a parameter fixed by default)."""
-    name, sep, value = text.partition("=")
-    if not sep or not name.strip():
-        raise argparse.ArgumentTypeError(f"expected NAME=VALUE (e.g. gamma=1, or gamma=free); got {text!r}")
-    if value.strip().lower() == "free":
-        return name.strip(), None
-    try:
-        v = float(value)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number or 'free' after {name}=; got {value!r}") from None
-    if not np.isfinite(v):
-        raise argparse.ArgumentTypeError(f"expected a finite value for {name}; got {value!r}")
-    return name.strip(), v
-
-
-def _law_option(text: str) -> tuple[float, ...] | str:
-    """``linear``, ``quadratic`` (sampled) or ``U1[,U2]`` (fixed unless freed)."""
-    if text.strip().lower() in ("linear", "quadratic"):
-        return text.strip().lower()
-    return _coefficients_option(text)
-
-
-def _coefficients_option(text: str) -> tuple[float, ...]:
-    """``U1[,U2]``: one or two finite limb-darkening coefficients."""
-    try:
-        vals = tuple(float(v) for v in text.split(","))
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected 'linear', 'quadratic' or U1[,U2] (e.g. 0.4,0.25); got {text!r}"
-                                         ) from None
-    if not 1 <= len(vals) <= 2 or not all(np.isfinite(vals)):
-        raise argparse.ArgumentTypeError(f"expected one or two finite coefficients U1[,U2]; got {text!r}")
-    return vals
-
-
-def _prior_option(text: str) -> tuple[str, Prior]:
-    """``NAME=KIND:A,B`` with KIND uniform, loguniform, normal (A = mean, B = sd) or cosine."""
-    name, sep, spec = text.partition("=")
-    kind, sep2, args = spec.partition(":")
-    kinds = ", ".join(_PRIOR_KINDS)
-    if not sep or not sep2 or kind.strip().lower() not in _PRIOR_KINDS:
-        raise argparse.ArgumentTypeError(f"expected NAME=KIND:A,B with KIND one of {kinds} "
-                                         f"(e.g. kappa=uniform:0,8 or beta=normal:0.9,0.1); got {text!r}")
-    cls, nargs = _PRIOR_KINDS[kind.strip().lower()]
-    try:
-        vals = [float(v) for v in args.split(",")]
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected {nargs} numbers after {kind}: in {text!r}") from None
-    if len(vals) != nargs:
-        raise argparse.ArgumentTypeError(f"expected {nargs} numbers after {kind}: in {text!r}; got {len(vals)}")
-    try:
-        return name.strip(), cls(*vals)
-    except (TypeError, ValueError) as exc:
-        raise argparse.ArgumentTypeError(f"{text!r}: {exc}") from None
-
-
-_positive_int = _number(int, 1, "a positive integer")
-_nonneg_int = _number(int, 0, "a non-negative integer")
-_positive_float = _number(float, np.nextafter(0.0, 1.0), "a positive number")
-
-
 def _parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog=PROG, description="Bayesian stellar surface maps and inclinations from "
                                  "astrometric jitter and light curves.")

@@ -167,7 +167,9 @@ def test_relinearized_along_scan_evidence_is_the_dense_gaussian():
         AF, Aw, _ = design(b, o_)
         want = _dense_log_evidence(np.concatenate([AF, Aw / Fbar[:, None]]), var, y, noise, N, nsd)
         got = rel.log_evidence(b, p["lam"], p["gamma"], p["kappa"], position_angle=o_)
-        assert got == pytest.approx(want, rel=1e-9)
+        # the dense Gaussian over ~2000 d of phases is itself good to ~1e-7 here (two builds of the same
+        # model differ by 6e-9; the dense value moves by 1.5e-7 with rounding in its inputs)
+        assert got == pytest.approx(want, rel=3e-9)
 
 
 def test_astrometry_only_relinearisation_warns_and_works():

@@ -51,7 +51,10 @@ def law_option(text: str) -> tuple[float, ...] | str:
     """``linear``, ``quadratic`` (sampled) or ``U1[,U2]`` (fixed unless freed)."""
     if text.strip().lower() in ("linear", "quadratic"):
         return text.strip().lower()
-    return coefficients_option(text)
+    try:
+        return coefficients_option(text)
+    except argparse.ArgumentTypeError as exc:
+        raise argparse.ArgumentTypeError(f"expected 'linear', 'quadratic' (sampled) or {str(exc)[9:]}") from None
 
 
 def coefficients_option(text: str) -> tuple[float, ...]:
@@ -59,7 +62,7 @@ def coefficients_option(text: str) -> tuple[float, ...]:
     try:
         vals = tuple(float(v) for v in text.split(","))
     except ValueError:
-        raise argparse.ArgumentTypeError(f"expected 'linear', 'quadratic' or U1[,U2] (e.g. 0.4,0.25); got {text!r}"
+        raise argparse.ArgumentTypeError(f"expected limb-darkening coefficients U1[,U2] (e.g. 0.4,0.25); got {text!r}"
                                          ) from None
     if not 1 <= len(vals) <= 2 or not all(np.isfinite(vals)):
         raise argparse.ArgumentTypeError(f"expected one or two finite coefficients U1[,U2]; got {text!r}")

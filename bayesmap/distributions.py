@@ -61,6 +61,10 @@ class Prior:
         """``size`` exact draws (inverse CDF)."""
         return self._ppf(rng.uniform(0.0, 1.0, int(size)))
 
+    def sample_quantiles(self, q: Any) -> FloatArray:
+        """The quantiles ``q`` (in [0, 1]) of the law on its support."""
+        return self._ppf(np.asarray(q, dtype=float))
+
     def truncate(self, lo: float, hi: float) -> Prior:
         """The same law restricted to ``[max(lo, self.lo), min(hi, self.hi)]``."""
         a, b = max(float(lo), self.lo), min(float(hi), self.hi)
@@ -139,6 +143,16 @@ class Normal(Prior):
         a, b = special.ndtr((self.lo - self.mu) / self.sd), special.ndtr((self.hi - self.mu) / self.sd)
         x = self.mu + self.sd * special.ndtri(a + u * (b - a))
         return np.clip(x, self.lo, self.hi)
+
+    def truncate(self, lo: float, hi: float) -> Prior:
+        """The same law on the overlap; refused if it holds (almost) none of the Gaussian's mass."""
+        out = super().truncate(lo, hi)
+        za, zb = (out.lo - self.mu) / self.sd, (out.hi - self.mu) / self.sd
+        mass = float(special.ndtr(zb) - special.ndtr(za)) if za < 0 else float(special.ndtr(-za) - special.ndtr(-zb))
+        if mass < 1e-9:
+            raise ValueError(f"expected {self} to have mass in [{out.lo:g}, {out.hi:g}] (the parameter's domain and "
+                             f"bounds); it has {mass:.1e} there")
+        return out
 
 
 @dataclass(frozen=True)

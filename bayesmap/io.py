@@ -444,7 +444,7 @@ def write_astrometry(path: PathLike, data: AstrometricData, *, angular_radius: f
         raise TypeError(f"expected AstrometricData; got {type(data).__name__}")
     s = _scale(angular_radius)
     unit = "stellar radii" if angular_radius is None else f"angular units with stellar radius {s!r}"
-    comments = [f"bayesmap astrometry: first moments X, Y and their errors in {unit}"]
+    comments = [f"bayesmap astrometry: photocentre x, y (first moments, or (X, Y)/F as simulated), errors in {unit}"]
     names: tuple[str, ...]
     cols: tuple[FloatArray, ...]
     if np.array_equal(data.sigma, data.sigma_y):

@@ -89,6 +89,7 @@ __all__ = [
     "kernel",
     "limb_darkening",
     "limb_darkening_weights",
+    "nonnegative_profile",
     "normalisation",
     "phi_integral_cos",
     "phi_integral_sincos",
@@ -254,6 +255,13 @@ def kernel(L: int, channel: str, limb_darkening: ArrayLike = ()) -> ComplexArray
         return _power_kernels(L, 1)[h]
     w = limb_darkening_weights(u)
     return sum(w[p - 1] * _power_kernels(L, p)[h] for p in range(1, u.size + 2))  # type: ignore[return-value]
+
+
+def nonnegative_profile(u: ArrayLike) -> bool:
+    """Whether ℓ(μ) ≥ 0 on [0, 1] (checked at 2001 points: the profile is a polynomial of degree K)."""
+    a = np.asarray(u, dtype=float).ravel()
+    mu = np.linspace(0.0, 1.0, 2001)
+    return bool(np.all(1.0 - sum(a[k] * (1.0 - mu) ** (k + 1) for k in range(a.size)) >= -1e-12))
 
 
 def physical_limb_darkening(u: ArrayLike) -> NDArray[np.bool_]:

@@ -154,6 +154,13 @@ PARAMETERS: dict[str, Parameter] = {p.name: p for p in (
 """The standard declarations, by name (``shared/CONVENTIONS.md``)."""
 
 
+# what a model needs for a standard parameter it does not have (for error messages)
+_NEEDS = {"u1": "a limb-darkening law: SurfaceModel(limb_darkening=...), CLI --limb-darkening",
+          "u2": "a quadratic limb-darkening law: SurfaceModel(limb_darkening=...), CLI --limb-darkening",
+          "position_angle": "sky-frame data (along-scan, Gaia) or sky_orientation=True",
+          "angular_radius": "astrometry in angles: SurfaceModel(angular_radius=...), CLI --angular-radius"}
+
+
 # ------------------------------------------------------------------------------ the space
 def _as_prior(name: str, p: Any) -> Prior:
     if isinstance(p, Prior):
@@ -198,7 +205,9 @@ class ParameterSpace:
                 return by_name[name]
             if name in by_arg:
                 return by_arg[name]
-            raise ValueError(f"expected {what} among the model's parameters {known}; got {name!r}")
+            hint = _NEEDS.get(name, "")
+            raise ValueError(f"expected {what} among the model's parameters {known}; got {name!r}"
+                             + (f" ({name} needs {hint})" if hint else ""))
 
         fx: dict[str, float] = {p.name: p.fixed for p in params if p.fixed is not None}
         user_priors: dict[str, Prior] = {}

@@ -304,4 +304,8 @@ def relinearize(model: SurfaceModel, params: Mapping[str, float] | None = None, 
         if change < tol:
             break
     assert out is not None
+    if n_it > 1 and not change < tol:
+        warnings.warn(f"relinearisation stopped after {n_it} iterations with F̄ still changing by {change:.1e} "
+                      f"(tol {tol:g}): the reference point moves between refits (e.g. sampled limb darkening on a "
+                      "prior edge); raise iterations, or fix the parameters that move", UserWarning, stacklevel=2)
     return out

@@ -35,7 +35,7 @@ from bayesmap._version import __version__
 from bayesmap.plots import plot_corner, plot_data_fit, plot_disc_views, plot_evidence, plot_map_posterior
 from bayesmap.results import SampleResult
 from bayesmap.skyplots import plot_along_scan_residuals, plot_sky_orientation
-from bayesmap.summaries import MapPosterior, RunSummary, map_posterior, summarize
+from bayesmap.summaries import MapPosterior, RunSummary, map_posterior, significant_digits, summarize
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
@@ -158,8 +158,12 @@ def _html(res: SampleResult, summ: RunSummary, images: Mapping[str, bytes], trut
     has_truth = any(v is not None for v in truths.values())
     head = ["parameter", "median", "5%", "95%", "mean", "sd", "τ (emcee, steps)", "ESS (emcee)",
             "ESS (arviz bulk)"] + (["truth"] if has_truth else [])
-    rows = [[e(res.space.text(n)), _fmt(r["median"]), _fmt(r["q5"]), _fmt(r["q95"]), _fmt(r["mean"]),
-             _fmt(r["sd"]), _fmt(r["tau_emcee"], 3), _fmt(r["ess_emcee"], 4), _fmt(r.get("ess_bulk"), 4)]
+    def nd(r: Any) -> int:  # enough digits to show the spread (a period of 1.0004 ± 5e-4)
+        return max(4, significant_digits(float(r["median"]), float(r["sd"])))
+
+    rows = [[e(res.space.text(n)), _fmt(r["median"], nd(r)), _fmt(r["q5"], nd(r)), _fmt(r["q95"], nd(r)),
+             _fmt(r["mean"], nd(r)), _fmt(r["sd"], 3), _fmt(r["tau_emcee"], 3), _fmt(r["ess_emcee"], 4),
+             _fmt(r.get("ess_bulk"), 4)]
             + ([_fmt(truths[n])] if has_truth else []) for n, r in t.iterrows()]
     st = truth.get("spot_lat_deg"), truth.get("spot_lon_deg")
     show_t = any(v is not None for v in st)
@@ -171,6 +175,9 @@ def _html(res: SampleResult, summ: RunSummary, images: Mapping[str, bytes], trut
     m = res.model
     chans = ", ".join(f"{c.name} ({c.size} epochs, median σ = {np.median(c.sigma):.3g})" for c in m.channels)
     priors = "; ".join(f"{n}: {res.space.priors[n]}" for n in res.free)
+    if any(n in res.free for n in ("u1", "u2")):  # the model's support restricts (u1, u2) jointly
+        priors += ("; (u1, u2) restricted to the physical triangle u1 ≥ 0, u1 + u2 ≤ 1, u1 + 2 u2 ≥ 0"
+                   if m.n_limb == 2 else "; u1 in [0, 1]")
     setup = [("degree L", str(m.L)), ("period P", _fmt(m.period)), ("t0", _fmt(m.t0)), ("channels", e(chans)),
              ("free parameters and priors", e(priors)),
              ("fixed", e(", ".join(f"{k} = {v:.4g}" for k, v in res.fixed.items()) or "none")),

@@ -124,6 +124,11 @@ class SampleResult:
         """Steps after burn-in in the original run."""
         return self.nsteps - self.burn
 
+    def __repr__(self) -> str:  # the chain itself would fill a notebook
+        taus = ", ".join(f"{k} {v:.3g}" for k, v in self.tau.items())
+        return (f"SampleResult({self.model!r}, free={list(self.free)}, {self.nwalkers} walkers x {self.nsteps} steps, "
+                f"burn {self.burn}, seed {self.seed}, tau: {taus})")
+
     def default_thin(self) -> int:
         """The run file's thinning: about τ/2, and enough for ≤ ~1000 draws in all.
 

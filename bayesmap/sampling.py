@@ -170,7 +170,12 @@ def _initial_state(target: _Target, nwalkers: int, rng: np.random.Generator) -> 
     jitter = rng.normal(0.0, 1.0, best.shape) * scale * target.space.widths()
     lo = np.array([target.space.priors[n].lo for n in target.space.free])
     hi = np.array([target.space.priors[n].hi for n in target.space.free])
-    return np.clip(best + jitter, lo, hi)
+    start = np.clip(best + jitter, lo, hi)
+    # a jitter across a joint constraint (the limb-darkening triangle) would leave a walker at -inf,
+    # where emcee's acceptance ratio is -inf - -inf: such walkers keep their candidate unjittered
+    bad = ~np.isfinite(target(start))
+    start[bad] = best[bad]
+    return start
 
 
 def _open_backend(path: PathLike, config: dict[str, Any], nwalkers: int, n_free: int,
@@ -293,6 +298,12 @@ def sample(model: SurfaceModel, nwalkers: int = 32, nsteps: int = 2000, seed: in
     if not isinstance(model, SurfaceModel):
         raise TypeError(f"expected a SurfaceModel; got {type(model).__name__}")
     space = ParameterSpace.create(model.parameters, priors=priors, fixed=fixed, bounds=bounds)
+    if "period" in space.free:
+        lo, hi = space.priors["period"].sample_quantiles((1e-3, 1 - 1e-3))
+        if not lo <= model.period <= hi:
+            warnings.warn(f"the model's period {model.period:g} lies outside the central 99.8% [{lo:.6g}, {hi:.6g}] "
+                          f"of the period prior {space.priors['period']}: build the model at the prior's centre "
+                          "(CLI --period), the reference of the fast frequency sums", UserWarning, stacklevel=2)
     nwalkers = _validate.degree(nwalkers, "nwalkers")
     nsteps = _validate.degree(nsteps, "nsteps")
     seed = _validate.degree(seed, "seed")

@@ -34,6 +34,8 @@ from bayesmap._types import FloatArray
 from bayesmap.data import AlongScanData, AstrometricData, PhotometricData
 from bayesmap.forward import design_matrix
 from bayesmap.harmonics import basis, degree_of, legendre
+from bayesmap.kernels import limb_darkening as _limb_darkening
+from bayesmap.kernels import nonnegative_profile
 from bayesmap.prior import DEFAULT_MEAN_VARIANCE, prior_variance
 
 __all__ = ["PHOTOCENTRE_MODES", "cap_profile", "gaia_scan_law", "gmrf", "observe", "observe_along_scan", "spot", "spots"]
@@ -141,6 +143,13 @@ def _positive_flux(flux: FloatArray) -> FloatArray:
     return flux
 
 
+def _check_profile(limb_darkening: ArrayLike) -> None:
+    u = _limb_darkening(limb_darkening)
+    if u.size and not nonnegative_profile(u):
+        raise ValueError(f"expected limb darkening with a non-negative profile l(mu) on [0, 1] (a star is nowhere "
+                         f"darker than black); got u = {u.tolist()}")
+
+
 def observe(coeffs: ArrayLike, beta: float, times: ArrayLike, *, period: float = 1.0, t0: float = 0.0,
             snr: float = 50.0, rng: np.random.Generator | int = 0, noise: bool = True,
             photocentre: str = "exact", limb_darkening: ArrayLike = ()
@@ -183,6 +192,7 @@ def observe(coeffs: ArrayLike, beta: float, times: ArrayLike, *, period: float =
     """
     gen = _random.generator(rng)
     c = _validate.real_array(coeffs, "coeffs", ndim=1)
+    _check_profile(limb_darkening)
     L = degree_of(c.size)
     snr = _validate.positive_scalar(snr, "snr")
     t = _validate.times(times)
@@ -251,6 +261,7 @@ def observe_along_scan(coeffs: ArrayLike, beta: float, times: ArrayLike, scan_an
     """
     gen = _random.generator(rng)
     c = _validate.real_array(coeffs, "coeffs", ndim=1)
+    _check_profile(limb_darkening)
     t = _validate.times(times)
     theta = _validate.positive_scalar(angular_radius, "angular_radius")
     s = _validate.positive_scalar(sigma, "sigma")

@@ -176,7 +176,7 @@ def summary(result: SampleResult, idata: Any | None = None) -> Any:
         names.extend(d.name for d in space[n].derived)
     with warnings.catch_warnings():
         warnings.filterwarnings("ignore", message="More chains .* than draws", category=UserWarning)
-        table = az.summary(idata, var_names=names, hdi_prob=0.9, kind="all")
+        table = az.summary(idata, var_names=names, hdi_prob=0.9, kind="all", round_to="none")
     period = {n: _period_of(space, n) for n in names}
     vals = {n: np.asarray(idata.posterior[n].values, dtype=float).ravel() for n in names}
     for n, per in period.items():  # an angle: centre on its circular mean, so quantiles and moments mean something
@@ -258,6 +258,21 @@ def summarize(result: SampleResult, idata: Any | None = None, map_post: MapPoste
     return RunSummary(table, mp, mp.interval(), mp.mean_map_darkest(), short, medians, nuisance_summary(result))
 
 
+def significant_digits(value: float, spread: float, *, least: int = 3) -> int:
+    """Significant digits that show ``value`` to two digits of ``spread`` (a period of 1.0004 ± 5e-4)."""
+    if not (np.isfinite(value) and np.isfinite(spread)) or value == 0 or spread <= 0:
+        return least
+    return int(max(least, min(12, np.ceil(np.log10(abs(value) / spread)) + 2)))
+
+
+def _title_format(samples: FloatArray) -> str:
+    """One corner title format for all panels: decimals enough for the narrowest parameter's spread."""
+    lo, hi = np.percentile(samples, [5, 95], axis=0) if samples.size else (np.ones(1), np.ones(1))
+    spread = np.min(np.where(hi > lo, 0.5 * (hi - lo), np.inf)) if samples.size else np.inf
+    decimals = 3 if not np.isfinite(spread) else int(min(10, max(3, 1 - np.floor(np.log10(spread)))))
+    return f".{decimals}f"
+
+
 def corner_plot(result: SampleResult, *, truths: Mapping[str, float] | None = None, **kwargs: Any) -> Any:
     """Corner plot (corner.py) of the free parameters after burn-in; ``truths`` by name.
 
@@ -278,10 +293,10 @@ def corner_plot(result: SampleResult, *, truths: Mapping[str, float] | None = No
                 tr.append(float(p.from_argument(np.asarray(float(truths[p.argument])))))
             else:
                 tr.append(None)
-    opts = {"labels": [space[n].label for n in space.free], "show_titles": True,
-            "quantiles": [0.05, 0.5, 0.95], "title_fmt": ".3f"}
-    opts.update(kwargs)
     samples = result.free_samples().copy()
+    opts = {"labels": [space[n].label for n in space.free], "show_titles": True,
+            "quantiles": [0.05, 0.5, 0.95], "title_fmt": _title_format(samples)}
+    opts.update(kwargs)
     for j, name in enumerate(space.free):
         per = _period_of(space, name)
         if per is not None:

@@ -219,3 +219,20 @@ def test_limb_darkening_is_recovered_by_the_evidence():
     assert abs(m1 - law[0]) < 2 * s1 + 0.02 and abs(m2 - law[1]) < 2 * s2 + 0.02, (m1, s1, m2, s2)
     none = bm.SurfaceModel(L, P_TRUE, astrometry=ast, photometry=ph).log_evidence(0.6, lam, 1.0, 3.0)
     assert logz.max() - none > 20.0
+
+
+def test_trial_findings_are_refused_clearly():
+    """From the user trial: a period prior with no mass, a law the model lacks, a black-limbed star."""
+    _, ast, ph = _data()
+    model = bm.SurfaceModel(L, P_TRUE, astrometry=ast, photometry=ph)
+    with pytest.raises(ValueError, match="to have mass in"):
+        bm.sample(model, nwalkers=12, nsteps=5, seed=0, progress=False, priors={"period": bm.Normal(-1.0, 0.1)})
+    with pytest.raises(ValueError, match="u1 needs a limb-darkening law"):
+        bm.sample(model, nwalkers=12, nsteps=5, seed=0, progress=False, fixed={"u1": None})
+    with pytest.warns(UserWarning, match="outside the central 99.8%"):
+        bm.sample(model, nwalkers=12, nsteps=3, seed=0, progress=False, priors={"period": bm.Normal(3.0, 0.01)})
+    with pytest.raises(ValueError, match="non-negative profile"):
+        bm.observe(bm.spot(L, 0.3, 0.5, 0.4), 0.6, np.linspace(0, 3, 20), limb_darkening=(1.5,))
+    res = bm.sample(bm.SurfaceModel(L, P_TRUE, photometry=ph, limb_darkening="quadratic"), nwalkers=12, nsteps=4,
+                    seed=0, progress=False)
+    assert "walkers x 4 steps" in repr(res) and len(repr(res)) < 400

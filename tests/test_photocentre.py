@@ -210,7 +210,8 @@ def test_relinearized_model_survives_a_run_file(tmp_path):
     L = 3
     c = bm.spot(L, 0.3, 0.5, 0.0)
     ast, ph, _ = bm.observe(c, 0.6, _spot_times(30, 3), snr=100.0, rng=3)
-    rel = relinearize(bm.SurfaceModel(L, 1.0, 0.0, ast, ph), iterations=2)
+    with pytest.warns(UserWarning, match="relinearisation stopped after 2 iterations"):
+        rel = relinearize(bm.SurfaceModel(L, 1.0, 0.0, ast, ph), iterations=2)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         res = bm.sample(rel, nwalkers=8, nsteps=20, seed=1, progress=False)

@@ -86,8 +86,8 @@ def test_summary_table_matches_the_posterior(written: Path, result: bm.SampleRes
     idata = az.from_netcdf(written / "posterior.nc")
     beta = idata.posterior["beta"].values.ravel()
     lo, med, hi = np.percentile(beta, [5, 50, 95])
-    for v in (med, lo, hi):
-        assert f"{v:.4g}" in table
+    for v in (med, lo, hi):  # at least 4 significant digits, more when the spread needs them
+        assert any(f"{v:.{k}g}" in table for k in range(4, 9)), v
     # emcee's tau and ESS for beta, from bayesmap.summary
     tau = result.tau["beta"]
     assert f"{tau:.3g}" in table

@@ -265,12 +265,21 @@ def significant_digits(value: float, spread: float, *, least: int = 3) -> int:
     return int(max(least, min(12, np.ceil(np.log10(abs(value) / spread)) + 2)))
 
 
-def _title_format(samples: FloatArray) -> str:
-    """One corner title format for all panels: decimals enough for the narrowest parameter's spread."""
-    lo, hi = np.percentile(samples, [5, 95], axis=0) if samples.size else (np.ones(1), np.ones(1))
-    spread = np.min(np.where(hi > lo, 0.5 * (hi - lo), np.inf)) if samples.size else np.inf
-    decimals = 3 if not np.isfinite(spread) else int(min(10, max(3, 1 - np.floor(np.log10(spread)))))
-    return f".{decimals}f"
+def _titles(fig: Any, samples: FloatArray, labels: list[str]) -> None:
+    """Corner titles with decimals per parameter, enough for two digits of its spread (a period of 1.7000 ± 5e-4),
+    and tick labels without matplotlib's offset (which overlaps the neighbouring panel)."""
+    n = samples.shape[1]
+    axes = np.asarray(fig.axes).reshape(n, n)
+    for j in range(n):
+        q5, q50, q95 = np.percentile(samples[:, j], [5, 50, 95])
+        spread = min(q95 - q50, q50 - q5)
+        d = 3 if not spread > 0 else int(min(10, max(2, 1 - np.floor(np.log10(spread)))))
+        axes[j, j].set_title(f"{labels[j]} = ${q50:.{d}f}^{{+{q95 - q50:.{d}f}}}_{{-{q50 - q5:.{d}f}}}$")
+    for ax in fig.axes:
+        for axis in (ax.xaxis, ax.yaxis):
+            fmt = axis.get_major_formatter()
+            if hasattr(fmt, "set_useOffset"):
+                fmt.set_useOffset(False)
 
 
 def corner_plot(result: SampleResult, *, truths: Mapping[str, float] | None = None, **kwargs: Any) -> Any:
@@ -294,8 +303,8 @@ def corner_plot(result: SampleResult, *, truths: Mapping[str, float] | None = No
             else:
                 tr.append(None)
     samples = result.free_samples().copy()
-    opts = {"labels": [space[n].label for n in space.free], "show_titles": True,
-            "quantiles": [0.05, 0.5, 0.95], "title_fmt": _title_format(samples)}
+    labels = [space[n].label for n in space.free]
+    opts: dict[str, Any] = {"labels": labels, "show_titles": False, "quantiles": [0.05, 0.5, 0.95]}
     opts.update(kwargs)
     for j, name in enumerate(space.free):
         per = _period_of(space, name)
@@ -305,4 +314,7 @@ def corner_plot(result: SampleResult, *, truths: Mapping[str, float] | None = No
             if tr is not None and t_j is not None:
                 c = float(np.mean(samples[:, j]))
                 tr[j] = c + float(np.angle(np.exp(1j * (t_j - c))))
-    return corner.corner(samples, truths=tr, **opts)
+    fig = corner.corner(samples, truths=tr, **opts)
+    if not opts.get("show_titles"):
+        _titles(fig, samples, list(opts["labels"]))
+    return fig

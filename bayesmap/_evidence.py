@@ -23,33 +23,56 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from bayesmap._gram import Projection
 from bayesmap._linalg import pivoted_row_factor
 from bayesmap._types import ComplexArray, FloatArray
 
 # |v|² (or yᵀD⁻¹y) and diag(S) below this keep the cancellation of the fast path under ~1e-8
 CANCELLATION_SAFE = 1e8
 
-__all__ = ["CANCELLATION_SAFE", "fast_terms", "frame", "prior_factor", "qr_terms"]
+__all__ = [
+    "CANCELLATION_SAFE",
+    "WhitenedColumns",
+    "channel_turn",
+    "cholesky_terms",
+    "fast_terms",
+    "fixed_period_terms",
+    "frame",
+    "frequency_factors",
+    "prior_factor",
+    "qr_terms",
+    "qr_whitened",
+]
+
+# the Jacobi-scaled S of the Cholesky form must have ‖S̃⁻¹‖₂ below this (cholesky_terms)
+SCALED_CONDITION_MAX = 1e3
 
 
-def prior_factor(c: ComplexArray, var: FloatArray, pad: NDArray[Any], wf: FloatArray,
-                 layout: tuple[NDArray[Any], ...], r: int, L: int) -> FloatArray:
-    """R with M = B Σ B^T = R R^T, shape (K, r, r'), its exact zero directions kept exactly zero.
+def frequency_factors(c: ComplexArray, var: FloatArray, pad: NDArray[Any], wf: FloatArray
+                      ) -> tuple[FloatArray, ComplexArray]:
+    """Per-frequency factors (P_0 (K, nh, k) real, P_f (K, L, nh, k) complex) with Z_f = P_f P_f^H.
 
     ``c`` are the rotated kernels (K, nh, npos).  Per frequency f, Z_f = F_f F_f^H with
     F_f = c_f diag(sqrt(w_f σ²_l)); factoring F_f, never Z_f, keeps structural zeros at zero
     instead of at ε‖M‖ (exact rank-deficient β at tiny λ).
     """
-    i0, ic, is_ = layout
     c = np.concatenate([c, np.zeros(c.shape[:-1] + (1,))], axis=-1)[..., pad]  # (K, nh, f, l)
     F = np.moveaxis(c, 2, 1) * np.sqrt(wf[None, :, None, None] * var[:, None, None, :])
     P = pivoted_row_factor(F)  # (K, L+1, nh, nh): Z_f = P_f P_f^H
-    us0 = P[:, 0].real  # F_0 is real, so is its factor
-    us = P[:, 1:]
+    return P[:, 0].real, P[:, 1:]  # F_0 is real, so is its factor
+
+
+def prior_factor(us0: FloatArray, us: ComplexArray, layout: tuple[NDArray[Any], ...], r: int, L: int
+                 ) -> FloatArray:
+    """R with M = B Σ B^T = R R^T, shape (K, r, r'), from :func:`frequency_factors`.
+
+    Column blocks: f = 0, then for f >= 1 φ(u s) = [Re; Im] and φ(i u s) = [-Im; Re] on the
+    (cos, sin) rows of each channel, f-major.
+    """
+    i0, ic, is_ = layout
     K_, nh, k = us0.shape
     R = np.zeros((K_, r, k + 2 * k * L))
     R[:, i0, :k] = us0
-    # f >= 1: columns phi(u s) = [Re; Im] and phi(i u s) = [-Im; Re] on the (cos, sin) rows
     ucs = np.moveaxis(us, 1, 2).reshape(K_, nh, L * k)  # (K, nh, L*k), f-major over columns
     rows_c = np.repeat(ic, k, axis=1)  # (nh, L*k)
     rows_s = np.repeat(is_, k, axis=1)
@@ -119,13 +142,17 @@ def fast_terms(R: FloatArray, G: FloatArray, h: FloatArray, base: float, total: 
 
 def qr_terms(R: FloatArray, Lg: FloatArray, v: FloatArray, chi2_0: float, logdet_D: float
              ) -> tuple[FloatArray, FloatArray]:
+    """:func:`qr_whitened` of P = Lgᵀ R."""
+    return qr_whitened(Lg.T @ R, v, chi2_0, logdet_D)
+
+
+def qr_whitened(P: FloatArray, v: FloatArray, chi2_0: float, logdet_D: float) -> tuple[FloatArray, FloatArray]:
     """(quad, logdet) without cancellation, for near-noiseless data or ill-conditioned S.
 
-    One QR of [[P, v], [I, 0]] (P = Lgᵀ R).  Its R factor is [[Rr, ·], [0, ρ]] with
+    One QR of [[P, v], [I, 0]] (P = Lgᵀ R, (K, q, r')).  Its R factor is [[Rr, ·], [0, ρ]] with
     Rrᵀ Rr = I + PᵀP (log|S| = 2 Σ log|diag Rr|) and ρ² = min_z |v − P z|² + |z|²
     = vᵀ(I + PPᵀ)⁻¹v: no cancellation at all.
     """
-    P = Lg.T @ R  # (K, q, r')
     K_, q, r = P.shape
     X = np.zeros((K_, q + r, r + 1))
     X[:, :q, :r] = P
@@ -133,3 +160,125 @@ def qr_terms(R: FloatArray, Lg: FloatArray, v: FloatArray, chi2_0: float, logdet
     X[:, q + np.arange(r), np.arange(r)] = 1.0
     d = np.abs(np.diagonal(np.linalg.qr(X, mode="r"), axis1=-2, axis2=-1))
     return chi2_0 + d[:, r] ** 2, logdet_D + 2.0 * np.sum(np.log(d[:, :r]), axis=-1)
+
+
+def channel_turn(omega: FloatArray | None, theta: FloatArray, nh: int, astro: list[int]) -> FloatArray | None:
+    """:func:`frame`'s action on the channel index, (K, nh, nh): X, Y turned by Ω, then θ★ on ``astro``.
+
+    None when it is the identity (no Ω, θ★ = 1 or no astrometric channel).
+    """
+    if omega is None and (not astro or bool(np.all(theta == 1.0))):
+        return None
+    T = np.zeros((theta.size, nh, nh))
+    d = np.arange(nh)
+    T[:, d, d] = 1.0
+    if omega is not None:
+        c, s = np.cos(omega), np.sin(omega)
+        T[:, 0, 0], T[:, 0, 1], T[:, 1, 0], T[:, 1, 1] = c, -s, s, c
+    for i in astro:
+        T[:, i] *= theta[:, None]
+    return T
+
+
+class WhitenedColumns:
+    """Pᵀ for P = Lgᵀ R, straight from the frequency factors, without forming the block-sparse R.
+
+    Column j of R is non-zero only on the (cos f, sin f) rows of frequency f.  With
+    [C_f | S_f] = Lgᵀ[:, cos f | sin f] (q, 2nh) and the turned factor u = T u_f (``T`` from
+    :func:`channel_turn`), the two column blocks of frequency f are
+    [C_f | S_f] [[Re u, −Im u], [Im u, Re u]]: one real matmul per frequency for all K
+    parameter sets.  The nuisance block is Lgᵀ[:, nuisances] · sd.  Cost O(K q nh k L), not
+    the O(K q r r') of Lgᵀ R.  Returns Pᵀ, (K, r', q), its rows (P's columns) ordered f = 0,
+    then per f ≥ 1 the A then B columns, then the nuisances: a permutation of R's columns,
+    which leaves |S| and the quadratic form unchanged.
+    """
+
+    def __init__(self, Lg: FloatArray, layout: tuple[NDArray[Any], ...], r_map: int, sd: FloatArray) -> None:
+        i0, ic, is_ = layout
+        self.A0T = np.ascontiguousarray(Lg[i0])  # (nh, q)
+        self.CST = np.ascontiguousarray(np.concatenate([Lg[ic], Lg[is_]], axis=0).transpose(1, 0, 2))  # (L, 2nh, q)
+        self.PnT = Lg[r_map:] * sd[:, None]  # (k_n, q)
+
+    def __call__(self, us0: FloatArray, us: ComplexArray, T: FloatArray | None) -> FloatArray:
+        K_, nh, k = us0.shape
+        L, _, q = self.CST.shape
+        if T is not None:
+            us0 = T @ us0
+            us = np.einsum("Kab,Kfbj->Kfaj", T, us)
+        ut = us.transpose(1, 0, 3, 2)  # (L, K, k, nh)
+        V = np.empty((L, K_, 2, k, 2, nh))  # rows (set, A|B, j), columns (cos|sin, channel)
+        V[:, :, 0, :, 0], V[:, :, 0, :, 1] = ut.real, ut.imag
+        np.negative(ut.imag, out=V[:, :, 1, :, 0])
+        V[:, :, 1, :, 1] = ut.real
+        Y = V.reshape(L, K_ * 2 * k, 2 * nh) @ self.CST  # (L, K*2k, q)
+        PT = np.empty((K_, k + 2 * L * k + self.PnT.shape[0], q))
+        PT[:, :k] = np.swapaxes(us0, 1, 2) @ self.A0T
+        PT[:, k:k + 2 * L * k].reshape(K_, L, 2 * k, q)[...] = np.swapaxes(Y.reshape(L, K_, 2 * k, q), 0, 1)
+        PT[:, k + 2 * L * k:] = self.PnT
+        return PT
+
+
+def cholesky_terms(PT: FloatArray, v: FloatArray, chi2_0: float, logdet_D: float
+                   ) -> tuple[FloatArray, FloatArray, NDArray[np.bool_]]:
+    r"""(quad, logdet, ok) by a Cholesky of the Jacobi-scaled S = I + PᵀP, checked a posteriori.
+
+    ``PT`` is Pᵀ, (K, r', q) (:class:`WhitenedColumns`).  With Δ² = diag(S) = 1 + |p_i|² and
+    P̃ = PΔ⁻¹, :math:`\tilde S = \Delta^{-1}S\Delta^{-1} = \Delta^{-2} + \tilde P^T\tilde P` has a unit
+    diagonal.  Cholesky's backward error E obeys :math:`|E_{ij}|\lesssim c\,\varepsilon
+    \sqrt{S_{ii}S_{jj}}` whatever the scaling, so the errors of log|S| and of the solve are
+    governed by :math:`\|\tilde S^{-1}\|`, not by the spread of diag(S) (a prior far above
+    the noise).  A certificate bounds it: the Cholesky of :math:`\tilde S - \mu I`,
+    μ = 1/``SCALED_CONDITION_MAX``, succeeds only if :math:`\lambda_{\min}(\tilde S) > \mu`
+    (up to its own backward error, ~r²ε ≪ μ), and then log|S| is good to ~r ε/μ (~1e-11).
+    The rest (rank-deficient data, nearly collinear columns) get ok = False and go to
+    :func:`qr_whitened`.  The quadratic form is the residual
+    :math:`\rho^2 = |\mathbf v - P\mathbf z|^2 + |\mathbf z|^2`, z = S⁻¹Pᵀv: stationary in z, so
+    the solve's error enters squared, and without the |v|² − |x|² cancellation of
+    :func:`fast_terms` (callers still require |v|² < ``CANCELLATION_SAFE``).
+    """
+    from scipy.linalg.lapack import dpotrf, dpotrs
+
+    K_, r, _ = PT.shape
+    sc = 1.0 / np.sqrt(1.0 + np.einsum("krq,krq->kr", PT, PT))  # Δ⁻¹
+    PTs = PT * sc[:, :, None]  # P̃ᵀ
+    S = PTs @ np.swapaxes(PTs, 1, 2)
+    d = np.arange(r)
+    S[:, d, d] += sc * sc
+    w = PTs @ v  # Δ⁻¹Pᵀv
+    z = np.zeros((K_, r))  # z̃ = S̃⁻¹ Δ⁻¹Pᵀv, so z = Δ⁻¹ z̃ and P z = P̃ z̃
+    diag = np.ones((K_, r))  # diagonal of the factor of S̃
+    ok = np.zeros(K_, dtype=bool)
+    shift = np.zeros((r, r))
+    shift[d, d] = 1.0 / SCALED_CONDITION_MAX
+    for i in range(K_):
+        Si = S[i].T  # symmetric: the F-ordered view is S̃
+        if dpotrf(Si - shift, lower=1, clean=0, overwrite_a=1)[1]:  # λmin(S̃) <= μ: not certified
+            continue
+        c, info = dpotrf(Si, lower=1, clean=0, overwrite_a=1)
+        if info:
+            continue
+        zi, info = dpotrs(c, w[i], lower=1)
+        if info:
+            continue
+        z[i], diag[i], ok[i] = zi, c.diagonal(), True
+    res = v - (z[:, None, :] @ PTs)[:, 0]
+    z *= sc
+    quad = np.where(ok, chi2_0 + np.sum(res * res, axis=-1) + np.sum(z * z, axis=-1), np.nan)
+    logdet = np.where(ok, logdet_D + 2.0 * np.sum(np.log(diag / sc), axis=-1), np.nan)
+    return quad, logdet, ok
+
+
+def fixed_period_terms(PT: FloatArray, pr: Projection, logdet_D: float) -> tuple[FloatArray, FloatArray]:
+    """(quad, logdet) at the model's period from Pᵀ (:class:`WhitenedColumns`).
+
+    :func:`cholesky_terms` where |v|² < ``CANCELLATION_SAFE`` and the scaled S is well
+    conditioned; the exact :func:`qr_whitened` for the rest.
+    """
+    quad, logdet = np.full(PT.shape[0], np.nan), np.full(PT.shape[0], np.nan)
+    rest = np.ones(PT.shape[0], dtype=bool)
+    if pr.vv < CANCELLATION_SAFE:
+        quad, logdet, ok = cholesky_terms(PT, pr.v, pr.chi2_0, logdet_D)
+        rest = ~ok
+    if rest.any():
+        quad[rest], logdet[rest] = qr_whitened(np.swapaxes(PT[rest], 1, 2), pr.v, pr.chi2_0, logdet_D)
+    return quad, logdet

@@ -24,15 +24,17 @@ def pivoted_row_factor(F: NDArray[Any]) -> NDArray[Any]:
     noise direction and smear a large row over two columns (cancellation at ε‖F‖²).
     """
     batch, (h, n) = F.shape[:-2], F.shape[-2:]
-    X = np.array(F, copy=True).reshape(-1, h, n)
+    cplx = np.iscomplexobj(F)
+    X = np.array(F, dtype=np.complex128 if cplx else np.float64, copy=True, order="C").reshape(-1, h, n)
+    Xv = X.view(np.float64)  # (B, h, 2n) for complex: |row|² as one real contraction
     P = np.zeros((X.shape[0], h, h), dtype=X.dtype)
     rows = np.arange(X.shape[0])
     for i in range(h):
-        norms = np.sum(X.real**2 + X.imag**2, axis=-1) if np.iscomplexobj(X) else np.sum(X * X, axis=-1)
+        norms = np.einsum("bhn,bhn->bh", Xv, Xv)
         piv = np.argmax(norms, axis=-1)
         nrm = np.sqrt(norms[rows, piv])
         q = X[rows, piv] / np.where(nrm > 0, nrm, 1.0)[:, None]  # (B, n); a zero row stays zero
-        c = (X @ np.conj(q)[:, :, None])[..., 0]  # (B, h)
+        c = np.einsum("bhn,bn->bh", X, np.conj(q) if cplx else q)  # (B, h); einsum: no per-matrix BLAS call
         P[:, :, i] = c
         X -= c[:, :, None] * q[:, None, :]
     return P.reshape(batch + (h, h))

@@ -39,8 +39,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from bayesmap import _validate
-from bayesmap._evidence import CANCELLATION_SAFE, fast_terms, frame, prior_factor, qr_terms
+from bayesmap import _evidence, _validate
 from bayesmap._gram import PeriodGram, Projection, project
 from bayesmap._linalg import Posterior, gaussian_posterior, nuisance_gaussian
 from bayesmap._types import FloatArray
@@ -206,6 +205,9 @@ class SurfaceModel:
         # (f, l) -> packed (l, f) index of the rotated kernels; l < f points at an appended zero
         self._pad = np.where(ll >= ff, packed_index(ll, np.minimum(ff, ll)), n_packed(L)).T
         self._wf = np.where(np.arange(L + 1) == 0, 1.0, 2.0)
+        self._layout = (self._i0, self._ic, self._is)
+        self._astro = [i for i, ch in enumerate(self.used_channels) if ch in ("x", "y")]
+        self._columns = _evidence.WhitenedColumns(self._proj.Lg, self._layout, self._r_map, self.nuisances.sd)
 
     def _set_limb_darkening(self, law: Sequence[float] | str) -> None:
         if isinstance(law, str):
@@ -280,15 +282,9 @@ class SurfaceModel:
     def _degree_variance(self, lam: FloatArray, gamma: FloatArray, kappa: FloatArray) -> FloatArray:
         return batched_degree_variance(self.L, lam, gamma, kappa, self.mean_variance)
 
-    def _prior_factor(self, beta: FloatArray, var: FloatArray, u: FloatArray) -> FloatArray:
-        """R with M = B Σ B^T = R R^T, shape (K, r, r) (:func:`bayesmap._evidence.prior_factor`)."""
-        c = rotated_kernels(self.L, beta, self.used_channels, limb_darkening=u)  # (K, nh, npos)
-        return prior_factor(c, var, self._pad, self._wf, (self._i0, self._ic, self._is), self._r_map, self.L)
-
     def _frame(self, Z: FloatArray, omega: FloatArray, theta: FloatArray, *, columns: bool) -> FloatArray:
         """Z turned by Ω, scaled by θ★, with the nuisance block (:func:`bayesmap._evidence.frame`)."""
-        astro = [i for i, ch in enumerate(self.used_channels) if ch in ("x", "y")]
-        return frame(Z, omega if self.sky else None, theta, self.L, astro,
+        return _evidence.frame(Z, omega if self.sky else None, theta, self.L, self._astro,
                      self.nuisances.sd if columns else np.ones(self.nuisances.size))
 
     def _terms(self, beta: FloatArray, lam: FloatArray, gamma: FloatArray, kappa: FloatArray,
@@ -296,36 +292,32 @@ class SurfaceModel:
                ) -> tuple[FloatArray, FloatArray]:
         """(y^T C^-1 y, log|C|) for a batch of valid parameters (:mod:`bayesmap._evidence`).
 
-        At the model's period the Gram is the one projected at set-up; the fast Cholesky form
-        serves the parameter sets with |v|² and diag(S) below 1e8, the exact QR form the rest.
+        At the model's period: the scaled Cholesky form where it is provably accurate, else QR.
         At another period the Gram is G(ω) (:mod:`bayesmap._gram`); the fast form then needs
         yᵀD⁻¹y < 1e8, and the exact form projects the data at that period.
         """
-        var = self._degree_variance(lam, gamma, kappa)
-        R = self._frame(self._prior_factor(beta, var, u), omega, theta, columns=True)
-        quad = np.full(R.shape[0], np.nan)
-        logdet = np.full(R.shape[0], np.nan)
-        here = period == self.period
-        pr = self._proj
-        if here.any() and pr.vv < CANCELLATION_SAFE:
-            q, ld, ok = fast_terms(R[here], pr.G, pr.h, pr.chi2_0, pr.vv, self._logdet_D)
-            quad[here], logdet[here] = q, ld
-            here[here] = ~ok
-        if here.any():
-            quad[here], logdet[here] = qr_terms(R[here], pr.Lg, pr.v, pr.chi2_0, self._logdet_D)
-        away = period != self.period
+        ev, var = _evidence, self._degree_variance(lam, gamma, kappa)
+        c = rotated_kernels(self.L, beta, self.used_channels, limb_darkening=u)
+        us0, us = ev.frequency_factors(c, var, self._pad, self._wf)  # M_f = P_f P_f^H per frequency
+        quad, logdet = np.full(beta.size, np.nan), np.full(beta.size, np.nan)
+        here, away = period == self.period, period != self.period
+        if here.any():  # P = Lgᵀ R from the factors, never R itself
+            T = ev.channel_turn(omega[here] if self.sky else None, theta[here], us0.shape[1], self._astro)
+            PT = self._columns(us0[here], us[here], T)
+            quad[here], logdet[here] = ev.fixed_period_terms(PT, self._proj, self._logdet_D)
         if away.any():
-            pg = self._gram_at()
-            rest = away.copy()
-            if pg.yDy < CANCELLATION_SAFE:
+            R = self._frame(ev.prior_factor(us0[away], us[away], self._layout, self._r_map, self.L), omega[away],
+                            theta[away], columns=True)
+            pg, idx = self._gram_at(), np.flatnonzero(away)
+            rest = np.ones(idx.size, dtype=bool)
+            if pg.yDy < ev.CANCELLATION_SAFE:
                 G, h = pg.gram(2 * np.pi / period[away])
-                q, ld, ok = fast_terms(R[away], G, h, 0.0, pg.yDy, self._logdet_D)
-                quad[away], logdet[away] = q, ld
-                rest[away] = ~ok
-            for i in np.flatnonzero(rest):  # exact, from the rows at that period (rare: costs O(N r²))
-                p_i = self._project(float(period[i]))
-                quad[i], logdet[i] = (v[0] for v in qr_terms(R[i:i + 1], p_i.Lg, p_i.v, p_i.chi2_0,
-                                                             self._logdet_D))
+                quad[idx], logdet[idx], ok = ev.fast_terms(R, G, h, 0.0, pg.yDy, self._logdet_D)
+                rest = ~ok
+            for j in np.flatnonzero(rest):  # exact, from the rows at that period (rare: costs O(N r²))
+                p_j = self._project(float(period[idx[j]]))
+                quad[idx[j]], logdet[idx[j]] = (v[0] for v in ev.qr_terms(R[j:j + 1], p_j.Lg, p_j.v, p_j.chi2_0,
+                                                                           self._logdet_D))
         return quad, logdet
 
     def _broadcast(self, beta: ArrayLike, lam: ArrayLike, gamma: ArrayLike, kappa: ArrayLike,

@@ -227,16 +227,17 @@ def cholesky_terms(PT: FloatArray, v: FloatArray, chi2_0: float, logdet_D: float
     diagonal.  Cholesky's backward error E obeys :math:`|E_{ij}|\lesssim c\,\varepsilon
     \sqrt{S_{ii}S_{jj}}` whatever the scaling, so the errors of log|S| and of the solve are
     governed by :math:`\|\tilde S^{-1}\|`, not by the spread of diag(S) (a prior far above
-    the noise).  A certificate bounds it: the Cholesky of :math:`\tilde S - \mu I`,
-    μ = 1/``SCALED_CONDITION_MAX``, succeeds only if :math:`\lambda_{\min}(\tilde S) > \mu`
-    (up to its own backward error, ~r²ε ≪ μ), and then log|S| is good to ~r ε/μ (~1e-11).
+    the noise).  LAPACK's estimate of :math:`\|\tilde S^{-1}\|_1 \ge \|\tilde S^{-1}\|_2` from the
+    factor (dpocon, as in its expert driver dposvx) must stay below ``SCALED_CONDITION_MAX``
+    (measured near the posterior of a joint fit: ‖S̃⁻¹‖₂ ≈ 3); log|S| is then good to
+    ~r ε ‖S̃⁻¹‖ (~1e-11) however large diag(S).
     The rest (rank-deficient data, nearly collinear columns) get ok = False and go to
     :func:`qr_whitened`.  The quadratic form is the residual
     :math:`\rho^2 = |\mathbf v - P\mathbf z|^2 + |\mathbf z|^2`, z = S⁻¹Pᵀv: stationary in z, so
     the solve's error enters squared, and without the |v|² − |x|² cancellation of
     :func:`fast_terms` (callers still require |v|² < ``CANCELLATION_SAFE``).
     """
-    from scipy.linalg.lapack import dpotrf, dpotrs
+    from scipy.linalg.lapack import dpocon, dpotrf, dpotrs
 
     K_, r, _ = PT.shape
     sc = 1.0 / np.sqrt(1.0 + np.einsum("krq,krq->kr", PT, PT))  # Δ⁻¹
@@ -248,14 +249,12 @@ def cholesky_terms(PT: FloatArray, v: FloatArray, chi2_0: float, logdet_D: float
     z = np.zeros((K_, r))  # z̃ = S̃⁻¹ Δ⁻¹Pᵀv, so z = Δ⁻¹ z̃ and P z = P̃ z̃
     diag = np.ones((K_, r))  # diagonal of the factor of S̃
     ok = np.zeros(K_, dtype=bool)
-    shift = np.zeros((r, r))
-    shift[d, d] = 1.0 / SCALED_CONDITION_MAX
     for i in range(K_):
-        Si = S[i].T  # symmetric: the F-ordered view is S̃
-        if dpotrf(Si - shift, lower=1, clean=0, overwrite_a=1)[1]:  # λmin(S̃) <= μ: not certified
-            continue
-        c, info = dpotrf(Si, lower=1, clean=0, overwrite_a=1)
+        c, info = dpotrf(S[i].T, lower=1, clean=0, overwrite_a=1)  # symmetric: the F-ordered view is S̃
         if info:
+            continue
+        rc, info = dpocon(c, 1.0, uplo="L")  # anorm = 1: rc = 1 / (estimate of ‖S̃⁻¹‖₁)
+        if info or not rc * SCALED_CONDITION_MAX >= 1.0:
             continue
         zi, info = dpotrs(c, w[i], lower=1)
         if info:

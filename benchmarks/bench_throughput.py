@@ -34,8 +34,8 @@ from threadpoolctl import threadpool_limits
 import bayesmap as bm
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from _baseline_evidence import BaselineModel  # noqa: E402
-from bench_inference import simulate  # noqa: E402
+from _baseline_evidence import BaselineModel
+from bench_inference import simulate
 
 
 def per_call(fn, n, repeats=5):

@@ -8,7 +8,7 @@ re-exported here.  Forward-model internals stay in their modules, e.g.
 from bayesmap import forward, harmonics, jitter, kernels, parameters, plots, results, rotation
 from bayesmap._version import __version__
 from bayesmap.data import AliasingWarning, AlongScanData, AstrometricData, Channel, PhotometricData
-from bayesmap.forward import design_matrix
+from bayesmap.forward import design_matrix, observables
 from bayesmap.gaia import read_gaia_epoch_astrometry
 from bayesmap.gridmap import GridMAP, evidence_curve, grid_map
 from bayesmap.harmonics import (
@@ -84,6 +84,7 @@ __all__ = [
     "map_posterior",
     "n_coeffs",
     "nullity",
+    "observables",
     "observe",
     "observe_along_scan",
     "parameters",

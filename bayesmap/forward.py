@@ -39,7 +39,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from bayesmap import _validate
 from bayesmap._types import ComplexArray, FloatArray
-from bayesmap.harmonics import degrees_orders, index, n_packed, packed_index
+from bayesmap.harmonics import degree_of, degrees_orders, index, n_packed, packed_index
 from bayesmap.kernels import CHANNELS, limb_darkening_weights, power_kernel
 from bayesmap.kernels import limb_darkening as _limb_darkening
 from bayesmap.rotation import delta
@@ -54,6 +54,7 @@ __all__ = [
     "design_matrix",
     "design_matrix_gradient",
     "factorized",
+    "observables",
     "projected_design",
     "rotated_kernels",
     "sensitivity",
@@ -348,6 +349,98 @@ def design_matrix(
     if psi.shape != (n,):
         raise ValueError(f"expected scan_angle of shape ({n},) matching times (N={n}); got {psi.shape}")
     return np.sin(om - psi)[:, None] * AX + np.cos(om - psi)[:, None] * AY
+
+
+@lru_cache(maxsize=16)
+def _order_sums(L: int) -> tuple[FloatArray, NDArray[np.int64], NDArray[np.int64], FloatArray]:
+    """(one-hot (npos, L+1) of each packed (l, m >= 0) to its order, flat index of (l, m), of (l, -m), signs)."""
+    l, m = degrees_orders(L)
+    keep = m >= 0
+    lp, mp = l[keep], m[keep]
+    order = packed_index(lp, mp)
+    onehot = np.zeros((n_packed(L), L + 1))
+    onehot[order, mp] = 1.0
+    pos = np.zeros(n_packed(L), dtype=np.int64)
+    neg = np.zeros(n_packed(L), dtype=np.int64)
+    pos[order] = index(lp, mp)
+    neg[order] = index(lp, -mp)
+    sign = np.zeros(n_packed(L))
+    sign[order] = np.where(mp == 0, 1.0, np.sqrt(2.0) * (-1.0) ** mp)
+    onehot.setflags(write=False)
+    return onehot, pos, neg, sign
+
+
+def observables(
+    coeffs: ArrayLike, beta: ArrayLike, times: ArrayLike, period: float = 1.0, t0: float = 0.0, *,
+    kind: str = "astrometry", position_angle: float = 0.0, scan_angle: ArrayLike | None = None,
+    limb_darkening: ArrayLike = (),
+) -> FloatArray:
+    r"""The observables ``design_matrix(L, beta, times, ...) @ coeffs``, without forming the design matrix.
+
+    Per channel the map's frequency amplitudes :math:`z_f = \sum_{l\ge f} g_{lf}\,(s_{l,f} - i s_{l,-f})`,
+    :math:`g_{lf} = \sqrt2(-1)^f c_{lf}(\beta)` (:math:`g_{l0} = c_{l0}`), are ``B(β)·s`` in complex
+    form (:func:`rotated_kernels`, O(L³) per β), and then
+
+    .. math:: h(t) = \mathrm{Re}\sum_{f=0}^{L} \bar z_f\, e^{if\omega(t-t_0)},
+
+    O(N·L) with the powers of :math:`e^{i\omega(t-t_0)}`, instead of the O(N·L²) of
+    building *A*.  Sky kinds combine the X and Y series as :func:`design_matrix` does.
+
+    Parameters
+    ----------
+    coeffs : array_like, shape ((L+1)**2,)
+        Real coefficients; they fix L.
+    beta, times, period, t0, kind, position_angle, scan_angle, limb_darkening
+        As in :func:`design_matrix` (β may be an array of shape (K,)).
+
+    Returns
+    -------
+    ndarray, shape ``beta.shape + (rows,)``
+        The rows of :func:`design_matrix` for the same arguments.
+
+    Raises
+    ------
+    ValueError
+        ``coeffs`` not a real vector of length (L+1)**2, and everything
+        :func:`design_matrix` refuses, with the same messages.
+    """
+    s = _validate.real_array(coeffs, "coeffs")
+    if s.ndim != 1:
+        raise ValueError(f"expected coeffs of shape ((L+1)**2,); got shape {s.shape}")
+    L = degree_of(s.size)
+    sky = kind in ("celestial", "along_scan")
+    if not sky and (position_angle != 0.0 or scan_angle is not None):
+        raise ValueError(f"expected position_angle and scan_angle only with kind='celestial' or 'along_scan'; "
+                         f"kind={kind!r} is in the frame of the projected spin axis")
+    channels = ("x", "y") if sky else _kind(kind)
+    om = float(_sky_angle(position_angle, "position_angle", lo=0.0, hi=2 * np.pi, what="[0, 2π)")) if sky else 0.0
+    ph = _phase(times, period, t0)
+    n = ph.size
+    psi = None
+    if kind == "celestial" and scan_angle is not None:
+        raise ValueError("expected no scan_angle for kind='celestial' (it is for 'along_scan'); got one")
+    if kind == "along_scan":
+        if scan_angle is None:
+            raise ValueError(f"expected scan_angle of shape ({n},) for kind='along_scan'; got none")
+        psi = _sky_angle(scan_angle, "scan_angle", lo=-2 * np.pi, hi=2 * np.pi, what="[-2π, 2π)")
+        if psi.shape != (n,):
+            raise ValueError(f"expected scan_angle of shape ({n},) matching times (N={n}); got {psi.shape}")
+    c = rotated_kernels(L, beta, channels, limb_darkening=limb_darkening)  # (..., nh, npos)
+    onehot, pos, neg, sign = _order_sums(L)
+    sigma = s[pos] - 1j * np.where(pos == neg, 0.0, s[neg])  # s_{l,f} - i s_{l,-f} per packed (l, f)
+    z = (c * (sign * sigma)) @ onehot  # (..., nh, L+1): z_f per channel
+    E = np.empty((n, L + 1), dtype=np.complex128)  # e^{i f φ}, f = 0..L
+    E[:, 0] = 1.0
+    if L:
+        E[:, 1] = np.exp(1j * ph)
+        np.cumprod(np.broadcast_to(E[:, 1:2], (n, L)), axis=1, out=E[:, 1:])
+    h = (np.conj(z) @ E.T).real  # (..., nh, N)
+    if not sky:
+        return h.reshape(h.shape[:-2] + (h.shape[-2] * n,))
+    X, Y = h[..., 0, :], h[..., 1, :]
+    if psi is None:
+        return np.concatenate([-np.cos(om) * X + np.sin(om) * Y, np.sin(om) * X + np.cos(om) * Y], axis=-1)
+    return np.sin(om - psi) * X + np.cos(om - psi) * Y
 
 
 def design_matrix_gradient(

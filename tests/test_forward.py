@@ -423,3 +423,71 @@ def test_unknown_kind_raises():
 def test_projection_of_wrong_shape_raises(shape):
     with pytest.raises(ValueError, match="projection"):
         bm.forward.projected_design(3, 0.3, TIMES, np.ones(shape))
+
+
+# ---------------------------------------------------------------- observables (no design matrix)
+SKY_KW = {"celestial": {"position_angle": 2.1}, "along_scan": {"position_angle": 5.9}}
+
+
+@pytest.mark.parametrize("kind", ["astrometry", "photometry", "x", "y", "flux", "celestial", "along_scan"])
+@pytest.mark.parametrize("law", [(), (0.45,), (0.3, 0.25)])
+@pytest.mark.parametrize("L", [0, 1, 4, 10])
+def test_observables_equal_design_matrix_times_coeffs(rng, kind, law, L) -> None:
+    s = rng.normal(size=(L + 1) ** 2)
+    t = np.sort(rng.uniform(-4.0, 9.0, 41))
+    kw = dict(SKY_KW.get(kind, {}))
+    if kind == "along_scan":
+        kw["scan_angle"] = rng.uniform(-2 * np.pi, 2 * np.pi, t.size)
+    for beta in (0.37, np.array([-np.pi / 2, -0.8, 0.0, 0.6, np.pi / 2])):
+        want = bm.design_matrix(L, beta, t, PERIOD, T0, kind, limb_darkening=law, **kw) @ s
+        got = bm.observables(s, beta, t, PERIOD, T0, kind=kind, limb_darkening=law, **kw)
+        assert got.shape == want.shape
+        np.testing.assert_allclose(got, want, rtol=0, atol=1e-12 * max(1.0, float(np.max(np.abs(want)))))
+
+
+def test_observables_of_a_uniform_map_give_unit_flux_and_no_photocentre(rng) -> None:
+    s = np.zeros(bm.n_coeffs(5))
+    s[0] = 2.0 * np.sqrt(np.pi)  # R_00 = 1/(2 sqrt(pi)): the uniform unit map
+    t = rng.uniform(0, 3, 20)
+    np.testing.assert_allclose(bm.observables(s, 0.4, t, kind="photometry", limb_darkening=(0.5, 0.1)), 1.0,
+                               atol=1e-13)
+    np.testing.assert_allclose(bm.observables(s, 0.4, t), 0.0, atol=1e-13)
+
+
+BAD_OBSERVABLES = [
+    ({"kind": "spectra"}, {}),
+    ({"kind": "photometry", "position_angle": 1.0}, {}),
+    ({"kind": "photometry", "scan_angle": np.zeros(6)}, {}),
+    ({"kind": "celestial", "position_angle": 7.0}, {}),
+    ({"kind": "celestial", "scan_angle": np.zeros(6)}, {}),
+    ({"kind": "along_scan"}, {}),
+    ({"kind": "along_scan", "scan_angle": np.zeros(5)}, {}),
+    ({"kind": "along_scan", "scan_angle": np.full(6, 7.0)}, {}),
+    ({"limb_darkening": (np.nan,)}, {}),
+    ({"limb_darkening": (3.0, 3.0)}, {}),
+    ({}, {"beta": 2.0}),
+    ({}, {"times": [0.0, np.inf, 1.0, 2.0, 3.0, 4.0]}),
+    ({}, {"times": []}),
+    ({}, {"period": 0.0}),
+    ({}, {"period": -1.0}),
+    ({}, {"t0": np.nan}),
+]
+
+
+@pytest.mark.parametrize(("kw", "pos"), BAD_OBSERVABLES)
+def test_observables_refuse_what_design_matrix_refuses_with_the_same_message(kw, pos) -> None:
+    args = {"beta": 0.3, "times": np.linspace(0, 1, 6), "period": 1.0, "t0": 0.0, **pos}
+    kind = kw.get("kind", "astrometry")
+    rest = {k: v for k, v in kw.items() if k != "kind"}
+    with pytest.raises(ValueError) as want:
+        bm.design_matrix(3, args["beta"], args["times"], args["period"], args["t0"], kind, **rest)
+    with pytest.raises(ValueError) as got:
+        bm.observables(np.ones(16), args["beta"], args["times"], args["period"], args["t0"], kind=kind, **rest)
+    assert str(got.value) == str(want.value)
+
+
+@pytest.mark.parametrize("coeffs", [np.ones(15), np.ones((2, 16)), np.array([1.0 + 1j] * 4), ["a"] * 4,
+                                    [np.nan] * 4])
+def test_observables_refuse_bad_coefficients(coeffs) -> None:
+    with pytest.raises(ValueError, match="coeff"):
+        bm.observables(coeffs, 0.3, np.linspace(0, 1, 6))

@@ -1,0 +1,138 @@
+"""The evidence's per-evaluation numerics (bayesmap._evidence): the fast paths against the exact one.
+
+At the model's period the evidence forms P = LgᵀR straight from the per-frequency factors
+(:class:`WhitenedColumns`) and factors the Jacobi-scaled S by Cholesky where LAPACK's
+condition estimate certifies it (:func:`cholesky_terms`).  The oracle here is the exact QR
+form of the dense R, the path every evaluation took before (:func:`qr_terms` on
+``frame(prior_factor(...))``), on varied models and parameters: prior far above and far
+below the noise, rank-deficient β = 0 and ±π/2, sky frames with nuisances, limb darkening.
+The dense-Gaussian and mpmath oracles of the whole evidence are in test_linear.py.
+"""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import pytest
+
+import bayesmap as bm
+from bayesmap import _evidence as ev
+from bayesmap.forward import rotated_kernels
+
+
+def _joint(rng, L, n, sigma):
+    t = np.sort(rng.uniform(0, 4, n))
+    a = bm.spot(L, 0.25, 0.5, 0.2)
+    x, y = np.split(bm.design_matrix(L, 0.7, t) @ a, 2)
+    f = bm.design_matrix(L, 0.7, t, kind="photometry") @ a
+    ast = bm.AstrometricData(t, x + sigma * rng.normal(size=n), y + sigma * rng.normal(size=n), sigma)
+    pho = bm.PhotometricData(t, f + sigma * rng.normal(size=n), sigma)
+    return ast, pho
+
+
+def _models(rng):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", bm.AliasingWarning)
+        ast, pho = _joint(rng, 6, 40, 1e-3)
+        yield bm.SurfaceModel(6, astrometry=ast, photometry=pho)
+        yield bm.SurfaceModel(6, astrometry=ast, photometry=pho, limb_darkening="quadratic")
+        ast2, pho2 = _joint(rng, 4, 7, 1e-2)  # fewer epochs than 2L+1: G rank-deficient
+        yield bm.SurfaceModel(4, astrometry=ast2, photometry=pho2)
+        t = np.sort(rng.uniform(0, 5, 50))
+        psi = rng.uniform(0, 2 * np.pi, t.size)
+        w = 0.05 * rng.normal(size=t.size)
+        scan = bm.AlongScanData(t, w, 0.02, psi, parallax_factor=rng.uniform(-1, 1, t.size))
+        yield bm.SurfaceModel(5, along_scan=scan, photometry=bm.PhotometricData(t, 1 + 1e-3 * rng.normal(size=t.size),
+                                                                                 1e-3), angular_radius=0.3)
+
+
+def _params(rng, model, K=24):
+    b = rng.uniform(-np.pi / 2 if model.sky else 0.0, np.pi / 2, K)
+    b[:4] = [0.0, np.pi / 2, -np.pi / 2 if model.sky else 1e-9, 1e-7]
+    lam = 10 ** rng.uniform(-7, 9, K)
+    lam[:4] = [1e-6, 1e-6, 1e-6, 1e-6]
+    kw = {"beta": b, "lam": lam, "gamma": rng.uniform(0.5, 3, K), "kappa": rng.uniform(0.5, 6, K)}
+    if model.sky:
+        kw["position_angle"] = rng.uniform(0, 2 * np.pi, K)
+        kw["angular_radius"] = rng.uniform(0.1, 1.0, K)
+    if model.n_limb:
+        kw["u1"], kw["u2"] = rng.uniform(0, 0.5, K), rng.uniform(0, 0.3, K)
+    return kw
+
+
+def _exact(model, kw):
+    """(quad, logdet) by the exact QR form of the dense R, as before the fast path."""
+    K = kw["beta"].size
+    u = np.stack([kw[f"u{k + 1}"] for k in range(model.n_limb)], axis=-1) if model.n_limb else np.zeros((K, 0))
+    var = model._degree_variance(kw["lam"], kw["gamma"], kw["kappa"])
+    c = rotated_kernels(model.L, kw["beta"], model.used_channels, limb_darkening=u)
+    R = model._frame(ev.prior_factor(*ev.frequency_factors(c, var, model._pad, model._wf), model._layout,
+                                     model._r_map, model.L),
+                     kw.get("position_angle", np.zeros(K)), kw.get("angular_radius", np.ones(K)), columns=True)
+    pr = model._proj
+    return ev.qr_terms(R, pr.Lg, pr.v, pr.chi2_0, model._logdet_D)
+
+
+def test_log_evidence_matches_the_exact_qr_form_on_varied_models(rng) -> None:
+    for model in _models(rng):
+        kw = _params(rng, model)
+        quad, logdet = _exact(model, kw)
+        want = -0.5 * (quad + logdet + model.n_data * np.log(2 * np.pi))
+        got = model.log_evidence(**kw)
+        np.testing.assert_allclose(got, want, rtol=1e-11, atol=1e-9)
+
+
+def test_whitened_columns_are_lg_transpose_r_with_its_columns_permuted(rng) -> None:
+    for model in _models(rng):
+        kw = _params(rng, model, K=6)
+        K, L = 6, model.L
+        u = np.zeros((K, 0)) if not model.n_limb else np.stack([kw["u1"], kw["u2"]], axis=-1)
+        var = model._degree_variance(kw["lam"], kw["gamma"], kw["kappa"])
+        us0, us = ev.frequency_factors(rotated_kernels(L, kw["beta"], model.used_channels, limb_darkening=u), var,
+                                       model._pad, model._wf)
+        om, th = kw.get("position_angle", np.zeros(K)), kw.get("angular_radius", np.ones(K))
+        R = model._frame(ev.prior_factor(us0, us, model._layout, model._r_map, L), om, th, columns=True)
+        T = ev.channel_turn(om if model.sky else None, th, us0.shape[1], model._astro)
+        PT = model._columns(us0, us, T)
+        k = us0.shape[2]
+        perm = list(range(k))
+        for f in range(L):  # PT: per f the A then the B columns; R: all A columns, then all B columns
+            perm += [k + f * k + j for j in range(k)] + [k + L * k + f * k + j for j in range(k)]
+        perm += list(range(k + 2 * L * k, R.shape[2]))
+        want = np.swapaxes(model._proj.Lg.T @ R, 1, 2)[:, perm]
+        np.testing.assert_allclose(PT, want, rtol=0, atol=1e-12 * np.max(np.abs(want)))
+
+
+def test_channel_turn_is_the_identity_without_sky_or_scale() -> None:
+    assert ev.channel_turn(None, np.ones(3), 3, [0, 1]) is None
+    T = ev.channel_turn(np.array([0.3]), np.array([2.0]), 3, [0, 1])[0]
+    np.testing.assert_allclose(T, [[2 * np.cos(0.3), -2 * np.sin(0.3), 0], [2 * np.sin(0.3), 2 * np.cos(0.3), 0],
+                                   [0, 0, 1]])
+
+
+def test_cholesky_terms_agree_with_qr_where_certified_and_refuse_near_collinear_columns(rng) -> None:
+    q, r, K = 30, 20, 8
+    PT = rng.normal(size=(K, r, q)) * 10 ** rng.uniform(-3, 5, (K, r, 1))  # column norms spread by 1e8
+    v = rng.normal(size=q) * 30
+    PT[-1, 1] = PT[-1, 0] * (1 + 1e-9)  # two huge, nearly parallel columns: S̃ nearly singular
+    PT[-1, 0] *= 1e6
+    PT[-1, 1] *= 1e6
+    quad, logdet, ok = ev.cholesky_terms(PT, v, 1.5, 2.5)
+    assert ok[:-1].all() and not ok[-1]
+    qq, lq = ev.qr_whitened(np.swapaxes(PT, 1, 2), v, 1.5, 2.5)
+    np.testing.assert_allclose(quad[:-1], qq[:-1], rtol=1e-12)
+    np.testing.assert_allclose(logdet[:-1], lq[:-1], rtol=1e-12)
+    assert np.isnan(quad[-1]) and np.isnan(logdet[-1])
+
+
+@pytest.mark.parametrize("cplx", [False, True])
+def test_pivoted_row_factor_reproduces_the_gram_and_keeps_zero_rows_zero(rng, cplx) -> None:
+    F = rng.normal(size=(5, 4, 3, 7)) + (1j * rng.normal(size=(5, 4, 3, 7)) if cplx else 0)
+    F[:, :, 1] = 0.0
+    F[0, 0, 2] = 1e-3 * F[0, 0, 0]  # a dependent row leaves only a rounding-level residual column
+    P = ev.pivoted_row_factor(F)
+    np.testing.assert_allclose(P @ np.conj(np.swapaxes(P, -1, -2)), F @ np.conj(np.swapaxes(F, -1, -2)),
+                               atol=1e-12)
+    assert np.all(P[:, :, 1] == 0)
+    assert np.max(np.abs(P[0, 0, :, 2])) < 1e-13

@@ -190,7 +190,8 @@ class WhitenedColumns:
     parameter sets.  The nuisance block is Lgᵀ[:, nuisances] · sd.  Cost O(K q nh k L), not
     the O(K q r r') of Lgᵀ R.  Returns Pᵀ, (K, r', q), its rows (P's columns) ordered f = 0,
     then per f ≥ 1 the A then B columns, then the nuisances: a permutation of R's columns,
-    which leaves |S| and the quadratic form unchanged.
+    which leaves |S| and the quadratic form unchanged, without the factor's structural zeros
+    (``rows``: the columns kept).
     """
 
     def __init__(self, Lg: FloatArray, layout: tuple[NDArray[Any], ...], r_map: int, sd: FloatArray) -> None:
@@ -198,6 +199,13 @@ class WhitenedColumns:
         self.A0T = np.ascontiguousarray(Lg[i0])  # (nh, q)
         self.CST = np.ascontiguousarray(np.concatenate([Lg[ic], Lg[is_]], axis=0).transpose(1, 0, 2))  # (L, 2nh, q)
         self.PnT = Lg[r_map:] * sd[:, None]  # (k_n, q)
+        # F_f has L + 1 - f non-zero columns (degrees l >= f), so factor columns j >= L + 1 - f are
+        # zero up to rounding (ε‖F‖: a contribution ε²‖F‖²‖G‖ to S); they are left out
+        k, L = i0.size, ic.shape[1]
+        f = np.concatenate([np.zeros(k, dtype=int), np.repeat(np.arange(1, L + 1), 2 * k)])
+        j = np.concatenate([np.arange(k), np.tile(np.arange(k), 2 * L)])
+        keep = np.concatenate([j < L + 1 - f, np.ones(self.PnT.shape[0], dtype=bool)])
+        self.rows = None if keep.all() else np.flatnonzero(keep)
 
     def __call__(self, us0: FloatArray, us: ComplexArray, T: FloatArray | None) -> FloatArray:
         K_, nh, k = us0.shape
@@ -215,7 +223,7 @@ class WhitenedColumns:
         PT[:, :k] = np.swapaxes(us0, 1, 2) @ self.A0T
         PT[:, k:k + 2 * L * k].reshape(K_, L, 2 * k, q)[...] = np.swapaxes(Y.reshape(L, K_, 2 * k, q), 0, 1)
         PT[:, k + 2 * L * k:] = self.PnT
-        return PT
+        return PT if self.rows is None else PT[:, self.rows]
 
 
 def cholesky_terms(PT: FloatArray, v: FloatArray, chi2_0: float, logdet_D: float
@@ -237,20 +245,22 @@ def cholesky_terms(PT: FloatArray, v: FloatArray, chi2_0: float, logdet_D: float
     the solve's error enters squared, and without the |v|² − |x|² cancellation of
     :func:`fast_terms` (callers still require |v|² < ``CANCELLATION_SAFE``).
     """
+    from scipy.linalg.blas import dsyrk
     from scipy.linalg.lapack import dpocon, dpotrf, dpotrs
 
     K_, r, _ = PT.shape
     sc = 1.0 / np.sqrt(1.0 + np.einsum("krq,krq->kr", PT, PT))  # Δ⁻¹
     PTs = PT * sc[:, :, None]  # P̃ᵀ
-    S = PTs @ np.swapaxes(PTs, 1, 2)
+    sc2 = sc * sc
     d = np.arange(r)
-    S[:, d, d] += sc * sc
     w = PTs @ v  # Δ⁻¹Pᵀv
     z = np.zeros((K_, r))  # z̃ = S̃⁻¹ Δ⁻¹Pᵀv, so z = Δ⁻¹ z̃ and P z = P̃ z̃
     diag = np.ones((K_, r))  # diagonal of the factor of S̃
     ok = np.zeros(K_, dtype=bool)
     for i in range(K_):
-        c, info = dpotrf(S[i].T, lower=1, clean=0, overwrite_a=1)  # symmetric: the F-ordered view is S̃
+        c = dsyrk(1.0, PTs[i].T, trans=1, lower=1)  # lower triangle of P̃ᵀP̃ (F-ordered, no copy of PTs[i])
+        c[d, d] += sc2[i]  # S̃ = Δ⁻² + P̃ᵀP̃
+        c, info = dpotrf(c, lower=1, clean=0, overwrite_a=1)
         if info:
             continue
         rc, info = dpocon(c, 1.0, uplo="L")  # anorm = 1: rc = 1 / (estimate of ‖S̃⁻¹‖₁)

@@ -132,6 +132,16 @@ def _trig_tables(L: int, power: int = 1) -> FloatArray:
     return T
 
 
+@lru_cache(maxsize=64)
+def _stacked_table(L: int, ids: tuple[int, ...]) -> FloatArray:
+    """:func:`_trig_tables` of the channels ``ids`` as one (2(2L+1), h * npos) matrix, cos rows then sin rows."""
+    T = _trig_tables(L)[list(ids)]  # (h, 2, npos, k)
+    out = np.ascontiguousarray(np.concatenate([T[:, 0], T[:, 1]], axis=-1).transpose(2, 0, 1).reshape(
+        2 * (2 * L + 1), len(ids) * n_packed(L)))
+    out.setflags(write=False)
+    return out
+
+
 def _channel_ids(channels: tuple[str, ...] | list[str]) -> list[int]:
     out = []
     for c in channels:
@@ -162,9 +172,10 @@ def rotated_kernels(
         cos, sin = -k * sin, k * cos
     ids = _channel_ids(channels)
     phase = np.array([_CHANNEL_PHASE[CHANNELS[i]] for i in ids])[:, None]
-    if not u.size:
-        T = _trig_tables(L)[ids]
-        return phase * (np.einsum("hpk,...k->...hp", T[:, 0], cos) + np.einsum("hpk,...k->...hp", T[:, 1], sin))
+    if not u.size:  # one product with the stacked table: [cos kβ, sin kβ] (..., 2k) @ (2k, h * npos)
+        Tc = _stacked_table(L, tuple(ids))
+        out = np.concatenate([cos, sin], axis=-1) @ Tc
+        return phase * out.reshape(out.shape[:-1] + (len(ids), n_packed(L)))
     if u.shape[:-1] not in ((), b.shape):
         raise ValueError(f"expected limb_darkening of shape (K,) or {b.shape + (u.shape[-1],)} for beta of shape "
                          f"{b.shape}; got {u.shape}")

@@ -101,7 +101,10 @@ def test_whitened_columns_are_lg_transpose_r_with_its_columns_permuted(rng) -> N
             perm += [k + f * k + j for j in range(k)] + [k + L * k + f * k + j for j in range(k)]
         perm += list(range(k + 2 * L * k, R.shape[2]))
         want = np.swapaxes(model._proj.Lg.T @ R, 1, 2)[:, perm]
-        np.testing.assert_allclose(PT, want, rtol=0, atol=1e-12 * np.max(np.abs(want)))
+        kept = np.arange(want.shape[1]) if model._columns.rows is None else model._columns.rows
+        np.testing.assert_allclose(PT, want[:, kept], rtol=0, atol=1e-12 * np.max(np.abs(want)))
+        dropped = np.setdiff1d(np.arange(want.shape[1]), kept)  # the factor's structural zeros
+        assert dropped.size == (0 if L < 2 else 2 * 3) and np.max(np.abs(want[:, dropped]), initial=0.0) < 1e-14 * np.max(np.abs(want))
 
 
 def test_channel_turn_is_the_identity_without_sky_or_scale() -> None:

@@ -175,7 +175,7 @@ def rotated_kernels(
     if not u.size:  # one product with the stacked table: [cos kβ, sin kβ] (..., 2k) @ (2k, h * npos)
         Tc = _stacked_table(L, tuple(ids))
         out = np.concatenate([cos, sin], axis=-1) @ Tc
-        return phase * out.reshape(out.shape[:-1] + (len(ids), n_packed(L)))
+        return np.multiply(phase, out.reshape(out.shape[:-1] + (len(ids), n_packed(L))), dtype=np.complex128)
     if u.shape[:-1] not in ((), b.shape):
         raise ValueError(f"expected limb_darkening of shape (K,) or {b.shape + (u.shape[-1],)} for beta of shape "
                          f"{b.shape}; got {u.shape}")

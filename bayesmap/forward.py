@@ -33,6 +33,7 @@ Coefficient (l, m) touches only frequency |m|, so *B* is block-sparse by frequen
 from __future__ import annotations
 
 from functools import lru_cache
+from typing import cast
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -175,7 +176,7 @@ def rotated_kernels(
     if not u.size:  # one product with the stacked table: [cos kβ, sin kβ] (..., 2k) @ (2k, h * npos)
         Tc = _stacked_table(L, tuple(ids))
         out = np.concatenate([cos, sin], axis=-1) @ Tc
-        return np.multiply(phase, out.reshape(out.shape[:-1] + (len(ids), n_packed(L))), dtype=np.complex128)
+        return cast(ComplexArray, phase * out.reshape(out.shape[:-1] + (len(ids), n_packed(L))))  # real if no x
     if u.shape[:-1] not in ((), b.shape):
         raise ValueError(f"expected limb_darkening of shape (K,) or {b.shape + (u.shape[-1],)} for beta of shape "
                          f"{b.shape}; got {u.shape}")

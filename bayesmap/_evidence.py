@@ -44,7 +44,7 @@ __all__ = [
     "qr_whitened",
 ]
 
-# the Jacobi-scaled S of the Cholesky form must have ‖S̃⁻¹‖₂ below this (cholesky_terms)
+# the Jacobi-scaled S of the Cholesky form must have λmin above 1/this (cholesky_terms)
 SCALED_CONDITION_MAX = 1e3
 
 
@@ -184,10 +184,10 @@ class WhitenedColumns:
     """Pᵀ for P = Lgᵀ R, straight from the frequency factors, without forming the block-sparse R.
 
     Column j of R is non-zero only on the (cos f, sin f) rows of frequency f.  With
-    [C_f | S_f] = Lgᵀ[:, cos f | sin f] (q, 2nh) and the turned factor u = T u_f (``T`` from
-    :func:`channel_turn`), the two column blocks of frequency f are
-    [C_f | S_f] [[Re u, −Im u], [Im u, Re u]]: one real matmul per frequency for all K
-    parameter sets.  The nuisance block is Lgᵀ[:, nuisances] · sd.  Cost O(K q nh k L), not
+    Λ_f = C_f − iS_f, [C_f | S_f] = Lgᵀ[:, cos f | sin f] (q, nh each), and the turned factor
+    u = T u_f (``T`` from :func:`channel_turn`), the two column blocks of frequency f are
+    Re(Λ_f u) = C_f Re u + S_f Im u and −Im(Λ_f u) = −C_f Im u + S_f Re u: one complex product
+    per frequency for all K parameter sets.  The nuisance block is Lgᵀ[:, nuisances] · sd.  Cost O(K q nh k L), not
     the O(K q r r') of Lgᵀ R.  Returns Pᵀ, (K, r', q), its rows (P's columns) ordered f = 0,
     then per f ≥ 1 the A then B columns, then the nuisances: a permutation of R's columns,
     which leaves |S| and the quadratic form unchanged, without the factor's structural zeros
@@ -197,7 +197,7 @@ class WhitenedColumns:
     def __init__(self, Lg: FloatArray, layout: tuple[NDArray[Any], ...], r_map: int, sd: FloatArray) -> None:
         i0, ic, is_ = layout
         self.A0T = np.ascontiguousarray(Lg[i0])  # (nh, q)
-        self.CST = np.ascontiguousarray(np.concatenate([Lg[ic], Lg[is_]], axis=0).transpose(1, 0, 2))  # (L, 2nh, q)
+        self.LamT = np.ascontiguousarray((Lg[ic] - 1j * Lg[is_]).transpose(1, 0, 2))  # Λ_fᵀ = (C_f − iS_f)ᵀ, (L, nh, q)
         self.PnT = Lg[r_map:] * sd[:, None]  # (k_n, q)
         # F_f has L + 1 - f non-zero columns (degrees l >= f), so factor columns j >= L + 1 - f are
         # zero up to rounding (ε‖F‖: a contribution ε²‖F‖²‖G‖ to S); they are left out
@@ -208,22 +208,30 @@ class WhitenedColumns:
         self.rows = None if keep.all() else np.flatnonzero(keep)
 
     def __call__(self, us0: FloatArray, us: ComplexArray, T: FloatArray | None) -> FloatArray:
-        K_, nh, k = us0.shape
-        L, _, q = self.CST.shape
+        K_, _, k = us0.shape
+        L, _, q = self.LamT.shape
         if T is not None:
             us0 = T @ us0
             us = np.einsum("Kab,Kfbj->Kfaj", T, us)
-        ut = us.transpose(1, 0, 3, 2)  # (L, K, k, nh)
-        V = np.empty((L, K_, 2, k, 2, nh))  # rows (set, A|B, j), columns (cos|sin, channel)
-        V[:, :, 0, :, 0], V[:, :, 0, :, 1] = ut.real, ut.imag
-        np.negative(ut.imag, out=V[:, :, 1, :, 0])
-        V[:, :, 1, :, 1] = ut.real
-        Y = V.reshape(L, K_ * 2 * k, 2 * nh) @ self.CST  # (L, K*2k, q)
-        PT = np.empty((K_, k + 2 * L * k + self.PnT.shape[0], q))
-        PT[:, :k] = np.swapaxes(us0, 1, 2) @ self.A0T
-        PT[:, k:k + 2 * L * k].reshape(K_, L, 2 * k, q)[...] = np.swapaxes(Y.reshape(L, K_, 2 * k, q), 0, 1)
-        PT[:, k + 2 * L * k:] = self.PnT
-        return PT if self.rows is None else PT[:, self.rows]
+        # (uᵀ Λᵀ)_j = Σ_a u_aj (C − iS)_a: its real part is column A_j, minus its imaginary part B_j
+        # one small product per (set, f), so that a set gives the same bits alone or in a batch
+        Z = np.swapaxes(us, 2, 3) @ self.LamT  # (K, L, k, q)
+        # written straight into the kept rows (a fancy-indexed copy of a fresh array measured 5x slower)
+        k0, full = min(k, L + 1), max(0, min(L, L + 1 - k))  # f = 0 keeps k0; f = 1..full keep all k
+        n = k0 + 2 * full * k + sum(2 * min(k, L - f) for f in range(full, L)) + self.PnT.shape[0]
+        PT = np.empty((K_, n, q))
+        PT[:, :k0] = (np.swapaxes(us0, 1, 2) @ self.A0T)[:, :k0]
+        AB = PT[:, k0:k0 + 2 * full * k].reshape(K_, full, 2, k, q)  # per f: the A then the B columns
+        AB[:, :, 0] = Z[:, :full].real
+        np.negative(Z[:, :full].imag, out=AB[:, :, 1])
+        o = k0 + 2 * full * k
+        for f in range(full, L):  # the last frequencies: columns j < L + 1 - (f + 1) only
+            kj = min(k, L - f)
+            PT[:, o:o + kj] = Z[:, f, :kj].real
+            np.negative(Z[:, f, :kj].imag, out=PT[:, o + kj:o + 2 * kj])
+            o += 2 * kj
+        PT[:, o:] = self.PnT
+        return PT
 
 
 def cholesky_terms(PT: FloatArray, v: FloatArray, chi2_0: float, logdet_D: float
@@ -235,41 +243,40 @@ def cholesky_terms(PT: FloatArray, v: FloatArray, chi2_0: float, logdet_D: float
     diagonal.  Cholesky's backward error E obeys :math:`|E_{ij}|\lesssim c\,\varepsilon
     \sqrt{S_{ii}S_{jj}}` whatever the scaling, so the errors of log|S| and of the solve are
     governed by :math:`\|\tilde S^{-1}\|`, not by the spread of diag(S) (a prior far above
-    the noise).  LAPACK's estimate of :math:`\|\tilde S^{-1}\|_1 \ge \|\tilde S^{-1}\|_2` from the
-    factor (dpocon, as in its expert driver dposvx) must stay below ``SCALED_CONDITION_MAX``
-    (measured near the posterior of a joint fit: ‖S̃⁻¹‖₂ ≈ 3); log|S| is then good to
-    ~r ε ‖S̃⁻¹‖ (~1e-11) however large diag(S).
+    the noise).  A certificate bounds it: the Cholesky of :math:`\tilde S - \mu I`,
+    μ = 1/``SCALED_CONDITION_MAX``, succeeds only if :math:`\lambda_{\min}(\tilde S) > \mu`
+    (up to its own backward error, ~r²ε ≪ μ); log|S| is then good to ~r ε/μ (~1e-11) however
+    large diag(S) (measured near the posterior of a joint fit: λmin(S̃) ≈ 0.33).  A second
+    factorisation costs a third of LAPACK's condition estimate (dpocon) at this size.
     The rest (rank-deficient data, nearly collinear columns) get ok = False and go to
     :func:`qr_whitened`.  The quadratic form is the residual
     :math:`\rho^2 = |\mathbf v - P\mathbf z|^2 + |\mathbf z|^2`, z = S⁻¹Pᵀv: stationary in z, so
     the solve's error enters squared, and without the |v|² − |x|² cancellation of
     :func:`fast_terms` (callers still require |v|² < ``CANCELLATION_SAFE``).
     """
-    from scipy.linalg.blas import dsyrk
-    from scipy.linalg.lapack import dpocon, dpotrf, dpotrs
+    from scipy.linalg.lapack import dpotrf, dpotrs
 
     K_, r, _ = PT.shape
     sc = 1.0 / np.sqrt(1.0 + np.einsum("krq,krq->kr", PT, PT))  # Δ⁻¹
     PTs = PT * sc[:, :, None]  # P̃ᵀ
-    sc2 = sc * sc
+    S = PTs @ np.swapaxes(PTs, 1, 2)
     d = np.arange(r)
-    w = PTs @ v  # Δ⁻¹Pᵀv
+    S[:, d, d] += sc * sc  # S̃ = Δ⁻² + P̃ᵀP̃
+    shifted = S - np.eye(r) / SCALED_CONDITION_MAX  # S̃ − μI
+    w = np.einsum("krq,q->kr", PTs, v)  # Δ⁻¹Pᵀv, the same bits alone or in a batch
     z = np.zeros((K_, r))  # z̃ = S̃⁻¹ Δ⁻¹Pᵀv, so z = Δ⁻¹ z̃ and P z = P̃ z̃
-    diag = np.ones((K_, r))  # diagonal of the factor of S̃
     ok = np.zeros(K_, dtype=bool)
-    for i in range(K_):
-        c = dsyrk(1.0, PTs[i].T, trans=1, lower=1)  # lower triangle of P̃ᵀP̃ (F-ordered, no copy of PTs[i])
-        c[d, d] += sc2[i]  # S̃ = Δ⁻² + P̃ᵀP̃
-        c, info = dpotrf(c, lower=1, clean=0, overwrite_a=1)
-        if info:
+    for i in range(K_):  # symmetric: the F-ordered views are S̃ and S̃ − μI; factored in place
+        if dpotrf(shifted[i].T, lower=1, clean=0, overwrite_a=1)[1]:  # λmin(S̃) <= μ: not certified
             continue
-        rc, info = dpocon(c, 1.0, uplo="L")  # anorm = 1: rc = 1 / (estimate of ‖S̃⁻¹‖₁)
-        if info or not rc * SCALED_CONDITION_MAX >= 1.0:
+        c, info = dpotrf(S[i].T, lower=1, clean=0, overwrite_a=1)
+        if info:
             continue
         zi, info = dpotrs(c, w[i], lower=1)
         if info:
             continue
-        z[i], diag[i], ok[i] = zi, c.diagonal(), True
+        z[i], ok[i] = zi, True
+    diag = np.where(ok[:, None], np.diagonal(S, axis1=1, axis2=2), 1.0)  # the factor's diagonal
     res = v - (z[:, None, :] @ PTs)[:, 0]
     z *= sc
     quad = np.where(ok, chi2_0 + np.sum(res * res, axis=-1) + np.sum(z * z, axis=-1), np.nan)

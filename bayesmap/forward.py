@@ -173,9 +173,9 @@ def rotated_kernels(
         cos, sin = -k * sin, k * cos
     ids = _channel_ids(channels)
     phase = np.array([_CHANNEL_PHASE[CHANNELS[i]] for i in ids])[:, None]
-    if not u.size:  # one product with the stacked table: [cos kβ, sin kβ] (..., 2k) @ (2k, h * npos)
-        Tc = _stacked_table(L, tuple(ids))
-        out = np.concatenate([cos, sin], axis=-1) @ Tc
+    if not u.size:  # one contraction with the stacked table: [cos kβ, sin kβ] (..., 2k) · (2k, h * npos)
+        Tc = _stacked_table(L, tuple(ids))  # einsum, not matmul: every β sums in the same order, alone or batched
+        out = np.einsum("...k,kp->...p", np.concatenate([cos, sin], axis=-1), Tc)
         return cast(ComplexArray, phase * out.reshape(out.shape[:-1] + (len(ids), n_packed(L))))  # real if no x
     if u.shape[:-1] not in ((), b.shape):
         raise ValueError(f"expected limb_darkening of shape (K,) or {b.shape + (u.shape[-1],)} for beta of shape "

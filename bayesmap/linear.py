@@ -350,7 +350,7 @@ class SurfaceModel:
                              "angular_radius=... to fit astrometry in angular units")
         arrs = [a.ravel() for a in np.broadcast_arrays(*(v.astype(float) for v in raw))]
         b, la, g, th, P = arrs[0], arrs[1], arrs[2], arrs[5], arrs[6]
-        ok = np.all([np.isfinite(a) for a in arrs], axis=0) & (np.abs(b) <= np.pi / 2) & (la > 0) & (g > 0) \
+        ok = np.isfinite(np.stack(arrs)).all(axis=0) & (np.abs(b) <= np.pi / 2) & (la > 0) & (g > 0) \
             & (th > 0) & (P > 0)
         if self.n_limb:
             ok &= physical_limb_darkening(np.stack(arrs[7:], axis=-1))

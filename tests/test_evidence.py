@@ -139,3 +139,11 @@ def test_pivoted_row_factor_reproduces_the_gram_and_keeps_zero_rows_zero(rng, cp
                                atol=1e-12)
     assert np.all(P[:, :, 1] == 0)
     assert np.max(np.abs(P[0, 0, :, 2])) < 1e-13
+
+
+def test_a_parameter_set_gives_the_same_bits_alone_or_in_a_batch(rng) -> None:
+    for model in _models(rng):
+        kw = _params(rng, model, K=12)
+        batch = model.log_evidence(**kw)
+        rows = [model.log_evidence(**{k: v[i:i + 1] for k, v in kw.items()})[0] for i in range(12)]
+        np.testing.assert_array_equal(batch, rows)

@@ -9,11 +9,14 @@ covariance, :math:`S = I + R^T G R` and
     \mathbf y^TC^{-1}\mathbf y = \chi^2_0 + |\mathbf v|^2 - \mathbf w^TS^{-1}\mathbf w,\quad
     \mathbf w = R^T\mathbf h,\qquad \log|C| = \log|D| + \log|S| .
 
-:func:`fast_terms` uses a Cholesky of *S* (O(r³), N-independent); it loses ε|v|², harmless
-unless the data are nearly noiseless.  :func:`qr_terms` has no cancellation at all (slower),
-for the rest.  With a free period the Gram differs per evaluation and only
-:math:`\chi^2_0 + |\mathbf v|^2 = \mathbf y^TD^{-1}\mathbf y` is known without factoring it,
-which is all the fast form needs.
+At the model's period (:func:`fixed_period_terms`) the whitened columns P = LgᵀR are formed
+straight from the per-frequency factors (:class:`WhitenedColumns`, never R itself) and
+:func:`cholesky_terms` factors the Jacobi-scaled S, each parameter set certified by a shifted
+factorisation; :func:`qr_whitened` (no cancellation at all, slower) takes the sets it refuses.
+With a free period the Gram differs per evaluation: R is formed (:func:`prior_factor`) and
+:func:`fast_terms` uses a Cholesky of *S*; it loses ε|v|², harmless unless the data are nearly
+noiseless, and only :math:`\chi^2_0 + |\mathbf v|^2 = \mathbf y^TD^{-1}\mathbf y` is known
+without factoring G, which is all it needs; :func:`qr_terms` is its exact fallback.
 """
 
 from __future__ import annotations

@@ -19,7 +19,7 @@ from bayesmap import (
 )
 from bayesmap._version import __version__
 from bayesmap.data import AliasingWarning, AlongScanData, AstrometricData, Channel, PhotometricData
-from bayesmap.forward import design_matrix
+from bayesmap.forward import design_matrix, observables
 from bayesmap.gaia import read_gaia_epoch_astrometry
 from bayesmap.gridmap import GridMAP, evidence_curve, grid_map
 from bayesmap.harmonics import (
@@ -101,6 +101,7 @@ __all__ = [
     "map_posterior",
     "n_coeffs",
     "nullity",
+    "observables",
     "observe",
     "observe_along_scan",
     "parameters",

@@ -2,4 +2,5 @@
 
 from bayesmap.cli import main
 
-raise SystemExit(main())
+if __name__ == "__main__":  # a dask or process-pool worker re-imports this module: it must not run the CLI
+    raise SystemExit(main())

@@ -210,7 +210,8 @@ def _simulate(task: Task, rng: np.random.Generator) -> tuple[dict[str, Any], dic
     c = gmrf(L, float(args["lam"][0]), float(np.ravel(args["gamma"])[0]), float(np.ravel(args["kappa"])[0]),
              rng, mean_variance=probe.mean_variance)
     clean, cleanf, _ = observe(c, truth["beta"], t, period=period, t0=t0, noise=False)
-    sx, sy, sf = fixed_sigma(L, t, period=period, t0=t0, snr=float(spec.get("snr", 10.0)))
+    sx, sy, sf = fixed_sigma(L, t.size, n_rotations=float(spec.get("n_rotations", 3.0)), period=period,
+                             snr=float(spec.get("snr", 10.0)))
     e = rng.standard_normal((3, t.size))
     ast = AstrometricData(t, clean.x + sx * e[0], clean.y + sy * e[1], sx, sigma_y=sy)
     ph = PhotometricData(t, cleanf.flux + sf * e[2], sf)

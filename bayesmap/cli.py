@@ -10,6 +10,7 @@
                  [--fixed NAME=VALUE ...] [--prior NAME=KIND:A,B ...] [--mean-variance V]
                  [--truth truth.json] [--restart]
     bayesmap report DIR
+    bayesmap campaign fit|sbc|status|report ...   (see bayesmap.cli_campaign)
 
 ``fit`` keeps its chain in ``OUT/chain.h5``.  Run again with the same data and options,
 it **resumes** that chain (and says so); a chain written with other data or options is
@@ -39,6 +40,7 @@ from typing import Any
 
 import numpy as np
 
+from bayesmap import cli_campaign
 from bayesmap._blas import small_matrix_blas
 from bayesmap._version import __version__
 from bayesmap.data import AstrometricData, PhotometricData
@@ -428,10 +430,12 @@ def _parser() -> argparse.ArgumentParser:
 
     r = sub.add_parser("report", help="re-render DIR/report.html from DIR/posterior.nc")
     r.add_argument("dir", help="directory holding posterior.nc")
+    cli_campaign.add_parser(sub)
     return ap
 
 
-_COMMANDS = {"demo": _cmd_demo, "simulate": _cmd_simulate, "fit": _cmd_fit, "report": _cmd_report}
+_COMMANDS = {"demo": _cmd_demo, "simulate": _cmd_simulate, "fit": _cmd_fit, "report": _cmd_report,
+             "campaign": cli_campaign.run}
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -449,7 +453,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             return _COMMANDS[args.command](args, command)
     except KeyboardInterrupt:
         where = f" the chain so far is in {Path(args.out) / CHAIN_FILE}; rerun the same command to resume;" \
-            if args.command == "fit" else ""
+            if args.command == "fit" else " finished campaign tasks are kept; rerun to continue;" \
+            if args.command == "campaign" else ""
         _note(f"interrupted;{where} any earlier posterior.nc and report are unchanged")
         return 130
     except FileNotFoundError as exc:

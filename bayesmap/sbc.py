@@ -42,21 +42,22 @@ SBC_SAMPLER = {"nwalkers": 32, "nsteps": 1200, "burn": 300}
 _TYPICAL = {"beta": np.pi / 6, "lam": 1e4, "kappa": 4.5}  # the default prior's medians (β: cos prior on [0, π/2])
 
 
-def fixed_sigma(L: int, times: Any, *, period: float = 1.0, t0: float = 0.0, snr: float = 10.0
+def fixed_sigma(L: int, n_epochs: int, *, n_rotations: float = 3.0, period: float = 1.0, snr: float = 10.0
                 ) -> tuple[float, float, float]:
     """σ of X, Y and flux: the rms signal expected under the prior at its median parameters, over ``snr``.
 
     The expected squared signal of channel h, E‖A_h s‖² = tr(A_h V A_hᵀ), is exact for
     s ~ N(0, V) with V the prior variance at β = π/6, λ = 10⁴, γ = 1, κ = 4.5 (the
-    default prior's medians), the l = 0 term left out.  It depends on the design only,
-    never on a simulated draw.
+    default prior's medians), the l = 0 term left out, on ``n_epochs`` evenly spaced
+    epochs over ``n_rotations`` periods.  It depends on the design's size only: every
+    simulation of a study has the same σ, whatever its draw and its random epochs.
     """
-    t = np.asarray(times, dtype=float)
+    t = np.linspace(0.0, n_rotations * period, int(n_epochs), endpoint=False)
     v = prior_variance(L, _TYPICAL["lam"], 1.0, _TYPICAL["kappa"])
     v[0] = 0.0
     n = t.size
-    A = design_matrix(L, _TYPICAL["beta"], t, period, t0, "astrometry")
-    F = design_matrix(L, _TYPICAL["beta"], t, period, t0, "photometry")
+    A = design_matrix(L, _TYPICAL["beta"], t, period, 0.0, "astrometry")
+    F = design_matrix(L, _TYPICAL["beta"], t, period, 0.0, "photometry")
     rms = [float(np.sqrt(np.sum(M**2 * v) / n)) for M in (A[:n], A[n:], F)]
     return rms[0] / snr, rms[1] / snr, rms[2] / snr
 

@@ -1,0 +1,227 @@
+"""Campaigns: seeds independent of the worker count, both executors, failures recorded, SIGKILL and resume."""
+
+from __future__ import annotations
+
+import csv
+import hashlib
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import bayesmap as bm
+from bayesmap.campaign import campaign_status, run_campaign
+from bayesmap.campaign_task import Task, task_seed
+from bayesmap.cli import main
+from bayesmap.io import write_astrometry, write_photometry
+from bayesmap.sbc import fixed_sigma, sbc_tasks, uniformity
+
+TINY = {"nwalkers": 8, "nsteps": 150, "burn": 50}
+VOLATILE = {"wall_s"}  # timing differs between runs; everything else must not
+
+
+def _tiny_sbc(n: int, mode: str = "joint") -> list[Task]:
+    return sbc_tasks(n, 2, mode, n_epochs=25, sampler=TINY, rank_draws=9)
+
+
+def _table(path: Path) -> list[dict[str, str]]:
+    with open(path / "campaign.csv", encoding="utf-8") as fh:
+        return [{k: v for k, v in row.items() if k not in VOLATILE} for row in csv.DictReader(fh)]
+
+
+def _digest(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def test_task_seed_is_the_spawned_child() -> None:
+    kids = np.random.SeedSequence(7).spawn(5)
+    for k in range(5):
+        assert np.array_equal(task_seed(7, k).generate_state(4), kids[k].generate_state(4))
+    assert not np.array_equal(task_seed(7, 0).generate_state(4), task_seed(8, 0).generate_state(4))
+
+
+def test_results_are_identical_at_one_and_two_workers(tmp_path: Path) -> None:
+    tasks = _tiny_sbc(3)
+    r1 = run_campaign(tasks, tmp_path / "w1", executor="process", n_workers=1, seed=11, progress=False, kind="sbc")
+    r2 = run_campaign(tasks, tmp_path / "w2", executor="process", n_workers=2, seed=11, progress=False, kind="sbc")
+    assert (r1.done, r2.done, r1.failed) == (3, 3, 0)
+    t1, t2 = _table(tmp_path / "w1"), _table(tmp_path / "w2")
+    assert t1 == t2
+    assert len({row["beta_truth"] for row in t1}) == 3  # each task drew its own truth
+    for t in tasks:
+        a, _ = bm.load(tmp_path / "w1" / "tasks" / t.id / "posterior.nc")
+        b, _ = bm.load(tmp_path / "w2" / "tasks" / t.id / "posterior.nc")
+        assert np.array_equal(a.chain, b.chain)
+    other = run_campaign(tasks, tmp_path / "s12", executor="process", n_workers=1, seed=12, progress=False,
+                         kind="sbc")
+    assert other.done == 3 and _table(tmp_path / "s12") != t1
+
+
+def test_dask_localcluster_gives_the_same_results_as_the_process_pool(tmp_path: Path) -> None:
+    pytest.importorskip("distributed")
+    tasks = _tiny_sbc(2)
+    run_campaign(tasks, tmp_path / "p", executor="process", n_workers=1, seed=5, progress=False, kind="sbc")
+    r = run_campaign(tasks, tmp_path / "d", executor="dask", n_workers=2, seed=5, progress=False, kind="sbc")
+    assert r.done == 2
+    assert _table(tmp_path / "d") == _table(tmp_path / "p")
+
+
+def test_fixed_noise_does_not_depend_on_the_drawn_parameters(tmp_path: Path) -> None:
+    tasks = _tiny_sbc(3, "joint")
+    run_campaign(tasks, tmp_path, executor="process", n_workers=1, seed=3, progress=False, kind="sbc")
+    sig = []
+    for t in tasks:
+        res, _ = bm.load(tmp_path / "tasks" / t.id / "posterior.nc")
+        sig.append(np.concatenate([c.sigma for c in res.model.channels]))
+        times = res.model.channels[0].times
+    assert all(np.array_equal(s, sig[0]) for s in sig)
+    sx, sy, sf = fixed_sigma(2, 25, snr=10.0)
+    assert set(np.round(sig[0] / np.repeat([sx, sy, sf], times.size), 12)) == {1.0}
+
+
+def _star(folder: Path, k: int) -> tuple[Path, Path]:
+    rng = np.random.default_rng(k)
+    t = np.sort(rng.uniform(0, 3, 25))
+    ast, ph, _ = bm.observe(bm.spot(2, 0.3, 0.5, 0.2), 0.6, t, snr=30, rng=rng)
+    a, p = folder / f"ast{k}.csv", folder / f"phot{k}.csv"
+    write_astrometry(a, ast)
+    write_photometry(p, ph)
+    return a, p
+
+
+def _manifest(tmp_path: Path, n: int) -> Path:
+    lines = ["id,astrometry,photometry,period,L"]
+    for k in range(n):
+        a, p = _star(tmp_path, k)
+        lines.append(f"star{k},{a.name},{p.name},1.0,2")
+    path = tmp_path / "stars.csv"
+    path.write_text("\n".join(lines) + "\n", encoding="utf-8")
+    return path
+
+
+def test_a_corrupt_data_file_fails_its_task_only_and_is_retried_on_request(tmp_path: Path, capsys) -> None:
+    man = _manifest(tmp_path, 3)
+    good = (tmp_path / "phot1.csv").read_text(encoding="utf-8")
+    (tmp_path / "phot1.csv").write_text("time,flux,sigma\n0.1,abc,0.01\n", encoding="utf-8")
+    out = tmp_path / "camp"
+    args = ["campaign", "fit", str(man), "--out", str(out), "--nwalkers", "8", "--nsteps", "120",
+            "--executor", "process", "--workers", "2"]
+    assert main(args) == 0
+    st = campaign_status(out)
+    assert (st["done"], st["failed"], st["pending"]) == (2, 1, 0)
+    (tid, err), = st["failures"]
+    assert tid == "star1" and "phot1.csv" in err and "flux" in err
+    rows = {r["id"]: r for r in _table(out)}
+    assert rows["star1"]["status"] == "failed" and "phot1.csv" in rows["star1"]["error"]
+    assert rows["star0"]["status"] == "done" and float(rows["star0"]["beta_q95"]) > float(rows["star0"]["beta_q5"])
+    done0 = _digest(out / "tasks" / "star0" / "posterior.nc")
+    capsys.readouterr()
+    assert main(["campaign", "status", str(out)]) == 0
+    assert "failed star1" in capsys.readouterr().out
+    (tmp_path / "phot1.csv").write_text(good, encoding="utf-8")
+    assert main(args) == 0  # without --retry-failed: the failure stands
+    assert campaign_status(out)["failed"] == 1
+    assert main([*args, "--retry-failed"]) == 0
+    assert campaign_status(out)["done"] == 3
+    assert _digest(out / "tasks" / "star0" / "posterior.nc") == done0
+
+
+@pytest.mark.parametrize("header,row,expect", [
+    ("id,astrometry,L", "a,ast0.csv,2", "expected a 'period' column"),
+    ("id,astrometry,period,L", "a,ast0.csv,fast,2", "column 'period': expected a number; got 'fast'"),
+    ("id,astrometry,period,L", "a,nowhere.csv,1,2", "column 'astrometry': expected an existing data file"),
+    ("id,astrometry,period,L,colour", "a,ast0.csv,1,2,red", "got unknown ['colour']"),
+    ("id,period,L", "a,1,2", "expected at least one data column"),
+])
+def test_bad_manifests_exit_2_naming_what_was_expected(tmp_path: Path, capsys, header: str, row: str,
+                                                       expect: str) -> None:
+    _star(tmp_path, 0)
+    man = tmp_path / "m.csv"
+    man.write_text(f"{header}\n{row}\n", encoding="utf-8")
+    assert main(["campaign", "fit", str(man), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert expect in err and "Traceback" not in err
+
+
+def test_a_rerun_with_another_seed_or_other_tasks_is_refused(tmp_path: Path) -> None:
+    tasks = _tiny_sbc(2)
+    run_campaign(tasks, tmp_path, executor="process", n_workers=1, seed=1, progress=False, kind="sbc")
+    with pytest.raises(ValueError, match="started with seed 1; got 2"):
+        run_campaign(tasks, tmp_path, executor="process", n_workers=1, seed=2, progress=False, kind="sbc")
+    with pytest.raises(ValueError, match="has 2 tasks; got 3"):
+        run_campaign(_tiny_sbc(3), tmp_path, executor="process", n_workers=1, seed=1, progress=False, kind="sbc")
+
+
+_KILL_SCRIPT = """
+import sys
+from bayesmap.campaign import run_campaign
+from bayesmap.sbc import sbc_tasks
+if __name__ == "__main__":
+    tasks = sbc_tasks(6, 2, "joint", n_epochs=25, sampler={{"nwalkers": 8, "nsteps": 400, "burn": 100}}, rank_draws=9)
+    run_campaign(tasks, sys.argv[1], executor="process", n_workers=1, seed=4, progress=False, kind="sbc")
+"""
+
+
+def test_sigkill_mid_campaign_then_rerun_completes_without_recomputing(tmp_path: Path) -> None:
+    out = tmp_path / "camp"
+    script = tmp_path / "run.py"
+    script.write_text(textwrap.dedent(_KILL_SCRIPT.format()), encoding="utf-8")
+    env = {**os.environ, "MPLBACKEND": "Agg"}
+    proc = subprocess.Popen([sys.executable, str(script), str(out)], env=env, start_new_session=True,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    deadline = time.monotonic() + 240
+    done: list[Path] = []
+    while time.monotonic() < deadline and proc.poll() is None:
+        done = [p for p in (out / "tasks").glob("*/record.json") if '"done"' in p.read_text(encoding="utf-8")]
+        if len(done) >= 2:
+            break
+        time.sleep(0.1)
+    assert proc.poll() is None, f"the campaign ended before it could be killed: {proc.stderr.read()!r}"
+    assert len(done) >= 2
+    os.killpg(proc.pid, signal.SIGKILL)  # the campaign and its pool worker, mid-task
+    proc.wait(timeout=30)
+    finished = {p.parent.name: (_digest(p.parent / "posterior.nc"), (p.parent / "posterior.nc").stat().st_mtime_ns)
+                for p in (out / "tasks").glob("*/record.json") if '"done"' in p.read_text(encoding="utf-8")}
+    assert 2 <= len(finished) < 6
+    res = run_campaign(sbc_tasks(6, 2, "joint", n_epochs=25, sampler={"nwalkers": 8, "nsteps": 400, "burn": 100},
+                                 rank_draws=9), out, executor="process", n_workers=1, seed=4, progress=False,
+                       kind="sbc")
+    assert (res.done, res.failed, res.skipped) == (6, 0, len(finished))
+    for tid, (digest, mtime) in finished.items():
+        nc = out / "tasks" / tid / "posterior.nc"
+        assert (_digest(nc), nc.stat().st_mtime_ns) == (digest, mtime)
+    assert not list(out.rglob("*.part"))
+    # the killed and resumed campaign equals one run straight through
+    run_campaign(sbc_tasks(6, 2, "joint", n_epochs=25, sampler={"nwalkers": 8, "nsteps": 400, "burn": 100},
+                           rank_draws=9), tmp_path / "straight", executor="process", n_workers=2, seed=4,
+                 progress=False, kind="sbc")
+    assert _table(out) == _table(tmp_path / "straight")
+
+
+def test_uniformity_accepts_uniform_ranks_and_rejects_biased_ones() -> None:
+    rng = np.random.default_rng(0)
+    ok = uniformity("x", rng.integers(0, 100, 200), 100)
+    assert ok.passed and ok.bins == 20 and sum(ok.counts) == 200
+    biased = uniformity("x", np.minimum(rng.integers(0, 100, 200) + 25, 99), 100)  # truth above the posterior
+    assert biased.p_value < 1e-6 and not biased.ecdf_inside and biased.max_excursion > 0
+    narrow = uniformity("x", np.clip(np.round(rng.normal(50, 10, 200)), 0, 99).astype(int), 100)  # overdispersed
+    assert not narrow.passed
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("mode", ["photometry", "astrometry", "joint"])
+def test_sbc_ranks_are_uniform_in_each_data_mode(tmp_path: Path, mode: str) -> None:
+    tasks = sbc_tasks(60, 3, mode, n_epochs=40, sampler={"nwalkers": 16, "nsteps": 600, "burn": 150},
+                      rank_draws=49)
+    res = run_campaign(tasks, tmp_path, n_workers=2, seed=100, progress=False, kind="sbc")
+    assert res.done == 60
+    rows = _table(tmp_path)
+    for name in ("beta", "log10_lam", "kappa"):
+        u = uniformity(name, [int(r[f"{name}_rank"]) for r in rows], 50)
+        assert u.p_value > 0.001 and u.ecdf_inside, (mode, u)

@@ -39,7 +39,6 @@ import importlib.util
 import io
 import json
 import os
-import tempfile
 import time
 from collections.abc import Iterator, Mapping, Sequence
 from contextlib import contextmanager
@@ -48,10 +47,19 @@ from pathlib import Path
 from typing import Any
 
 from bayesmap._types import PathLike
-from bayesmap.campaign_task import Task, execute, read_record, write_json
+from bayesmap.campaign_task import Task, atomic_write, execute, read_record, write_json
 
-__all__ = ["CAMPAIGN_FILE", "TABLE_FILE", "TABLE_FIELDS", "CampaignResult", "campaign_status", "load_campaign",
-           "read_records", "run_campaign", "write_table"]
+__all__ = [
+    "CAMPAIGN_FILE",
+    "TABLE_FIELDS",
+    "TABLE_FILE",
+    "CampaignResult",
+    "campaign_status",
+    "load_campaign",
+    "read_records",
+    "run_campaign",
+    "write_table",
+]
 
 CAMPAIGN_FILE = "campaign.json"
 TABLE_FILE = "campaign.csv"
@@ -166,15 +174,7 @@ def write_table(out_dir: PathLike, records: Sequence[Mapping[str, Any]]) -> Path
     w.writeheader()
     w.writerows(rows)
     path = Path(out_dir) / TABLE_FILE
-    fd, tmp = tempfile.mkstemp(prefix=".campaign-", suffix=".csv.part", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8", newline="") as fh:
-            fh.write(buf.getvalue())
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    atomic_write(path, buf.getvalue().encode("utf-8"))
     return path
 
 

@@ -60,7 +60,7 @@ from bayesmap.linear import SurfaceModel
 from bayesmap.parameters import ParameterSpace
 from bayesmap.simulate import gmrf, observe, spot
 
-__all__ = ["MODES", "RECORD_FILE", "RUN_FILE", "Task", "execute", "read_record", "task_seed", "write_json"]
+__all__ = ["MODES", "RECORD_FILE", "RUN_FILE", "Task", "atomic_write", "execute", "read_record", "task_seed", "write_json"]
 
 MODES = ("joint", "photometry", "astrometry")
 RUN_FILE = "posterior.nc"
@@ -113,17 +113,25 @@ def task_seed(seed: int, index: int) -> np.random.SeedSequence:
     return np.random.SeedSequence(int(seed), spawn_key=(int(index),))
 
 
-def write_json(path: Path, obj: Any) -> None:
-    """Write JSON atomically: a temporary file in the same folder, then a rename."""
+def atomic_write(path: Path, data: bytes) -> None:
+    """Write a file atomically (a temporary file in the same folder, then a rename), mode as the umask allows."""
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}-", suffix=".part", dir=path.parent)
+    umask = os.umask(0)
+    os.umask(umask)
     try:
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            json.dump(obj, fh, indent=1, allow_nan=True)
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(data)
+        os.chmod(tmp, 0o666 & ~umask)  # like any other output file, not mkstemp's 0600
         os.replace(tmp, path)
     except BaseException:
         if os.path.exists(tmp):
             os.unlink(tmp)
         raise
+
+
+def write_json(path: Path, obj: Any) -> None:
+    """Write JSON atomically (:func:`atomic_write`)."""
+    atomic_write(path, json.dumps(obj, indent=1, allow_nan=True).encode("utf-8"))
 
 
 def read_record(folder: Path) -> dict[str, Any] | None:

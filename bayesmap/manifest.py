@@ -53,7 +53,7 @@ def _rows(path: Path) -> tuple[list[str], list[dict[str, str]]]:
         lines = [ln for ln in fh if ln.strip() and not ln.lstrip().startswith("#")]
     reader = csv.DictReader(lines)
     cols = [c.strip() for c in (reader.fieldnames or [])]
-    rows = []
+    rows: list[dict[str, str]] = []
     for raw in reader:
         if None in raw:
             raise ManifestError(f"{path}, row {len(rows) + 1}: expected {len(cols)} values (the header's columns); "

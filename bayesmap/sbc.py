@@ -145,7 +145,7 @@ def uniformity(name: str, ranks: Sequence[int], n_values: int, *, bins: int | No
     b = rank_bins(r.size, n_values) if bins is None else int(bins)
     counts = np.bincount(r * b // n_values, minlength=b)
     chi2, p = _stats.chisquare(counts)
-    z, lo, hi = ecdf_band(r.size, n_values)
+    _, lo, hi = ecdf_band(r.size, n_values)
     ecdf = np.searchsorted(np.sort(r), np.arange(n_values), side="right") / r.size
     out = np.maximum(lo - ecdf, ecdf - hi)
     return Uniformity(name, int(r.size), b, tuple(int(c) for c in counts), float(chi2), float(p),

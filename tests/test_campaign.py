@@ -225,3 +225,33 @@ def test_sbc_ranks_are_uniform_in_each_data_mode(tmp_path: Path, mode: str) -> N
     for name in ("beta", "log10_lam", "kappa"):
         u = uniformity(name, [int(r[f"{name}_rank"]) for r in rows], 50)
         assert u.p_value > 0.001 and u.ecdf_inside, (mode, u)
+
+
+def test_report_shows_the_sbc_tests_and_a_gallery_shows_recovery(tmp_path: Path, capsys) -> None:
+    sbc = tmp_path / "sbc"
+    run_campaign(_tiny_sbc(4), sbc, executor="process", n_workers=2, seed=9, progress=False, kind="sbc",
+                 meta={"mode": "joint", "L": 2})
+    assert main(["campaign", "report", str(sbc)]) == 0
+    page = (sbc / "report.html").read_text(encoding="utf-8")
+    assert "Simulation-based calibration" in page and page.count("data:image/png;base64,") == 1
+    assert "χ²" in page and all(f"sim{k}" in page for k in range(4))
+    assert (sbc / "sbc_ranks.png").stat().st_size > 10_000
+    spec = {"kind": "spot", "mode": "joint", "beta": 0.6, "radius": 0.3, "lat_deg": 30, "snr": 50, "n_epochs": 25}
+    tasks = [Task(f"g{k}", {"L": 2}, TINY, simulation={**spec, "beta": b}) for k, b in enumerate((0.3, 0.9))]
+    gal = tmp_path / "gallery"
+    run_campaign(tasks, gal, executor="process", n_workers=2, seed=1, progress=False, kind="gallery")
+    assert main(["campaign", "report", str(gal)]) == 0
+    page = (gal / "report.html").read_text(encoding="utf-8")
+    assert "Recovery" in page and (gal / "recovery.png").stat().st_size > 10_000
+    rows = {r["id"]: r for r in _table(gal)}
+    assert [float(rows[f"g{k}"]["beta_truth"]) for k in range(2)] == [0.3, 0.9]
+    assert "beta_truth" in rows["g0"] and "log10_lam_truth" not in rows["g0"]  # a spot has no GMRF truth
+
+
+def test_task_specs_are_checked() -> None:
+    with pytest.raises(ValueError, match="either data files or a simulation spec, not neither"):
+        Task("a", {"L": 2})
+    with pytest.raises(ValueError, match="usable as a folder name"):
+        Task("a/b", {"L": 2}, simulation={"kind": "prior"})
+    with pytest.raises(ValueError, match="expected sampler keys among"):
+        Task("a", {"L": 2}, {"walkers": 8}, simulation={"kind": "prior"})

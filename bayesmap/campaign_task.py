@@ -34,7 +34,9 @@ noise of a **fixed** σ per channel, which does not depend on the draw (see
 
 ``{"kind": "spot", "mode": ..., "beta": 0.6, "radius": 0.15, "lat_deg": 30, "lon_deg": 0,
 "contrast": 0.7, "snr": 100, "n_epochs": 100, "n_rotations": 3}`` — one dark spot seen
-at a given β, noise from :func:`bayesmap.observe`'s SNR definition (a gallery).
+at a given β, noise from :func:`bayesmap.observe`'s SNR definition (a gallery); optional
+``"remove_mean": true`` (l = 0 set to zero) and ``"gmrf_fraction": f`` (plus a GMRF draw
+of shape ``gmrf_gamma`` = 2, ``gmrf_kappa`` = 1 scaled to f times the spot's norm).
 """
 
 from __future__ import annotations
@@ -206,6 +208,13 @@ def _simulate(task: Task, rng: np.random.Generator) -> tuple[dict[str, Any], dic
     if spec["kind"] == "spot":
         c = spot(L, float(spec["radius"]), np.radians(float(spec["lat_deg"])),
                  np.radians(float(spec.get("lon_deg", 0.0))), contrast=float(spec.get("contrast", 0.7)))
+        if spec.get("remove_mean"):
+            c[0] = 0.0
+        frac = float(spec.get("gmrf_fraction", 0.0))
+        if frac > 0:  # plus a small random GMRF component, scaled to a fraction of the spot's norm
+            g = gmrf(L, 1.0, float(spec.get("gmrf_gamma", 2.0)), float(spec.get("gmrf_kappa", 1.0)), rng)
+            g[0] = 0.0
+            c = c + frac * np.linalg.norm(c[1:]) / np.linalg.norm(g) * g
         beta = float(spec["beta"])
         ast, ph, _ = observe(c, beta, t, period=period, t0=t0, snr=float(spec.get("snr", 50.0)), rng=rng)
         return _mode_channels(mode, ast, ph), {"beta": beta, "coeffs": c.tolist()}

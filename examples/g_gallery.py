@@ -1,39 +1,52 @@
-"""Reconstruction gallery: accuracy and calibration over spot size, latitude, β and SNR.
+"""Reconstruction gallery: accuracy and calibration over spot size, latitude, β and SNR — a campaign.
 
 The paper's online figure set (Fig. 9) shows reconstructions across spot configurations;
 this runner scores them instead.  Grid (36 configurations): spot radius 0.08, 0.15, 0.25
 R_star × latitude 30°, 50° × β = 0.3, 0.6, 1.2 rad × SNR = 100, 10 (per channel, as in
-``f_reconstruct.py``), each fitted with astrometry, photometry and both (108 runs).  Each
+``f_reconstruct.py``), each fitted with astrometry, photometry and both (108 fits).  Each
 surface is one spot (contrast 0.7) plus a small GMRF component, mean removed, L = 10,
 N = 100 random epochs over 3 rotations.
 
-Per run: emcee (32 walkers × 1200 steps, burn 300 — fewer than ``f_reconstruct.py``'s 1600
-to keep the grid to ~8 min on 2 cores; the autocorrelation time is ~14 steps, so the kept
-chain is ~60 τ; runs flagged by ``ShortChainWarning`` are counted and recorded in the
-CSV) and the paper's grid-MAP (λ = 1e-4, γ = 2, κ = 1).  Tabulated:
-β error, whether the 90% interval covers the truth (coverage fraction per mode), the
-spot-latitude error and the relative map MSE (definitions in ``_common.py``).
+**A campaign spec.**  Each (configuration, mode) is one :class:`bayesmap.campaign_task.Task`
+with a ``"spot"`` simulation spec, run by :func:`bayesmap.campaign.run_campaign` (dask
+LocalCluster when installed, else a process pool; resumable: rerun the same command and
+finished fits are kept) into ``OUT/campaign/``; ``bayesmap campaign report OUT/campaign``
+renders its table and recovery plot.  Every task draws its own epochs, GMRF component
+and noise from its SeedSequence child, so the three modes of a configuration see the same
+surface shape but independent noise (the surface's GMRF component differs between
+modes too; the spot does not).
 
-Outputs ``gallery.csv`` and ``gallery_summary.png``.
+Per fit: emcee (32 walkers × 1200 steps, burn 300; τ ≈ 14 steps, so the kept chain is
+~60 τ; runs flagged by ``ShortChainWarning`` are counted), then, from each run file, the
+paper's grid-MAP (λ = 1e-4, γ = 2, κ = 1) on the same data.  Tabulated: β error, whether
+the 90% interval covers the truth (coverage fraction per mode), the spot-latitude error
+and the relative map MSE (definitions in ``_common.py``).
+
+Outputs ``gallery.csv`` and ``gallery_summary.png`` (and the campaign folder).
 
     python examples/g_gallery.py [--out DIR] [--fast] [--jobs N]
 
-``--fast``: 2 configurations, L = 6, 40 epochs, 60 steps.  ``--jobs``: worker processes.
+``--fast``: 2 configurations, L = 6, 40 epochs, 60 steps.  ``--jobs``: workers.
 """
 
 import _common as C  # noqa: I001 (first: it limits BLAS threads before numpy loads)
 
 import csv
 import itertools
-from concurrent.futures import ProcessPoolExecutor
+import warnings
 
 import numpy as np
+
+import bayesmap as bm
+from bayesmap.campaign import read_records, run_campaign
+from bayesmap.campaign_task import Task
 
 RADII = (0.08, 0.15, 0.25)
 LATS = (30.0, 50.0)
 BETAS = (0.3, 0.6, 1.2)
 SNRS = (100.0, 10.0)
 FAST_CONFIGS = ((0.15, 30.0, 0.6, 100.0), (0.25, 50.0, 1.2, 10.0))
+SEED = 2024
 
 FIELDS = ("config", "radius", "lat_deg", "beta_rad", "beta_deg", "snr", "mode", "beta_med_deg", "beta_lo_deg",
           "beta_hi_deg", "covered", "beta_err_deg", "beta_gridmap_deg", "beta_gridmap_err_deg", "spot_lat_mean_deg",
@@ -41,28 +54,47 @@ FIELDS = ("config", "radius", "lat_deg", "beta_rad", "beta_deg", "snr", "mode", 
           "tau_max", "acceptance", "short_chain", "seconds")
 
 
-def run_config(job: tuple) -> list[dict]:
-    """All three data modes for one configuration (one surface, one noise realisation)."""
-    k, (radius, lat, beta, snr), settings = job
-    L, N, nsteps, n_map = settings
-    times = np.sort(np.random.default_rng(0).uniform(0.0, 3.0, N))
-    truth = C.spot_surface(L, radius, np.radians(lat), seed=1000 + k)
-    rows = []
-    for mode in C.MODES:
-        model, _ = C.make_model(L, beta, times, truth, mode, snr, np.random.default_rng(2000 + k))
-        o = C.reconstruct(model, truth, beta, np.radians(lat), mode=mode, snr=snr, nsteps=nsteps, seed=k,
-                          n_map=n_map, nlat=20, nlon=40)
-        rows.append({
-            "config": k, "radius": radius, "lat_deg": lat, "beta_rad": beta, "beta_deg": round(np.degrees(beta), 3),
-            "snr": snr, "mode": mode, "beta_med_deg": o.beta_med, "beta_lo_deg": o.beta_lo, "beta_hi_deg": o.beta_hi,
-            "covered": int(o.covered), "beta_err_deg": o.beta_err, "beta_gridmap_deg": o.beta_gridmap,
-            "beta_gridmap_err_deg": o.beta_gridmap - o.beta_true, "spot_lat_mean_deg": o.spot_lat_mean,
-            "spot_lat_err_deg": o.spot_lat_mean - o.spot_lat_true, "spot_lat_gridmap_deg": o.spot_lat_gridmap,
-            "spot_lat_gridmap_err_deg": o.spot_lat_gridmap - o.spot_lat_true, "rel_mse": o.rel_mse,
-            "rel_mse_gridmap": o.rel_mse_gridmap, "tau_max": o.tau_max, "acceptance": o.acceptance,
-            "short_chain": int(o.short_chain), "seconds": o.seconds,
-        })
-    return rows
+def gallery_tasks(configs: tuple, settings: tuple) -> list[Task]:
+    """The campaign spec: one task per (configuration, data mode)."""
+    L, N, nsteps, _ = settings
+    tasks = []
+    for k, (radius, lat, beta, snr) in enumerate(configs):
+        for mode in C.MODES:
+            sim = {"kind": "spot", "mode": mode, "beta": beta, "radius": radius, "lat_deg": lat, "lon_deg": 0.0,
+                   "contrast": 0.7, "snr": snr, "n_epochs": N, "n_rotations": 3.0, "remove_mean": True,
+                   "gmrf_fraction": 0.2, "gmrf_gamma": C.PAPER_GAMMA, "gmrf_kappa": C.PAPER_KAPPA}
+            tasks.append(Task(f"c{k:02d}-{mode}", {"L": L, "period": 1.0}, {"nwalkers": 32, "nsteps": nsteps},
+                              simulation=sim))
+    return tasks
+
+
+def score(task: Task, rec: dict, folder, k: int, n_map: int) -> dict:
+    """One gallery row from a finished task's record and run file (plus the grid-MAP on its data)."""
+    sim = task.simulation
+    res, idata = bm.load(folder / "tasks" / task.id / "posterior.nc")
+    truth = np.asarray(bm.results.provenance(idata)["truth"]["coeffs"])
+    lat_true = float(sim["lat_deg"])
+    st = rec["stats"]["beta"]
+    b_med, b_lo, b_hi = (float(np.degrees(st[q])) for q in ("median", "q5", "q95"))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", bm.ShortChainWarning)
+        mp = bm.map_posterior(res, n_samples=n_map, seed=k, nlat=20, nlon=40)
+    gm = C.grid_map(res.model, np.linspace(0.0, np.pi / 2, 91))
+    e = float(truth @ truth)
+    beta_deg = float(np.degrees(sim["beta"]))
+    lat_mean, lat_grid = C.darkest_latitude(mp.mean)[0], C.darkest_latitude(gm.coeffs)[0]
+    return {
+        "config": k, "radius": sim["radius"], "lat_deg": lat_true, "beta_rad": sim["beta"],
+        "beta_deg": round(beta_deg, 3), "snr": sim["snr"], "mode": sim["mode"], "beta_med_deg": b_med,
+        "beta_lo_deg": b_lo, "beta_hi_deg": b_hi, "covered": int(b_lo <= beta_deg <= b_hi),
+        "beta_err_deg": b_med - beta_deg, "beta_gridmap_deg": float(np.degrees(gm.beta_hat)),
+        "beta_gridmap_err_deg": float(np.degrees(gm.beta_hat)) - beta_deg, "spot_lat_mean_deg": lat_mean,
+        "spot_lat_err_deg": lat_mean - lat_true, "spot_lat_gridmap_deg": lat_grid,
+        "spot_lat_gridmap_err_deg": lat_grid - lat_true, "rel_mse": float(np.sum((mp.mean - truth) ** 2) / e),
+        "rel_mse_gridmap": float(np.sum((gm.coeffs - truth) ** 2) / e),
+        "tau_max": max(s["tau"] for s in rec["stats"].values()), "acceptance": rec["acceptance"],
+        "short_chain": int(rec["short_chain"]), "seconds": rec["wall_s"],
+    }
 
 
 def fmt_row(r: dict) -> str:
@@ -156,30 +188,29 @@ def summary_figure(rows: list[dict], title: str):
 
 
 def main(argv: list[str] | None = None) -> None:
-    args = C.cli(__doc__, argv, jobs=(int, 1, "worker processes (default 1)"))
+    args = C.cli(__doc__, argv, jobs=(int, 1, "workers (default 1)"))
     clock = C.Timer()
     if args.fast:
         configs, settings = FAST_CONFIGS, (6, 40, 60, 20)
     else:
         configs, settings = tuple(itertools.product(RADII, LATS, BETAS, SNRS)), (10, 100, 1200, 40)
-    L, N, nsteps, _ = settings
+    L, N, nsteps, n_map = settings
     print(f"{len(configs)} configurations x {len(C.MODES)} modes; L = {L}, N = {N}, emcee 32 x {nsteps} steps")
-    jobs = [(k, cfg, settings) for k, cfg in enumerate(configs)]
+    tasks = gallery_tasks(configs, settings)
+    folder = args.out / "campaign"
+    res = run_campaign(tasks, folder, n_workers=args.jobs, seed=SEED, progress=False, kind="gallery",
+                       meta={"example": "g_gallery.py", "fast": bool(args.fast)})
+    print(f"campaign {folder}: {res.done} done, {res.failed} failed, {res.skipped} already done, "
+          f"{res.seconds:.0f} s")
     print(f"{'cfg':>3} {'r':>5} {'lat':>4} {'beta':>5} {'SNR':>5} {'mode':<11} {'b_med':>6} {'90% CI':>13} "
           f"{'cov':>3} {'b_grid':>6} {'dlat':>6} {'relMSE':>6} {'rMSE_grid':>9} {'sec':>5}")
     rows: list[dict] = []
-    if args.jobs > 1:
-        with ProcessPoolExecutor(max_workers=args.jobs) as ex:
-            for out in ex.map(run_config, jobs):
-                rows.extend(out)
-                for r in out:
-                    print(fmt_row(r), flush=True)
-    else:
-        for job in jobs:
-            out = run_config(job)
-            rows.extend(out)
-            for r in out:
-                print(fmt_row(r), flush=True)
+    for j, (task, rec) in enumerate(zip(tasks, read_records(folder, [t.to_dict() for t in tasks]))):
+        if rec["status"] != "done":
+            print(f"{task.id}: {rec['status']} {rec.get('error', '')}")
+            continue
+        rows.append(score(task, rec, folder, j // len(C.MODES), n_map))
+        print(fmt_row(rows[-1]), flush=True)
 
     path = args.out / "gallery.csv"
     with open(path, "w", newline="") as f:

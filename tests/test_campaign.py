@@ -255,3 +255,40 @@ def test_task_specs_are_checked() -> None:
         Task("a/b", {"L": 2}, simulation={"kind": "prior"})
     with pytest.raises(ValueError, match="expected sampler keys among"):
         Task("a", {"L": 2}, {"walkers": 8}, simulation={"kind": "prior"})
+
+
+def test_without_dask_the_default_is_a_process_pool(tmp_path: Path, monkeypatch) -> None:
+    import concurrent.futures as cf
+
+    from bayesmap import campaign
+
+    made = []
+
+    class Pool(cf.ProcessPoolExecutor):
+        def __init__(self, *a, **k):
+            made.append(k.get("max_workers"))
+            super().__init__(*a, **k)
+
+    monkeypatch.setattr(campaign, "dask_available", lambda: False)
+    monkeypatch.setattr(campaign.cf, "ProcessPoolExecutor", Pool)
+    res = run_campaign(_tiny_sbc(2), tmp_path, n_workers=2, seed=5, progress=False, kind="sbc")
+    assert res.done == 2 and made == [2]
+    with pytest.raises(ImportError, match="bayesmap\\[dask\\]"):
+        run_campaign(_tiny_sbc(2), tmp_path / "d", executor="dask", seed=5, progress=False, kind="sbc")
+
+
+def test_cli_sbc_runs_resumes_and_reports(tmp_path: Path, capsys) -> None:
+    out = tmp_path / "sbc"
+    args = ["campaign", "sbc", "--n", "3", "--L", "2", "--mode", "photometry", "--n-epochs", "25", "--nwalkers", "8",
+            "--nsteps", "150", "--burn", "50", "--rank-draws", "9", "--out", str(out), "--executor", "process",
+            "--workers", "1", "--seed", "3"]
+    assert main(args) == 0
+    assert "3 of 3 done, 0 failed (3 run now, 0 skipped)" in capsys.readouterr().out
+    assert main(args) == 0
+    assert "(0 run now, 3 skipped)" in capsys.readouterr().out
+    assert main([*args[:-1], "4"]) == 2  # another seed in the same folder
+    assert "started with seed 3; got 4" in capsys.readouterr().err
+    assert main(["campaign", "sbc", "--n", "0", "--out", str(out)]) == 2
+    assert "expected a positive int; got '0'" in capsys.readouterr().err
+    assert main(["campaign", "status", str(tmp_path / "nothing")]) == 2
+    assert "expected a campaign folder holding campaign.json" in capsys.readouterr().err

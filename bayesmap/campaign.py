@@ -14,7 +14,8 @@ r"""Campaigns: many independent fits on Dask (or a process pool), resumable, fai
   ``tasks/<id>/record.json`` — status, error, timing, summary (:mod:`bayesmap.campaign_task`).
 * ``campaign.csv`` — one row per task (:data:`TABLE_FIELDS`, then per parameter its
   median, 5% and 95% quantiles, τ, ESS, and for simulations the truth and rank).  It is
-  rebuilt from the records and replaced atomically after every finished task.
+  rebuilt from the records and replaced atomically every few seconds while the campaign
+  runs and at its end; the records are the truth (``campaign status`` reads them).
 
 **Engine.**  Dask distributed runs the tasks: by default a
 ``Client(LocalCluster(n_workers, threads_per_worker=1))`` if dask is installed
@@ -47,7 +48,7 @@ from pathlib import Path
 from typing import Any
 
 from bayesmap._types import PathLike
-from bayesmap.campaign_task import Task, atomic_write, execute, read_record, write_json
+from bayesmap.campaign_task import RECORD_FILE, Task, atomic_write, execute, read_record, write_json
 
 __all__ = [
     "CAMPAIGN_FILE",
@@ -234,6 +235,53 @@ def _progress_bar(total: int, enabled: bool, desc: str) -> Any:
     return tqdm(total=total, disable=not enabled, desc=desc, unit="fit", dynamic_ncols=True)
 
 
+_WINDOW = 1000  # tasks in flight at once: a 10^6-task campaign never holds 10^6 futures
+_TABLE_EVERY = 5.0  # seconds between rewrites of the table while running (the records are the truth)
+
+
+def _drain(ex: cf.Executor, todo: Sequence[int], task_dicts: Sequence[Mapping[str, Any]], seed: int, out: Path,
+           records: list[dict[str, Any]], bar: Any, *, window: int) -> None:
+    """Run the tasks ``todo`` with at most ``window`` in flight, updating records, table and progress bar."""
+    queue = iter(todo)
+    inflight: dict[cf.Future[Any], int] = {}
+    folder = os.fspath(out.resolve())
+
+    def submit_next() -> None:
+        k = next(queue, None)
+        if k is not None:
+            inflight[ex.submit(execute, task_dicts[k], k, seed, folder)] = k
+
+    for _ in range(window):
+        submit_next()
+    last_table = time.monotonic()
+    failed = sum(r["status"] == "failed" for r in records)
+    try:
+        while inflight:
+            finished, _ = cf.wait(list(inflight), return_when=cf.FIRST_COMPLETED)
+            for fut in finished:
+                k = inflight.pop(fut)
+                try:
+                    rec = fut.result()
+                except Exception as exc:  # noqa: BLE001 - the worker died or could not run the task
+                    tid = str(task_dicts[k]["id"])
+                    rec = {"id": tid, "index": k, "seed": seed, "status": "failed",
+                           "error": f"{type(exc).__name__}: {exc}"}
+                    (out / "tasks" / tid).mkdir(parents=True, exist_ok=True)
+                    write_json(out / "tasks" / tid / RECORD_FILE, rec)
+                failed += int(rec["status"] == "failed") - int(records[k]["status"] == "failed")
+                records[k] = rec
+                submit_next()
+                bar.update(1)
+                bar.set_postfix(failed=failed, refresh=False)
+            if time.monotonic() - last_table > _TABLE_EVERY:
+                write_table(out, records)
+                last_table = time.monotonic()
+    except BaseException:  # Ctrl-C: do not start what is queued; what runs finishes or is lost whole
+        for fut in inflight:
+            fut.cancel()
+        raise
+
+
 def run_campaign(tasks: Sequence[Task], out_dir: PathLike, *, executor: Any = None, n_workers: int | None = None,
                  seed: int = 0, retry_failed: bool = False, progress: bool = True, kind: str = "fit",
                  meta: Mapping[str, Any] | None = None) -> CampaignResult:
@@ -287,20 +335,8 @@ def run_campaign(tasks: Sequence[Task], out_dir: PathLike, *, executor: Any = No
     write_table(out, records)
     if todo:
         with _executor(executor, workers) as ex, _progress_bar(len(todo), progress, kind) as bar:
-            futures = {ex.submit(execute, spec["tasks"][k], k, seed, os.fspath(out.resolve())): k for k in todo}
-            for fut in cf.as_completed(futures):
-                k = futures[fut]
-                try:
-                    rec = fut.result()
-                except Exception as exc:  # noqa: BLE001 - the worker died or could not run the task
-                    rec = {"id": ids[k], "index": k, "seed": seed, "status": "failed",
-                           "error": f"{type(exc).__name__}: {exc}"}
-                    (out / "tasks" / ids[k]).mkdir(parents=True, exist_ok=True)
-                    write_json(out / "tasks" / ids[k] / "record.json", rec)
-                records[k] = rec
-                write_table(out, records)
-                bar.update(1)
-                bar.set_postfix(failed=sum(r["status"] == "failed" for r in records), refresh=False)
+            _drain(ex, todo, spec["tasks"], seed, out, records, bar, window=max(_WINDOW, 4 * workers))
+    write_table(out, records)
     done = sum(r["status"] == "done" for r in records)
     failed = sum(r["status"] == "failed" for r in records)
     return CampaignResult(out, len(tasks), done, failed, skipped, len(todo), time.perf_counter() - clock)

@@ -3,7 +3,7 @@ r"""Campaigns: many independent fits on Dask (or a process pool), resumable, fai
 ::
 
     from bayesmap.campaign import run_campaign
-    from bayesmap.sbc import sbc_tasks
+    from bayesmap.campaign_task import sbc_tasks
     run_campaign(sbc_tasks(200, 6, "joint"), "sbc-joint", n_workers=2, seed=1)
 
 **Layout of a campaign folder.**

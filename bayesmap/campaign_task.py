@@ -62,7 +62,8 @@ from bayesmap.linear import SurfaceModel
 from bayesmap.parameters import ParameterSpace
 from bayesmap.simulate import gmrf, observe, spot
 
-__all__ = ["MODES", "RECORD_FILE", "RUN_FILE", "Task", "atomic_write", "execute", "read_record", "task_seed", "write_json"]
+__all__ = ["MODES", "RECORD_FILE", "RUN_FILE", "SBC_SAMPLER", "Task", "atomic_write", "execute", "read_record",
+           "sbc_tasks", "task_seed", "write_json"]
 
 MODES = ("joint", "photometry", "astrometry")
 RUN_FILE = "posterior.nc"
@@ -70,6 +71,8 @@ RECORD_FILE = "record.json"
 _DATA_KEYS = ("astrometry", "photometry", "along_scan", "gaia")
 _MODEL_KEYS = ("L", "period", "t0", "angular_radius", "mean_variance", "limb_darkening", "source_id")
 _SAMPLER_KEYS = ("nwalkers", "nsteps", "burn", "priors", "fixed")
+#: the sampler of an SBC fit: 32 walkers x 1200 steps, burn 300 (τ ≈ 10-15 steps at L = 6: ~70 τ kept)
+SBC_SAMPLER = {"nwalkers": 32, "nsteps": 1200, "burn": 300}
 
 
 @dataclass(frozen=True)
@@ -144,6 +147,22 @@ def read_record(folder: Path) -> dict[str, Any] | None:
     except (OSError, ValueError):
         return None
     return rec if isinstance(rec, dict) else None
+
+
+def sbc_tasks(n: int, L: int, mode: str, *, n_epochs: int = 60, n_rotations: float = 3.0, snr: float = 10.0,
+              rank_draws: int = 99, sampler: Mapping[str, Any] | None = None, period: float = 1.0,
+              prefix: str = "sim") -> list[Task]:
+    """The ``n`` tasks of an SBC study of one data mode (each draws its own truth from its seed)."""
+    if mode not in MODES:
+        raise ValueError(f"expected a data mode among {MODES}; got {mode!r}")
+    if n < 1:
+        raise ValueError(f"expected n >= 1 simulations; got {n}")
+    spec = {"kind": "prior", "mode": mode, "n_epochs": int(n_epochs), "n_rotations": float(n_rotations),
+            "snr": float(snr)}
+    samp = dict(SBC_SAMPLER if sampler is None else sampler)
+    width = len(str(n - 1))
+    return [Task(f"{prefix}{k:0{width}d}", {"L": int(L), "period": float(period)}, samp, simulation=spec,
+                 rank_draws=int(rank_draws), coeff_draws=False) for k in range(n)]
 
 
 # ------------------------------------------------------------------------------ data

@@ -22,9 +22,8 @@ import os
 from typing import Any
 
 from bayesmap.campaign import CampaignResult, campaign_status, run_campaign
-from bayesmap.campaign_task import MODES
+from bayesmap.campaign_task import MODES, SBC_SAMPLER, sbc_tasks
 from bayesmap.manifest import read_manifest
-from bayesmap.sbc import SBC_SAMPLER, sbc_tasks
 
 __all__ = ["add_parser", "run"]
 

@@ -14,7 +14,8 @@ generative process: SBC would flag a correct sampler.  :func:`fixed_sigma` takes
 the signal *expected* under the prior at its median parameters, a number that depends
 on the design (L, times) only.
 
-Uniformity is tested twice (:func:`uniformity`):
+The tasks of a study are :func:`bayesmap.campaign_task.sbc_tasks`; this module holds
+the statistics.  Uniformity is tested twice (:func:`uniformity`):
 
 * χ² on the rank histogram in ``bins`` equal bins (p > 0.01 passes);
 * the simultaneous 95% band of the ECDF of the fractional ranks (Säilynoja, Bürkner and
@@ -31,14 +32,11 @@ from typing import Any
 import numpy as np
 from scipy import stats as _stats
 
-from bayesmap.campaign_task import MODES, Task
 from bayesmap.forward import design_matrix
 from bayesmap.prior import prior_variance
 
-__all__ = ["SBC_SAMPLER", "Uniformity", "fixed_sigma", "rank_bins", "ranks_of_truth", "sbc_tasks", "uniformity"]
+__all__ = ["Uniformity", "ecdf_band", "fixed_sigma", "plot_sbc", "rank_bins", "ranks_of_truth", "uniformity"]
 
-#: the sampler of an SBC fit: 32 walkers x 1200 steps, burn 300 (τ ≈ 10-15 steps at L = 6: ~70 τ kept)
-SBC_SAMPLER = {"nwalkers": 32, "nsteps": 1200, "burn": 300}
 _TYPICAL = {"beta": np.pi / 6, "lam": 1e4, "kappa": 4.5}  # the default prior's medians (β: cos prior on [0, π/2])
 
 
@@ -79,22 +77,6 @@ def ranks_of_truth(result: Any, truth: Mapping[str, float], n_draws: int, rng: n
                          f"(thin {thin}): run more steps or walkers")
     pick = rng.choice(total, n_draws, replace=False)
     return {n: int(np.sum(draws[n][pick] < truth[n])) for n in result.space.free}
-
-
-def sbc_tasks(n: int, L: int, mode: str, *, n_epochs: int = 60, n_rotations: float = 3.0, snr: float = 10.0,
-              rank_draws: int = 99, sampler: Mapping[str, Any] | None = None, period: float = 1.0,
-              prefix: str = "sim") -> list[Task]:
-    """The ``n`` tasks of an SBC study of one data mode (each draws its own truth from its seed)."""
-    if mode not in MODES:
-        raise ValueError(f"expected a data mode among {MODES}; got {mode!r}")
-    if n < 1:
-        raise ValueError(f"expected n >= 1 simulations; got {n}")
-    spec = {"kind": "prior", "mode": mode, "n_epochs": int(n_epochs), "n_rotations": float(n_rotations),
-            "snr": float(snr)}
-    samp = dict(SBC_SAMPLER if sampler is None else sampler)
-    width = len(str(n - 1))
-    return [Task(f"{prefix}{k:0{width}d}", {"L": int(L), "period": float(period)}, samp, simulation=spec,
-                 rank_draws=int(rank_draws), coeff_draws=False) for k in range(n)]
 
 
 def rank_bins(n_sims: int, n_values: int) -> int:

@@ -17,10 +17,10 @@ import pytest
 
 import bayesmap as bm
 from bayesmap.campaign import campaign_status, run_campaign
-from bayesmap.campaign_task import Task, task_seed
+from bayesmap.campaign_task import Task, sbc_tasks, task_seed
 from bayesmap.cli import main
 from bayesmap.io import write_astrometry, write_photometry
-from bayesmap.sbc import fixed_sigma, sbc_tasks, uniformity
+from bayesmap.sbc import fixed_sigma, uniformity
 
 TINY = {"nwalkers": 8, "nsteps": 150, "burn": 50}
 VOLATILE = {"wall_s"}  # timing differs between runs; everything else must not
@@ -161,7 +161,7 @@ def test_a_rerun_with_another_seed_or_other_tasks_is_refused(tmp_path: Path) -> 
 _KILL_SCRIPT = """
 import sys
 from bayesmap.campaign import run_campaign
-from bayesmap.sbc import sbc_tasks
+from bayesmap.campaign_task import sbc_tasks
 if __name__ == "__main__":
     tasks = sbc_tasks(6, 2, "joint", n_epochs=25, sampler={{"nwalkers": 8, "nsteps": 400, "burn": 100}}, rank_draws=9)
     run_campaign(tasks, sys.argv[1], executor="process", n_workers=1, seed=4, progress=False, kind="sbc")

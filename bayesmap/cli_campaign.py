@@ -19,8 +19,10 @@ from __future__ import annotations
 
 import argparse
 import os
+from dataclasses import replace
 from typing import Any
 
+from bayesmap._cli_options import fixed_option, law_option, prior_option
 from bayesmap.campaign import CampaignResult, campaign_status, run_campaign
 from bayesmap.campaign_task import MODES, SBC_SAMPLER, sbc_tasks
 from bayesmap.manifest import read_manifest
@@ -71,6 +73,12 @@ def add_parser(sub: Any) -> None:
     f.add_argument("--nwalkers", type=_positive(int), default=32, help="emcee walkers (default 32)")
     f.add_argument("--nsteps", type=_positive(int), default=2000, help="steps per walker (default 2000)")
     f.add_argument("--burn", type=_nonneg, default=None, help="burn-in steps (default nsteps/4)")
+    f.add_argument("--fixed", type=fixed_option, action="append", default=[], metavar="NAME=VALUE",
+                   help="fix a parameter for every star (repeatable), as in bayesmap fit")
+    f.add_argument("--prior", type=prior_option, action="append", default=[], metavar="NAME=KIND:A,B",
+                   help="prior of a parameter for every star (repeatable), as in bayesmap fit")
+    f.add_argument("--limb-darkening", type=law_option, default=None, metavar="LAW",
+                   help="limb darkening of every star: linear, quadratic (sampled) or U1[,U2] (fixed)")
     _engine_options(f)
     s = cs.add_parser("sbc", help="simulation-based calibration: prior draws, simulated data, fits, ranks")
     s.add_argument("--n", type=_positive(int), default=200, help="simulations (default 200)")
@@ -124,7 +132,14 @@ def run(args: argparse.Namespace, command: str) -> int:
         return 0
     sampler: dict[str, Any] = {"nwalkers": args.nwalkers, "nsteps": args.nsteps, "burn": args.burn}
     if sub == "fit":
+        if args.prior:
+            sampler["priors"] = {name: pr.to_dict() for name, pr in args.prior}
+        if args.fixed:
+            sampler["fixed"] = dict(args.fixed)
         tasks = read_manifest(args.manifest, L=args.L, sampler=sampler)
+        if args.limb_darkening is not None:
+            law = args.limb_darkening if isinstance(args.limb_darkening, str) else list(args.limb_darkening)
+            tasks = [replace(t, model={**t.model, "limb_darkening": law}) for t in tasks]
         meta = {"command": command, "manifest": os.path.abspath(args.manifest)}
         kind = "fit"
     else:

@@ -292,3 +292,15 @@ def test_cli_sbc_runs_resumes_and_reports(tmp_path: Path, capsys) -> None:
     assert "expected a positive int; got '0'" in capsys.readouterr().err
     assert main(["campaign", "status", str(tmp_path / "nothing")]) == 2
     assert "expected a campaign folder holding campaign.json" in capsys.readouterr().err
+
+
+def test_campaign_fit_takes_priors_fixed_values_and_limb_darkening(tmp_path: Path) -> None:
+    man = _manifest(tmp_path, 1)
+    out = tmp_path / "camp"
+    args = ["campaign", "fit", str(man), "--out", str(out), "--nwalkers", "12", "--nsteps", "40",
+            "--executor", "process", "--workers", "1", "--prior", "period=normal:1,0.01", "--fixed", "kappa=3",
+            "--limb-darkening", "quadratic"]
+    assert main(args) == 0
+    res, _ = bm.load(out / "tasks" / "star0" / "posterior.nc")
+    assert {"period", "u1", "u2"} <= set(res.free) and res.fixed["kappa"] == 3.0
+    assert main(["campaign", "fit", str(man), "--out", str(tmp_path / "bad"), "--limb-darkening", "cubic"]) == 2

@@ -35,7 +35,9 @@ noise of a **fixed** σ per channel, which does not depend on the draw (see
 ``{"kind": "spot", "mode": ..., "beta": 0.6, "radius": 0.15, "lat_deg": 30, "lon_deg": 0,
 "contrast": 0.7, "snr": 100, "n_epochs": 100, "n_rotations": 3}`` — one dark spot seen
 at a given β, noise from :func:`bayesmap.observe`'s SNR definition (a gallery); optional
-``"remove_mean": true`` (l = 0 set to zero) and ``"gmrf_fraction": f`` (plus a GMRF draw
+``"remove_mean": true`` (l = 0 set to zero; the data are then the linear first moments, as a
+mean-free map has no photocentre), ``"photocentre": "exact" | "linear"`` (default exact) and
+``"gmrf_fraction": f`` (plus a GMRF draw
 of shape ``gmrf_gamma`` = 2, ``gmrf_kappa`` = 1 scaled to f times the spot's norm).
 """
 
@@ -235,7 +237,10 @@ def _simulate(task: Task, rng: np.random.Generator) -> tuple[dict[str, Any], dic
             g[0] = 0.0
             c = c + frac * np.linalg.norm(c[1:]) / np.linalg.norm(g) * g
         beta = float(spec["beta"])
-        ast, ph, _ = observe(c, beta, t, period=period, t0=t0, snr=float(spec.get("snr", 50.0)), rng=rng)
+        # the exact photocentre (X, Y)/F unless asked otherwise; a mean-free map has none (F <= 0)
+        mode_pc = str(spec.get("photocentre", "linear" if spec.get("remove_mean") else "exact"))
+        ast, ph, _ = observe(c, beta, t, period=period, t0=t0, snr=float(spec.get("snr", 50.0)), rng=rng,
+                             photocentre=mode_pc)
         return _mode_channels(mode, ast, ph), {"beta": beta, "coeffs": c.tolist()}
     # "prior": parameters from the fit's prior, the map from the GMRF prior, fixed noise
     probe = _model(task, _mode_channels(mode, *observe(spot(L, 0.3, 0.5, 0.0), 0.5, t, period=period, t0=t0)[:2]))
@@ -245,7 +250,8 @@ def _simulate(task: Task, rng: np.random.Generator) -> tuple[dict[str, Any], dic
     args = space.arguments({k: np.ravel(v) for k, v in named.items()})
     c = gmrf(L, float(args["lam"][0]), float(np.ravel(args["gamma"])[0]), float(np.ravel(args["kappa"])[0]),
              rng, mean_variance=probe.mean_variance)
-    clean, cleanf, _ = observe(c, truth["beta"], t, period=period, t0=t0, noise=False)
+    # SBC simulates the model's own likelihood: the linear observable (a GMRF draw may have F <= 0)
+    clean, cleanf, _ = observe(c, truth["beta"], t, period=period, t0=t0, noise=False, photocentre="linear")
     sx, sy, sf = fixed_sigma(L, t.size, n_rotations=float(spec.get("n_rotations", 3.0)), period=period,
                              snr=float(spec.get("snr", 10.0)))
     e = rng.standard_normal((3, t.size))

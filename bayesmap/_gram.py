@@ -150,13 +150,15 @@ class PeriodGram:
         weights = np.array(second + first).reshape(len(second) + len(first), times.size)
         self.n_second = len(second)
         # each weight vector only over the rows where it is non-zero (a channel's own rows), grouped by row set
-        self.rows = [np.flatnonzero(w) for w in weights]
-        self.weights = [w[r] for w, r in zip(weights, self.rows)]
+        self.n_weights = weights.shape[0]
         groups: dict[bytes, list[int]] = {}
-        for i, r in enumerate(self.rows):
-            groups.setdefault(r.tobytes(), []).append(i)
-        self.groups = [(self.rows[ids[0]], np.array(ids), np.stack([self.weights[i] for i in ids]))
-                       for ids in groups.values()]
+        for i, w in enumerate(weights):
+            groups.setdefault(np.flatnonzero(w).tobytes(), []).append(i)
+        self.groups: list[tuple[NDArray[np.int64], NDArray[np.int64], FloatArray]] = []  # rows, ids, weights
+        for members in groups.values():
+            idx = np.array(members)
+            rows = np.flatnonzero(weights[idx[0]])
+            self.groups.append((rows, idx, weights[np.ix_(idx, rows)]))
         self.G_nn = columns.T @ (columns * iv[:, None])
         self.h_n = columns.T @ (values * iv)
         self.yDy = float(np.sum(values**2 * iv))
@@ -169,15 +171,16 @@ class PeriodGram:
         j = np.arange(2 * L + 1)
         E0 = np.exp(1j * self.omega_ref * self.tau[:, None] * j)  # (N, 2L+1)
         powers = x[:, None] ** np.arange(_TERMS)  # (N, n)
-        self.moments = np.stack([np.einsum("k,kj,kn->jn", w, E0[r], powers[r]) for w, r in
-                                 zip(self.weights, self.rows)])  # (n_w, 2L+1, n)
+        self.moments = np.empty((self.n_weights, 2 * L + 1, _TERMS), dtype=np.complex128)  # (n_w, 2L+1, n)
+        for rows, ids, Wg in self.groups:
+            self.moments[ids] = np.einsum("wk,kj,kn->wjn", Wg, E0[rows], powers[rows])
         self.inv_fact = 1.0 / np.array([float(factorial(n)) for n in range(_TERMS)])
 
     # ---------------------------------------------------------------- the sums
     def direct(self, omega: FloatArray) -> NDArray[np.complex128]:
         """Z (K, n_w, 2L+1) by the O(N·L) sums: powers of e^{iωτ} per row set, one product per set."""
         omega = np.atleast_1d(omega)
-        out = np.empty((omega.size, len(self.weights), 2 * self.L + 1), dtype=np.complex128)
+        out = np.empty((omega.size, self.n_weights, 2 * self.L + 1), dtype=np.complex128)
         for rows, ids, Wg in self.groups:
             tau = self.tau[rows]
             for i, om in enumerate(omega):
@@ -204,7 +207,7 @@ class PeriodGram:
         """Z by the series where it is exact to rounding, by the direct sums elsewhere."""
         omega = np.atleast_1d(np.asarray(omega, dtype=float))
         near = np.abs(omega - self.omega_ref) * 2 * self.L * self.s <= _THETA_MAX
-        Z = np.empty((omega.size, len(self.weights), 2 * self.L + 1), dtype=np.complex128)
+        Z = np.empty((omega.size, self.n_weights, 2 * self.L + 1), dtype=np.complex128)
         if near.any():
             Z[near] = self.series(omega[near])
         if (~near).any():

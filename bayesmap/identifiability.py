@@ -42,8 +42,8 @@ from bayesmap import _validate
 from bayesmap._types import FloatArray
 from bayesmap.forward import design_matrix
 from bayesmap.harmonics import degree_of
+from bayesmap.kernels import degrees_seen, limb_darkening_weights, phi_integral_cos, phi_integral_sincos
 from bayesmap.kernels import limb_darkening as _limb_darkening
-from bayesmap.kernels import phi_integral_cos, phi_integral_sincos
 
 KINDS = ("astrometry", "photometry", "joint")
 
@@ -96,8 +96,6 @@ def nullity(L: int, beta: float, *, kind: str = "astrometry", times: ArrayLike |
 
 def _powers(limb_darkening: ArrayLike) -> tuple[int, ...]:
     """The powers p of μ whose weight a_p(u) is non-zero (:mod:`bayesmap.kernels`)."""
-    from bayesmap.kernels import limb_darkening_weights
-
     u = _limb_darkening(limb_darkening)
     if u.ndim != 1:
         raise ValueError(f"expected limb_darkening as one sequence (u_1, ..., u_K); got shape {u.shape}")
@@ -105,13 +103,6 @@ def _powers(limb_darkening: ArrayLike) -> tuple[int, ...]:
         return (1,)
     w = limb_darkening_weights(u)
     return tuple(p + 1 for p in range(w.size) if w[p] != 0)
-
-
-def _degree_seen(l: int, p: int, channel: str) -> bool:
-    """The degree rule of weight μ^p (module notes of :mod:`bayesmap.kernels`)."""
-    if channel == "flux":
-        return l <= p or (l - p) % 2 == 1
-    return l >= 1 and (l <= p + 1 or (l + p) % 2 == 0)
 
 
 def _pattern(L: int, m: int, channel: str, regime: str, powers: tuple[int, ...] = (1,)) -> list[int]:
@@ -125,7 +116,7 @@ def _pattern(L: int, m: int, channel: str, regime: str, powers: tuple[int, ...] 
     out = []
     for l in range(am, L + 1):
         for p in powers:
-            if not _degree_seen(l, p, channel):
+            if not degrees_seen(l, p, channel):
                 continue
             if regime != "equator":
                 if not (channel == "x" and m == 0):
@@ -186,8 +177,6 @@ def _equator_rank_limb_darkened(L: int, channels: tuple[str, ...], limb_darkenin
     class's values are replaced by random numbers, which gives the generic rank of that structure
     (rank of a random instance; exact with probability one).
     """
-    from bayesmap.kernels import limb_darkening_weights
-
     a = limb_darkening_weights(_limb_darkening(limb_darkening))
     rng = np.random.default_rng(0)
     U: dict[tuple[int, int, int, int], float] = {}
@@ -201,7 +190,7 @@ def _equator_rank_limb_darkened(L: int, channels: tuple[str, ...], limb_darkenin
                 cls = {"flux": (p, 0), "x": (p + 1, 0), "y": (p, 1)}[ch]
                 for l in range(am, L + 1):
                     parity = (l - am) % 2 == (1 if ch == "y" else 0)
-                    if a[p - 1] == 0 or phi == 0 or not parity or not _degree_seen(l, p, ch):
+                    if a[p - 1] == 0 or phi == 0 or not parity or not degrees_seen(l, p, ch):
                         continue
                     key = (*cls, l, am)
                     if key not in U:

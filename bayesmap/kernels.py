@@ -86,6 +86,7 @@ LAWS = {"linear": 1, "quadratic": 2}  # the laws by name and their number of coe
 __all__ = [
     "CHANNELS",
     "LAWS",
+    "degrees_seen",
     "kernel",
     "limb_darkening",
     "limb_darkening_weights",
@@ -162,8 +163,10 @@ def u_integrals(L: int, p: int = 1) -> tuple[FloatArray, FloatArray, FloatArray]
     return out[0], out[1], out[2]
 
 
-def _seen(l: NDArray[np.int64], p: int, channel: str) -> NDArray[np.bool_]:
-    """Degrees a weight μ^p can see (module notes); the others vanish by orthogonality."""
+def degrees_seen(l: ArrayLike, p: int, channel: str) -> NDArray[np.bool_]:
+    """Whether a weight μ^p lets ``channel`` see degree(s) ``l`` (module notes); the others vanish by
+    orthogonality."""
+    l = np.asarray(l)
     if channel == "flux":
         return np.asarray((l <= p) | ((l - p) % 2 == 1))
     return np.asarray((l >= 1) & ((l <= p + 1) | ((l + p) % 2 == 0)))
@@ -177,9 +180,9 @@ def _power_kernels(L: int, p: int) -> tuple[ComplexArray, ComplexArray, ComplexA
     # P̄_l^{-m} = (-1)^m P̄_l^m (Condon–Shortley), so Y_l^{-m} = (-1)^m conj(Y_l^m).
     sign = np.where(m < 0, (-1.0) ** np.abs(m), 1.0)
     even_lm = (l - m) % 2 == 0  # u-parity: flux and x need l - m even, y odd
-    kF = np.where(even_lm & _seen(l, p, "flux"), sign * IF[packed], 0.0) * phi_integral_cos(m, p) / np.pi
-    kX = np.where(even_lm & _seen(l, p, "x"), sign * IX[packed], 0.0) * phi_integral_sincos(m, p) / np.pi
-    kY = np.where(~even_lm & _seen(l, p, "y"), sign * IY[packed], 0.0) * phi_integral_cos(m, p) / np.pi
+    kF = np.where(even_lm & degrees_seen(l, p, "flux"), sign * IF[packed], 0.0) * phi_integral_cos(m, p) / np.pi
+    kX = np.where(even_lm & degrees_seen(l, p, "x"), sign * IX[packed], 0.0) * phi_integral_sincos(m, p) / np.pi
+    kY = np.where(~even_lm & degrees_seen(l, p, "y"), sign * IY[packed], 0.0) * phi_integral_cos(m, p) / np.pi
     res = tuple(np.asarray(k, dtype=np.complex128) for k in (kX, kY, kF))
     for k in res:
         k.setflags(write=False)
@@ -209,6 +212,9 @@ def limb_darkening(u: ArrayLike) -> FloatArray:
     if arr.size and np.any(normalisation(arr) <= 0):
         raise ValueError(f"expected limb darkening with N(u) = 1 - sum 2 u_k/((k+1)(k+2)) > 0; got u = {arr.tolist()}")
     return arr
+
+
+_checked_law = limb_darkening  # for functions whose argument of that name hides it
 
 
 def normalisation(u: ArrayLike) -> FloatArray:
@@ -248,7 +254,7 @@ def kernel(L: int, channel: str, limb_darkening: ArrayLike = ()) -> ComplexArray
     """
     L = _validate.degree(L)
     h = _channel(channel)
-    u = globals()["limb_darkening"](limb_darkening)
+    u = _checked_law(limb_darkening)
     if u.ndim != 1:
         raise ValueError(f"expected limb_darkening as one sequence (u_1, ..., u_K); got shape {u.shape}")
     if not u.size:

@@ -194,6 +194,7 @@ class SurfaceModel:
         self._logdet_D = float(2.0 * np.sum(np.log(sigma)))
         self.n_data = int(t.size)
         self._period_gram: PeriodGram | None = None  # built when a period other than the model's is asked for
+        self._proj_cache: tuple[float, Projection] | None = None  # the last other period's projection
         self.noise_variance = sigma**2
         # r-index layout of M for the frequency blocks
         nh = len(used)
@@ -434,11 +435,9 @@ class SurfaceModel:
     def _projection(self, period: float) -> Projection:
         if period == self.period:
             return self._proj
-        cached = getattr(self, "_proj_cache", None)
-        if cached is None or cached[0] != period:
-            cached = (period, self._project(period))
-            self._proj_cache = cached
-        return cached[1]
+        if self._proj_cache is None or self._proj_cache[0] != period:
+            self._proj_cache = (period, self._project(period))
+        return self._proj_cache[1]
 
     def joint_posterior(self, beta: float, lam: float, gamma: float, kappa: float, position_angle: float = 0.0,
                         angular_radius: float | None = None, period: float | None = None, u1: float | None = None,

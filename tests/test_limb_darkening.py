@@ -65,7 +65,7 @@ def test_degree_rule_is_exact_orthogonality(p):
         k = kmod.power_kernel(L, ch, p)
         l = np.array([lm[0] for lm in lm_list(L)])
         u_int = dict(zip(("flux", "x", "y"), kmod.u_integrals(L, p)))[ch]
-        seen = kmod._seen(np.arange(L + 1), p, ch)
+        seen = kmod.degrees_seen(np.arange(L + 1), p, ch)
         for deg in range(L + 1):
             if seen[deg]:
                 assert np.any(k[l == deg] != 0) or deg == 0, (ch, p, deg)
@@ -83,7 +83,7 @@ def test_raw_quadrature_vanishes_where_the_rule_says_zero():
         IF, IX, IY = kmod.u_integrals(L, p)
         for ch, I in (("flux", IF), ("x", IX), ("y", IY)):
             for deg in range(L + 1):
-                if kmod._seen(np.array([deg]), p, ch)[0]:
+                if kmod.degrees_seen(np.array([deg]), p, ch)[0]:
                     continue
                 for m in range(deg + 1):
                     parity_ok = (deg - m) % 2 == (1 if ch == "y" else 0)

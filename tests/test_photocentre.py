@@ -24,6 +24,14 @@ def _spot_times(n: int, seed: int) -> np.ndarray:
     return np.sort(np.random.default_rng(seed).uniform(0.0, 3.0, n))
 
 
+def _small_joint():
+    """A 30% spot at L = 3, 20 epochs of joint data, its model and a parameter set near the truth."""
+    L = 3
+    t = _spot_times(20, 3)
+    ast, ph, _ = bm.observe(bm.spot(L, 0.3, 0.5, 0.0), 0.6, t, snr=100.0, rng=3)
+    return t, ast, ph, bm.SurfaceModel(L, 1.0, 0.0, ast, ph), {"beta": 0.6, "lam": 10.0, "gamma": 1.0, "kappa": 2.0}
+
+
 # ----------------------------------------------------------------------- the simulator
 def test_exact_photocentre_matches_quadrature():
     L, beta, P, t0 = 5, 0.6, 1.3, 0.2
@@ -190,12 +198,7 @@ def test_astrometry_only_relinearisation_warns_and_works():
 
 
 def test_relinearizing_a_relinearized_model_starts_from_its_linear_channels():
-    L = 3
-    c = bm.spot(L, 0.3, 0.5, 0.0)
-    t = _spot_times(20, 3)
-    ast, ph, _ = bm.observe(c, 0.6, t, snr=100.0, rng=3)
-    base = bm.SurfaceModel(L, 1.0, 0.0, ast, ph)
-    p = {"beta": 0.6, "lam": 10.0, "gamma": 1.0, "kappa": 2.0}
+    t, _, _, base, p = _small_joint()
     once = relinearize(base, p, iterations=1, refit=False)
     for c0, c1 in zip(base.channels, once.linear_channels()):
         np.testing.assert_allclose(c1.projection, c0.projection, rtol=1e-15, atol=0)
@@ -226,12 +229,8 @@ def test_relinearized_model_survives_a_run_file(tmp_path):
 
 
 def test_relinearize_errors():
-    L = 3
-    c = bm.spot(L, 0.3, 0.5, 0.0)
-    t = _spot_times(20, 3)
-    ast, ph, _ = bm.observe(c, 0.6, t, snr=100.0, rng=3)
-    m = bm.SurfaceModel(L, 1.0, 0.0, ast, ph)
-    p = {"beta": 0.6, "lam": 10.0, "gamma": 1.0, "kappa": 2.0}
+    t, ast, ph, m, p = _small_joint()
+    L = m.L
     with pytest.raises(ValueError, match="iterations >= 1"):
         relinearize(m, p, iterations=0)
     with pytest.raises(ValueError, match="only photometry"):
@@ -261,13 +260,8 @@ def test_relinearize_errors():
 
 
 def test_mean_flux_is_the_flux_of_the_posterior_mean():
-    L = 3
-    c = bm.spot(L, 0.3, 0.5, 0.0)
-    t = _spot_times(20, 3)
-    ast, ph, _ = bm.observe(c, 0.6, t, snr=100.0, rng=3)
-    m = bm.SurfaceModel(L, 1.0, 0.0, ast, ph)
-    p = {"beta": 0.6, "lam": 10.0, "gamma": 1.0, "kappa": 2.0}
-    o = oracle_design(L, 0.6, t, 1.0, 0.0)
+    t, _, _, m, p = _small_joint()
+    o = oracle_design(m.L, 0.6, t, 1.0, 0.0)
     np.testing.assert_allclose(mean_flux(m, p, t), o["flux"] @ m.posterior(**p).mean, rtol=1e-12)
 
 

@@ -39,6 +39,14 @@ at a given β, noise from :func:`bayesmap.observe`'s SNR definition (a gallery);
 mean-free map has no photocentre), ``"photocentre": "exact" | "linear"`` (default exact) and
 ``"gmrf_fraction": f`` (plus a GMRF draw
 of shape ``gmrf_gamma`` = 2, ``gmrf_kappa`` = 1 scaled to f times the spot's norm).
+
+``{"kind": "spots", "mode": ..., "beta": 0.6, "snr": 100, "spots": [{"radius": 0.15,
+"lat_deg": 30, "lon_deg": 0, "contrast": 0.7}, ...], "L_sim": 30, "smoothing": 0.02,
+"n_epochs": 100, "n_rotations": 3}`` — a real-like star (:mod:`bayesmap.calibration`):
+unit photosphere with dark spots, expanded to degree ``L_sim`` (above the fit's L: not
+band-limited; edges tapered by ``smoothing`` radians), observed as the linear moments and
+the flux.  The truth keeps the map truncated at the fit's L and the first spot's centre,
+and the record gets :func:`bayesmap.calibration.map_checks`.
 """
 
 from __future__ import annotations
@@ -62,7 +70,7 @@ from bayesmap.data import AstrometricData, PhotometricData
 from bayesmap.distributions import prior_from_dict
 from bayesmap.linear import SurfaceModel
 from bayesmap.parameters import ParameterSpace
-from bayesmap.simulate import gmrf, observe, spot
+from bayesmap.simulate import gmrf, observe, spot, spots
 
 __all__ = ["MODES", "RECORD_FILE", "RUN_FILE", "SBC_SAMPLER", "Task", "atomic_write", "execute", "read_record",
            "sbc_tasks", "task_seed", "write_json"]
@@ -103,8 +111,8 @@ class Task:
         if bool(self.data) == (self.simulation is not None):
             raise ValueError(f"task {tid!r}: expected either data files or a simulation spec, not "
                              f"{'both' if self.data else 'neither'}")
-        if self.simulation is not None and self.simulation.get("kind") not in ("prior", "spot"):
-            raise ValueError(f"task {tid!r}: expected a simulation kind 'prior' or 'spot'; got "
+        if self.simulation is not None and self.simulation.get("kind") not in ("prior", "spot", "spots"):
+            raise ValueError(f"task {tid!r}: expected a simulation kind 'prior', 'spot' or 'spots'; got "
                              f"{self.simulation.get('kind')!r}")
 
     def to_dict(self) -> dict[str, Any]:
@@ -226,6 +234,20 @@ def _simulate(task: Task, rng: np.random.Generator) -> tuple[dict[str, Any], dic
     L, period, t0 = int(task.model["L"]), float(task.model.get("period", 1.0)), float(task.model.get("t0", 0.0))
     mode = str(spec.get("mode", "joint"))
     t = _times(spec, period, rng)
+    if spec["kind"] == "spots":
+        sp = list(spec["spots"])
+        c = spots(int(spec.get("L_sim", 30)), [float(d["radius"]) for d in sp], np.radians([float(d["lat_deg"]) for d in sp]),
+                  np.radians([float(d.get("lon_deg", 0.0)) for d in sp]),
+                  contrast=[float(d.get("contrast", 0.7)) for d in sp], smoothing=float(spec.get("smoothing", 0.0)))
+        beta = float(spec["beta"])
+        ast, ph, _ = observe(c, beta, t, period=period, t0=t0, snr=float(spec.get("snr", 100.0)), rng=rng,
+                             photocentre=str(spec.get("photocentre", "linear")))
+        n = (L + 1) ** 2
+        band = np.zeros(n)
+        band[:min(n, c.size)] = c[:n]
+        return _mode_channels(mode, ast, ph), {"beta": beta, "coeffs": band.tolist(),
+                                               "spot_lat_deg": float(sp[0]["lat_deg"]),
+                                               "spot_lon_deg": float(sp[0].get("lon_deg", 0.0))}
     if spec["kind"] == "spot":
         c = spot(L, float(spec["radius"]), np.radians(float(spec["lat_deg"])),
                  np.radians(float(spec.get("lon_deg", 0.0))), contrast=float(spec.get("contrast", 0.7)))
@@ -299,6 +321,11 @@ def _fit(task: Task, folder: Path, child: np.random.SeedSequence) -> dict[str, A
                            "acceptance": float(np.mean(res.acceptance)), "short_chain": short}
     if truth:
         rec["truth"] = {k: v for k, v in truth.items() if k != "coeffs"}
+    if task.simulation is not None and task.simulation.get("kind") == "spots":
+        from bayesmap.calibration import map_checks
+
+        rec["mode"] = str(task.simulation.get("mode", "joint"))
+        rec["checks"] = map_checks(res, truth, seed=int(rank_ss.generate_state(1)[0]))
     if task.rank_draws:
         rec["ranks"] = ranks_of_truth(res, rec["truth"], int(task.rank_draws), np.random.default_rng(rank_ss))
         rec["rank_draws"] = int(task.rank_draws)

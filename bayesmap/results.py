@@ -9,8 +9,9 @@ Schema (version 1)
 * ``posterior`` (chain = walker, draw = kept step): every model parameter by name
   (fixed ones repeated), their derived quantities (``inc_deg``, ``lam``), and with
   coefficient draws ``coeffs`` (coordinate ``coeff`` with ``l``, ``m``) and the spot
-  position ``spot_lat_deg``, ``spot_lon_deg``: the darkest visible point of each
-  draw's conditional mean map (:func:`bayesmap.harmonics.darkest_point`).
+  position ``spot_lat_deg``, ``spot_lon_deg`` of each coefficient draw: the spot of its
+  conditional mean map (the darkest visible point) moved by the draw's own conditional error
+  (:func:`bayesmap.harmonics.spot_position`).
 * ``sample_stats``: ``lp`` and ``acceptance_rate``.
 * ``observed_data`` / ``constant_data``: each channel's values, times, σ and projection.
 * attribute ``bayesmap_run`` of the posterior group (JSON): the schema version, the
@@ -47,7 +48,7 @@ from bayesmap import _random
 from bayesmap._blas import small_matrix_blas
 from bayesmap._types import FloatArray, PathLike
 from bayesmap.data import Channel
-from bayesmap.harmonics import darkest_point, degrees_orders
+from bayesmap.harmonics import degrees_orders, spot_position
 from bayesmap.linear import SurfaceModel
 from bayesmap.parameters import ParameterSpace
 
@@ -243,10 +244,10 @@ def conditional_moments(model: SurfaceModel, arguments: Mapping[str, FloatArray]
 def spot_and_draws(result: SampleResult, named: Mapping[str, FloatArray], rng: np.random.Generator,
                    *, second_moment: bool = False) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray,
                                                             FloatArray | None]:
-    """Conditional means, one exact draw each, the darkest visible point (radians) and the second moment."""
+    """Conditional means, one exact draw each, each draw's spot position (radians) and the second moment."""
     means, draws, second = conditional_moments(result.model, result.space.arguments(named), rng,
                                                second_moment=second_moment)
-    slat, slon = darkest_point(means, named["beta"])
+    slat, slon = spot_position(means, draws, named["beta"])
     return means, draws, slat, slon, second
 
 

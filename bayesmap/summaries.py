@@ -20,14 +20,17 @@ inclination uncertainty is included, not conditioned on a point estimate.  One e
 coefficient draw per sample gives the coefficient draws; they are the same draws as the
 run file's ``coeffs`` (same samples, same random stream).
 
-**Spot location.** For each sample the darkest point of the conditional mean map
+**Spot location.**  For each sample the darkest point x₀ of the conditional mean map
 :math:`E[I\mid\theta_k,\mathbf y]` is found among the latitudes ever visible at that β
-(:func:`bayesmap.harmonics.darkest_point`).  Its spread is the uncertainty that the
-inclination and the hyperparameters put on the spot position; the std map carries the
-rest.  The minimum of a single coefficient *draw* is not used: draws carry the prior's
-unconstrained small-scale structure everywhere, and their minima scatter over the whole
-visible star (measured: a 90% interval of about −36° to 52° in latitude for the demo's
-spot at 35°).
+(:func:`bayesmap.harmonics.darkest_point`); the sample's exact coefficient draw then moves
+it by one Newton step of the draw's map from x₀ (:func:`bayesmap.harmonics.spot_position`).
+The spread of x₀ alone is only the uncertainty that the inclination and the
+hyperparameters put on the spot; the step adds the map's own conditional uncertainty,
+to first order H⁻¹∇e for the conditional error e and the mean map's Hessian H, without
+which the intervals were too narrow on simulated spots (README, "Honest uncertainties").
+The global minimum of a draw is not used: draws carry the prior's unconstrained
+small-scale structure everywhere, and their minima scatter over the whole visible star
+(measured: a 90% interval of about −36° to 52° in latitude for the demo's spot at 35°).
 
 **On R-hat.** emcee's walkers are not independent chains: its ensemble moves couple
 them, so arviz's R-hat across walkers is not a convergence test.  bayesmap reports
@@ -66,8 +69,11 @@ class MapPosterior:
     mean, cov : ndarray (n,), (n, n)  mixture moments of the coefficients
     draws : ndarray (n_samples, n)  one exact coefficient draw per parameter sample
     params : dict of name -> ndarray (n_samples,)  the parameters of each draw
-    spot_lat, spot_lon : ndarray (n_samples,)  darkest visible point of each sample's
-        conditional mean map (radians); see the module notes
+    spot_lat, spot_lon : ndarray (n_samples,)  spot position of each coefficient draw
+        (radians): its conditional mean's darkest visible point, moved by the draw's
+        conditional error; see the module notes
+    centre_lat, centre_lon : ndarray (n_samples,)  darkest visible point of each sample's
+        conditional mean map (radians): the spot without the map's conditional error
     """
 
     lat: FloatArray
@@ -80,6 +86,8 @@ class MapPosterior:
     params: Mapping[str, FloatArray]
     spot_lat: FloatArray
     spot_lon: FloatArray
+    centre_lat: FloatArray
+    centre_lon: FloatArray
 
     def interval(self, q: float = 0.9) -> dict[str, tuple[float, float, float]]:
         """Median and central ``q`` interval of the spot latitude and longitude, in degrees."""
@@ -129,8 +137,9 @@ def map_posterior(result: SampleResult, *, n_samples: int | None = None, seed: i
     lat, lon = lat_lon_grid(nlat, nlon)
     Y = basis(result.model.L, lat[:, None], lon[None, :])  # (nlat, nlon, n)
     var_map = np.einsum("ijn,nm,ijm->ij", Y, cov, Y, optimize=True)
+    clat, clon = darkest_point(means, named["beta"])
     return MapPosterior(lat, lon, Y @ mean, np.sqrt(np.clip(var_map, 0, None)), mean, cov, draws, named,
-                        slat, slon)
+                        slat, slon, clat, clon)
 
 
 def circular_unwrap(values: Any, period: float) -> FloatArray:

@@ -1,0 +1,197 @@
+r"""Calibration on stars that are not prior draws: spot galleries and the checks of their fits.
+
+Simulation-based calibration (:mod:`bayesmap.sbc`) proves the sampler right on data the
+model assumes.  Real spots are neither GMRF draws nor band-limited, and there the question
+is whether the intervals a user reads still cover the truth.  This module gives
+
+* :func:`gallery_tasks`: a seeded gallery of one- and two-spot stars (radii, latitudes, β,
+  SNR drawn over given ranges), simulated at a high degree ``L_sim`` — not band-limited at
+  the fit's L — as campaign tasks (:mod:`bayesmap.campaign`);
+* :func:`map_checks`: for one finished fit and its truth, whether the 90% intervals of the
+  spot latitude and longitude cover the true spot centre, and the fraction of the surface
+  (area-weighted) on which the band-limited truth lies within ±z σ of the posterior mean
+  map (z = 1.645 for 90%);
+* :func:`coverage_table`: the coverage of a set of campaign records, per data mode.
+
+The band-limited truth is the true map's expansion truncated at the fit's L: the part of
+the star the model can represent, and what its std map claims to bound.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Mapping, Sequence
+from typing import Any
+
+import numpy as np
+from scipy.stats import norm
+
+from bayesmap._types import FloatArray
+from bayesmap.harmonics import basis
+
+__all__ = ["coverage_table", "gallery_configs", "gallery_tasks", "grid_beta_interval", "map_checks", "pixel_coverage"]
+
+#: the fit's sampler in a gallery: 32 walkers × 1200 steps, burn 300 (τ ≈ 15 at L = 10: ~60 τ kept)
+GALLERY_SAMPLER = {"nwalkers": 32, "nsteps": 1200, "burn": 300}
+
+
+def gallery_configs(n: int, seed: int, *, radius: tuple[float, float] = (0.05, 0.30),
+                    snr: tuple[float, float] = (30.0, 300.0), two_spot_fraction: float = 0.5,
+                    contrast: tuple[float, float] = (0.4, 0.9)) -> list[dict[str, Any]]:
+    """``n`` random spot configurations, reproducible from ``seed``.
+
+    β follows the isotropic prior on [0, π/2) (density cos β); the primary spot's radius is
+    uniform in ``radius`` (fractions of R★), its latitude uniform in sin over the latitudes that
+    come into view (above β − 90°, and within ±75°), its longitude uniform; SNR is log-uniform
+    in ``snr``.  A fraction ``two_spot_fraction`` of stars get a second, smaller spot (radius
+    0.4–0.8 of the first, anywhere), so that the darkest feature — the spot whose latitude is
+    scored — stays the first one.
+    """
+    rng = np.random.default_rng(seed)
+    out = []
+    for _ in range(int(n)):
+        beta = float(np.arcsin(rng.uniform(0.0, 1.0)))
+        lo = max(np.degrees(beta) - 90.0 + 15.0, -75.0)
+        lat = float(np.degrees(np.arcsin(rng.uniform(np.sin(np.radians(lo)), np.sin(np.radians(75.0))))))
+        r = float(rng.uniform(*radius))
+        spots = [{"radius": r, "lat_deg": lat, "lon_deg": float(rng.uniform(-180, 180)),
+                  "contrast": float(rng.uniform(*contrast))}]
+        if rng.uniform() < two_spot_fraction:
+            spots.append({"radius": max(radius[0], r * float(rng.uniform(0.4, 0.8))),
+                          "lat_deg": float(np.degrees(np.arcsin(rng.uniform(-1, 1)))),
+                          "lon_deg": float(rng.uniform(-180, 180)), "contrast": float(rng.uniform(*contrast))})
+        out.append({"beta": beta, "snr": float(np.exp(rng.uniform(*np.log(snr)))), "spots": spots})
+    return out
+
+
+def gallery_tasks(configs: Sequence[Mapping[str, Any]], *, L: int = 10, modes: Iterable[str] = ("joint",),
+                  L_sim: int = 30, n_epochs: int = 100, n_rotations: float = 3.0, smoothing: float = 0.02,
+                  sampler: Mapping[str, Any] | None = None, model: Mapping[str, Any] | None = None,
+                  band_limited: bool = False, prefix: str = "g") -> list[Any]:
+    """Campaign tasks of a gallery: one per (configuration, mode), kind ``"spots"``.
+
+    ``band_limited`` simulates at the fit's L instead of ``L_sim`` (the control for truncation);
+    ``model`` and ``sampler`` are merged over the defaults (``{"L": L, "period": 1}`` and
+    :data:`GALLERY_SAMPLER`), e.g. ``sampler={"priors": {"kappa": ...}}``.
+    """
+    from bayesmap.campaign_task import Task
+
+    tasks = []
+    for k, cfg in enumerate(configs):
+        for mode in modes:
+            sim = {"kind": "spots", "mode": mode, "beta": float(cfg["beta"]), "snr": float(cfg["snr"]),
+                   "spots": [dict(s) for s in cfg["spots"]], "L_sim": int(L) if band_limited else int(L_sim),
+                   "smoothing": float(smoothing), "n_epochs": int(n_epochs), "n_rotations": float(n_rotations)}
+            tasks.append(Task(f"{prefix}{k:03d}-{mode}", {"L": int(L), "period": 1.0, **dict(model or {})},
+                              {**GALLERY_SAMPLER, **dict(sampler or {})}, simulation=sim))
+    return tasks
+
+
+def pixel_coverage(lat: FloatArray, lon: FloatArray, mean_map: FloatArray, std_map: FloatArray,
+                   truth: FloatArray, *, level: float = 0.9, min_lat: float = -np.pi / 2) -> float:
+    """Area-weighted fraction of the grid (above ``min_lat``) where |truth − mean| ≤ z σ, z = Φ⁻¹((1+level)/2)."""
+    L = round(float(np.sqrt(np.size(truth)))) - 1
+    t = basis(L, lat[:, None], lon[None, :]) @ np.asarray(truth, dtype=float)
+    z = float(norm.ppf(0.5 + level / 2))
+    inside = np.abs(t - mean_map) <= z * std_map
+    w = np.broadcast_to(np.cos(lat)[:, None] * (lat[:, None] > min_lat), inside.shape)
+    return float(np.sum(w * inside) / np.sum(w))
+
+
+def _circular_interval(lon_deg: FloatArray, centre: float, level: float) -> tuple[float, float, float]:
+    """Median and central interval of longitudes (degrees), unwrapped about ``centre``."""
+    d = (np.asarray(lon_deg) - centre + 180.0) % 360.0 - 180.0
+    lo, m, hi = np.percentile(d, [50 * (1 - level), 50, 50 * (1 + level)])
+    return float(centre + m), float(centre + lo), float(centre + hi)
+
+
+def map_checks(result: Any, truth: Mapping[str, Any], *, level: float = 0.9, n_samples: int = 200,
+               seed: int = 0) -> dict[str, Any]:
+    """Spot-location and pixel coverage of one fit against its simulation's truth.
+
+    ``truth`` holds ``coeffs`` (band-limited at the fit's L) and ``spot_lat_deg``,
+    ``spot_lon_deg`` (the centre of the scored spot).  Returns the interval and whether it
+    covers, for the spot from each draw (:func:`bayesmap.harmonics.spot_position`, the
+    package's estimate) and from the conditional means alone (``*_centre``, the estimate
+    before the map's conditional error was added); the pixel coverage over the whole
+    surface and over the latitudes ever visible at the posterior-median β; and the
+    area-weighted mean std and |error| of the map.
+    """
+    from bayesmap.summaries import map_posterior
+
+    mp = map_posterior(result, n_samples=n_samples, seed=seed, nlat=36, nlon=72)
+    lat_t, lon_t = float(truth["spot_lat_deg"]), float(truth["spot_lon_deg"])
+    out: dict[str, Any] = {}
+    for tag, la, lo in (("", mp.spot_lat, mp.spot_lon), ("_centre", mp.centre_lat, mp.centre_lon)):
+        la, lo = np.degrees(la), np.degrees(lo)
+        a, m, b = np.percentile(la, [50 * (1 - level), 50, 50 * (1 + level)])
+        c = float(np.degrees(np.angle(np.mean(np.exp(1j * np.radians(lo))))))
+        lm, l1, l2 = _circular_interval(lo, c, level)
+        dl = (lon_t - c + 180.0) % 360.0 - 180.0 + c
+        out[f"spot_lat{tag}"] = [float(m), float(a), float(b)]
+        out[f"spot_lon{tag}"] = [lm, l1, l2]
+        out[f"spot_lat_covered{tag}"] = bool(a <= lat_t <= b)
+        out[f"spot_lon_covered{tag}"] = bool(l1 <= dl <= l2)
+    t = np.asarray(truth["coeffs"], dtype=float)
+    beta_med = float(np.median(mp.params["beta"]))
+    out["pixel_coverage"] = pixel_coverage(mp.lat, mp.lon, mp.mean_map, mp.std_map, t, level=level)
+    out["pixel_coverage_visible"] = pixel_coverage(mp.lat, mp.lon, mp.mean_map, mp.std_map, t, level=level,
+                                                   min_lat=beta_med - np.pi / 2)
+    w = np.cos(mp.lat)[:, None] * np.ones_like(mp.mean_map)
+    err = np.abs(basis(int(result.model.L), mp.lat[:, None], mp.lon[None, :]) @ t - mp.mean_map)
+    out["map_std"] = float(np.sum(w * mp.std_map) / np.sum(w))
+    out["map_abs_error"] = float(np.sum(w * err) / np.sum(w))
+    return out
+
+
+def coverage_table(records: Iterable[Mapping[str, Any]]) -> dict[str, dict[str, float]]:
+    """Per data mode: number of fits, β coverage, median |Δβ| (rad), spot and pixel coverage."""
+    rows: dict[str, list[Mapping[str, Any]]] = {}
+    for r in records:
+        if r.get("status") == "done" and "checks" in r:
+            rows.setdefault(str(r.get("mode", "joint")), []).append(r)
+    out = {}
+    for mode, rs in rows.items():
+        beta = [(r["truth"]["beta"], r["stats"]["beta"]) for r in rs]
+        ch = [r["checks"] for r in rs]
+        out[mode] = {
+            "n": len(rs),
+            "beta_coverage": float(np.mean([s["q5"] <= b <= s["q95"] for b, s in beta])),
+            "beta_abs_error_median": float(np.median([abs(s["median"] - b) for b, s in beta])),
+            "beta_width_median": float(np.median([s["q95"] - s["q5"] for _, s in beta])),
+            **{k: float(np.mean([c[k] for c in ch])) for k in
+               ("spot_lat_covered", "spot_lon_covered", "spot_lat_covered_centre", "spot_lon_covered_centre",
+                "pixel_coverage", "pixel_coverage_visible")},
+        }
+    return out
+
+
+def grid_beta_interval(result: Any, *, level: float = 0.9, shape: tuple[int, int, int] = (61, 31, 25),
+                       margin: float = 1.0) -> tuple[float, float, float]:
+    """Median and central ``level`` interval of β from the exact posterior on a grid (the sampler's check).
+
+    The free parameters must be (β, log10_lam, kappa), as in the default model.  The grid spans the
+    run's draws widened by ``margin`` times their range on each side (clipped to the prior's
+    support); the log posterior (prior + exact evidence) is evaluated at every node and
+    summed over the hyperparameters.  Independent of emcee: it checks the sampler, not the model.
+    """
+    from bayesmap.sampling import _Target
+
+    free = tuple(result.space.free)
+    if free != ("beta", "log10_lam", "kappa"):
+        raise ValueError(f"expected the free parameters ('beta', 'log10_lam', 'kappa'); got {free}")
+    x = result.free_samples()
+    axes = []
+    for j, (name, n) in enumerate(zip(free, shape)):
+        lo, hi = float(np.min(x[:, j])), float(np.max(x[:, j]))
+        w = hi - lo
+        plo, phi = float(result.space.priors[name].lo), float(result.space.priors[name].hi)
+        axes.append(np.linspace(max(lo - margin * w, plo), min(hi + margin * w, phi), n))
+    B, G, K = np.meshgrid(*axes, indexing="ij")
+    target = _Target(result.model, result.space)
+    theta = np.stack([B.ravel(), G.ravel(), K.ravel()], axis=-1)
+    lp = np.concatenate([target(c) for c in np.array_split(theta, max(1, theta.shape[0] // 512))]).reshape(B.shape)
+    p = np.exp(lp - np.max(lp)).sum(axis=(1, 2))
+    cdf = np.cumsum(p) / np.sum(p)
+    b = axes[0]
+    q = np.interp([0.5 * (1 - level), 0.5, 0.5 * (1 + level)], cdf, b)
+    return float(q[1]), float(q[0]), float(q[2])

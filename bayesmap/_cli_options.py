@@ -10,7 +10,7 @@ import numpy as np
 from bayesmap.parameters import Cosine, LogUniform, Normal, Prior, Uniform
 
 __all__ = ["coefficients_option", "fixed_option", "law_option", "nonneg_int", "number", "positive_float",
-           "positive_int", "prior_option"]
+           "positive_int", "prior_option", "tempering_option"]
 
 
 def number(kind: type, lowest: float, what: str) -> Any:
@@ -93,3 +93,4 @@ def prior_option(text: str) -> tuple[str, Prior]:
 positive_int = number(int, 1, "a positive integer")
 nonneg_int = number(int, 0, "a non-negative integer")
 positive_float = number(float, np.nextafter(0.0, 1.0), "a positive number")
+tempering_option = number(float, 1.0, "a tempering T >= 1 (1: the exact posterior)")

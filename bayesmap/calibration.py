@@ -187,7 +187,7 @@ def grid_beta_interval(result: Any, *, level: float = 0.9, shape: tuple[int, int
         plo, phi = float(result.space.priors[name].lo), float(result.space.priors[name].hi)
         axes.append(np.linspace(max(lo - margin * w, plo), min(hi + margin * w, phi), n))
     B, G, K = np.meshgrid(*axes, indexing="ij")
-    target = _Target(result.model, result.space)
+    target = _Target(result.model, result.space, result.tempering)
     theta = np.stack([B.ravel(), G.ravel(), K.ravel()], axis=-1)
     lp = np.concatenate([target(c) for c in np.array_split(theta, max(1, theta.shape[0] // 512))]).reshape(B.shape)
     p = np.exp(lp - np.max(lp)).sum(axis=(1, 2))

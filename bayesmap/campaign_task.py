@@ -80,9 +80,10 @@ RUN_FILE = "posterior.nc"
 RECORD_FILE = "record.json"
 _DATA_KEYS = ("astrometry", "photometry", "along_scan", "gaia")
 _MODEL_KEYS = ("L", "period", "t0", "angular_radius", "mean_variance", "limb_darkening", "source_id")
-_SAMPLER_KEYS = ("nwalkers", "nsteps", "burn", "priors", "fixed")
-#: the sampler of an SBC fit: 32 walkers x 1200 steps, burn 300 (τ ≈ 10-15 steps at L = 6: ~70 τ kept)
-SBC_SAMPLER = {"nwalkers": 32, "nsteps": 1200, "burn": 300}
+_SAMPLER_KEYS = ("nwalkers", "nsteps", "burn", "priors", "fixed", "tempering")
+#: the sampler of an SBC fit: 32 walkers x 1200 steps, burn 300 (τ ≈ 10-15 steps at L = 6: ~70 τ kept),
+#: untempered: SBC checks the exact posterior on data the model assumes
+SBC_SAMPLER = {"nwalkers": 32, "nsteps": 1200, "burn": 300, "tempering": 1.0}
 
 
 @dataclass(frozen=True)
@@ -169,7 +170,7 @@ def sbc_tasks(n: int, L: int, mode: str, *, n_epochs: int = 60, n_rotations: flo
         raise ValueError(f"expected n >= 1 simulations; got {n}")
     spec = {"kind": "prior", "mode": mode, "n_epochs": int(n_epochs), "n_rotations": float(n_rotations),
             "snr": float(snr)}
-    samp = dict(SBC_SAMPLER if sampler is None else sampler)
+    samp = {**SBC_SAMPLER, **dict(sampler or {})}
     width = len(str(n - 1))
     return [Task(f"{prefix}{k:0{width}d}", {"L": int(L), "period": float(period)}, samp, simulation=spec,
                  rank_draws=int(rank_draws), coeff_draws=False) for k in range(n)]
@@ -207,6 +208,11 @@ def _model(task: Task, channels: Mapping[str, Any]) -> SurfaceModel:
         ld = m["limb_darkening"]
         extra["limb_darkening"] = ld if isinstance(ld, str) else tuple(float(u) for u in ld)
     return SurfaceModel(int(m["L"]), float(m.get("period", 1.0)), float(m.get("t0", 0.0)), **channels, **extra)
+
+
+def _tempering(task: Task) -> dict[str, Any]:
+    t = task.sampler.get("tempering")
+    return {} if t is None else {"tempering": float(t)}
 
 
 def _space_options(task: Task) -> dict[str, Any]:
@@ -310,7 +316,8 @@ def _fit(task: Task, folder: Path, child: np.random.SeedSequence) -> dict[str, A
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", ShortChainWarning)
         res = sample(model, nwalkers=int(s.get("nwalkers", 32)), nsteps=int(s.get("nsteps", 2000)), seed=fit_seed,
-                     progress=False, burn=None if s.get("burn") is None else int(s["burn"]), **_space_options(task))
+                     progress=False, burn=None if s.get("burn") is None else int(s["burn"]), **_space_options(task),
+                     **_tempering(task))
     short = any(issubclass(w.category, ShortChainWarning) for w in caught)
     idata = to_inference_data(res, coeff_draws=task.coeff_draws)
     if truth:

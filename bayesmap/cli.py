@@ -50,6 +50,7 @@ from bayesmap._cli_options import nonneg_int as _nonneg_int
 from bayesmap._cli_options import positive_float as _positive_float
 from bayesmap._cli_options import positive_int as _positive_int
 from bayesmap._cli_options import prior_option as _prior_option
+from bayesmap._cli_options import tempering_option as _tempering_option
 from bayesmap._version import __version__
 from bayesmap.data import AstrometricData, PhotometricData
 from bayesmap.gaia import read_gaia_epoch_astrometry
@@ -65,7 +66,7 @@ from bayesmap.kernels import physical_limb_darkening
 from bayesmap.linear import SurfaceModel
 from bayesmap.photocentre import relinearize
 from bayesmap.results import SampleResult
-from bayesmap.sampling import ResumeWarning, sample
+from bayesmap.sampling import DEFAULT_TEMPERING, ResumeWarning, sample
 from bayesmap.simulate import observe, spot
 from bayesmap.summaries import circular_unwrap
 
@@ -287,7 +288,8 @@ def _cmd_fit(args: argparse.Namespace, command: str) -> int:
         print(f"fitting {model} with emcee: {args.nwalkers} walkers x {args.nsteps} steps; chain in {chain}",
               flush=True)
         res = sample(model, nwalkers=args.nwalkers, nsteps=args.nsteps, seed=args.seed, progress=progress,
-                     priors=priors, fixed=fixed, backend=chain, restart=args.restart, burn=args.burn)
+                     priors=priors, fixed=fixed, backend=chain, restart=args.restart, burn=args.burn,
+                     tempering=args.tempering)
         t_fit = time.perf_counter()
         _report_note(res, args.thin)
         report = write_report(res, out, truth=_report_truth(truth, args.L) if truth else None, command=command,
@@ -369,6 +371,9 @@ def _parser() -> argparse.ArgumentParser:
                    help="angular stellar radius in the unit of the astrometry file (e.g. uas); default: the file "
                    "is in stellar radii. With --gaia/--along-scan: theta* in mas, fixed unless given a --prior")
     f.add_argument("--burn", type=_nonneg_int, default=None, help="steps discarded as burn-in (default nsteps/4)")
+    f.add_argument("--tempering", type=_tempering_option, default=DEFAULT_TEMPERING, metavar="T",
+                   help=f"evidence to the power 1/T in the parameters' posterior (default {DEFAULT_TEMPERING:g}, "
+                   "calibrated on spotted stars; 1: the exact posterior, right for GMRF-like surfaces)")
     f.add_argument("--thin", type=_positive_int, default=None,
                    help="keep every THIN-th step in posterior.nc (default: about tau/2, at most ~1000 draws)")
     f.add_argument("--fixed", type=_fixed_option, action="append", default=[], metavar="NAME=VALUE",

@@ -92,6 +92,8 @@ class SampleResult:
         The emcee moves used.
     stored : bool
         Read from a run file: its draws are the run file's, so :meth:`default_thin` is ``thin``.
+    tempering : float
+        T of :func:`bayesmap.sample`: the parameters' posterior used the evidence to the power 1/T.
     """
 
     model: SurfaceModel
@@ -107,6 +109,7 @@ class SampleResult:
     thin: int = 1
     moves: str = ""
     stored: bool = False
+    tempering: float = 1.0
 
     @property
     def nwalkers(self) -> int:
@@ -215,7 +218,7 @@ def run_record(result: SampleResult, thin: int) -> dict[str, Any]:
         "channel_frames": [c.frame for c in result.model.channels],
         "run": {"nsteps": result.nsteps, "burn": result.burn, "thin": thin, "nwalkers": result.nwalkers,
                 "seed": result.seed, "tau": dict(result.tau), "moves": result.moves,
-                "acceptance": [float(a) for a in result.acceptance]},
+                "acceptance": [float(a) for a in result.acceptance], "tempering": float(result.tempering)},
     }
 
 
@@ -415,7 +418,7 @@ def from_inference_data(idata: Any) -> SampleResult:
                          f"{post['coeffs'].shape}")
     return SampleResult(model, space, np.swapaxes(chain, 0, 1), np.swapaxes(lp, 0, 1), acceptance, tau,
                         int(run["seed"]), nsteps, burn, start=burn, thin=thin, moves=str(run.get("moves", "")),
-                        stored=True)
+                        stored=True, tempering=float(run.get("tempering", 1.0)))
 
 
 # ------------------------------------------------------------------------------ files

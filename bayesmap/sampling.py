@@ -57,7 +57,12 @@ from bayesmap.results import SampleResult
 
 log = logging.getLogger(__name__)
 
-__all__ = ["BackendMismatchError", "ResumeWarning", "ShortChainWarning", "min_walkers", "sample"]
+__all__ = ["DEFAULT_TEMPERING", "BackendMismatchError", "ResumeWarning", "ShortChainWarning", "min_walkers", "sample"]
+
+#: tempering T of :func:`sample` unless given: calibrated on spot galleries (module notes)
+DEFAULT_TEMPERING = 1.0
+#: the largest T accepted (T = 100 widens a Gaussian posterior tenfold)
+MAX_TEMPERING = 100.0
 
 
 class ShortChainWarning(UserWarning):
@@ -78,6 +83,7 @@ class _Target:
 
     model: SurfaceModel
     space: ParameterSpace
+    tempering: float = 1.0
 
     def __call__(self, theta: FloatArray) -> FloatArray:
         named = self.space.unpack(theta)
@@ -87,7 +93,7 @@ class _Target:
         if ok.any():
             args = self.space.arguments({k: v[ok] for k, v in named.items()})
             ev = np.asarray(self.model.log_evidence(**args), dtype=float)
-            out[ok] = lp[ok] + np.where(np.isnan(ev), -np.inf, ev)
+            out[ok] = lp[ok] + np.where(np.isnan(ev), -np.inf, ev) / self.tempering
         return out
 
 
@@ -136,12 +142,16 @@ def _data_digest(model: SurfaceModel) -> str:
     return digest.hexdigest()[:16]
 
 
-def run_config(model: SurfaceModel, space: ParameterSpace, seed: int, nwalkers: int, moves: str) -> dict[str, Any]:
+def run_config(model: SurfaceModel, space: ParameterSpace, seed: int, nwalkers: int, moves: str,
+               tempering: float = 1.0) -> dict[str, Any]:
     """Everything a resumed run must share with the stored one (JSON-ready)."""
     cls = type(model)
-    return {"model_class": f"{cls.__module__}:{cls.__qualname__}", "model": model.config(),
-            "data_sha256": _data_digest(model), "parameters": space.to_dict(), "seed": seed,
-            "nwalkers": nwalkers, "moves": moves}
+    out = {"model_class": f"{cls.__module__}:{cls.__qualname__}", "model": model.config(),
+           "data_sha256": _data_digest(model), "parameters": space.to_dict(), "seed": seed,
+           "nwalkers": nwalkers, "moves": moves}
+    if tempering != 1.0:  # chain files of untempered runs keep their old configuration
+        out["tempering"] = tempering
+    return out
 
 
 _START_WINDOW = 25.0  # nats below the best prior draw that a starting point may lie
@@ -247,7 +257,8 @@ def sample(model: SurfaceModel, nwalkers: int = 32, nsteps: int = 2000, seed: in
            progress: bool = True, *, priors: Mapping[str, Prior] | None = None,
            fixed: Mapping[str, float | None] | None = None,
            bounds: Mapping[str, tuple[float, float]] | None = None, backend: PathLike | None = None,
-           restart: bool = False, burn: int | None = None, moves: Any = None) -> SampleResult:
+           restart: bool = False, burn: int | None = None, moves: Any = None,
+           tempering: float = DEFAULT_TEMPERING) -> SampleResult:
     """Sample the model's parameters with emcee, the map marginalised analytically.
 
     Parameters
@@ -279,6 +290,12 @@ def sample(model: SurfaceModel, nwalkers: int = 32, nsteps: int = 2000, seed: in
         Default: differential evolution (80%) and its snooker variant (20%), which on
         this posterior gives autocorrelation times about 2.5x shorter than emcee's
         stretch move (measured: τ ≈ 12-15 vs 30-40 steps for the L = 10 joint fit).
+    tempering : float
+        T >= 1: the marginal likelihood enters the posterior of the parameters as
+        p(y | β, λ, κ, ...)^(1/T) (module notes); the map given the parameters stays
+        exact.  T = 1 is the exact posterior, right when the star is a GMRF draw
+        (simulation-based calibration uses it).  The default :data:`DEFAULT_TEMPERING`
+        is calibrated on galleries of spotted stars.
 
     Returns
     -------
@@ -317,12 +334,15 @@ def sample(model: SurfaceModel, nwalkers: int = 32, nsteps: int = 2000, seed: in
     burn = nsteps // 4 if burn is None else _validate.degree(burn, "burn")
     if burn >= nsteps:
         raise ValueError(f"expected burn < nsteps={nsteps}; got {burn}")
-    target = _Target(model, space)
+    tempering = _validate.finite_scalar(tempering, "tempering")
+    if not 1.0 <= tempering <= MAX_TEMPERING:
+        raise ValueError(f"expected tempering T in [1, {MAX_TEMPERING:g}] (1: the exact posterior); got {tempering}")
+    target = _Target(model, space, tempering)
     moves_text = _describe_moves(moves)
     be = None
     done = 0
     if backend is not None:
-        be = _open_backend(backend, run_config(model, space, seed, nwalkers, moves_text), nwalkers,
+        be = _open_backend(backend, run_config(model, space, seed, nwalkers, moves_text, tempering), nwalkers,
                            space.n_free, restart)
         done = be.iteration
         if done:
@@ -351,4 +371,4 @@ def sample(model: SurfaceModel, nwalkers: int = 32, nsteps: int = 2000, seed: in
             ShortChainWarning, stacklevel=2)
     acc = np.asarray(sampler.backend.accepted, dtype=float) / max(sampler.backend.iteration, 1)
     return SampleResult(model, space, np.asarray(chain), np.asarray(log_prob), acc, tau, seed, nsteps, burn,
-                        moves=moves_text)
+                        moves=moves_text, tempering=tempering)

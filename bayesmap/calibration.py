@@ -66,10 +66,12 @@ def gallery_configs(n: int, seed: int, *, radius: tuple[float, float] = (0.05, 0
 def gallery_tasks(configs: Sequence[Mapping[str, Any]], *, L: int = 10, modes: Iterable[str] = ("joint",),
                   L_sim: int = 30, n_epochs: int = 100, n_rotations: float = 3.0, smoothing: float = 0.02,
                   sampler: Mapping[str, Any] | None = None, model: Mapping[str, Any] | None = None,
-                  band_limited: bool = False, prefix: str = "g") -> list[Any]:
+                  band_limited: bool = False, random_signs: bool = False, prefix: str = "g") -> list[Any]:
     """Campaign tasks of a gallery: one per (configuration, mode), kind ``"spots"``.
 
     ``band_limited`` simulates at the fit's L instead of ``L_sim`` (the control for truncation);
+    ``random_signs`` flips the sign of each l >= 1 coefficient at random (the same spectrum, no
+    spot: the control for the prior's Gaussianity);
     ``model`` and ``sampler`` are merged over the defaults (``{"L": L, "period": 1}`` and
     :data:`GALLERY_SAMPLER`), e.g. ``sampler={"priors": {"kappa": ...}}``.
     """
@@ -80,9 +82,10 @@ def gallery_tasks(configs: Sequence[Mapping[str, Any]], *, L: int = 10, modes: I
         for mode in modes:
             sim = {"kind": "spots", "mode": mode, "beta": float(cfg["beta"]), "snr": float(cfg["snr"]),
                    "spots": [dict(s) for s in cfg["spots"]], "L_sim": int(L) if band_limited else int(L_sim),
-                   "smoothing": float(smoothing), "n_epochs": int(n_epochs), "n_rotations": float(n_rotations)}
+                   "smoothing": float(smoothing), "n_epochs": int(n_epochs), "n_rotations": float(n_rotations),
+                   "random_signs": bool(random_signs)}
             tasks.append(Task(f"{prefix}{k:03d}-{mode}", {"L": int(L), "period": 1.0, **dict(model or {})},
-                              {**GALLERY_SAMPLER, **dict(sampler or {})}, simulation=sim))
+                              {**GALLERY_SAMPLER, **dict(sampler or {})}, simulation=sim, coeff_draws=False))
     return tasks
 
 

@@ -45,7 +45,7 @@ of shape ``gmrf_gamma`` = 2, ``gmrf_kappa`` = 1 scaled to f times the spot's nor
 "n_epochs": 100, "n_rotations": 3}`` — a real-like star (:mod:`bayesmap.calibration`):
 unit photosphere with dark spots, expanded to degree ``L_sim`` (above the fit's L: not
 band-limited; edges tapered by ``smoothing`` radians), observed as the linear moments and
-the flux.  The truth keeps the map truncated at the fit's L and the first spot's centre,
+the flux; ``"random_signs": true`` flips each l >= 1 coefficient's sign at random.  The truth keeps the map truncated at the fit's L and the first spot's centre,
 and the record gets :func:`bayesmap.calibration.map_checks`.
 """
 
@@ -245,6 +245,8 @@ def _simulate(task: Task, rng: np.random.Generator) -> tuple[dict[str, Any], dic
         c = spots(int(spec.get("L_sim", 30)), [float(d["radius"]) for d in sp], np.radians([float(d["lat_deg"]) for d in sp]),
                   np.radians([float(d.get("lon_deg", 0.0)) for d in sp]),
                   contrast=[float(d.get("contrast", 0.7)) for d in sp], smoothing=float(spec.get("smoothing", 0.0)))
+        if spec.get("random_signs"):  # the spot's spectrum without its phases: a Gaussian-like star
+            c[1:] *= rng.choice([-1.0, 1.0], c.size - 1)
         beta = float(spec["beta"])
         ast, ph, _ = observe(c, beta, t, period=period, t0=t0, snr=float(spec.get("snr", 100.0)), rng=rng,
                              photocentre=str(spec.get("photocentre", "linear")))

@@ -137,7 +137,7 @@ PARAMETERS: dict[str, Parameter] = {p.name: p for p in (
               derived=(Derived("lam", _pow10, "λ"),)),
     Parameter("gamma", Uniform(0.5, 20.0), (0.0, np.inf), r"$\gamma$", "γ", fixed=1.0,
               open_bounds=(True, False)),
-    Parameter("kappa", Uniform(1.0, 8.0), (-np.inf, np.inf), r"$\kappa$", "κ"),
+    Parameter("kappa", Uniform(-1.0, 8.0), (-np.inf, np.inf), r"$\kappa$", "κ"),
     Parameter("angular_radius", LogUniform(1e-4, 1e2), (0.0, np.inf), r"$\theta_\star$ [mas]",
               "angular radius θ★ [mas]", open_bounds=(True, False)),
     Parameter("position_angle", Uniform(0.0, 2 * np.pi), (0.0, 2 * np.pi), r"$\Omega$ [rad]",

@@ -10,7 +10,8 @@ The parameters, their default priors and bounds are declared once, in
 * ``gamma`` — uniform on [0.5, 20], **fixed at 1 by default**: the prior depends on
   (λ, γ) only through :math:`\gamma^\kappa/\lambda`, so γ is not identifiable (see
   :mod:`bayesmap.prior`).  ``fixed={"gamma": None}`` samples it anyway.
-* ``kappa`` — uniform on [1, 8].
+* ``kappa`` — uniform on [−1, 8]: a spot's spectrum is flat (κ ≈ 0) below degree ~1/radius, and a
+  lower bound of 1 biased β on spotted stars (README, "Honest uncertainties").
 
 ``priors={"kappa": bm.Uniform(0, 8), "beta": bm.Normal(0.9, 0.1)}`` replaces a prior
 (a parameter given a prior is sampled); ``fixed={"lam": 1e3}`` fixes one (by name or
@@ -60,7 +61,7 @@ log = logging.getLogger(__name__)
 __all__ = ["DEFAULT_TEMPERING", "BackendMismatchError", "ResumeWarning", "ShortChainWarning", "min_walkers", "sample"]
 
 #: tempering T of :func:`sample` unless given: calibrated on spot galleries (module notes)
-DEFAULT_TEMPERING = 1.0
+DEFAULT_TEMPERING = 4.0
 #: the largest T accepted (T = 100 widens a Gaussian posterior tenfold)
 MAX_TEMPERING = 100.0
 

@@ -28,6 +28,7 @@ EXPECTED = {
     "g_gallery.py": ["gallery_summary.png", "gallery.csv"],
     "h_gaia_mdwarf.py": ["gaia_mdwarf.png"],
     "i_photocentre_bias.py": ["photocentre_bias.png", "photocentre_bias.csv", "photocentre_bias.md"],
+    "j_honest_intervals.py": ["honest_intervals.png", "honest_intervals.csv", "honest_intervals.md"],
 }
 
 

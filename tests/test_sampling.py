@@ -136,8 +136,8 @@ def test_vectorised_log_probability_matches_rows(joint):
     # for another batch size (measured: 5e-16 relative); a resumed run repeats the same batches
     np.testing.assert_allclose(batch, rows, rtol=1e-13, atol=0)
     assert batch[2] == -np.inf and batch[3] == -np.inf  # outside the prior bounds
-    # normalised priors: cos(beta) on [0, pi/2], uniform log10_lam on [-4, 12] and kappa on [1, 8]
-    ref = model.log_evidence(0.3, 100.0, 1.0, 2.0) + np.log(np.cos(0.3)) - np.log(16.0) - np.log(7.0)
+    # normalised priors: cos(beta) on [0, pi/2], uniform log10_lam on [-4, 12] and kappa on [-1, 8]
+    ref = model.log_evidence(0.3, 100.0, 1.0, 2.0) + np.log(np.cos(0.3)) - np.log(16.0) - np.log(9.0)
     assert batch[0] == pytest.approx(ref)
 
 

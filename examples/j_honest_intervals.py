@@ -1,0 +1,193 @@
+"""Honest uncertainties on real-like stars: the calibration study of issue 11, as campaigns.
+
+A gallery of one- and two-spot stars (:func:`bayesmap.calibration.gallery_configs`: spot
+radii 5-30% R_star, SNR 30-300 log-uniform, isotropic β, contrast 0.4-0.9), simulated at
+degree L_sim = 30 — not band-limited at the fit's L = 10 — and observed at N = 100 random
+epochs over 3 rotations (linear moments and flux, white noise), is fitted in several
+*variants*, each a campaign in ``OUT/<variant>/`` (resumable: rerun the same command):
+
+* ``before``   — the defaults before this study: κ ~ U(1, 8), no tempering (T = 1);
+* ``kappa``    — κ ~ U(−1, 8), T = 1: the prior's range;
+* ``bandlim``  — as ``kappa``, the truth band-limited at L: truncation above L;
+* ``L15``      — as ``kappa``, fitted at L = 15 (truth at 30): truncation, the other way;
+* ``defaults`` — the package's defaults now (κ ~ U(−1, 8), T = bayesmap.sampling.DEFAULT_TEMPERING = 4), for
+  joint data, photometry alone and astrometry alone;
+* ``phases``   — as ``bandlim``, but each l >= 1 coefficient's sign flipped at random: the
+  spots' spectrum without their phase coherence (spot checks meaningless there).
+
+For ``kappa`` the exact grid posterior in β (hyperparameters summed on a grid,
+:func:`bayesmap.calibration.grid_beta_interval`) is computed on the first ``--grid`` stars,
+to separate the sampler from the posterior.  Written: ``honest_intervals.csv`` (one row per
+fit), ``honest_intervals.md`` (the table of the README) and ``honest_intervals.png``.
+
+    python examples/j_honest_intervals.py [--out DIR] [--fast] [--jobs N] [--n 60] [--grid 20]
+        [--variants defaults,before,kappa,bandlim,L15,phases]
+
+``--fast``: 1 star, L = 4 (truth at 8), 40 epochs, 150 steps, two variants.
+"""
+
+import _common as C  # noqa: I001 (first: it limits BLAS threads before numpy loads)
+
+import csv
+import warnings
+
+import numpy as np
+
+import bayesmap as bm
+from bayesmap.calibration import coverage_table, gallery_configs, gallery_tasks, grid_beta_interval
+from bayesmap.campaign import read_records, run_campaign
+
+SEED = 2027  # the gallery; the tempering was chosen on an independent pilot gallery (seed 11)
+WIDE = {"kind": "uniform", "lo": -1.0, "hi": 8.0}
+NARROW = {"kind": "uniform", "lo": 1.0, "hi": 8.0}
+
+
+def variants(L: int, L_sim: int) -> dict[str, dict]:
+    """name -> keyword arguments of :func:`gallery_tasks` (over the common ones)."""
+    exact = {"tempering": 1.0}
+    return {
+        "before": {"sampler": {**exact, "priors": {"kappa": NARROW}}},
+        "kappa": {"sampler": {**exact, "priors": {"kappa": WIDE}}},
+        "bandlim": {"sampler": {**exact, "priors": {"kappa": WIDE}}, "band_limited": True},
+        "L15": {"sampler": {**exact, "priors": {"kappa": WIDE}}, "L": L + 5},
+        "defaults": {"modes": ("joint", "photometry", "astrometry")},
+        "phases": {"sampler": {**exact, "priors": {"kappa": WIDE}}, "band_limited": True, "random_signs": True},
+    }
+
+
+def rows_of(name: str, tasks: list, records: list) -> list[dict]:
+    out = []
+    for t, r in zip(tasks, records):
+        if r.get("status") != "done":
+            continue
+        b, s, c = r["truth"]["beta"], r["stats"]["beta"], r["checks"]
+        sim = t.simulation
+        width = s["q95"] - s["q5"]
+        out.append({"variant": name, "id": t.id, "mode": sim["mode"], "L": t.model["L"], "beta": b,
+                    "snr": sim["snr"], "radius": sim["spots"][0]["radius"], "n_spots": len(sim["spots"]),
+                    "spot_lat_deg": r["truth"]["spot_lat_deg"], "beta_med": s["median"], "beta_q5": s["q5"],
+                    "beta_q95": s["q95"], "covered": int(s["q5"] <= b <= s["q95"]),
+                    "z": (s["median"] - b) / (width / 3.29), "kappa_med": r["stats"]["kappa"]["median"],
+                    "spot_lat_covered": int(c["spot_lat_covered"]), "spot_lon_covered": int(c["spot_lon_covered"]),
+                    "spot_lat_covered_centre": int(c["spot_lat_covered_centre"]),
+                    "pixel_coverage": c["pixel_coverage"], "seconds": r["wall_s"]})
+    return out
+
+
+def grid_check(folder, tasks: list, n: int) -> list[dict]:
+    """emcee's 90% β interval against the exact grid posterior on the same data."""
+    out = []
+    for t in tasks[:n]:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", bm.ShortChainWarning)
+            res, idata = bm.load(folder / "tasks" / t.id / "posterior.nc")
+        b = float(bm.results.provenance(idata)["truth"]["beta"])
+        med, lo, hi = grid_beta_interval(res)
+        d = res.draws(flat=True)["beta"]
+        e_lo, e_med, e_hi = np.percentile(d, [5, 50, 95])
+        out.append({"id": t.id, "beta": b, "grid": (lo, med, hi), "emcee": (e_lo, e_med, e_hi),
+                    "grid_covered": lo <= b <= hi, "emcee_covered": e_lo <= b <= e_hi})
+        print(f"  grid {t.id}: beta {b:.3f}  grid [{lo:.3f}, {hi:.3f}]  emcee [{e_lo:.3f}, {e_hi:.3f}]", flush=True)
+    return out
+
+
+def table(summaries: dict, grid: list[dict]) -> str:
+    lines = ["| variant | data | fits | β 90% coverage | median \\|Δβ\\| [rad] | median 90% width [rad] | "
+             "spot-lat coverage (draws) | spot-lat coverage (means only) | spot-lon coverage | pixel coverage |",
+             "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|"]
+    for name, by_mode in summaries.items():
+        for mode, s in by_mode.items():
+            lines.append(f"| {name} | {mode} | {s['n']} | {s['beta_coverage']:.2f} | {s['beta_abs_error_median']:.3f} | "
+                         f"{s['beta_width_median']:.3f} | {s['spot_lat_covered']:.2f} | "
+                         f"{s['spot_lat_covered_centre']:.2f} | {s['spot_lon_covered']:.2f} | "
+                         f"{s['pixel_coverage']:.3f} |")
+    if grid:
+        g = np.mean([r["grid_covered"] for r in grid])
+        e = np.mean([r["emcee_covered"] for r in grid])
+        dm = np.median([abs(r["grid"][1] - r["emcee"][1]) for r in grid])
+        lines += ["", f"Grid posterior vs emcee (`kappa` variant, first {len(grid)} stars): β coverage {g:.2f} "
+                  f"(grid) vs {e:.2f} (emcee); median |Δ median| = {dm:.4f} rad."]
+    return "\n".join(lines)
+
+
+def figure(rows: list[dict], summaries: dict):
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 3, figsize=(16, 4.8), layout="constrained")
+    labels, cov, lat = [], [], []
+    for name, by_mode in summaries.items():
+        for mode, s in by_mode.items():
+            labels.append(f"{name}\n{mode}")
+            cov.append(s["beta_coverage"])
+            lat.append(s["spot_lat_covered"])
+    x = np.arange(len(labels))
+    for ax, vals, title in ((axes[0], cov, "90% β intervals covering the truth"),
+                            (axes[1], lat, "90% spot-latitude intervals covering the truth")):
+        ax.bar(x, vals, color=["C3" if v < 0.85 else "C2" for v in vals])
+        ax.axhspan(0.85, 0.95, color="0.85", zorder=0, label="0.85-0.95")
+        ax.axhline(0.9, color="k", ls="--", lw=1)
+        for xi, v in zip(x, vals):
+            ax.text(xi, v + 0.01, f"{v:.2f}", ha="center", fontsize=8)
+        ax.set_xticks(x, labels, fontsize=7)
+        ax.set_ylim(0, 1.08)
+        ax.set_title(title)
+    axes[0].legend(loc="lower left", fontsize=8)
+    ax = axes[2]
+    bins = np.linspace(-6, 6, 25)
+    for name, color in (("before", "C3"), ("kappa", "C1"), ("defaults", "C2")):
+        z = [r["z"] for r in rows if r["variant"] == name and r["mode"] == "joint"]
+        if z:
+            ax.hist(np.clip(z, -6, 6), bins=bins, histtype="step", lw=2, color=color, label=f"{name} (joint)")
+    ax.axvspan(-1.645, 1.645, color="0.9", zorder=0, label="inside the 90% interval")
+    ax.set_xlabel("(median − true β) / (90% width / 3.29)")
+    ax.set_ylabel("fits")
+    ax.set_title("β error in units of the reported width")
+    ax.legend(fontsize=8)
+    return fig
+
+
+def main(argv: list[str] | None = None) -> None:
+    args = C.cli(__doc__, argv, jobs=(int, 2, "workers (default 2)"), n=(int, 60, "stars (default 60)"),
+                 grid=(int, 20, "stars checked on the exact grid (default 20)"),
+                 variants=(str, "defaults,before,kappa,bandlim,L15,phases", "comma-separated variants"))
+    clock = C.Timer()
+    if args.fast:
+        n, L, L_sim, N, sampler, names, n_grid = 1, 4, 8, 40, {"nwalkers": 16, "nsteps": 150, "burn": 50}, \
+            ("kappa", "defaults"), 1
+    else:
+        n, L, L_sim, N, sampler, names, n_grid = args.n, 10, 30, 100, {}, tuple(args.variants.split(",")), args.grid
+    configs = gallery_configs(n, SEED)
+    spec = variants(L, L_sim)
+    unknown = sorted(set(names) - set(spec))
+    if unknown:
+        raise SystemExit(f"expected variants among {sorted(spec)}; got {unknown}")
+    rows, summaries, grid = [], {}, []
+    for name in names:
+        kw = dict(spec[name])
+        kw["sampler"] = {**sampler, **kw.get("sampler", {})}
+        kw.setdefault("L", L)
+        tasks = gallery_tasks(configs, L_sim=L_sim, n_epochs=N, prefix=f"{name}-", **kw)
+        folder = args.out / name
+        print(f"{name}: {len(tasks)} fits", flush=True)
+        run_campaign(tasks, folder, n_workers=args.jobs, seed=SEED, progress=not args.fast, kind="gallery",
+                     meta={"study": "honest intervals", "variant": name})
+        recs = read_records(folder, [t.to_dict() for t in tasks])
+        for r, t in zip(recs, tasks):
+            r["mode"] = t.simulation["mode"]
+        rows += rows_of(name, tasks, recs)
+        summaries[name] = coverage_table(recs)
+        if name == "kappa" and n_grid:
+            grid = grid_check(folder, tasks, n_grid)
+    with open(args.out / "honest_intervals.csv", "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=list(rows[0]))
+        w.writeheader()
+        w.writerows(rows)
+    md = table(summaries, grid)
+    (args.out / "honest_intervals.md").write_text(md + "\n")
+    print(md)
+    C.save(figure(rows, summaries), args.out / "honest_intervals.png")
+    print(f"done in {clock}")
+
+
+if __name__ == "__main__":
+    main()

@@ -93,4 +93,12 @@ def prior_option(text: str) -> tuple[str, Prior]:
 positive_int = number(int, 1, "a positive integer")
 nonneg_int = number(int, 0, "a non-negative integer")
 positive_float = number(float, np.nextafter(0.0, 1.0), "a positive number")
-tempering_option = number(float, 1.0, "a tempering T >= 1 (1: the exact posterior)")
+def tempering_option(text: str) -> float:
+    """``--tempering T``: a number in [1, MAX_TEMPERING]."""
+    from bayesmap.sampling import MAX_TEMPERING
+
+    what = f"a tempering T in [1, {MAX_TEMPERING:g}] (1: the exact posterior)"
+    v = number(float, 1.0, what)(text)
+    if v > MAX_TEMPERING:
+        raise argparse.ArgumentTypeError(f"expected {what}; got {v}")
+    return float(v)

@@ -25,8 +25,9 @@ from typing import Any
 import numpy as np
 from scipy.stats import norm
 
+from bayesmap import _validate
 from bayesmap._types import FloatArray
-from bayesmap.harmonics import basis
+from bayesmap.harmonics import basis, degree_of
 
 __all__ = ["coverage_table", "gallery_configs", "gallery_tasks", "grid_beta_interval", "map_checks", "pixel_coverage"]
 
@@ -46,9 +47,18 @@ def gallery_configs(n: int, seed: int, *, radius: tuple[float, float] = (0.05, 0
     0.4–0.8 of the first, anywhere), so that the darkest feature — the spot whose latitude is
     scored — stays the first one.
     """
+    n = _count(n, "n (stars)")
+    seed = _validate.degree(seed, "seed")
+    for name, (lo, hi), low, high in (("radius", radius, 0.0, 1.0), ("snr", snr, 0.0, np.inf),
+                                      ("contrast", contrast, -np.inf, 1.0)):
+        if not (np.isfinite(lo) and np.isfinite(hi) and low < lo <= hi and hi <= high):
+            raise ValueError(f"expected a {name} range (lo, hi) with {low:g} < lo <= hi <= {high:g}, finite; "
+                             f"got ({lo}, {hi})")
+    if not 0.0 <= float(two_spot_fraction) <= 1.0:
+        raise ValueError(f"expected two_spot_fraction in [0, 1]; got {two_spot_fraction}")
     rng = np.random.default_rng(seed)
     out = []
-    for _ in range(int(n)):
+    for _ in range(n):
         beta = float(np.arcsin(rng.uniform(0.0, 1.0)))
         lo = max(np.degrees(beta) - 90.0 + 15.0, -75.0)
         lat = float(np.degrees(np.arcsin(rng.uniform(np.sin(np.radians(lo)), np.sin(np.radians(75.0))))))
@@ -75,8 +85,21 @@ def gallery_tasks(configs: Sequence[Mapping[str, Any]], *, L: int = 10, modes: I
     ``model`` and ``sampler`` are merged over the defaults (``{"L": L, "period": 1}`` and
     :data:`GALLERY_SAMPLER`), e.g. ``sampler={"priors": {"kappa": ...}}``.
     """
-    from bayesmap.campaign_task import Task
+    from bayesmap.campaign_task import MODES, Task
 
+    modes = (modes,) if isinstance(modes, str) else tuple(modes)
+    bad = [m for m in modes if m not in MODES]
+    if bad or not modes or len(set(modes)) != len(modes):
+        raise ValueError(f"expected distinct data modes among {MODES}; got {list(modes)}")
+    L, L_sim, n_epochs = _validate.degree(L, "L"), _validate.degree(L_sim, "L_sim"), _count(n_epochs, "n_epochs")
+    if L_sim < L:
+        raise ValueError(f"expected L_sim >= L (the truth above the fit's degree; band_limited=True for L_sim = L); "
+                         f"got L_sim = {L_sim} < L = {L}")
+    for k, cfg in enumerate(configs):
+        missing = [key for key in ("beta", "snr", "spots") if key not in cfg]
+        if missing or not cfg.get("spots"):
+            raise ValueError(f"configuration {k}: expected keys beta, snr and a non-empty spots list "
+                             f"(gallery_configs); missing {missing or ['spots']}")
     tasks = []
     for k, cfg in enumerate(configs):
         for mode in modes:
@@ -91,13 +114,49 @@ def gallery_tasks(configs: Sequence[Mapping[str, Any]], *, L: int = 10, modes: I
 
 def pixel_coverage(lat: FloatArray, lon: FloatArray, mean_map: FloatArray, std_map: FloatArray,
                    truth: FloatArray, *, level: float = 0.9, min_lat: float = -np.pi / 2) -> float:
-    """Area-weighted fraction of the grid (above ``min_lat``) where |truth − mean| ≤ z σ, z = Φ⁻¹((1+level)/2)."""
-    L = round(float(np.sqrt(np.size(truth)))) - 1
-    t = basis(L, lat[:, None], lon[None, :]) @ np.asarray(truth, dtype=float)
+    """Area-weighted fraction of the grid (above ``min_lat``) where |truth − mean| ≤ z σ, z = Φ⁻¹((1+level)/2).
+
+    ``truth`` is the band-limited true map as real coefficients ((L+1)² of them); ``mean_map``
+    and ``std_map`` are (nlat, nlon) on the grid ``lat``, ``lon`` (radians).
+    """
+    level = _level(level)
+    lat, lon = np.asarray(lat, dtype=float), np.asarray(lon, dtype=float)
+    mean_map, std_map = np.asarray(mean_map, dtype=float), np.asarray(std_map, dtype=float)
+    if mean_map.shape != (lat.size, lon.size) or std_map.shape != mean_map.shape:
+        raise ValueError(f"expected mean and std maps of shape (nlat, nlon) = ({lat.size}, {lon.size}); got "
+                         f"{mean_map.shape} and {std_map.shape}")
+    if not np.all(std_map >= 0):
+        raise ValueError("expected a std map >= 0 everywhere; it has negative or NaN values")
+    if not -np.pi / 2 <= float(min_lat) < np.max(lat):
+        raise ValueError(f"expected min_lat in [-pi/2, {np.max(lat):.4f}) (radians); got {min_lat}")
+    truth = np.asarray(truth, dtype=float).reshape(-1)
+    t = basis(degree_of(truth.size), lat[:, None], lon[None, :]) @ truth
     z = float(norm.ppf(0.5 + level / 2))
     inside = np.abs(t - mean_map) <= z * std_map
     w = np.broadcast_to(np.cos(lat)[:, None] * (lat[:, None] > min_lat), inside.shape)
     return float(np.sum(w * inside) / np.sum(w))
+
+
+def _count(n: Any, name: str) -> int:
+    if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
+        raise ValueError(f"expected {name} as an integer >= 1; got {n!r}")
+    return int(n)
+
+
+def _level(level: Any) -> float:
+    v = _validate.finite_scalar(level, "level")
+    if not 0.0 < v < 1.0:
+        raise ValueError(f"expected a credible level as a fraction in (0, 1), e.g. 0.9; got {level}")
+    return v
+
+
+def _at_degree(coeffs: FloatArray, L: int) -> FloatArray:
+    """Real coefficients truncated (or zero-padded) to degree L: the band-limited map at L."""
+    n = (L + 1) ** 2
+    degree_of(coeffs.size)
+    out = np.zeros(n)
+    out[:min(n, coeffs.size)] = coeffs[:n]
+    return out
 
 
 def _circular_interval(lon_deg: FloatArray, centre: float, level: float) -> tuple[float, float, float]:
@@ -121,7 +180,11 @@ def map_checks(result: Any, truth: Mapping[str, Any], *, level: float = 0.9, n_s
     """
     from bayesmap.summaries import map_posterior
 
-    mp = map_posterior(result, n_samples=n_samples, seed=seed, nlat=36, nlon=72)
+    level = _level(level)
+    missing = [k for k in ("coeffs", "spot_lat_deg", "spot_lon_deg") if truth.get(k) is None]
+    if missing:
+        raise ValueError(f"expected a truth with coeffs, spot_lat_deg and spot_lon_deg; missing {missing}")
+    mp = map_posterior(result, n_samples=_count(n_samples, "n_samples"), seed=seed, nlat=36, nlon=72)
     lat_t, lon_t = float(truth["spot_lat_deg"]), float(truth["spot_lon_deg"])
     out: dict[str, Any] = {}
     for tag, la, lo in (("", mp.spot_lat, mp.spot_lon), ("_centre", mp.centre_lat, mp.centre_lon)):
@@ -134,7 +197,7 @@ def map_checks(result: Any, truth: Mapping[str, Any], *, level: float = 0.9, n_s
         out[f"spot_lon{tag}"] = [lm, l1, l2]
         out[f"spot_lat_covered{tag}"] = bool(a <= lat_t <= b)
         out[f"spot_lon_covered{tag}"] = bool(l1 <= dl <= l2)
-    t = np.asarray(truth["coeffs"], dtype=float)
+    t = _at_degree(np.asarray(truth["coeffs"], dtype=float).reshape(-1), int(result.model.L))
     beta_med = float(np.median(mp.params["beta"]))
     out["pixel_coverage"] = pixel_coverage(mp.lat, mp.lon, mp.mean_map, mp.std_map, t, level=level)
     out["pixel_coverage_visible"] = pixel_coverage(mp.lat, mp.lon, mp.mean_map, mp.std_map, t, level=level,
@@ -150,7 +213,9 @@ def coverage_table(records: Iterable[Mapping[str, Any]]) -> dict[str, dict[str, 
     """Per data mode: number of fits, β coverage, median |Δβ| (rad), spot and pixel coverage."""
     rows: dict[str, list[Mapping[str, Any]]] = {}
     for r in records:
-        if r.get("status") == "done" and "checks" in r:
+        if not isinstance(r, Mapping):
+            raise TypeError(f"expected campaign records (dicts, bayesmap.campaign.read_records); got {type(r).__name__}")
+        if r.get("status") == "done" and "checks" in r and "truth" in r:
             rows.setdefault(str(r.get("mode", "joint")), []).append(r)
     out = {}
     for mode, rs in rows.items():

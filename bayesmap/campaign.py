@@ -40,6 +40,7 @@ import importlib.util
 import io
 import json
 import os
+import threading
 import time
 from collections.abc import Iterator, Mapping, Sequence
 from contextlib import contextmanager
@@ -123,13 +124,14 @@ def _check_same(old: Mapping[str, Any], new: Mapping[str, Any], where: Path) -> 
             raise ValueError(f"{where}: task {k} ({a.get('id')!r}) differs from the stored one in {keys}{hint}")
 
 
-def read_records(out_dir: PathLike, tasks: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
-    """One record per task, in task order; a task without one is ``pending``."""
+def read_records(out_dir: PathLike, tasks: Sequence[Mapping[str, Any] | Task]) -> list[dict[str, Any]]:
+    """One record per task (a :class:`Task` or its dict), in task order; a task without one is ``pending``."""
     base = Path(out_dir) / "tasks"
     out = []
     for k, t in enumerate(tasks):
-        rec = read_record(base / str(t["id"]))
-        out.append(rec if rec is not None else {"id": t["id"], "index": k, "status": "pending", "error": ""})
+        tid = str(t.id if isinstance(t, Task) else t["id"])
+        rec = read_record(base / tid)
+        out.append(rec if rec is not None else {"id": tid, "index": k, "status": "pending", "error": ""})
     return out
 
 
@@ -141,6 +143,22 @@ def _fmt(v: Any) -> str:
     if isinstance(v, float):
         return f"{v:.6g}"
     return str(v)
+
+
+#: columns of a gallery task's map checks (:func:`bayesmap.calibration.map_checks`) in the table
+_CHECK_FIELDS = ("mode", "spot_lat_truth", "spot_lat_median", "spot_lat_q5", "spot_lat_q95", "spot_lat_covered",
+                 "spot_lon_covered", "pixel_coverage")
+
+
+def _check_fields(r: Mapping[str, Any]) -> dict[str, Any]:
+    c = r.get("checks")
+    if not isinstance(c, Mapping):
+        return {}
+    lat = list(c.get("spot_lat", (None, None, None)))
+    return {"mode": r.get("mode"), "spot_lat_truth": dict(r.get("truth", {})).get("spot_lat_deg"),
+            "spot_lat_median": lat[0], "spot_lat_q5": lat[1], "spot_lat_q95": lat[2],
+            "spot_lat_covered": c.get("spot_lat_covered"), "spot_lon_covered": c.get("spot_lon_covered"),
+            "pixel_coverage": c.get("pixel_coverage")}
 
 
 def table_rows(records: Sequence[Mapping[str, Any]]) -> tuple[list[str], list[dict[str, str]]]:
@@ -155,6 +173,8 @@ def table_rows(records: Sequence[Mapping[str, Any]]) -> tuple[list[str], list[di
             fields.append(f"{p}_truth")
         if any(p in r.get("ranks", {}) for r in records):
             fields.append(f"{p}_rank")
+    checks = [f for r in records for f in _check_fields(r)]
+    fields += [f for f in _CHECK_FIELDS if f in checks]
     rows = []
     for r in records:
         row = {f: _fmt(r.get(f)) for f in TABLE_FIELDS}
@@ -163,6 +183,7 @@ def table_rows(records: Sequence[Mapping[str, Any]]) -> tuple[list[str], list[di
             row.update({f"{p}_{s}": _fmt(st.get(s)) for s in _STAT_FIELDS})
         row.update({f"{p}_truth": _fmt(v) for p, v in dict(r.get("truth", {})).items() if f"{p}_truth" in fields})
         row.update({f"{p}_rank": _fmt(v) for p, v in dict(r.get("ranks", {})).items()})
+        row.update({f: _fmt(v) for f, v in _check_fields(r).items()})
         rows.append({f: row.get(f, "") for f in fields})
     return fields, rows
 
@@ -191,6 +212,21 @@ def campaign_status(out_dir: PathLike) -> dict[str, Any]:
 
 
 # ------------------------------------------------------------------------------ executors
+def _exit_with_parent(parent: int, interval: float = 1.0) -> None:
+    """Pool-worker initializer: end the worker when the campaign process is gone (killed, even by SIGKILL).
+
+    A pool worker otherwise outlives a killed parent, finishes its task and then blocks
+    forever on the dead pipe.  The worker's own writes are atomic (:func:`atomic_write`), so
+    leaving mid-task loses only that task, which the next run redoes.
+    """
+    def watch() -> None:
+        while os.getppid() == parent:
+            time.sleep(interval)
+        os._exit(1)
+
+    threading.Thread(target=watch, name="bayesmap-parent-watch", daemon=True).start()
+
+
 def dask_available() -> bool:
     return importlib.util.find_spec("distributed") is not None
 
@@ -205,7 +241,8 @@ def _executor(executor: Any, n_workers: int) -> Iterator[cf.Executor]:
         yield executor.get_executor(pure=False)
         return
     if executor == "process" or (executor is None and not dask_available()):
-        with cf.ProcessPoolExecutor(max_workers=n_workers) as pool:
+        with cf.ProcessPoolExecutor(max_workers=n_workers, initializer=_exit_with_parent,
+                                    initargs=(os.getpid(),)) as pool:
             yield pool
         return
     if executor is not None and not isinstance(executor, str):

@@ -148,7 +148,8 @@ def _print_result(res: SampleResult, truth: dict[str, Any] | None, report: Path,
         print(f"position angle of the spin axis Omega = {om[1] % 360:.1f}° (90% interval {om[0]:.1f}° to "
               f"{om[2]:.1f}°, about the circular mean; north through east)")
     taus = ", ".join(f"{k} {v:.0f}" for k, v in res.tau.items())
-    print(f"{res.nwalkers} walkers x {res.nsteps} steps (burn-in {res.burn}), autocorrelation times: {taus}; "
+    print(f"{res.nwalkers} walkers x {res.nsteps} steps (burn-in {res.burn}, tempering T = {res.tempering:g}), "
+          f"autocorrelation times: {taus}; "
           f"{timing}")
     print(f"report: {report}")
 

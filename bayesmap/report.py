@@ -183,6 +183,8 @@ def _html(res: SampleResult, summ: RunSummary, images: Mapping[str, bytes], trut
              ("fixed", e(", ".join(f"{k} = {v:.4g}" for k, v in res.fixed.items()) or "none")),
              ("walkers × steps", f"{res.nwalkers} × {res.nsteps} (burn-in {res.burn}, stored thin {res.thin})"),
              ("moves", e(res.moves)), ("mean acceptance", _fmt(np.nanmean(res.acceptance), 3)),
+             ("tempering T", e(f"{res.tempering:g}" + (" (the exact posterior)" if res.tempering == 1 else
+                                                      " (evidence^(1/T): intervals calibrated on spotted stars)"))),
              ("seed", str(res.seed))]
     info = [("command", e(str(prov.get("command") or "(not recorded)"))), ("run date", e(str(prov.get("created") or ""))),
             ("rendered", _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")), ("file", e(str(prov["file"])))]

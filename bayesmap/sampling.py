@@ -17,6 +17,22 @@ The parameters, their default priors and bounds are declared once, in
 (a parameter given a prior is sampled); ``fixed={"lam": 1e3}`` fixes one (by name or
 model argument; merged into the defaults, ``None`` frees); ``bounds=`` truncates one.
 
+**Tempering.**  The parameters are sampled from
+:math:`p(\theta\mid y)\propto p(\theta)\,p(y\mid\theta)^{1/T}`, the map marginalised in
+:math:`p(y\mid\theta)` as before, and the map given θ is the exact conditional Gaussian.
+T = 1 is the exact posterior: right when the star is a draw from the GMRF prior, and what
+simulation-based calibration checks.  Real spots are not: their harmonics are phase-coherent
+(a compact dark patch), which no Gaussian prior describes, and at the same data the exact
+posterior of β is then offset by one to several of its own widths (README, "Honest
+uncertainties": the same coefficients with random signs are calibrated, spots are not; no
+choice of prior spectrum, L, noise model or sampler removes it).  The default T = 4
+(:data:`DEFAULT_TEMPERING`) makes a near-Gaussian β posterior twice as wide; it was chosen
+on one gallery of spotted stars and checked on an independent one, where the 90% intervals
+of β then cover at the nominal rate.  It is a generalised-Bayes posterior (a fractional
+likelihood), and says so in the run file and the report; ``tempering=1`` gives the exact one.
+Cost: none per evaluation; the wider posterior has somewhat longer autocorrelation times
+(measured on the pilot gallery: median of the largest τ 10.9 steps at T = 1, 14.0 at T = 4).
+
 The default proposal mixes emcee's differential-evolution moves (see :func:`sample`).
 The log-probability is vectorised: one evidence call evaluates every walker.  Walkers
 start at the highest-probability points of a prior draw, which keeps separate β modes

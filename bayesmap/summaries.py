@@ -90,7 +90,12 @@ class MapPosterior:
     centre_lon: FloatArray
 
     def interval(self, q: float = 0.9) -> dict[str, tuple[float, float, float]]:
-        """Median and central ``q`` interval of the spot latitude and longitude, in degrees."""
+        """Median and central ``q`` interval of the spot latitude and longitude, in degrees.
+
+        ``q`` is a fraction in (0, 1), e.g. 0.9; ``spot_lat``/``spot_lon`` themselves are in radians.
+        """
+        if isinstance(q, bool) or not isinstance(q, (int, float, np.floating)) or not 0.0 < float(q) < 1.0:
+            raise ValueError(f"expected q as a fraction in (0, 1), e.g. 0.9; got {q!r}")
         lo, hi = 50 * (1 - q), 50 * (1 + q)
         lat = np.degrees(self.spot_lat)
         # longitude is circular: unwrap around the circular mean before taking quantiles

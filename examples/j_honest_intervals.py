@@ -15,12 +15,14 @@ epochs over 3 rotations (linear moments and flux, white noise), is fitted in sev
 * ``phases``   — as ``bandlim``, but each l >= 1 coefficient's sign flipped at random: the
   spots' spectrum without their phase coherence (spot checks meaningless there).
 
+The ``defaults`` fit all ``--n`` stars (32 walkers × 1200 steps), the diagnosis variants the
+first ``--n-diagnosis`` with ``--diagnosis-steps`` (600: ~40 τ kept, ample for a 90% interval).
 For ``kappa`` the exact grid posterior in β (hyperparameters summed on a grid,
 :func:`bayesmap.calibration.grid_beta_interval`) is computed on the first ``--grid`` stars,
 to separate the sampler from the posterior.  Written: ``honest_intervals.csv`` (one row per
 fit), ``honest_intervals.md`` (the table of the README) and ``honest_intervals.png``.
 
-    python examples/j_honest_intervals.py [--out DIR] [--fast] [--jobs N] [--n 60] [--grid 20]
+    python examples/j_honest_intervals.py [--out DIR] [--fast] [--jobs N] [--n 60] [--n-diagnosis 50] [--diagnosis-steps 600] [--grid 20]
         [--variants defaults,before,kappa,bandlim,L15,phases]
 
 ``--fast``: 1 star, L = 4 (truth at 8), 40 epochs, 150 steps, two variants.
@@ -92,9 +94,9 @@ def grid_check(folder, tasks: list, n: int) -> list[dict]:
 
 
 def table(summaries: dict, grid: list[dict]) -> str:
-    lines = ["| variant | data | fits | β 90% coverage | median \\|Δβ\\| [rad] | median 90% width [rad] | "
-             "spot-lat coverage (draws) | spot-lat coverage (means only) | spot-lon coverage | pixel coverage |",
-             "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|"]
+    head = ("| variant | data | fits | β 90% coverage | median \\|Δβ\\| [rad] | median 90% width [rad] | "
+            "spot-lat coverage (draws) | spot-lat coverage (means only) | spot-lon coverage | pixel coverage |")
+    lines = [head, "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|"]
     for name, by_mode in summaries.items():
         for mode, s in by_mode.items():
             lines.append(f"| {name} | {mode} | {s['n']} | {s['beta_coverage']:.2f} | {s['beta_abs_error_median']:.3f} | "
@@ -105,8 +107,9 @@ def table(summaries: dict, grid: list[dict]) -> str:
         g = np.mean([r["grid_covered"] for r in grid])
         e = np.mean([r["emcee_covered"] for r in grid])
         dm = np.median([abs(r["grid"][1] - r["emcee"][1]) for r in grid])
-        lines += ["", f"Grid posterior vs emcee (`kappa` variant, first {len(grid)} stars): β coverage {g:.2f} "
-                  f"(grid) vs {e:.2f} (emcee); median |Δ median| = {dm:.4f} rad."]
+        note = (f"Grid posterior vs emcee (`kappa` variant, first {len(grid)} stars): β coverage {g:.2f} "
+                f"(grid) vs {e:.2f} (emcee); median |Δ median| = {dm:.4f} rad.")
+        lines += ["", note]
     return "\n".join(lines)
 
 
@@ -148,6 +151,8 @@ def figure(rows: list[dict], summaries: dict):
 
 def main(argv: list[str] | None = None) -> None:
     args = C.cli(__doc__, argv, jobs=(int, 2, "workers (default 2)"), n=(int, 60, "stars (default 60)"),
+                 n_diagnosis=(int, 50, "stars of the diagnosis variants, the first of the gallery (default 50)"),
+                 diagnosis_steps=(int, 600, "emcee steps of the diagnosis variants (default 600, burn 1/4)"),
                  grid=(int, 20, "stars checked on the exact grid (default 20)"),
                  variants=(str, "defaults,before,kappa,bandlim,L15,phases", "comma-separated variants"))
     clock = C.Timer()
@@ -164,9 +169,12 @@ def main(argv: list[str] | None = None) -> None:
     rows, summaries, grid = [], {}, []
     for name in names:
         kw = dict(spec[name])
-        kw["sampler"] = {**sampler, **kw.get("sampler", {})}
+        steps = {} if args.fast or name == "defaults" else {"nsteps": args.diagnosis_steps,
+                                                             "burn": args.diagnosis_steps // 4}
+        kw["sampler"] = {**sampler, **steps, **kw.get("sampler", {})}
         kw.setdefault("L", L)
-        tasks = gallery_tasks(configs, L_sim=L_sim, n_epochs=N, prefix=f"{name}-", **kw)
+        stars = configs if name == "defaults" else configs[:max(1, min(args.n_diagnosis, len(configs)))]
+        tasks = gallery_tasks(stars, L_sim=L_sim, n_epochs=N, prefix=f"{name}-", **kw)
         folder = args.out / name
         print(f"{name}: {len(tasks)} fits", flush=True)
         run_campaign(tasks, folder, n_workers=args.jobs, seed=SEED, progress=not args.fast, kind="gallery",

@@ -42,7 +42,7 @@ def test_one_newton_step_finds_the_draws_spot_to_first_order(lat, lon, dlat, dlo
     la, lo = spot_position(mean, draw)
     want_la, want_lo = darkest_point(draw)
     # great-circle distance to the draw's own darkest point: a fraction of the 2-4 degree shift
-    n = lambda a, b: np.array([np.cos(a) * np.cos(b), np.cos(a) * np.sin(b), np.sin(a)])  # noqa: E731
+    n = lambda a, b: np.array([np.cos(a) * np.cos(b), np.cos(a) * np.sin(b), np.sin(a)])
     miss = np.degrees(np.arccos(np.clip(n(la[0], lo[0]) @ n(want_la[0], want_lo[0]), -1, 1)))
     shift = np.degrees(np.arccos(np.clip(n(*np.radians([lat, lon])) @ n(want_la[0], want_lo[0]), -1, 1)))
     assert shift > 0.9
@@ -157,3 +157,90 @@ def test_the_grid_posterior_agrees_with_emcee() -> None:
     b = res.draws(flat=True)["beta"]
     assert abs(med - np.median(b)) < 0.25 * (hi - lo)
     assert abs((hi - lo) - (np.percentile(b, 95) - np.percentile(b, 5))) < 0.3 * (hi - lo)
+
+
+# ------------------------------------------------------------------ the regression guard
+GUARD_STARS = 16
+GUARD_SEED = 5  # neither the pilot gallery (11) that chose T nor the README's (2027)
+
+
+def _guard(tmp_path: Path, name: str, sampler: dict) -> dict:
+    tasks = gallery_tasks(gallery_configs(GUARD_STARS, GUARD_SEED), L=10, L_sim=30,
+                          sampler={"nwalkers": 32, "nsteps": 800, "burn": 200, **sampler}, prefix=f"{name}-")
+    run_campaign(tasks, tmp_path / name, executor="process", n_workers=2, seed=GUARD_SEED, progress=False,
+                 kind="gallery")
+    recs = read_records(tmp_path / name, [t.to_dict() for t in tasks])
+    assert all(r["status"] == "done" for r in recs), [r.get("error") for r in recs]
+    return coverage_table(recs)["joint"]
+
+
+@pytest.mark.slow
+def test_beta_intervals_cover_real_like_spots_at_the_defaults(tmp_path: Path) -> None:
+    """16 spotted stars (not band-limited, SNR 30-300, radii 5-30%), joint data, the defaults: β coverage >= 0.8.
+
+    The same gallery at the former defaults (κ ~ U(1, 8), no tempering) covers far less, so
+    the guard can fail.
+    """
+    now = _guard(tmp_path, "defaults", {})
+    assert now["beta_coverage"] >= 0.8, now
+    assert now["spot_lat_covered"] >= 0.75, now
+    before = _guard(tmp_path, "before", {"tempering": 1.0, "priors": {"kappa": {"kind": "uniform", "lo": 1.0,
+                                                                                  "hi": 8.0}}})
+    assert before["beta_coverage"] < now["beta_coverage"] - 0.15, (before, now)
+
+
+# ------------------------------------------------------------------ found by the user trial
+def test_pool_workers_end_when_the_campaign_process_is_killed(tmp_path: Path) -> None:
+    """A SIGKILLed campaign must not leave its process-pool workers running (they did, blocked on the pipe)."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    code = ("import concurrent.futures as cf, os, sys, time\n"
+            "from bayesmap.campaign import _exit_with_parent\n"
+            "pool = cf.ProcessPoolExecutor(1, initializer=_exit_with_parent, initargs=(os.getpid(), 0.1))\n"
+            "print(pool.submit(os.getpid).result(), flush=True)\n"
+            "pool.submit(time.sleep, 60)\n"
+            "time.sleep(60)\n")
+    proc = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True)
+    worker = int(proc.stdout.readline())
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait()
+    for _ in range(100):
+        try:
+            os.kill(worker, 0)
+        except ProcessLookupError:
+            return
+        time.sleep(0.1)
+    os.kill(worker, signal.SIGKILL)
+    pytest.fail("the pool worker outlived its killed parent")
+
+
+@pytest.mark.parametrize(("call", "match"), [
+    (lambda: gallery_configs(0, 1), "n \\(stars\\) as an integer >= 1"),
+    (lambda: gallery_configs(3, 1, snr=(0.0, 10.0)), "snr range"),
+    (lambda: gallery_configs(3, 1, radius=(0.3, 0.1)), "radius range"),
+    (lambda: gallery_tasks(gallery_configs(1, 1), modes=("joint", "x")), "distinct data modes"),
+    (lambda: gallery_tasks(gallery_configs(1, 1), L=10, L_sim=5), "L_sim >= L"),
+    (lambda: gallery_tasks([{"snr": 3.0}]), "missing \\['beta', 'spots'\\]"),
+    (lambda: pixel_coverage(*lat_lon_grid(4, 8), np.zeros((4, 8)), np.ones(3), np.zeros(4)), "shape"),
+    (lambda: pixel_coverage(*lat_lon_grid(4, 8), np.zeros((4, 8)), np.ones((4, 8)), np.zeros(4), level=90),
+     "fraction in \\(0, 1\\)"),
+    (lambda: coverage_table(["a"]), "campaign records"),
+])
+def test_calibration_inputs_are_checked(call, match) -> None:
+    with pytest.raises((ValueError, TypeError), match=match):
+        call()
+
+
+def test_map_checks_takes_a_truth_at_another_degree_and_names_missing_keys() -> None:
+    res = _fit(L=4, nsteps=100)
+    high = bm.spot(6, 0.25, 0.6, 0.4)  # bayesmap simulate's truth.json is at the simulation's L
+    c = map_checks(res, {"coeffs": high.tolist(), "spot_lat_deg": 34.4, "spot_lon_deg": 22.9}, n_samples=20)
+    assert 0.0 <= c["pixel_coverage"] <= 1.0
+    with pytest.raises(ValueError, match="missing \\['coeffs'"):
+        map_checks(res, {"spot_lat_deg": 1.0, "spot_lon_deg": 2.0})
+    with pytest.raises(ValueError, match="fraction"):
+        bm.map_posterior(res, n_samples=20).interval(90)

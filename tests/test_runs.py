@@ -97,7 +97,7 @@ def test_a_file_that_is_not_hdf5_is_refused(sim: Path, tmp_path: Path, capsys: p
 
 
 @pytest.mark.parametrize(("option", "field"), [
-    (["--prior", "kappa=uniform:0,8"], "parameters.priors.kappa.lo: stored 1.0; this run 0.0"),
+    (["--prior", "kappa=uniform:0,8"], "parameters.priors.kappa.lo: stored -1.0; this run 0.0"),
     (["--fixed", "gamma=free"], "parameters.free"),
     (["--seed", "4"], "seed: stored 3; this run 4"),
     (["--t0", "0.5"], "model.t0: stored 0.0; this run 0.5"),

@@ -1,6 +1,6 @@
 """Honest uncertainties on real-like stars: the calibration study of issue 11, as campaigns.
 
-A gallery of one- and two-spot stars (:func:`bayesmap.calibration.gallery_configs`: spot
+A gallery of one- and two-spot stars (:func:`bayesmap.gallery.gallery_configs`: spot
 radii 5-30% R_star, SNR 30-300 log-uniform, isotropic β, contrast 0.4-0.9), simulated at
 degree L_sim = 30 — not band-limited at the fit's L = 10 — and observed at N = 100 random
 epochs over 3 rotations (linear moments and flux, white noise), is fitted in several
@@ -36,8 +36,9 @@ import warnings
 import numpy as np
 
 import bayesmap as bm
-from bayesmap.calibration import coverage_table, gallery_configs, gallery_tasks, grid_beta_interval
+from bayesmap.calibration import coverage_table, grid_beta_interval
 from bayesmap.campaign import read_records, run_campaign
+from bayesmap.gallery import gallery_configs, gallery_tasks
 
 SEED = 2027  # the gallery; the tempering was chosen on an independent pilot gallery (seed 11)
 WIDE = {"kind": "uniform", "lo": -1.0, "hi": 8.0}

@@ -10,15 +10,9 @@ import numpy as np
 import pytest
 
 import bayesmap as bm
-from bayesmap.calibration import (
-    coverage_table,
-    gallery_configs,
-    gallery_tasks,
-    grid_beta_interval,
-    map_checks,
-    pixel_coverage,
-)
+from bayesmap.calibration import coverage_table, grid_beta_interval, map_checks, pixel_coverage
 from bayesmap.campaign import read_records, run_campaign
+from bayesmap.gallery import gallery_configs, gallery_tasks
 from bayesmap.harmonics import darkest_point, lat_lon_grid, spot_position
 from tests._sim import spot_data
 

@@ -35,7 +35,7 @@ def test_joint_run_covers_true_beta(joint):
     res = _run(bm.SurfaceModel(8, astrometry=ast, photometry=pho), nsteps=500)
     lo, med, hi = _interval(res)
     assert lo <= beta <= hi
-    assert hi - lo < 0.2
+    assert hi - lo < 0.4  # < 0.2 for the exact posterior; the default tempering T = 4 doubles it
     # a single spot is not a typical GMRF draw: the prior pulls beta down slightly (README)
     assert abs(med - beta) < 0.06
     assert res.chain.shape == (500, 16, 3)  # the free parameters only
@@ -204,7 +204,8 @@ def test_emcee_beta_quantiles_match_the_exact_grid_posterior_and_cover():
         model = bm.SurfaceModel(L, astrometry=bm.AstrometricData(t, x + s * rng.normal(size=n),
                                                                    y + s * rng.normal(size=n), s),
                                 mean_variance=1.0)
-        res = _run(model, nwalkers=8, nsteps=700, seed=trial, fixed={"lam": lam, "gamma": 1.0, "kappa": kappa})
+        res = _run(model, nwalkers=8, nsteps=700, seed=trial, fixed={"lam": lam, "gamma": 1.0, "kappa": kappa},
+                   tempering=1.0)  # the exact posterior: tempering would widen it by design
         q_mc = np.percentile(res.draws(thin=1, flat=True)["beta"], [5, 50, 95])
         logp = np.asarray(model.log_evidence(grid, lam, 1.0, kappa)) + np.log(np.cos(grid) + 1e-300)
         p = np.exp(logp - logp.max())

@@ -179,7 +179,7 @@ def test_emcee_matches_the_exact_posterior_of_beta_and_omega_and_finds_the_sign(
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", bm.ShortChainWarning)
         res = bm.sample(model, nwalkers=16, nsteps=800, seed=1, progress=False,
-                        fixed={"lam": 30.0, "gamma": 1.0, "kappa": 2.0})
+                        fixed={"lam": 30.0, "gamma": 1.0, "kappa": 2.0}, tempering=1.0)  # the exact posterior
     d = res.draws(thin=1, flat=True)
     q_grid = np.interp([0.05, 0.5, 0.95], np.cumsum(p.sum(axis=1)), betas)
     q_mc = np.percentile(d["beta"], [5, 50, 95])

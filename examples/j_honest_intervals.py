@@ -118,22 +118,26 @@ def figure(rows: list[dict], summaries: dict):
     import matplotlib.pyplot as plt
 
     fig, axes = plt.subplots(1, 3, figsize=(16, 4.8), layout="constrained")
-    labels, cov, lat = [], [], []
+    labels, cov, lat, names = [], [], [], []
     for name, by_mode in summaries.items():
         for mode, s in by_mode.items():
             labels.append(f"{name}\n{mode}")
             cov.append(s["beta_coverage"])
             lat.append(s["spot_lat_covered"])
+            names.append(name)
     x = np.arange(len(labels))
-    for ax, vals, title in ((axes[0], cov, "90% β intervals covering the truth"),
-                            (axes[1], lat, "90% spot-latitude intervals covering the truth")):
-        ax.bar(x, vals, color=["C3" if v < 0.85 else "C2" for v in vals])
-        ax.axhspan(0.85, 0.95, color="0.85", zorder=0, label="0.85-0.95")
+    for ax, vals, title, need in ((axes[0], cov, "90% β intervals covering the truth", 0.85),
+                                  (axes[1], lat, "90% spot-latitude intervals covering the truth", 0.80)):
+        colors = ["0.7" if (ax is axes[1] and n == "phases") else "C3" if v < need else "C2"
+                  for v, n in zip(vals, names)]
+        ax.bar(x, vals, color=colors)
+        ax.axhspan(0.85, 0.95, color="0.9", zorder=0, label="0.85-0.95")
         ax.axhline(0.9, color="k", ls="--", lw=1)
-        for xi, v in zip(x, vals):
-            ax.text(xi, v + 0.01, f"{v:.2f}", ha="center", fontsize=8)
+        for xi, v, n in zip(x, vals, names):
+            text = "no spot" if (ax is axes[1] and n == "phases") else f"{v:.2f}"
+            ax.text(xi, min(v, 0.97) + 0.03 if v < 0.86 or v > 0.94 else 0.6, text, ha="center", fontsize=8)
         ax.set_xticks(x, labels, fontsize=7)
-        ax.set_ylim(0, 1.08)
+        ax.set_ylim(0, 1.1)
         ax.set_title(title)
     axes[0].legend(loc="lower left", fontsize=8)
     ax = axes[2]

@@ -21,6 +21,7 @@ without factoring G, which is all it needs; :func:`qr_terms` is its exact fallba
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -51,11 +52,12 @@ __all__ = [
 SCALED_CONDITION_MAX = 1e3
 
 
-def frequency_factors(c: ComplexArray, var: FloatArray, pad: NDArray[Any], wf: FloatArray
-                      ) -> tuple[FloatArray, ComplexArray]:
+def frequency_factors(c: NDArray[Any], var: FloatArray, pad: NDArray[Any], wf: FloatArray
+                      ) -> tuple[FloatArray, NDArray[Any]]:
     """Per-frequency factors (P_0 (K, nh, k) real, P_f (K, L, nh, k) complex) with Z_f = P_f P_f^H.
 
-    ``c`` are the rotated kernels (K, nh, npos).  Per frequency f, Z_f = F_f F_f^H with
+    ``c`` are the rotated kernels (K, nh, npos); real ``c`` (the kernels without their phase,
+    :func:`bayesmap.forward.rotated_kernel_parts`) gives real factors.  Per frequency f, Z_f = F_f F_f^H with
     F_f = c_f diag(sqrt(w_f σ²_l)); factoring F_f, never Z_f, keeps structural zeros at zero
     instead of at ε‖M‖ (exact rank-deficient β at tiny λ).
     """
@@ -194,13 +196,18 @@ class WhitenedColumns:
     the O(K q r r') of Lgᵀ R.  Returns Pᵀ, (K, r', q), its rows (P's columns) ordered f = 0,
     then per f ≥ 1 the A then B columns, then the nuisances: a permutation of R's columns,
     which leaves |S| and the quadratic form unchanged, without the factor's structural zeros
-    (``rows``: the columns kept).
+    (``rows``: the columns kept).  :meth:`certified` bounds λmin of the Jacobi-scaled S from
+    the same factors.
     """
 
-    def __init__(self, Lg: FloatArray, layout: tuple[NDArray[Any], ...], r_map: int, sd: FloatArray) -> None:
+    def __init__(self, Lg: FloatArray, layout: tuple[NDArray[Any], ...], r_map: int, sd: FloatArray,
+                 phase: NDArray[Any] | None = None) -> None:
         i0, ic, is_ = layout
         self.A0T = np.ascontiguousarray(Lg[i0])  # (nh, q)
         self.LamT = np.ascontiguousarray((Lg[ic] - 1j * Lg[is_]).transpose(1, 0, 2))  # Λ_fᵀ = (C_f − iS_f)ᵀ, (L, nh, q)
+        # real factors (:meth:`columns`): u_f = D u with D = diag(phase), the channels' kernel phases
+        self.phase = np.ones(i0.size, dtype=complex) if phase is None else np.asarray(phase, dtype=complex).ravel()
+        self._LamD = np.ascontiguousarray(self.LamT * self.phase[None, :, None]).view(np.float64)  # DΛᵀ as (re, im) pairs
         self.PnT = Lg[r_map:] * sd[:, None]  # (k_n, q)
         # F_f has L + 1 - f non-zero columns (degrees l >= f), so factor columns j >= L + 1 - f are
         # zero up to rounding (ε‖F‖: a contribution ε²‖F‖²‖G‖ to S); they are left out
@@ -209,21 +216,73 @@ class WhitenedColumns:
         j = np.concatenate([np.arange(k), np.tile(np.arange(k), 2 * L)])
         keep = np.concatenate([j < L + 1 - f, np.ones(self.PnT.shape[0], dtype=bool)])
         self.rows = None if keep.all() else np.flatnonzero(keep)
+        self._bound_tables(Lg, layout, r_map, sd)
+
+    def _bound_tables(self, Lg: FloatArray, layout: tuple[NDArray[Any], ...], r_map: int, sd: FloatArray) -> None:
+        """Set-up of :meth:`certified`: g, the row scales per (f, channel) and where each (f, j) sits in Pᵀ."""
+        i0, ic, is_ = layout
+        k, L = i0.size, ic.shape[1]
+        dg2 = np.einsum("iq,iq->i", Lg, Lg)  # diag(G), G = Lg Lgᵀ
+        self.g = 0.0
+        if Lg.shape[1] == Lg.shape[0] and np.all(dg2 > 0):
+            Gs = Lg / np.sqrt(dg2)[:, None]
+            lam = np.linalg.eigvalsh(Gs @ Gs.T)
+            # eigvalsh is backward stable: |error| <= c n ε ‖Gs Gsᵀ‖ (<= n: unit diagonal); a wide margin
+            self.g = max(0.0, float(lam[0]) - 1e3 * Lg.shape[0] ** 2 * np.finfo(float).eps)
+        dg = np.sqrt(dg2)
+        self._d = np.concatenate([dg[i0][None], np.minimum(dg[ic], dg[is_]).T])  # (L+1, nh): d_f per channel
+        self._dn2 = dg2[r_map:] * sd * sd  # nuisance rows: R = diag(sd) there
+        n = k + 2 * k * L + sd.size if self.rows is None else self.rows.size  # Pᵀ's rows
+        ia, ib = np.full((L + 1, k), n), np.full((L + 1, k), n)  # index n: an appended zero (column left out)
+        k0 = min(k, L + 1)
+        ia[0, :k0] = np.arange(k0)
+        o = k0
+        for fr in range(1, L + 1):
+            kj = min(k, L + 1 - fr)
+            ia[fr, :kj] = o + np.arange(kj)
+            ib[fr, :kj] = o + kj + np.arange(kj)
+            o += 2 * kj
+        self._ia, self._ib, self._nuis = ia, ib, np.arange(o, o + sd.size)
+
+    @staticmethod
+    def turn(us0: FloatArray, us: ComplexArray, T: FloatArray | None) -> tuple[FloatArray, ComplexArray]:
+        """Complex factors as R uses them: u = T u_f (:func:`channel_turn`; ``T`` None: unchanged)."""
+        if T is None:
+            return us0, us
+        return T @ us0, np.einsum("Kab,Kfbj->Kfaj", T, us)
 
     def __call__(self, us0: FloatArray, us: ComplexArray, T: FloatArray | None) -> FloatArray:
-        K_, _, k = us0.shape
-        L, _, q = self.LamT.shape
-        if T is not None:
-            us0 = T @ us0
-            us = np.einsum("Kab,Kfbj->Kfaj", T, us)
+        """Pᵀ from the complex factors of :func:`frequency_factors` (``us0`` (K, nh, k), ``us`` (K, L, nh, k))."""
+        us0, us = self.turn(us0, us, T)
         # (uᵀ Λᵀ)_j = Σ_a u_aj (C − iS)_a: its real part is column A_j, minus its imaginary part B_j
+        return self._fill(np.swapaxes(us0, 1, 2) @ self.A0T, np.swapaxes(us, 2, 3) @ self.LamT)
+
+    def columns(self, u0: FloatArray, u: FloatArray, T: FloatArray | None) -> FloatArray:
+        """Pᵀ from the real factors of :func:`frequency_factors` on the kernels without their phase.
+
+        The complex factor is D u (D = diag(``phase``)), so uᵀ(TD)ᵀΛᵀ: without a turn one real
+        product with the fixed DΛᵀ stored as (re, im) pairs (half the flops of the complex one);
+        with a turn (TD)ᵀΛᵀ per set.  f = 0 is real: Re(D) u_0.
+        """
+        u0 = self.phase.real[:, None] * u0
+        if T is None:
+            Lam = self._LamD
+        else:
+            u0 = T @ u0
+            Lam = (np.einsum("Kab,faq->Kfbq", T, self.LamT) * self.phase[:, None]).view(np.float64)
         # one small product per (set, f), so that a set gives the same bits alone or in a batch
-        Z = np.swapaxes(us, 2, 3) @ self.LamT  # (K, L, k, q)
+        Z = (np.swapaxes(u, 2, 3) @ Lam).view(np.complex128)  # (K, L, k, q)
+        return self._fill(np.swapaxes(u0, 1, 2) @ self.A0T, Z)
+
+    def _fill(self, Z0: FloatArray, Z: ComplexArray) -> FloatArray:
+        """Pᵀ from the f = 0 products ``Z0`` (K, k, q) and the complex ones ``Z`` (K, L, k, q)."""
+        K_, k, q = Z0.shape
+        L = Z.shape[1]
         # written straight into the kept rows (a fancy-indexed copy of a fresh array measured 5x slower)
         k0, full = min(k, L + 1), max(0, min(L, L + 1 - k))  # f = 0 keeps k0; f = 1..full keep all k
         n = k0 + 2 * full * k + sum(2 * min(k, L - f) for f in range(full, L)) + self.PnT.shape[0]
         PT = np.empty((K_, n, q))
-        PT[:, :k0] = (np.swapaxes(us0, 1, 2) @ self.A0T)[:, :k0]
+        PT[:, :k0] = Z0[:, :k0]
         AB = PT[:, k0:k0 + 2 * full * k].reshape(K_, full, 2, k, q)  # per f: the A then the B columns
         AB[:, :, 0] = Z[:, :full].real
         np.negative(Z[:, :full].imag, out=AB[:, :, 1])
@@ -236,8 +295,63 @@ class WhitenedColumns:
         PT[:, o:] = self.PnT
         return PT
 
+    def certified(self, u0: FloatArray, u: FloatArray, T: FloatArray | None, D2: FloatArray) -> NDArray[np.bool_]:
+        r"""Sets whose Jacobi-scaled S̃ = Δ⁻¹(I + PᵀP)Δ⁻¹ provably has λmin(S̃) > μ = 1/``SCALED_CONDITION_MAX``.
 
-def cholesky_terms(PT: FloatArray, v: FloatArray, chi2_0: float, logdet_D: float
+        ``u0``, ``u``, ``T`` as for :meth:`columns`, ``D2`` = Δ² = diag(S), (K, r').
+        Proof.  With Dg² = diag(G) and g = λmin(Dg⁻¹GDg⁻¹) (set-up, less a margin for eigvalsh's
+        error; 0 unless G has full rank), G ⪰ g Dg² ⪰ g Dm², where Dm ≤ Dg takes, per channel
+        and frequency, the smaller of the cos and sin rows' scales.  So PᵀP = RᵀGR ⪰ g RᵀDm²R,
+        and RᵀDm²R is block diagonal: a column of R lives on the rows of its frequency
+        (nuisance: its own row).  The block of frequency f ≥ 1 in the (A, B) columns is
+        Φ(uᴴd²u), Φ(X) = [[Re X, −Im X], [Im X, Re X]], d = Dm on that frequency's rows.  Hence
+        λmin(S̃) > μ ⇐ I + g RᵀDm²R − μΔ² ≻ 0 ⇐ (raising Δ to D_j = max(Δ_{A_j}, Δ_{B_j}),
+        which only lowers the left side) Φ(H_f) ≻ 0 for every f, with the k × k Hermitian
+        H_f = diag(1 − μD_j²) + g uᴴd²u, and Φ(H) ≻ 0 ⇔ H ≻ 0 (the same eigenvalues, doubled).
+        A column left out (structural zero) is given D_j = 0: H_f ≻ 0 then still implies it
+        for the kept principal submatrix.  f = 0 (real u, A columns only) and the nuisances
+        (1 − μΔ_i² + g d_i² sd_i² > 0) alike.  Each H_f is tested by an LDLᴴ of H_f − τI,
+        τ = 8k²ε·max_j(1 + μD_j² + g(uᴴd²u)_jj), which exceeds the test's own backward error
+        and the rounding of H_f: success implies H_f ≻ 0.  The bound holds for the exact S̃ of
+        the computed factors; the computed S̃ differs by rounding, O(qε/g) ≪ μ.  Costs
+        O(K L k³) instead of a second factorisation; measured ≈ 0.1 (true λmin ≈ 0.3) near the
+        posterior of a joint fit.  Sets it refuses get the shifted factorisation of
+        :func:`cholesky_terms`.
+        """
+        K_, _, k = u0.shape
+        if self.g <= 0.0:
+            return np.zeros(K_, dtype=bool)
+        mu, eps = 1.0 / SCALED_CONDITION_MAX, np.finfo(float).eps
+        D2e = np.concatenate([D2, np.zeros((K_, 1))], axis=1)
+        Dj2 = np.maximum(D2e[:, self._ia], D2e[:, self._ib])  # (K, L+1, k)
+        u0 = self.phase.real[:, None] * u0
+        if T is None:  # |D| = 1 drops out of (Du)ᴴd²(Du): all real
+            U = np.concatenate([u0[:, None], u], axis=1)
+        else:
+            U = np.concatenate([(T @ u0)[:, None], np.einsum("Kab,Kfbj->Kfaj", T * self.phase, u)], axis=1)
+        dU = self._d[None, :, :, None] * U  # (K, L+1, nh, k)
+        H = self.g * np.einsum("Kfai,Kfaj->Kfij", np.conj(dU), dU)
+        jj = np.arange(k)
+        diag = H[..., jj, jj].real
+        tau = 8 * k * k * eps * np.max(1.0 + mu * Dj2 + diag, axis=-1)  # (K, L+1)
+        H[..., jj, jj] = diag + 1.0 - mu * Dj2 - tau[..., None]
+        ok = np.ones(H.shape[:2], dtype=bool)
+        for j in range(k):  # LDLᴴ without pivoting: every pivot must be positive
+            p = H[..., j, j].real
+            ok &= p > 0
+            if j + 1 < k:
+                col = H[..., j + 1:, j] / np.where(p > 0, p, 1.0)[..., None]
+                H[..., j + 1:, j + 1:] -= col[..., :, None] * np.conj(H[..., j + 1:, j])[..., None, :]
+        out = ok.all(axis=1)
+        if self._nuis.size:
+            Dn2 = D2[:, self._nuis]
+            slack = 1.0 - mu * Dn2 + self.g * self._dn2
+            out &= np.all(slack > 8 * eps * (1.0 + mu * Dn2 + self.g * self._dn2), axis=1)
+        return np.asarray(out, dtype=bool)
+
+
+def cholesky_terms(PT: FloatArray, v: FloatArray, chi2_0: float, logdet_D: float,
+                   certify: Callable[[FloatArray], NDArray[np.bool_]] | None = None
                    ) -> tuple[FloatArray, FloatArray, NDArray[np.bool_]]:
     r"""(quad, logdet, ok) by a Cholesky of the Jacobi-scaled S = I + PᵀP, checked a posteriori.
 
@@ -246,57 +360,60 @@ def cholesky_terms(PT: FloatArray, v: FloatArray, chi2_0: float, logdet_D: float
     diagonal.  Cholesky's backward error E obeys :math:`|E_{ij}|\lesssim c\,\varepsilon
     \sqrt{S_{ii}S_{jj}}` whatever the scaling, so the errors of log|S| and of the solve are
     governed by :math:`\|\tilde S^{-1}\|`, not by the spread of diag(S) (a prior far above
-    the noise).  A certificate bounds it: the Cholesky of :math:`\tilde S - \mu I`,
-    μ = 1/``SCALED_CONDITION_MAX``, succeeds only if :math:`\lambda_{\min}(\tilde S) > \mu`
-    (up to its own backward error, ~r²ε ≪ μ); log|S| is then good to ~r ε/μ (~1e-11) however
-    large diag(S) (measured near the posterior of a joint fit: λmin(S̃) ≈ 0.33).  A second
-    factorisation costs a third of LAPACK's condition estimate (dpocon) at this size.
-    The rest (rank-deficient data, nearly collinear columns) get ok = False and go to
-    :func:`qr_whitened`.  The quadratic form is the residual
+    the noise).  A certificate bounds it: λmin(S̃) > μ = 1/``SCALED_CONDITION_MAX``; log|S| is
+    then good to ~r ε/μ (~1e-11) however large diag(S) (measured near the posterior of a
+    joint fit: λmin(S̃) ≈ 0.33).  ``certify(Δ²)`` (:meth:`WhitenedColumns.certified`) proves it
+    cheaply for most sets; for the rest the certificate is a second Cholesky, of
+    :math:`\tilde S - \mu I`, which succeeds only if :math:`\lambda_{\min}(\tilde S) > \mu` (up to its
+    own backward error, ~r²ε ≪ μ; a third of the cost of LAPACK's condition estimate dpocon
+    at this size).  The rest (rank-deficient data, nearly collinear columns) get ok = False
+    and go to :func:`qr_whitened`.  The quadratic form is the residual
     :math:`\rho^2 = |\mathbf v - P\mathbf z|^2 + |\mathbf z|^2`, z = S⁻¹Pᵀv: stationary in z, so
     the solve's error enters squared, and without the |v|² − |x|² cancellation of
     :func:`fast_terms` (callers still require |v|² < ``CANCELLATION_SAFE``).
     """
-    from scipy.linalg.lapack import dpotrf, dpotrs
+    from scipy.linalg.lapack import dposv, dpotrf
 
     K_, r, _ = PT.shape
-    sc = 1.0 / np.sqrt(1.0 + np.einsum("krq,krq->kr", PT, PT))  # Δ⁻¹
-    PTs = PT * sc[:, :, None]  # P̃ᵀ
-    S = PTs @ np.swapaxes(PTs, 1, 2)
+    S = PT @ np.swapaxes(PT, 1, 2)  # PᵀP
     d = np.arange(r)
+    D2 = 1.0 + S[:, d, d]  # Δ²
+    sc = 1.0 / np.sqrt(D2)  # Δ⁻¹
+    S *= sc[:, :, None]
+    S *= sc[:, None, :]
     S[:, d, d] += sc * sc  # S̃ = Δ⁻² + P̃ᵀP̃
-    shifted = S - np.eye(r) / SCALED_CONDITION_MAX  # S̃ − μI
-    w = np.einsum("krq,q->kr", PTs, v)  # Δ⁻¹Pᵀv, the same bits alone or in a batch
-    z = np.zeros((K_, r))  # z̃ = S̃⁻¹ Δ⁻¹Pᵀv, so z = Δ⁻¹ z̃ and P z = P̃ z̃
+    w = sc * np.einsum("krq,q->kr", PT, v)  # Δ⁻¹Pᵀv, the same bits alone or in a batch
+    z = np.zeros((K_, r))  # z̃ = S̃⁻¹ Δ⁻¹Pᵀv, so z = Δ⁻¹ z̃
     ok = np.zeros(K_, dtype=bool)
-    for i in range(K_):  # symmetric: the F-ordered views are S̃ and S̃ − μI; factored in place
-        if dpotrf(shifted[i].T, lower=1, clean=0, overwrite_a=1)[1]:  # λmin(S̃) <= μ: not certified
-            continue
-        c, info = dpotrf(S[i].T, lower=1, clean=0, overwrite_a=1)
-        if info:
-            continue
-        zi, info = dpotrs(c, w[i], lower=1)
+    proven = np.zeros(K_, dtype=bool) if certify is None else certify(D2)
+    shift = np.eye(r) / SCALED_CONDITION_MAX
+    for i in range(K_):  # symmetric: the F-ordered view is S̃; factored in place
+        if not proven[i] and dpotrf((S[i] - shift).T, lower=1, clean=0, overwrite_a=1)[1]:
+            continue  # λmin(S̃) <= μ: not certified
+        _, zi, info = dposv(S[i].T, w[i], lower=1, overwrite_a=1)
         if info:
             continue
         z[i], ok[i] = zi, True
     diag = np.where(ok[:, None], np.diagonal(S, axis1=1, axis2=2), 1.0)  # the factor's diagonal
-    res = v - (z[:, None, :] @ PTs)[:, 0]
     z *= sc
+    res = v - (z[:, None, :] @ PT)[:, 0]
     quad = np.where(ok, chi2_0 + np.sum(res * res, axis=-1) + np.sum(z * z, axis=-1), np.nan)
     logdet = np.where(ok, logdet_D + 2.0 * np.sum(np.log(diag / sc), axis=-1), np.nan)
     return quad, logdet, ok
 
 
-def fixed_period_terms(PT: FloatArray, pr: Projection, logdet_D: float) -> tuple[FloatArray, FloatArray]:
+def fixed_period_terms(PT: FloatArray, pr: Projection, logdet_D: float,
+                       certify: Callable[[FloatArray], NDArray[np.bool_]] | None = None
+                       ) -> tuple[FloatArray, FloatArray]:
     """(quad, logdet) at the model's period from Pᵀ (:class:`WhitenedColumns`).
 
-    :func:`cholesky_terms` where |v|² < ``CANCELLATION_SAFE`` and the scaled S is well
-    conditioned; the exact :func:`qr_whitened` for the rest.
+    :func:`cholesky_terms` (``certify`` passed on) where |v|² < ``CANCELLATION_SAFE`` and the
+    scaled S is well conditioned; the exact :func:`qr_whitened` for the rest.
     """
     quad, logdet = np.full(PT.shape[0], np.nan), np.full(PT.shape[0], np.nan)
     rest = np.ones(PT.shape[0], dtype=bool)
     if pr.vv < CANCELLATION_SAFE:
-        quad, logdet, ok = cholesky_terms(PT, pr.v, pr.chi2_0, logdet_D)
+        quad, logdet, ok = cholesky_terms(PT, pr.v, pr.chi2_0, logdet_D, certify)
         rest = ~ok
     if rest.any():
         quad[rest], logdet[rest] = qr_whitened(np.swapaxes(PT[rest], 1, 2), pr.v, pr.chi2_0, logdet_D)

@@ -33,7 +33,7 @@ Coefficient (l, m) touches only frequency |m|, so *B* is block-sparse by frequen
 from __future__ import annotations
 
 from functools import lru_cache
-from typing import cast
+from typing import Any, cast
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -163,6 +163,15 @@ def rotated_kernels(
     ``beta.shape + (K,)`` of one law per β: the kernels are then Σ_p a_p(u) k^(p)/N(u)
     (:mod:`bayesmap.kernels`), the rotated pieces of each power mixed per β.
     """
+    real, phase = rotated_kernel_parts(L, beta, channels, derivative=derivative, limb_darkening=limb_darkening)
+    return cast(ComplexArray, phase * real)  # real if no x
+
+
+def rotated_kernel_parts(
+    L: int, beta: ArrayLike, channels: tuple[str, ...] = CHANNELS, *, derivative: bool = False,
+    limb_darkening: ArrayLike = (),
+) -> tuple[FloatArray, NDArray[Any]]:
+    """:func:`rotated_kernels` as (real table, per-channel phase (h, 1)): c = phase · real (x: i, else 1)."""
     L = _validate.degree(L)
     b = _validate.latitude_of_sub_observer(beta)
     u = _limb_darkening(limb_darkening)
@@ -176,15 +185,15 @@ def rotated_kernels(
     if not u.size:  # one contraction with the stacked table: [cos kβ, sin kβ] (..., 2k) · (2k, h * npos)
         Tc = _stacked_table(L, tuple(ids))  # einsum, not matmul: every β sums in the same order, alone or batched
         out = np.einsum("...k,kp->...p", np.concatenate([cos, sin], axis=-1), Tc)
-        return cast(ComplexArray, phase * out.reshape(out.shape[:-1] + (len(ids), n_packed(L))))  # real if no x
+        return out.reshape(out.shape[:-1] + (len(ids), n_packed(L))), phase
     if u.shape[:-1] not in ((), b.shape):
         raise ValueError(f"expected limb_darkening of shape (K,) or {b.shape + (u.shape[-1],)} for beta of shape "
                          f"{b.shape}; got {u.shape}")
     w = limb_darkening_weights(u)  # (..., P)
     T = np.stack([_trig_tables(L, p)[ids] for p in range(1, w.shape[-1] + 1)])  # (P, h, 2, np, k)
     Tw = np.einsum("...P,Phcpk->...hcpk", w, T)
-    return phase * (np.einsum("...hpk,...k->...hp", Tw[..., 0, :, :], cos)
-                    + np.einsum("...hpk,...k->...hp", Tw[..., 1, :, :], sin))
+    return (np.einsum("...hpk,...k->...hp", Tw[..., 0, :, :], cos)
+            + np.einsum("...hpk,...k->...hp", Tw[..., 1, :, :], sin)), phase
 
 
 def _real_layout(L: int) -> tuple[NDArray[np.int64], ...]:

@@ -45,7 +45,7 @@ from bayesmap._linalg import Posterior, gaussian_posterior, nuisance_gaussian
 from bayesmap._types import FloatArray
 from bayesmap.data import AliasingWarning, AlongScanData, AstrometricData, Channel, PhotometricData
 from bayesmap.distributions import Cosine, Uniform
-from bayesmap.forward import cos_row, projected_design, rotated_kernels, sensitivity, sin_row, sinusoids
+from bayesmap.forward import cos_row, projected_design, rotated_kernel_parts, sensitivity, sin_row, sinusoids
 from bayesmap.harmonics import n_packed, packed_index
 from bayesmap.kernels import CHANNELS, LAWS, physical_limb_darkening
 from bayesmap.kernels import limb_darkening as _limb_darkening
@@ -208,7 +208,8 @@ class SurfaceModel:
         self._wf = np.where(np.arange(L + 1) == 0, 1.0, 2.0)
         self._layout = (self._i0, self._ic, self._is)
         self._astro = [i for i, ch in enumerate(self.used_channels) if ch in ("x", "y")]
-        self._columns = _evidence.WhitenedColumns(self._proj.Lg, self._layout, self._r_map, self.nuisances.sd)
+        phase = rotated_kernel_parts(L, 0.0, self.used_channels)[1][:, 0]
+        self._columns = _evidence.WhitenedColumns(self._proj.Lg, self._layout, self._r_map, self.nuisances.sd, phase)
 
     def _set_limb_darkening(self, law: Sequence[float] | str) -> None:
         if isinstance(law, str):
@@ -298,16 +299,19 @@ class SurfaceModel:
         yᵀD⁻¹y < 1e8, and the exact form projects the data at that period.
         """
         ev, var = _evidence, self._degree_variance(lam, gamma, kappa)
-        c = rotated_kernels(self.L, beta, self.used_channels, limb_darkening=u)
-        us0, us = ev.frequency_factors(c, var, self._pad, self._wf)  # M_f = P_f P_f^H per frequency
+        c, phase = rotated_kernel_parts(self.L, beta, self.used_channels, limb_darkening=u)  # kernels = phase · c
+        u0, u1 = ev.frequency_factors(c, var, self._pad, self._wf)  # real: M_f = D P_f P_fᵀ Dᴴ, D = diag(phase)
         quad, logdet = np.full(beta.size, np.nan), np.full(beta.size, np.nan)
         here, away = period == self.period, period != self.period
         if here.any():  # P = Lgᵀ R from the factors, never R itself
-            T = ev.channel_turn(omega[here] if self.sky else None, theta[here], us0.shape[1], self._astro)
-            PT = self._columns(us0[here], us[here], T)
-            quad[here], logdet[here] = ev.fixed_period_terms(PT, self._proj, self._logdet_D)
+            T = ev.channel_turn(omega[here] if self.sky else None, theta[here], u0.shape[1], self._astro)
+            a0, a1 = (u0, u1) if here.all() else (u0[here], u1[here])
+            quad[here], logdet[here] = ev.fixed_period_terms(self._columns.columns(a0, a1, T), self._proj,
+                                                             self._logdet_D,
+                                                             lambda D2: self._columns.certified(a0, a1, T, D2))
         if away.any():
-            R = self._frame(ev.prior_factor(us0[away], us[away], self._layout, self._r_map, self.L), omega[away],
+            us0, us = phase.real * u0[away], phase[None] * u1[away]  # the complex factors
+            R = self._frame(ev.prior_factor(us0, us, self._layout, self._r_map, self.L), omega[away],
                             theta[away], columns=True)
             pg, idx = self._gram_at(), np.flatnonzero(away)
             rest = np.ones(idx.size, dtype=bool)

@@ -50,6 +50,7 @@ __all__ = [
 
 # the Jacobi-scaled S of the Cholesky form must have λmin above 1/this (cholesky_terms)
 SCALED_CONDITION_MAX = 1e3
+_EPS = float(np.finfo(float).eps)
 
 
 def frequency_factors(c: NDArray[Any], var: FloatArray, pad: NDArray[Any], wf: FloatArray
@@ -233,16 +234,20 @@ class WhitenedColumns:
         self._d = np.concatenate([dg[i0][None], np.minimum(dg[ic], dg[is_]).T])  # (L+1, nh): d_f per channel
         self._dn2 = dg2[r_map:] * sd * sd  # nuisance rows: R = diag(sd) there
         n = k + 2 * k * L + sd.size if self.rows is None else self.rows.size  # Pᵀ's rows
-        ia, ib = np.full((L + 1, k), n), np.full((L + 1, k), n)  # index n: an appended zero (column left out)
+        ia, ib = np.zeros((L + 1, k), dtype=int), np.zeros((L + 1, k), dtype=int)  # rows of A_j and B_j in Pᵀ
         k0 = min(k, L + 1)
-        ia[0, :k0] = np.arange(k0)
+        ia[0, :k0] = ib[0, :k0] = np.arange(k0)  # f = 0: A columns only
         o = k0
         for fr in range(1, L + 1):
             kj = min(k, L + 1 - fr)
             ia[fr, :kj] = o + np.arange(kj)
             ib[fr, :kj] = o + kj + np.arange(kj)
             o += 2 * kj
-        self._ia, self._ib, self._nuis = ia, ib, np.arange(o, o + sd.size)
+        assert o + sd.size == n
+        kept = np.arange(k)[None] < np.minimum(k, L + 1 - np.arange(L + 1))[:, None]  # (L+1, k)
+        self._kept = kept.T[:, :, None].astype(float)  # (k, L+1, 1)
+        self._ia, self._ib, self._nuis = ia.T, ib.T, np.arange(o, n)  # (k, L+1)
+        self._gd = (np.sqrt(self.g) * self._d.T)[:, None, :, None]  # (nh, 1, L+1, 1)
 
     @staticmethod
     def turn(us0: FloatArray, us: ComplexArray, T: FloatArray | None) -> tuple[FloatArray, ComplexArray]:
@@ -308,66 +313,68 @@ class WhitenedColumns:
         λmin(S̃) > μ ⇐ I + g RᵀDm²R − μΔ² ≻ 0 ⇐ (raising Δ to D_j = max(Δ_{A_j}, Δ_{B_j}),
         which only lowers the left side) Φ(H_f) ≻ 0 for every f, with the k × k Hermitian
         H_f = diag(1 − μD_j²) + g uᴴd²u, and Φ(H) ≻ 0 ⇔ H ≻ 0 (the same eigenvalues, doubled).
-        A column left out (structural zero) is given D_j = 0: H_f ≻ 0 then still implies it
+        A column left out (structural zero) is given D_j = 0 (``_kept``): H_f ≻ 0 then still implies it
         for the kept principal submatrix.  f = 0 (real u, A columns only) and the nuisances
         (1 − μΔ_i² + g d_i² sd_i² > 0) alike.  Each H_f is tested by an LDLᴴ of H_f − τI,
         τ = 8k²ε·max_j(1 + μD_j² + g(uᴴd²u)_jj), which exceeds the test's own backward error
-        and the rounding of H_f: success implies H_f ≻ 0.  The bound holds for the exact S̃ of
+        (k γ_{k+1} max_j H_jj) and the rounding of H_f: success implies H_f ≻ 0.  The bound holds for the exact S̃ of
         the computed factors; the computed S̃ differs by rounding, O(qε/g) ≪ μ.  Costs
         O(K L k³) instead of a second factorisation; measured ≈ 0.1 (true λmin ≈ 0.3) near the
         posterior of a joint fit.  Sets it refuses get the shifted factorisation of
         :func:`cholesky_terms`.
         """
-        K_, _, k = u0.shape
+        K_, nh, k = u0.shape
         if self.g <= 0.0:
             return np.zeros(K_, dtype=bool)
-        mu, eps = 1.0 / SCALED_CONDITION_MAX, np.finfo(float).eps
-        D2e = np.concatenate([D2, np.zeros((K_, 1))], axis=1)
-        Dj2 = np.maximum(D2e[:, self._ia], D2e[:, self._ib])  # (K, L+1, k)
-        u0 = self.phase.real[:, None] * u0
-        if T is None:  # |D| = 1 drops out of (Du)ᴴd²(Du): all real
-            U = np.concatenate([u0[:, None], u], axis=1)
-        else:
-            U = np.concatenate([(T @ u0)[:, None], np.einsum("Kab,Kfbj->Kfaj", T * self.phase, u)], axis=1)
-        dU = self._d[None, :, :, None] * U  # (K, L+1, nh, k)
-        H = self.g * np.einsum("Kfai,Kfaj->Kfij", np.conj(dU), dU)
-        jj = np.arange(k)
-        diag = H[..., jj, jj].real
-        tau = 8 * k * k * eps * np.max(1.0 + mu * Dj2 + diag, axis=-1)  # (K, L+1)
-        H[..., jj, jj] = diag + 1.0 - mu * Dj2 - tau[..., None]
-        ok = np.ones(H.shape[:2], dtype=bool)
-        for j in range(k):  # LDLᴴ without pivoting: every pivot must be positive
-            p = H[..., j, j].real
-            ok &= p > 0
-            if j + 1 < k:
-                col = H[..., j + 1:, j] / np.where(p > 0, p, 1.0)[..., None]
-                H[..., j + 1:, j + 1:] -= col[..., :, None] * np.conj(H[..., j + 1:, j])[..., None, :]
-        out = ok.all(axis=1)
+        mu = 1.0 / SCALED_CONDITION_MAX
+        D2T = np.ascontiguousarray(D2.T)  # every array below is (..., f, set)
+        Dj2 = np.maximum(D2T[self._ia], D2T[self._ib]) * self._kept  # (k, L+1, K)
+        U = np.empty((nh, k, u.shape[1] + 1, K_), dtype=np.result_type(u, self.phase if T is not None else u))
+        U[:, :, 0] = (self.phase.real[:, None] * u0 if T is None else T @ (self.phase.real[:, None] * u0)
+                      ).transpose(1, 2, 0)
+        U[:, :, 1:] = (u if T is None else np.einsum("Kab,Kfbj->Kfaj", T * self.phase, u)).transpose(2, 3, 1, 0)
+        dU = self._gd * U  # √g d ⊙ u (without a turn |D| = 1 drops out of (Du)ᴴd²(Du): all real)
+        H = np.einsum("aifK,ajfK->ijfK", np.conj(dU), dU)  # g uᴴd²u, (k, k, L+1, K)
+        gram = np.stack([H[j, j].real for j in range(k)])  # (k, L+1, K)
+        tau = 8 * k * k * _EPS * np.max(1.0 + mu * Dj2 + gram, axis=0)  # (L+1, K)
+        piv = [gram[j] - mu * Dj2[j] + (1.0 - tau) for j in range(k)]
+        A = [[H[a, b] for b in range(a)] for a in range(k)]
+        ok = np.ones(piv[0].shape, dtype=bool)
+        for j in range(k):  # LDLᴴ without pivoting, unrolled: every pivot must be positive
+            ok &= piv[j] > 0
+            inv = 1.0 / np.where(piv[j] > 0, piv[j], 1.0)
+            for a in range(j + 1, k):
+                la = A[a][j] * inv
+                piv[a] = piv[a] - (la * np.conj(A[a][j])).real
+                for b in range(j + 1, a):
+                    A[a][b] = A[a][b] - la * np.conj(A[b][j])
+        out = ok.all(axis=0)
         if self._nuis.size:
             Dn2 = D2[:, self._nuis]
-            slack = 1.0 - mu * Dn2 + self.g * self._dn2
-            out &= np.all(slack > 8 * eps * (1.0 + mu * Dn2 + self.g * self._dn2), axis=1)
+            out &= np.all(1.0 - mu * Dn2 + self.g * self._dn2 > 8 * _EPS * (1.0 + mu * Dn2 + self.g * self._dn2),
+                          axis=1)
         return np.asarray(out, dtype=bool)
 
 
 def cholesky_terms(PT: FloatArray, v: FloatArray, chi2_0: float, logdet_D: float,
                    certify: Callable[[FloatArray], NDArray[np.bool_]] | None = None
                    ) -> tuple[FloatArray, FloatArray, NDArray[np.bool_]]:
-    r"""(quad, logdet, ok) by a Cholesky of the Jacobi-scaled S = I + PᵀP, checked a posteriori.
+    r"""(quad, logdet, ok) by a Cholesky of S = I + PᵀP, certified by its Jacobi-scaled form.
 
     ``PT`` is Pᵀ, (K, r', q) (:class:`WhitenedColumns`).  With Δ² = diag(S) = 1 + |p_i|² and
     P̃ = PΔ⁻¹, :math:`\tilde S = \Delta^{-1}S\Delta^{-1} = \Delta^{-2} + \tilde P^T\tilde P` has a unit
     diagonal.  Cholesky's backward error E obeys :math:`|E_{ij}|\lesssim c\,\varepsilon
     \sqrt{S_{ii}S_{jj}}` whatever the scaling, so the errors of log|S| and of the solve are
     governed by :math:`\|\tilde S^{-1}\|`, not by the spread of diag(S) (a prior far above
-    the noise).  A certificate bounds it: λmin(S̃) > μ = 1/``SCALED_CONDITION_MAX``; log|S| is
-    then good to ~r ε/μ (~1e-11) however large diag(S) (measured near the posterior of a
-    joint fit: λmin(S̃) ≈ 0.33).  ``certify(Δ²)`` (:meth:`WhitenedColumns.certified`) proves it
-    cheaply for most sets; for the rest the certificate is a second Cholesky, of
-    :math:`\tilde S - \mu I`, which succeeds only if :math:`\lambda_{\min}(\tilde S) > \mu` (up to its
-    own backward error, ~r²ε ≪ μ; a third of the cost of LAPACK's condition estimate dpocon
-    at this size).  The rest (rank-deficient data, nearly collinear columns) get ok = False
-    and go to :func:`qr_whitened`.  The quadratic form is the residual
+    the noise), and S itself is factored (S̃ is never formed).  A certificate bounds it:
+    λmin(S̃) > μ = 1/``SCALED_CONDITION_MAX``; log|S| is then good to ~r ε/μ (~1e-11) however
+    large diag(S) (measured near the posterior of a joint fit: λmin(S̃) ≈ 0.33).
+    ``certify(Δ²)`` (:meth:`WhitenedColumns.certified`) proves it cheaply for most sets; for
+    the rest the certificate is a second Cholesky, of :math:`S - \mu\Delta^2 = \Delta(\tilde S - \mu I)\Delta`,
+    which succeeds only if :math:`\lambda_{\min}(\tilde S) > \mu` (up to its own backward error,
+    ~r²ε ≪ μ; a third of the cost of LAPACK's condition estimate dpocon at this size).  The
+    rest (rank-deficient data, nearly collinear columns) get ok = False and go to
+    :func:`qr_whitened`.  The quadratic form is the residual
     :math:`\rho^2 = |\mathbf v - P\mathbf z|^2 + |\mathbf z|^2`, z = S⁻¹Pᵀv: stationary in z, so
     the solve's error enters squared, and without the |v|² − |x|² cancellation of
     :func:`fast_terms` (callers still require |v|² < ``CANCELLATION_SAFE``).
@@ -378,27 +385,25 @@ def cholesky_terms(PT: FloatArray, v: FloatArray, chi2_0: float, logdet_D: float
     S = PT @ np.swapaxes(PT, 1, 2)  # PᵀP
     d = np.arange(r)
     D2 = 1.0 + S[:, d, d]  # Δ²
-    sc = 1.0 / np.sqrt(D2)  # Δ⁻¹
-    S *= sc[:, :, None]
-    S *= sc[:, None, :]
-    S[:, d, d] += sc * sc  # S̃ = Δ⁻² + P̃ᵀP̃
-    w = sc * np.einsum("krq,q->kr", PT, v)  # Δ⁻¹Pᵀv, the same bits alone or in a batch
-    z = np.zeros((K_, r))  # z̃ = S̃⁻¹ Δ⁻¹Pᵀv, so z = Δ⁻¹ z̃
+    S[:, d, d] = D2  # S = I + PᵀP
+    w = np.einsum("krq,q->kr", PT, v)  # Pᵀv, the same bits alone or in a batch
+    z = np.zeros((K_, r))
     ok = np.zeros(K_, dtype=bool)
     proven = np.zeros(K_, dtype=bool) if certify is None else certify(D2)
-    shift = np.eye(r) / SCALED_CONDITION_MAX
-    for i in range(K_):  # symmetric: the F-ordered view is S̃; factored in place
-        if not proven[i] and dpotrf((S[i] - shift).T, lower=1, clean=0, overwrite_a=1)[1]:
-            continue  # λmin(S̃) <= μ: not certified
+    for i in range(K_):  # symmetric: the F-ordered view is S; factored in place
+        if not proven[i]:
+            shifted = S[i].copy()
+            shifted[d, d] -= D2[i] / SCALED_CONDITION_MAX
+            if dpotrf(shifted.T, lower=1, clean=0, overwrite_a=1)[1]:
+                continue  # λmin(S̃) <= μ: not certified
         _, zi, info = dposv(S[i].T, w[i], lower=1, overwrite_a=1)
         if info:
             continue
         z[i], ok[i] = zi, True
     diag = np.where(ok[:, None], np.diagonal(S, axis1=1, axis2=2), 1.0)  # the factor's diagonal
-    z *= sc
     res = v - (z[:, None, :] @ PT)[:, 0]
     quad = np.where(ok, chi2_0 + np.sum(res * res, axis=-1) + np.sum(z * z, axis=-1), np.nan)
-    logdet = np.where(ok, logdet_D + 2.0 * np.sum(np.log(diag / sc), axis=-1), np.nan)
+    logdet = np.where(ok, logdet_D + 2.0 * np.sum(np.log(diag), axis=-1), np.nan)
     return quad, logdet, ok
 
 

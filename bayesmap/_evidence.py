@@ -62,10 +62,24 @@ def frequency_factors(c: NDArray[Any], var: FloatArray, pad: NDArray[Any], wf: F
     F_f = c_f diag(sqrt(w_f σ²_l)); factoring F_f, never Z_f, keeps structural zeros at zero
     instead of at ε‖M‖ (exact rank-deficient β at tiny λ).
     """
-    c = np.concatenate([c, np.zeros(c.shape[:-1] + (1,))], axis=-1)[..., pad]  # (K, nh, f, l)
-    F = np.moveaxis(c, 2, 1) * np.sqrt(wf[None, :, None, None] * var[:, None, None, :])
-    P = pivoted_row_factor(F)  # (K, L+1, nh, nh): Z_f = P_f P_f^H
+    K_, nh, npos = c.shape
+    flat = np.concatenate([c.reshape(K_, nh * npos), np.zeros((K_, 1), dtype=c.dtype)], axis=1)
+    F = flat[:, _gather(nh, npos, pad)]  # (K, f, nh, l), C-ordered: l < f reads the appended zero
+    F *= np.sqrt(var)[:, None, None, :] * np.sqrt(wf)[None, :, None, None]
+    P = pivoted_row_factor(F, overwrite=True)  # (K, L+1, nh, nh): Z_f = P_f P_f^H
     return P[:, 0].real, P[:, 1:]  # F_0 is real, so is its factor
+
+
+_GATHER: dict[tuple[int, int, bytes], NDArray[np.intp]] = {}
+
+
+def _gather(nh: int, npos: int, pad: NDArray[Any]) -> NDArray[np.intp]:
+    """Indices (f, h, l) into [c (h, npos) flattened, 0] for :func:`frequency_factors` (cached)."""
+    key = (nh, npos, np.asarray(pad).tobytes())
+    if key not in _GATHER:
+        h = np.arange(nh)[None, :, None]
+        _GATHER[key] = np.where(pad[:, None, :] < npos, h * npos + pad[:, None, :], nh * npos).astype(np.intp)
+    return _GATHER[key]
 
 
 def prior_factor(us0: FloatArray, us: ComplexArray, layout: tuple[NDArray[Any], ...], r: int, L: int

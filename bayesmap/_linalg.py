@@ -14,7 +14,7 @@ from bayesmap._types import FloatArray
 __all__ = ["Posterior", "gaussian_posterior", "nuisance_gaussian", "pivoted_row_factor"]
 
 
-def pivoted_row_factor(F: NDArray[Any]) -> NDArray[Any]:
+def pivoted_row_factor(F: NDArray[Any], overwrite: bool = False) -> NDArray[Any]:
     """Factor ``P`` with ``F F^H = P P^H`` by Gram–Schmidt over the rows of F, largest first.
 
     F has shape (..., h, n) with few rows h.  Pivoting on the largest remaining row makes
@@ -22,21 +22,24 @@ def pivoted_row_factor(F: NDArray[Any]) -> NDArray[Any]:
     others leaves a residual of size ε‖F‖, whose column in P then contributes only
     (ε‖F‖)² to ``S = I + P^H G P``.  Without pivoting a near-zero first row would pick a
     noise direction and smear a large row over two columns (cancellation at ε‖F‖²).
+    ``overwrite``: F (C-ordered float64 or complex128) may be used as the work array.
     """
     batch, (h, n) = F.shape[:-2], F.shape[-2:]
     cplx = np.iscomplexobj(F)
-    X = np.array(F, dtype=np.complex128 if cplx else np.float64, copy=True, order="C").reshape(-1, h, n)
+    X = np.array(F, dtype=np.complex128 if cplx else np.float64, copy=None if overwrite else True, order="C").reshape(-1, h, n)
     Xv = X.view(np.float64)  # (B, h, 2n) for complex: |row|² as one real contraction
-    P = np.zeros((X.shape[0], h, h), dtype=X.dtype)
+    P = np.empty((X.shape[0], h, h), dtype=X.dtype)
     rows = np.arange(X.shape[0])
+    tmp = np.empty_like(X)
     for i in range(h):
         norms = np.einsum("bhn,bhn->bh", Xv, Xv)
         piv = np.argmax(norms, axis=-1)
         nrm = np.sqrt(norms[rows, piv])
-        q = X[rows, piv] / np.where(nrm > 0, nrm, 1.0)[:, None]  # (B, n); a zero row stays zero
-        c = np.einsum("bhn,bn->bh", X, np.conj(q) if cplx else q)  # (B, h); einsum: no per-matrix BLAS call
+        q = X[rows, piv] * (1.0 / np.where(nrm > 0, nrm, 1.0))[:, None]  # (B, n); a zero row stays zero
+        c = np.einsum("bhn,bn->bh", X, np.conj(q) if cplx else q)  # einsum: no per-matrix BLAS call
         P[:, :, i] = c
-        X -= c[:, :, None] * q[:, None, :]
+        if i + 1 < h:
+            X -= np.multiply(c[:, :, None], q[:, None, :], out=tmp)
     return P.reshape(batch + (h, h))
 
 

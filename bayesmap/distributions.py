@@ -51,6 +51,9 @@ class Prior:
         """Log density at ``x`` (vectorised); −inf outside ``[lo, hi]``, never NaN."""
         x = np.asarray(x, dtype=float)
         inside = (x >= self.lo) & (x <= self.hi)
+        if inside.all():  # the usual case in a fit: no masking (every density returns a new array)
+            with np.errstate(divide="ignore"):
+                return np.asarray(self._log_density(x), dtype=float).reshape(x.shape)
         out = np.full(x.shape, -np.inf)
         if np.any(inside):
             with np.errstate(divide="ignore"):

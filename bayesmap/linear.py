@@ -343,7 +343,7 @@ class SurfaceModel:
         raw = [np.asarray(v) for v in (beta, lam, gamma, kappa, position_angle, theta,
                                        self.period if period is None else period, *law)]
         for name, v in zip(names, raw):
-            if np.iscomplexobj(v):
+            if v.dtype.kind == "c":
                 raise ValueError(f"expected real {name}; got complex values (dtype {v.dtype})")
             if v.dtype.kind not in "biuf":
                 raise ValueError(f"expected numeric {name}; got dtype {v.dtype}")
@@ -353,13 +353,15 @@ class SurfaceModel:
         if self.angular_radius is None and np.any(raw[5] != 1.0):
             raise ValueError("expected no angular_radius for a model in stellar radii; build the model with "
                              "angular_radius=... to fit astrometry in angular units")
-        arrs = [a.ravel() for a in np.broadcast_arrays(*(v.astype(float) for v in raw))]
+        shape = np.broadcast_shapes(*(v.shape for v in raw))
+        # read-only from here on (views of float64 input, copies of the rest)
+        arrs = [(v if v.shape == shape else np.broadcast_to(v, shape)).astype(float, copy=False).ravel() for v in raw]
         b, la, g, th, P = arrs[0], arrs[1], arrs[2], arrs[5], arrs[6]
         ok = np.isfinite(np.stack(arrs)).all(axis=0) & (np.abs(b) <= np.pi / 2) & (la > 0) & (g > 0) \
             & (th > 0) & (P > 0)
         if self.n_limb:
             ok &= physical_limb_darkening(np.stack(arrs[7:], axis=-1))
-        return np.broadcast_shapes(*(v.shape for v in raw)), arrs, ok
+        return shape, arrs, ok
 
     @staticmethod
     def _law(arrs: list[FloatArray], ok: NDArray[np.bool_]) -> FloatArray:  # (K, n_limb) from the broadcast

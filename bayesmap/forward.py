@@ -137,8 +137,7 @@ def _trig_tables(L: int, power: int = 1) -> FloatArray:
 def _stacked_table(L: int, ids: tuple[int, ...]) -> FloatArray:
     """:func:`_trig_tables` of the channels ``ids`` as one (2(2L+1), h * npos) matrix, cos rows then sin rows."""
     T = _trig_tables(L)[list(ids)]  # (h, 2, npos, k)
-    out = np.ascontiguousarray(np.concatenate([T[:, 0], T[:, 1]], axis=-1).transpose(2, 0, 1).reshape(
-        2 * (2 * L + 1), len(ids) * n_packed(L)))
+    out = np.ascontiguousarray(T.transpose(1, 3, 0, 2).reshape(2 * (2 * L + 1), len(ids) * n_packed(L)))
     out.setflags(write=False)
     return out
 
@@ -172,25 +171,29 @@ def rotated_kernel_parts(
     limb_darkening: ArrayLike = (),
 ) -> tuple[FloatArray, NDArray[Any]]:
     """:func:`rotated_kernels` as (real table, per-channel phase (h, 1)): c = phase · real (x: i, else 1)."""
-    L = _validate.degree(L)
-    b = _validate.latitude_of_sub_observer(beta)
-    u = _limb_darkening(limb_darkening)
+    L, b = _validate.degree(L), _validate.latitude_of_sub_observer(beta)
+    return kernel_parts(L, b, tuple(_channel_ids(channels)), _limb_darkening(limb_darkening), derivative)
+
+
+def kernel_parts(L: int, b: FloatArray, ids: tuple[int, ...], u: FloatArray, derivative: bool = False
+                 ) -> tuple[FloatArray, NDArray[Any]]:
+    """:func:`rotated_kernel_parts` of validated input: β in [−π/2, π/2], channel indices, u as an array."""
+    phase = np.array([_CHANNEL_PHASE[CHANNELS[i]] for i in ids])[:, None]
     k = np.arange(-L, L + 1)
     kb = b[..., None] * k
     cos, sin = np.cos(kb), np.sin(kb)
     if derivative:
         cos, sin = -k * sin, k * cos
-    ids = _channel_ids(channels)
-    phase = np.array([_CHANNEL_PHASE[CHANNELS[i]] for i in ids])[:, None]
     if not u.size:  # one contraction with the stacked table: [cos kβ, sin kβ] (..., 2k) · (2k, h * npos)
-        Tc = _stacked_table(L, tuple(ids))  # einsum, not matmul: every β sums in the same order, alone or batched
-        out = np.einsum("...k,kp->...p", np.concatenate([cos, sin], axis=-1), Tc)
+        cs = np.concatenate([cos, sin], axis=-1)
+        # one small product per β (not one matmul over all): every β sums in the same order, alone or batched
+        out = np.matmul(cs[..., None, :], _stacked_table(L, ids))[..., 0, :]
         return out.reshape(out.shape[:-1] + (len(ids), n_packed(L))), phase
     if u.shape[:-1] not in ((), b.shape):
         raise ValueError(f"expected limb_darkening of shape (K,) or {b.shape + (u.shape[-1],)} for beta of shape "
                          f"{b.shape}; got {u.shape}")
     w = limb_darkening_weights(u)  # (..., P)
-    T = np.stack([_trig_tables(L, p)[ids] for p in range(1, w.shape[-1] + 1)])  # (P, h, 2, np, k)
+    T = np.stack([_trig_tables(L, p)[list(ids)] for p in range(1, w.shape[-1] + 1)])  # (P, h, 2, np, k)
     Tw = np.einsum("...P,Phcpk->...hcpk", w, T)
     return (np.einsum("...hpk,...k->...hp", Tw[..., 0, :, :], cos)
             + np.einsum("...hpk,...k->...hp", Tw[..., 1, :, :], sin)), phase

@@ -45,7 +45,7 @@ from bayesmap._linalg import Posterior, gaussian_posterior, nuisance_gaussian
 from bayesmap._types import FloatArray
 from bayesmap.data import AliasingWarning, AlongScanData, AstrometricData, Channel, PhotometricData
 from bayesmap.distributions import Cosine, Uniform
-from bayesmap.forward import cos_row, projected_design, rotated_kernel_parts, sensitivity, sin_row, sinusoids
+from bayesmap.forward import cos_row, kernel_parts, projected_design, sensitivity, sin_row, sinusoids
 from bayesmap.harmonics import n_packed, packed_index
 from bayesmap.kernels import CHANNELS, LAWS, physical_limb_darkening
 from bayesmap.kernels import limb_darkening as _limb_darkening
@@ -185,6 +185,7 @@ class SurfaceModel:
         proj = np.concatenate([c.projection for c in self.channels])
         used = [i for i in range(3) if np.any(proj[:, i] != 0) or (self.sky and i < 2)]
         self.used_channels = tuple(CHANNELS[i] for i in used)
+        self._ids = tuple(used)  # indices into CHANNELS
         sigma = np.concatenate([c.sigma for c in self.channels])
         t = np.concatenate([c.times for c in self.channels])
         self._rows = (t, proj[:, used], sigma)
@@ -208,7 +209,7 @@ class SurfaceModel:
         self._wf = np.where(np.arange(L + 1) == 0, 1.0, 2.0)
         self._layout = (self._i0, self._ic, self._is)
         self._astro = [i for i, ch in enumerate(self.used_channels) if ch in ("x", "y")]
-        phase = rotated_kernel_parts(L, 0.0, self.used_channels)[1][:, 0]
+        phase = kernel_parts(L, np.zeros(()), self._ids, np.zeros(0))[1][:, 0]  # the channels' kernel phases
         self._columns = _evidence.WhitenedColumns(self._proj.Lg, self._layout, self._r_map, self.nuisances.sd, phase)
 
     def _set_limb_darkening(self, law: Sequence[float] | str) -> None:
@@ -299,7 +300,7 @@ class SurfaceModel:
         yᵀD⁻¹y < 1e8, and the exact form projects the data at that period.
         """
         ev, var = _evidence, self._degree_variance(lam, gamma, kappa)
-        c, phase = rotated_kernel_parts(self.L, beta, self.used_channels, limb_darkening=u)  # kernels = phase · c
+        c, phase = kernel_parts(self.L, beta, self._ids, u)  # the rotated kernels are phase · c
         u0, u1 = ev.frequency_factors(c, var, self._pad, self._wf)  # real: M_f = D P_f P_fᵀ Dᴴ, D = diag(phase)
         quad, logdet = np.full(beta.size, np.nan), np.full(beta.size, np.nan)
         here, away = period == self.period, period != self.period

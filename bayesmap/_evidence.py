@@ -222,7 +222,8 @@ class WhitenedColumns:
         self.LamT = np.ascontiguousarray((Lg[ic] - 1j * Lg[is_]).transpose(1, 0, 2))  # Λ_fᵀ = (C_f − iS_f)ᵀ, (L, nh, q)
         # real factors (:meth:`columns`): u_f = D u with D = diag(phase), the channels' kernel phases
         self.phase = np.ones(i0.size, dtype=complex) if phase is None else np.asarray(phase, dtype=complex).ravel()
-        self._LamD = np.ascontiguousarray(self.LamT * self.phase[None, :, None]).view(np.float64)  # DΛᵀ as (re, im) pairs
+        LamD = self.LamT * self.phase[None, :, None]  # DΛᵀ
+        self._LamRI = np.ascontiguousarray(np.concatenate([LamD.real, -LamD.imag], axis=-1))  # (L, nh, 2q)
         self.PnT = Lg[r_map:] * sd[:, None]  # (k_n, q)
         # F_f has L + 1 - f non-zero columns (degrees l >= f), so factor columns j >= L + 1 - f are
         # zero up to rounding (ε‖F‖: a contribution ε²‖F‖²‖G‖ to S); they are left out
@@ -252,12 +253,13 @@ class WhitenedColumns:
         k0 = min(k, L + 1)
         ia[0, :k0] = ib[0, :k0] = np.arange(k0)  # f = 0: A columns only
         o = k0
-        for fr in range(1, L + 1):
+        for fr in range(1, L + 1):  # :meth:`columns`: the pairs (A_j, B_j)
             kj = min(k, L + 1 - fr)
-            ia[fr, :kj] = o + np.arange(kj)
-            ib[fr, :kj] = o + kj + np.arange(kj)
+            ia[fr, :kj] = o + 2 * np.arange(kj)
+            ib[fr, :kj] = o + 2 * np.arange(kj) + 1
             o += 2 * kj
         assert o + sd.size == n
+        self._n = n
         kept = np.arange(k)[None] < np.minimum(k, L + 1 - np.arange(L + 1))[:, None]  # (L+1, k)
         self._kept = kept.T[:, :, None].astype(float)  # (k, L+1, 1)
         self._ia, self._ib, self._nuis = ia.T, ib.T, np.arange(o, n)  # (k, L+1)
@@ -279,19 +281,34 @@ class WhitenedColumns:
     def columns(self, u0: FloatArray, u: FloatArray, T: FloatArray | None) -> FloatArray:
         """Pᵀ from the real factors of :func:`frequency_factors` on the kernels without their phase.
 
-        The complex factor is D u (D = diag(``phase``)), so uᵀ(TD)ᵀΛᵀ: without a turn one real
-        product with the fixed DΛᵀ stored as (re, im) pairs (half the flops of the complex one);
-        with a turn (TD)ᵀΛᵀ per set.  f = 0 is real: Re(D) u_0.
+        The complex factor is D u (D = diag(``phase``)), so A_j, B_j are the rows of
+        uᵀ[Re | −Im]((TD)ᵀΛᵀ): without a turn one real product with the fixed table (half
+        the flops of the complex one); with a turn the table per set.  f = 0 is real:
+        Re(D) u_0.  Rows ordered f = 0, then per f ≥ 1 the pairs (A_j, B_j), then the
+        nuisances: the products are written in place.
         """
+        K_, _, k = u0.shape
+        L, q = u.shape[1], self.A0T.shape[1]
         u0 = self.phase.real[:, None] * u0
         if T is None:
-            Lam = self._LamD
+            Lam = self._LamRI
         else:
             u0 = T @ u0
-            Lam = (np.einsum("Kab,faq->Kfbq", T, self.LamT) * self.phase[:, None]).view(np.float64)
+            Lc = np.einsum("Kab,faq->Kfbq", T, self.LamT) * self.phase[:, None]
+            Lam = np.concatenate([Lc.real, -Lc.imag], axis=-1)
         # one small product per (set, f), so that a set gives the same bits alone or in a batch
-        Z = (np.swapaxes(u, 2, 3) @ Lam).view(np.complex128)  # (K, L, k, q)
-        return self._fill(np.swapaxes(u0, 1, 2) @ self.A0T, Z)
+        uT = np.swapaxes(u, 2, 3)  # (K, L, k, nh)
+        k0, full = min(k, L + 1), max(0, min(L, L + 1 - k))  # f = 0 keeps k0; f = 1..full keep all k
+        PT = np.empty((K_, self._n, q))
+        np.matmul(np.swapaxes(u0, 1, 2)[:, :k0], self.A0T, out=PT[:, :k0])
+        o = k0 + 2 * full * k
+        np.matmul(uT[:, :full], Lam[..., :full, :, :], out=PT[:, k0:o].reshape(K_, full, k, 2 * q))
+        for f in range(full, L):  # the last frequencies: columns j < L + 1 - (f + 1) only
+            kj = min(k, L - f)
+            np.matmul(uT[:, f, :kj], Lam[..., f, :, :], out=PT[:, o:o + 2 * kj].reshape(K_, kj, 2 * q))
+            o += 2 * kj
+        PT[:, o:] = self.PnT
+        return PT
 
     def _fill(self, Z0: FloatArray, Z: ComplexArray) -> FloatArray:
         """Pᵀ from the f = 0 products ``Z0`` (K, k, q) and the complex ones ``Z`` (K, L, k, q)."""

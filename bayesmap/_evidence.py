@@ -261,8 +261,8 @@ class WhitenedColumns:
         assert o + sd.size == n
         self._n = n
         kept = np.arange(k)[None] < np.minimum(k, L + 1 - np.arange(L + 1))[:, None]  # (L+1, k)
-        self._kept = kept.T[:, :, None].astype(float)  # (k, L+1, 1)
-        self._ia, self._ib, self._nuis = ia.T, ib.T, np.arange(o, n)  # (k, L+1)
+        self._iab = np.where(kept.T[None], np.stack([ia.T, ib.T]), n)  # (2, k, L+1): rows of A_j, B_j (n: left out)
+        self._nuis = np.arange(o, n)
         self._gd = (np.sqrt(self.g) * self._d.T)[:, None, :, None]  # (nh, 1, L+1, 1)
 
     @staticmethod
@@ -344,11 +344,13 @@ class WhitenedColumns:
         λmin(S̃) > μ ⇐ I + g RᵀDm²R − μΔ² ≻ 0 ⇐ (raising Δ to D_j = max(Δ_{A_j}, Δ_{B_j}),
         which only lowers the left side) Φ(H_f) ≻ 0 for every f, with the k × k Hermitian
         H_f = diag(1 − μD_j²) + g uᴴd²u, and Φ(H) ≻ 0 ⇔ H ≻ 0 (the same eigenvalues, doubled).
-        A column left out (structural zero) is given D_j = 0 (``_kept``): H_f ≻ 0 then still implies it
+        A column left out (structural zero) is given D_j = 0: H_f ≻ 0 then still implies it
         for the kept principal submatrix.  f = 0 (real u, A columns only) and the nuisances
-        (1 − μΔ_i² + g d_i² sd_i² > 0) alike.  Each H_f is tested by an LDLᴴ of H_f − τI,
-        τ = 8k²ε·max_j(1 + μD_j² + g(uᴴd²u)_jj), which exceeds the test's own backward error
-        (k γ_{k+1} max_j H_jj) and the rounding of H_f: success implies H_f ≻ 0.  The bound holds for the exact S̃ of
+        (1 − μΔ_i² + g d_i² sd_i² > 0) alike.  Each H_f is tested by an LDLᴴ of
+        H_f − diag(τ_j), τ_j = 8k²ε·M_j, M_j = 1 + μD_j² + g(uᴴd²u)_jj: the test's own backward
+        error and the rounding of H_f are E with |E_ij| <= (k + nh + 4)ε·√(M_i M_j) (nh <= k
+        channels), so M^{-1/2}EM^{-1/2} has norm below 8k²ε and diag(τ) − E ⪰ 0: success
+        implies H_f ≻ 0.  The bound holds for the exact S̃ of
         the computed factors; the computed S̃ differs by rounding, O(qε/g) ≪ μ.  Costs
         O(K L k³) instead of a second factorisation; measured ≈ 0.1 (true λmin ≈ 0.3) near the
         posterior of a joint fit.  Sets it refuses get the shifted factorisation of
@@ -357,28 +359,29 @@ class WhitenedColumns:
         K_, nh, k = u0.shape
         if self.g <= 0.0:
             return np.zeros(K_, dtype=bool)
-        mu = 1.0 / SCALED_CONDITION_MAX
-        D2T = np.ascontiguousarray(D2.T)  # every array below is (..., f, set)
-        Dj2 = np.maximum(D2T[self._ia], D2T[self._ib]) * self._kept  # (k, L+1, K)
-        U = np.empty((nh, k, u.shape[1] + 1, K_), dtype=np.result_type(u, self.phase if T is not None else u))
-        U[:, :, 0] = (self.phase.real[:, None] * u0 if T is None else T @ (self.phase.real[:, None] * u0)
-                      ).transpose(1, 2, 0)
-        U[:, :, 1:] = (u if T is None else np.einsum("Kab,Kfbj->Kfaj", T * self.phase, u)).transpose(2, 3, 1, 0)
+        mu, c = 1.0 / SCALED_CONDITION_MAX, 8 * k * k * _EPS
+        D2T = np.concatenate([D2.T, np.zeros((1, K_))])  # every array below is (..., f, set); row n: 0
+        Dj2 = np.max(D2T[self._iab], axis=0)  # (k, L+1, K); a column left out reads the 0
+        cplx = T is not None
+        U = np.empty((nh, k, u.shape[1] + 1, K_), dtype=complex if cplx else float)
+        U[:, :, 0] = (T @ (self.phase.real[:, None] * u0) if cplx else self.phase.real[:, None] * u0).transpose(1, 2, 0)
+        U[:, :, 1:] = (np.einsum("Kab,Kfbj->Kfaj", T * self.phase, u) if cplx else u).transpose(2, 3, 1, 0)
         dU = self._gd * U  # √g d ⊙ u (without a turn |D| = 1 drops out of (Du)ᴴd²(Du): all real)
-        H = np.einsum("aifK,ajfK->ijfK", np.conj(dU), dU)  # g uᴴd²u, (k, k, L+1, K)
-        gram = np.stack([H[j, j].real for j in range(k)])  # (k, L+1, K)
-        tau = 8 * k * k * _EPS * np.max(1.0 + mu * Dj2 + gram, axis=0)  # (L+1, K)
-        piv = [gram[j] - mu * Dj2[j] + (1.0 - tau) for j in range(k)]
+        H = np.einsum("aifK,ajfK->ijfK", np.conj(dU) if cplx else dU, dU)  # g uᴴd²u, (k, k, L+1, K)
+        cj = np.conj if cplx else (lambda x: x)
+        # H_f − diag(τ_j), τ_j = c (1 + μD_j² + H_jj) (docstring)
+        piv = [(1.0 - c) * (H[j, j].real + 1.0) - (1.0 + c) * mu * Dj2[j] for j in range(k)]
         A = [[H[a, b] for b in range(a)] for a in range(k)]
-        ok = np.ones(piv[0].shape, dtype=bool)
-        for j in range(k):  # LDLᴴ without pivoting, unrolled: every pivot must be positive
-            ok &= piv[j] > 0
+        for j in range(k - 1):  # LDLᴴ without pivoting, unrolled: every pivot must be positive
             inv = 1.0 / np.where(piv[j] > 0, piv[j], 1.0)
             for a in range(j + 1, k):
                 la = A[a][j] * inv
-                piv[a] = piv[a] - (la * np.conj(A[a][j])).real
+                piv[a] = piv[a] - (la * cj(A[a][j])).real
                 for b in range(j + 1, a):
-                    A[a][b] = A[a][b] - la * np.conj(A[b][j])
+                    A[a][b] = A[a][b] - la * cj(A[b][j])
+        ok = piv[0] > 0
+        for j in range(1, k):
+            ok &= piv[j] > 0
         out = ok.all(axis=0)
         if self._nuis.size:
             Dn2 = D2[:, self._nuis]
@@ -415,23 +418,26 @@ def cholesky_terms(PT: FloatArray, v: FloatArray, chi2_0: float, logdet_D: float
     K_, r, _ = PT.shape
     S = PT @ np.swapaxes(PT, 1, 2)  # PᵀP
     d = np.arange(r)
-    D2 = 1.0 + S[:, d, d]  # Δ²
-    S[:, d, d] = D2  # S = I + PᵀP
-    w = np.einsum("krq,q->kr", PT, v)  # Pᵀv, the same bits alone or in a batch
-    z = np.zeros((K_, r))
-    ok = np.zeros(K_, dtype=bool)
-    proven = np.zeros(K_, dtype=bool) if certify is None else certify(D2)
-    for i in range(K_):  # symmetric: the F-ordered view is S; factored in place
+    Sd = np.einsum("kii->ki", S)  # a view of the diagonals
+    Sd += 1.0  # S = I + PᵀP
+    D2 = Sd.copy()  # Δ²
+    z = PT @ v  # Pᵀv (one product per set: the same bits alone or in a batch); overwritten by S⁻¹Pᵀv
+    proven = [False] * K_ if certify is None else certify(D2).tolist()
+    bad = []
+    for i in range(K_):  # symmetric: the F-ordered view is S; factored and solved in place
         if not proven[i]:
             shifted = S[i].copy()
             shifted[d, d] -= D2[i] / SCALED_CONDITION_MAX
             if dpotrf(shifted.T, lower=1, clean=0, overwrite_a=1)[1]:
-                continue  # λmin(S̃) <= μ: not certified
-        _, zi, info = dposv(S[i].T, w[i], lower=1, overwrite_a=1)
-        if info:
-            continue
-        z[i], ok[i] = zi, True
-    diag = np.where(ok[:, None], np.diagonal(S, axis1=1, axis2=2), 1.0)  # the factor's diagonal
+                bad.append(i)  # λmin(S̃) <= μ: not certified
+                continue
+        if dposv(S[i].T, z[i], lower=1, overwrite_a=1, overwrite_b=1)[2]:
+            bad.append(i)
+    ok = np.ones(K_, dtype=bool)
+    ok[bad] = False
+    diag = Sd  # now the factor's diagonal
+    if bad:
+        z[bad], diag[bad] = 0.0, 1.0
     res = v - (z[:, None, :] @ PT)[:, 0]
     quad = np.where(ok, chi2_0 + np.sum(res * res, axis=-1) + np.sum(z * z, axis=-1), np.nan)
     logdet = np.where(ok, logdet_D + 2.0 * np.sum(np.log(diag), axis=-1), np.nan)

@@ -364,8 +364,10 @@ class WhitenedColumns:
         Dj2 = np.max(D2T[self._iab], axis=0)  # (k, L+1, K); a column left out reads the 0
         cplx = T is not None
         U = np.empty((nh, k, u.shape[1] + 1, K_), dtype=complex if cplx else float)
-        U[:, :, 0] = (T @ (self.phase.real[:, None] * u0) if cplx else self.phase.real[:, None] * u0).transpose(1, 2, 0)
-        U[:, :, 1:] = (np.einsum("Kab,Kfbj->Kfaj", T * self.phase, u) if cplx else u).transpose(2, 3, 1, 0)
+        u0 = self.phase.real[:, None] * u0
+        if T is not None:
+            u0, u = T @ u0, np.einsum("Kab,Kfbj->Kfaj", T * self.phase, u)
+        U[:, :, 0], U[:, :, 1:] = u0.transpose(1, 2, 0), u.transpose(2, 3, 1, 0)
         dU = self._gd * U  # √g d ⊙ u (without a turn |D| = 1 drops out of (Du)ᴴd²(Du): all real)
         H = np.einsum("aifK,ajfK->ijfK", np.conj(dU) if cplx else dU, dU)  # g uᴴd²u, (k, k, L+1, K)
         cj = np.conj if cplx else (lambda x: x)

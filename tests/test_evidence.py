@@ -147,3 +147,58 @@ def test_a_parameter_set_gives_the_same_bits_alone_or_in_a_batch(rng) -> None:
         batch = model.log_evidence(**kw)
         rows = [model.log_evidence(**{k: v[i:i + 1] for k, v in kw.items()})[0] for i in range(12)]
         np.testing.assert_array_equal(batch, rows)
+
+
+def _scaled_lambda_min(PT):
+    S = PT @ np.swapaxes(PT, 1, 2)
+    S[:, np.arange(S.shape[1]), np.arange(S.shape[1])] += 1.0
+    sc = 1.0 / np.sqrt(np.einsum("kii->ki", S))
+    return np.linalg.eigvalsh(S * sc[:, :, None] * sc[:, None, :])[:, 0]
+
+
+def test_block_certificate_accepts_well_conditioned_sets_and_refuses_an_ill_conditioned_one(rng) -> None:
+    """WhitenedColumns.certified proves λmin(S̃) > 1/SCALED_CONDITION_MAX from the factors alone.
+
+    Random factors with column scales spread over 1e12 (so that Δ² spans 1e24; most of them
+    give an ill-conditioned S̃), with and without a turn by Ω and θ★: whatever it certifies
+    must have λmin(S̃) > μ (the proof in its docstring), and it must certify the sets of a
+    real prior, far above and far below the noise.  A set whose
+    first two frequency-1 columns are nearly parallel (S̃ nearly singular) is refused, and
+    cholesky_terms then refuses it too (its shifted factorisation), leaving it to the exact QR.
+    """
+    model = next(_models(rng))
+    W, L, mu = model._columns, model.L, 1.0 / ev.SCALED_CONDITION_MAX
+    assert W.g > 1e-3  # 2-D astrometry and photometry at 40 epochs: G has full rank
+    K, nh = 64, 3
+    u0 = rng.normal(size=(K, nh, nh)) * 10 ** rng.uniform(-6, 6, (K, 1, nh))
+    u = rng.normal(size=(K, L, nh, nh)) * 10 ** rng.uniform(-6, 6, (K, L, 1, nh))
+    u[-1, 0, :, 1] = u[-1, 0, :, 0] * (1 + 1e-9)  # frequency 1: columns 0 and 1 nearly parallel and large
+    u[-1, 0, :, :2] *= 1e6
+    for T in (None, ev.channel_turn(rng.uniform(0, 2 * np.pi, K), rng.uniform(0.5, 2.0, K), nh, model._astro)):
+        PT = W.columns(u0, u, T)
+        D2 = 1.0 + np.einsum("krq,krq->kr", PT, PT)
+        ok = W.certified(u0, u, T, D2)
+        lmin = _scaled_lambda_min(PT)
+        assert np.all(lmin[ok] > mu)  # never certifies a set it should not
+        assert not ok[-1] and lmin[-1] < 1e-6
+        assert ok.any()
+        quad, logdet, good = ev.cholesky_terms(PT, model._proj.v, 1.5, 2.5, lambda d2, T=T: W.certified(u0, u, T, d2))
+        assert not good[-1] and np.all(good[lmin > 2 * mu])
+        qq, lq = ev.qr_whitened(np.swapaxes(PT, 1, 2), model._proj.v, 1.5, 2.5)
+        np.testing.assert_allclose(quad[good], qq[good], rtol=1e-10)
+        np.testing.assert_allclose(logdet[good], lq[good], rtol=1e-10)
+    # a real prior near and far from the data's scale: all certified, and λmin(S̃) > μ there
+    kw = _params(rng, model, K=24)
+    var = model._degree_variance(kw["lam"], kw["gamma"], kw["kappa"])
+    c, _ = bm.forward.kernel_parts(L, kw["beta"], model._ids, np.zeros(0))
+    a0, a1 = ev.frequency_factors(c, var, model._pad, model._wf)
+    PT = W.columns(a0, a1, None)
+    ok = W.certified(a0, a1, None, 1.0 + np.einsum("krq,krq->kr", PT, PT))
+    assert ok.all() and np.all(_scaled_lambda_min(PT) > mu)
+
+
+def test_rank_deficient_data_disable_the_block_certificate(rng) -> None:
+    model = list(_models(rng))[2]  # 7 epochs at L = 4: G has rank 21 < 27
+    assert model._columns.g == 0.0
+    u0, u = np.ones((2, 3, 3)), np.ones((2, model.L, 3, 3))
+    assert not model._columns.certified(u0, u, None, np.ones((2, model._columns._n))).any()

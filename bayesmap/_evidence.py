@@ -11,8 +11,9 @@ covariance, :math:`S = I + R^T G R` and
 
 At the model's period (:func:`fixed_period_terms`) the whitened columns P = LgᵀR are formed
 straight from the per-frequency factors (:class:`WhitenedColumns`, never R itself) and
-:func:`cholesky_terms` factors the Jacobi-scaled S, each parameter set certified by a shifted
-factorisation; :func:`qr_whitened` (no cancellation at all, slower) takes the sets it refuses.
+:func:`cholesky_terms` factors S, each parameter set certified well conditioned (Jacobi-scaled)
+by a bound from the frequency-block structure (:meth:`WhitenedColumns.certified`) or else by a
+shifted factorisation; :func:`qr_whitened` (no cancellation at all, slower) takes the sets it refuses.
 With a free period the Gram differs per evaluation: R is formed (:func:`prior_factor`) and
 :func:`fast_terms` uses a Cholesky of *S*; it loses ε|v|², harmless unless the data are nearly
 noiseless, and only :math:`\chi^2_0 + |\mathbf v|^2 = \mathbf y^TD^{-1}\mathbf y` is known

@@ -45,7 +45,7 @@ from bayesmap._linalg import Posterior, gaussian_posterior, nuisance_gaussian
 from bayesmap._types import FloatArray
 from bayesmap.data import AliasingWarning, AlongScanData, AstrometricData, Channel, PhotometricData
 from bayesmap.distributions import Cosine, Uniform
-from bayesmap.forward import cos_row, projected_design, rotated_kernels, sensitivity, sin_row, sinusoids
+from bayesmap.forward import cos_row, kernel_parts, projected_design, sensitivity, sin_row, sinusoids
 from bayesmap.harmonics import n_packed, packed_index
 from bayesmap.kernels import CHANNELS, LAWS, physical_limb_darkening
 from bayesmap.kernels import limb_darkening as _limb_darkening
@@ -185,6 +185,7 @@ class SurfaceModel:
         proj = np.concatenate([c.projection for c in self.channels])
         used = [i for i in range(3) if np.any(proj[:, i] != 0) or (self.sky and i < 2)]
         self.used_channels = tuple(CHANNELS[i] for i in used)
+        self._ids = tuple(used)  # indices into CHANNELS
         sigma = np.concatenate([c.sigma for c in self.channels])
         t = np.concatenate([c.times for c in self.channels])
         self._rows = (t, proj[:, used], sigma)
@@ -208,7 +209,8 @@ class SurfaceModel:
         self._wf = np.where(np.arange(L + 1) == 0, 1.0, 2.0)
         self._layout = (self._i0, self._ic, self._is)
         self._astro = [i for i, ch in enumerate(self.used_channels) if ch in ("x", "y")]
-        self._columns = _evidence.WhitenedColumns(self._proj.Lg, self._layout, self._r_map, self.nuisances.sd)
+        phase = kernel_parts(L, np.zeros(()), self._ids, np.zeros(0))[1][:, 0]  # the channels' kernel phases
+        self._columns = _evidence.WhitenedColumns(self._proj.Lg, self._layout, self._r_map, self.nuisances.sd, phase)
 
     def _set_limb_darkening(self, law: Sequence[float] | str) -> None:
         if isinstance(law, str):
@@ -298,16 +300,19 @@ class SurfaceModel:
         yᵀD⁻¹y < 1e8, and the exact form projects the data at that period.
         """
         ev, var = _evidence, self._degree_variance(lam, gamma, kappa)
-        c = rotated_kernels(self.L, beta, self.used_channels, limb_darkening=u)
-        us0, us = ev.frequency_factors(c, var, self._pad, self._wf)  # M_f = P_f P_f^H per frequency
+        c, phase = kernel_parts(self.L, beta, self._ids, u)  # the rotated kernels are phase · c
+        u0, u1 = ev.frequency_factors(c, var, self._pad, self._wf)  # real: M_f = D P_f P_fᵀ Dᴴ, D = diag(phase)
         quad, logdet = np.full(beta.size, np.nan), np.full(beta.size, np.nan)
         here, away = period == self.period, period != self.period
         if here.any():  # P = Lgᵀ R from the factors, never R itself
-            T = ev.channel_turn(omega[here] if self.sky else None, theta[here], us0.shape[1], self._astro)
-            PT = self._columns(us0[here], us[here], T)
-            quad[here], logdet[here] = ev.fixed_period_terms(PT, self._proj, self._logdet_D)
+            T = ev.channel_turn(omega[here] if self.sky else None, theta[here], u0.shape[1], self._astro)
+            a0, a1 = (u0, u1) if here.all() else (u0[here], u1[here])
+            quad[here], logdet[here] = ev.fixed_period_terms(self._columns.columns(a0, a1, T), self._proj,
+                                                             self._logdet_D,
+                                                             lambda D2: self._columns.certified(a0, a1, T, D2))
         if away.any():
-            R = self._frame(ev.prior_factor(us0[away], us[away], self._layout, self._r_map, self.L), omega[away],
+            us0, us = phase.real * u0[away], phase[None] * u1[away]  # the complex factors
+            R = self._frame(ev.prior_factor(us0, us, self._layout, self._r_map, self.L), omega[away],
                             theta[away], columns=True)
             pg, idx = self._gram_at(), np.flatnonzero(away)
             rest = np.ones(idx.size, dtype=bool)
@@ -339,7 +344,7 @@ class SurfaceModel:
         raw = [np.asarray(v) for v in (beta, lam, gamma, kappa, position_angle, theta,
                                        self.period if period is None else period, *law)]
         for name, v in zip(names, raw):
-            if np.iscomplexobj(v):
+            if v.dtype.kind == "c":
                 raise ValueError(f"expected real {name}; got complex values (dtype {v.dtype})")
             if v.dtype.kind not in "biuf":
                 raise ValueError(f"expected numeric {name}; got dtype {v.dtype}")
@@ -349,13 +354,15 @@ class SurfaceModel:
         if self.angular_radius is None and np.any(raw[5] != 1.0):
             raise ValueError("expected no angular_radius for a model in stellar radii; build the model with "
                              "angular_radius=... to fit astrometry in angular units")
-        arrs = [a.ravel() for a in np.broadcast_arrays(*(v.astype(float) for v in raw))]
+        shape = np.broadcast_shapes(*(v.shape for v in raw))
+        # read-only from here on (views of float64 input, copies of the rest)
+        arrs = [(v if v.shape == shape else np.broadcast_to(v, shape)).astype(float, copy=False).ravel() for v in raw]
         b, la, g, th, P = arrs[0], arrs[1], arrs[2], arrs[5], arrs[6]
         ok = np.isfinite(np.stack(arrs)).all(axis=0) & (np.abs(b) <= np.pi / 2) & (la > 0) & (g > 0) \
             & (th > 0) & (P > 0)
         if self.n_limb:
             ok &= physical_limb_darkening(np.stack(arrs[7:], axis=-1))
-        return np.broadcast_shapes(*(v.shape for v in raw)), arrs, ok
+        return shape, arrs, ok
 
     @staticmethod
     def _law(arrs: list[FloatArray], ok: NDArray[np.bool_]) -> FloatArray:  # (K, n_limb) from the broadcast

@@ -16,7 +16,7 @@ epochs over 3 rotations (linear moments and flux, white noise), is fitted in sev
   spots' spectrum without their phase coherence (spot checks meaningless there).
 
 The ``defaults`` fit all ``--n`` stars (32 walkers × 1200 steps), the diagnosis variants the
-first ``--n-diagnosis`` with ``--diagnosis-steps`` (600: ~40 τ kept, ample for a 90% interval).
+first ``--n-diagnosis`` with ``--diagnosis-steps`` (600: ~35 τ kept, enough for a 90% interval; such chains are flagged short of 50 τ).
 For ``kappa`` the exact grid posterior in β (hyperparameters summed on a grid,
 :func:`bayesmap.calibration.grid_beta_interval`) is computed on the first ``--grid`` stars,
 to separate the sampler from the posterior.  Written: ``honest_intervals.csv`` (one row per

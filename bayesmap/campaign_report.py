@@ -68,28 +68,33 @@ def sbc_results(records: Sequence[Mapping[str, Any]]) -> tuple[dict[str, list[in
 
 
 def plot_recovery(records: Sequence[Mapping[str, Any]]) -> Any | None:
-    """Posterior median and 90% interval against the truth, one panel per parameter with a truth."""
+    """Posterior median and 90% interval against the truth: a panel per parameter with a truth and per data mode."""
     import matplotlib.pyplot as plt
 
     done = [r for r in records if r.get("status") == "done" and r.get("truth")]
     names = [n for n in (done[0]["free"] if done else []) if all(n in r["truth"] for r in done)]
     if not names:
         return None
-    fig, axes = plt.subplots(1, len(names), figsize=(4.3 * len(names), 4.2), squeeze=False, layout="constrained")
-    for ax, n in zip(axes[0], names):
-        t = np.array([r["truth"][n] for r in done])
-        med, lo, hi = (np.array([r["stats"][n][k] for r in done]) for k in ("median", "q5", "q95"))
-        cover = (lo <= t) & (t <= hi)
-        ax.errorbar(t[cover], med[cover], yerr=[med[cover] - lo[cover], hi[cover] - med[cover]], fmt="o", ms=3,
-                    color="C0", alpha=0.6, lw=0.8, label="90% interval covers")
-        ax.errorbar(t[~cover], med[~cover], yerr=[med[~cover] - lo[~cover], hi[~cover] - med[~cover]], fmt="o",
-                    ms=3, color="C3", alpha=0.8, lw=0.8, label="misses")
-        span = [min(t.min(), lo.min()), max(t.max(), hi.max())]
-        ax.plot(span, span, color="0.5", lw=1)
-        ax.set_xlabel(f"true {n}")
-        ax.set_ylabel(f"posterior median {n}")
-        ax.set_title(f"{n}: 90% coverage {cover.mean():.2f} ({cover.sum()}/{cover.size})", fontsize=10)
-        ax.legend(fontsize=8)
+    modes = list(dict.fromkeys(str(r.get("mode", "")) for r in done))  # a gallery's records name their mode
+    fig, axes = plt.subplots(len(modes), len(names), figsize=(4.3 * len(names), 4.2 * len(modes)), squeeze=False,
+                             layout="constrained")
+    for row, mode in zip(axes, modes):
+        sub = [r for r in done if str(r.get("mode", "")) == mode]
+        for ax, n in zip(row, names):
+            t = np.array([r["truth"][n] for r in sub])
+            med, lo, hi = (np.array([r["stats"][n][k] for r in sub]) for k in ("median", "q5", "q95"))
+            cover = (lo <= t) & (t <= hi)
+            ax.errorbar(t[cover], med[cover], yerr=[med[cover] - lo[cover], hi[cover] - med[cover]], fmt="o",
+                        ms=3, color="C0", alpha=0.6, lw=0.8, label="90% interval covers")
+            ax.errorbar(t[~cover], med[~cover], yerr=[med[~cover] - lo[~cover], hi[~cover] - med[~cover]],
+                        fmt="o", ms=3, color="C3", alpha=0.8, lw=0.8, label="misses")
+            span = [min(t.min(), lo.min()), max(t.max(), hi.max())]
+            ax.plot(span, span, color="0.5", lw=1)
+            ax.set_xlabel(f"true {n}")
+            ax.set_ylabel(f"posterior median {n}")
+            what = f"{mode}: " if mode else ""
+            ax.set_title(f"{what}{n}: 90% coverage {cover.mean():.2f} ({cover.sum()}/{cover.size})", fontsize=10)
+            ax.legend(fontsize=8, loc="upper left", framealpha=0.9)
     return fig
 
 

@@ -118,8 +118,9 @@ def ecdf_band(n_sims: int, n_values: int, prob: float = 0.95, seed: int = 0
     return z, np.asarray(lo), np.asarray(hi)
 
 
-def uniformity(name: str, ranks: Sequence[int], n_values: int, *, bins: int | None = None) -> Uniformity:
-    """χ² of the rank histogram and whether the ECDF lies in the 95% simultaneous band."""
+def uniformity(name: str, ranks: Sequence[int], n_values: int, *, bins: int | None = None,
+               prob: float = 0.95) -> Uniformity:
+    """χ² of the rank histogram and whether the ECDF lies in the simultaneous band of level ``prob`` (95%)."""
     r = np.asarray(ranks, dtype=int)
     if r.size < 2 or r.min() < 0 or r.max() >= n_values:
         raise ValueError(f"expected at least 2 ranks in 0..{n_values - 1}; got {r.size} in "
@@ -127,7 +128,7 @@ def uniformity(name: str, ranks: Sequence[int], n_values: int, *, bins: int | No
     b = rank_bins(r.size, n_values) if bins is None else int(bins)
     counts = np.bincount(r * b // n_values, minlength=b)
     chi2, p = _stats.chisquare(counts)
-    _, lo, hi = ecdf_band(r.size, n_values)
+    _, lo, hi = ecdf_band(r.size, n_values, prob)
     ecdf = np.searchsorted(np.sort(r), np.arange(n_values), side="right") / r.size
     out = np.maximum(lo - ecdf, ecdf - hi)
     return Uniformity(name, int(r.size), b, tuple(int(c) for c in counts), float(chi2), float(p),

@@ -222,8 +222,10 @@ def test_sbc_ranks_are_uniform_in_each_data_mode(tmp_path: Path, mode: str) -> N
     res = run_campaign(tasks, tmp_path, n_workers=2, seed=100, progress=False, kind="sbc")
     assert res.done == 60
     rows = _table(tmp_path)
+    # nine checks (three parameters in three modes): each band at 1 - 0.05/9 keeps the family's
+    # false-alarm rate at 5% (at 95% each, one in three runs would fail on uniform ranks)
     for name in ("beta", "log10_lam", "kappa"):
-        u = uniformity(name, [int(r[f"{name}_rank"]) for r in rows], 50)
+        u = uniformity(name, [int(r[f"{name}_rank"]) for r in rows], 50, prob=1 - 0.05 / 9)
         assert u.p_value > 0.001 and u.ecdf_inside, (mode, u)
 
 

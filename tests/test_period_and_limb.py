@@ -158,7 +158,8 @@ def test_sampled_period_covers_the_truth_at_its_fisher_width():
         c, ast, ph = _data(n=150, seed=seed, span=40.0, snr=60.0)
         model = bm.SurfaceModel(L, 1.702, astrometry=ast, photometry=ph)
         res = bm.sample(model, nwalkers=24, nsteps=1500, seed=seed, progress=False,
-                        priors={"period": bm.Normal(1.702, 0.01)}, fixed={"kappa": 3.0})
+                        priors={"period": bm.Normal(1.702, 0.01)}, fixed={"kappa": 3.0},
+                        tempering=1.0)  # the exact posterior, against the Fisher width
         P = res.draws()["period"]
         sd = float(np.std(P))
         fisher = _fisher_sd_period(model, c, 0.6, 1.0 / np.var(c[1:]), 3.0, P_TRUE)

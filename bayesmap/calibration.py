@@ -50,9 +50,15 @@ def pixel_coverage(lat: FloatArray, lon: FloatArray, mean_map: FloatArray, std_m
     if not -np.pi / 2 <= float(min_lat) < np.max(lat):
         raise ValueError(f"expected min_lat in [-pi/2, {np.max(lat):.4f}) (radians); got {min_lat}")
     truth = np.asarray(truth, dtype=float).reshape(-1)
-    t = basis(degree_of(truth.size), lat[:, None], lon[None, :]) @ truth
+    return _covered_area(lat, basis(degree_of(truth.size), lat[:, None], lon[None, :]) @ truth, mean_map, std_map,
+                         level, min_lat)
+
+
+def _covered_area(lat: FloatArray, truth_map: FloatArray, mean_map: FloatArray, std_map: FloatArray, level: float,
+                  min_lat: float) -> float:
+    """:func:`pixel_coverage` of checked input, the truth already evaluated on the grid."""
     z = float(norm.ppf(0.5 + level / 2))
-    inside = np.abs(t - mean_map) <= z * std_map
+    inside = np.abs(truth_map - mean_map) <= z * std_map
     w = np.broadcast_to(np.cos(lat)[:, None] * (lat[:, None] > min_lat), inside.shape)
     return float(np.sum(w * inside) / np.sum(w))
 
@@ -79,13 +85,6 @@ def _at_degree(coeffs: FloatArray, L: int) -> FloatArray:
     return out
 
 
-def _circular_interval(lon_deg: FloatArray, centre: float, level: float) -> tuple[float, float, float]:
-    """Median and central interval of longitudes (degrees), unwrapped about ``centre``."""
-    d = (np.asarray(lon_deg) - centre + 180.0) % 360.0 - 180.0
-    lo, m, hi = np.percentile(d, [50 * (1 - level), 50, 50 * (1 + level)])
-    return float(centre + m), float(centre + lo), float(centre + hi)
-
-
 def map_checks(result: Any, truth: Mapping[str, Any], *, level: float = 0.9, n_samples: int = 200,
                seed: int = 0) -> dict[str, Any]:
     """Spot-location and pixel coverage of one fit against its simulation's truth.
@@ -98,7 +97,7 @@ def map_checks(result: Any, truth: Mapping[str, Any], *, level: float = 0.9, n_s
     surface and over the latitudes ever visible at the posterior-median β; and the
     area-weighted mean std and |error| of the map.
     """
-    from bayesmap.summaries import map_posterior
+    from bayesmap.summaries import map_posterior, spot_interval
 
     level = _level(level)
     missing = [k for k in ("coeffs", "spot_lat_deg", "spot_lon_deg") if truth.get(k) is None]
@@ -108,22 +107,23 @@ def map_checks(result: Any, truth: Mapping[str, Any], *, level: float = 0.9, n_s
     lat_t, lon_t = float(truth["spot_lat_deg"]), float(truth["spot_lon_deg"])
     out: dict[str, Any] = {}
     for tag, la, lo in (("", mp.spot_lat, mp.spot_lon), ("_centre", mp.centre_lat, mp.centre_lon)):
-        la, lo = np.degrees(la), np.degrees(lo)
-        a, m, b = np.percentile(la, [50 * (1 - level), 50, 50 * (1 + level)])
-        c = float(np.degrees(np.angle(np.mean(np.exp(1j * np.radians(lo))))))
-        lm, l1, l2 = _circular_interval(lo, c, level)
+        iv = spot_interval(la, lo, level)
+        m, a, b = iv["spot_lat_deg"]
+        lm, l1, l2 = iv["spot_lon_deg"]
+        c = float(np.degrees(np.angle(np.mean(np.exp(1j * lo)))))  # the interval's unwrapping centre
         dl = (lon_t - c + 180.0) % 360.0 - 180.0 + c
-        out[f"spot_lat{tag}"] = [float(m), float(a), float(b)]
+        out[f"spot_lat{tag}"] = [m, a, b]
         out[f"spot_lon{tag}"] = [lm, l1, l2]
         out[f"spot_lat_covered{tag}"] = bool(a <= lat_t <= b)
         out[f"spot_lon_covered{tag}"] = bool(l1 <= dl <= l2)
     t = _at_degree(np.asarray(truth["coeffs"], dtype=float).reshape(-1), int(result.model.L))
+    t_map = basis(int(result.model.L), mp.lat[:, None], mp.lon[None, :]) @ t  # once, for all three checks
     beta_med = float(np.median(mp.params["beta"]))
-    out["pixel_coverage"] = pixel_coverage(mp.lat, mp.lon, mp.mean_map, mp.std_map, t, level=level)
-    out["pixel_coverage_visible"] = pixel_coverage(mp.lat, mp.lon, mp.mean_map, mp.std_map, t, level=level,
-                                                   min_lat=beta_med - np.pi / 2)
+    out["pixel_coverage"] = _covered_area(mp.lat, t_map, mp.mean_map, mp.std_map, level, -np.pi / 2)
+    out["pixel_coverage_visible"] = _covered_area(mp.lat, t_map, mp.mean_map, mp.std_map, level,
+                                                  beta_med - np.pi / 2)
     w = np.cos(mp.lat)[:, None] * np.ones_like(mp.mean_map)
-    err = np.abs(basis(int(result.model.L), mp.lat[:, None], mp.lon[None, :]) @ t - mp.mean_map)
+    err = np.abs(t_map - mp.mean_map)
     out["map_std"] = float(np.sum(w * mp.std_map) / np.sum(w))
     out["map_abs_error"] = float(np.sum(w * err) / np.sum(w))
     return out

@@ -173,8 +173,8 @@ def table_rows(records: Sequence[Mapping[str, Any]]) -> tuple[list[str], list[di
             fields.append(f"{p}_truth")
         if any(p in r.get("ranks", {}) for r in records):
             fields.append(f"{p}_rank")
-    checks = [f for r in records for f in _check_fields(r)]
-    fields += [f for f in _CHECK_FIELDS if f in checks]
+    if any(isinstance(r.get("checks"), Mapping) for r in records):
+        fields += list(_CHECK_FIELDS)
     rows = []
     for r in records:
         row = {f: _fmt(r.get(f)) for f in TABLE_FIELDS}

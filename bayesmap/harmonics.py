@@ -374,8 +374,8 @@ _FD_STEP = 0.01
 _MAX_SHIFT = 0.5
 
 
-def spot_position(means: ArrayLike, draws: ArrayLike, betas: ArrayLike | None = None
-                  ) -> tuple[FloatArray, FloatArray]:
+def spot_position(means: ArrayLike, draws: ArrayLike, betas: ArrayLike | None = None, *,
+                  start: tuple[FloatArray, FloatArray] | None = None) -> tuple[FloatArray, FloatArray]:
     r"""The spot position of each exact draw (latitude, longitude in radians), near its conditional mean's.
 
     ``means`` and ``draws`` are (K, n): the conditional posterior mean of the map and one exact
@@ -392,14 +392,15 @@ def spot_position(means: ArrayLike, draws: ArrayLike, betas: ArrayLike | None = 
     does not capture it (the minimum of a draw over the whole star would; module notes of
     :mod:`bayesmap.summaries`).  Where H_m is not positive definite (x₀ on the edge of the
     visible region, a flat minimum), its eigenvalues are floored at a tenth of the largest, and
-    a step is never longer than ``_MAX_SHIFT``.
+    a step is never longer than ``_MAX_SHIFT``.  ``start`` passes x₀ (latitudes, longitudes) when
+    the caller has already found it.
     """
     means = np.atleast_2d(np.asarray(means, dtype=float))
     draws = np.atleast_2d(np.asarray(draws, dtype=float))
     if means.shape != draws.shape:
         raise ValueError(f"expected means and draws of one shape; got {means.shape} and {draws.shape}")
     L = degree_of(means.shape[-1])
-    lat0, lon0 = darkest_point(means, betas)
+    lat0, lon0 = darkest_point(means, betas) if start is None else (np.asarray(a, dtype=float) for a in start)
     h = _FD_STEP
     o = np.array([-h, 0.0, h])
     X, Y = (np.broadcast_to(a, (lat0.size, 3, 3)) for a in np.meshgrid(o, o, indexing="xy"))

@@ -48,7 +48,7 @@ from bayesmap import _random
 from bayesmap._blas import small_matrix_blas
 from bayesmap._types import FloatArray, PathLike
 from bayesmap.data import Channel
-from bayesmap.harmonics import degrees_orders, spot_position
+from bayesmap.harmonics import darkest_point, degrees_orders, spot_position
 from bayesmap.linear import SurfaceModel
 from bayesmap.parameters import ParameterSpace
 
@@ -245,13 +245,17 @@ def conditional_moments(model: SurfaceModel, arguments: Mapping[str, FloatArray]
 
 
 def spot_and_draws(result: SampleResult, named: Mapping[str, FloatArray], rng: np.random.Generator,
-                   *, second_moment: bool = False) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray,
-                                                            FloatArray | None]:
-    """Conditional means, one exact draw each, each draw's spot position (radians) and the second moment."""
+                   *, second_moment: bool = False) -> tuple[FloatArray, FloatArray, tuple[FloatArray, FloatArray],
+                                                            tuple[FloatArray, FloatArray], FloatArray | None]:
+    """Conditional means, one exact draw each, the spots and the second moment.
+
+    The spots are (lat, lon) in radians: each draw's (:func:`bayesmap.harmonics.spot_position`),
+    then each conditional mean's darkest visible point, which that step starts from.
+    """
     means, draws, second = conditional_moments(result.model, result.space.arguments(named), rng,
                                                second_moment=second_moment)
-    slat, slon = spot_position(means, draws, named["beta"])
-    return means, draws, slat, slon, second
+    centres = darkest_point(means, named["beta"])
+    return means, draws, spot_position(means, draws, named["beta"], start=centres), centres, second
 
 
 def to_inference_data(result: SampleResult, *, thin: int | None = None, coeff_draws: bool = True,
@@ -280,7 +284,7 @@ def to_inference_data(result: SampleResult, *, thin: int | None = None, coeff_dr
         nchain, ndraw = post[space.names[0]].shape
         named = {n: post[n].reshape(-1) for n in space.names}
         if precomputed is None:
-            _, draws, slat, slon, _ = spot_and_draws(result, named, rng)
+            _, draws, (slat, slon), _, _ = spot_and_draws(result, named, rng)
         else:
             draws, slat, slon = (np.asarray(a, dtype=float) for a in precomputed)
             if draws.shape != (nchain * ndraw, model.n_coeffs) or {slat.shape, slon.shape} != {(nchain * ndraw,)}:

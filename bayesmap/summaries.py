@@ -54,7 +54,7 @@ from bayesmap._types import FloatArray
 from bayesmap.harmonics import basis, darkest_point, lat_lon_grid
 from bayesmap.results import SampleResult, spot_and_draws, to_inference_data
 
-__all__ = ["MapPosterior", "RunSummary", "circular_unwrap", "corner_plot", "map_posterior", "nuisance_summary", "summarize",
+__all__ = ["MapPosterior", "RunSummary", "circular_unwrap", "corner_plot", "map_posterior", "nuisance_summary", "spot_interval", "summarize",
            "summary"]
 
 
@@ -96,21 +96,26 @@ class MapPosterior:
         """
         if isinstance(q, bool) or not isinstance(q, (int, float, np.floating)) or not 0.0 < float(q) < 1.0:
             raise ValueError(f"expected q as a fraction in (0, 1), e.g. 0.9; got {q!r}")
-        lo, hi = 50 * (1 - q), 50 * (1 + q)
-        lat = np.degrees(self.spot_lat)
-        # longitude is circular: unwrap around the circular mean before taking quantiles
-        c = np.angle(np.mean(np.exp(1j * self.spot_lon)))
-        lon = np.degrees(c + np.angle(np.exp(1j * (self.spot_lon - c))))
-        out = {}
-        for name, v in (("spot_lat_deg", lat), ("spot_lon_deg", lon)):
-            a, m, b = np.percentile(v, [lo, 50, hi])
-            out[name] = (float(m), float(a), float(b))
-        return out
+        return spot_interval(self.spot_lat, self.spot_lon, float(q))
 
     def mean_map_darkest(self) -> tuple[float, float]:
         """Darkest point of the mixture mean map (degrees), on the whole sphere."""
         la, lo = darkest_point(self.mean)
         return float(np.degrees(la[0])), float(np.degrees(lo[0]))
+
+
+def spot_interval(lat: FloatArray, lon: FloatArray, q: float) -> dict[str, tuple[float, float, float]]:
+    """(median, lower, upper) of the central ``q`` interval of spot positions (radians in, degrees out).
+
+    Longitude is circular: it is unwrapped about its circular mean (:func:`circular_unwrap`)
+    before the quantiles are taken.
+    """
+    p = [50 * (1 - q), 50, 50 * (1 + q)]
+    out = {}
+    for name, v in (("spot_lat_deg", np.asarray(lat)), ("spot_lon_deg", circular_unwrap(lon, 2 * np.pi))):
+        a, m, b = np.percentile(np.degrees(v), p)
+        out[name] = (float(m), float(a), float(b))
+    return out
 
 
 def _samples(result: SampleResult, thin: int | None) -> dict[str, FloatArray]:
@@ -135,14 +140,13 @@ def map_posterior(result: SampleResult, *, n_samples: int | None = None, seed: i
         pick = np.sort(np.random.default_rng(_random.stream(s, "subset")).choice(total, n_samples, replace=False))
         named = {k: v[pick] for k, v in named.items()}
     rng = np.random.default_rng(_random.stream(s, "coeffs"))
-    means, draws, slat, slon, second = spot_and_draws(result, named, rng, second_moment=True)
+    means, draws, (slat, slon), (clat, clon), second = spot_and_draws(result, named, rng, second_moment=True)
     assert second is not None
     mean = means.mean(axis=0)
     cov = second / means.shape[0] - np.outer(mean, mean)
     lat, lon = lat_lon_grid(nlat, nlon)
     Y = basis(result.model.L, lat[:, None], lon[None, :])  # (nlat, nlon, n)
     var_map = np.einsum("ijn,nm,ijm->ij", Y, cov, Y, optimize=True)
-    clat, clon = darkest_point(means, named["beta"])
     return MapPosterior(lat, lon, Y @ mean, np.sqrt(np.clip(var_map, 0, None)), mean, cov, draws, named,
                         slat, slon, clat, clon)
 

@@ -184,9 +184,7 @@ def main(argv: list[str] | None = None) -> None:
         print(f"{name}: {len(tasks)} fits", flush=True)
         run_campaign(tasks, folder, n_workers=args.jobs, seed=SEED, progress=not args.fast, kind="gallery",
                      meta={"study": "honest intervals", "variant": name})
-        recs = read_records(folder, [t.to_dict() for t in tasks])
-        for r, t in zip(recs, tasks):
-            r["mode"] = t.simulation["mode"]
+        recs = read_records(folder, tasks)
         rows += rows_of(name, tasks, recs)
         summaries[name] = coverage_table(recs)
         if name == "kappa" and n_grid:

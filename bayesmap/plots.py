@@ -251,8 +251,9 @@ def plot_map_posterior(map_post: MapPosterior, *, truth: ArrayLike | None = None
                        cmap: Any = "inferno") -> Figure:
     """Truth (if given), posterior-mean and posterior-std maps of a :class:`~bayesmap.MapPosterior`.
 
-    The posterior median of the darkest point (the spot) is marked with a cyan circle and
-    the darkest point of the truth with a white cross.  Truth and mean share one colour scale.
+    The posterior median of the darkest point (the spot) is marked with a cyan circle, its
+    90% latitude and longitude intervals with cyan bars, and the darkest point of the truth
+    with a white cross.  Truth and mean share one colour scale.
     """
     import matplotlib.pyplot as plt
 
@@ -277,13 +278,16 @@ def plot_map_posterior(map_post: MapPosterior, *, truth: ArrayLike | None = None
                title="posterior mean", colorbar=True, label="intensity")
     _mollweide(axes[k + 1], map_post.std_map, lat, lon, cmap="viridis", vmin=0.0, vmax=None,
                title="posterior std (uncertainty)", colorbar=True, label="std of intensity")
-    iv = map_post.interval()
-    mla = np.radians(iv["spot_lat_deg"][0])
-    mlo = np.radians(_wrap_deg(iv["spot_lon_deg"][0]))
+    (mla, la0, la1), (mlo, lo0, lo1) = (np.radians(v) for v in map_post.interval().values())
+    arc = np.radians([_wrap_deg(x) for x in np.degrees(np.linspace(lo0, lo1, 90))])
+    arc[1:][np.abs(np.diff(arc)) > np.pi] = np.nan  # break the longitude bar where it wraps at ±180°
     for a in axes[k:]:
         if truth_map is not None:
             a.plot(tlo, tla, "X", mfc="w", mec="k", ms=9, mew=0.8, label="true darkest point")
-        a.plot(mlo, mla, "o", mfc="none", mec="c", ms=12, mew=2, label="median darkest point (posterior)")
+        a.plot(np.radians(_wrap_deg(np.degrees(mlo))), mla, "o", mfc="none", mec="c", ms=12, mew=2,
+               label="median darkest point (posterior)")
+        a.plot(arc, np.full_like(arc, mla), "c-", lw=1.5, label="90% interval of the spot position")
+        a.plot(np.full(2, np.radians(_wrap_deg(np.degrees(mlo)))), [la0, la1], "c-", lw=1.5)
     handles, labels = axes[-1].get_legend_handles_labels()
     fig.legend(handles, labels, loc="outside lower center", ncols=len(labels), fontsize=9, frameon=False)
     return fig

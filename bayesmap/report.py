@@ -206,6 +206,8 @@ def _html(res: SampleResult, summ: RunSummary, images: Mapping[str, bytes], trut
         sky += ('<h2>Along-scan residuals</h2><img alt="along-scan data and residuals against time" '
                 f'src="data:image/png;base64,{fields["fig_along_scan"]}">')
     fields["sky_sections"] = sky
+    fields["evidence_note"] = "" if res.tempering == 1 else e(
+        f" The curve is the evidence itself; the sampler used it to the power 1/T, T = {res.tempering:g}.")
     fields["data_fit_section"] = (f'<img alt="data with posterior predictive bands" src="data:image/png;base64,'
                                   f'{fields["fig_data_fit"]}">' if "fig_data_fit" in fields else
                                   '<p class="small">Along-scan data only: see "Along-scan residuals".</p>')

@@ -185,6 +185,28 @@ def test_plot_map_posterior_with_truth(map_post: bm.MapPosterior, truth: np.ndar
         marks = [ln for ln in a.get_lines() if ln.get_label().startswith("median darkest point")]
         assert len(marks) == 1
         assert np.degrees(marks[0].get_ydata()[0]) == pytest.approx(med_lat)
+    # and its 90% interval as bars: latitude from q5 to q95, longitude across its (wrapped) range
+    iv = map_post.interval()
+    bars = [ln for ln in maps[1].get_lines() if ln.get_color() == "c" and ln.get_linestyle() == "-"]
+    assert len(bars) == 2
+    lon_bar, lat_bar = bars
+    np.testing.assert_allclose(np.degrees(lat_bar.get_ydata()), iv["spot_lat_deg"][1:])
+    lon = np.degrees(np.asarray(lon_bar.get_xdata(), dtype=float))
+    assert np.all(np.abs(lon[np.isfinite(lon)]) <= 180.0)
+    width = iv["spot_lon_deg"][2] - iv["spot_lon_deg"][1]
+    steps = np.diff(lon)
+    assert np.nansum(np.abs(steps)) == pytest.approx(width, rel=1e-9)
+
+
+def test_plot_map_posterior_longitude_bar_breaks_at_the_antimeridian(map_post: bm.MapPosterior) -> None:
+    from dataclasses import replace
+
+    shifted = replace(map_post, spot_lon=np.mod(map_post.spot_lon - np.median(map_post.spot_lon) + np.pi, 2 * np.pi))
+    fig = plots.plot_map_posterior(shifted)
+    lon_bar = [ln for ln in fig.axes[0].get_lines() if ln.get_label().startswith("90% interval")][0]
+    x = np.asarray(lon_bar.get_xdata(), dtype=float)
+    assert np.isnan(x).sum() == 1  # one break where the bar crosses ±180°, no line across the map
+    assert np.all(np.abs(np.diff(x)[np.isfinite(np.diff(x))]) < 0.1)
 
 
 def test_plot_map_posterior_without_truth(map_post: bm.MapPosterior) -> None:

@@ -206,3 +206,15 @@ def test_report_html_is_rendered_from_the_template_file() -> None:
     assert "$summary_table" in text and "$fig_corner" in text
     src = Path(report.__file__).read_text()
     assert "<!DOCTYPE html>" not in src  # the structure lives in the template, not in Python
+
+
+def test_evidence_caption_says_when_the_sampler_was_tempered(tmp_path: Path, written: Path,
+                                                             result: bm.SampleResult) -> None:
+    from dataclasses import replace
+
+    title = "Inclination: evidence and grid-MAP objective"
+    assert result.tempering == bm.sampling.DEFAULT_TEMPERING != 1
+    tempered = _section((written / "report.html").read_text(), title)
+    assert f"the sampler used it to the power 1/T, T = {result.tempering:g}" in tempered
+    exact = report.write_report(replace(result, tempering=1.0), tmp_path).read_text()
+    assert "power 1/T" not in _section(exact, title)

@@ -203,7 +203,7 @@ def test_plot_map_posterior_longitude_bar_breaks_at_the_antimeridian(map_post: b
 
     shifted = replace(map_post, spot_lon=np.mod(map_post.spot_lon - np.median(map_post.spot_lon) + np.pi, 2 * np.pi))
     fig = plots.plot_map_posterior(shifted)
-    lon_bar = [ln for ln in fig.axes[0].get_lines() if ln.get_label().startswith("90% interval")][0]
+    lon_bar = next(ln for ln in fig.axes[0].get_lines() if ln.get_label().startswith("90% interval"))
     x = np.asarray(lon_bar.get_xdata(), dtype=float)
     assert np.isnan(x).sum() == 1  # one break where the bar crosses ±180°, no line across the map
     assert np.all(np.abs(np.diff(x)[np.isfinite(np.diff(x))]) < 0.1)

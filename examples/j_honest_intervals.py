@@ -9,7 +9,8 @@ epochs over 3 rotations (linear moments and flux, white noise), is fitted in sev
 * ``before``   — the defaults before this study: κ ~ U(1, 8), no tempering (T = 1);
 * ``kappa``    — κ ~ U(−1, 8), T = 1: the prior's range;
 * ``bandlim``  — as ``kappa``, the truth band-limited at L: truncation above L;
-* ``L15``      — as ``kappa``, fitted at L = 15 (truth at 30): truncation, the other way;
+* ``L15``, ``L20``, ``L30`` — as ``kappa``, fitted at L = 15, 20 and 30 (truth at 30, so
+  ``L30`` truncates nothing): truncation, the other way;
 * ``defaults`` — the package's defaults now (κ ~ U(−1, 8), T = bayesmap.sampling.DEFAULT_TEMPERING = 4), for
   joint data, photometry alone and astrometry alone;
 * ``phases``   — as ``bandlim``, but each l >= 1 coefficient's sign flipped at random: the
@@ -23,7 +24,7 @@ to separate the sampler from the posterior.  Written: ``honest_intervals.csv`` (
 fit), ``honest_intervals.md`` (the table of the README) and ``honest_intervals.png``.
 
     python examples/j_honest_intervals.py [--out DIR] [--fast] [--jobs N] [--n 60] [--n-diagnosis 50] [--diagnosis-steps 600] [--grid 20]
-        [--variants defaults,before,kappa,bandlim,L15,phases]
+        [--variants defaults,before,kappa,bandlim,L15,L20,L30,phases]
 
 ``--fast``: 1 star, L = 4 (truth at 8), 40 epochs, 150 steps, two variants.
 """
@@ -52,7 +53,7 @@ def variants(L: int, L_sim: int) -> dict[str, dict]:
         "before": {"sampler": {**exact, "priors": {"kappa": NARROW}}},
         "kappa": {"sampler": {**exact, "priors": {"kappa": WIDE}}},
         "bandlim": {"sampler": {**exact, "priors": {"kappa": WIDE}}, "band_limited": True},
-        "L15": {"sampler": {**exact, "priors": {"kappa": WIDE}}, "L": L + 5},
+        **{f"L{L + d}": {"sampler": {**exact, "priors": {"kappa": WIDE}}, "L": L + d} for d in (5, 10, 20)},
         "defaults": {"modes": ("joint", "photometry", "astrometry")},
         "phases": {"sampler": {**exact, "priors": {"kappa": WIDE}}, "band_limited": True, "random_signs": True},
     }
@@ -159,7 +160,7 @@ def main(argv: list[str] | None = None) -> None:
                  n_diagnosis=(int, 50, "stars of the diagnosis variants, the first of the gallery (default 50)"),
                  diagnosis_steps=(int, 600, "emcee steps of the diagnosis variants (default 600, burn 1/4)"),
                  grid=(int, 20, "stars checked on the exact grid (default 20)"),
-                 variants=(str, "defaults,before,kappa,bandlim,L15,phases", "comma-separated variants"))
+                 variants=(str, "defaults,before,kappa,bandlim,L15,L20,L30,phases", "comma-separated variants"))
     clock = C.Timer()
     if args.fast:
         n, L, L_sim, N, sampler, names, n_grid = 1, 4, 8, 40, {"nwalkers": 16, "nsteps": 150, "burn": 50}, \

@@ -55,7 +55,7 @@ def pixel_coverage(lat: FloatArray, lon: FloatArray, mean_map: FloatArray, std_m
 
 
 def _covered_area(lat: FloatArray, truth_map: FloatArray, mean_map: FloatArray, std_map: FloatArray, level: float,
-                  min_lat: float, where: FloatArray | None = None) -> float:
+                  min_lat: float, where: np.ndarray | None = None) -> float:
     """:func:`pixel_coverage` of checked input, the truth already evaluated on the grid (NaN on no area)."""
     z = float(norm.ppf(0.5 + level / 2))
     inside = np.abs(truth_map - mean_map) <= z * std_map

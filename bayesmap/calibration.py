@@ -30,7 +30,7 @@ from bayesmap import _validate
 from bayesmap._types import FloatArray
 from bayesmap.harmonics import basis, degree_of
 
-__all__ = ["CONSTRAINED", "coverage_table", "grid_beta_interval", "map_checks", "pixel_coverage", "prior_std_map"]
+__all__ = ["coverage_table", "grid_beta_interval", "map_checks", "pixel_coverage"]
 
 def pixel_coverage(lat: FloatArray, lon: FloatArray, mean_map: FloatArray, std_map: FloatArray,
                    truth: FloatArray, *, level: float = 0.9, min_lat: float = -np.pi / 2) -> float:
@@ -55,34 +55,12 @@ def pixel_coverage(lat: FloatArray, lon: FloatArray, mean_map: FloatArray, std_m
 
 
 def _covered_area(lat: FloatArray, truth_map: FloatArray, mean_map: FloatArray, std_map: FloatArray, level: float,
-                  min_lat: float, where: np.ndarray | None = None) -> float:
-    """:func:`pixel_coverage` of checked input, the truth already evaluated on the grid (NaN on no area)."""
+                  min_lat: float) -> float:
+    """:func:`pixel_coverage` of checked input, the truth already evaluated on the grid."""
     z = float(norm.ppf(0.5 + level / 2))
     inside = np.abs(truth_map - mean_map) <= z * std_map
-    w = np.cos(lat)[:, None] * (lat[:, None] > min_lat) * (True if where is None else where)
-    w = np.broadcast_to(w, inside.shape)
-    return float(np.sum(w * inside) / np.sum(w)) if np.sum(w) > 0 else float("nan")
-
-
-#: a pixel is *constrained* where the posterior std is below this fraction of the prior std
-CONSTRAINED = 0.5
-
-
-def prior_std_map(result: Any, params: Mapping[str, FloatArray], Y: FloatArray) -> FloatArray:
-    """Prior std of the map (l >= 1) at each pixel, mixed over the parameter samples ``params``.
-
-    ``Y`` is the basis on the grid, (nlat, nlon, (L+1)²).  The prior is isotropic, so this is
-    the same at every pixel up to the grid's quadrature; it is evaluated, not assumed.
-    """
-    from bayesmap.prior import batched_degree_variance
-
-    L = int(result.model.L)
-    a = result.space.arguments(params)
-    v = batched_degree_variance(L, np.asarray(a["lam"], dtype=float), np.asarray(a["gamma"], dtype=float),
-                                np.asarray(a["kappa"], dtype=float), float(result.model.mean_variance))
-    deg = np.repeat(np.arange(L + 1), 2 * np.arange(L + 1) + 1)
-    per_degree = np.stack([np.sum(Y[..., deg == l] ** 2, axis=-1) for l in range(1, L + 1)], axis=-1)
-    return np.asarray(np.sqrt(per_degree @ v[:, 1:].mean(axis=0)))
+    w = np.broadcast_to(np.cos(lat)[:, None] * (lat[:, None] > min_lat), inside.shape)
+    return float(np.sum(w * inside) / np.sum(w))
 
 
 def _count(n: Any, name: str) -> int:
@@ -116,11 +94,8 @@ def map_checks(result: Any, truth: Mapping[str, Any], *, level: float = 0.9, n_s
     covers, for the spot from each draw (:func:`bayesmap.harmonics.spot_position`, the
     package's estimate) and from the conditional means alone (``*_centre``, the estimate
     before the map's conditional error was added); the pixel coverage over the whole
-    surface and over the latitudes ever visible at the posterior-median β; the pixel
-    coverage split into *constrained* pixels (posterior std below ``CONSTRAINED`` = 0.5 of
-    the prior std: the data removed at least 3/4 of the prior variance) and the rest, where
-    the prior sets the std, with ``constrained_area``, the area fraction of the first; and
-    the area-weighted mean std and |error| of the map.
+    surface and over the latitudes ever visible at the posterior-median β; and the
+    area-weighted mean std and |error| of the map.
     """
     from bayesmap.summaries import map_posterior, spot_interval
 
@@ -142,19 +117,12 @@ def map_checks(result: Any, truth: Mapping[str, Any], *, level: float = 0.9, n_s
         out[f"spot_lat_covered{tag}"] = bool(a <= lat_t <= b)
         out[f"spot_lon_covered{tag}"] = bool(l1 <= dl <= l2)
     t = _at_degree(np.asarray(truth["coeffs"], dtype=float).reshape(-1), int(result.model.L))
-    Y = basis(int(result.model.L), mp.lat[:, None], mp.lon[None, :])
-    t_map = Y @ t  # once, for all the checks
+    t_map = basis(int(result.model.L), mp.lat[:, None], mp.lon[None, :]) @ t  # once, for all three checks
     beta_med = float(np.median(mp.params["beta"]))
     out["pixel_coverage"] = _covered_area(mp.lat, t_map, mp.mean_map, mp.std_map, level, -np.pi / 2)
     out["pixel_coverage_visible"] = _covered_area(mp.lat, t_map, mp.mean_map, mp.std_map, level,
                                                   beta_med - np.pi / 2)
-    constrained = mp.std_map < CONSTRAINED * prior_std_map(result, mp.params, Y)
     w = np.cos(mp.lat)[:, None] * np.ones_like(mp.mean_map)
-    out["constrained_area"] = float(np.sum(w * constrained) / np.sum(w))
-    out["pixel_coverage_constrained"] = _covered_area(mp.lat, t_map, mp.mean_map, mp.std_map, level, -np.pi / 2,
-                                                      constrained)
-    out["pixel_coverage_prior"] = _covered_area(mp.lat, t_map, mp.mean_map, mp.std_map, level, -np.pi / 2,
-                                                ~constrained)
     err = np.abs(t_map - mp.mean_map)
     out["map_std"] = float(np.sum(w * mp.std_map) / np.sum(w))
     out["map_abs_error"] = float(np.sum(w * err) / np.sum(w))
@@ -182,13 +150,6 @@ def coverage_table(records: Iterable[Mapping[str, Any]]) -> dict[str, dict[str, 
                ("spot_lat_covered", "spot_lon_covered", "spot_lat_covered_centre", "spot_lon_covered_centre",
                 "pixel_coverage", "pixel_coverage_visible")},
         }
-        if all("constrained_area" in c for c in ch):  # pooled by area over the fits
-            area = np.array([c["constrained_area"] for c in ch])
-            out[mode]["constrained_area"] = float(np.mean(area))
-            for key, a in (("pixel_coverage_constrained", area), ("pixel_coverage_prior", 1.0 - area)):
-                v = np.array([c[key] for c in ch], dtype=float)
-                ok = a > 0
-                out[mode][key] = float(np.sum(v[ok] * a[ok]) / np.sum(a[ok])) if np.any(ok) else float("nan")
     return out
 
 

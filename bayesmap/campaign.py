@@ -147,7 +147,7 @@ def _fmt(v: Any) -> str:
 
 #: columns of a gallery task's map checks (:func:`bayesmap.calibration.map_checks`) in the table
 _CHECK_FIELDS = ("mode", "spot_lat_truth", "spot_lat_median", "spot_lat_q5", "spot_lat_q95", "spot_lat_covered",
-                 "spot_lon_covered", "pixel_coverage", "pixel_coverage_constrained", "constrained_area")
+                 "spot_lon_covered", "pixel_coverage")
 
 
 def _check_fields(r: Mapping[str, Any]) -> dict[str, Any]:
@@ -158,7 +158,7 @@ def _check_fields(r: Mapping[str, Any]) -> dict[str, Any]:
     return {"mode": r.get("mode"), "spot_lat_truth": dict(r.get("truth", {})).get("spot_lat_deg"),
             "spot_lat_median": lat[0], "spot_lat_q5": lat[1], "spot_lat_q95": lat[2],
             "spot_lat_covered": c.get("spot_lat_covered"), "spot_lon_covered": c.get("spot_lon_covered"),
-            **{k: c.get(k) for k in ("pixel_coverage", "pixel_coverage_constrained", "constrained_area")}}
+            "pixel_coverage": c.get("pixel_coverage")}
 
 
 def table_rows(records: Sequence[Mapping[str, Any]]) -> tuple[list[str], list[dict[str, str]]]:

@@ -131,13 +131,6 @@ def test_a_spots_task_simulates_above_L_and_scores_its_fit(tmp_path: Path) -> No
         assert hi - lo >= 0.5 * (c["spot_lat_centre"][2] - c["spot_lat_centre"][1])
     table = coverage_table(recs)
     assert set(table) == {"joint", "photometry"} and table["joint"]["n"] == 2
-    j = [r["checks"] for r in recs if r["mode"] == "joint"]
-    area = np.array([c["constrained_area"] for c in j])
-    pooled = sum(c["pixel_coverage_constrained"] * a for c, a in zip(j, area) if a > 0) / area.sum()
-    assert table["joint"]["pixel_coverage_constrained"] == pytest.approx(pooled)
-    old = [{**r, "checks": {k: v for k, v in r["checks"].items() if "constrained" not in k and "prior" not in k}}
-           for r in recs]  # records written before the split
-    assert "pixel_coverage_constrained" not in coverage_table(old)["joint"]
     truth = json.loads((tmp_path / "c" / "tasks" / tasks[0].id / "record.json").read_text())["truth"]
     assert "coeffs" not in truth
 
@@ -150,34 +143,6 @@ def test_map_checks_and_the_spot_draws_use_the_maps_conditional_error() -> None:
     mp = bm.map_posterior(res, n_samples=60, seed=0)
     assert np.std(mp.spot_lat) > np.std(mp.centre_lat)  # the conditional error adds spread
     assert set(c) >= {"spot_lat", "spot_lat_centre", "pixel_coverage", "pixel_coverage_visible", "map_abs_error"}
-    # the split by constraint recombines, by area, into the whole-surface coverage
-    a = c["constrained_area"]
-    assert 0.0 < a < 1.0
-    assert a * c["pixel_coverage_constrained"] + (1 - a) * c["pixel_coverage_prior"] == pytest.approx(
-        c["pixel_coverage"], abs=1e-12)
-
-
-def test_prior_std_map_matches_prior_draws_and_is_isotropic() -> None:
-    from bayesmap.calibration import prior_std_map
-    from bayesmap.harmonics import basis
-    from bayesmap.prior import prior_variance
-
-    res = _fit(L=5, nsteps=100)
-    lat, lon = lat_lon_grid(9, 18)
-    Y = basis(5, lat[:, None], lon[None, :])
-    params = {"beta": np.array([0.3, 0.5]), "log10_lam": np.array([2.0, 3.0]), "gamma": np.array([1.0, 1.0]),
-              "kappa": np.array([0.5, 2.0]), "period": np.array([1.0, 1.0])}
-    got = prior_std_map(res, params, Y)
-    assert np.ptp(got) < 1e-10 * got.max()  # the same at every pixel
-    # Monte Carlo: maps of prior draws (l >= 1) from the two samples, mixed equally
-    rng = np.random.default_rng(4)
-    draws = []
-    for lg, k in ((2.0, 0.5), (3.0, 2.0)):
-        v = prior_variance(5, 10.0 ** lg, 1.0, k)
-        v[0] = 0.0
-        draws.append(rng.standard_normal((20000, v.size)) * np.sqrt(v))
-    maps = np.concatenate(draws) @ Y[4, 7]
-    assert got[4, 7] == pytest.approx(np.std(maps), rel=0.02)
 
 
 def test_the_grid_posterior_agrees_with_emcee() -> None:

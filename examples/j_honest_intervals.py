@@ -24,9 +24,14 @@ to separate the sampler from the posterior.  Written: ``honest_intervals.csv`` (
 fit), ``honest_intervals.md`` (the table of the README) and ``honest_intervals.png``.
 
     python examples/j_honest_intervals.py [--out DIR] [--fast] [--jobs N] [--n 60] [--n-diagnosis 50] [--diagnosis-steps 600] [--grid 20]
-        [--variants defaults,before,kappa,bandlim,L15,L20,L30,phases]
+        [--variants defaults,before,kappa,bandlim,L15,L20,L30,phases] [--confirm SEED:N,...]
 
 ``--fast``: 1 star, L = 4 (truth at 8), 40 epochs, 150 steps, two variants.
+
+``--confirm 4049:60,5051:200``: instead, fresh galleries (seed:stars, drawn after T was fixed),
+each fitted with ``before`` and ``defaults`` (joint data, 32 × 1200 steps both) in
+``OUT/confirm-<seed>/``; prints β coverage and the paired median |Δβ| with a 90% bootstrap
+interval of the ratio, per gallery and pooled, and writes ``honest_intervals_confirm.md``.
 """
 
 import _common as C  # noqa: I001 (first: it limits BLAS threads before numpy loads)
@@ -155,13 +160,60 @@ def figure(rows: list[dict], summaries: dict):
     return fig
 
 
+def confirm(out, spec: str, jobs: int, fast: bool) -> str:
+    """Coverage and paired accuracy of ``before`` against ``defaults`` on fresh galleries."""
+    head = ("| gallery | stars | β coverage, before → defaults | median \\|Δβ\\| [rad], before → defaults "
+            "| ratio (90% bootstrap) |")
+    pairs, lines = [], [head, "|---|---:|---|---|---|"]
+    rng = np.random.default_rng(0)
+
+    def row(name: str, a: np.ndarray, b: np.ndarray, cov: str) -> str:
+        idx = rng.integers(0, a.size, (4000, a.size))
+        r = np.median(b[idx], axis=1) / np.median(a[idx], axis=1)
+        return (f"| {name} | {a.size} | {cov} | {np.median(a):.4f} → {np.median(b):.4f} | "
+                f"{np.median(b) / np.median(a):.2f} [{np.percentile(r, 5):.2f}, {np.percentile(r, 95):.2f}] |")
+
+    spec_v = variants(10, 30)
+    L, L_sim, N, small = (4, 8, 40, {"nwalkers": 16, "nsteps": 150, "burn": 50}) if fast else (10, 30, 100, {})
+    for item in spec.split(","):
+        seed, n = (int(x) for x in item.split(":"))
+        configs = gallery_configs(n, seed)
+        err, cov = {}, {}
+        for name in ("before", "defaults"):
+            tasks = gallery_tasks(configs, L=L, L_sim=L_sim, n_epochs=N, prefix=f"{name}-",
+                                  sampler={**small, **spec_v[name].get("sampler", {})})
+            folder = out / f"confirm-{seed}" / name
+            print(f"confirm {seed}: {name}, {len(tasks)} fits", flush=True)
+            run_campaign(tasks, folder, n_workers=jobs, seed=seed, progress=not fast, kind="gallery",
+                         meta={"study": "honest intervals, confirmation", "variant": name})
+            recs = [r for r in read_records(folder, tasks) if r.get("status") == "done"]
+            err[name] = {r["id"].split("-", 1)[1]: abs(r["stats"]["beta"]["median"] - r["truth"]["beta"]) for r in recs}
+            cov[name] = np.mean([r["stats"]["beta"]["q5"] <= r["truth"]["beta"] <= r["stats"]["beta"]["q95"]
+                                 for r in recs])
+        common = sorted(set(err["before"]) & set(err["defaults"]))
+        a = np.array([err["before"][k] for k in common])
+        b = np.array([err["defaults"][k] for k in common])
+        pairs.append((a, b))
+        lines.append(row(f"seed {seed}", a, b, f"{cov['before']:.2f} → {cov['defaults']:.2f}"))
+    if len(pairs) > 1:
+        lines.append(row("pooled", np.concatenate([p[0] for p in pairs]), np.concatenate([p[1] for p in pairs]), ""))
+    return "\n".join(lines)
+
+
 def main(argv: list[str] | None = None) -> None:
     args = C.cli(__doc__, argv, jobs=(int, 2, "workers (default 2)"), n=(int, 60, "stars (default 60)"),
                  n_diagnosis=(int, 50, "stars of the diagnosis variants, the first of the gallery (default 50)"),
                  diagnosis_steps=(int, 600, "emcee steps of the diagnosis variants (default 600, burn 1/4)"),
                  grid=(int, 20, "stars checked on the exact grid (default 20)"),
-                 variants=(str, "defaults,before,kappa,bandlim,L15,L20,L30,phases", "comma-separated variants"))
+                 variants=(str, "defaults,before,kappa,bandlim,L15,L20,L30,phases", "comma-separated variants"),
+                 confirm=(str, "", "seed:stars[,seed:stars]: fresh galleries, before vs defaults (joint)"))
     clock = C.Timer()
+    if args.confirm:
+        md = confirm(args.out, args.confirm, args.jobs, args.fast)
+        (args.out / "honest_intervals_confirm.md").write_text(md + "\n")
+        print(md)
+        print(f"done in {clock}")
+        return
     if args.fast:
         n, L, L_sim, N, sampler, names, n_grid = 1, 4, 8, 40, {"nwalkers": 16, "nsteps": 150, "burn": 50}, \
             ("kappa", "defaults"), 1

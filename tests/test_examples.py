@@ -53,3 +53,18 @@ def test_example_runs_fast(script, tmp_path):
         assert path.stat().st_size > 0, f"{script} wrote an empty {name}"
         if name.endswith(".png"):
             assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n", f"{name} is not a PNG"
+
+
+def test_honest_intervals_confirmation_runs_fast(tmp_path):
+    """``--confirm``: fresh galleries fitted before and after, the paired table per gallery and pooled."""
+    env = dict(os.environ, MPLBACKEND="Agg")
+    proc = subprocess.run([sys.executable, str(EXAMPLES / "j_honest_intervals.py"), "--fast", "--out", str(tmp_path),
+                           "--confirm", "3:2,4:1", "--jobs", "1"],
+                          cwd=EXAMPLES.parent, env=env, capture_output=True, text=True, timeout=180, check=False)
+    assert proc.returncode == 0, f"failed:\n{proc.stdout[-2000:]}\n{proc.stderr[-4000:]}"
+    md = (tmp_path / "honest_intervals_confirm.md").read_text().splitlines()
+    assert [line.split("|")[1].strip() for line in md[2:]] == ["seed 3", "seed 4", "pooled"]
+    assert [int(line.split("|")[2]) for line in md[2:]] == [2, 1, 3]
+    for seed in (3, 4):
+        for name in ("before", "defaults"):
+            assert (tmp_path / f"confirm-{seed}" / name / "campaign.json").is_file()

@@ -175,8 +175,14 @@ def confirm(out, spec: str, jobs: int, fast: bool) -> str:
 
     spec_v = variants(10, 30)
     L, L_sim, N, small = (4, 8, 40, {"nwalkers": 16, "nsteps": 150, "burn": 50}) if fast else (10, 30, 100, {})
+    galleries = []
     for item in spec.split(","):
-        seed, n = (int(x) for x in item.split(":"))
+        parts = item.strip().split(":")
+        if len(parts) != 2 or not all(x.strip().isdigit() for x in parts) or int(parts[1]) < 1:
+            raise SystemExit(f"expected --confirm as seed:stars[,seed:stars...] with integers, stars >= 1 "
+                             f"(e.g. 4049:60,5051:200); got {item!r} in {spec!r}")
+        galleries.append((int(parts[0]), int(parts[1])))
+    for seed, n in galleries:
         configs = gallery_configs(n, seed)
         err, cov = {}, {}
         for name in ("before", "defaults"):

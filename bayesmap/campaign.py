@@ -26,7 +26,8 @@ same task function; any ``concurrent.futures.Executor`` (or a dask ``Client``) m
 passed.  Both go through :func:`concurrent.futures.as_completed`.
 
 **Resuming.**  A task whose record says ``done`` is skipped; a ``failed`` one is retried
-only with ``retry_failed=True``.  Each task writes its own files before the campaign
+only with ``retry_failed=True`` — except one that failed while the campaign was being
+interrupted (Ctrl-C tears its worker down under it): that record is dropped, so it runs again.  Each task writes its own files before the campaign
 hears of it, so a campaign killed at any moment (even SIGKILL) loses only the tasks
 that were running.  Seeds: :func:`bayesmap.campaign_task.task_seed`, so results do not
 depend on the number of workers.
@@ -277,8 +278,11 @@ _TABLE_EVERY = 5.0  # seconds between rewrites of the table while running (the r
 
 
 def _drain(ex: cf.Executor, todo: Sequence[int], task_dicts: Sequence[Mapping[str, Any]], seed: int, out: Path,
-           records: list[dict[str, Any]], bar: Any, *, window: int) -> None:
-    """Run the tasks ``todo`` with at most ``window`` in flight, updating records, table and progress bar."""
+           records: list[dict[str, Any]], bar: Any, *, window: int, collected: set[int]) -> None:
+    """Run the tasks ``todo`` with at most ``window`` in flight, updating records, table and progress bar.
+
+    ``collected`` gets the index of every task whose outcome reached this process.
+    """
     queue = iter(todo)
     inflight: dict[cf.Future[Any], int] = {}
     folder = os.fspath(out.resolve())
@@ -307,6 +311,7 @@ def _drain(ex: cf.Executor, todo: Sequence[int], task_dicts: Sequence[Mapping[st
                     write_json(out / "tasks" / tid / RECORD_FILE, rec)
                 failed += int(rec["status"] == "failed") - int(records[k]["status"] == "failed")
                 records[k] = rec
+                collected.add(k)
                 submit_next()
                 bar.update(1)
                 bar.set_postfix(failed=failed, refresh=False)
@@ -317,6 +322,17 @@ def _drain(ex: cf.Executor, todo: Sequence[int], task_dicts: Sequence[Mapping[st
         for fut in inflight:
             fut.cancel()
         raise
+
+
+def _forget_interrupted(out: Path, task_dicts: Sequence[Mapping[str, Any]], uncollected: Sequence[int]) -> None:
+    """After Ctrl-C: a task that ran then but whose outcome never arrived and that recorded a failure
+    failed *because* its worker was torn down (a closed connection or file pool, a signal), not
+    of itself.  Its record is removed so that the next run does it again (it is pending)."""
+    for k in uncollected:
+        path = out / "tasks" / str(task_dicts[k]["id"]) / RECORD_FILE
+        rec = read_record(path.parent)
+        if rec is not None and rec.get("status") == "failed":
+            path.unlink(missing_ok=True)
 
 
 def run_campaign(tasks: Sequence[Task], out_dir: PathLike, *, executor: Any = None, n_workers: int | None = None,
@@ -371,8 +387,14 @@ def run_campaign(tasks: Sequence[Task], out_dir: PathLike, *, executor: Any = No
     clock = time.perf_counter()
     write_table(out, records)
     if todo:
-        with _executor(executor, workers) as ex, _progress_bar(len(todo), progress, kind) as bar:
-            _drain(ex, todo, spec["tasks"], seed, out, records, bar, window=max(_WINDOW, 4 * workers))
+        collected: set[int] = set()
+        try:
+            with _executor(executor, workers) as ex, _progress_bar(len(todo), progress, kind) as bar:
+                _drain(ex, todo, spec["tasks"], seed, out, records, bar, window=max(_WINDOW, 4 * workers),
+                       collected=collected)
+        except BaseException:
+            _forget_interrupted(out, spec["tasks"], [k for k in todo if k not in collected])
+            raise
     write_table(out, records)
     done = sum(r["status"] == "done" for r in records)
     failed = sum(r["status"] == "failed" for r in records)

@@ -66,7 +66,7 @@ from bayesmap.kernels import physical_limb_darkening
 from bayesmap.linear import SurfaceModel
 from bayesmap.photocentre import relinearize
 from bayesmap.results import SampleResult
-from bayesmap.sampling import DEFAULT_TEMPERING, ResumeWarning, sample
+from bayesmap.sampling import DEFAULT_TEMPERING, MAX_TEMPERING, ResumeWarning, sample
 from bayesmap.simulate import observe, spot
 from bayesmap.summaries import circular_unwrap
 
@@ -373,7 +373,7 @@ def _parser() -> argparse.ArgumentParser:
                    "is in stellar radii. With --gaia/--along-scan: theta* in mas, fixed unless given a --prior")
     f.add_argument("--burn", type=_nonneg_int, default=None, help="steps discarded as burn-in (default nsteps/4)")
     f.add_argument("--tempering", type=_tempering_option, default=DEFAULT_TEMPERING, metavar="T",
-                   help=f"evidence to the power 1/T in the parameters' posterior (default {DEFAULT_TEMPERING:g}, "
+                   help=f"evidence to the power 1/T, T in [1, {MAX_TEMPERING:g}], in the parameters' posterior (default {DEFAULT_TEMPERING:g}, "
                    "calibrated on spotted stars; 1: the exact posterior, right for GMRF-like surfaces)")
     f.add_argument("--thin", type=_positive_int, default=None,
                    help="keep every THIN-th step in posterior.nc (default: about tau/2, at most ~1000 draws)")

@@ -34,6 +34,7 @@ from bayesmap._types import PathLike
 from bayesmap._version import __version__
 from bayesmap.plots import plot_corner, plot_data_fit, plot_disc_views, plot_evidence, plot_map_posterior
 from bayesmap.results import SampleResult
+from bayesmap.sampling import DEFAULT_TEMPERING
 from bayesmap.skyplots import plot_along_scan_residuals, plot_sky_orientation
 from bayesmap.summaries import MapPosterior, RunSummary, map_posterior, significant_digits, summarize
 
@@ -184,7 +185,10 @@ def _html(res: SampleResult, summ: RunSummary, images: Mapping[str, bytes], trut
              ("walkers × steps", f"{res.nwalkers} × {res.nsteps} (burn-in {res.burn}, stored thin {res.thin})"),
              ("moves", e(res.moves)), ("mean acceptance", _fmt(np.nanmean(res.acceptance), 3)),
              ("tempering T", e(f"{res.tempering:g}" + (" (the exact posterior)" if res.tempering == 1 else
-                                                      " (evidence^(1/T): intervals calibrated on spotted stars)"))),
+                                                      " (evidence^(1/T); the default, calibrated on spotted stars)"
+                                                      if res.tempering == DEFAULT_TEMPERING else
+                                                      " (evidence^(1/T); not the calibrated default "
+                                                      f"{DEFAULT_TEMPERING:g})"))),
              ("seed", str(res.seed))]
     info = [("command", e(str(prov.get("command") or "(not recorded)"))), ("run date", e(str(prov.get("created") or ""))),
             ("rendered", _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")), ("file", e(str(prov["file"])))]
@@ -207,7 +211,7 @@ def _html(res: SampleResult, summ: RunSummary, images: Mapping[str, bytes], trut
                 f'src="data:image/png;base64,{fields["fig_along_scan"]}">')
     fields["sky_sections"] = sky
     fields["evidence_note"] = "" if res.tempering == 1 else e(
-        f" The curve is the evidence itself; the sampler used it to the power 1/T, T = {res.tempering:g}.")
+        f" The log evidence (blue) is the evidence itself; the sampler used it to the power 1/T, T = {res.tempering:g}.")
     fields["data_fit_section"] = (f'<img alt="data with posterior predictive bands" src="data:image/png;base64,'
                                   f'{fields["fig_data_fit"]}">' if "fig_data_fit" in fields else
                                   '<p class="small">Along-scan data only: see "Along-scan residuals".</p>')

@@ -221,7 +221,8 @@ def _open_backend(path: PathLike, config: dict[str, Any], nwalkers: int, n_free:
                                        "without bayesmap's configuration (written by plain emcee or an older "
                                        "bayesmap); restart=True, or --restart, starts afresh")
         stored = be.read_config() or {}
-        diff = config_mismatch(stored, config)
+        untempered = {"tempering": 1.0}  # runs at T = 1 store no tempering: compare as 1, not as absent
+        diff = config_mismatch({**untempered, **stored}, {**untempered, **config})
         if diff:
             raise BackendMismatchError(f"{p}: cannot resume: the stored run differs in " + "; ".join(diff)
                                        + " (restart=True, or --restart, starts afresh and keeps a .bak copy)")

@@ -178,31 +178,41 @@ def confirm(out, spec: str, jobs: int, fast: bool) -> str:
     galleries = []
     for item in spec.split(","):
         parts = item.strip().split(":")
-        if len(parts) != 2 or not all(x.strip().isdigit() for x in parts) or int(parts[1]) < 1:
-            raise SystemExit(f"expected --confirm as seed:stars[,seed:stars...] with integers, stars >= 1 "
+        if (len(parts) != 2 or not all(x.strip().isascii() and x.strip().isdigit() for x in parts)
+                or not 1 <= int(parts[1]) <= 10_000):
+            raise SystemExit(f"expected --confirm as seed:stars[,seed:stars...] with integers, 1 <= stars <= 10000 "
                              f"(e.g. 4049:60,5051:200); got {item!r} in {spec!r}")
         galleries.append((int(parts[0]), int(parts[1])))
     for seed, n in galleries:
         configs = gallery_configs(n, seed)
-        err, cov = {}, {}
+        err = {}
         for name in ("before", "defaults"):
             tasks = gallery_tasks(configs, L=L, L_sim=L_sim, n_epochs=N, prefix=f"{name}-",
                                   sampler={**small, **spec_v[name].get("sampler", {})})
             folder = out / f"confirm-{seed}" / name
             print(f"confirm {seed}: {name}, {len(tasks)} fits", flush=True)
-            run_campaign(tasks, folder, n_workers=jobs, seed=seed, progress=not fast, kind="gallery",
-                         meta={"study": "honest intervals, confirmation", "variant": name})
+            try:
+                res = run_campaign(tasks, folder, n_workers=jobs, seed=seed, progress=not fast, kind="gallery",
+                                   meta={"study": "honest intervals, confirmation", "variant": name})
+            except ValueError as exc:  # e.g. the folder holds another gallery of this seed
+                raise SystemExit(f"--confirm {seed}:{n}: {exc}") from None
+            if res.failed:
+                print(f"  {res.failed} fits failed (see {folder / 'campaign.csv'}); they are left out", flush=True)
             recs = [r for r in read_records(folder, tasks) if r.get("status") == "done"]
-            err[name] = {r["id"].split("-", 1)[1]: abs(r["stats"]["beta"]["median"] - r["truth"]["beta"]) for r in recs}
-            cov[name] = np.mean([r["stats"]["beta"]["q5"] <= r["truth"]["beta"] <= r["stats"]["beta"]["q95"]
-                                 for r in recs])
-        common = sorted(set(err["before"]) & set(err["defaults"]))
-        a = np.array([err["before"][k] for k in common])
-        b = np.array([err["defaults"][k] for k in common])
+            err[name] = {r["id"].split("-", 1)[1]: (abs(r["stats"]["beta"]["median"] - r["truth"]["beta"]),
+                                                     r["stats"]["beta"]["q5"] <= r["truth"]["beta"]
+                                                     <= r["stats"]["beta"]["q95"]) for r in recs}
+        common = sorted(set(err["before"]) & set(err["defaults"]))  # the stars both fitted, for every column
+        if not common:
+            lines.append(f"| seed {seed} | 0 | no star fitted by both | | |")
+            continue
+        a = np.array([err["before"][k][0] for k in common])
+        b = np.array([err["defaults"][k][0] for k in common])
+        cov = {name: np.mean([err[name][k][1] for k in common]) for name in err}
         pairs.append((a, b))
         lines.append(row(f"seed {seed}", a, b, f"{cov['before']:.2f} → {cov['defaults']:.2f}"))
     if len(pairs) > 1:
-        lines.append(row("pooled", np.concatenate([p[0] for p in pairs]), np.concatenate([p[1] for p in pairs]), ""))
+        lines.append(row(f"pooled ({len(pairs)} galleries)", np.concatenate([p[0] for p in pairs]), np.concatenate([p[1] for p in pairs]), ""))
     return "\n".join(lines)
 
 

@@ -86,6 +86,13 @@ def test_a_chain_file_is_not_resumed_at_another_tempering(tmp_path: Path) -> Non
         bm.sample(model, nwalkers=8, nsteps=10, progress=False, backend=tmp_path / "c.h5", tempering=2.0)
         with pytest.raises(bm.BackendMismatchError, match="tempering"):
             bm.sample(model, nwalkers=8, nsteps=20, progress=False, backend=tmp_path / "c.h5", tempering=3.0)
+        # an untempered chain (which stores no T) is compared as T = 1, both ways
+        bm.sample(model, nwalkers=8, nsteps=10, progress=False, backend=tmp_path / "u.h5", tempering=1.0)
+        with pytest.raises(bm.BackendMismatchError, match="tempering: stored 1.0; this run 2.0"):
+            bm.sample(model, nwalkers=8, nsteps=20, progress=False, backend=tmp_path / "u.h5", tempering=2.0)
+        with pytest.raises(bm.BackendMismatchError, match="tempering: stored 2.0; this run 1.0"):
+            bm.sample(model, nwalkers=8, nsteps=20, progress=False, backend=tmp_path / "c.h5", tempering=1.0)
+        bm.sample(model, nwalkers=8, nsteps=20, progress=False, backend=tmp_path / "u.h5", tempering=1.0)  # resumes
 
 
 # ------------------------------------------------------------------ checks and galleries

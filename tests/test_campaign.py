@@ -149,6 +149,39 @@ def test_bad_manifests_exit_2_naming_what_was_expected(tmp_path: Path, capsys, h
     assert expect in err and "Traceback" not in err
 
 
+def test_a_fit_failing_under_ctrl_c_is_done_again_but_a_real_failure_is_kept(tmp_path: Path, monkeypatch) -> None:
+    """Ctrl-C tears the workers down under their running fits, which then record e.g. 'ConnectionPool is
+    closed'.  Those records are dropped (the fits are pending again); a failure that arrived is kept."""
+    import concurrent.futures as cf
+    import json
+
+    from bayesmap import campaign
+
+    tasks = _tiny_sbc(3)
+
+    def interrupted(task_dict, k, seed, folder):
+        tid = task_dict["id"]
+        rec = {"id": tid, "index": k, "seed": seed, "status": "done" if k == 0 else "failed",
+               "error": "" if k == 0 else "ValueError: a bad task"}
+        if k == 2:  # its worker is torn down by the interrupt: it records a failure, the campaign never hears
+            time.sleep(0.3)  # tasks 0 and 1 (one thread: already finished) are collected first
+            rec["error"] = "RuntimeError: ConnectionPool is closed"
+        (Path(folder) / "tasks" / tid).mkdir(parents=True, exist_ok=True)
+        (Path(folder) / "tasks" / tid / "record.json").write_text(json.dumps(rec))
+        if k == 2:
+            raise KeyboardInterrupt
+        return rec
+
+    monkeypatch.setattr(campaign, "execute", interrupted)
+    with cf.ThreadPoolExecutor(max_workers=1) as pool, pytest.raises(KeyboardInterrupt):
+        run_campaign(tasks, tmp_path, executor=pool, seed=1, progress=False, kind="sbc")
+    status = {r["id"]: r["status"] for r in campaign.read_records(tmp_path, tasks)}
+    assert list(status.values()) == ["done", "failed", "pending"]  # task 1 failed of itself
+    monkeypatch.undo()
+    res = run_campaign(tasks, tmp_path, executor="process", n_workers=1, seed=1, progress=False, kind="sbc")
+    assert (res.ran, res.failed, res.done) == (1, 1, 2)  # task 2 ran; task 1 kept its failure
+
+
 def test_a_rerun_with_another_seed_or_other_tasks_is_refused(tmp_path: Path) -> None:
     tasks = _tiny_sbc(2)
     run_campaign(tasks, tmp_path, executor="process", n_workers=1, seed=1, progress=False, kind="sbc")

@@ -63,7 +63,7 @@ def test_honest_intervals_confirmation_runs_fast(tmp_path):
                           cwd=EXAMPLES.parent, env=env, capture_output=True, text=True, timeout=180, check=False)
     assert proc.returncode == 0, f"failed:\n{proc.stdout[-2000:]}\n{proc.stderr[-4000:]}"
     md = (tmp_path / "honest_intervals_confirm.md").read_text().splitlines()
-    assert [line.split("|")[1].strip() for line in md[2:]] == ["seed 3", "seed 4", "pooled"]
+    assert [line.split("|")[1].strip() for line in md[2:]] == ["seed 3", "seed 4", "pooled (2 galleries)"]
     assert [int(line.split("|")[2]) for line in md[2:]] == [2, 1, 3]
     for seed in (3, 4):
         for name in ("before", "defaults"):

@@ -215,6 +215,6 @@ def test_evidence_caption_says_when_the_sampler_was_tempered(tmp_path: Path, wri
     title = "Inclination: evidence and grid-MAP objective"
     assert result.tempering == bm.sampling.DEFAULT_TEMPERING != 1
     tempered = _section((written / "report.html").read_text(), title)
-    assert f"the sampler used it to the power 1/T, T = {result.tempering:g}" in tempered
+    assert f"The log evidence (blue) is the evidence itself; the sampler used it to the power 1/T, T = {result.tempering:g}" in tempered
     exact = report.write_report(replace(result, tempering=1.0), tmp_path).read_text()
     assert "power 1/T" not in _section(exact, title)

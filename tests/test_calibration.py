@@ -92,7 +92,8 @@ def test_a_chain_file_is_not_resumed_at_another_tempering(tmp_path: Path) -> Non
             bm.sample(model, nwalkers=8, nsteps=20, progress=False, backend=tmp_path / "u.h5", tempering=2.0)
         with pytest.raises(bm.BackendMismatchError, match="tempering: stored 2.0; this run 1.0"):
             bm.sample(model, nwalkers=8, nsteps=20, progress=False, backend=tmp_path / "c.h5", tempering=1.0)
-        bm.sample(model, nwalkers=8, nsteps=20, progress=False, backend=tmp_path / "u.h5", tempering=1.0)  # resumes
+        with pytest.warns(bm.sampling.ResumeWarning, match="resuming"):
+            bm.sample(model, nwalkers=8, nsteps=20, progress=False, backend=tmp_path / "u.h5", tempering=1.0)
 
 
 # ------------------------------------------------------------------ checks and galleries

@@ -28,9 +28,10 @@ from scipy.stats import norm
 
 from bayesmap import _validate
 from bayesmap._types import FloatArray
-from bayesmap.harmonics import basis, degree_of
+from bayesmap.harmonics import band_limit, basis, degree_of
 
 __all__ = ["coverage_table", "grid_beta_interval", "map_checks", "pixel_coverage"]
+
 
 def pixel_coverage(lat: FloatArray, lon: FloatArray, mean_map: FloatArray, std_map: FloatArray,
                    truth: FloatArray, *, level: float = 0.9, min_lat: float = -np.pi / 2) -> float:
@@ -76,15 +77,6 @@ def _level(level: Any) -> float:
     return v
 
 
-def _at_degree(coeffs: FloatArray, L: int) -> FloatArray:
-    """Real coefficients truncated (or zero-padded) to degree L: the band-limited map at L."""
-    n = (L + 1) ** 2
-    degree_of(coeffs.size)
-    out = np.zeros(n)
-    out[:min(n, coeffs.size)] = coeffs[:n]
-    return out
-
-
 def map_checks(result: Any, truth: Mapping[str, Any], *, level: float = 0.9, n_samples: int = 200,
                seed: int = 0) -> dict[str, Any]:
     """Spot-location and pixel coverage of one fit against its simulation's truth.
@@ -116,7 +108,7 @@ def map_checks(result: Any, truth: Mapping[str, Any], *, level: float = 0.9, n_s
         out[f"spot_lon{tag}"] = [lm, l1, l2]
         out[f"spot_lat_covered{tag}"] = bool(a <= lat_t <= b)
         out[f"spot_lon_covered{tag}"] = bool(l1 <= dl <= l2)
-    t = _at_degree(np.asarray(truth["coeffs"], dtype=float).reshape(-1), int(result.model.L))
+    t = band_limit(truth["coeffs"], int(result.model.L))
     t_map = basis(int(result.model.L), mp.lat[:, None], mp.lon[None, :]) @ t  # once, for all three checks
     beta_med = float(np.median(mp.params["beta"]))
     out["pixel_coverage"] = _covered_area(mp.lat, t_map, mp.mean_map, mp.std_map, level, -np.pi / 2)

@@ -27,9 +27,9 @@ passed.  Both go through :func:`concurrent.futures.as_completed`.
 
 **Resuming.**  A task whose record says ``done`` is skipped; a ``failed`` one is retried
 only with ``retry_failed=True`` — except one that failed while the campaign was being
-interrupted (Ctrl-C tears its worker down under it): that record is dropped, so it runs again.  Each task writes its own files before the campaign
-hears of it, so a campaign killed at any moment (even SIGKILL) loses only the tasks
-that were running.  Seeds: :func:`bayesmap.campaign_task.task_seed`, so results do not
+interrupted (Ctrl-C tears its worker down under it): that record is dropped, so it runs
+again.  Each task writes its own files before the campaign hears of it, so a campaign
+killed at any moment (even SIGKILL) loses only the tasks that were running.  Seeds: :func:`bayesmap.campaign_task.task_seed`, so results do not
 depend on the number of workers.
 """
 

@@ -68,6 +68,7 @@ import numpy as np
 from bayesmap._blas import small_matrix_blas
 from bayesmap.data import AstrometricData, PhotometricData
 from bayesmap.distributions import prior_from_dict
+from bayesmap.harmonics import band_limit
 from bayesmap.linear import SurfaceModel
 from bayesmap.parameters import ParameterSpace
 from bayesmap.simulate import gmrf, observe, spot, spots
@@ -250,10 +251,7 @@ def _simulate(task: Task, rng: np.random.Generator) -> tuple[dict[str, Any], dic
         beta = float(spec["beta"])
         ast, ph, _ = observe(c, beta, t, period=period, t0=t0, snr=float(spec.get("snr", 100.0)), rng=rng,
                              photocentre=str(spec.get("photocentre", "linear")))
-        n = (L + 1) ** 2
-        band = np.zeros(n)
-        band[:min(n, c.size)] = c[:n]
-        return _mode_channels(mode, ast, ph), {"beta": beta, "coeffs": band.tolist(),
+        return _mode_channels(mode, ast, ph), {"beta": beta, "coeffs": band_limit(c, L).tolist(),
                                                "spot_lat_deg": float(sp[0]["lat_deg"]),
                                                "spot_lon_deg": float(sp[0].get("lon_deg", 0.0))}
     if spec["kind"] == "spot":

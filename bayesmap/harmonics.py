@@ -31,6 +31,7 @@ from bayesmap import _validate
 from bayesmap._types import ComplexArray, FloatArray
 
 __all__ = [
+    "band_limit",
     "basis",
     "complex_to_real",
     "darkest_point",
@@ -170,6 +171,16 @@ def degree_of(n: int) -> int:
     if L < 0 or (L + 1) ** 2 != n:
         raise ValueError(f"expected a coefficient count (L+1)**2; got {n}")
     return L
+
+
+def band_limit(coeffs: ArrayLike, L: int) -> FloatArray:
+    """Real coefficients truncated (or zero-padded) to degree ``L``: the map band-limited at L."""
+    c = np.asarray(coeffs, dtype=float).reshape(-1)
+    degree_of(c.size)
+    n = (L + 1) ** 2
+    out = np.zeros(n)
+    out[:min(n, c.size)] = c[:n]
+    return out
 
 
 def _coeff_array(coeffs: ArrayLike) -> tuple[FloatArray, int]:

@@ -243,8 +243,9 @@ def plot_grid(values: ArrayLike, lat: ArrayLike, lon: ArrayLike, *, ax: Axes | N
                       label=label)
 
 
-def _wrap_deg(x: float) -> float:
-    return float((x + 180.0) % 360.0 - 180.0)
+def _wrap_deg(x: ArrayLike) -> FloatArray:
+    """Longitudes in degrees, wrapped into [-180, 180)."""
+    return np.asarray((np.asarray(x, dtype=float) + 180.0) % 360.0 - 180.0)
 
 
 def plot_map_posterior(map_post: MapPosterior, *, truth: ArrayLike | None = None,
@@ -278,16 +279,16 @@ def plot_map_posterior(map_post: MapPosterior, *, truth: ArrayLike | None = None
                title="posterior mean", colorbar=True, label="intensity")
     _mollweide(axes[k + 1], map_post.std_map, lat, lon, cmap="viridis", vmin=0.0, vmax=None,
                title="posterior std (uncertainty)", colorbar=True, label="std of intensity")
-    (mla, la0, la1), (mlo, lo0, lo1) = (np.radians(v) for v in map_post.interval().values())
-    arc = np.radians([_wrap_deg(x) for x in np.degrees(np.linspace(lo0, lo1, 90))])
+    (lat_m, la0, la1), (lon_m, lo0, lo1) = map_post.interval().values()  # degrees
+    mla, lat_bar, mlo = np.radians(lat_m), np.radians([la0, la1]), np.radians(_wrap_deg(lon_m))
+    arc = np.radians(_wrap_deg(np.linspace(lo0, lo1, 90)))
     arc[1:][np.abs(np.diff(arc)) > np.pi] = np.nan  # break the longitude bar where it wraps at ±180°
     for a in axes[k:]:
         if truth_map is not None:
             a.plot(tlo, tla, "X", mfc="w", mec="k", ms=9, mew=0.8, label="true darkest point")
-        a.plot(np.radians(_wrap_deg(np.degrees(mlo))), mla, "o", mfc="none", mec="c", ms=12, mew=2,
-               label="median darkest point (posterior)")
+        a.plot(mlo, mla, "o", mfc="none", mec="c", ms=12, mew=2, label="median darkest point (posterior)")
         a.plot(arc, np.full_like(arc, mla), "c-", lw=1.5, label="90% interval of the spot position")
-        a.plot(np.full(2, np.radians(_wrap_deg(np.degrees(mlo)))), [la0, la1], "c-", lw=1.5)
+        a.plot(np.full(2, mlo), lat_bar, "c-", lw=1.5)
     handles, labels = axes[-1].get_legend_handles_labels()
     fig.legend(handles, labels, loc="outside lower center", ncols=len(labels), fontsize=9, frameon=False)
     return fig

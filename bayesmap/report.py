@@ -143,6 +143,15 @@ def _truth_of(name: str, res: SampleResult, truth: Mapping[str, Any]) -> float |
     return float(res.space.derived({p.name: np.asarray(float(base)) for p in res.space.parameters})[name])
 
 
+def _tempering_text(T: float) -> str:
+    """The set-up table's tempering entry."""
+    if T == 1:
+        return "1 (the exact posterior)"
+    if T == DEFAULT_TEMPERING:
+        return f"{T:g} (evidence^(1/T); the default, calibrated on spotted stars)"
+    return f"{T:g} (evidence^(1/T); not the calibrated default {DEFAULT_TEMPERING:g})"
+
+
 def _html(res: SampleResult, summ: RunSummary, images: Mapping[str, bytes], truth: Mapping[str, Any],
           prov: Mapping[str, Any]) -> str:
     e = html.escape
@@ -184,11 +193,7 @@ def _html(res: SampleResult, summ: RunSummary, images: Mapping[str, bytes], trut
              ("fixed", e(", ".join(f"{k} = {v:.4g}" for k, v in res.fixed.items()) or "none")),
              ("walkers × steps", f"{res.nwalkers} × {res.nsteps} (burn-in {res.burn}, stored thin {res.thin})"),
              ("moves", e(res.moves)), ("mean acceptance", _fmt(np.nanmean(res.acceptance), 3)),
-             ("tempering T", e(f"{res.tempering:g}" + (" (the exact posterior)" if res.tempering == 1 else
-                                                      " (evidence^(1/T); the default, calibrated on spotted stars)"
-                                                      if res.tempering == DEFAULT_TEMPERING else
-                                                      " (evidence^(1/T); not the calibrated default "
-                                                      f"{DEFAULT_TEMPERING:g})"))),
+             ("tempering T", e(_tempering_text(res.tempering))),
              ("seed", str(res.seed))]
     info = [("command", e(str(prov.get("command") or "(not recorded)"))), ("run date", e(str(prov.get("created") or ""))),
             ("rendered", _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")), ("file", e(str(prov["file"])))]

@@ -49,6 +49,9 @@ from bayesmap.gallery import gallery_configs, gallery_tasks
 SEED = 2027  # the gallery; the tempering was chosen on an independent pilot gallery (seed 11)
 WIDE = {"kind": "uniform", "lo": -1.0, "hi": 8.0}
 NARROW = {"kind": "uniform", "lo": 1.0, "hi": 8.0}
+#: (fit degree L, simulation degree L_sim, epochs N, sampler over GALLERY_SAMPLER): the study, and --fast
+FULL = (10, 30, 100, {})
+FAST = (4, 8, 40, {"nwalkers": 16, "nsteps": 150, "burn": 50})
 
 
 def variants(L: int, L_sim: int) -> dict[str, dict]:
@@ -173,8 +176,8 @@ def confirm(out, spec: str, jobs: int, fast: bool) -> str:
         return (f"| {name} | {a.size} | {cov} | {np.median(a):.4f} → {np.median(b):.4f} | "
                 f"{np.median(b) / np.median(a):.2f} [{np.percentile(r, 5):.2f}, {np.percentile(r, 95):.2f}] |")
 
-    spec_v = variants(10, 30)
-    L, L_sim, N, small = (4, 8, 40, {"nwalkers": 16, "nsteps": 150, "burn": 50}) if fast else (10, 30, 100, {})
+    L, L_sim, N, small = FAST if fast else FULL
+    spec_v = variants(L, L_sim)
     galleries = []
     for item in spec.split(","):
         parts = item.strip().split(":")
@@ -198,10 +201,8 @@ def confirm(out, spec: str, jobs: int, fast: bool) -> str:
                 raise SystemExit(f"--confirm {seed}:{n}: {exc}") from None
             if res.failed:
                 print(f"  {res.failed} fits failed (see {folder / 'campaign.csv'}); they are left out", flush=True)
-            recs = [r for r in read_records(folder, tasks) if r.get("status") == "done"]
-            err[name] = {r["id"].split("-", 1)[1]: (abs(r["stats"]["beta"]["median"] - r["truth"]["beta"]),
-                                                     r["stats"]["beta"]["q5"] <= r["truth"]["beta"]
-                                                     <= r["stats"]["beta"]["q95"]) for r in recs}
+            rows = rows_of(name, tasks, read_records(folder, tasks))  # the finished fits
+            err[name] = {r["id"].split("-", 1)[1]: (abs(r["beta_med"] - r["beta"]), r["covered"]) for r in rows}
         common = sorted(set(err["before"]) & set(err["defaults"]))  # the stars both fitted, for every column
         if not common:
             lines.append(f"| seed {seed} | 0 | no star fitted by both | | |")
@@ -212,7 +213,8 @@ def confirm(out, spec: str, jobs: int, fast: bool) -> str:
         pairs.append((a, b))
         lines.append(row(f"seed {seed}", a, b, f"{cov['before']:.2f} → {cov['defaults']:.2f}"))
     if len(pairs) > 1:
-        lines.append(row(f"pooled ({len(pairs)} galleries)", np.concatenate([p[0] for p in pairs]), np.concatenate([p[1] for p in pairs]), ""))
+        before, after = (np.concatenate(side) for side in zip(*pairs))
+        lines.append(row(f"pooled ({len(pairs)} galleries)", before, after, ""))
     return "\n".join(lines)
 
 
@@ -230,11 +232,11 @@ def main(argv: list[str] | None = None) -> None:
         print(md)
         print(f"done in {clock}")
         return
+    L, L_sim, N, sampler = FAST if args.fast else FULL
     if args.fast:
-        n, L, L_sim, N, sampler, names, n_grid = 1, 4, 8, 40, {"nwalkers": 16, "nsteps": 150, "burn": 50}, \
-            ("kappa", "defaults"), 1
+        n, names, n_grid = 1, ("kappa", "defaults"), 1
     else:
-        n, L, L_sim, N, sampler, names, n_grid = args.n, 10, 30, 100, {}, tuple(args.variants.split(",")), args.grid
+        n, names, n_grid = args.n, tuple(args.variants.split(",")), args.grid
     configs = gallery_configs(n, SEED)
     spec = variants(L, L_sim)
     unknown = sorted(set(names) - set(spec))

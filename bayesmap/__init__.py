@@ -5,24 +5,43 @@ re-exported here.  Forward-model internals stay in their modules, e.g.
 ``bm.forward.sinusoids``, ``bm.forward.projected_design``, ``bm.forward.complex_sensitivity``.
 """
 
-from bayesmap import (
-    forward,
-    harmonics,
-    interop,
-    jitter,
-    kernels,
-    parameters,
-    photocentre,
-    plots,
-    results,
-    rotation,
-)
 from bayesmap._version import __version__
-from bayesmap.data import AliasingWarning, AlongScanData, AstrometricData, Channel, PhotometricData
-from bayesmap.forward import design_matrix, observables
-from bayesmap.gaia import read_gaia_epoch_astrometry
-from bayesmap.gridmap import GridMAP, evidence_curve, grid_map
-from bayesmap.harmonics import (
+from bayesmap.data.channels import AliasingWarning, AlongScanData, AstrometricData, Channel, PhotometricData
+from bayesmap.data.files import (
+    DataFileError,
+    read_astrometry,
+    read_photometry,
+    write_astrometry,
+    write_photometry,
+)
+from bayesmap.data.gaia import read_gaia_epoch_astrometry
+from bayesmap.forward import design as forward
+from bayesmap.forward.design import design_matrix, observables
+from bayesmap.forward.identifiability import decompose, nullity, rank, rank_by_counting, rank_formula
+from bayesmap.inference import results
+from bayesmap.inference.gridmap import GridMAP, evidence_curve, grid_map
+from bayesmap.inference.results import RunFileError, SampleResult, load, save, to_inference_data
+from bayesmap.inference.sampling import BackendMismatchError, ShortChainWarning, sample
+from bayesmap.model import parameters, photocentre
+from bayesmap.model.parameters import (
+    PARAMETERS,
+    Cosine,
+    LogUniform,
+    Normal,
+    Parameter,
+    ParameterSpace,
+    Uniform,
+)
+from bayesmap.model.photocentre import RelinearizedModel, map_parameters, relinearize
+from bayesmap.model.priors import prior_variance
+from bayesmap.model.surface import Posterior, SurfaceModel
+from bayesmap.output import plots
+from bayesmap.output.report import render_report, write_report
+from bayesmap.output.summaries import MapPosterior, RunSummary, corner_plot, map_posterior, summarize, summary
+from bayesmap.sim import jitter
+from bayesmap.sim.simulate import gaia_scan_law, gmrf, observe, observe_along_scan, spot, spots
+from bayesmap.sphere import harmonics, interop, kernels, rotation
+from bayesmap.sphere.harmonics import (
     basis,
     complex_to_real,
     darkest_point,
@@ -35,19 +54,8 @@ from bayesmap.harmonics import (
     n_coeffs,
     real_to_complex,
 )
-from bayesmap.identifiability import decompose, nullity, rank, rank_by_counting, rank_formula
-from bayesmap.interop import from_starry, to_starry
-from bayesmap.io import DataFileError, read_astrometry, read_photometry, write_astrometry, write_photometry
-from bayesmap.linear import Posterior, SurfaceModel
-from bayesmap.parameters import PARAMETERS, Cosine, LogUniform, Normal, Parameter, ParameterSpace, Uniform
-from bayesmap.photocentre import RelinearizedModel, map_parameters, relinearize
-from bayesmap.prior import prior_variance
-from bayesmap.report import render_report, write_report
-from bayesmap.results import RunFileError, SampleResult, load, save, to_inference_data
-from bayesmap.rotation import wigner_d, wigner_d_derivative
-from bayesmap.sampling import BackendMismatchError, ShortChainWarning, sample
-from bayesmap.simulate import gaia_scan_law, gmrf, observe, observe_along_scan, spot, spots
-from bayesmap.summaries import MapPosterior, RunSummary, corner_plot, map_posterior, summarize, summary
+from bayesmap.sphere.interop import from_starry, to_starry
+from bayesmap.sphere.rotation import wigner_d, wigner_d_derivative
 
 __all__ = [
     "PARAMETERS",

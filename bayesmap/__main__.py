@@ -1,6 +1,6 @@
 """``python -m bayesmap`` runs the command line."""
 
-from bayesmap.cli import main
+from bayesmap.cli.commands import main
 
 if __name__ == "__main__":  # a dask or process-pool worker re-imports this module: it must not run the CLI
     raise SystemExit(main())

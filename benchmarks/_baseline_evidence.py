@@ -13,11 +13,11 @@ from typing import Any
 
 import numpy as np
 
-from bayesmap import _validate
-from bayesmap.forward import _CHANNEL_PHASE, _channel_ids, _trig_tables
-from bayesmap.kernels import limb_darkening as _limb_darkening
-from bayesmap.kernels import limb_darkening_weights
-from bayesmap.linear import SurfaceModel
+from bayesmap.forward.design import _CHANNEL_PHASE, _channel_ids, _trig_tables
+from bayesmap.model.surface import SurfaceModel
+from bayesmap.sphere.kernels import limb_darkening as _limb_darkening
+from bayesmap.sphere.kernels import limb_darkening_weights
+from bayesmap.util import validate as _validate
 
 CANCELLATION_SAFE = 1e8
 

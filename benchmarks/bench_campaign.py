@@ -5,7 +5,7 @@ Usage::
     python benchmarks/bench_campaign.py [--fits 16] [--L 6] [--nsteps 1200] [--out benchmarks/output/campaign.json]
 
 The same campaign (``--fits`` SBC-style joint fits: a prior draw, N = 60 epochs, 32
-walkers x ``--nsteps`` steps, burn nsteps/4, via :func:`bayesmap.campaign_task.sbc_tasks`) runs
+walkers x ``--nsteps`` steps, burn nsteps/4, via :func:`bayesmap.campaign.task.sbc_tasks`) runs
 into a fresh folder once per worker count.  Timed per run: cluster start-up separately,
 then the wall time from the first submit to the last record (``run_campaign``'s
 ``seconds``), and the sum of the tasks' own wall times (``wall_s`` in their records),
@@ -28,8 +28,8 @@ import tempfile
 import time
 from pathlib import Path
 
-from bayesmap.campaign import run_campaign
-from bayesmap.campaign_task import sbc_tasks
+from bayesmap.campaign.runner import run_campaign
+from bayesmap.campaign.task import sbc_tasks
 
 
 def _cpu_model() -> str:

@@ -9,7 +9,7 @@ rows), 32 walkers evaluated in one vectorised call:
 
 * fixed: the model's own period for every walker (the Gram projected once);
 * free, near: each walker its own period within the posterior's reach (|ΔP/P| ≲ 1e-4 here,
-  the sampling regime), by the moment series of :mod:`bayesmap._gram`;
+  the sampling regime), by the moment series of :mod:`bayesmap.model.gram`;
 * free, far: each walker's period 1–5% away (early burn-in), by the O(N·L) frequency sums;
 * rows: the O(N·L²) alternative, G formed from the rows at each walker's period.
 

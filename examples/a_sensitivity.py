@@ -13,7 +13,7 @@ from _common import Timer, cli, save  # noqa: I001 (first: it limits BLAS thread
 import numpy as np
 
 import bayesmap as bm
-from bayesmap import plots
+from bayesmap.output import plots
 
 BETAS = (0.0, 0.6, np.pi / 2)
 CHANNELS = ("x", "y", "flux")

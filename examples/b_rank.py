@@ -17,7 +17,7 @@ from _common import Timer, cli, save  # noqa: I001 (first: it limits BLAS thread
 import numpy as np
 
 import bayesmap as bm
-from bayesmap.identifiability import default_times
+from bayesmap.forward.identifiability import default_times
 
 KINDS = ("astrometry", "photometry", "joint")
 REGIMES = {"equator": 0.0, "interior": 0.6, "pole": np.pi / 2}

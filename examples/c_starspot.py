@@ -16,7 +16,7 @@ from _common import Timer, cli, save  # noqa: I001 (first: it limits BLAS thread
 import numpy as np
 
 import bayesmap as bm
-from bayesmap import plots
+from bayesmap.output import plots
 
 CONTRAST = 0.7
 

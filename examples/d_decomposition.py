@@ -16,8 +16,8 @@ from _common import Timer, cli, save, spot_surface  # noqa: I001 (first: it limi
 import numpy as np
 
 import bayesmap as bm
-from bayesmap import plots
-from bayesmap.identifiability import default_times
+from bayesmap.output import plots
+from bayesmap.forward.identifiability import default_times
 
 L, BETA = 10, 0.91
 RADIUS, LAT = 0.08, np.radians(35.0)

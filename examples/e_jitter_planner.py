@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from bayesmap import jitter
+from bayesmap.sim import jitter
 
 
 def main(argv: list[str] | None = None) -> Path:

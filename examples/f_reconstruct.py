@@ -32,7 +32,7 @@ import _common as C  # noqa: I001 (first: it limits BLAS threads before numpy lo
 import numpy as np
 
 import bayesmap as bm
-from bayesmap import plots
+from bayesmap.output import plots
 
 CASES = {
     "small_midlat": {"radius": 0.08, "lat": 35.0, "beta": 52.0, "label": r"8% $R_*$ spot, lat 35°"},

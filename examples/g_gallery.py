@@ -7,8 +7,8 @@ R_star × latitude 30°, 50° × β = 0.3, 0.6, 1.2 rad × SNR = 100, 10 (per ch
 surface is one spot (contrast 0.7) plus a small GMRF component, mean removed, L = 10,
 N = 100 random epochs over 3 rotations.
 
-**A campaign spec.**  Each (configuration, mode) is one :class:`bayesmap.campaign_task.Task`
-with a ``"spot"`` simulation spec, run by :func:`bayesmap.campaign.run_campaign` (dask
+**A campaign spec.**  Each (configuration, mode) is one :class:`bayesmap.campaign.task.Task`
+with a ``"spot"`` simulation spec, run by :func:`bayesmap.campaign.runner.run_campaign` (dask
 LocalCluster when installed, else a process pool; resumable: rerun the same command and
 finished fits are kept) into ``OUT/campaign/``; ``bayesmap campaign report OUT/campaign``
 renders its table and recovery plot.  Every task draws its own epochs, GMRF component
@@ -38,8 +38,8 @@ import warnings
 import numpy as np
 
 import bayesmap as bm
-from bayesmap.campaign import read_records, run_campaign
-from bayesmap.campaign_task import Task
+from bayesmap.campaign.runner import read_records, run_campaign
+from bayesmap.campaign.task import Task
 
 RADII = (0.08, 0.15, 0.25)
 LATS = (30.0, 50.0)

@@ -29,6 +29,7 @@ import _common as C
 import numpy as np
 
 import bayesmap as bm
+from bayesmap.output import summaries
 
 THETA = 0.3 * 6.957e8 / (5 * 3.0857e16) * 206264806.2  # mas
 BETA, OMEGA, PERIOD, L = np.radians(-28.0), np.radians(115.0), 3.1, 6
@@ -75,7 +76,7 @@ def main(argv: list[str] | None = None) -> None:
         om = np.degrees(np.angle(np.mean(np.exp(1j * d["position_angle"])))) % 360
         plx = ""
         if model.nuisances.size:
-            s = bm.summaries.nuisance_summary(res, max_draws=100)
+            s = summaries.nuisance_summary(res, max_draws=100)
             assert s is not None
             plx = f"{s['parallax'][0]:.4f} ± {s['parallax'][1]:.1e}"
         print(f"{name:<11} {b[0]:7.1f} {b[1]:7.1f} {b[2]:7.1f}      {np.mean(d['beta'] < 0):8.2f} {om:22.1f} "

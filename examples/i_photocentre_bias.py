@@ -5,14 +5,14 @@ spot (contrast 0.7) of radius 5, 10, 20, 30, 40% R★ at latitudes 20°, 45°, 6
 0.3 rad), β = 0.7 rad (40°), L = 10, N = 100 random epochs over 3 rotations, joint
 astrometry + photometry at SNR 30, 100, 300 per channel; two noise seeds per latitude.
 
-Fits (the fast path, not emcee: :func:`bayesmap.photocentre.map_parameters`, the maximum of
+Fits (the fast path, not emcee: :func:`bayesmap.model.photocentre.map_parameters`, the maximum of
 prior × evidence over β, log10 λ and κ, γ = 1 fixed, as ``bayesmap fit`` samples them):
 
 * ``ref``: the linear model on the *same* data simulated with ``photocentre="linear"``
   (same σ and noise draws): no linearisation error at all, only noise and the prior's
   pull, i.e. the floor the other fits should reach;
 * ``linear``: the package's linear model, first moments X, Y, on the exact data;
-* ``relin``: :func:`bayesmap.photocentre.relinearize` (3 iterations, refitting each time);
+* ``relin``: :func:`bayesmap.model.photocentre.relinearize` (3 iterations, refitting each time);
 * ``mult``: the other option, astrometry multiplied by the simultaneous photometry,
   x·f ≈ X, with the noise propagated to first order, σ² = σ_x² f² + x² σ_f² (its
   correlation with the flux channel, x σ_f², cannot be held by the model and is dropped).
@@ -43,7 +43,7 @@ from concurrent.futures import ProcessPoolExecutor
 import numpy as np
 
 import bayesmap as bm
-from bayesmap.photocentre import map_parameters, relinearize
+from bayesmap.model.photocentre import map_parameters, relinearize
 
 L, N, BETA, LON = 10, 100, 0.7, 0.3
 RADII = (0.05, 0.10, 0.20, 0.30, 0.40)

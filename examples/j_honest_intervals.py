@@ -1,6 +1,6 @@
 """Honest uncertainties on real-like stars: the calibration study of issue 11, as campaigns.
 
-A gallery of one- and two-spot stars (:func:`bayesmap.gallery.gallery_configs`: spot
+A gallery of one- and two-spot stars (:func:`bayesmap.campaign.gallery.gallery_configs`: spot
 radii 5-30% R_star, SNR 30-300 log-uniform, isotropic β, contrast 0.4-0.9), simulated at
 degree L_sim = 30 — not band-limited at the fit's L = 10 — and observed at N = 100 random
 epochs over 3 rotations (linear moments and flux, white noise), is fitted in several
@@ -11,7 +11,7 @@ epochs over 3 rotations (linear moments and flux, white noise), is fitted in sev
 * ``bandlim``  — as ``kappa``, the truth band-limited at L: truncation above L;
 * ``L15``, ``L20``, ``L30`` — as ``kappa``, fitted at L = 15, 20 and 30 (truth at 30, so
   ``L30`` truncates nothing): truncation, the other way;
-* ``defaults`` — the package's defaults now (κ ~ U(−1, 8), T = bayesmap.sampling.DEFAULT_TEMPERING = 4), for
+* ``defaults`` — the package's defaults now (κ ~ U(−1, 8), T = bayesmap.inference.sampling.DEFAULT_TEMPERING = 4), for
   joint data, photometry alone and astrometry alone;
 * ``phases``   — as ``bandlim``, but each l >= 1 coefficient's sign flipped at random: the
   spots' spectrum without their phase coherence (spot checks meaningless there).
@@ -19,7 +19,7 @@ epochs over 3 rotations (linear moments and flux, white noise), is fitted in sev
 The ``defaults`` fit all ``--n`` stars (32 walkers × 1200 steps), the diagnosis variants the
 first ``--n-diagnosis`` with ``--diagnosis-steps`` (600: ~35 τ kept, enough for a 90% interval; such chains are flagged short of 50 τ).
 For ``kappa`` the exact grid posterior in β (hyperparameters summed on a grid,
-:func:`bayesmap.calibration.grid_beta_interval`) is computed on the first ``--grid`` stars,
+:func:`bayesmap.campaign.calibration.grid_beta_interval`) is computed on the first ``--grid`` stars,
 to separate the sampler from the posterior.  Written: ``honest_intervals.csv`` (one row per
 fit), ``honest_intervals.md`` (the table of the README) and ``honest_intervals.png``.
 
@@ -42,9 +42,9 @@ import warnings
 import numpy as np
 
 import bayesmap as bm
-from bayesmap.calibration import coverage_table, grid_beta_interval
-from bayesmap.campaign import read_records, run_campaign
-from bayesmap.gallery import gallery_configs, gallery_tasks
+from bayesmap.campaign.calibration import coverage_table, grid_beta_interval
+from bayesmap.campaign.runner import read_records, run_campaign
+from bayesmap.campaign.gallery import gallery_configs, gallery_tasks
 
 SEED = 2027  # the gallery; the tempering was chosen on an independent pilot gallery (seed 11)
 WIDE = {"kind": "uniform", "lo": -1.0, "hi": 8.0}

@@ -25,7 +25,7 @@ def sim(tmp_path_factory: pytest.TempPathFactory):
     """Files written by ``bayesmap simulate`` with the small set-up of ``_sim.CLI_SIM``."""
     from _sim import CLI_SIM
 
-    from bayesmap import cli
+    from bayesmap.cli import commands as cli
 
     d = tmp_path_factory.mktemp("sim")
     assert cli.main(["simulate", "--out", str(d), *CLI_SIM]) == 0

@@ -10,10 +10,11 @@ import numpy as np
 import pytest
 
 import bayesmap as bm
-from bayesmap.calibration import coverage_table, grid_beta_interval, map_checks, pixel_coverage
-from bayesmap.campaign import read_records, run_campaign
-from bayesmap.gallery import gallery_configs, gallery_tasks
-from bayesmap.harmonics import darkest_point, lat_lon_grid, spot_position
+from bayesmap.campaign.calibration import coverage_table, grid_beta_interval, map_checks, pixel_coverage
+from bayesmap.campaign.gallery import gallery_configs, gallery_tasks
+from bayesmap.campaign.runner import read_records, run_campaign
+from bayesmap.inference import sampling
+from bayesmap.sphere.harmonics import darkest_point, lat_lon_grid, spot_position
 from tests._sim import spot_data
 
 
@@ -92,7 +93,7 @@ def test_a_chain_file_is_not_resumed_at_another_tempering(tmp_path: Path) -> Non
             bm.sample(model, nwalkers=8, nsteps=20, progress=False, backend=tmp_path / "u.h5", tempering=2.0)
         with pytest.raises(bm.BackendMismatchError, match="tempering: stored 2.0; this run 1.0"):
             bm.sample(model, nwalkers=8, nsteps=20, progress=False, backend=tmp_path / "c.h5", tempering=1.0)
-        with pytest.warns(bm.sampling.ResumeWarning, match="resuming"):
+        with pytest.warns(sampling.ResumeWarning, match="resuming"):
             bm.sample(model, nwalkers=8, nsteps=20, progress=False, backend=tmp_path / "u.h5", tempering=1.0)
 
 
@@ -201,7 +202,7 @@ def test_pool_workers_end_when_the_campaign_process_is_killed(tmp_path: Path) ->
     import time
 
     code = ("import concurrent.futures as cf, os, sys, time\n"
-            "from bayesmap.campaign import _exit_with_parent\n"
+            "from bayesmap.campaign.runner import _exit_with_parent\n"
             "pool = cf.ProcessPoolExecutor(1, initializer=_exit_with_parent, initargs=(os.getpid(), 0.1))\n"
             "print(pool.submit(os.getpid).result(), flush=True)\n"
             "pool.submit(time.sleep, 60)\n"

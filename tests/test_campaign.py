@@ -16,11 +16,11 @@ import numpy as np
 import pytest
 
 import bayesmap as bm
-from bayesmap.campaign import campaign_status, run_campaign
-from bayesmap.campaign_task import Task, sbc_tasks, task_seed
-from bayesmap.cli import main
-from bayesmap.io import write_astrometry, write_photometry
-from bayesmap.sbc import fixed_sigma, uniformity
+from bayesmap.campaign.runner import campaign_status, run_campaign
+from bayesmap.campaign.sbc import fixed_sigma, uniformity
+from bayesmap.campaign.task import Task, sbc_tasks, task_seed
+from bayesmap.cli.commands import main
+from bayesmap.data.files import write_astrometry, write_photometry
 
 TINY = {"nwalkers": 8, "nsteps": 150, "burn": 50}
 VOLATILE = {"wall_s"}  # timing differs between runs; everything else must not
@@ -155,7 +155,7 @@ def test_a_fit_failing_under_ctrl_c_is_done_again_but_a_real_failure_is_kept(tmp
     import concurrent.futures as cf
     import json
 
-    from bayesmap import campaign
+    from bayesmap.campaign import runner as campaign
 
     tasks = _tiny_sbc(3)
 
@@ -193,8 +193,8 @@ def test_a_rerun_with_another_seed_or_other_tasks_is_refused(tmp_path: Path) -> 
 
 _KILL_SCRIPT = """
 import sys
-from bayesmap.campaign import run_campaign
-from bayesmap.campaign_task import sbc_tasks
+from bayesmap.campaign.runner import run_campaign
+from bayesmap.campaign.task import sbc_tasks
 if __name__ == "__main__":
     tasks = sbc_tasks(6, 2, "joint", n_epochs=25, sampler={{"nwalkers": 8, "nsteps": 400, "burn": 100}}, rank_draws=9)
     run_campaign(tasks, sys.argv[1], executor="process", n_workers=1, seed=4, progress=False, kind="sbc")
@@ -295,7 +295,7 @@ def test_task_specs_are_checked() -> None:
 def test_without_dask_the_default_is_a_process_pool(tmp_path: Path, monkeypatch) -> None:
     import concurrent.futures as cf
 
-    from bayesmap import campaign
+    from bayesmap.campaign import runner as campaign
 
     made = []
 

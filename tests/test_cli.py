@@ -20,7 +20,8 @@ import pytest
 from _sim import CLI_L, CLI_SIM, cli_fit_args
 
 import bayesmap as bm
-from bayesmap import cli, io
+from bayesmap.cli import commands as cli
+from bayesmap.data import files as io
 
 L = CLI_L
 SIM = CLI_SIM

@@ -5,6 +5,7 @@ import numpy as np
 import pytest
 
 import bayesmap as bm
+from bayesmap.data import channels
 
 
 def test_astrometric_data_accepts_scalar_and_per_epoch_sigma(rng):
@@ -103,7 +104,7 @@ def test_sigma_range_row_counts_rows_before_dropping_nan():
 
 
 def test_sigma_range_edges_are_accepted():
-    d = bm.PhotometricData([0.0, 1.0], [0.0, 0.0], [bm.data.SIGMA_MIN, bm.data.SIGMA_MAX])
+    d = bm.PhotometricData([0.0, 1.0], [0.0, 0.0], [channels.SIGMA_MIN, channels.SIGMA_MAX])
     np.testing.assert_array_equal(d.sigma, [1e-12, 1e100])
 
 

@@ -1,4 +1,4 @@
-"""The evidence's per-evaluation numerics (bayesmap._evidence): the fast paths against the exact one.
+"""The evidence's per-evaluation numerics (bayesmap.model.evidence): the fast paths against the exact one.
 
 At the model's period the evidence forms P = LgᵀR straight from the per-frequency factors
 (:class:`WhitenedColumns`) and factors the Jacobi-scaled S by Cholesky where LAPACK's
@@ -17,8 +17,8 @@ import numpy as np
 import pytest
 
 import bayesmap as bm
-from bayesmap import _evidence as ev
-from bayesmap.forward import rotated_kernels
+from bayesmap.forward.design import rotated_kernels
+from bayesmap.model import evidence as ev
 
 
 def _joint(rng, L, n, sigma):

@@ -1,4 +1,4 @@
-"""Tests for bayesmap.forward: the design matrix A(beta) = W B(beta).
+"""Tests for bayesmap.forward.design: the design matrix A(beta) = W B(beta).
 
 The main oracle is a brute-force integrator written straight from
 ``shared/CONVENTIONS.md`` with scipy only (no bayesmap function is used inside it):

@@ -20,9 +20,9 @@ from astropy.table import Table
 from astropy.time import Time, TimeDelta
 
 import bayesmap as bm
-from bayesmap.data import AlongScanData
-from bayesmap.gaia import J2017_5_DAYS_AFTER_J2010, read_gaia_epoch_astrometry
-from bayesmap.io import DataFileError
+from bayesmap.data.channels import AlongScanData
+from bayesmap.data.files import DataFileError
+from bayesmap.data.gaia import J2017_5_DAYS_AFTER_J2010, read_gaia_epoch_astrometry
 
 NAN = math.nan
 SRC_A, SRC_B = 5853498713190525696, 4295806720
@@ -532,7 +532,7 @@ def test_along_scan_data_refuses_bad_input(kwargs: dict[str, Any], exc: type[Exc
 
 
 def test_cells_that_are_neither_text_nor_numbers() -> None:
-    from bayesmap import gaia
+    from bayesmap.data import gaia
 
     with pytest.raises(DataFileError, match=r"g.vot, column 'centroid_pos_al': expected an array of numbers in "
                        r"table row 4; got \{'a': 1\}"):

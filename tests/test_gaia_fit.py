@@ -14,7 +14,8 @@ import pytest
 from test_gaia import NS_DAY, TCB_J2017_5, write_csv, write_ecsv
 
 import bayesmap as bm
-from bayesmap import cli
+from bayesmap.cli import commands as cli
+from bayesmap.data import files
 
 L, THETA, PERIOD = 4, 0.3, 3.1
 TRUTH = {"ra_offset": 0.4, "dec_offset": -0.2, "parallax": 35.0, "pmra": 120.0, "pmdec": -80.0}
@@ -86,6 +87,6 @@ def test_gaia_options_are_checked(tmp_path: Path, capsys: pytest.CaptureFixture[
 
 def test_along_scan_csv_round_trip(tmp_path: Path) -> None:
     _, data = _transits(np.random.default_rng(9))
-    back = bm.io.read_along_scan(bm.io.write_along_scan(tmp_path / "w.csv", data))
+    back = files.read_along_scan(files.write_along_scan(tmp_path / "w.csv", data))
     for name in ("times", "w", "sigma", "scan_angle", "parallax_factor"):
         np.testing.assert_array_equal(getattr(back, name), getattr(data, name))

@@ -1,4 +1,4 @@
-"""Tests for bayesmap.harmonics against scipy's complex harmonics and the CONVENTIONS basis.
+"""Tests for bayesmap.sphere.harmonics against scipy's complex harmonics and the CONVENTIONS basis.
 
 Oracle: ``scipy.special.sph_harm_y(l, m, colatitude, longitude)`` with the real basis
 

@@ -1,4 +1,4 @@
-"""Tests for bayesmap.identifiability: ranks, null spaces and the paper's Table 1.
+"""Tests for bayesmap.forward.identifiability: ranks, null spaces and the paper's Table 1.
 
 Oracles:
 * ``bm.rank`` (SVD of the model) against ``bm.rank_by_counting`` (selection rules and a

@@ -16,7 +16,7 @@ from _oracles import hemisphere_rule, real_basis
 from scipy.spatial.transform import Rotation
 
 import bayesmap as bm
-from bayesmap.interop import basis_rotation
+from bayesmap.sphere.interop import basis_rotation
 
 
 def _random_directions(rng: np.random.Generator, k: int) -> np.ndarray:

@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 import bayesmap as bm
-from bayesmap import io
-from bayesmap.io import DataFileError
+from bayesmap.data import files as io
+from bayesmap.data.files import DataFileError
 
 HAVE_ASTROPY = importlib.util.find_spec("astropy") is not None
 
@@ -330,7 +330,7 @@ def test_text_starting_like_bzip2_is_still_text(tmp_path: Path) -> None:
     np.testing.assert_array_equal(d.flux, [1.0])
 
 
-# ------------------------------------------------------------------ noise scale (bayesmap.data.SIGMA_MIN/MAX)
+# ------------------------------------------------------------------ noise scale (bayesmap.data.channels.SIGMA_MIN/MAX)
 @pytest.mark.parametrize("value", ["1e-13", "1e-200", "1e101"])
 def test_sigma_out_of_range_names_line(tmp_path: Path, value: str) -> None:
     p = _write(tmp_path, f"time,x,y,sigma_x,sigma_y\n0,1,2,0.1,0.1\n1,1,2,0.1,{value}\n")

@@ -1,4 +1,4 @@
-"""Tests for bayesmap.jitter (paper Sec. 3.1): HZ reflex amplitude vs single-spot jitter."""
+"""Tests for bayesmap.sim.jitter (paper Sec. 3.1): HZ reflex amplitude vs single-spot jitter."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from bayesmap import jitter as jit
+from bayesmap.sim import jitter as jit
 
 
 def test_solar_angular_radius_constant_from_si_units():

@@ -1,4 +1,4 @@
-"""Tests for bayesmap.kernels: X, Y and flux kernels of each complex harmonic.
+"""Tests for bayesmap.sphere.kernels: X, Y and flux kernels of each complex harmonic.
 
 Oracle: exact sympy integrals.  With u = cos(theta), mu = sin(theta) cos(phi) and
 dOmega = du dphi on the visible hemisphere phi in [-pi/2, pi/2],
@@ -24,7 +24,7 @@ import sympy as sp
 from scipy.special import sph_harm_y
 
 import bayesmap as bm
-from bayesmap import kernels as kmod
+from bayesmap.sphere import kernels as kmod
 
 u, s, phi = sp.symbols("u s phi", real=True)
 ONE_MINUS_U2 = 1 - u**2

@@ -16,7 +16,7 @@ from _oracles import limb_profile, oracle_design
 from test_kernels import lm_list, pbar, phi, s, u, u_integral
 
 import bayesmap as bm
-from bayesmap import kernels as kmod
+from bayesmap.sphere import kernels as kmod
 
 LAWS = ((0.6,), (0.4, 0.25), (0.9, -0.2))
 BETAS = (0.0, 0.4, -0.9, np.pi / 2)

@@ -9,6 +9,7 @@ import pytest
 from scipy import stats
 
 import bayesmap as bm
+from bayesmap.output import summaries
 
 L = 4
 THETA = 0.3  # mas: a nearby M dwarf
@@ -226,7 +227,7 @@ def test_emcee_joint_fits_cover_beta_omega_and_the_parallax_over_20_simulations(
         c = np.angle(np.mean(np.exp(1j * d["position_angle"])))  # Ω: central interval about the circular mean
         lo, hi = np.percentile(np.angle(np.exp(1j * (d["position_angle"] - c))), [5, 95])
         hits["position_angle"] += lo <= np.angle(np.exp(1j * (omega - c))) <= hi
-        s = bm.summaries.nuisance_summary(res, max_draws=100)
+        s = summaries.nuisance_summary(res, max_draws=100)
         assert s is not None
         hits["parallax"] += s["parallax"][2] <= truth["parallax"] <= s["parallax"][3]
     print("coverage over", trials, "simulations:", hits)

@@ -16,8 +16,8 @@ import pytest
 from scipy import integrate, stats
 
 import bayesmap as bm
-from bayesmap.linear import Posterior
-from bayesmap.parameters import Parameter, prior_from_dict
+from bayesmap.model.parameters import Parameter, prior_from_dict
+from bayesmap.model.surface import Posterior
 
 PRIORS = [bm.Uniform(1.0, 8.0), bm.LogUniform(0.1, 30.0), bm.Normal(2.37, 0.01), bm.Normal(0.0, 1.0, 0.5, 3.0),
           bm.Cosine(0.0, np.pi / 2), bm.Cosine(-0.4, 1.2)]

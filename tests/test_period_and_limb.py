@@ -9,7 +9,7 @@ import pytest
 from scipy.stats import multivariate_normal
 
 import bayesmap as bm
-from bayesmap._gram import PeriodGram, project
+from bayesmap.model.gram import PeriodGram, project
 
 L = 4
 P_TRUE = 1.7
@@ -173,7 +173,7 @@ def test_sampled_period_covers_the_truth_at_its_fisher_width():
 def test_cli_fit_with_free_period_and_limb_darkening(tmp_path):
     from _sim import CLI_SIM, cli_fit_args
 
-    from bayesmap import cli
+    from bayesmap.cli import commands as cli
 
     d = tmp_path / "sim"
     assert cli.main(["simulate", "--out", str(d), *CLI_SIM]) == 0

@@ -1,4 +1,4 @@
-"""Tests for the exact photocentre: observe's (X, Y)/F and bayesmap.photocentre's relinearisation.
+"""Tests for the exact photocentre: observe's (X, Y)/F and bayesmap.model.photocentre's relinearisation.
 
 Oracles: brute-force quadrature of the visible hemisphere (``_oracles.oracle_design``) for
 the exact observable; the old linear formula of ``observe`` written out here for the
@@ -17,7 +17,13 @@ from _oracles import oracle_design
 from scipy import stats
 
 import bayesmap as bm
-from bayesmap.photocentre import astrometric_channels, divide_by_flux, map_parameters, mean_flux, relinearize
+from bayesmap.model.photocentre import (
+    astrometric_channels,
+    divide_by_flux,
+    map_parameters,
+    mean_flux,
+    relinearize,
+)
 
 
 def _spot_times(n: int, seed: int) -> np.ndarray:
@@ -311,7 +317,7 @@ def test_relinearisation_removes_the_beta_bias_of_a_30_percent_spot(seed):
 def test_cli_fit_photocentre_exact_relinearises_and_records_it(sim, tmp_path, capsys):
     from _sim import cli_fit_args
 
-    from bayesmap import cli
+    from bayesmap.cli import commands as cli
 
     truth = __import__("json").loads((sim / "truth.json").read_text())
     assert truth["photocentre"] == "exact"  # bayesmap simulate writes the exact photocentre by default
@@ -335,7 +341,8 @@ def test_cli_fit_photocentre_exact_relinearises_and_records_it(sim, tmp_path, ca
 def test_cli_simulate_linear_photocentre_is_the_old_data(tmp_path):
     from _sim import CLI_SIM
 
-    from bayesmap import cli, io
+    from bayesmap.cli import commands as cli
+    from bayesmap.data import files as io
 
     assert cli.main(["simulate", "--out", str(tmp_path / "e"), *CLI_SIM]) == 0
     assert cli.main(["simulate", "--out", str(tmp_path / "l"), *CLI_SIM, "--photocentre", "linear"]) == 0

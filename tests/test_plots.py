@@ -17,7 +17,7 @@ from matplotlib.figure import Figure
 from matplotlib.image import AxesImage
 
 import bayesmap as bm
-from bayesmap import plots
+from bayesmap.output import plots
 
 L = 3
 BETA = np.radians(52.0)
@@ -68,7 +68,7 @@ def _meshes(fig: Figure) -> list[QuadMesh]:
 
 
 def test_matplotlib_is_imported_lazily() -> None:
-    code = "import sys, bayesmap.plots; print('matplotlib' in sys.modules)"
+    code = "import sys, bayesmap.output.plots; print('matplotlib' in sys.modules)"
     import subprocess
 
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)

@@ -1,4 +1,4 @@
-"""Tests for bayesmap.prior: the per-degree GMRF variances (1/lam) (gamma/l)^kappa."""
+"""Tests for bayesmap.model.priors: the per-degree GMRF variances (1/lam) (gamma/l)^kappa."""
 
 from __future__ import annotations
 
@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import bayesmap as bm
-from bayesmap import prior as prior_mod
+from bayesmap.model import priors as prior_mod
 
 
 def expected_variances(L: int, lam: float, gamma: float, kappa: float, mean_variance: float) -> np.ndarray:

@@ -17,7 +17,8 @@ import numpy as np
 import pytest
 
 import bayesmap as bm
-from bayesmap import report
+from bayesmap.inference import sampling
+from bayesmap.output import report
 
 L = 3
 BETA = np.radians(52.0)
@@ -202,7 +203,7 @@ def test_a_damaged_run_file_is_refused_with_its_name_and_never_rendered(
 def test_report_html_is_rendered_from_the_template_file() -> None:
     from importlib import resources
 
-    text = resources.files("bayesmap").joinpath("templates/report.html").read_text("utf-8")
+    text = resources.files("bayesmap.output").joinpath("templates/report.html").read_text("utf-8")
     assert "$summary_table" in text and "$fig_corner" in text
     src = Path(report.__file__).read_text()
     assert "<!DOCTYPE html>" not in src  # the structure lives in the template, not in Python
@@ -213,7 +214,7 @@ def test_evidence_caption_says_when_the_sampler_was_tempered(tmp_path: Path, wri
     from dataclasses import replace
 
     title = "Inclination: evidence and grid-MAP objective"
-    assert result.tempering == bm.sampling.DEFAULT_TEMPERING != 1
+    assert result.tempering == sampling.DEFAULT_TEMPERING != 1
     tempered = _section((written / "report.html").read_text(), title)
     assert f"The log evidence (blue) is the evidence itself; the sampler used it to the power 1/T, T = {result.tempering:g}" in tempered
     exact = report.write_report(replace(result, tempering=1.0), tmp_path).read_text()

@@ -1,4 +1,4 @@
-"""Tests for bayesmap.rotation: small Wigner-d matrices and their beta-derivative.
+"""Tests for bayesmap.sphere.rotation: small Wigner-d matrices and their beta-derivative.
 
 Oracles:
 * sympy's ``Rotation.d(l, m, mp, beta).doit()`` (the convention named in CONVENTIONS.md);

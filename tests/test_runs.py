@@ -23,7 +23,8 @@ import pytest
 from _sim import CLI_L, cli_fit_args
 
 import bayesmap as bm
-from bayesmap import cli
+from bayesmap.cli import commands as cli
+from bayesmap.inference import sampling
 
 L = CLI_L
 ENV = {**os.environ, "MPLBACKEND": "Agg", "OPENBLAS_NUM_THREADS": "1"}
@@ -43,7 +44,7 @@ def reference(sim: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 
 def _chain(path: Path) -> tuple[np.ndarray, np.ndarray, int]:
-    be = bm.sampling.RunBackend(str(path), read_only=True)
+    be = sampling.RunBackend(str(path), read_only=True)
     return be.get_chain(), be.accepted, be.iteration
 
 
@@ -137,7 +138,7 @@ def test_counters_stay_consistent_after_a_kill_between_writes(sim: Path, referen
     proc = subprocess.run([sys.executable, "-c", _KILLER, str(kill_at), *_fit_args(sim, tmp_path)],
                           check=False, env=ENV, capture_output=True, text=True, timeout=300)
     assert proc.returncode == -signal.SIGKILL, proc.stderr
-    assert bm.sampling.RunBackend(str(tmp_path / "chain.h5"), read_only=True).iteration == kill_at - 1
+    assert sampling.RunBackend(str(tmp_path / "chain.h5"), read_only=True).iteration == kill_at - 1
     assert cli.main(_fit_args(sim, tmp_path)) == 0
     chain, acc, it = _chain(tmp_path / "chain.h5")
     ref_chain, ref_acc, _ = _chain(reference / "chain.h5")
@@ -164,7 +165,7 @@ def test_real_kills_at_random_moments_lose_nothing(sim: Path, tmp_path: Path) ->
         assert proc.poll() is None, "the fit ended before it was killed: the test would prove nothing"
         proc.kill()
         proc.wait()
-        done.append(int(bm.sampling.RunBackend(str(out / "chain.h5"), read_only=True).iteration))
+        done.append(int(sampling.RunBackend(str(out / "chain.h5"), read_only=True).iteration))
     # progress was kept across kills, and at least one kill landed mid-chain (a late one may hit the report)
     assert done == sorted(done) and 0 < done[0] < nsteps, done
     assert cli.main(args) == 0
@@ -226,7 +227,7 @@ def test_ctrl_c_in_a_real_process(sim: Path, tmp_path: Path) -> None:
     while time.monotonic() < deadline:
         time.sleep(0.5)
         try:
-            if chain.exists() and bm.sampling.RunBackend(str(chain), read_only=True).iteration > 5:
+            if chain.exists() and sampling.RunBackend(str(chain), read_only=True).iteration > 5:
                 break
         except (OSError, KeyError):
             continue
@@ -235,7 +236,7 @@ def test_ctrl_c_in_a_real_process(sim: Path, tmp_path: Path) -> None:
     assert proc.returncode == 130, err
     assert "Traceback" not in err and "Exception" not in err
     assert len([ln for ln in err.splitlines() if "interrupted" in ln]) == 1
-    assert bm.sampling.RunBackend(str(chain), read_only=True).iteration > 5
+    assert sampling.RunBackend(str(chain), read_only=True).iteration > 5
 
 
 # ------------------------------------------------------------------ walkers
@@ -253,7 +254,7 @@ def test_nwalkers_is_checked_against_the_moves(sim: Path) -> None:
         res = bm.sample(model, nwalkers=4, nsteps=5, fixed=one_free, progress=False)  # the minimum works
         assert res.chain.shape == (5, 4, 1)
         stretch = emcee.moves.StretchMove()
-        assert bm.sampling.min_walkers(stretch, 1) == 2
+        assert sampling.min_walkers(stretch, 1) == 2
         res = bm.sample(model, nwalkers=2, nsteps=5, fixed=one_free, moves=stretch, progress=False)
         assert res.chain.shape == (5, 2, 1)
 
@@ -278,7 +279,7 @@ def test_complex_parameters_are_refused_not_truncated(sim: Path) -> None:
 def test_a_reader_holding_the_chain_file_does_not_break_the_writer(tmp_path: Path) -> None:
     """HDF5 locks an open file: a user reading chain.h5 mid-step must delay the fit, not kill it."""
     path = tmp_path / "chain.h5"
-    be = bm.sampling.RunBackend(str(path))
+    be = sampling.RunBackend(str(path))
     be.reset(4, 2)
     code = f"import h5py, time; f = h5py.File({str(path)!r}, 'r'); print('open', flush=True); time.sleep(1.0)"
     reader = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True)

@@ -7,7 +7,8 @@ import pytest
 from _sim import spot_data
 
 import bayesmap as bm
-from bayesmap.sampling import _Target
+from bayesmap.inference import sampling
+from bayesmap.inference.sampling import _Target
 
 
 def _run(model, **kw):
@@ -105,11 +106,11 @@ def test_resumed_run_equals_uninterrupted_run(joint, tmp_path):
     path = tmp_path / "run.h5"
     part = _run(model, nsteps=50, seed=5, backend=path)  # stopped part-way
     assert part.nsteps == 50
-    with pytest.warns(bm.sampling.ResumeWarning, match="at step 50 of 120"):  # the API says so too
+    with pytest.warns(sampling.ResumeWarning, match="at step 50 of 120"):  # the API says so too
         resumed = _run(model, nsteps=120, seed=5, backend=path)
     np.testing.assert_array_equal(resumed.chain, full.chain)
     np.testing.assert_array_equal(resumed.log_prob, full.log_prob)
-    with pytest.warns(bm.sampling.ResumeWarning, match="at step 120 of 120"):
+    with pytest.warns(sampling.ResumeWarning, match="at step 120 of 120"):
         again = _run(model, nsteps=120, seed=5, backend=path)  # complete: nothing re-run
     np.testing.assert_array_equal(again.chain, full.chain)
 

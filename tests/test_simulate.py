@@ -1,4 +1,4 @@
-"""Tests for bayesmap.simulate: circular spots and random GMRF surfaces.
+"""Tests for bayesmap.sim.simulate: circular spots and random GMRF surfaces.
 
 Oracles: quadrature of the cap indicator function (``bm.expand`` of an indicator built
 here from the dot product with the spot centre), numpy's exact Legendre antiderivatives

@@ -1,4 +1,4 @@
-"""bayesmap._validate: complex input is refused, never silently truncated to its real part."""
+"""bayesmap.util.validate: complex input is refused, never silently truncated to its real part."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 import bayesmap as bm
-from bayesmap import _validate
+from bayesmap.util import validate as _validate
 
 COMPLEX_ARRAYS = [
     np.array([1.0 + 0.0j, 2.0 + 0.0j]),  # zero imaginary part: refused all the same

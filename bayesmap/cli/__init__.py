@@ -1,0 +1,5 @@
+"""The ``bayesmap`` command line."""
+
+from bayesmap.cli.commands import main
+
+__all__ = ["main"]

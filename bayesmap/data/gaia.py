@@ -1,0 +1,387 @@
+r"""Reading Gaia DR4 epoch astrometry: the archive's EPOCH_ASTROMETRY product.
+
+Formats
+-------
+CSV (``.csv``), ECSV (``.ecsv``), VOTable (``.vot``, ``.votable``, ``.xml``) and FITS
+(``.fits``, ``.fit``, ``.fits.gz``, ``.fit.gz``), chosen by the file's suffix and read
+through :class:`astropy.table.Table`.
+
+Columns (``shared/CONVENTIONS.md``, "Gaia DR4 epoch astrometry")
+-----------------------------------------------------------------
+Each row is one field-of-view transit of one source.  Per CCD (an array per row):
+
+* ``centroid_pos_al`` (mas) and ``centroid_pos_error_al`` (mas): the along-scan
+  abscissa w and its standard error;
+* ``scan_pos_angle`` (deg): ψ, from celestial north through east;
+* ``obs_time_tcb`` (ns from J2010.0 = 2010-01-01T00:00 TCB);
+* ``used_by_agis_al``: whether the value entered Gaia's astrometric solution.
+
+Per transit (a scalar per row): ``source_id``, ``parallax_factor_al`` (f_ϖ) and
+``obs_time_bary_corr`` (ns, added to the time).  Column names are matched without
+regard to case; other columns are ignored.  A column that carries a unit (ECSV,
+VOTable, FITS) is converted from it (a unit that astropy does not know is taken to be the
+one above, with a warning); a column without one (CSV) is taken to be in the unit above.
+
+Quirks of the archive's files that are handled
+-----------------------------------------------
+* CSV writes arrays as ``"(a, b, …)"`` strings and ECSV as ``"[a,b,…]"`` strings;
+  either may hold ``NaN`` (or ``null``) and wholly empty transits (``()``, ``[]``, an
+  empty cell, or all-NaN arrays).
+* The CSV header can repeat the name ``used_by_agis_al``, the second column being
+  really ``used_by_agis_ac``.  astropy renames the repeat (``used_by_agis_al_1``); the
+  *first* column of that name is the along-scan flag.
+* VOTable gives masked arrays, integer ones included (a masked integer is treated as
+  missing, never as its fill value; a masked flag as false).
+* FITS may store the flags as the bytes ``'T'`` and ``'F'`` (84 and 70).
+
+Output
+------
+One :class:`~bayesmap.data.channels.AlongScanData` with one row per CCD value whose
+``used_by_agis_al`` is true and whose position, error, scan angle and time are finite,
+sorted by time (stably):
+
+.. math:: t = \frac{t_\mathrm{TCB} + \Delta t_\mathrm{bary}}{86400\times10^9\ \mathrm{ns/d}}
+          - 2739.375\ \mathrm{d},
+
+days from J2017.5 TCB (J2017.5 − J2010.0 = 7.5 × 365.25 d), the DR4 reference epoch
+(so ``reference_epoch = 0``); w and sigma in mas; ψ in radians; each value's parallax
+factor is that of its transit.  The times are computed in float64, good to ~1e-12 d.
+
+Errors
+------
+Every problem with the file raises :class:`bayesmap.data.files.DataFileError` (a
+``ValueError``) naming the file and, where there is one, the column; rows are table rows
+counted from 0, CCDs within a transit from 0.
+"""
+
+from __future__ import annotations
+
+import numbers
+import os
+import re
+import warnings
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from bayesmap.data.channels import AlongScanData, sigma_problem, significance_message, significance_problem
+from bayesmap.data.files import DataFileError
+from bayesmap.util.types import FloatArray, PathLike
+
+__all__ = ["J2017_5_DAYS_AFTER_J2010", "read_gaia_epoch_astrometry"]
+
+#: J2017.5 (the Gaia DR4 reference epoch) − J2010.0 (the origin of ``obs_time_tcb``), in days.
+J2017_5_DAYS_AFTER_J2010 = 7.5 * 365.25
+NS_PER_DAY = 86400e9
+
+_FORMATS = {".csv": "ascii.csv", ".ecsv": "ascii.ecsv", ".vot": "votable", ".votable": "votable",
+            ".xml": "votable", ".fits": "fits", ".fit": "fits", ".fits.gz": "fits", ".fit.gz": "fits"}
+
+#: Per-CCD array columns and the unit a column without one is in.
+CCD_COLUMNS = {"centroid_pos_al": "mas", "centroid_pos_error_al": "mas", "scan_pos_angle": "deg",
+               "obs_time_tcb": "ns"}
+FLAG_COLUMN = "used_by_agis_al"
+#: Per-transit scalar columns and their units (``None``: dimensionless).
+TRANSIT_COLUMNS: dict[str, str | None] = {"parallax_factor_al": None, "obs_time_bary_corr": "ns"}
+REQUIRED_COLUMNS = ("source_id", *CCD_COLUMNS, FLAG_COLUMN, *TRANSIT_COLUMNS)
+
+_MISSING = frozenset({"", "nan", "null", "none", "--", "masked"})
+_TRUE = frozenset({"true", "t", "1"})
+_FALSE = frozenset({"false", "f", "0"}) | _MISSING
+_FITS_TRUE, _FITS_FALSE = 84, 70  # ord("T"), ord("F")
+
+
+def read_gaia_epoch_astrometry(path: PathLike, *, source_id: int | np.integer[Any] | None = None) -> AlongScanData:
+    r"""Read a Gaia DR4 EPOCH_ASTROMETRY file into along-scan data.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        A CSV, ECSV, VOTable or FITS file from the Gaia archive (see the module
+        docstring for the suffixes, columns and quirks handled).
+    source_id : int, optional
+        The source to read (a Python or numpy integer); needed when the file holds more
+        than one.
+
+    Returns
+    -------
+    AlongScanData
+        One row per CCD value with ``used_by_agis_al`` true and finite position, error,
+        scan angle and time, sorted by time: ``times`` in days from J2017.5 TCB
+        (barycentric correction added), ``w`` and ``sigma`` in mas, ``scan_angle`` in
+        radians, ``parallax_factor`` per value (its transit's), ``reference_epoch`` 0.
+
+        .. math:: t = (t_\mathrm{TCB} + \Delta t_\mathrm{bary}) / 86400\times10^9 - 2739.375.
+
+    Raises
+    ------
+    DataFileError
+        (a ``ValueError``; the message names the file) An unknown suffix; a file astropy
+        cannot read in that format; a missing column; a cell that is not a number (or,
+        for ``used_by_agis_al``, a flag); per-CCD arrays of different lengths in one
+        transit; a non-integer ``source_id`` column; several sources and no
+        ``source_id``; a ``source_id`` not in the file (the message lists those that
+        are); no usable CCD value; an error <= 0 or outside [1e-12, 1e100] mas, a scan
+        angle outside [-360, 360) deg or a ``|w| / sigma`` above 1e100 on a used value
+        (row and CCD named); a column whose unit does not convert to the one expected.
+    TypeError
+        ``source_id`` that is not an integer.
+    FileNotFoundError
+        No such file.
+
+    Warns
+    -----
+    UserWarning
+        Used CCD values dropped because their transit's parallax factor is missing; a
+        column unit that astropy does not know (the documented unit is assumed).
+    """
+    p = os.fspath(path)
+    if source_id is not None and (isinstance(source_id, bool) or not isinstance(source_id, numbers.Integral)):
+        raise TypeError(f"expected source_id to be an integer (a Gaia source_id) or None; got "
+                        f"{type(source_id).__name__} {source_id!r}")
+    table = _read_table(p)
+    cols = _find_columns(p, table)
+    rows, sid = _select_source(p, table[cols["source_id"]], source_id)
+
+    flat, flag, row_of, ccd_of = _ccd_values(p, table, cols, rows)
+    times = flat["obs_time_tcb"] / NS_PER_DAY - J2017_5_DAYS_AFTER_J2010
+    plx = flat["parallax_factor_al"]
+    w, sigma, psi_deg = flat["centroid_pos_al"], flat["centroid_pos_error_al"], flat["scan_pos_angle"]
+    keep = flag & np.isfinite(w) & np.isfinite(sigma) & np.isfinite(psi_deg) & np.isfinite(times)
+    if not keep.any():
+        why = ("none has used_by_agis_al true" if not flag.any() else
+               f"{int(flag.sum())} with used_by_agis_al true, none with a finite position, error, scan angle "
+               "and time")
+        raise DataFileError(p, None, None, f"no usable CCD value for source_id {sid}: {len(rows)} transit(s), "
+                            f"{flag.size} CCD value(s), {why}")
+    no_plx = keep & ~np.isfinite(plx)
+    if no_plx.any():
+        if no_plx.sum() == keep.sum():
+            raise DataFileError(p, None, "parallax_factor_al", f"no usable CCD value for source_id {sid}: every "
+                                "used value's transit lacks its parallax factor")
+        bad_rows = np.unique(row_of[no_plx])
+        warnings.warn(f"{p}: dropping {int(no_plx.sum())} used CCD value(s) whose transit has no "
+                      f"parallax_factor_al (table rows {', '.join(map(str, bad_rows[:10]))}"
+                      f"{' ...' if bad_rows.size > 10 else ''})", UserWarning, stacklevel=2)
+        keep &= ~no_plx
+    _check_values(p, w[keep], sigma[keep], psi_deg[keep], row_of[keep], ccd_of[keep])
+
+    order = np.flatnonzero(keep)[np.argsort(times[keep], kind="stable")]
+    return AlongScanData(times[order], w[order], sigma[order], np.radians(psi_deg[order]), plx[order], 0.0)
+
+
+def _ccd_values(p: str, table: Any, cols: dict[str, str], rows: NDArray[np.int64]) -> tuple[
+        dict[str, FloatArray], NDArray[np.bool_], NDArray[np.int64], NDArray[np.int64]]:
+    """Every CCD value of ``rows``, flattened: the per-CCD columns in their units (with the
+    barycentric correction added to ``obs_time_tcb``) and each transit's parallax factor;
+    the ``used_by_agis_al`` flags; and the table row and CCD index of each value."""
+    ccd: dict[str, list[FloatArray]] = {}
+    for name, unit in CCD_COLUMNS.items():
+        col = table[cols[name]]
+        scale = _unit_scale(p, name, col, unit)
+        ccd[name] = [_float_cell(p, name, int(i), col[i]) * scale for i in rows]
+    flag_col = table[cols[FLAG_COLUMN]]
+    used = [_flag_cell(p, cols[FLAG_COLUMN], int(i), flag_col[i]) for i in rows]
+    for k, i in enumerate(rows):
+        sizes = {name: ccd[name][k].size for name in CCD_COLUMNS} | {FLAG_COLUMN: used[k].size}
+        if len(set(sizes.values())) > 1:
+            got = ", ".join(f"{n} {s}" for n, s in sizes.items())
+            raise DataFileError(p, None, None, f"expected per-CCD arrays of one length in table row {i}; got {got}")
+    counts = np.array([u.size for u in used], dtype=np.int64)
+    flat = {name: np.concatenate(ccd[name]) for name in CCD_COLUMNS}
+    for name, scalar_unit in TRANSIT_COLUMNS.items():
+        col = table[cols[name]]
+        flat[name] = np.repeat(_scalar_column(p, name, col, rows) * _unit_scale(p, name, col, scalar_unit), counts)
+    flat["obs_time_tcb"] = flat["obs_time_tcb"] + flat.pop("obs_time_bary_corr")
+    ccd_of = np.concatenate([np.arange(n, dtype=np.int64) for n in counts])
+    return flat, np.concatenate(used), np.repeat(rows, counts), ccd_of
+
+
+def _read_table(p: str) -> Any:
+    lower = p.lower()
+    fmt = next((f for suffix, f in sorted(_FORMATS.items(), key=lambda kv: -len(kv[0]))
+                if lower.endswith(suffix)), None)
+    if fmt is None:
+        raise DataFileError(p, None, None, "unknown format: expected a Gaia epoch astrometry file with suffix "
+                            f"{', '.join(_FORMATS)}")
+    if not os.path.isfile(p):
+        raise FileNotFoundError(f"no such file: {p}")
+    from astropy.table import Table
+
+    kwargs: dict[str, Any] = {"use_names_over_ids": True} if fmt == "votable" else {}
+    try:
+        return Table.read(p, format=fmt, **kwargs)
+    except (ValueError, TypeError, KeyError, IndexError, OSError) as exc:  # astropy's parse errors
+        raise DataFileError(p, None, None, f"cannot read as {fmt}: {exc}") from None
+
+
+def _find_columns(p: str, table: Any) -> dict[str, str]:
+    """Required name -> the table's column name (case-insensitive, first of repeated names)."""
+    lower: dict[str, str] = {}
+    for name in table.colnames:
+        lower.setdefault(name.lower(), name)
+    if FLAG_COLUMN not in lower:  # both copies of the repeated CSV name renamed: the first is AL
+        renamed = [n for n in table.colnames if re.fullmatch(rf"{FLAG_COLUMN}[._]?\d+", n.lower())]
+        if renamed:
+            lower[FLAG_COLUMN] = renamed[0]
+    missing = [name for name in REQUIRED_COLUMNS if name not in lower]
+    if missing:
+        raise DataFileError(p, None, missing[0], f"missing column {missing[0]!r}; expected the EPOCH_ASTROMETRY "
+                            f"columns {', '.join(REQUIRED_COLUMNS)}; got {', '.join(table.colnames)}")
+    if len(table) == 0:
+        raise DataFileError(p, None, None, "no transits: the table has no rows")
+    return {name: lower[name] for name in REQUIRED_COLUMNS}
+
+
+def _select_source(p: str, col: Any, source_id: int | np.integer[Any] | None) -> tuple[NDArray[np.int64], int]:
+    """Indices of the rows of one source, and its id."""
+    kind = col.dtype.kind
+    if kind in "iu":
+        ids = [None if v is np.ma.masked else int(v) for v in col]
+    elif kind in "USO":
+        try:
+            ids = [None if v is np.ma.masked or str(v).strip() == "" else int(str(v).strip()) for v in col]
+        except ValueError:
+            raise DataFileError(p, None, "source_id", f"expected integer source ids; got {col[0]!r} ...") from None
+    else:
+        raise DataFileError(p, None, "source_id", f"expected an integer source_id column; got dtype {col.dtype} "
+                            "(64-bit source ids lose digits as floats)")
+    if None in ids:
+        raise DataFileError(p, None, "source_id", f"expected a source_id in every row; table row "
+                            f"{ids.index(None)} has none")
+    arr = np.asarray(ids, dtype=np.int64)
+    present = list(dict.fromkeys(arr.tolist()))
+    shown = ", ".join(map(str, present[:20])) + (" ..." if len(present) > 20 else "")
+    if source_id is None:
+        if len(present) > 1:
+            raise DataFileError(p, None, "source_id", f"the file holds {len(present)} sources ({shown}); pass "
+                                "source_id= (--source-id on the command line) to choose one")
+        return np.arange(arr.size), int(present[0])
+    rows = np.flatnonzero(arr == int(source_id))
+    if rows.size == 0:
+        raise DataFileError(p, None, "source_id", f"no rows with source_id {int(source_id)}; the file holds "
+                            f"source_id {shown}")
+    return rows, int(source_id)
+
+
+def _unit_scale(p: str, name: str, col: Any, unit: str | None) -> float:
+    """Factor from the column's own unit (if it has a recognised one) to ``unit``."""
+    from astropy import units as u
+
+    own = getattr(col, "unit", None)
+    if isinstance(own, u.UnrecognizedUnit):  # e.g. 'uas', which the FITS unit standard lacks
+        own = u.Unit(str(own), parse_strict="silent")
+    if own is None:
+        return 1.0
+    if isinstance(own, u.UnrecognizedUnit):
+        warnings.warn(f"{p}: column {name!r} has unit {str(own)!r}, which astropy does not know; taking it "
+                      f"to be in {unit or 'dimensionless'} units", UserWarning,
+                      stacklevel=4)  # the caller of read_gaia_epoch_astrometry
+        return 1.0
+    try:
+        return float(own.to(u.dimensionless_unscaled if unit is None else u.Unit(unit)))
+    except u.UnitConversionError:
+        raise DataFileError(p, None, name, f"expected a unit convertible to {unit or 'dimensionless'}; "
+                            f"got {own}") from None
+
+
+def _tokens(text: str) -> list[str] | None:
+    """The items of a "(a, b, …)", "[a,b,…]", "a b …" or "TFT…" cell; ``None`` if it is none of them."""
+    s = text.strip()
+    if s[:1] in "([":
+        if s[-1:] != {"(": ")", "[": "]"}[s[0]]:
+            return None
+        s = s[1:-1].strip()
+    elif s and set(s) <= {"T", "F"}:  # FITS character flags
+        return list(s)
+    if not s:
+        return []
+    return [t.strip() for t in s.split(",")] if "," in s else s.split()
+
+
+def _as_text(cell: Any) -> str | None:
+    if isinstance(cell, bytes | np.bytes_):
+        return cell.decode("ascii", errors="replace")
+    if isinstance(cell, str):
+        return str(cell)  # not np.str_, whose repr would show in the messages
+    return None
+
+
+def _float_cell(p: str, name: str, row: int, cell: Any) -> FloatArray:
+    """One row's per-CCD values as float64, missing (masked, NaN, null) as NaN."""
+    if cell is np.ma.masked:
+        return np.zeros(0)
+    text = _as_text(cell)
+    if text is not None:
+        items = _tokens(text)
+        try:
+            if items is None:
+                raise ValueError(text)
+            return np.array([np.nan if t.lower() in _MISSING else float(t) for t in items], dtype=np.float64)
+        except ValueError:
+            raise DataFileError(p, None, name, f"expected an array of numbers like '(1.5, 2.0, NaN)' in table row "
+                                f"{row}; got {text!r}") from None
+    try:
+        arr = np.ma.asarray(cell).ravel()
+        return np.asarray(np.ma.filled(arr.astype(np.float64), np.nan), dtype=np.float64)
+    except (TypeError, ValueError):
+        raise DataFileError(p, None, name, f"expected an array of numbers in table row {row}; got "
+                            f"{cell!r}") from None
+
+
+def _flag_cell(p: str, name: str, row: int, cell: Any) -> NDArray[np.bool_]:
+    """One row's ``used_by_agis_al`` flags; missing counts as false, 84/70 (FITS 'T'/'F') as true/false."""
+    if cell is np.ma.masked:
+        return np.zeros(0, dtype=bool)
+    text = _as_text(cell)
+    if text is not None:
+        items = _tokens(text)
+        if items is not None and all(t.lower() in _TRUE | _FALSE for t in items):
+            return np.array([t.lower() in _TRUE for t in items], dtype=bool)
+        raise DataFileError(p, None, name, f"expected an array of flags like '(true, false)' in table row {row}; "
+                            f"got {text!r}")
+    arr = np.ma.asarray(cell).ravel()
+    if arr.dtype.kind == "b":
+        return np.asarray(np.ma.filled(arr, False), dtype=bool)
+    if arr.dtype.kind not in "iuf":
+        raise DataFileError(p, None, name, f"expected flags in table row {row}; got {cell!r}")
+    vals = np.ma.filled(arr.astype(np.float64), np.nan)
+    ok = np.isnan(vals) | np.isin(vals, (0, 1, _FITS_TRUE, _FITS_FALSE))
+    if not ok.all():
+        raise DataFileError(p, None, name, f"expected flags (true/false, 1/0, or FITS 'T'/'F' = 84/70) in table "
+                            f"row {row}; got {vals[~ok][0]:g} at CCD {int(np.flatnonzero(~ok)[0])}")
+    return np.isin(vals, (1, _FITS_TRUE))
+
+
+def _scalar_column(p: str, name: str, col: Any, rows: NDArray[np.int64]) -> FloatArray:
+    """A per-transit column at ``rows`` as float64, missing as NaN."""
+    out = np.empty(rows.size)
+    for k, i in enumerate(rows):
+        v = _float_cell(p, name, int(i), col[i])
+        if v.size > 1:
+            raise DataFileError(p, None, name, f"expected one value per transit in table row {i}; got {v.size}")
+        out[k] = v[0] if v.size else np.nan
+    return out
+
+
+def _check_values(p: str, w: FloatArray, sigma: FloatArray, psi_deg: FloatArray, rows: NDArray[np.int64],
+                  ccds: NDArray[np.int64]) -> None:
+    """Errors, scan angles and significances of the used values, naming the row and CCD."""
+    def where(j: int) -> str:
+        return f"table row {int(rows[j])}, CCD {int(ccds[j])}"
+
+    problem = sigma_problem(sigma)
+    if problem is not None:
+        j, expected = problem
+        raise DataFileError(p, None, "centroid_pos_error_al", f"expected {expected} (mas); got {float(sigma[j])!r} "
+                            f"at {where(j)}")
+    bad = np.flatnonzero((psi_deg < -360.0) | (psi_deg >= 360.0))
+    if bad.size:
+        j = int(bad[0])
+        raise DataFileError(p, None, "scan_pos_angle", f"expected degrees in [-360, 360); got "
+                            f"{float(psi_deg[j])!r} at {where(j)}")
+    j2 = significance_problem(w, sigma)
+    if j2 is not None:
+        raise DataFileError(p, None, "centroid_pos_al", significance_message(
+            "centroid_pos_al", float(w[j2]), float(sigma[j2]), f" at {where(j2)}"))

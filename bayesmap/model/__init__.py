@@ -1,0 +1,1 @@
+"""Stage 4, the model: parameters, map priors, linear components, channels and the exact evidence."""

@@ -1,0 +1,143 @@
+r"""Linear nuisances marginalised with the map: offsets, parallax, proper motion, user columns.
+
+The data are :math:`\mathbf y = A\mathbf a + N\mathbf b + \mathbf n` with the map
+:math:`\mathbf a\sim N(0,\Sigma)` and nuisances :math:`\mathbf b\sim N(0,\mathrm{diag}\,s^2)`.
+Both are Gaussian and linear, so they are marginalised together: *N*'s columns join the
+sinusoid columns of the one-time projection (``linear``), and the prior factor gains the
+fixed block :math:`\mathrm{diag}\,s`.  The evidence stays exact and N-independent.
+
+Columns (``shared/CONVENTIONS.md``, "Standard astrometric nuisances"):
+
+* along-scan data (:class:`~bayesmap.AlongScanData`): ``ra_offset`` sin ψ,
+  ``dec_offset`` cos ψ, ``parallax`` f_ϖ (when parallax factors are given), ``pmra``
+  τ sin ψ and ``pmdec`` τ cos ψ, τ in Julian years from the reference epoch;
+* 2-D astrometry: ``x_offset`` and ``y_offset``, one per channel;
+* any user column by name (one value per stacked data row).
+
+**Priors are broad and scale-free**: the prior sd of coefficient j is
+``scale × max|y| / max|N_j|`` over the rows where N_j is non-zero, with ``scale = 1e3``:
+a thousand times the largest excursion the data could need.  Within that the evidence
+depends on the width only through a constant (the data pin the nuisances), so β, Ω
+and the hyperparameters do not feel it; with the map switched off the conditional
+posterior is the weighted least-squares solution and its formal covariance (tested).
+
+**Degeneracies.**  A Y offset is degenerate with the m = 0 part of the Y row (the
+rotation-averaged photocentre lies on the projected spin axis, at an offset set by the
+map), so with offsets free that direction is carried by the nuisance prior and the map
+prior together; the X row has no m = 0 part.  For along-scan data the offsets mix both.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from bayesmap.data.channels import AlongScanData, AstrometricData, Channel
+from bayesmap.util import validate as _validate
+from bayesmap.util.types import FloatArray
+
+DEFAULT_SCALE = 1e3
+
+__all__ = ["DEFAULT_SCALE", "NuisancePosterior", "Nuisances", "build"]
+
+
+@dataclass(frozen=True)
+class Nuisances:
+    """Names, columns (N_total, k) in the model's stacked data order, and prior sds (k,)."""
+
+    names: tuple[str, ...]
+    columns: FloatArray
+    sd: FloatArray
+
+    @property
+    def size(self) -> int:
+        return len(self.names)
+
+
+@dataclass(frozen=True)
+class NuisancePosterior:
+    """Conditional Gaussian of the linear nuisances at fixed parameters (``model.nuisance_posterior``)."""
+
+    names: tuple[str, ...]
+    mean: FloatArray
+    cov: FloatArray
+
+    @property
+    def std(self) -> FloatArray:
+        return np.sqrt(np.clip(np.diag(self.cov), 0.0, None))
+
+
+def _offsets(channels: Sequence[Channel], rows: Sequence[slice], which: Sequence[str],
+             total: int) -> tuple[list[str], list[FloatArray]]:
+    names, cols = [], []
+    for c, sl in zip(channels, rows):
+        if c.name in which:
+            col = np.zeros(total)
+            col[sl] = 1.0
+            names.append(f"{c.name}_offset")
+            cols.append(col)
+    return names, cols
+
+
+def build(channels: Sequence[Channel], y: FloatArray, *, astrometry: AstrometricData | None,
+          along_scan: AlongScanData | None, offsets: bool, extra: Mapping[str, ArrayLike] | None = None,
+          scale: float = DEFAULT_SCALE) -> Nuisances:
+    """The nuisance columns of a model's channels (stacked in ``channels`` order) and their priors.
+
+    ``offsets`` adds the standard nuisances of the astrometry; ``extra`` adds columns by name.
+    Raises ``ValueError`` for columns of the wrong length, non-finite or all-zero columns,
+    or a repeated name.
+    """
+    scale = _validate.positive_scalar(scale, "nuisance_scale")
+    sizes = [c.size for c in channels]
+    ends = np.cumsum(sizes)
+    rows = [slice(int(e - s), int(e)) for s, e in zip(sizes, ends)]
+    total = int(ends[-1])
+    names: list[str] = []
+    cols: list[FloatArray] = []
+    if offsets and astrometry is not None:
+        n, c = _offsets(channels, rows, ("x", "y"), total)
+        names += n
+        cols += c
+    if offsets and along_scan is not None:
+        k = next(i for i, ch in enumerate(channels) if ch.frame == "sky" and ch.name == "w")
+        anames, design = along_scan.nuisance_design()
+        for name, col in zip(anames, design.T):
+            full = np.zeros(total)
+            full[rows[k]] = col
+            names.append(name)
+            cols.append(full)
+    for name, col in (extra or {}).items():
+        arr = _validate.real_array(col, f"nuisance column {name!r}", ndim=1)
+        if arr.shape != (total,):
+            raise ValueError(f"expected nuisance column {name!r} of shape ({total},), one value per stacked data "
+                             f"row; got {arr.shape}")
+        names.append(str(name))
+        cols.append(arr)
+    if len(set(names)) != len(names):
+        raise ValueError(f"expected distinct nuisance names; got {names}")
+    if not names:
+        return Nuisances((), np.zeros((total, 0)), np.zeros(0))
+    N = np.stack(cols, axis=1)
+    sd = np.empty(N.shape[1])
+    for j, name in enumerate(names):
+        on = N[:, j] != 0
+        if not on.any():
+            raise ValueError(f"expected nuisance column {name!r} to be non-zero somewhere; it is all zero")
+        peak = float(np.max(np.abs(y[on]))) or 1.0
+        sd[j] = scale * peak / float(np.max(np.abs(N[on, j])))
+    return Nuisances(tuple(names), N, sd)
+
+
+def from_record(record: Mapping[str, Any], columns: FloatArray) -> Nuisances:
+    """Rebuild from a run file: names and sds from the record, columns from constant_data."""
+    names = tuple(str(n) for n in record.get("nuisance_names", ()))
+    sd = np.asarray(record.get("nuisance_sd", []), dtype=float)
+    cols = np.asarray(columns, dtype=float).reshape(-1, len(names)) if names else np.zeros((columns.shape[0], 0))
+    if sd.shape != (len(names),) or cols.shape[1] != len(names):
+        raise ValueError(f"expected {len(names)} nuisance columns and prior sds; got {cols.shape[1]} and {sd.shape}")
+    return Nuisances(names, cols, sd)

@@ -1,0 +1,1 @@
+"""Stage 1, the sphere: real spherical harmonics, Wigner-d rotations, the kernels of each harmonic, starry interop."""

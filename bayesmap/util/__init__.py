@@ -1,0 +1,1 @@
+"""Support shared by every stage: input checks, array types, seeds, BLAS threads."""

@@ -44,7 +44,6 @@ from bayesmap.sphere import harmonics, interop, kernels, rotation
 from bayesmap.sphere.harmonics import (
     basis,
     complex_to_real,
-    darkest_point,
     degrees_orders,
     evaluate,
     evaluate_grid,
@@ -56,6 +55,7 @@ from bayesmap.sphere.harmonics import (
 )
 from bayesmap.sphere.interop import from_starry, to_starry
 from bayesmap.sphere.rotation import wigner_d, wigner_d_derivative
+from bayesmap.sphere.spots import darkest_point
 
 __all__ = [
     "PARAMETERS",

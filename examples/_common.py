@@ -121,26 +121,31 @@ def simulate(L: int, beta: float, times: np.ndarray, coeffs: np.ndarray) -> dict
     return {"x": xy[:n], "y": xy[n:], "flux": f}
 
 
-def make_model(L: int, beta: float, times: np.ndarray, coeffs: np.ndarray, mode: str, snr: float | None,
-               rng: np.random.Generator, *, noiseless_fraction: float = NOISELESS_FRACTION
-               ) -> tuple[bm.SurfaceModel, dict[str, float]]:
-    """SurfaceModel for one data mode, simulated by :func:`bayesmap.observe`; ``snr=None`` is noiseless.
+def make_model(
+    L: int, beta: float, times: np.ndarray, coeffs: np.ndarray, mode: str, snr: float | None,
+    rng: np.random.Generator, *, noiseless_fraction: float = NOISELESS_FRACTION,
+) -> tuple[bm.SurfaceModel, dict[str, float]]:
+    """SurfaceModel for one data mode, simulated by :func:`bayesmap.observe`.
 
-    The same noise realisation is used for a channel whatever the mode (``observe`` draws
-    X, Y and flux noise in a fixed order).  Noiseless data have σ = ``noiseless_fraction``
-    × rms(μ) per channel, i.e. ``observe`` at SNR = √N / ``noiseless_fraction`` without noise.
+    ``snr=None`` is noiseless.  The same noise realisation is used for a channel whatever the
+    mode (``observe`` draws X, Y and flux noise in a fixed order).  Noiseless data have
+    σ = ``noiseless_fraction`` × rms(μ) per channel, i.e. ``observe`` at
+    SNR = √N / ``noiseless_fraction`` without noise.
     """
     if mode not in MODES:
         raise ValueError(f"expected mode in {MODES}; got {mode!r}")
     level = np.sqrt(times.size) / noiseless_fraction if snr is None else snr
     # the paper's surfaces have no l = 0 term (F ~ 0), so only the linearised observable exists
-    ast, ph, sig = bm.observe(coeffs, beta, times, snr=level, rng=rng, noise=snr is not None, photocentre="linear")
+    ast, ph, sig = bm.observe(
+        coeffs, beta, times, snr=level, rng=rng, noise=snr is not None, photocentre="linear"
+    )
     kw: dict[str, Any] = {}
     if mode in ("astrometry", "joint"):
         kw["astrometry"] = ast
     if mode in ("photometry", "joint"):
         kw["photometry"] = ph
-    return bm.SurfaceModel(L, 1.0, 0.0, **kw), {"x": sig["sigma_x"], "y": sig["sigma_y"], "flux": sig["sigma_flux"]}
+    sigma = {"x": sig["sigma_x"], "y": sig["sigma_y"], "flux": sig["sigma_flux"]}
+    return bm.SurfaceModel(L, 1.0, 0.0, **kw), sigma
 
 
 # ----------------------------------------------------------------------------- inference
@@ -174,7 +179,8 @@ class Outcome:
     inc_hi: float
     map_post: Any = field(repr=False, default=None)
     gridmap: Any = field(repr=False, default=None)
-    std_map: Any = field(repr=False, default=None)  # posterior std of I - mean level, on map_post's grid
+    # posterior std of I - mean level, on map_post's grid
+    std_map: Any = field(repr=False, default=None)
 
     @property
     def covered(self) -> bool:
@@ -189,9 +195,11 @@ class Outcome:
         return "noiseless" if self.snr is None else f"{self.snr:g}"
 
 
-def reconstruct(model: bm.SurfaceModel, truth: np.ndarray, beta_true: float, spot_lat_true: float, *,
-                mode: str, snr: float | None, nsteps: int, nwalkers: int = 32, seed: int = 0,
-                n_map: int = 100, nlat: int = 60, nlon: int = 120, n_grid: int = 91) -> Outcome:
+def reconstruct(
+    model: bm.SurfaceModel, truth: np.ndarray, beta_true: float, spot_lat_true: float, *,
+    mode: str, snr: float | None, nsteps: int, nwalkers: int = 32, seed: int = 0,
+    n_map: int = 100, nlat: int = 60, nlon: int = 120, n_grid: int = 91,
+) -> Outcome:
     """emcee over (β, λ, κ) (γ fixed at 1) plus the paper's grid-MAP at fixed (λ, γ, κ)."""
     clock = time.perf_counter()
     with warnings.catch_warnings(record=True) as caught:
@@ -218,19 +226,24 @@ def reconstruct(model: bm.SurfaceModel, truth: np.ndarray, beta_true: float, spo
         spot_lat_gridmap=darkest_latitude(gm.coeffs)[0],
         rel_mse=float(np.sum((mp.mean - truth) ** 2) / e),
         rel_mse_gridmap=float(np.sum((gm.coeffs - truth) ** 2) / e),
-        tau_max=float(max(res.tau.values())), acceptance=float(np.mean(res.acceptance)), short_chain=short,
-        seconds=time.perf_counter() - clock, inc_med=float(i_med), inc_lo=float(i_lo), inc_hi=float(i_hi),
-        map_post=mp, gridmap=gm, std_map=np.sqrt(np.clip(var, 0.0, None)))
+        tau_max=float(max(res.tau.values())), acceptance=float(np.mean(res.acceptance)),
+        short_chain=short, seconds=time.perf_counter() - clock,
+        inc_med=float(i_med), inc_lo=float(i_lo), inc_hi=float(i_hi),
+        map_post=mp, gridmap=gm, std_map=np.sqrt(np.clip(var, 0.0, None)),
+    )
 
 
 def table_header() -> str:
-    return (f"{'mode':<11} {'SNR':>9} {'beta':>5} {'b_grid':>6} {'b_med':>6} {'90% CI':>13} {'cov':>3} "
-            f"{'dlat':>6} {'dlat_g':>6} {'relMSE':>7} {'rMSE_g':>7} {'tau':>5}")
+    return (f"{'mode':<11} {'SNR':>9} {'beta':>5} {'b_grid':>6} {'b_med':>6} {'90% CI':>13} "
+            f"{'cov':>3} {'dlat':>6} {'dlat_g':>6} {'relMSE':>7} {'rMSE_g':>7} {'tau':>5}")
 
 
 def table_row(o: Outcome) -> str:
     ci = f"[{o.beta_lo:5.1f},{o.beta_hi:5.1f}]"
-    return (f"{o.mode:<11} {o.snr_label:>9} {o.beta_true:5.1f} {o.beta_gridmap:6.1f} {o.beta_med:6.1f} {ci:>13} "
-            f"{'yes' if o.covered else 'no':>3} {o.spot_lat_mean - o.spot_lat_true:+6.1f} "
-            f"{o.spot_lat_gridmap - o.spot_lat_true:+6.1f} {o.rel_mse:7.3f} {o.rel_mse_gridmap:7.3f} "
-            f"{o.tau_max:5.1f}{'*' if o.short_chain else ''}")
+    covered = "yes" if o.covered else "no"
+    dlat = o.spot_lat_mean - o.spot_lat_true
+    dlat_g = o.spot_lat_gridmap - o.spot_lat_true
+    short = "*" if o.short_chain else ""
+    return (f"{o.mode:<11} {o.snr_label:>9} {o.beta_true:5.1f} {o.beta_gridmap:6.1f} "
+            f"{o.beta_med:6.1f} {ci:>13} {covered:>3} {dlat:+6.1f} {dlat_g:+6.1f} "
+            f"{o.rel_mse:7.3f} {o.rel_mse_gridmap:7.3f} {o.tau_max:5.1f}{short}")

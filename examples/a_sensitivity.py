@@ -50,13 +50,19 @@ def lm_figure(L: int):
     from matplotlib.colors import ListedColormap, LogNorm
 
     l_all, m_all = bm.degrees_orders(L)
-    vals = {(b, c): np.abs(bm.forward.complex_sensitivity(L, b, c)).max(axis=0) for b in BETAS for c in CHANNELS}
+    vals = {
+        (b, c): np.abs(bm.forward.complex_sensitivity(L, b, c)).max(axis=0)
+        for b in BETAS
+        for c in CHANNELS
+    }
     top = max(v.max() for v in vals.values())
     norm = LogNorm(vmin=1e-4 * top, vmax=top)
     fig, axes = plt.subplots(len(BETAS), len(CHANNELS), figsize=(12, 7.6), layout="constrained",
                              sharex=True, sharey=True)
     mm, ll = np.meshgrid(np.arange(-L, L + 1), np.arange(L + 1))
     impossible = (np.abs(mm) > ll).astype(float)  # |m| > l: no such harmonic (grey)
+    grey = ListedColormap(["0.85"])
+    extent = (-L - 0.5, L + 0.5, -0.5, L + 0.5)
     names = {"x": "astrometry X", "y": "astrometry Y", "flux": "photometry F"}
     for i, b in enumerate(BETAS):
         for j, c in enumerate(CHANNELS):
@@ -66,10 +72,10 @@ def lm_figure(L: int):
             img[l_all[keep], m_all[keep] + L] = v[keep]
             ax = axes[i, j]
             ax.set_facecolor("white")
-            ax.imshow(np.ma.masked_equal(impossible, 0), origin="lower", cmap=ListedColormap(["0.85"]),
-                      extent=(-L - 0.5, L + 0.5, -0.5, L + 0.5), interpolation="nearest", aspect="auto")
+            ax.imshow(np.ma.masked_equal(impossible, 0), origin="lower", cmap=grey, extent=extent,
+                      interpolation="nearest", aspect="auto")
             im = ax.imshow(np.ma.masked_invalid(img), origin="lower", cmap="viridis", norm=norm,
-                           extent=(-L - 0.5, L + 0.5, -0.5, L + 0.5), interpolation="nearest", aspect="auto")
+                           extent=extent, interpolation="nearest", aspect="auto")
             ax.set_title(f"{names[c]}, β = {b:.2f}", fontsize=10)
             if i == len(BETAS) - 1:
                 ax.set_xlabel("order m")
@@ -78,7 +84,8 @@ def lm_figure(L: int):
             ax.set_xticks(range(-L, L + 1, 2))
             ax.set_yticks(range(L + 1))
     fig.colorbar(im, ax=axes, shrink=0.6, label=r"$|[d^l(-\beta)\,k^h_l]_m|$ (white: zero)")
-    fig.suptitle(rf"Rotated kernels per harmonic $(l, m)$, L = {L} (paper Fig. 'general' layout; grey: |m| > l)")
+    fig.suptitle(rf"Rotated kernels per harmonic $(l, m)$, L = {L} "
+                 "(paper Fig. 'general' layout; grey: |m| > l)")
     return fig
 
 
@@ -117,7 +124,8 @@ def main(argv: list[str] | None = None) -> None:
     rows_f = sorted({m for _, m in observed(L, pole, "flux")})
     print("\npole-on (beta = pi/2):")
     print(f"  astrometric sinusoid orders present: m = {rows_x} (paper: |m| = 1 only)")
-    print(f"  |B^x| == |B^y| to {np.max(np.abs(np.abs(cx) - np.abs(cy))):.1e} (circular photocentre motion)")
+    xy_diff = np.max(np.abs(np.abs(cx) - np.abs(cy)))
+    print(f"  |B^x| == |B^y| to {xy_diff:.1e} (circular photocentre motion)")
     print(f"  photometric orders present: m = {rows_f} (paper: m = 0 only, a constant flux)")
 
     kx = np.abs(bm.forward.complex_sensitivity(L, 0.0, "x")).max(axis=0)
@@ -132,8 +140,9 @@ def main(argv: list[str] | None = None) -> None:
     for row, b in zip(axes, BETAS):
         row[0].set_ylabel(f"{labels[b]}, β = {b:.2f}\nrow m (sinusoid order)")
     fig.suptitle(rf"Sensitivity $|B^h(\beta)|$, L = {L}: one column per harmonic $(l, m)$, "
-                 "white = not observed; grey lines separate degrees\n(linear scale; sensitivity_lm.png shows "
-                 "the same values per (l, m) on a log scale)", fontsize=12)
+                 "white = not observed; grey lines separate degrees\n(linear scale; "
+                 "sensitivity_lm.png shows the same values per (l, m) on a log scale)",
+                 fontsize=12)
     save(fig, args.out / "sensitivity.png")
     save(lm_figure(L), args.out / "sensitivity_lm.png")
     print(f"runtime {clock}")

@@ -71,3 +71,25 @@ def oracle_design(L: int, beta: float, times: np.ndarray, period: float, t0: flo
         out["x"].append((wt * mu * v[:, 1]) @ Yb / np.pi)
         out["y"].append((wt * mu * v[:, 2]) @ Yb / np.pi)
     return {k: np.array(val) for k, val in out.items()}
+
+
+def complex_whitened_columns(W, p0, pf, T):
+    """Pᵀ of :class:`bayesmap.model.evidence.WhitenedColumns` from the *complex* frequency factors.
+
+    The independent path of the tests (it used to live in WhitenedColumns itself): the factors
+    of :func:`~bayesmap.model.evidence.frequency_factors` on the kernels with their phase,
+    turned (u = T u_f), and per frequency Re(Λ_f u) and −Im(Λ_f u) written in the rows the
+    real path uses (f = 0, then per f ≥ 1 the A then the B columns, then the nuisances).
+    """
+    if T is not None:
+        p0, pf = T @ p0, np.einsum("Kab,Kfbj->Kfaj", T, pf)
+    Z0 = np.swapaxes(p0, 1, 2) @ W.A0T
+    Z = np.swapaxes(pf, 2, 3) @ W.LamT
+    K_, k, q = Z0.shape
+    L = Z.shape[1]
+    rows = [Z0[:, : min(k, L + 1)]]
+    for f in range(L):
+        kj = min(k, L - f)
+        rows += [Z[:, f, :kj].real, -Z[:, f, :kj].imag]
+    rows.append(np.broadcast_to(W.PnT, (K_,) + W.PnT.shape))
+    return np.concatenate(rows, axis=1)

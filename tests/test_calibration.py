@@ -14,7 +14,8 @@ from bayesmap.campaign.calibration import coverage_table, grid_beta_interval, ma
 from bayesmap.campaign.gallery import gallery_configs, gallery_tasks
 from bayesmap.campaign.runner import read_records, run_campaign
 from bayesmap.inference import sampling
-from bayesmap.sphere.harmonics import darkest_point, lat_lon_grid, spot_position
+from bayesmap.sphere.harmonics import lat_lon_grid
+from bayesmap.sphere.spots import darkest_point, spot_position
 from tests._sim import spot_data
 
 

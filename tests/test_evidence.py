@@ -1,12 +1,14 @@
 """The evidence's per-evaluation numerics (bayesmap.model.evidence): the fast paths against the exact one.
 
 At the model's period the evidence forms P = LgᵀR straight from the per-frequency factors
-(:class:`WhitenedColumns`) and factors the Jacobi-scaled S by Cholesky where LAPACK's
-condition estimate certifies it (:func:`cholesky_terms`).  The oracle here is the exact QR
-form of the dense R, the path every evaluation took before (:func:`qr_terms` on
-``frame(prior_factor(...))``), on varied models and parameters: prior far above and far
-below the noise, rank-deficient β = 0 and ±π/2, sky frames with nuisances, limb darkening.
-The dense-Gaussian and mpmath oracles of the whole evidence are in test_linear.py.
+(:class:`WhitenedColumns`) and factors S by Cholesky where its Jacobi-scaled form is
+certified well conditioned (:meth:`WhitenedColumns.certified`, else a shifted
+factorisation: :func:`cholesky_terms`).  The oracle here is the exact QR form of the dense
+R (:func:`qr_terms` on ``frame(prior_factor(...))``), on varied models and parameters: prior
+far above and far below the noise, rank-deficient β = 0 and ±π/2, sky frames with
+nuisances, limb darkening; and the complex path of the whitened columns
+(tests/_oracles.py).  The dense-Gaussian and mpmath oracles of the whole evidence are in
+test_linear.py.
 """
 
 from __future__ import annotations
@@ -19,6 +21,7 @@ import pytest
 import bayesmap as bm
 from bayesmap.forward.design import rotated_kernels
 from bayesmap.model import evidence as ev
+from tests._oracles import complex_whitened_columns
 
 
 def _joint(rng, L, n, sigma):
@@ -65,13 +68,18 @@ def _exact(model, kw):
     """(quad, logdet) by the exact QR form of the dense R, as before the fast path."""
     K = kw["beta"].size
     u = np.stack([kw[f"u{k + 1}"] for k in range(model.n_limb)], axis=-1) if model.n_limb else np.zeros((K, 0))
-    var = model._degree_variance(kw["lam"], kw["gamma"], kw["kappa"])
-    c = rotated_kernels(model.L, kw["beta"], model.used_channels, limb_darkening=u)
-    R = model._frame(ev.prior_factor(*ev.frequency_factors(c, var, model._pad, model._wf), model._layout,
-                                     model._r_map, model.L),
-                     kw.get("position_angle", np.zeros(K)), kw.get("angular_radius", np.ones(K)), columns=True)
-    pr = model._proj
-    return ev.qr_terms(R, pr.Lg, pr.v, pr.chi2_0, model._logdet_D)
+    eng = model.engine
+    var = model.prior.degree_variance(model.L, kw)
+    c = rotated_kernels(model.L, kw["beta"], eng.kernels, limb_darkening=u)
+    R = ev.frame(ev.prior_factor(*ev.frequency_factors(c, var, eng.pad, eng.wf), eng.layout, eng.r_map, model.L),
+                 kw.get("position_angle") if model.sky else None, _scales(model, kw, K), model.L,
+                 model.nuisances.sd)
+    pr = eng.data
+    return ev.qr_terms(R, pr.Lg, pr.v, pr.chi2_0, eng.logdet_D)
+
+
+def _scales(model, kw, K):
+    return [(i, kw.get("angular_radius", np.ones(K))) for i, _ in model.engine.scaled]
 
 
 def test_log_evidence_matches_the_exact_qr_form_on_varied_models(rng) -> None:
@@ -88,28 +96,31 @@ def test_whitened_columns_are_lg_transpose_r_with_its_columns_permuted(rng) -> N
         kw = _params(rng, model, K=6)
         K, L = 6, model.L
         u = np.zeros((K, 0)) if not model.n_limb else np.stack([kw["u1"], kw["u2"]], axis=-1)
-        var = model._degree_variance(kw["lam"], kw["gamma"], kw["kappa"])
-        us0, us = ev.frequency_factors(rotated_kernels(L, kw["beta"], model.used_channels, limb_darkening=u), var,
-                                       model._pad, model._wf)
-        om, th = kw.get("position_angle", np.zeros(K)), kw.get("angular_radius", np.ones(K))
-        R = model._frame(ev.prior_factor(us0, us, model._layout, model._r_map, L), om, th, columns=True)
-        T = ev.channel_turn(om if model.sky else None, th, us0.shape[1], model._astro)
-        PT = model._columns(us0, us, T)
+        eng = model.engine
+        var = model.prior.degree_variance(L, kw)
+        us0, us = ev.frequency_factors(rotated_kernels(L, kw["beta"], eng.kernels, limb_darkening=u), var,
+                                       eng.pad, eng.wf)
+        om = kw.get("position_angle") if model.sky else None
+        R = ev.frame(ev.prior_factor(us0, us, eng.layout, eng.r_map, L), om, _scales(model, kw, K), L,
+                     model.nuisances.sd)
+        T = ev.channel_turn(om, _scales(model, kw, K), us0.shape[1])
+        PT = complex_whitened_columns(eng.columns, us0, us, T)
         k = us0.shape[2]
         perm = list(range(k))
         for f in range(L):  # PT: per f the A then the B columns; R: all A columns, then all B columns
             perm += [k + f * k + j for j in range(k)] + [k + L * k + f * k + j for j in range(k)]
         perm += list(range(k + 2 * L * k, R.shape[2]))
-        want = np.swapaxes(model._proj.Lg.T @ R, 1, 2)[:, perm]
-        kept = np.arange(want.shape[1]) if model._columns.rows is None else model._columns.rows
+        want = np.swapaxes(eng.data.Lg.T @ R, 1, 2)[:, perm]
+        kept = np.arange(want.shape[1]) if eng.columns.rows is None else eng.columns.rows
         np.testing.assert_allclose(PT, want[:, kept], rtol=0, atol=1e-12 * np.max(np.abs(want)))
         dropped = np.setdiff1d(np.arange(want.shape[1]), kept)  # the factor's structural zeros
         assert dropped.size == (0 if L < 2 else 2 * 3) and np.max(np.abs(want[:, dropped]), initial=0.0) < 1e-14 * np.max(np.abs(want))
 
 
 def test_channel_turn_is_the_identity_without_sky_or_scale() -> None:
-    assert ev.channel_turn(None, np.ones(3), 3, [0, 1]) is None
-    T = ev.channel_turn(np.array([0.3]), np.array([2.0]), 3, [0, 1])[0]
+    assert ev.channel_turn(None, [(0, np.ones(3)), (1, np.ones(3))], 3) is None
+    assert ev.channel_turn(None, [], 3) is None
+    T = ev.channel_turn(np.array([0.3]), [(0, np.array([2.0])), (1, np.array([2.0]))], 3)[0]
     np.testing.assert_allclose(T, [[2 * np.cos(0.3), -2 * np.sin(0.3), 0], [2 * np.sin(0.3), 2 * np.cos(0.3), 0],
                                    [0, 0, 1]])
 
@@ -167,14 +178,15 @@ def test_block_certificate_accepts_well_conditioned_sets_and_refuses_an_ill_cond
     cholesky_terms then refuses it too (its shifted factorisation), leaving it to the exact QR.
     """
     model = next(_models(rng))
-    W, L, mu = model._columns, model.L, 1.0 / ev.SCALED_CONDITION_MAX
+    W, L, mu = model.engine.columns, model.L, 1.0 / ev.SCALED_CONDITION_MAX
     assert W.g > 1e-3  # 2-D astrometry and photometry at 40 epochs: G has full rank
     K, nh = 64, 3
     u0 = rng.normal(size=(K, nh, nh)) * 10 ** rng.uniform(-6, 6, (K, 1, nh))
     u = rng.normal(size=(K, L, nh, nh)) * 10 ** rng.uniform(-6, 6, (K, L, 1, nh))
     u[-1, 0, :, 1] = u[-1, 0, :, 0] * (1 + 1e-9)  # frequency 1: columns 0 and 1 nearly parallel and large
     u[-1, 0, :, :2] *= 1e6
-    for T in (None, ev.channel_turn(rng.uniform(0, 2 * np.pi, K), rng.uniform(0.5, 2.0, K), nh, model._astro)):
+    theta = rng.uniform(0.5, 2.0, K)
+    for T in (None, ev.channel_turn(rng.uniform(0, 2 * np.pi, K), [(0, theta), (1, theta)], nh)):
         PT = W.columns(u0, u, T)
         D2 = 1.0 + np.einsum("krq,krq->kr", PT, PT)
         ok = W.certified(u0, u, T, D2)
@@ -182,16 +194,16 @@ def test_block_certificate_accepts_well_conditioned_sets_and_refuses_an_ill_cond
         assert np.all(lmin[ok] > mu)  # never certifies a set it should not
         assert not ok[-1] and lmin[-1] < 1e-6
         assert ok.any()
-        quad, logdet, good = ev.cholesky_terms(PT, model._proj.v, 1.5, 2.5, lambda d2, T=T: W.certified(u0, u, T, d2))
+        quad, logdet, good = ev.cholesky_terms(PT, model.engine.data.v, 1.5, 2.5, lambda d2, T=T: W.certified(u0, u, T, d2))
         assert not good[-1] and np.all(good[lmin > 2 * mu])
-        qq, lq = ev.qr_whitened(np.swapaxes(PT, 1, 2), model._proj.v, 1.5, 2.5)
+        qq, lq = ev.qr_whitened(np.swapaxes(PT, 1, 2), model.engine.data.v, 1.5, 2.5)
         np.testing.assert_allclose(quad[good], qq[good], rtol=1e-10)
         np.testing.assert_allclose(logdet[good], lq[good], rtol=1e-10)
     # a real prior near and far from the data's scale: all certified, and λmin(S̃) > μ there
     kw = _params(rng, model, K=24)
-    var = model._degree_variance(kw["lam"], kw["gamma"], kw["kappa"])
-    c, _ = bm.forward.kernel_parts(L, kw["beta"], model._ids, np.zeros(0))
-    a0, a1 = ev.frequency_factors(c, var, model._pad, model._wf)
+    var = model.prior.degree_variance(L, kw)
+    c, _ = bm.forward.kernel_parts(L, kw["beta"], model.engine.ids, np.zeros(0))
+    a0, a1 = ev.frequency_factors(c, var, model.engine.pad, model.engine.wf)
     PT = W.columns(a0, a1, None)
     ok = W.certified(a0, a1, None, 1.0 + np.einsum("krq,krq->kr", PT, PT))
     assert ok.all() and np.all(_scaled_lambda_min(PT) > mu)
@@ -199,6 +211,6 @@ def test_block_certificate_accepts_well_conditioned_sets_and_refuses_an_ill_cond
 
 def test_rank_deficient_data_disable_the_block_certificate(rng) -> None:
     model = list(_models(rng))[2]  # 7 epochs at L = 4: G has rank 21 < 27
-    assert model._columns.g == 0.0
+    assert model.engine.columns.g == 0.0
     u0, u = np.ones((2, 3, 3)), np.ones((2, model.L, 3, 3))
-    assert not model._columns.certified(u0, u, None, np.ones((2, model._columns._n))).any()
+    assert not model.engine.columns.certified(u0, u, None, np.ones((2, model.engine.columns._n))).any()

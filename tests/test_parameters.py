@@ -143,11 +143,10 @@ class ToyModel(bm.SurfaceModel):
     parameters = (*bm.SurfaceModel.parameters, NOISE_SCALE)
 
     def _base_terms(self, beta, lam, gamma, kappa, noise_scale, period):
-        P = self.period if period is None else period
-        b, la, g, k, s, P = (a.ravel() for a in np.broadcast_arrays(
-            *(np.asarray(v, dtype=float) for v in (beta, lam, gamma, kappa, noise_scale, P))))
-        quad, logdet = self._terms(b, la * s * s, g, k, np.zeros_like(b), np.ones_like(b), P, np.zeros((b.size, 0)))
-        return quad, logdet, s, np.broadcast_shapes(*(np.shape(v) for v in (beta, lam, gamma, kappa, noise_scale)))
+        s = np.asarray(noise_scale, dtype=float)
+        shape, batch, _ = self.batch(beta=beta, lam=np.asarray(lam) * s * s, gamma=gamma, kappa=kappa, period=period)
+        quad, logdet = self.engine.terms_of(batch)
+        return quad, logdet, np.broadcast_to(s, shape).ravel(), shape
 
     def log_evidence(self, beta, lam, gamma, kappa, noise_scale=1.0, period=None):  # type: ignore[override]
         quad, logdet, s, shape = self._base_terms(beta, lam, gamma, kappa, noise_scale, period)

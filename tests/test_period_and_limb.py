@@ -9,7 +9,7 @@ import pytest
 from scipy.stats import multivariate_normal
 
 import bayesmap as bm
-from bayesmap.model.gram import PeriodGram, project
+from bayesmap.model.gram import PeriodGram, whiten
 
 L = 4
 P_TRUE = 1.7
@@ -95,7 +95,7 @@ def test_frequency_sums_both_paths_match_the_rows():
     for P in (2.0, 2.0005, 1.999, 2.2, 0.7):
         W = bm.forward.sinusoids(t, Lg, P, 0.3)
         rows = np.concatenate([(proj[:, :, None] * W[:, None, :]).reshape(n, -1), cols], axis=1)
-        ref = project(rows, y, sig)
+        ref = whiten(rows, y, sig)
         for direct in (False, True):
             G, h = pg.gram(np.array([2 * np.pi / P]), direct=direct)
             np.testing.assert_allclose(G[0], ref.G, rtol=0, atol=1e-11 * np.abs(ref.G).max())

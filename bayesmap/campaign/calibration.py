@@ -83,7 +83,7 @@ def map_checks(result: Any, truth: Mapping[str, Any], *, level: float = 0.9, n_s
 
     ``truth`` holds ``coeffs`` (band-limited at the fit's L) and ``spot_lat_deg``,
     ``spot_lon_deg`` (the centre of the scored spot).  Returns the interval and whether it
-    covers, for the spot from each draw (:func:`bayesmap.sphere.harmonics.spot_position`, the
+    covers, for the spot from each draw (:func:`bayesmap.sphere.spots.spot_position`, the
     package's estimate) and from the conditional means alone (``*_centre``, the estimate
     before the map's conditional error was added); the pixel coverage over the whole
     surface and over the latitudes ever visible at the posterior-median β; and the

@@ -12,7 +12,6 @@ from __future__ import annotations
 import base64
 import datetime as _dt
 import html
-import io
 import string
 from collections.abc import Mapping, Sequence
 from importlib import resources
@@ -24,7 +23,8 @@ import numpy as np
 from bayesmap._version import __version__
 from bayesmap.campaign.runner import campaign_status, load_campaign, read_records, table_rows
 from bayesmap.campaign.sbc import plot_sbc, uniformity
-from bayesmap.campaign.task import atomic_write
+from bayesmap.output.html import figure_png, html_table
+from bayesmap.util.files import atomic_write
 from bayesmap.util.types import PathLike
 
 __all__ = ["plot_recovery", "render_campaign_report", "sbc_results"]
@@ -33,28 +33,16 @@ _MAX_ROWS = 2000
 _DPI = 110
 
 
-def _png(fig: Any) -> bytes:
-    import matplotlib.pyplot as plt
+def _records_table(fields: Sequence[str], rows: Sequence[Mapping[str, Any]], *, left: Sequence[str] = ()) -> str:
+    """:func:`~bayesmap.output.html.html_table` of rows keyed by field, escaped; a status is coloured."""
+    status = fields.index("status") if "status" in fields else None
 
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=_DPI)
-    plt.close(fig)
-    return buf.getvalue()
+    def status_class(i: int, cell: str) -> str | None:
+        return None if i != status else "good" if cell == "done" else "bad" if cell == "failed" else "l"
 
-
-def _html_table(fields: Sequence[str], rows: Sequence[Mapping[str, Any]], *, left: Sequence[str] = ()) -> str:
-    head = "".join(f'<th class="{"l" if f in left else ""}">{html.escape(f)}</th>' for f in fields)
-    body = []
-    for r in rows:
-        cells = []
-        for f in fields:
-            v = r.get(f, "")
-            cls = "l" if f in left else ""
-            if f == "status":
-                cls = "good" if v == "done" else "bad" if v == "failed" else "l"
-            cells.append(f'<td class="{cls}">{html.escape(str(v))}</td>')
-        body.append("<tr>" + "".join(cells) + "</tr>")
-    return f"<table><tr>{head}</tr>{''.join(body)}</table>"
+    return html_table([html.escape(f) for f in fields],
+                      [[html.escape(str(r.get(f, ""))) for f in fields] for r in rows],
+                      left=[i for i, f in enumerate(fields) if f in left], cell_class=status_class)
 
 
 def sbc_results(records: Sequence[Mapping[str, Any]]) -> tuple[dict[str, list[int]], int]:
@@ -106,12 +94,12 @@ def _sbc_section(records: Sequence[Mapping[str, Any]], folder: Path, spec: Mappi
     meta = spec.get("meta", {})
     title = (f"SBC, {meta.get('mode', '')} data, L = {meta.get('L', '')}: {tests[0].n} simulations, "
              f"ranks among {n_values - 1} thinned draws")
-    png = _png(plot_sbc(ranks, n_values, title))
+    png = figure_png(plot_sbc(ranks, n_values, title), dpi=_DPI)
     atomic_write(folder / "sbc_ranks.png", png)
     rows = [{"parameter": u.name, "simulations": u.n, "bins": u.bins, "χ²": f"{u.chi2:.1f}", "dof": u.bins - 1,
              "p": f"{u.p_value:.3f}", "ECDF in 95% band": "yes" if u.ecdf_inside else "no",
              "max excursion": f"{u.max_excursion:.3f}", "calibrated": "yes" if u.passed else "NO"} for u in tests]
-    table = _html_table(list(rows[0]), rows, left=("parameter",))
+    table = _records_table(list(rows[0]), rows, left=("parameter",))
     return ("<h2>Simulation-based calibration (Talts et al. 2018)</h2>" + table
             + '<p class="small">Each simulation draws the parameters from the prior, the map from the GMRF prior, '
             "and data with a fixed noise σ; the rank of each truth among thinned posterior draws is uniform if the "
@@ -133,14 +121,14 @@ def render_campaign_report(out_dir: PathLike) -> Path:
         sections.append(_sbc_section(records, folder, spec))
     fig = plot_recovery(records) if kind != "sbc" else None
     if fig is not None:
-        png = _png(fig)
+        png = figure_png(fig, dpi=_DPI)
         atomic_write(folder / "recovery.png", png)
         sections.append("<h2>Recovery</h2><p class=\"small\">Posterior median and central 90% interval of each "
                         "task against its true value (grey: equality).</p>"
                         f'<img alt="recovery" src="data:image/png;base64,{base64.b64encode(png).decode()}">')
     if st["failures"]:
         rows = [{"task": t, "error": e} for t, e in st["failures"]]
-        sections.append("<h2>Failed tasks</h2>" + _html_table(["task", "error"], rows, left=("task", "error")))
+        sections.append("<h2>Failed tasks</h2>" + _records_table(["task", "error"], rows, left=("task", "error")))
     fields, rows = table_rows(records)
     note = f" The first {_MAX_ROWS} of {len(rows)} rows are shown." if len(rows) > _MAX_ROWS else ""
     wall = f"; {st['mean_wall_s']:.1f} s per fit on average" if st["mean_wall_s"] is not None else ""
@@ -151,9 +139,9 @@ def render_campaign_report(out_dir: PathLike) -> Path:
               + (f"; command <code>{html.escape(str(command))}</code>" if command else ""))
     tmpl = string.Template(resources.files("bayesmap.campaign").joinpath("templates/campaign.html").read_text("utf-8"))
     page = tmpl.substitute(title=html.escape(f"{kind} — {folder.name}"), key=html.escape(key),
-                           sections="\n".join(sections), table=_html_table(fields, rows[:_MAX_ROWS],
+                           sections="\n".join(sections), table=_records_table(fields, rows[:_MAX_ROWS],
                                                                             left=("id", "status", "error")),
                            table_note=note, footer=footer)
     path = folder / "report.html"
-    atomic_write(path, page.encode("utf-8"))
+    atomic_write(path, page)
     return path

@@ -49,7 +49,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from bayesmap.campaign.task import RECORD_FILE, Task, atomic_write, execute, read_record, write_json
+from bayesmap.campaign.task import RECORD_FILE, Task, execute, read_record, write_json
+from bayesmap.util.files import atomic_write
 from bayesmap.util.types import PathLike
 
 __all__ = [
@@ -197,7 +198,7 @@ def write_table(out_dir: PathLike, records: Sequence[Mapping[str, Any]]) -> Path
     w.writeheader()
     w.writerows(rows)
     path = Path(out_dir) / TABLE_FILE
-    atomic_write(path, buf.getvalue().encode("utf-8"))
+    atomic_write(path, buf.getvalue())
     return path
 
 
@@ -217,7 +218,7 @@ def _exit_with_parent(parent: int, interval: float = 1.0) -> None:
     """Pool-worker initializer: end the worker when the campaign process is gone (killed, even by SIGKILL).
 
     A pool worker otherwise outlives a killed parent, finishes its task and then blocks
-    forever on the dead pipe.  The worker's own writes are atomic (:func:`atomic_write`), so
+    forever on the dead pipe.  The worker's own writes are atomic (:mod:`bayesmap.util.files`), so
     leaving mid-task loses only that task, which the next run redoes.
     """
     def watch() -> None:

@@ -54,7 +54,6 @@ from __future__ import annotations
 import json
 import os
 import platform
-import tempfile
 import time
 import traceback
 import warnings
@@ -72,9 +71,10 @@ from bayesmap.model.surface import SurfaceModel
 from bayesmap.sim.simulate import gmrf, observe, spot, spots
 from bayesmap.sphere.harmonics import band_limit
 from bayesmap.util.blas import small_matrix_blas
+from bayesmap.util.files import atomic_write
 
-__all__ = ["MODES", "RECORD_FILE", "RUN_FILE", "SBC_SAMPLER", "Task", "atomic_write", "execute", "read_record",
-           "sbc_tasks", "task_seed", "write_json"]
+__all__ = ["MODES", "RECORD_FILE", "RUN_FILE", "SBC_SAMPLER", "Task", "execute", "read_record", "sbc_tasks",
+           "task_seed", "write_json"]
 
 MODES = ("joint", "photometry", "astrometry")
 RUN_FILE = "posterior.nc"
@@ -130,25 +130,9 @@ def task_seed(seed: int, index: int) -> np.random.SeedSequence:
     return np.random.SeedSequence(int(seed), spawn_key=(int(index),))
 
 
-def atomic_write(path: Path, data: bytes) -> None:
-    """Write a file atomically (a temporary file in the same folder, then a rename), mode as the umask allows."""
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}-", suffix=".part", dir=path.parent)
-    umask = os.umask(0)
-    os.umask(umask)
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
-        os.chmod(tmp, 0o666 & ~umask)  # like any other output file, not mkstemp's 0600
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-
-
 def write_json(path: Path, obj: Any) -> None:
-    """Write JSON atomically (:func:`atomic_write`)."""
-    atomic_write(path, json.dumps(obj, indent=1, allow_nan=True).encode("utf-8"))
+    """Write JSON atomically (:func:`bayesmap.util.files.atomic_write`)."""
+    atomic_write(path, json.dumps(obj, indent=1, allow_nan=True))
 
 
 def read_record(folder: Path) -> dict[str, Any] | None:

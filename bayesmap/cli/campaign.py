@@ -1,12 +1,16 @@
-"""``bayesmap campaign ...``: many fits on Dask or a process pool (wired into :mod:`bayesmap.cli.commands`).
+"""``bayesmap campaign ...``: many fits on Dask or a process pool.
+
+Wired into :mod:`bayesmap.cli.commands`.
 
 ::
 
-    bayesmap campaign fit MANIFEST --out DIR [--L 10] [--nwalkers 32] [--nsteps 2000] [--burn N] [--seed 0]
-                          [--workers N] [--executor dask|process|ADDRESS] [--retry-failed]
-    bayesmap campaign sbc --out DIR [--n 200] [--L 6] [--mode joint|photometry|astrometry] [--n-epochs 60]
-                          [--snr 10] [--nwalkers 32] [--nsteps 1200] [--burn 300] [--rank-draws 99] [--seed 0]
-                          [--workers N] [--executor ...] [--retry-failed]
+    bayesmap campaign fit MANIFEST --out DIR [--L 10] [--nwalkers 32] [--nsteps 2000] [--burn N]
+                          [--seed 0] [--workers N] [--executor dask|process|ADDRESS]
+                          [--retry-failed]
+    bayesmap campaign sbc --out DIR [--n 200] [--L 6] [--mode joint|photometry|astrometry]
+                          [--n-epochs 60] [--snr 10] [--nwalkers 32] [--nsteps 1200] [--burn 300]
+                          [--rank-draws 99] [--seed 0] [--workers N] [--executor ...]
+                          [--retry-failed]
     bayesmap campaign status DIR
     bayesmap campaign report DIR
 
@@ -35,7 +39,9 @@ def _positive(kind: type) -> Any:
         try:
             v = kind(text)
         except ValueError:
-            raise argparse.ArgumentTypeError(f"expected a positive {kind.__name__}; got {text!r}") from None
+            raise argparse.ArgumentTypeError(
+                f"expected a positive {kind.__name__}; got {text!r}"
+            ) from None
         if not v > 0:
             raise argparse.ArgumentTypeError(f"expected a positive {kind.__name__}; got {text!r}")
         return v
@@ -56,45 +62,60 @@ def _nonneg(text: str) -> int:
 def _engine_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", required=True, help="campaign folder (a rerun continues it)")
     p.add_argument("--seed", type=_nonneg, default=0, help="campaign seed (default 0)")
-    p.add_argument("--workers", type=_positive(int), default=None, help="worker processes (default: CPU count)")
+    p.add_argument("--workers", type=_positive(int), default=None,
+                   help="worker processes (default: CPU count)")
     p.add_argument("--executor", default=None, metavar="dask|process|ADDRESS",
-                   help="dask (LocalCluster, the default when dask is installed), process (a process pool) or a "
-                   "dask scheduler address such as tcp://host:8786")
+                   help="dask (LocalCluster, the default when dask is installed), process "
+                   "(a process pool) or a dask scheduler address such as tcp://host:8786")
     p.add_argument("--retry-failed", action="store_true", help="run tasks recorded as failed again")
 
 
 def add_parser(sub: Any) -> None:
     """Add ``campaign`` and its subcommands to the ``bayesmap`` parser's subparsers."""
-    c = sub.add_parser("campaign", help="many fits on Dask: fit a manifest, calibrate (SBC), status, report")
+    c = sub.add_parser("campaign",
+                       help="many fits on Dask: fit a manifest, calibrate (SBC), status, report")
     cs = c.add_subparsers(dest="campaign_command", required=True, metavar="SUBCOMMAND")
-    f = cs.add_parser("fit", help="fit every star of a manifest (CSV/ECSV: data paths, period, ...)")
-    f.add_argument("manifest", help="CSV or ECSV, one row per star (see bayesmap.campaign.manifest)")
-    f.add_argument("--L", type=_nonneg, default=None, help="degree for rows without an L column value")
+    f = cs.add_parser("fit",
+                      help="fit every star of a manifest (CSV/ECSV: data paths, period, ...)")
+    f.add_argument("manifest",
+                   help="CSV or ECSV, one row per star (see bayesmap.campaign.manifest)")
+    f.add_argument("--L", type=_nonneg, default=None,
+                   help="degree for rows without an L column value")
     f.add_argument("--nwalkers", type=_positive(int), default=32, help="emcee walkers (default 32)")
-    f.add_argument("--nsteps", type=_positive(int), default=2000, help="steps per walker (default 2000)")
+    f.add_argument("--nsteps", type=_positive(int), default=2000,
+                   help="steps per walker (default 2000)")
     f.add_argument("--burn", type=_nonneg, default=None, help="burn-in steps (default nsteps/4)")
     f.add_argument("--fixed", type=fixed_option, action="append", default=[], metavar="NAME=VALUE",
                    help="fix a parameter for every star (repeatable), as in bayesmap fit")
-    f.add_argument("--prior", type=prior_option, action="append", default=[], metavar="NAME=KIND:A,B",
+    f.add_argument("--prior", type=prior_option, action="append", default=[],
+                   metavar="NAME=KIND:A,B",
                    help="prior of a parameter for every star (repeatable), as in bayesmap fit")
     f.add_argument("--limb-darkening", type=law_option, default=None, metavar="LAW",
-                   help="limb darkening of every star: linear, quadratic (sampled) or U1[,U2] (fixed)")
+                   help="limb darkening of every star: linear, quadratic (sampled) "
+                   "or U1[,U2] (fixed)")
     _engine_options(f)
-    s = cs.add_parser("sbc", help="simulation-based calibration: prior draws, simulated data, fits, ranks")
+    s = cs.add_parser("sbc",
+                      help="simulation-based calibration: prior draws, simulated data, fits, ranks")
     s.add_argument("--n", type=_positive(int), default=200, help="simulations (default 200)")
     s.add_argument("--L", type=_nonneg, default=6, help="degree (default 6)")
-    s.add_argument("--mode", choices=MODES, default="joint", help="data simulated and fitted (default joint)")
-    s.add_argument("--n-epochs", type=_positive(int), default=60, help="epochs over 3 rotations (default 60)")
+    s.add_argument("--mode", choices=MODES, default="joint",
+                   help="data simulated and fitted (default joint)")
+    s.add_argument("--n-epochs", type=_positive(int), default=60,
+                   help="epochs over 3 rotations (default 60)")
     s.add_argument("--snr", type=_positive(float), default=10.0,
                    help="fixed noise: the prior-median rms signal over SNR (default 10)")
-    s.add_argument("--nwalkers", type=_positive(int), default=SBC_SAMPLER["nwalkers"], help="emcee walkers")
-    s.add_argument("--nsteps", type=_positive(int), default=SBC_SAMPLER["nsteps"], help="steps per walker")
+    s.add_argument("--nwalkers", type=_positive(int), default=SBC_SAMPLER["nwalkers"],
+                   help="emcee walkers")
+    s.add_argument("--nsteps", type=_positive(int), default=SBC_SAMPLER["nsteps"],
+                   help="steps per walker")
     s.add_argument("--burn", type=_nonneg, default=SBC_SAMPLER["burn"], help="burn-in steps")
-    s.add_argument("--rank-draws", type=_positive(int), default=99, help="thinned draws per rank (default 99)")
+    s.add_argument("--rank-draws", type=_positive(int), default=99,
+                   help="thinned draws per rank (default 99)")
     _engine_options(s)
     st = cs.add_parser("status", help="what is done, failed and pending in a campaign folder")
     st.add_argument("dir", help="campaign folder")
-    r = cs.add_parser("report", help="one HTML page for a campaign: table, SBC ranks or recovery plots")
+    r = cs.add_parser("report",
+                      help="one HTML page for a campaign: table, SBC ranks or recovery plots")
     r.add_argument("dir", help="campaign folder")
 
 
@@ -112,16 +133,21 @@ def _finish(res: CampaignResult) -> int:
 
 def _status(folder: str) -> int:
     st = campaign_status(folder)
-    wall = f"; mean {st['mean_wall_s']:.1f} s per finished fit" if st["mean_wall_s"] is not None else ""
-    print(f"{folder}: {st['kind']} campaign, seed {st['seed']}, {st['n_tasks']} tasks: {st['done']} done, "
-          f"{st['failed']} failed, {st['pending']} pending{wall}")
+    wall = ""
+    if st["mean_wall_s"] is not None:
+        wall = f"; mean {st['mean_wall_s']:.1f} s per finished fit"
+    print(f"{folder}: {st['kind']} campaign, seed {st['seed']}, {st['n_tasks']} tasks: "
+          f"{st['done']} done, {st['failed']} failed, {st['pending']} pending{wall}")
     for tid, err in st["failures"]:
         print(f"  failed {tid}: {err}")
     return 0
 
 
 def run(args: argparse.Namespace, command: str) -> int:
-    """Run a ``campaign`` subcommand; errors are raised for :func:`bayesmap.cli.commands` to report."""
+    """Run a ``campaign`` subcommand.
+
+    Errors are raised for :func:`bayesmap.cli.commands` to report.
+    """
     sub = args.campaign_command
     if sub == "status":
         return _status(args.dir)
@@ -138,7 +164,9 @@ def run(args: argparse.Namespace, command: str) -> int:
             sampler["fixed"] = dict(args.fixed)
         tasks = read_manifest(args.manifest, L=args.L, sampler=sampler)
         if args.limb_darkening is not None:
-            law = args.limb_darkening if isinstance(args.limb_darkening, str) else list(args.limb_darkening)
+            law = args.limb_darkening
+            if not isinstance(law, str):
+                law = list(law)
             tasks = [replace(t, model={**t.model, "limb_darkening": law}) for t in tasks]
         meta = {"command": command, "manifest": os.path.abspath(args.manifest)}
         kind = "fit"
@@ -148,6 +176,9 @@ def run(args: argparse.Namespace, command: str) -> int:
         meta = {"command": command, "mode": args.mode, "L": args.L, "rank_draws": args.rank_draws}
         kind = "sbc"
     print(f"{kind} campaign of {len(tasks)} fits in {args.out}", flush=True)
-    res = run_campaign(tasks, args.out, executor=_executor(args), n_workers=args.workers, seed=args.seed,
-                       retry_failed=args.retry_failed, progress=True, kind=kind, meta=meta)
+    res = run_campaign(
+        tasks, args.out,
+        executor=_executor(args), n_workers=args.workers, seed=args.seed,
+        retry_failed=args.retry_failed, progress=True, kind=kind, meta=meta,
+    )
     return _finish(res)

@@ -3,13 +3,13 @@
 ::
 
     bayesmap demo [--out DIR] [--fast] [--seed N]
-    bayesmap simulate --out DIR [--L 10] [--radius 0.2] [--lat-deg 35] [--lon-deg 0] [--contrast 0.7]
-                      [--beta-deg 52] [--n-epochs 100] [--n-rotations 3] [--period 1] [--snr 50] [--seed 0]
-                      [--photocentre exact|linear]
+    bayesmap simulate --out DIR [--L 10] [--radius 0.2] [--lat-deg 35] [--lon-deg 0]
+                      [--contrast 0.7] [--beta-deg 52] [--n-epochs 100] [--n-rotations 3]
+                      [--period 1] [--snr 50] [--seed 0] [--photocentre exact|linear]
     bayesmap fit ASTROMETRY.csv [--photometry FILE] --L 10 --period P [--t0 0] --out DIR
-                 [--nwalkers 32] [--nsteps 2000] [--burn N] [--thin N] [--seed 0] [--angular-radius R]
-                 [--fixed NAME=VALUE ...] [--prior NAME=KIND:A,B ...] [--mean-variance V]
-                 [--photocentre linear|exact] [--truth truth.json] [--restart]
+                 [--nwalkers 32] [--nsteps 2000] [--burn N] [--thin N] [--seed 0]
+                 [--angular-radius R] [--fixed NAME=VALUE ...] [--prior NAME=KIND:A,B ...]
+                 [--mean-variance V] [--photocentre linear|exact] [--truth truth.json] [--restart]
     bayesmap report DIR
     bayesmap campaign fit|sbc|status|report ...   (see bayesmap.cli.campaign)
 
@@ -90,10 +90,11 @@ def _note(msg: str) -> None:
 
 
 # ------------------------------------------------------------------------------ simulation
-def _simulate(L: int, radius: float, lat_deg: float, lon_deg: float, contrast: float, beta_deg: float,
-              n_epochs: int, n_rotations: float, period: float, snr: float, seed: int,
-              photocentre: str = "exact", limb_darkening: tuple[float, ...] = ()
-              ) -> tuple[AstrometricData, PhotometricData, dict[str, Any]]:
+def _simulate(
+    L: int, radius: float, lat_deg: float, lon_deg: float, contrast: float, beta_deg: float,
+    n_epochs: int, n_rotations: float, period: float, snr: float, seed: int,
+    photocentre: str = "exact", limb_darkening: tuple[float, ...] = (),
+) -> tuple[AstrometricData, PhotometricData, dict[str, Any]]:
     if not -90.0 <= beta_deg <= 90.0:
         raise _UsageError(f"expected --beta-deg in [-90, 90]; got {beta_deg}")
     if not -90.0 <= lat_deg <= 90.0:
@@ -104,21 +105,33 @@ def _simulate(L: int, radius: float, lat_deg: float, lon_deg: float, contrast: f
         raise _UsageError(f"expected --n-rotations and --period > 0; got {n_rotations}, {period}")
     rng = np.random.default_rng(seed)
     if limb_darkening and not bool(physical_limb_darkening(np.asarray(limb_darkening))):
-        raise _UsageError(f"expected physical limb darkening (linear: 0 <= u1 <= 1; quadratic: u1 >= 0, "
-                          f"u1 + u2 <= 1, u1 + 2 u2 >= 0); got {list(limb_darkening)}")
+        raise _UsageError(
+            "expected physical limb darkening (linear: 0 <= u1 <= 1; quadratic: u1 >= 0, "
+            f"u1 + u2 <= 1, u1 + 2 u2 >= 0); got {list(limb_darkening)}"
+        )
     coeffs = spot(L, radius, np.radians(lat_deg), np.radians(lon_deg), contrast=contrast)
     times = np.sort(rng.uniform(0.0, n_rotations * period, n_epochs))
     beta = float(np.radians(beta_deg))
-    ast, ph, sig = observe(coeffs, beta, times, period=period, t0=0.0, snr=snr, rng=rng, photocentre=photocentre,
-                           limb_darkening=limb_darkening)
-    truth = {"photocentre": photocentre, "L": L, "radius": radius, "spot_lat_deg": lat_deg, "spot_lon_deg": lon_deg, "contrast": contrast,
-             "beta": beta, "beta_deg": beta_deg, "inc_deg": 90.0 - beta_deg, "period": period, "t0": 0.0,
-             "n_epochs": n_epochs, "n_rotations": n_rotations, "snr": snr, "seed": seed, **sig,
-             "coeffs": coeffs.tolist(), **{f"u{k + 1}": float(u) for k, u in enumerate(limb_darkening)}}
+    ast, ph, sig = observe(
+        coeffs, beta, times, period=period, t0=0.0, snr=snr, rng=rng, photocentre=photocentre,
+        limb_darkening=limb_darkening,
+    )
+    truth = {
+        "photocentre": photocentre, "L": L,
+        "radius": radius, "spot_lat_deg": lat_deg, "spot_lon_deg": lon_deg, "contrast": contrast,
+        "beta": beta, "beta_deg": beta_deg, "inc_deg": 90.0 - beta_deg,
+        "period": period, "t0": 0.0, "n_epochs": n_epochs, "n_rotations": n_rotations,
+        "snr": snr, "seed": seed, **sig,
+        "coeffs": coeffs.tolist(),
+        **{f"u{k + 1}": float(u) for k, u in enumerate(limb_darkening)},
+    }
     return ast, ph, truth
 
 
-_REPORT_TRUTH = ("beta", "lam", "gamma", "kappa", "period", "u1", "u2", "coeffs", "spot_lat_deg", "spot_lon_deg")
+_REPORT_TRUTH = (
+    "beta", "lam", "gamma", "kappa", "period", "u1", "u2",
+    "coeffs", "spot_lat_deg", "spot_lon_deg",
+)
 
 
 def _report_truth(truth: dict[str, Any], L: int) -> dict[str, Any]:
@@ -132,35 +145,47 @@ def _report_truth(truth: dict[str, Any], L: int) -> dict[str, Any]:
 def _report_note(res: SampleResult, thin: int | None) -> None:
     th = res.default_thin() if thin is None else thin
     n = res.draws(thin=th)["beta"].size
-    print(f"writing the report ({n} stored draws, each with an exact map draw; thin {th}) ...", flush=True)
+    print(
+        f"writing the report ({n} stored draws, each with an exact map draw; thin {th}) ...",
+        flush=True,
+    )
 
 
-def _print_result(res: SampleResult, truth: dict[str, Any] | None, report: Path, timing: str) -> None:
+def _print_result(
+    res: SampleResult, truth: dict[str, Any] | None, report: Path, timing: str
+) -> None:
     p = res.draws(thin=None, flat=True)
     inc = np.percentile(p["inc_deg"], [5, 50, 95])
     beta = np.degrees(np.percentile(p["beta"], [5, 50, 95]))
     t_inc = f"; truth {90.0 - np.degrees(truth['beta']):.1f}°" if truth and "beta" in truth else ""
     t_beta = f"; truth {np.degrees(truth['beta']):.1f}°" if truth and "beta" in truth else ""
     print(f"inclination i = {inc[1]:.1f}° (90% interval {inc[0]:.1f}°–{inc[2]:.1f}°){t_inc}")
-    print(f"sub-observer latitude beta = {beta[1]:.1f}° (90% interval {beta[0]:.1f}°–{beta[2]:.1f}°){t_beta}")
+    print(f"sub-observer latitude beta = {beta[1]:.1f}° "
+          f"(90% interval {beta[0]:.1f}°–{beta[2]:.1f}°){t_beta}")
     if "position_angle" in res.free:
         om = np.degrees(np.percentile(circular_unwrap(p["position_angle"], 2 * np.pi), [5, 50, 95]))
-        print(f"position angle of the spin axis Omega = {om[1] % 360:.1f}° (90% interval {om[0]:.1f}° to "
-              f"{om[2]:.1f}°, about the circular mean; north through east)")
+        print(f"position angle of the spin axis Omega = {om[1] % 360:.1f}° "
+              f"(90% interval {om[0]:.1f}° to {om[2]:.1f}°, about the circular mean; "
+              "north through east)")
     taus = ", ".join(f"{k} {v:.0f}" for k, v in res.tau.items())
-    print(f"{res.nwalkers} walkers x {res.nsteps} steps (burn-in {res.burn}, tempering T = {res.tempering:g}), "
-          f"autocorrelation times: {taus}; "
-          f"{timing}")
+    print(f"{res.nwalkers} walkers x {res.nsteps} steps (burn-in {res.burn}, "
+          f"tempering T = {res.tempering:g}), autocorrelation times: {taus}; {timing}")
     print(f"report: {report}")
 
 
 @contextmanager
 def _warnings_as_notes() -> Iterator[None]:
-    """Print each warning at once as one ``bayesmap: warning: ...`` line (each text once), not at the end."""
+    """Print each warning at once as one ``bayesmap: warning: ...`` line, not at the end.
+
+    Each text is printed once.
+    """
     seen: set[str] = set()
 
     def show(message: Any, category: type[Warning], *args: Any, **kwargs: Any) -> None:
-        text = str(message) if issubclass(category, ResumeWarning) else f"warning: {category.__name__}: {message}"
+        if issubclass(category, ResumeWarning):
+            text = str(message)
+        else:
+            text = f"warning: {category.__name__}: {message}"
         if text not in seen:
             seen.add(text)
             _note(text)
@@ -184,8 +209,9 @@ def _cmd_demo(args: argparse.Namespace, command: str) -> int:
     t_start = time.perf_counter()
     L, radius, lat, beta_deg, n, snr = 10, 0.08, 35.0, 52.0, 100, 50.0
     nwalkers, nsteps = (32, 400) if args.fast else (32, 2000)
-    print(f"{PROG} demo: the paper's main example: a spot of radius {radius:.0%} R* (contrast 0.7) at latitude {lat:g}°, "
-          f"beta = {beta_deg:g}° (inclination {90 - beta_deg:g}°), L = {L}, N = {n} epochs over 3 rotations, "
+    print(f"{PROG} demo: the paper's main example: a spot of radius {radius:.0%} R* "
+          f"(contrast 0.7) at latitude {lat:g}°, beta = {beta_deg:g}° "
+          f"(inclination {90 - beta_deg:g}°), L = {L}, N = {n} epochs over 3 rotations, "
           f"joint astrometry + photometry at SNR = {snr:g} per channel")
     ast, ph, truth = _simulate(L, radius, lat, 0.0, 0.7, beta_deg, n, 3.0, 1.0, snr, args.seed)
     out = Path(args.out)
@@ -206,17 +232,23 @@ def _cmd_demo(args: argparse.Namespace, command: str) -> int:
 
 
 def _cmd_simulate(args: argparse.Namespace, command: str) -> int:
-    ast, ph, truth = _simulate(args.L, args.radius, args.lat_deg, args.lon_deg, args.contrast, args.beta_deg,
-                               args.n_epochs, args.n_rotations, args.period, args.snr, args.seed,
-                               args.photocentre, tuple(args.limb_darkening))
+    ast, ph, truth = _simulate(
+        args.L, args.radius, args.lat_deg, args.lon_deg, args.contrast, args.beta_deg,
+        args.n_epochs, args.n_rotations, args.period, args.snr, args.seed,
+        args.photocentre, tuple(args.limb_darkening),
+    )
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     truth["command"] = command
-    paths = [write_astrometry(out / "astrometry.csv", ast), write_photometry(out / "photometry.csv", ph)]
+    paths = [
+        write_astrometry(out / "astrometry.csv", ast),
+        write_photometry(out / "photometry.csv", ph),
+    ]
     (out / "truth.json").write_text(json.dumps(truth, indent=1))
     paths.append(out / "truth.json")
     print(f"wrote {', '.join(map(str, paths))}")
-    print(f"noise sigma: x {truth['sigma_x']:.3g} R*, y {truth['sigma_y']:.3g} R*, flux {truth['sigma_flux']:.3g}")
+    print(f"noise sigma: x {truth['sigma_x']:.3g} R*, y {truth['sigma_y']:.3g} R*, "
+          f"flux {truth['sigma_flux']:.3g}")
     return 0
 
 
@@ -229,12 +261,18 @@ def _read_truth(path: str | None) -> dict[str, Any] | None:
     except json.JSONDecodeError as exc:
         raise _UsageError(f"{path}, line {exc.lineno}: not valid JSON: {exc.msg}") from None
     if not isinstance(truth, dict):
-        raise _UsageError(f"{path}: expected a JSON object of true parameters; got {type(truth).__name__}")
-    for key in ("beta", "beta_deg", "inc_deg", "lam", "gamma", "kappa", "spot_lat_deg", "spot_lon_deg"):
+        raise _UsageError(
+            f"{path}: expected a JSON object of true parameters; got {type(truth).__name__}"
+        )
+    numeric_keys = (
+        "beta", "beta_deg", "inc_deg", "lam", "gamma", "kappa", "spot_lat_deg", "spot_lon_deg"
+    )
+    for key in numeric_keys:
         if key in truth and not isinstance(truth[key], (int, float)):
             raise _UsageError(f"{path}: expected {key!r} to be a number; got {truth[key]!r}")
-    if "coeffs" in truth and truth["coeffs"] is not None and not (
-            isinstance(truth["coeffs"], list) and all(isinstance(v, (int, float)) for v in truth["coeffs"])):
+    coeffs = truth.get("coeffs")
+    numeric_list = isinstance(coeffs, list) and all(isinstance(v, (int, float)) for v in coeffs)
+    if coeffs is not None and not numeric_list:
         raise _UsageError(f"{path}: expected 'coeffs' to be a list of numbers")
     return truth
 
@@ -245,25 +283,37 @@ def _cmd_fit(args: argparse.Namespace, command: str) -> int:
     t_start = time.perf_counter()
     sky = args.gaia or args.along_scan
     if args.astrometry is None and not args.photometry and not sky:
-        raise _UsageError("expected an astrometry file, --gaia FILE, --along-scan FILE or --photometry FILE; "
-                          "got none")
+        raise _UsageError(
+            "expected an astrometry file, --gaia FILE, --along-scan FILE or --photometry FILE; "
+            "got none"
+        )
     if sky and args.astrometry:
-        raise _UsageError("expected one kind of astrometry: a 2-D astrometry file or --gaia/--along-scan, not both")
+        raise _UsageError(
+            "expected one kind of astrometry: a 2-D astrometry file or --gaia/--along-scan, "
+            "not both"
+        )
     if args.gaia and args.along_scan:
         raise _UsageError("expected --gaia or --along-scan, not both")
     priors = dict(args.prior)
     theta = args.angular_radius
-    if sky and theta is None and "angular_radius" in priors:  # the prior sets θ★; its centre is the nominal value
+    # the prior sets θ★; its centre is the nominal value
+    if sky and theta is None and "angular_radius" in priors:
         pr = priors["angular_radius"]
         theta = float(getattr(pr, "mu", 0.5 * (pr.lo + pr.hi)))
     if sky and theta is None:
-        raise _UsageError("expected --angular-radius (mas), or --prior angular_radius=..., with --gaia or "
-                          "--along-scan: their positions are angles")
+        raise _UsageError(
+            "expected --angular-radius (mas), or --prior angular_radius=..., with --gaia or "
+            "--along-scan: their positions are angles"
+        )
     if args.source_id is not None and not args.gaia:
         raise _UsageError("expected --source-id only with --gaia")
     if args.angular_radius is not None and not (sky or args.astrometry):
-        raise _UsageError("expected --angular-radius only with astrometry (it scales positions, not flux)")
-    ast = read_astrometry(args.astrometry, angular_radius=args.angular_radius) if args.astrometry else None
+        raise _UsageError(
+            "expected --angular-radius only with astrometry (it scales positions, not flux)"
+        )
+    ast = None
+    if args.astrometry:
+        ast = read_astrometry(args.astrometry, angular_radius=args.angular_radius)
     scan = None
     if args.gaia:
         scan = read_gaia_epoch_astrometry(args.gaia, source_id=args.source_id)
@@ -276,9 +326,12 @@ def _cmd_fit(args: argparse.Namespace, command: str) -> int:
     out.mkdir(parents=True, exist_ok=True)
     chain = out / CHAIN_FILE
     with _warnings_as_notes():
-        extra: dict[str, Any] = {} if args.mean_variance is None else {"mean_variance": args.mean_variance}
+        extra: dict[str, Any] = {}
+        if args.mean_variance is not None:
+            extra["mean_variance"] = args.mean_variance
         extra["limb_darkening"] = args.limb_darkening
-        if scan is not None:  # along-scan data stay in mas; θ★ scales the model (and may get a --prior)
+        # along-scan data stay in mas; θ★ scales the model (and may get a --prior)
+        if scan is not None:
             extra.update(along_scan=scan, angular_radius=theta)
         model = SurfaceModel(args.L, args.period, args.t0, ast, ph, **extra)
         if args.photocentre == "exact":
@@ -286,31 +339,42 @@ def _cmd_fit(args: argparse.Namespace, command: str) -> int:
         if chain.exists() and args.restart:
             _note(f"starting afresh (--restart); the previous chain is kept as {chain}.bak")
         progress = _progress_available()
-        print(f"fitting {model} with emcee: {args.nwalkers} walkers x {args.nsteps} steps; chain in {chain}",
-              flush=True)
-        res = sample(model, nwalkers=args.nwalkers, nsteps=args.nsteps, seed=args.seed, progress=progress,
-                     priors=priors, fixed=fixed, backend=chain, restart=args.restart, burn=args.burn,
-                     tempering=args.tempering)
+        print(f"fitting {model} with emcee: {args.nwalkers} walkers x {args.nsteps} steps; "
+              f"chain in {chain}", flush=True)
+        res = sample(
+            model, nwalkers=args.nwalkers, nsteps=args.nsteps, seed=args.seed, progress=progress,
+            priors=priors, fixed=fixed, backend=chain, restart=args.restart, burn=args.burn,
+            tempering=args.tempering,
+        )
         t_fit = time.perf_counter()
         _report_note(res, args.thin)
-        report = write_report(res, out, truth=_report_truth(truth, args.L) if truth else None, command=command,
-                              thin=args.thin)
+        report_truth = _report_truth(truth, args.L) if truth else None
+        report = write_report(res, out, truth=report_truth, command=command, thin=args.thin)
     t_end = time.perf_counter()
-    _print_result(res, truth, report, f"reading and sampling {t_fit - t_start:.1f} s, report {t_end - t_fit:.1f} s")
+    timing = f"reading and sampling {t_fit - t_start:.1f} s, report {t_end - t_fit:.1f} s"
+    _print_result(res, truth, report, timing)
     return 0
 
 
-def _relinearized(model: SurfaceModel, priors: dict[str, Any], fixed: dict[str, Any], seed: int) -> SurfaceModel:
-    """``--photocentre exact``: the model relinearised about its mean flux (:func:`bayesmap.model.photocentre.relinearize`)."""
+def _relinearized(
+    model: SurfaceModel, priors: dict[str, Any], fixed: dict[str, Any], seed: int
+) -> SurfaceModel:
+    """``--photocentre exact``: the model relinearised about its mean flux.
+
+    See :func:`bayesmap.model.photocentre.relinearize`.
+    """
     if not any(np.any(c.projection[:, :2] != 0) for c in model.channels):
-        raise _UsageError("expected astrometry with --photocentre exact (it corrects positions, not flux)")
+        raise _UsageError(
+            "expected astrometry with --photocentre exact (it corrects positions, not flux)"
+        )
     print("relinearising the photocentre (X, Y)/F about the mean flux (MAP fits) ...", flush=True)
     out = relinearize(model, iterations=3, priors=priors, fixed=fixed, rng=seed)
     rec = out.photocentre
     flux = np.concatenate([f for f in rec["mean_flux"] if f is not None])
     change = rec["flux_change"]
-    print(f"mean flux F over the astrometric epochs {flux.min():.4f} to {flux.max():.4f}, after {rec['iterations']} "
-          f"iteration(s){'' if change is None else f'; last relative change {change:.1e}'}", flush=True)
+    last = "" if change is None else f"; last relative change {change:.1e}"
+    print(f"mean flux F over the astrometric epochs {flux.min():.4f} to {flux.max():.4f}, "
+          f"after {rec['iterations']} iteration(s){last}", flush=True)
     return out
 
 
@@ -323,78 +387,109 @@ def _cmd_report(args: argparse.Namespace, command: str) -> int:
 
 # ------------------------------------------------------------------------------ parser
 def _parser() -> argparse.ArgumentParser:
-    ap = argparse.ArgumentParser(prog=PROG, description="Bayesian stellar surface maps and inclinations from "
-                                 "astrometric jitter and light curves.")
+    description = (
+        "Bayesian stellar surface maps and inclinations from astrometric jitter and light curves."
+    )
+    ap = argparse.ArgumentParser(prog=PROG, description=description)
     ap.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
     sub = ap.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     d = sub.add_parser("demo", help="simulate the paper's main example, fit it and write a report")
-    d.add_argument("--out", default="bayesmap-demo", help="output directory (default: bayesmap-demo)")
+    d.add_argument("--out", default="bayesmap-demo",
+                   help="output directory (default: bayesmap-demo)")
     d.add_argument("--fast", action="store_true", help="a short chain (a few hundred steps)")
     d.add_argument("--seed", type=_nonneg_int, default=0, help="random seed (default 0)")
 
-    s = sub.add_parser("simulate", help="write simulated astrometry.csv, photometry.csv and truth.json")
+    s = sub.add_parser("simulate",
+                       help="write simulated astrometry.csv, photometry.csv and truth.json")
     s.add_argument("--out", required=True, help="output directory")
     s.add_argument("--L", type=_nonneg_int, default=10, help="maximum degree (default 10)")
-    s.add_argument("--radius", type=_positive_float, default=0.2, help="spot radius in R_star (default 0.2)")
-    s.add_argument("--lat-deg", type=float, default=35.0, help="spot latitude, degrees (default 35)")
-    s.add_argument("--lon-deg", type=float, default=0.0, help="spot longitude, degrees (default 0)")
-    s.add_argument("--contrast", type=float, default=0.7, help="fractional intensity deficit (default 0.7)")
-    s.add_argument("--beta-deg", type=float, default=52.0, help="sub-observer latitude, degrees (default 52)")
-    s.add_argument("--n-epochs", type=_positive_int, default=100, help="number of epochs (default 100)")
-    s.add_argument("--n-rotations", type=_positive_float, default=3.0, help="time span in periods (default 3)")
-    s.add_argument("--period", type=_positive_float, default=1.0, help="rotation period (default 1)")
-    s.add_argument("--snr", type=_positive_float, default=50.0, help="SNR = |signal|_2 / sigma per channel "
-                   "(default 50)")
+    s.add_argument("--radius", type=_positive_float, default=0.2,
+                   help="spot radius in R_star (default 0.2)")
+    s.add_argument("--lat-deg", type=float, default=35.0,
+                   help="spot latitude, degrees (default 35)")
+    s.add_argument("--lon-deg", type=float, default=0.0,
+                   help="spot longitude, degrees (default 0)")
+    s.add_argument("--contrast", type=float, default=0.7,
+                   help="fractional intensity deficit (default 0.7)")
+    s.add_argument("--beta-deg", type=float, default=52.0,
+                   help="sub-observer latitude, degrees (default 52)")
+    s.add_argument("--n-epochs", type=_positive_int, default=100,
+                   help="number of epochs (default 100)")
+    s.add_argument("--n-rotations", type=_positive_float, default=3.0,
+                   help="time span in periods (default 3)")
+    s.add_argument("--period", type=_positive_float, default=1.0,
+                   help="rotation period (default 1)")
+    s.add_argument("--snr", type=_positive_float, default=50.0,
+                   help="SNR = |signal|_2 / sigma per channel (default 50)")
     s.add_argument("--seed", type=_nonneg_int, default=0, help="random seed (default 0)")
     s.add_argument("--photocentre", choices=("exact", "linear"), default="exact",
                    help="exact (default): positions (X, Y)/F; linear: the first moments (X, Y)")
     s.add_argument("--limb-darkening", type=_coefficients_option, default=(), metavar="U1[,U2]",
-                   help="limb darkening of the simulated star (polynomial law), e.g. 0.4,0.25 (default none)")
+                   help="limb darkening of the simulated star (polynomial law), e.g. 0.4,0.25 "
+                   "(default none)")
 
-    f = sub.add_parser("fit", help="sample inclination and hyperparameters; write posterior.nc and a report")
+    f = sub.add_parser(
+        "fit", help="sample inclination and hyperparameters; write posterior.nc and a report"
+    )
     f.add_argument("astrometry", nargs="?", default=None,
-                   help="astrometry CSV (time, x, y, sigma or sigma_x, sigma_y); omit for a photometry-only fit")
+                   help="astrometry CSV (time, x, y, sigma or sigma_x, sigma_y); "
+                   "omit for a photometry-only fit")
     f.add_argument("--photometry", help="photometry CSV (time, flux, sigma)")
-    f.add_argument("--gaia", metavar="FILE", help="Gaia DR4 EPOCH_ASTROMETRY file (CSV, ECSV, VOTable or FITS): "
-                   "along-scan abscissae in mas, times in days from J2017.5; needs --angular-radius (mas)")
-    f.add_argument("--source-id", type=int, default=None, help="the source in a --gaia file with several")
-    f.add_argument("--along-scan", metavar="FILE", help="along-scan CSV/ECSV (time [d], w, sigma, scan_angle [rad]"
+    f.add_argument("--gaia", metavar="FILE",
+                   help="Gaia DR4 EPOCH_ASTROMETRY file (CSV, ECSV, VOTable or FITS): "
+                   "along-scan abscissae in mas, times in days from J2017.5; "
+                   "needs --angular-radius (mas)")
+    f.add_argument("--source-id", type=int, default=None,
+                   help="the source in a --gaia file with several")
+    f.add_argument("--along-scan", metavar="FILE",
+                   help="along-scan CSV/ECSV (time [d], w, sigma, scan_angle [rad]"
                    "[, parallax_factor]), w and sigma in mas; needs --angular-radius (mas)")
     f.add_argument("--L", type=_nonneg_int, required=True, help="maximum degree")
-    f.add_argument("--period", type=_positive_float, required=True, help="rotation period (units of time)")
+    f.add_argument("--period", type=_positive_float, required=True,
+                   help="rotation period (units of time)")
     f.add_argument("--t0", type=float, default=0.0, help="reference epoch (default 0)")
     f.add_argument("--out", required=True, help="output directory")
     f.add_argument("--nwalkers", type=_positive_int, default=32, help="emcee walkers (default 32)")
-    f.add_argument("--nsteps", type=_positive_int, default=2000, help="steps per walker (default 2000)")
+    f.add_argument("--nsteps", type=_positive_int, default=2000,
+                   help="steps per walker (default 2000)")
     f.add_argument("--seed", type=_nonneg_int, default=0, help="random seed (default 0)")
     f.add_argument("--angular-radius", type=_positive_float, default=None,
-                   help="angular stellar radius in the unit of the astrometry file (e.g. uas); default: the file "
-                   "is in stellar radii. With --gaia/--along-scan: theta* in mas, fixed unless given a --prior")
-    f.add_argument("--burn", type=_nonneg_int, default=None, help="steps discarded as burn-in (default nsteps/4)")
+                   help="angular stellar radius in the unit of the astrometry file (e.g. uas); "
+                   "default: the file is in stellar radii. With --gaia/--along-scan: theta* in "
+                   "mas, fixed unless given a --prior")
+    f.add_argument("--burn", type=_nonneg_int, default=None,
+                   help="steps discarded as burn-in (default nsteps/4)")
     f.add_argument("--tempering", type=_tempering_option, default=DEFAULT_TEMPERING, metavar="T",
-                   help=f"evidence to the power 1/T, T in [1, {MAX_TEMPERING:g}], in the parameters' posterior (default {DEFAULT_TEMPERING:g}, "
-                   "calibrated on spotted stars; 1: the exact posterior, right for GMRF-like surfaces)")
+                   help=f"evidence to the power 1/T, T in [1, {MAX_TEMPERING:g}], in the "
+                   f"parameters' posterior (default {DEFAULT_TEMPERING:g}, calibrated on spotted "
+                   "stars; 1: the exact posterior, right for GMRF-like surfaces)")
     f.add_argument("--thin", type=_positive_int, default=None,
-                   help="keep every THIN-th step in posterior.nc (default: about tau/2, at most ~1000 draws)")
+                   help="keep every THIN-th step in posterior.nc "
+                   "(default: about tau/2, at most ~1000 draws)")
     f.add_argument("--fixed", type=_fixed_option, action="append", default=[], metavar="NAME=VALUE",
                    help="fix a parameter (repeatable), e.g. --fixed kappa=3 or --fixed lam=1e4; "
                    "--fixed gamma=free samples gamma, which is fixed at 1 by default")
-    f.add_argument("--prior", type=_prior_option, action="append", default=[], metavar="NAME=KIND:A,B",
-                   help="prior of a parameter (repeatable): uniform:LO,HI, loguniform:LO,HI, normal:MEAN,SD or "
-                   "cosine:LO,HI, e.g. --prior kappa=uniform:0,8")
+    f.add_argument("--prior", type=_prior_option, action="append", default=[],
+                   metavar="NAME=KIND:A,B",
+                   help="prior of a parameter (repeatable): uniform:LO,HI, loguniform:LO,HI, "
+                   "normal:MEAN,SD or cosine:LO,HI, e.g. --prior kappa=uniform:0,8")
     f.add_argument("--limb-darkening", type=_law_option, default=(), metavar="LAW",
-                   help="limb darkening of every channel: 'linear' or 'quadratic' (sampled, physical priors) or "
-                   "U1[,U2] (fixed; --fixed u1=free samples it). A free period: --prior period=normal:P,SD")
+                   help="limb darkening of every channel: 'linear' or 'quadratic' (sampled, "
+                   "physical priors) or U1[,U2] (fixed; --fixed u1=free samples it). "
+                   "A free period: --prior period=normal:P,SD")
     f.add_argument("--mean-variance", type=_positive_float, default=None,
-                   help="prior variance of the l = 0 coefficient (default 4 pi: unit sd on the mean intensity)")
+                   help="prior variance of the l = 0 coefficient "
+                   "(default 4 pi: unit sd on the mean intensity)")
     f.add_argument("--photocentre", choices=("linear", "exact"), default="linear",
-                   help="linear (default): fit the first moments (X, Y), i.e. F = 1; exact: fit (X, Y)/F, "
-                   "relinearised about the flux of the MAP mean map (3 iterations) before sampling")
+                   help="linear (default): fit the first moments (X, Y), i.e. F = 1; "
+                   "exact: fit (X, Y)/F, relinearised about the flux of the MAP mean map "
+                   "(3 iterations) before sampling")
     f.add_argument("--truth", default=None, help="truth.json of a simulation, shown in the report")
     g = f.add_mutually_exclusive_group()
     g.add_argument("--restart", action="store_true",
-                   help=f"start afresh even if OUT/{CHAIN_FILE} holds a chain (kept as {CHAIN_FILE}.bak)")
+                   help=f"start afresh even if OUT/{CHAIN_FILE} holds a chain "
+                   f"(kept as {CHAIN_FILE}.bak)")
     g.add_argument("--resume", action="store_true",
                    help=f"continue OUT/{CHAIN_FILE} (the default; kept for old scripts)")
 
@@ -422,9 +517,15 @@ def main(argv: Sequence[str] | None = None) -> int:
         with small_matrix_blas():
             return _COMMANDS[args.command](args, command)
     except KeyboardInterrupt:
-        where = f" the chain so far is in {Path(args.out) / CHAIN_FILE}; rerun the same command to resume;" \
-            if args.command == "fit" else " finished campaign tasks are kept; rerun to continue;" \
-            if args.command == "campaign" else ""
+        if args.command == "fit":
+            where = (
+                f" the chain so far is in {Path(args.out) / CHAIN_FILE}; "
+                "rerun the same command to resume;"
+            )
+        elif args.command == "campaign":
+            where = " finished campaign tasks are kept; rerun to continue;"
+        else:
+            where = ""
         _note(f"interrupted;{where} any earlier posterior.nc and report are unchanged")
         return 130
     except FileNotFoundError as exc:

@@ -9,8 +9,17 @@ import numpy as np
 
 from bayesmap.model.parameters import Cosine, LogUniform, Normal, Prior, Uniform
 
-__all__ = ["coefficients_option", "fixed_option", "law_option", "nonneg_int", "number", "positive_float",
-           "positive_int", "prior_option", "tempering_option"]
+__all__ = [
+    "coefficients_option",
+    "fixed_option",
+    "law_option",
+    "nonneg_int",
+    "number",
+    "positive_float",
+    "positive_int",
+    "prior_option",
+    "tempering_option",
+]
 
 
 def number(kind: type, lowest: float, what: str) -> Any:
@@ -28,20 +37,29 @@ def number(kind: type, lowest: float, what: str) -> Any:
     return parse
 
 
-PRIOR_KINDS = {"uniform": (Uniform, 2), "loguniform": (LogUniform, 2), "normal": (Normal, 2), "cosine": (Cosine, 2)}
+PRIOR_KINDS = {
+    "uniform": (Uniform, 2),
+    "loguniform": (LogUniform, 2),
+    "normal": (Normal, 2),
+    "cosine": (Cosine, 2),
+}
 
 
 def fixed_option(text: str) -> tuple[str, float | None]:
     """``NAME=VALUE`` (``VALUE`` = ``free`` frees a parameter fixed by default)."""
     name, sep, value = text.partition("=")
     if not sep or not name.strip():
-        raise argparse.ArgumentTypeError(f"expected NAME=VALUE (e.g. gamma=1, or gamma=free); got {text!r}")
+        raise argparse.ArgumentTypeError(
+            f"expected NAME=VALUE (e.g. gamma=1, or gamma=free); got {text!r}"
+        )
     if value.strip().lower() == "free":
         return name.strip(), None
     try:
         v = float(value)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number or 'free' after {name}=; got {value!r}") from None
+        raise argparse.ArgumentTypeError(
+            f"expected a number or 'free' after {name}=; got {value!r}"
+        ) from None
     if not np.isfinite(v):
         raise argparse.ArgumentTypeError(f"expected a finite value for {name}; got {value!r}")
     return name.strip(), v
@@ -54,7 +72,9 @@ def law_option(text: str) -> tuple[float, ...] | str:
     try:
         return coefficients_option(text)
     except argparse.ArgumentTypeError as exc:
-        raise argparse.ArgumentTypeError(f"expected 'linear', 'quadratic' (sampled) or {str(exc)[9:]}") from None
+        raise argparse.ArgumentTypeError(
+            f"expected 'linear', 'quadratic' (sampled) or {str(exc)[9:]}"
+        ) from None
 
 
 def coefficients_option(text: str) -> tuple[float, ...]:
@@ -62,10 +82,13 @@ def coefficients_option(text: str) -> tuple[float, ...]:
     try:
         vals = tuple(float(v) for v in text.split(","))
     except ValueError:
-        raise argparse.ArgumentTypeError(f"expected limb-darkening coefficients U1[,U2] (e.g. 0.4,0.25); got {text!r}"
-                                         ) from None
+        raise argparse.ArgumentTypeError(
+            f"expected limb-darkening coefficients U1[,U2] (e.g. 0.4,0.25); got {text!r}"
+        ) from None
     if not 1 <= len(vals) <= 2 or not all(np.isfinite(vals)):
-        raise argparse.ArgumentTypeError(f"expected one or two finite coefficients U1[,U2]; got {text!r}")
+        raise argparse.ArgumentTypeError(
+            f"expected one or two finite coefficients U1[,U2]; got {text!r}"
+        )
     return vals
 
 
@@ -75,15 +98,21 @@ def prior_option(text: str) -> tuple[str, Prior]:
     kind, sep2, args = spec.partition(":")
     kinds = ", ".join(PRIOR_KINDS)
     if not sep or not sep2 or kind.strip().lower() not in PRIOR_KINDS:
-        raise argparse.ArgumentTypeError(f"expected NAME=KIND:A,B with KIND one of {kinds} "
-                                         f"(e.g. kappa=uniform:0,8 or beta=normal:0.9,0.1); got {text!r}")
+        raise argparse.ArgumentTypeError(
+            f"expected NAME=KIND:A,B with KIND one of {kinds} "
+            f"(e.g. kappa=uniform:0,8 or beta=normal:0.9,0.1); got {text!r}"
+        )
     cls, nargs = PRIOR_KINDS[kind.strip().lower()]
     try:
         vals = [float(v) for v in args.split(",")]
     except ValueError:
-        raise argparse.ArgumentTypeError(f"expected {nargs} numbers after {kind}: in {text!r}") from None
+        raise argparse.ArgumentTypeError(
+            f"expected {nargs} numbers after {kind}: in {text!r}"
+        ) from None
     if len(vals) != nargs:
-        raise argparse.ArgumentTypeError(f"expected {nargs} numbers after {kind}: in {text!r}; got {len(vals)}")
+        raise argparse.ArgumentTypeError(
+            f"expected {nargs} numbers after {kind}: in {text!r}; got {len(vals)}"
+        )
     try:
         return name.strip(), cls(*vals)
     except (TypeError, ValueError) as exc:

@@ -171,6 +171,11 @@ class Channel:
         axes, :math:`(X'', Y'') = (X\cos\Omega - Y\sin\Omega,\; X\sin\Omega + Y\cos\Omega)`,
         so that Δα* = −X'' and Δδ = Y''; along-scan data are ``(−sin ψ, cos ψ, 0)``.
         A model with a sky-frame channel samples Ω.
+    kind : str
+        What the weights mean (:mod:`bayesmap.model.kinds`): ``"astrometry"``,
+        ``"along_scan"``, ``"photometry"`` or ``"moments"`` (any combination of X, Y, F; the
+        default of :meth:`create`), or a kind registered by an extension.  Declared, never
+        read off the weights.
     """
 
     name: str
@@ -179,10 +184,12 @@ class Channel:
     sigma: FloatArray
     projection: FloatArray
     frame: str = "spin"
+    kind: str = "moments"
 
     @classmethod
     def create(cls, name: str, times: ArrayLike, values: ArrayLike, sigma: ArrayLike,
-               projection: ArrayLike, *, drop_nan: bool = False, frame: str = "spin") -> Channel:
+               projection: ArrayLike, *, drop_nan: bool = False, frame: str = "spin",
+               kind: str = "moments") -> Channel:
         """Validated channel; ``projection`` is (3,) for a fixed projection or (N, 3).
 
         Raises
@@ -205,8 +212,15 @@ class Channel:
             raise ValueError(f"expected {name} projection of shape (3,) or (N, 3); got {p.shape}")
         if frame not in ("spin", "sky"):
             raise ValueError(f"expected channel frame 'spin' or 'sky'; got {frame!r}")
+        if not isinstance(kind, str) or not kind:
+            raise ValueError(f"expected a channel kind name such as 'moments'; got {kind!r}")
         return cls(name, _frozen(cols["times"]), _frozen(cols["values"]), _frozen(cols["sigma"]),
-                   _frozen(proj), frame)
+                   _frozen(proj), frame, kind)
+
+    @property
+    def weights(self) -> FloatArray:
+        """The weights of (X, Y, F) per epoch, (N, 3): the same array as ``projection``."""
+        return self.projection
 
     @property
     def size(self) -> int:
@@ -249,8 +263,10 @@ class AstrometricData:
 
     def channels(self) -> tuple[Channel, Channel]:
         return (
-            Channel("x", self.times, self.x, self.sigma, _frozen(np.tile([1.0, 0.0, 0.0], (len(self), 1)))),
-            Channel("y", self.times, self.y, self.sigma_y, _frozen(np.tile([0.0, 1.0, 0.0], (len(self), 1)))),
+            Channel("x", self.times, self.x, self.sigma, _frozen(np.tile([1.0, 0.0, 0.0], (len(self), 1))),
+                    kind="astrometry"),
+            Channel("y", self.times, self.y, self.sigma_y, _frozen(np.tile([0.0, 1.0, 0.0], (len(self), 1))),
+                    kind="astrometry"),
         )
 
     def __repr__(self) -> str:
@@ -286,7 +302,7 @@ class PhotometricData:
 
     def channels(self) -> tuple[Channel]:
         return (Channel("flux", self.times, self.flux, self.sigma,
-                        _frozen(np.tile([0.0, 0.0, 1.0], (len(self), 1)))),)
+                        _frozen(np.tile([0.0, 0.0, 1.0], (len(self), 1))), kind="photometry"),)
 
     def __repr__(self) -> str:
         return f"PhotometricData(N={len(self)})"
@@ -373,7 +389,7 @@ class AlongScanData:
     def channels(self) -> tuple[Channel]:
         """The one sky-frame channel ``"w"``, with projection (−sin ψ_k, cos ψ_k, 0) of (X'', Y'', F)."""
         proj = np.stack([-np.sin(self.scan_angle), np.cos(self.scan_angle), np.zeros(len(self))], axis=1)
-        return (Channel("w", self.times, self.w, self.sigma, _frozen(proj), frame="sky"),)
+        return (Channel("w", self.times, self.w, self.sigma, _frozen(proj), frame="sky", kind="along_scan"),)
 
     def nuisance_design(self) -> tuple[tuple[str, ...], FloatArray]:
         r"""Design of the standard astrometric nuisances (``shared/CONVENTIONS.md``).

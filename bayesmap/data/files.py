@@ -61,8 +61,15 @@ from bayesmap.data.channels import (
 from bayesmap.util import validate as _validate
 from bayesmap.util.types import FloatArray, PathLike
 
-__all__ = ["DataFileError", "read_along_scan", "read_astrometry", "read_photometry", "write_along_scan",
-           "write_astrometry", "write_photometry"]
+__all__ = [
+    "DataFileError",
+    "read_along_scan",
+    "read_astrometry",
+    "read_photometry",
+    "write_along_scan",
+    "write_astrometry",
+    "write_photometry",
+]
 
 ASTROMETRY_COLUMNS = ("time", "x", "y", "sigma")
 PHOTOMETRY_COLUMNS = ("time", "flux", "sigma")
@@ -143,7 +150,9 @@ def _looks_binary(data: bytes) -> bool:
 
 
 def _read_text(path: PathLike) -> list[str]:
-    """The lines of a UTF-8 text file, or a :class:`DataFileError` naming the line of the first bad byte.
+    """The lines of a UTF-8 text file.
+
+    Any other file raises a :class:`DataFileError` naming the line of the first bad byte.
 
     Raises
     ------
@@ -168,20 +177,28 @@ def _read_text(path: PathLike) -> list[str]:
     data = data.removeprefix(codecs.BOM_UTF8)
     nul = data.find(b"\x00")
     if nul >= 0:
-        raise DataFileError(p, _line_at(data, nul), None, f"this looks like a binary file, not a text table: "
-                            f"NUL byte at byte offset {nul}")
+        raise DataFileError(
+            p, _line_at(data, nul), None,
+            f"this looks like a binary file, not a text table: NUL byte at byte offset {nul}",
+        )
     try:
         text = data.decode("utf-8")
     except UnicodeDecodeError as exc:
         line = _line_at(data, exc.start)
         if _looks_binary(data):
-            raise DataFileError(p, line, None, "this looks like a binary file, not a text table: byte "
-                                f"0x{data[exc.start]:02x} at byte offset {exc.start} is not UTF-8 text") from None
+            raise DataFileError(
+                p, line, None,
+                "this looks like a binary file, not a text table: byte "
+                f"0x{data[exc.start]:02x} at byte offset {exc.start} is not UTF-8 text",
+            ) from None
         start = max(data.rfind(b"\n", 0, exc.start), data.rfind(b"\r", 0, exc.start)) + 1
         shown = data[start:exc.start + 20].decode("utf-8", errors="replace").splitlines()[0][:60]
-        raise DataFileError(p, line, None, f"expected UTF-8 text; got byte 0x{data[exc.start]:02x}, which is "
-                            f"not valid UTF-8, in {shown!r} (perhaps Latin-1 or Windows-1252): save the file "
-                            "as UTF-8, e.g. `iconv -f latin1 -t utf-8`") from None
+        raise DataFileError(
+            p, line, None,
+            f"expected UTF-8 text; got byte 0x{data[exc.start]:02x}, which is not valid UTF-8, "
+            f"in {shown!r} (perhaps Latin-1 or Windows-1252): save the file as UTF-8, "
+            "e.g. `iconv -f latin1 -t utf-8`",
+        ) from None
     return _split_lines(text)
 
 
@@ -208,8 +225,10 @@ def _read_csv(path: PathLike) -> tuple[int, list[str], list[tuple[int, list[str]
         else:
             rows.append((num, _split(s, comma)))
     if header is None:
-        raise DataFileError(p, max(len(raw), 1), None,
-                            "empty file: expected a header line naming the columns, then one row per epoch")
+        raise DataFileError(
+            p, max(len(raw), 1), None,
+            "empty file: expected a header line naming the columns, then one row per epoch",
+        )
     return header_line, header, rows, comma
 
 
@@ -221,12 +240,17 @@ def _parse(path: PathLike, required: Sequence[str], optional: Sequence[str] = ()
         if name in seen:
             raise DataFileError(p, header_line, name, "duplicate column name in the header")
         if name == "":
-            raise DataFileError(p, header_line, f"#{len(seen) + 1}", "empty column name in the header")
+            raise DataFileError(
+                p, header_line, f"#{len(seen) + 1}", "empty column name in the header"
+            )
         seen.add(name)
     for name in required:
         if name not in header:
-            raise DataFileError(p, header_line, name,
-                                f"missing column; expected columns {', '.join(required)}; got {', '.join(header)}")
+            raise DataFileError(
+                p, header_line, name,
+                f"missing column; expected columns {', '.join(required)}; "
+                f"got {', '.join(header)}",
+            )
     if not rows:
         raise DataFileError(p, header_line + 1, None, "no data rows after the header")
     wanted = [n for n in (*required, *optional) if n in header]
@@ -237,7 +261,10 @@ def _parse(path: PathLike, required: Sequence[str], optional: Sequence[str] = ()
     for r, (num, fields) in enumerate(rows):
         lines[r] = num
         if len(fields) != len(header):
-            col = header[len(fields)] if len(fields) < len(header) else f"extra field {len(header) + 1}"
+            if len(fields) < len(header):
+                col = header[len(fields)]
+            else:
+                col = f"extra field {len(header) + 1}"
             raise DataFileError(p, num, col, f"ragged row: expected {len(header)} {sep} fields "
                                 f"({', '.join(header)}); got {len(fields)}")
         for n in wanted:
@@ -253,8 +280,12 @@ def _parse(path: PathLike, required: Sequence[str], optional: Sequence[str] = ()
 
 def _check_values(tab: _Table, positive: Sequence[str], pairs: Sequence[tuple[str, str]] = (),
                   scale: float = 1.0) -> None:
-    """Finite cells; the ``positive`` (sigma) columns, divided by ``scale``, within the accepted range;
-    ``|value| / sigma`` of each ``(value, sigma)`` pair within :data:`bayesmap.data.channels.MAX_SIGNIFICANCE`."""
+    """Check a table's values, raising :class:`DataFileError` at the first that fails.
+
+    Finite cells; the ``positive`` (sigma) columns, divided by ``scale``, within the accepted
+    range; ``|value| / sigma`` of each ``(value, sigma)`` pair within
+    :data:`bayesmap.data.channels.MAX_SIGNIFICANCE`.
+    """
     for name, arr in tab.columns.items():
         bad = np.flatnonzero(~np.isfinite(arr))
         if bad.size:
@@ -271,7 +302,10 @@ def _check_values(tab: _Table, positive: Sequence[str], pairs: Sequence[tuple[st
             got = f"got {float(arr[i])!r}"
             if expected != "sigma > 0":
                 if scale != 1.0:
-                    got += f", {float(arr[i] / scale)!r} stellar radii with angular_radius={scale:g}"
+                    got += (
+                        f", {float(arr[i] / scale)!r} stellar radii "
+                        f"with angular_radius={scale:g}"
+                    )
                 got += f"; {RESCALE_HINT}"
             raise DataFileError(tab.path, int(tab.lines[i]), name, f"expected {expected}; {got}")
     for vname, sname in pairs:
@@ -295,13 +329,18 @@ def _read_ecsv(path: PathLike, required: Sequence[str], optional: Sequence[str])
     header_line = content[0] if content else 1
     for name in required:
         if name not in names:
-            raise DataFileError(p, header_line, name, f"missing column; expected columns {', '.join(required)}; "
-                                f"got {', '.join(t.colnames)}")
+            raise DataFileError(
+                p, header_line, name,
+                f"missing column; expected columns {', '.join(required)}; "
+                f"got {', '.join(t.colnames)}",
+            )
     if len(t) == 0:
         raise DataFileError(p, header_line + 1, None, "no data rows after the header")
     cols: dict[str, FloatArray] = {}
-    lines = np.asarray(content[1:1 + len(t)] if len(content) > len(t) else np.arange(len(t)) + header_line + 1,
-                       dtype=np.int64)
+    if len(content) > len(t):
+        lines = np.asarray(content[1:1 + len(t)], dtype=np.int64)
+    else:
+        lines = np.asarray(np.arange(len(t)) + header_line + 1, dtype=np.int64)
     for name in (*required, *optional):
         if name not in names:
             continue
@@ -309,7 +348,9 @@ def _read_ecsv(path: PathLike, required: Sequence[str], optional: Sequence[str])
         try:
             vals: FloatArray = np.ma.filled(np.ma.asarray(col, dtype=float), np.nan)
         except (TypeError, ValueError):
-            raise DataFileError(p, header_line, name, f"expected a numeric column; got dtype {col.dtype}") from None
+            raise DataFileError(
+                p, header_line, name, f"expected a numeric column; got dtype {col.dtype}"
+            ) from None
         cols[name] = np.asarray(vals, dtype=float)
     return _Table(p, header_line, cols, lines)
 
@@ -329,13 +370,16 @@ def _is_ecsv(path: PathLike) -> bool:
 
 def _load(path: PathLike, required: Sequence[str], optional: Sequence[str], positive: Sequence[str],
           pairs: Sequence[tuple[str, str]] = ()) -> _Table:
-    tab = _read_ecsv(path, required, optional) if _is_ecsv(path) else _parse(path, required, optional)
+    reader = _read_ecsv if _is_ecsv(path) else _parse
+    tab = reader(path, required, optional)
     _check_values(tab, positive, pairs)
     return tab
 
 
 def _scale(angular_radius: float | None) -> float:
-    return 1.0 if angular_radius is None else _validate.positive_scalar(angular_radius, "angular_radius")
+    if angular_radius is None:
+        return 1.0
+    return _validate.positive_scalar(angular_radius, "angular_radius")
 
 
 # ------------------------------------------------------------------------------ public
@@ -381,13 +425,17 @@ def read_astrometry(path: PathLike, *, angular_radius: float | None = None) -> A
     elif "sigma" in have:
         sx = sy = "sigma"
     else:
-        raise DataFileError(p, head.header_line, "sigma",
-                            "missing column; expected columns time, x, y and sigma (or sigma_x, sigma_y)")
+        raise DataFileError(
+            p, head.header_line, "sigma",
+            "missing column; expected columns time, x, y and sigma (or sigma_x, sigma_y)",
+        )
     used = {k: have[k] for k in ("time", "x", "y", sx, sy)}
     tab = _Table(p, head.header_line, used, head.lines)
     _check_values(tab, (sx, sy), (("x", sx), ("y", sy)), scale)
     c = tab.columns
-    return AstrometricData(c["time"], c["x"] / scale, c["y"] / scale, c[sx] / scale, sigma_y=c[sy] / scale)
+    return AstrometricData(
+        c["time"], c["x"] / scale, c["y"] / scale, c[sx] / scale, sigma_y=c[sy] / scale
+    )
 
 
 def read_photometry(path: PathLike) -> PhotometricData:
@@ -403,20 +451,25 @@ def read_photometry(path: PathLike) -> PhotometricData:
 
 
 def read_along_scan(path: PathLike) -> AlongScanData:
-    """Read along-scan abscissae with columns ``time, w, sigma, scan_angle`` [, ``parallax_factor``].
+    """Read along-scan abscissae with columns ``time, w, sigma, scan_angle``.
 
-    The CSV/ECSV layout of :class:`~bayesmap.AlongScanData`: one row per CCD value, times in
-    days (from the proper-motion reference epoch), ``w`` and ``sigma`` in one angular unit
-    (mas for Gaia), ``scan_angle`` ψ in radians.  For the Gaia archive's own product use
+    An optional ``parallax_factor`` column is read as well.  The CSV/ECSV layout of
+    :class:`~bayesmap.AlongScanData`: one row per CCD value, times in days (from the
+    proper-motion reference epoch), ``w`` and ``sigma`` in one angular unit (mas for Gaia),
+    ``scan_angle`` ψ in radians.  For the Gaia archive's own product use
     :func:`bayesmap.read_gaia_epoch_astrometry`.  Raises :class:`DataFileError` as the
     other readers do.
     """
     tab = _load(path, ALONG_SCAN_COLUMNS, ("parallax_factor",), ("sigma",), (("w", "sigma"),))
     c = tab.columns
-    return AlongScanData(c["time"], c["w"], c["sigma"], c["scan_angle"], parallax_factor=c.get("parallax_factor"))
+    return AlongScanData(
+        c["time"], c["w"], c["sigma"], c["scan_angle"], parallax_factor=c.get("parallax_factor")
+    )
 
 
-def _write(path: PathLike, names: Sequence[str], cols: Sequence[FloatArray], comments: Sequence[str]) -> Path:
+def _write(
+    path: PathLike, names: Sequence[str], cols: Sequence[FloatArray], comments: Sequence[str]
+) -> Path:
     p = Path(os.fspath(path))
     if _is_ecsv(p):
         table_cls = _astropy_table("writing")
@@ -432,7 +485,9 @@ def _write(path: PathLike, names: Sequence[str], cols: Sequence[FloatArray], com
     return p
 
 
-def write_astrometry(path: PathLike, data: AstrometricData, *, angular_radius: float | None = None) -> Path:
+def write_astrometry(
+    path: PathLike, data: AstrometricData, *, angular_radius: float | None = None
+) -> Path:
     """Write astrometry as CSV (or ECSV for a ``.ecsv`` suffix); values are written with full
     precision (``repr``), so reading back gives identical numbers, up to one rounding when
     ``angular_radius`` converts units.
@@ -444,11 +499,16 @@ def write_astrometry(path: PathLike, data: AstrometricData, *, angular_radius: f
         raise TypeError(f"expected AstrometricData; got {type(data).__name__}")
     s = _scale(angular_radius)
     unit = "stellar radii" if angular_radius is None else f"angular units with stellar radius {s!r}"
-    comments = [f"bayesmap astrometry: photocentre x, y (first moments, or (X, Y)/F as simulated), errors in {unit}"]
+    header = (
+        "bayesmap astrometry: photocentre x, y (first moments, or (X, Y)/F as simulated), "
+        f"errors in {unit}"
+    )
+    comments = [header]
     names: tuple[str, ...]
     cols: tuple[FloatArray, ...]
     if np.array_equal(data.sigma, data.sigma_y):
-        names, cols = ("time", "x", "y", "sigma"), (data.times, data.x * s, data.y * s, data.sigma * s)
+        names = ("time", "x", "y", "sigma")
+        cols = (data.times, data.x * s, data.y * s, data.sigma * s)
     else:
         names = ("time", "x", "y", "sigma_x", "sigma_y")
         cols = (data.times, data.x * s, data.y * s, data.sigma * s, data.sigma_y * s)
@@ -456,7 +516,10 @@ def write_astrometry(path: PathLike, data: AstrometricData, *, angular_radius: f
 
 
 def write_photometry(path: PathLike, data: PhotometricData) -> Path:
-    """Write a light curve as CSV (or ECSV for a ``.ecsv`` suffix); reading back gives identical numbers."""
+    """Write a light curve as CSV (or ECSV for a ``.ecsv`` suffix).
+
+    Reading back gives identical numbers.
+    """
     if not isinstance(data, PhotometricData):
         raise TypeError(f"expected PhotometricData; got {type(data).__name__}")
     comments = ["bayesmap photometry: flux in units of the unspotted star"]
@@ -464,11 +527,17 @@ def write_photometry(path: PathLike, data: PhotometricData) -> Path:
 
 
 def write_along_scan(path: PathLike, data: AlongScanData) -> Path:
-    """Write :class:`~bayesmap.AlongScanData` in the layout :func:`read_along_scan` reads (full precision)."""
+    """Write :class:`~bayesmap.AlongScanData` in the layout :func:`read_along_scan` reads.
+
+    Values are written with full precision.
+    """
     names = ["time", "w", "sigma", "scan_angle"]
     cols = [data.times, data.w, data.sigma, data.scan_angle]
     if data.parallax_factor is not None:
         names.append("parallax_factor")
         cols.append(data.parallax_factor)
-    note = "bayesmap along-scan data: time [d], w and sigma [angular unit, e.g. mas], scan_angle [rad]"
+    note = (
+        "bayesmap along-scan data: time [d], w and sigma [angular unit, e.g. mas], "
+        "scan_angle [rad]"
+    )
     return _write(path, names, cols, [note])

@@ -65,7 +65,12 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from bayesmap.data.channels import AlongScanData, sigma_problem, significance_message, significance_problem
+from bayesmap.data.channels import (
+    AlongScanData,
+    sigma_problem,
+    significance_message,
+    significance_problem,
+)
 from bayesmap.data.files import DataFileError
 from bayesmap.util.types import FloatArray, PathLike
 
@@ -75,12 +80,25 @@ __all__ = ["J2017_5_DAYS_AFTER_J2010", "read_gaia_epoch_astrometry"]
 J2017_5_DAYS_AFTER_J2010 = 7.5 * 365.25
 NS_PER_DAY = 86400e9
 
-_FORMATS = {".csv": "ascii.csv", ".ecsv": "ascii.ecsv", ".vot": "votable", ".votable": "votable",
-            ".xml": "votable", ".fits": "fits", ".fit": "fits", ".fits.gz": "fits", ".fit.gz": "fits"}
+_FORMATS = {
+    ".csv": "ascii.csv",
+    ".ecsv": "ascii.ecsv",
+    ".vot": "votable",
+    ".votable": "votable",
+    ".xml": "votable",
+    ".fits": "fits",
+    ".fit": "fits",
+    ".fits.gz": "fits",
+    ".fit.gz": "fits",
+}
 
 #: Per-CCD array columns and the unit a column without one is in.
-CCD_COLUMNS = {"centroid_pos_al": "mas", "centroid_pos_error_al": "mas", "scan_pos_angle": "deg",
-               "obs_time_tcb": "ns"}
+CCD_COLUMNS = {
+    "centroid_pos_al": "mas",
+    "centroid_pos_error_al": "mas",
+    "scan_pos_angle": "deg",
+    "obs_time_tcb": "ns",
+}
 FLAG_COLUMN = "used_by_agis_al"
 #: Per-transit scalar columns and their units (``None``: dimensionless).
 TRANSIT_COLUMNS: dict[str, str | None] = {"parallax_factor_al": None, "obs_time_bary_corr": "ns"}
@@ -92,7 +110,9 @@ _FALSE = frozenset({"false", "f", "0"}) | _MISSING
 _FITS_TRUE, _FITS_FALSE = 84, 70  # ord("T"), ord("F")
 
 
-def read_gaia_epoch_astrometry(path: PathLike, *, source_id: int | np.integer[Any] | None = None) -> AlongScanData:
+def read_gaia_epoch_astrometry(
+    path: PathLike, *, source_id: int | np.integer[Any] | None = None
+) -> AlongScanData:
     r"""Read a Gaia DR4 EPOCH_ASTROMETRY file into along-scan data.
 
     Parameters
@@ -137,9 +157,12 @@ def read_gaia_epoch_astrometry(path: PathLike, *, source_id: int | np.integer[An
         column unit that astropy does not know (the documented unit is assumed).
     """
     p = os.fspath(path)
-    if source_id is not None and (isinstance(source_id, bool) or not isinstance(source_id, numbers.Integral)):
-        raise TypeError(f"expected source_id to be an integer (a Gaia source_id) or None; got "
-                        f"{type(source_id).__name__} {source_id!r}")
+    is_integer = isinstance(source_id, numbers.Integral) and not isinstance(source_id, bool)
+    if source_id is not None and not is_integer:
+        raise TypeError(
+            "expected source_id to be an integer (a Gaia source_id) or None; got "
+            f"{type(source_id).__name__} {source_id!r}"
+        )
     table = _read_table(p)
     cols = _find_columns(p, table)
     rows, sid = _select_source(p, table[cols["source_id"]], source_id)
@@ -147,19 +170,31 @@ def read_gaia_epoch_astrometry(path: PathLike, *, source_id: int | np.integer[An
     flat, flag, row_of, ccd_of = _ccd_values(p, table, cols, rows)
     times = flat["obs_time_tcb"] / NS_PER_DAY - J2017_5_DAYS_AFTER_J2010
     plx = flat["parallax_factor_al"]
-    w, sigma, psi_deg = flat["centroid_pos_al"], flat["centroid_pos_error_al"], flat["scan_pos_angle"]
+    w = flat["centroid_pos_al"]
+    sigma = flat["centroid_pos_error_al"]
+    psi_deg = flat["scan_pos_angle"]
     keep = flag & np.isfinite(w) & np.isfinite(sigma) & np.isfinite(psi_deg) & np.isfinite(times)
     if not keep.any():
-        why = ("none has used_by_agis_al true" if not flag.any() else
-               f"{int(flag.sum())} with used_by_agis_al true, none with a finite position, error, scan angle "
-               "and time")
-        raise DataFileError(p, None, None, f"no usable CCD value for source_id {sid}: {len(rows)} transit(s), "
-                            f"{flag.size} CCD value(s), {why}")
+        if not flag.any():
+            why = "none has used_by_agis_al true"
+        else:
+            why = (
+                f"{int(flag.sum())} with used_by_agis_al true, none with a finite position, "
+                "error, scan angle and time"
+            )
+        raise DataFileError(
+            p, None, None,
+            f"no usable CCD value for source_id {sid}: {len(rows)} transit(s), "
+            f"{flag.size} CCD value(s), {why}",
+        )
     no_plx = keep & ~np.isfinite(plx)
     if no_plx.any():
         if no_plx.sum() == keep.sum():
-            raise DataFileError(p, None, "parallax_factor_al", f"no usable CCD value for source_id {sid}: every "
-                                "used value's transit lacks its parallax factor")
+            raise DataFileError(
+                p, None, "parallax_factor_al",
+                f"no usable CCD value for source_id {sid}: every "
+                "used value's transit lacks its parallax factor",
+            )
         bad_rows = np.unique(row_of[no_plx])
         warnings.warn(f"{p}: dropping {int(no_plx.sum())} used CCD value(s) whose transit has no "
                       f"parallax_factor_al (table rows {', '.join(map(str, bad_rows[:10]))}"
@@ -168,7 +203,9 @@ def read_gaia_epoch_astrometry(path: PathLike, *, source_id: int | np.integer[An
     _check_values(p, w[keep], sigma[keep], psi_deg[keep], row_of[keep], ccd_of[keep])
 
     order = np.flatnonzero(keep)[np.argsort(times[keep], kind="stable")]
-    return AlongScanData(times[order], w[order], sigma[order], np.radians(psi_deg[order]), plx[order], 0.0)
+    return AlongScanData(
+        times[order], w[order], sigma[order], np.radians(psi_deg[order]), plx[order], 0.0
+    )
 
 
 def _ccd_values(p: str, table: Any, cols: dict[str, str], rows: NDArray[np.int64]) -> tuple[
@@ -187,12 +224,15 @@ def _ccd_values(p: str, table: Any, cols: dict[str, str], rows: NDArray[np.int64
         sizes = {name: ccd[name][k].size for name in CCD_COLUMNS} | {FLAG_COLUMN: used[k].size}
         if len(set(sizes.values())) > 1:
             got = ", ".join(f"{n} {s}" for n, s in sizes.items())
-            raise DataFileError(p, None, None, f"expected per-CCD arrays of one length in table row {i}; got {got}")
+            raise DataFileError(
+                p, None, None, f"expected per-CCD arrays of one length in table row {i}; got {got}"
+            )
     counts = np.array([u.size for u in used], dtype=np.int64)
     flat = {name: np.concatenate(ccd[name]) for name in CCD_COLUMNS}
     for name, scalar_unit in TRANSIT_COLUMNS.items():
         col = table[cols[name]]
-        flat[name] = np.repeat(_scalar_column(p, name, col, rows) * _unit_scale(p, name, col, scalar_unit), counts)
+        values = _scalar_column(p, name, col, rows) * _unit_scale(p, name, col, scalar_unit)
+        flat[name] = np.repeat(values, counts)
     flat["obs_time_tcb"] = flat["obs_time_tcb"] + flat.pop("obs_time_bary_corr")
     ccd_of = np.concatenate([np.arange(n, dtype=np.int64) for n in counts])
     return flat, np.concatenate(used), np.repeat(rows, counts), ccd_of
@@ -203,8 +243,11 @@ def _read_table(p: str) -> Any:
     fmt = next((f for suffix, f in sorted(_FORMATS.items(), key=lambda kv: -len(kv[0]))
                 if lower.endswith(suffix)), None)
     if fmt is None:
-        raise DataFileError(p, None, None, "unknown format: expected a Gaia epoch astrometry file with suffix "
-                            f"{', '.join(_FORMATS)}")
+        raise DataFileError(
+            p, None, None,
+            "unknown format: expected a Gaia epoch astrometry file with suffix "
+            f"{', '.join(_FORMATS)}",
+        )
     if not os.path.isfile(p):
         raise FileNotFoundError(f"no such file: {p}")
     from astropy.table import Table
@@ -227,26 +270,39 @@ def _find_columns(p: str, table: Any) -> dict[str, str]:
             lower[FLAG_COLUMN] = renamed[0]
     missing = [name for name in REQUIRED_COLUMNS if name not in lower]
     if missing:
-        raise DataFileError(p, None, missing[0], f"missing column {missing[0]!r}; expected the EPOCH_ASTROMETRY "
-                            f"columns {', '.join(REQUIRED_COLUMNS)}; got {', '.join(table.colnames)}")
+        raise DataFileError(
+            p, None, missing[0],
+            f"missing column {missing[0]!r}; expected the EPOCH_ASTROMETRY columns "
+            f"{', '.join(REQUIRED_COLUMNS)}; got {', '.join(table.colnames)}",
+        )
     if len(table) == 0:
         raise DataFileError(p, None, None, "no transits: the table has no rows")
     return {name: lower[name] for name in REQUIRED_COLUMNS}
 
 
-def _select_source(p: str, col: Any, source_id: int | np.integer[Any] | None) -> tuple[NDArray[np.int64], int]:
+def _select_source(
+    p: str, col: Any, source_id: int | np.integer[Any] | None
+) -> tuple[NDArray[np.int64], int]:
     """Indices of the rows of one source, and its id."""
     kind = col.dtype.kind
     if kind in "iu":
         ids = [None if v is np.ma.masked else int(v) for v in col]
     elif kind in "USO":
         try:
-            ids = [None if v is np.ma.masked or str(v).strip() == "" else int(str(v).strip()) for v in col]
+            ids = []
+            for v in col:
+                text = "" if v is np.ma.masked else str(v).strip()
+                ids.append(int(text) if text else None)
         except ValueError:
-            raise DataFileError(p, None, "source_id", f"expected integer source ids; got {col[0]!r} ...") from None
+            raise DataFileError(
+                p, None, "source_id", f"expected integer source ids; got {col[0]!r} ..."
+            ) from None
     else:
-        raise DataFileError(p, None, "source_id", f"expected an integer source_id column; got dtype {col.dtype} "
-                            "(64-bit source ids lose digits as floats)")
+        raise DataFileError(
+            p, None, "source_id",
+            f"expected an integer source_id column; got dtype {col.dtype} "
+            "(64-bit source ids lose digits as floats)",
+        )
     if None in ids:
         raise DataFileError(p, None, "source_id", f"expected a source_id in every row; table row "
                             f"{ids.index(None)} has none")
@@ -255,13 +311,18 @@ def _select_source(p: str, col: Any, source_id: int | np.integer[Any] | None) ->
     shown = ", ".join(map(str, present[:20])) + (" ..." if len(present) > 20 else "")
     if source_id is None:
         if len(present) > 1:
-            raise DataFileError(p, None, "source_id", f"the file holds {len(present)} sources ({shown}); pass "
-                                "source_id= (--source-id on the command line) to choose one")
+            raise DataFileError(
+                p, None, "source_id",
+                f"the file holds {len(present)} sources ({shown}); pass "
+                "source_id= (--source-id on the command line) to choose one",
+            )
         return np.arange(arr.size), int(present[0])
     rows = np.flatnonzero(arr == int(source_id))
     if rows.size == 0:
-        raise DataFileError(p, None, "source_id", f"no rows with source_id {int(source_id)}; the file holds "
-                            f"source_id {shown}")
+        raise DataFileError(
+            p, None, "source_id",
+            f"no rows with source_id {int(source_id)}; the file holds source_id {shown}",
+        )
     return rows, int(source_id)
 
 
@@ -275,19 +336,26 @@ def _unit_scale(p: str, name: str, col: Any, unit: str | None) -> float:
     if own is None:
         return 1.0
     if isinstance(own, u.UnrecognizedUnit):
-        warnings.warn(f"{p}: column {name!r} has unit {str(own)!r}, which astropy does not know; taking it "
-                      f"to be in {unit or 'dimensionless'} units", UserWarning,
-                      stacklevel=4)  # the caller of read_gaia_epoch_astrometry
+        warnings.warn(
+            f"{p}: column {name!r} has unit {str(own)!r}, which astropy does not know; "
+            f"taking it to be in {unit or 'dimensionless'} units",
+            UserWarning,
+            stacklevel=4,  # the caller of read_gaia_epoch_astrometry
+        )
         return 1.0
     try:
         return float(own.to(u.dimensionless_unscaled if unit is None else u.Unit(unit)))
     except u.UnitConversionError:
-        raise DataFileError(p, None, name, f"expected a unit convertible to {unit or 'dimensionless'}; "
-                            f"got {own}") from None
+        raise DataFileError(
+            p, None, name, f"expected a unit convertible to {unit or 'dimensionless'}; got {own}"
+        ) from None
 
 
 def _tokens(text: str) -> list[str] | None:
-    """The items of a "(a, b, …)", "[a,b,…]", "a b …" or "TFT…" cell; ``None`` if it is none of them."""
+    """The items of a "(a, b, …)", "[a,b,…]", "a b …" or "TFT…" cell.
+
+    ``None`` if it is none of them.
+    """
     s = text.strip()
     if s[:1] in "([":
         if s[-1:] != {"(": ")", "[": "]"}[s[0]]:
@@ -318,10 +386,14 @@ def _float_cell(p: str, name: str, row: int, cell: Any) -> FloatArray:
         try:
             if items is None:
                 raise ValueError(text)
-            return np.array([np.nan if t.lower() in _MISSING else float(t) for t in items], dtype=np.float64)
+            values = [np.nan if t.lower() in _MISSING else float(t) for t in items]
+            return np.array(values, dtype=np.float64)
         except ValueError:
-            raise DataFileError(p, None, name, f"expected an array of numbers like '(1.5, 2.0, NaN)' in table row "
-                                f"{row}; got {text!r}") from None
+            raise DataFileError(
+                p, None, name,
+                "expected an array of numbers like '(1.5, 2.0, NaN)' in table row "
+                f"{row}; got {text!r}",
+            ) from None
     try:
         arr = np.ma.asarray(cell).ravel()
         return np.asarray(np.ma.filled(arr.astype(np.float64), np.nan), dtype=np.float64)
@@ -331,7 +403,10 @@ def _float_cell(p: str, name: str, row: int, cell: Any) -> FloatArray:
 
 
 def _flag_cell(p: str, name: str, row: int, cell: Any) -> NDArray[np.bool_]:
-    """One row's ``used_by_agis_al`` flags; missing counts as false, 84/70 (FITS 'T'/'F') as true/false."""
+    """One row's ``used_by_agis_al`` flags.
+
+    Missing counts as false, 84/70 (FITS 'T'/'F') as true/false.
+    """
     if cell is np.ma.masked:
         return np.zeros(0, dtype=bool)
     text = _as_text(cell)
@@ -339,8 +414,10 @@ def _flag_cell(p: str, name: str, row: int, cell: Any) -> NDArray[np.bool_]:
         items = _tokens(text)
         if items is not None and all(t.lower() in _TRUE | _FALSE for t in items):
             return np.array([t.lower() in _TRUE for t in items], dtype=bool)
-        raise DataFileError(p, None, name, f"expected an array of flags like '(true, false)' in table row {row}; "
-                            f"got {text!r}")
+        raise DataFileError(
+            p, None, name,
+            f"expected an array of flags like '(true, false)' in table row {row}; got {text!r}",
+        )
     arr = np.ma.asarray(cell).ravel()
     if arr.dtype.kind == "b":
         return np.asarray(np.ma.filled(arr, False), dtype=bool)
@@ -349,8 +426,11 @@ def _flag_cell(p: str, name: str, row: int, cell: Any) -> NDArray[np.bool_]:
     vals = np.ma.filled(arr.astype(np.float64), np.nan)
     ok = np.isnan(vals) | np.isin(vals, (0, 1, _FITS_TRUE, _FITS_FALSE))
     if not ok.all():
-        raise DataFileError(p, None, name, f"expected flags (true/false, 1/0, or FITS 'T'/'F' = 84/70) in table "
-                            f"row {row}; got {vals[~ok][0]:g} at CCD {int(np.flatnonzero(~ok)[0])}")
+        raise DataFileError(
+            p, None, name,
+            "expected flags (true/false, 1/0, or FITS 'T'/'F' = 84/70) in table "
+            f"row {row}; got {vals[~ok][0]:g} at CCD {int(np.flatnonzero(~ok)[0])}",
+        )
     return np.isin(vals, (1, _FITS_TRUE))
 
 
@@ -360,13 +440,17 @@ def _scalar_column(p: str, name: str, col: Any, rows: NDArray[np.int64]) -> Floa
     for k, i in enumerate(rows):
         v = _float_cell(p, name, int(i), col[i])
         if v.size > 1:
-            raise DataFileError(p, None, name, f"expected one value per transit in table row {i}; got {v.size}")
+            raise DataFileError(
+                p, None, name, f"expected one value per transit in table row {i}; got {v.size}"
+            )
         out[k] = v[0] if v.size else np.nan
     return out
 
 
-def _check_values(p: str, w: FloatArray, sigma: FloatArray, psi_deg: FloatArray, rows: NDArray[np.int64],
-                  ccds: NDArray[np.int64]) -> None:
+def _check_values(
+    p: str, w: FloatArray, sigma: FloatArray, psi_deg: FloatArray, rows: NDArray[np.int64],
+    ccds: NDArray[np.int64],
+) -> None:
     """Errors, scan angles and significances of the used values, naming the row and CCD."""
     def where(j: int) -> str:
         return f"table row {int(rows[j])}, CCD {int(ccds[j])}"
@@ -374,8 +458,10 @@ def _check_values(p: str, w: FloatArray, sigma: FloatArray, psi_deg: FloatArray,
     problem = sigma_problem(sigma)
     if problem is not None:
         j, expected = problem
-        raise DataFileError(p, None, "centroid_pos_error_al", f"expected {expected} (mas); got {float(sigma[j])!r} "
-                            f"at {where(j)}")
+        raise DataFileError(
+            p, None, "centroid_pos_error_al",
+            f"expected {expected} (mas); got {float(sigma[j])!r} at {where(j)}",
+        )
     bad = np.flatnonzero((psi_deg < -360.0) | (psi_deg >= 360.0))
     if bad.size:
         j = int(bad[0])

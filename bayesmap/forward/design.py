@@ -45,7 +45,13 @@ from bayesmap.sphere.rotation import delta
 from bayesmap.util import validate as _validate
 from bayesmap.util.types import ComplexArray, FloatArray
 
-KINDS = {"astrometry": ("x", "y"), "photometry": ("flux",), "x": ("x",), "y": ("y",), "flux": ("flux",)}
+KINDS = {
+    "astrometry": ("x", "y"),
+    "photometry": ("flux",),
+    "x": ("x",),
+    "y": ("y",),
+    "flux": ("flux",),
+}
 
 __all__ = [
     "KINDS",
@@ -96,7 +102,9 @@ def sinusoids(times: ArrayLike, L: int, period: float = 1.0, t0: float = 0.0) ->
     return W
 
 
-def complex_sinusoids(times: ArrayLike, L: int, period: float = 1.0, t0: float = 0.0) -> ComplexArray:
+def complex_sinusoids(
+    times: ArrayLike, L: int, period: float = 1.0, t0: float = 0.0
+) -> ComplexArray:
     """The paper's complex *W*, shape (N, 2L+1), columns ``exp(-i m ω (t - t0))`` for m = -L..L.
 
     The sign of the exponent follows the conventions (the paper's is +).
@@ -112,10 +120,11 @@ _CHANNEL_PHASE = {"x": 1j, "y": 1.0, "flux": 1.0}
 
 @lru_cache(maxsize=32)
 def _trig_tables(L: int, power: int = 1) -> FloatArray:
-    """Real tables T[h, 0|1, p, k] with c^h_p(β)/phase_h = Σ_k T[h,0,p,k] cos kβ + T[h,1,p,k] sin kβ.
+    """Real tables T[h, 0|1, p, k] of the rotated kernels as trigonometric polynomials in β.
 
-    h is the channel, p the packed (l, m>=0) index and k = -L..L; the kernel is that of
-    weight μ^power (:func:`bayesmap.sphere.kernels.power_kernel`).
+    c^h_p(β)/phase_h = Σ_k T[h,0,p,k] cos kβ + T[h,1,p,k] sin kβ, where h is the channel, p
+    the packed (l, m>=0) index and k = -L..L; the kernel is that of weight μ^power
+    (:func:`bayesmap.sphere.kernels.power_kernel`).
     """
     T = np.zeros((len(CHANNELS), 2, n_packed(L), 2 * L + 1))
     for h, ch in enumerate(CHANNELS):
@@ -135,9 +144,13 @@ def _trig_tables(L: int, power: int = 1) -> FloatArray:
 
 @lru_cache(maxsize=64)
 def _stacked_table(L: int, ids: tuple[int, ...]) -> FloatArray:
-    """:func:`_trig_tables` of the channels ``ids`` as one (2(2L+1), h * npos) matrix, cos rows then sin rows."""
+    """:func:`_trig_tables` of the channels ``ids`` as one (2(2L+1), h * npos) matrix.
+
+    Cos rows first, then sin rows.
+    """
     T = _trig_tables(L)[list(ids)]  # (h, 2, npos, k)
-    out = np.ascontiguousarray(T.transpose(1, 3, 0, 2).reshape(2 * (2 * L + 1), len(ids) * n_packed(L)))
+    shape = (2 * (2 * L + 1), len(ids) * n_packed(L))
+    out = np.ascontiguousarray(T.transpose(1, 3, 0, 2).reshape(shape))
     out.setflags(write=False)
     return out
 
@@ -162,7 +175,9 @@ def rotated_kernels(
     ``beta.shape + (K,)`` of one law per β: the kernels are then Σ_p a_p(u) k^(p)/N(u)
     (:mod:`bayesmap.sphere.kernels`), the rotated pieces of each power mixed per β.
     """
-    real, phase = rotated_kernel_parts(L, beta, channels, derivative=derivative, limb_darkening=limb_darkening)
+    real, phase = rotated_kernel_parts(
+        L, beta, channels, derivative=derivative, limb_darkening=limb_darkening
+    )
     return cast(ComplexArray, phase * real)  # real if no x
 
 
@@ -170,30 +185,44 @@ def rotated_kernel_parts(
     L: int, beta: ArrayLike, channels: tuple[str, ...] = CHANNELS, *, derivative: bool = False,
     limb_darkening: ArrayLike = (),
 ) -> tuple[FloatArray, NDArray[Any]]:
-    """:func:`rotated_kernels` as (real table, per-channel phase (h, 1)): c = phase · real (x: i, else 1)."""
+    """:func:`rotated_kernels` as (real table, per-channel phase (h, 1)).
+
+    c = phase · real (x: i, else 1).
+    """
     L, b = _validate.degree(L), _validate.latitude_of_sub_observer(beta)
-    return kernel_parts(L, b, tuple(_channel_ids(channels)), _limb_darkening(limb_darkening), derivative)
+    ids = tuple(_channel_ids(channels))
+    u = _limb_darkening(limb_darkening)
+    return kernel_parts(L, b, ids, u, derivative)
 
 
-def kernel_parts(L: int, b: FloatArray, ids: tuple[int, ...], u: FloatArray, derivative: bool = False
-                 ) -> tuple[FloatArray, NDArray[Any]]:
-    """:func:`rotated_kernel_parts` of validated input: β in [−π/2, π/2], channel indices, u as an array."""
+def kernel_parts(
+    L: int, b: FloatArray, ids: tuple[int, ...], u: FloatArray, derivative: bool = False
+) -> tuple[FloatArray, NDArray[Any]]:
+    """:func:`rotated_kernel_parts` of validated input.
+
+    β in [−π/2, π/2], channel indices, u as an array.
+    """
     phase = np.array([_CHANNEL_PHASE[CHANNELS[i]] for i in ids])[:, None]
     k = np.arange(-L, L + 1)
     kb = b[..., None] * k
     cos, sin = np.cos(kb), np.sin(kb)
     if derivative:
         cos, sin = -k * sin, k * cos
-    if not u.size:  # one contraction with the stacked table: [cos kβ, sin kβ] (..., 2k) · (2k, h * npos)
+    if not u.size:
+        # one contraction with the stacked table: [cos kβ, sin kβ] (..., 2k) · (2k, h * npos)
         cs = np.concatenate([cos, sin], axis=-1)
-        # one small product per β (not one matmul over all): every β sums in the same order, alone or batched
+        # one small product per β (not one matmul over all): every β sums in the same order,
+        # alone or batched
         out = np.matmul(cs[..., None, :], _stacked_table(L, ids))[..., 0, :]
         return out.reshape(out.shape[:-1] + (len(ids), n_packed(L))), phase
     if u.shape[:-1] not in ((), b.shape):
-        raise ValueError(f"expected limb_darkening of shape (K,) or {b.shape + (u.shape[-1],)} for beta of shape "
-                         f"{b.shape}; got {u.shape}")
+        raise ValueError(
+            f"expected limb_darkening of shape (K,) or {b.shape + (u.shape[-1],)} "
+            f"for beta of shape {b.shape}; got {u.shape}"
+        )
     w = limb_darkening_weights(u)  # (..., P)
-    T = np.stack([_trig_tables(L, p)[list(ids)] for p in range(1, w.shape[-1] + 1)])  # (P, h, 2, np, k)
+    powers = range(1, w.shape[-1] + 1)
+    T = np.stack([_trig_tables(L, p)[list(ids)] for p in powers])  # (P, h, 2, np, k)
     Tw = np.einsum("...P,Phcpk->...hcpk", w, T)
     return (np.einsum("...hpk,...k->...hp", Tw[..., 0, :, :], cos)
             + np.einsum("...hpk,...k->...hp", Tw[..., 1, :, :], sin)), phase
@@ -227,13 +256,16 @@ def sensitivity(
     """Real sensitivity matrices *B(β)*, shape ``beta.shape + (n_channels, 2L+1, (L+1)**2)``.
 
     Rows follow :func:`sinusoids`; columns are real coefficients.  With ``derivative``
-    returns :math:`\\partial B/\\partial\\beta` (exact); ``limb_darkening`` as in :func:`rotated_kernels`.
+    returns :math:`\\partial B/\\partial\\beta` (exact); ``limb_darkening`` as in
+    :func:`rotated_kernels`.
     """
     c = rotated_kernels(L, beta, channels, derivative=derivative, limb_darkening=limb_darkening)
     return _real_from_rotated(_validate.degree(L), c)
 
 
-def complex_sensitivity(L: int, beta: ArrayLike, channel: str, limb_darkening: ArrayLike = ()) -> ComplexArray:
+def complex_sensitivity(
+    L: int, beta: ArrayLike, channel: str, limb_darkening: ArrayLike = ()
+) -> ComplexArray:
     """The paper's *B^h_β* on complex coefficients, shape ``beta.shape + (2L+1, (L+1)**2)``.
 
     Rows m = -L..L multiply ``exp(-i m ω τ)`` from :func:`complex_sinusoids`; entry
@@ -264,7 +296,9 @@ def factorized(
 
 def _kind(kind: str) -> tuple[str, ...]:
     if kind in ("celestial", "along_scan"):
-        raise ValueError(f"expected kind in {sorted(KINDS)} here; kind={kind!r} needs design_matrix")
+        raise ValueError(
+            f"expected kind in {sorted(KINDS)} here; kind={kind!r} needs design_matrix"
+        )
     if kind not in KINDS:
         raise ValueError(f"expected kind in {sorted(KINDS)}; got {kind!r}")
     return KINDS[kind]
@@ -272,7 +306,10 @@ def _kind(kind: str) -> tuple[str, ...]:
 
 @lru_cache(maxsize=16)
 def _sparse_rows(L: int) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
-    """The (at most two) rows of B that column (l, m) touches: cos |m| and sin |m| (m = 0: row 0)."""
+    """The (at most two) rows of B that column (l, m) touches.
+
+    These are cos |m| and sin |m| (m = 0: row 0).
+    """
     _, m = degrees_orders(L)
     am = np.abs(m)
     r1 = np.where(am == 0, 0, cos_row(am))
@@ -281,7 +318,10 @@ def _sparse_rows(L: int) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
 
 
 def _times_b(W: FloatArray, B: FloatArray) -> FloatArray:
-    """W @ B (..., N, n) using B's two non-zeros per column (2 multiply-adds per entry, not 2L+1)."""
+    """W @ B (..., N, n) using B's two non-zeros per column.
+
+    Two multiply-adds per entry, not 2L+1.
+    """
     L = (W.shape[1] - 1) // 2
     r1, r2 = _sparse_rows(L)
     cols = np.arange(r1.size)
@@ -355,8 +395,10 @@ def design_matrix(
     """
     if kind not in ("celestial", "along_scan"):
         if position_angle != 0.0 or scan_angle is not None:
-            raise ValueError(f"expected position_angle and scan_angle only with kind='celestial' or 'along_scan'; "
-                             f"kind={kind!r} is in the frame of the projected spin axis")
+            raise ValueError(
+                "expected position_angle and scan_angle only with kind='celestial' or "
+                f"'along_scan'; kind={kind!r} is in the frame of the projected spin axis"
+            )
         W, B = factorized(L, beta, times, period, t0, kind, limb_darkening)
         return _stack(W, B)
     om = float(_sky_angle(position_angle, "position_angle", lo=0.0, hi=2 * np.pi, what="[0, 2π)"))
@@ -365,19 +407,29 @@ def design_matrix(
     AX, AY = A[..., :n, :], A[..., n:, :]
     if kind == "celestial":
         if scan_angle is not None:
-            raise ValueError("expected no scan_angle for kind='celestial' (it is for 'along_scan'); got one")
-        return np.concatenate([-np.cos(om) * AX + np.sin(om) * AY, np.sin(om) * AX + np.cos(om) * AY], axis=-2)
+            raise ValueError(
+                "expected no scan_angle for kind='celestial' (it is for 'along_scan'); got one"
+            )
+        d_ra = -np.cos(om) * AX + np.sin(om) * AY  # Δα*
+        d_dec = np.sin(om) * AX + np.cos(om) * AY  # Δδ
+        return np.concatenate([d_ra, d_dec], axis=-2)
     if scan_angle is None:
         raise ValueError(f"expected scan_angle of shape ({n},) for kind='along_scan'; got none")
     psi = _sky_angle(scan_angle, "scan_angle", lo=-2 * np.pi, hi=2 * np.pi, what="[-2π, 2π)")
     if psi.shape != (n,):
-        raise ValueError(f"expected scan_angle of shape ({n},) matching times (N={n}); got {psi.shape}")
+        raise ValueError(
+            f"expected scan_angle of shape ({n},) matching times (N={n}); got {psi.shape}"
+        )
     return np.sin(om - psi)[:, None] * AX + np.cos(om - psi)[:, None] * AY
 
 
 @lru_cache(maxsize=16)
 def _order_sums(L: int) -> tuple[FloatArray, NDArray[np.int64], NDArray[np.int64], FloatArray]:
-    """(one-hot (npos, L+1) of each packed (l, m >= 0) to its order, flat index of (l, m), of (l, -m), signs)."""
+    """Index tables of :func:`observables` over the packed (l, m >= 0) index.
+
+    Returns (one-hot (npos, L+1) of each packed (l, m >= 0) to its order, flat index of
+    (l, m), of (l, -m), signs).
+    """
     l, m = degrees_orders(L)
     keep = m >= 0
     lp, mp = l[keep], m[keep]
@@ -399,9 +451,10 @@ def observables(
     kind: str = "astrometry", position_angle: float = 0.0, scan_angle: ArrayLike | None = None,
     limb_darkening: ArrayLike = (),
 ) -> FloatArray:
-    r"""The observables ``design_matrix(L, beta, times, ...) @ coeffs``, without forming the design matrix.
+    r"""The observables ``design_matrix(L, beta, times, ...) @ coeffs``, without forming the matrix.
 
-    Per channel the map's frequency amplitudes :math:`z_f = \sum_{l\ge f} g_{lf}\,(s_{l,f} - i s_{l,-f})`,
+    Per channel the map's frequency amplitudes
+    :math:`z_f = \sum_{l\ge f} g_{lf}\,(s_{l,f} - i s_{l,-f})`,
     :math:`g_{lf} = \sqrt2(-1)^f c_{lf}(\beta)` (:math:`g_{l0} = c_{l0}`), are ``B(β)·s`` in complex
     form (:func:`rotated_kernels`, O(L³) per β), and then
 
@@ -434,24 +487,36 @@ def observables(
     L = degree_of(s.size)
     sky = kind in ("celestial", "along_scan")
     if not sky and (position_angle != 0.0 or scan_angle is not None):
-        raise ValueError(f"expected position_angle and scan_angle only with kind='celestial' or 'along_scan'; "
-                         f"kind={kind!r} is in the frame of the projected spin axis")
+        raise ValueError(
+            "expected position_angle and scan_angle only with kind='celestial' or "
+            f"'along_scan'; kind={kind!r} is in the frame of the projected spin axis"
+        )
     channels = ("x", "y") if sky else _kind(kind)
-    om = float(_sky_angle(position_angle, "position_angle", lo=0.0, hi=2 * np.pi, what="[0, 2π)")) if sky else 0.0
+    if sky:
+        om = float(
+            _sky_angle(position_angle, "position_angle", lo=0.0, hi=2 * np.pi, what="[0, 2π)")
+        )
+    else:
+        om = 0.0
     ph = _phase(times, period, t0)
     n = ph.size
     psi = None
     if kind == "celestial" and scan_angle is not None:
-        raise ValueError("expected no scan_angle for kind='celestial' (it is for 'along_scan'); got one")
+        raise ValueError(
+            "expected no scan_angle for kind='celestial' (it is for 'along_scan'); got one"
+        )
     if kind == "along_scan":
         if scan_angle is None:
             raise ValueError(f"expected scan_angle of shape ({n},) for kind='along_scan'; got none")
         psi = _sky_angle(scan_angle, "scan_angle", lo=-2 * np.pi, hi=2 * np.pi, what="[-2π, 2π)")
         if psi.shape != (n,):
-            raise ValueError(f"expected scan_angle of shape ({n},) matching times (N={n}); got {psi.shape}")
+            raise ValueError(
+                f"expected scan_angle of shape ({n},) matching times (N={n}); got {psi.shape}"
+            )
     c = rotated_kernels(L, beta, channels, limb_darkening=limb_darkening)  # (..., nh, npos)
     onehot, pos, neg, sign = _order_sums(L)
-    sigma = s[pos] - 1j * np.where(pos == neg, 0.0, s[neg])  # s_{l,f} - i s_{l,-f} per packed (l, f)
+    # s_{l,f} - i s_{l,-f} per packed (l, f)
+    sigma = s[pos] - 1j * np.where(pos == neg, 0.0, s[neg])
     z = (c * (sign * sigma)) @ onehot  # (..., nh, L+1): z_f per channel
     E = np.empty((n, L + 1), dtype=np.complex128)  # e^{i f φ}, f = 0..L
     E[:, 0] = 1.0
@@ -463,7 +528,9 @@ def observables(
         return h.reshape(h.shape[:-2] + (h.shape[-2] * n,))
     X, Y = h[..., 0, :], h[..., 1, :]
     if psi is None:
-        return np.concatenate([-np.cos(om) * X + np.sin(om) * Y, np.sin(om) * X + np.cos(om) * Y], axis=-1)
+        d_ra = -np.cos(om) * X + np.sin(om) * Y  # Δα*
+        d_dec = np.sin(om) * X + np.cos(om) * Y  # Δδ
+        return np.concatenate([d_ra, d_dec], axis=-1)
     return np.sin(om - psi) * X + np.cos(om - psi) * Y
 
 
@@ -490,6 +557,8 @@ def projected_design(
     W = sinusoids(times, L, period, t0)
     p = _validate.real_array(projection, "projection", ndim=2)
     if p.shape != (W.shape[0], 3):
-        raise ValueError(f"expected projection of shape ({W.shape[0]}, 3) matching times; got {p.shape}")
+        raise ValueError(
+            f"expected projection of shape ({W.shape[0]}, 3) matching times; got {p.shape}"
+        )
     A = _times_b(W, sensitivity(L, beta, CHANNELS, limb_darkening=limb_darkening))  # (..., 3, N, n)
     return np.einsum("tc,...ctn->...tn", p, A)

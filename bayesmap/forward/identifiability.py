@@ -52,7 +52,15 @@ from bayesmap.util.types import FloatArray
 
 KINDS = ("astrometry", "photometry", "joint")
 
-__all__ = ["Decomposition", "decompose", "default_times", "nullity", "rank", "rank_by_counting", "rank_formula"]
+__all__ = [
+    "Decomposition",
+    "decompose",
+    "default_times",
+    "nullity",
+    "rank",
+    "rank_by_counting",
+    "rank_formula",
+]
 
 
 def default_times(L: int) -> FloatArray:
@@ -61,7 +69,9 @@ def default_times(L: int) -> FloatArray:
     return np.arange(n) / n
 
 
-def _matrix(L: int, beta: float, times: ArrayLike | None, kind: str, limb_darkening: ArrayLike = ()) -> FloatArray:
+def _matrix(
+    L: int, beta: float, times: ArrayLike | None, kind: str, limb_darkening: ArrayLike = ()
+) -> FloatArray:
     if kind not in KINDS:
         raise ValueError(f"expected kind in {KINDS}; got {kind!r}")
     t = default_times(L) if times is None else _validate.times(times)
@@ -70,8 +80,9 @@ def _matrix(L: int, beta: float, times: ArrayLike | None, kind: str, limb_darken
             f"expected at least 2L+1 = {2 * L + 1} epochs to resolve degree L={L}; got {t.size}"
         )
     if kind == "joint":
-        return np.vstack([design_matrix(L, beta, t, kind="astrometry", limb_darkening=limb_darkening),
-                          design_matrix(L, beta, t, kind="photometry", limb_darkening=limb_darkening)])
+        astrometry = design_matrix(L, beta, t, kind="astrometry", limb_darkening=limb_darkening)
+        photometry = design_matrix(L, beta, t, kind="photometry", limb_darkening=limb_darkening)
+        return np.vstack([astrometry, photometry])
     return design_matrix(L, beta, t, kind=kind, limb_darkening=limb_darkening)
 
 
@@ -103,14 +114,18 @@ def _powers(limb_darkening: ArrayLike) -> tuple[int, ...]:
     """The powers p of μ whose weight a_p(u) is non-zero (:mod:`bayesmap.sphere.kernels`)."""
     u = _limb_darkening(limb_darkening)
     if u.ndim != 1:
-        raise ValueError(f"expected limb_darkening as one sequence (u_1, ..., u_K); got shape {u.shape}")
+        raise ValueError(
+            f"expected limb_darkening as one sequence (u_1, ..., u_K); got shape {u.shape}"
+        )
     if not u.size:
         return (1,)
     w = limb_darkening_weights(u)
     return tuple(p + 1 for p in range(w.size) if w[p] != 0)
 
 
-def _pattern(L: int, m: int, channel: str, regime: str, powers: tuple[int, ...] = (1,)) -> list[int]:
+def _pattern(
+    L: int, m: int, channel: str, regime: str, powers: tuple[int, ...] = (1,)
+) -> list[int]:
     """Degrees l (>= |m|) where channel ``channel`` is non-zero at order ``m`` (selection rules).
 
     Interior β: d^l(−β) fills every order of a degree some power p sees, except X at m = 0
@@ -136,7 +151,9 @@ def _pattern(L: int, m: int, channel: str, regime: str, powers: tuple[int, ...] 
     return out
 
 
-def rank_by_counting(L: int, regime: str, kind: str = "astrometry", limb_darkening: ArrayLike = ()) -> int:
+def rank_by_counting(
+    L: int, regime: str, kind: str = "astrometry", limb_darkening: ArrayLike = ()
+) -> int:
     """The rank derived by counting, independently of the numerical model.
 
     For each order m, the generic rank of the (channels × degrees) block is its
@@ -156,7 +173,11 @@ def rank_by_counting(L: int, regime: str, kind: str = "astrometry", limb_darkeni
         raise ValueError(f"expected regime 'equator', 'interior' or 'pole'; got {regime!r}")
     if kind not in KINDS:
         raise ValueError(f"expected kind in {KINDS}; got {kind!r}")
-    channels = {"astrometry": ("x", "y"), "photometry": ("flux",), "joint": ("x", "y", "flux")}[kind]
+    channels = {
+        "astrometry": ("x", "y"),
+        "photometry": ("flux",),
+        "joint": ("x", "y", "flux"),
+    }[kind]
     powers = _powers(limb_darkening)
     if regime == "pole":
         astro = 2 if L >= 1 else 0
@@ -173,14 +194,17 @@ def rank_by_counting(L: int, regime: str, kind: str = "astrometry", limb_darkeni
     return total
 
 
-def _equator_rank_limb_darkened(L: int, channels: tuple[str, ...], limb_darkening: ArrayLike) -> int:
-    """β = 0 with limb darkening: rows that share u-integrals are proportional, which a zero pattern misses.
+def _equator_rank_limb_darkened(
+    L: int, channels: tuple[str, ...], limb_darkening: ArrayLike
+) -> int:
+    """β = 0 with limb darkening: rows that share u-integrals are proportional.
 
-    At β = 0 the entry of channel h, power p, degree l and order m is a_p φ_{h,p}(m) U_{ab}(l, m), with
-    the u-integral class (a, b) = (p, 0) for flux, (p + 1, 0) for X and (p, 1) for Y: X of power p and
-    flux of power p + 1 share a class.  (Linear law, odd |m| ≥ 3: X and F are proportional.)  Each
-    class's values are replaced by random numbers, which gives the generic rank of that structure
-    (rank of a random instance; exact with probability one).
+    A zero pattern misses that.  At β = 0 the entry of channel h, power p, degree l and order
+    m is a_p φ_{h,p}(m) U_{ab}(l, m), with the u-integral class (a, b) = (p, 0) for flux,
+    (p + 1, 0) for X and (p, 1) for Y: X of power p and flux of power p + 1 share a class.
+    (Linear law, odd |m| ≥ 3: X and F are proportional.)  Each class's values are replaced
+    by random numbers, which gives the generic rank of that structure (rank of a random
+    instance; exact with probability one).
     """
     a = limb_darkening_weights(_limb_darkening(limb_darkening))
     rng = np.random.default_rng(0)
@@ -207,7 +231,9 @@ def _equator_rank_limb_darkened(L: int, channels: tuple[str, ...], limb_darkenin
     return total
 
 
-def rank_formula(L: int, regime: str, kind: str = "astrometry", limb_darkening: ArrayLike = ()) -> int:
+def rank_formula(
+    L: int, regime: str, kind: str = "astrometry", limb_darkening: ArrayLike = ()
+) -> int:
     """Closed forms of :func:`rank_by_counting`, valid for L >= 5.
 
     With limb darkening whose μ² weight u₁ + 2u₂ is non-zero, every channel sees every
@@ -250,14 +276,18 @@ def rank_formula(L: int, regime: str, kind: str = "astrometry", limb_darkening: 
             raise ValueError("expected limb darkening with u1 + 2 u2 != 0 for the closed form; got "
                              f"{list(np.atleast_1d(limb_darkening))}: use rank_by_counting")
         if L < 2:
-            raise ValueError(f"expected L >= 2 for the closed-form ranks (use rank_by_counting); got {L}")
+            raise ValueError(
+                f"expected L >= 2 for the closed-form ranks (use rank_by_counting); got {L}"
+            )
         if regime == "pole":
             return {"astrometry": 2, "photometry": 1, "joint": 3}[kind]
         if regime == "equator" and kind == "joint" and 3 not in powers:  # a linear law (no μ³ term)
             return 6 * L - 4 - 2 * max(0, (L - 5) // 2)
         return {"astrometry": 4 * L - 1, "photometry": 2 * L + 1, "joint": 6 * L - 4}[kind]
     if L < 5:
-        raise ValueError(f"expected L >= 5 for the closed-form ranks (use rank_by_counting); got {L}")
+        raise ValueError(
+            f"expected L >= 5 for the closed-form ranks (use rank_by_counting); got {L}"
+        )
     odd = L % 2 == 1
     table = {
         ("equator", "astrometry"): 2 * L + 5 if odd else 2 * L + 3,

@@ -36,7 +36,6 @@ from __future__ import annotations
 import importlib
 import json
 import os
-import tempfile
 import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass
@@ -45,11 +44,14 @@ from typing import Any
 import numpy as np
 
 from bayesmap.data.channels import Channel
+from bayesmap.inference.legacy import canonical_model_class, channel_kind
 from bayesmap.model.parameters import ParameterSpace
 from bayesmap.model.surface import SurfaceModel
-from bayesmap.sphere.harmonics import darkest_point, degrees_orders, spot_position
+from bayesmap.sphere.harmonics import degrees_orders
+from bayesmap.sphere.spots import darkest_point, spot_position
 from bayesmap.util import seeds as _random
 from bayesmap.util.blas import small_matrix_blas
+from bayesmap.util.files import atomic_path
 from bayesmap.util.types import FloatArray, PathLike
 
 SCHEMA_VERSION = 1
@@ -216,6 +218,7 @@ def run_record(result: SampleResult, thin: int) -> dict[str, Any]:
         "parameters": result.space.to_dict(),
         "channels": [_channel_key(result.model, i) for i in range(len(result.model.channels))],
         "channel_frames": [c.frame for c in result.model.channels],
+        "channel_kinds": [c.kind for c in result.model.channels],
         "run": {"nsteps": result.nsteps, "burn": result.burn, "thin": thin, "nwalkers": result.nwalkers,
                 "seed": result.seed, "tau": dict(result.tau), "moves": result.moves,
                 "acceptance": [float(a) for a in result.acceptance], "tempering": float(result.tempering)},
@@ -341,7 +344,7 @@ def provenance(idata: Any) -> dict[str, Any]:
 
 # ------------------------------------------------------------------------------ from InferenceData
 def _model_class(path: str) -> type[SurfaceModel]:
-    module, _, qual = path.partition(":")
+    module, _, qual = canonical_model_class(path).partition(":")
     try:
         obj: Any = importlib.import_module(module)
         for part in qual.split("."):
@@ -353,7 +356,8 @@ def _model_class(path: str) -> type[SurfaceModel]:
     return obj
 
 
-def _channels(idata: Any, keys: list[str], frames: list[str] | None = None) -> list[Channel]:
+def _channels(idata: Any, keys: list[str], frames: list[str] | None = None,
+              kinds: list[str] | None = None) -> list[Channel]:
     for group in ("observed_data", "constant_data"):
         if not hasattr(idata, group):
             raise ValueError(f"expected an {group} group; the file has {list(idata.groups())}")
@@ -365,8 +369,10 @@ def _channels(idata: Any, keys: list[str], frames: list[str] | None = None) -> l
         except KeyError as exc:
             raise ValueError(f"expected the values, time, sigma and projection of channel {key!r}; "
                              f"missing {exc}") from None
-        chans.append(Channel.create(key.rsplit("_", 1)[0] if key[-1].isdigit() else key, t, values, s, p,
-                                    frame=frames[len(chans)] if frames else "spin"))
+        name = key.rsplit("_", 1)[0] if key[-1].isdigit() else key
+        frame = frames[len(chans)] if frames else "spin"
+        kind = kinds[len(chans)] if kinds else channel_kind(name, frame)  # files before kinds: inferred
+        chans.append(Channel.create(name, t, values, s, p, frame=frame, kind=kind))
     if not chans:
         raise ValueError("expected at least one observed channel; got none")
     return chans
@@ -391,7 +397,8 @@ def from_inference_data(idata: Any) -> SampleResult:
             raise ValueError(f"expected run-file schema {SCHEMA_VERSION}; got {rec['schema']}")
         cls = _model_class(str(rec["model_class"]))
         cols = idata.constant_data["nuisance_columns"].values if "nuisance_columns" in idata.constant_data else None
-        model = cls.from_config(rec["model"], _channels(idata, list(rec["channels"]), rec.get("channel_frames")), cols)
+        chans = _channels(idata, list(rec["channels"]), rec.get("channel_frames"), rec.get("channel_kinds"))
+        model = cls.from_config(rec["model"], chans, cols)
         space = ParameterSpace.from_dict(model.parameters, rec["parameters"])
         nsteps, burn, thin, nwalkers = (int(run[k]) for k in ("nsteps", "burn", "thin", "nwalkers"))
         tau = {str(k): float(v) for k, v in dict(run["tau"]).items()}
@@ -427,27 +434,15 @@ def from_inference_data(idata: Any) -> SampleResult:
 
 # ------------------------------------------------------------------------------ files
 def save(result_or_idata: SampleResult | Any, path: PathLike) -> Any:
-    """Write a run to netCDF atomically (a temporary file in the same folder, then a rename).
+    """Write a run to netCDF atomically (:func:`bayesmap.util.files.atomic_path`).
 
     An interrupted save leaves any previous file at ``path`` intact.  Returns the
     InferenceData written.
     """
     idata = to_inference_data(result_or_idata) if isinstance(result_or_idata, SampleResult) else result_or_idata
     from_inference_data(idata)  # refuse to write something that cannot be read back
-    target = os.fspath(path)
-    folder = os.path.dirname(os.path.abspath(target))
-    fd, tmp = tempfile.mkstemp(prefix=".posterior-", suffix=".nc.part", dir=folder)
-    os.close(fd)
-    umask = os.umask(0)
-    os.umask(umask)
-    os.chmod(tmp, 0o666 & ~umask)  # like any other output file, not mkstemp's 0600
-    try:
-        idata.to_netcdf(tmp)
-        os.replace(tmp, target)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    with atomic_path(path) as tmp:
+        idata.to_netcdf(os.fspath(tmp))
     return idata
 
 

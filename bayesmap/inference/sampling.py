@@ -65,6 +65,7 @@ import emcee
 import numpy as np
 
 from bayesmap.inference.backend import RunBackend, config_mismatch, existing_group
+from bayesmap.inference.legacy import upgrade_config
 from bayesmap.inference.results import SampleResult
 from bayesmap.model.parameters import ParameterSpace, Prior
 from bayesmap.model.surface import SurfaceModel
@@ -221,7 +222,7 @@ def _open_backend(path: PathLike, config: dict[str, Any], nwalkers: int, n_free:
             raise BackendMismatchError(f"{p}: expected a chain file written by bayesmap; it holds an emcee chain "
                                        "without bayesmap's configuration (written by plain emcee or an older "
                                        "bayesmap); restart=True, or --restart, starts afresh")
-        stored = be.read_config() or {}
+        stored = upgrade_config(be.read_config() or {})  # a run of an earlier layout compares in today's terms
         untempered = {"tempering": 1.0}  # runs at T = 1 store no tempering: compare as 1, not as absent
         diff = config_mismatch({**untempered, **stored}, {**untempered, **config})
         if diff:

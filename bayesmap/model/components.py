@@ -42,7 +42,8 @@ from bayesmap.util.types import FloatArray
 
 DEFAULT_SCALE = 1e3
 
-__all__ = ["DEFAULT_SCALE", "NuisancePosterior", "Nuisances", "build"]
+__all__ = ["COMPONENTS", "DEFAULT_SCALE", "LinearComponent", "NuisancePosterior", "Nuisances", "build",
+           "register_component"]
 
 
 @dataclass(frozen=True)
@@ -69,6 +70,67 @@ class NuisancePosterior:
     @property
     def std(self) -> FloatArray:
         return np.sqrt(np.clip(np.diag(self.cov), 0.0, None))
+
+
+class LinearComponent:
+    r"""Columns marginalised with the map that depend on sampled parameters (a Keplerian orbit, a sinusoid).
+
+    The data gain :math:`C(\theta)\mathbf b`, :math:`\mathbf b\sim N(0, \mathrm{diag}\,s^2)`.  A
+    subclass declares ``parameters`` (sampled by name, passed as ``Parameter.argument``),
+    ``names`` (one per column, as in the nuisance posterior), :meth:`columns` and
+    :meth:`sd`, and a ``kind`` with :meth:`config` for run files (:func:`register_component`).
+    The fixed nuisances above are the parameter-free case; they join the time basis once,
+    while these columns augment the Gram per parameter set (:mod:`bayesmap.model.engine`).
+    """
+
+    kind: str = ""
+    parameters: tuple[Any, ...] = ()
+    names: tuple[str, ...] = ()
+
+    @property
+    def arguments(self) -> tuple[str, ...]:
+        return tuple(p.argument for p in self.parameters)
+
+    def columns(self, times: FloatArray, channels: Sequence[str], args: Mapping[str, FloatArray]) -> FloatArray:
+        """The columns on the model's stacked rows, (K, N, len(names)).
+
+        ``times`` (N,) are the stacked data times and ``channels`` (N,) each row's channel
+        name; ``args`` hold (K,) arrays of the arguments.
+        """
+        raise NotImplementedError
+
+    def sd(self, y: FloatArray) -> FloatArray:
+        """Prior standard deviations of the column amplitudes, (len(names),), from the stacked data ``y``."""
+        raise NotImplementedError
+
+    def support(self, args: Mapping[str, FloatArray]) -> Any:
+        """Which argument sets the component accepts (finite values are checked elsewhere)."""
+        return np.ones(np.shape(next(iter(args.values()), np.zeros(0))), dtype=bool)
+
+    def config(self) -> dict[str, Any]:
+        return {"kind": self.kind}
+
+
+COMPONENTS: dict[str, type[LinearComponent]] = {}
+"""Parameter-dependent component families by ``kind``, for run files."""
+
+
+def register_component(cls: type[LinearComponent]) -> type[LinearComponent]:
+    """Register a :class:`LinearComponent` subclass under its ``kind`` (usable as a class decorator)."""
+    if not (isinstance(cls, type) and issubclass(cls, LinearComponent)) or not cls.kind:
+        raise TypeError(f"expected a LinearComponent subclass with a kind; got {cls!r}")
+    if COMPONENTS.get(cls.kind, cls) is not cls:
+        raise ValueError(f"expected a new component kind; {cls.kind!r} is registered already")
+    COMPONENTS[cls.kind] = cls
+    return cls
+
+
+def component_from_config(config: Mapping[str, Any]) -> LinearComponent:
+    kind = str(config.get("kind", ""))
+    if kind not in COMPONENTS:
+        raise ValueError(f"expected a registered component kind {sorted(COMPONENTS)}; got {kind!r} (import the "
+                         "module that registers it before loading the run)")
+    return COMPONENTS[kind](**{k: v for k, v in config.items() if k != "kind"})
 
 
 def _offsets(channels: Sequence[Channel], rows: Sequence[slice], which: Sequence[str],

@@ -22,13 +22,13 @@ without factoring G, which is all it needs; :func:`qr_terms` is its exact fallba
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-from bayesmap.model.gram import Projection
+from bayesmap.model.gram import WhitenedData
 from bayesmap.model.linalg import pivoted_row_factor
 from bayesmap.util.types import ComplexArray, FloatArray
 
@@ -54,19 +54,25 @@ SCALED_CONDITION_MAX = 1e3
 _EPS = float(np.finfo(float).eps)
 
 
-def frequency_factors(c: NDArray[Any], var: FloatArray, pad: NDArray[Any], wf: FloatArray
-                      ) -> tuple[FloatArray, NDArray[Any]]:
+def frequency_factors(c: NDArray[Any], var: FloatArray | None, pad: NDArray[Any], wf: FloatArray,
+                      roots: FloatArray | None = None) -> tuple[FloatArray, NDArray[Any]]:
     """Per-frequency factors (P_0 (K, nh, k) real, P_f (K, L, nh, k) complex) with Z_f = P_f P_f^H.
 
     ``c`` are the rotated kernels (K, nh, npos); real ``c`` (the kernels without their phase,
-    :func:`bayesmap.forward.design.rotated_kernel_parts`) gives real factors.  Per frequency f, Z_f = F_f F_f^H with
-    F_f = c_f diag(sqrt(w_f σ²_l)); factoring F_f, never Z_f, keeps structural zeros at zero
-    instead of at ε‖M‖ (exact rank-deficient β at tiny λ).
+    :func:`bayesmap.forward.design.rotated_kernel_parts`) gives real factors.  Per frequency f,
+    Z_f = F_f F_f^H with F_f = c_f diag(sqrt(w_f σ²_l)) for a per-degree prior ``var`` (K, L+1),
+    or F_f = sqrt(w_f) c_f R_f for a prior dense across degrees, ``roots`` R_f (K, L+1, L+1, L+1)
+    (:meth:`bayesmap.model.priors.MapPrior.order_roots`).  Factoring F_f, never Z_f, keeps
+    structural zeros at zero instead of at ε‖M‖ (exact rank-deficient β at tiny λ).
     """
     K_, nh, npos = c.shape
     flat = np.concatenate([c.reshape(K_, nh * npos), np.zeros((K_, 1), dtype=c.dtype)], axis=1)
     F = flat[:, _gather(nh, npos, pad)]  # (K, f, nh, l), C-ordered: l < f reads the appended zero
-    F *= np.sqrt(var)[:, None, None, :] * np.sqrt(wf)[None, :, None, None]
+    if roots is None:
+        assert var is not None
+        F *= np.sqrt(var)[:, None, None, :] * np.sqrt(wf)[None, :, None, None]
+    else:
+        F = np.matmul(F, roots) * np.sqrt(wf)[None, :, None, None]
     P = pivoted_row_factor(F, overwrite=True)  # (K, L+1, nh, nh): Z_f = P_f P_f^H
     return P[:, 0].real, P[:, 1:]  # F_0 is real, so is its factor
 
@@ -83,18 +89,18 @@ def _gather(nh: int, npos: int, pad: NDArray[Any]) -> NDArray[np.intp]:
     return _GATHER[key]
 
 
-def prior_factor(us0: FloatArray, us: ComplexArray, layout: tuple[NDArray[Any], ...], r: int, L: int
+def prior_factor(p0: FloatArray, pf: ComplexArray, layout: tuple[NDArray[Any], ...], r: int, L: int
                  ) -> FloatArray:
     """R with M = B Σ B^T = R R^T, shape (K, r, r'), from :func:`frequency_factors`.
 
-    Column blocks: f = 0, then for f >= 1 φ(u s) = [Re; Im] and φ(i u s) = [-Im; Re] on the
+    Column blocks: f = 0, then for f >= 1 φ(pf s) = [Re; Im] and φ(i pf s) = [-Im; Re] on the
     (cos, sin) rows of each channel, f-major.
     """
     i0, ic, is_ = layout
-    K_, nh, k = us0.shape
+    K_, nh, k = p0.shape
     R = np.zeros((K_, r, k + 2 * k * L))
-    R[:, i0, :k] = us0
-    ucs = np.moveaxis(us, 1, 2).reshape(K_, nh, L * k)  # (K, nh, L*k), f-major over columns
+    R[:, i0, :k] = p0
+    ucs = np.moveaxis(pf, 1, 2).reshape(K_, nh, L * k)  # (K, nh, L*k), f-major over columns
     rows_c = np.repeat(ic, k, axis=1)  # (nh, L*k)
     rows_s = np.repeat(is_, k, axis=1)
     colA = k + np.arange(L * k)
@@ -106,23 +112,25 @@ def prior_factor(us0: FloatArray, us: ComplexArray, layout: tuple[NDArray[Any], 
     return R
 
 
-def frame(Z: FloatArray, omega: FloatArray | None, theta: FloatArray, L: int, astro: list[int],
-          block: FloatArray) -> FloatArray:
-    r"""The astrometric row blocks of Z (K, r_map, c) turned by Ω and scaled by θ★, plus the nuisance block.
+def frame(Z: FloatArray, omega: FloatArray | None, scales: Sequence[tuple[int, FloatArray]], L: int,
+          block: FloatArray, turn: tuple[int, int] = (0, 1)) -> FloatArray:
+    r"""The term blocks of Z (K, r_map, c) turned by Ω and scaled, plus the nuisance block.
 
-    X'' = X cos Ω − Y sin Ω, Y'' = X sin Ω + Y cos Ω (``omega`` None: no turn), times θ★ on the
-    row blocks ``astro``: only these rows change, so the Gram stays fixed.  The nuisance block
+    X'' = X cos Ω − Y sin Ω, Y'' = X sin Ω + Y cos Ω on the row blocks ``turn`` = (x, y)
+    (``omega`` None: no turn), then each block i of ``scales`` times its scale (K,) (θ★ on the
+    astrometric terms): only these rows change, so the Gram stays fixed.  The nuisance block
     is diag(``block``): the prior sds (prior factor) or ones (sensitivity).
     """
     nf = 2 * L + 1
     out = Z.copy()
     if omega is not None:
         c, s = np.cos(omega)[:, None, None], np.sin(omega)[:, None, None]
-        X, Y = Z[:, :nf], Z[:, nf:2 * nf]
-        out[:, :nf] = c * X - s * Y
-        out[:, nf:2 * nf] = s * X + c * Y
-    for i in astro:
-        out[:, i * nf:(i + 1) * nf] *= theta[:, None, None]
+        ix, iy = turn
+        X, Y = Z[:, ix * nf:(ix + 1) * nf], Z[:, iy * nf:(iy + 1) * nf]
+        out[:, ix * nf:(ix + 1) * nf] = c * X - s * Y
+        out[:, iy * nf:(iy + 1) * nf] = s * X + c * Y
+    for i, scale in scales:
+        out[:, i * nf:(i + 1) * nf] *= scale[:, None, None]
     k = block.size
     if not k:
         return out
@@ -133,12 +141,13 @@ def frame(Z: FloatArray, omega: FloatArray | None, theta: FloatArray, L: int, as
     return aug
 
 
-def fast_terms(R: FloatArray, G: FloatArray, h: FloatArray, base: float, total: float, logdet_D: float
-               ) -> tuple[FloatArray, FloatArray, NDArray[np.bool_]]:
+def fast_terms(R: FloatArray, G: FloatArray, h: FloatArray, base: float, total: float | FloatArray,
+               logdet_D: float) -> tuple[FloatArray, FloatArray, NDArray[np.bool_]]:
     """(quad, logdet, ok) by a Cholesky of S = I + RᵀGR, for the sets whose S has a modest spread.
 
     ``G`` is (r, r) or (K, r, r), ``h`` (r,) or (K, r); quad = base + max(total − |x|², 0)
-    with (base, total) = (χ²₀, |v|²) at a fixed period and (0, yᵀD⁻¹y) at a free one.  A
+    with (base, total) = (χ²₀, |v|²) at a fixed period and (0, yᵀD⁻¹y) at a free one (``total``
+    may be (K,), one per set, when the data are shifted by a prior mean).  A
     prior far above the noise makes S ill-conditioned (measured: diag(S) ~ 3e11 at λ = 1e-6
     loses 3e-9 of the log evidence, ~1e16 rounds it indefinite): those sets get ok = False.
     """
@@ -156,7 +165,8 @@ def fast_terms(R: FloatArray, G: FloatArray, h: FloatArray, base: float, total: 
             return quad, logdet, np.zeros_like(ok)
         hR = (h @ R[ok]) if h.ndim == 1 else np.einsum("kr,krc->kc", h[ok], R[ok])
         x = np.linalg.solve(C, hR[..., None])[..., 0]
-        quad[ok] = base + np.maximum(total - np.sum(x * x, axis=-1), 0.0)
+        tot = total[ok] if np.ndim(total) else total
+        quad[ok] = base + np.maximum(tot - np.sum(x * x, axis=-1), 0.0)
         logdet[ok] = logdet_D + 2.0 * np.sum(np.log(np.diagonal(C, axis1=-2, axis2=-1)), axis=-1)
     return quad, logdet, ok
 
@@ -183,21 +193,24 @@ def qr_whitened(P: FloatArray, v: FloatArray, chi2_0: float, logdet_D: float) ->
     return chi2_0 + d[:, r] ** 2, logdet_D + 2.0 * np.sum(np.log(d[:, :r]), axis=-1)
 
 
-def channel_turn(omega: FloatArray | None, theta: FloatArray, nh: int, astro: list[int]) -> FloatArray | None:
-    """:func:`frame`'s action on the channel index, (K, nh, nh): X, Y turned by Ω, then θ★ on ``astro``.
+def channel_turn(omega: FloatArray | None, scales: Sequence[tuple[int, FloatArray]], nh: int,
+                 turn: tuple[int, int] = (0, 1)) -> FloatArray | None:
+    """:func:`frame`'s action on the term index, (K, nh, nh): x, y turned by Ω, then the scales.
 
-    None when it is the identity (no Ω, θ★ = 1 or no astrometric channel).
+    None when it is the identity (no Ω, and every scale 1 or none at all).
     """
-    if omega is None and (not astro or bool(np.all(theta == 1.0))):
+    if omega is None and all(bool(np.all(s == 1.0)) for _, s in scales):
         return None
-    T = np.zeros((theta.size, nh, nh))
+    K_ = omega.size if omega is not None else scales[0][1].size
+    T = np.zeros((K_, nh, nh))
     d = np.arange(nh)
     T[:, d, d] = 1.0
     if omega is not None:
         c, s = np.cos(omega), np.sin(omega)
-        T[:, 0, 0], T[:, 0, 1], T[:, 1, 0], T[:, 1, 1] = c, -s, s, c
-    for i in astro:
-        T[:, i] *= theta[:, None]
+        ix, iy = turn
+        T[:, ix, ix], T[:, ix, iy], T[:, iy, ix], T[:, iy, iy] = c, -s, s, c
+    for i, scale in scales:
+        T[:, i] *= scale[:, None]
     return T
 
 
@@ -206,8 +219,8 @@ class WhitenedColumns:
 
     Column j of R is non-zero only on the (cos f, sin f) rows of frequency f.  With
     Λ_f = C_f − iS_f, [C_f | S_f] = Lgᵀ[:, cos f | sin f] (q, nh each), and the turned factor
-    u = T u_f (``T`` from :func:`channel_turn`), the two column blocks of frequency f are
-    Re(Λ_f u) = C_f Re u + S_f Im u and −Im(Λ_f u) = −C_f Im u + S_f Re u: one complex product
+    pf = T P_f (``T`` from :func:`channel_turn`), the two column blocks of frequency f are
+    Re(Λ_f pf) = C_f Re pf + S_f Im pf and −Im(Λ_f pf) = −C_f Im pf + S_f Re pf: one complex product
     per frequency for all K parameter sets.  The nuisance block is Lgᵀ[:, nuisances] · sd.  Cost O(K q nh k L), not
     the O(K q r r') of Lgᵀ R.  Returns Pᵀ, (K, r', q), its rows (P's columns) ordered f = 0,
     then per f ≥ 1 the A then B columns, then the nuisances: a permutation of R's columns,
@@ -221,7 +234,7 @@ class WhitenedColumns:
         i0, ic, is_ = layout
         self.A0T = np.ascontiguousarray(Lg[i0])  # (nh, q)
         self.LamT = np.ascontiguousarray((Lg[ic] - 1j * Lg[is_]).transpose(1, 0, 2))  # Λ_fᵀ = (C_f − iS_f)ᵀ, (L, nh, q)
-        # real factors (:meth:`columns`): u_f = D u with D = diag(phase), the channels' kernel phases
+        # real factors (:meth:`columns`): P_f = D pf with D = diag(phase), the channels' kernel phases
         self.phase = np.ones(i0.size, dtype=complex) if phase is None else np.asarray(phase, dtype=complex).ravel()
         LamD = self.LamT * self.phase[None, :, None]  # DΛᵀ
         self._LamRI = np.ascontiguousarray(np.concatenate([LamD.real, -LamD.imag], axis=-1))  # (L, nh, 2q)
@@ -266,42 +279,29 @@ class WhitenedColumns:
         self._nuis = np.arange(o, n)
         self._gd = (np.sqrt(self.g) * self._d.T)[:, None, :, None]  # (nh, 1, L+1, 1)
 
-    @staticmethod
-    def turn(us0: FloatArray, us: ComplexArray, T: FloatArray | None) -> tuple[FloatArray, ComplexArray]:
-        """Complex factors as R uses them: u = T u_f (:func:`channel_turn`; ``T`` None: unchanged)."""
-        if T is None:
-            return us0, us
-        return T @ us0, np.einsum("Kab,Kfbj->Kfaj", T, us)
-
-    def __call__(self, us0: FloatArray, us: ComplexArray, T: FloatArray | None) -> FloatArray:
-        """Pᵀ from the complex factors of :func:`frequency_factors` (``us0`` (K, nh, k), ``us`` (K, L, nh, k))."""
-        us0, us = self.turn(us0, us, T)
-        # (uᵀ Λᵀ)_j = Σ_a u_aj (C − iS)_a: its real part is column A_j, minus its imaginary part B_j
-        return self._fill(np.swapaxes(us0, 1, 2) @ self.A0T, np.swapaxes(us, 2, 3) @ self.LamT)
-
-    def columns(self, u0: FloatArray, u: FloatArray, T: FloatArray | None) -> FloatArray:
+    def columns(self, p0: FloatArray, pf: FloatArray, T: FloatArray | None) -> FloatArray:
         """Pᵀ from the real factors of :func:`frequency_factors` on the kernels without their phase.
 
-        The complex factor is D u (D = diag(``phase``)), so A_j, B_j are the rows of
-        uᵀ[Re | −Im]((TD)ᵀΛᵀ): without a turn one real product with the fixed table (half
+        The complex factor is D pf (D = diag(``phase``)), so A_j, B_j are the rows of
+        pᵀ[Re | −Im]((TD)ᵀΛᵀ): without a turn one real product with the fixed table (half
         the flops of the complex one); with a turn the table per set.  f = 0 is real:
         Re(D) u_0.  Rows ordered f = 0, then per f ≥ 1 the pairs (A_j, B_j), then the
         nuisances: the products are written in place.
         """
-        K_, _, k = u0.shape
-        L, q = u.shape[1], self.A0T.shape[1]
-        u0 = self.phase.real[:, None] * u0
+        K_, _, k = p0.shape
+        L, q = pf.shape[1], self.A0T.shape[1]
+        p0 = self.phase.real[:, None] * p0
         if T is None:
             Lam = self._LamRI
         else:
-            u0 = T @ u0
+            p0 = T @ p0
             Lc = np.einsum("Kab,faq->Kfbq", T, self.LamT) * self.phase[:, None]
             Lam = np.concatenate([Lc.real, -Lc.imag], axis=-1)
         # one small product per (set, f), so that a set gives the same bits alone or in a batch
-        uT = np.swapaxes(u, 2, 3)  # (K, L, k, nh)
+        uT = np.swapaxes(pf, 2, 3)  # (K, L, k, nh)
         k0, full = min(k, L + 1), max(0, min(L, L + 1 - k))  # f = 0 keeps k0; f = 1..full keep all k
         PT = np.empty((K_, self._n, q))
-        np.matmul(np.swapaxes(u0, 1, 2)[:, :k0], self.A0T, out=PT[:, :k0])
+        np.matmul(np.swapaxes(p0, 1, 2)[:, :k0], self.A0T, out=PT[:, :k0])
         o = k0 + 2 * full * k
         np.matmul(uT[:, :full], Lam[..., :full, :, :], out=PT[:, k0:o].reshape(K_, full, k, 2 * q))
         for f in range(full, L):  # the last frequencies: columns j < L + 1 - (f + 1) only
@@ -311,44 +311,23 @@ class WhitenedColumns:
         PT[:, o:] = self.PnT
         return PT
 
-    def _fill(self, Z0: FloatArray, Z: ComplexArray) -> FloatArray:
-        """Pᵀ from the f = 0 products ``Z0`` (K, k, q) and the complex ones ``Z`` (K, L, k, q)."""
-        K_, k, q = Z0.shape
-        L = Z.shape[1]
-        # written straight into the kept rows (a fancy-indexed copy of a fresh array measured 5x slower)
-        k0, full = min(k, L + 1), max(0, min(L, L + 1 - k))  # f = 0 keeps k0; f = 1..full keep all k
-        n = k0 + 2 * full * k + sum(2 * min(k, L - f) for f in range(full, L)) + self.PnT.shape[0]
-        PT = np.empty((K_, n, q))
-        PT[:, :k0] = Z0[:, :k0]
-        AB = PT[:, k0:k0 + 2 * full * k].reshape(K_, full, 2, k, q)  # per f: the A then the B columns
-        AB[:, :, 0] = Z[:, :full].real
-        np.negative(Z[:, :full].imag, out=AB[:, :, 1])
-        o = k0 + 2 * full * k
-        for f in range(full, L):  # the last frequencies: columns j < L + 1 - (f + 1) only
-            kj = min(k, L - f)
-            PT[:, o:o + kj] = Z[:, f, :kj].real
-            np.negative(Z[:, f, :kj].imag, out=PT[:, o + kj:o + 2 * kj])
-            o += 2 * kj
-        PT[:, o:] = self.PnT
-        return PT
-
-    def certified(self, u0: FloatArray, u: FloatArray, T: FloatArray | None, D2: FloatArray) -> NDArray[np.bool_]:
+    def certified(self, p0: FloatArray, pf: FloatArray, T: FloatArray | None, D2: FloatArray) -> NDArray[np.bool_]:
         r"""Sets whose Jacobi-scaled S̃ = Δ⁻¹(I + PᵀP)Δ⁻¹ provably has λmin(S̃) > μ = 1/``SCALED_CONDITION_MAX``.
 
-        ``u0``, ``u``, ``T`` as for :meth:`columns`, ``D2`` = Δ² = diag(S), (K, r').
+        ``p0``, ``u``, ``T`` as for :meth:`columns`, ``D2`` = Δ² = diag(S), (K, r').
         Proof.  With Dg² = diag(G) and g = λmin(Dg⁻¹GDg⁻¹) (set-up, less a margin for eigvalsh's
         error; 0 unless G has full rank), G ⪰ g Dg² ⪰ g Dm², where Dm ≤ Dg takes, per channel
         and frequency, the smaller of the cos and sin rows' scales.  So PᵀP = RᵀGR ⪰ g RᵀDm²R,
         and RᵀDm²R is block diagonal: a column of R lives on the rows of its frequency
         (nuisance: its own row).  The block of frequency f ≥ 1 in the (A, B) columns is
-        Φ(uᴴd²u), Φ(X) = [[Re X, −Im X], [Im X, Re X]], d = Dm on that frequency's rows.  Hence
+        Φ(Pᴴd²u), Φ(X) = [[Re X, −Im X], [Im X, Re X]], d = Dm on that frequency's rows.  Hence
         λmin(S̃) > μ ⇐ I + g RᵀDm²R − μΔ² ≻ 0 ⇐ (raising Δ to D_j = max(Δ_{A_j}, Δ_{B_j}),
         which only lowers the left side) Φ(H_f) ≻ 0 for every f, with the k × k Hermitian
-        H_f = diag(1 − μD_j²) + g uᴴd²u, and Φ(H) ≻ 0 ⇔ H ≻ 0 (the same eigenvalues, doubled).
+        H_f = diag(1 − μD_j²) + g Pᴴd²u, and Φ(H) ≻ 0 ⇔ H ≻ 0 (the same eigenvalues, doubled).
         A column left out (structural zero) is given D_j = 0: H_f ≻ 0 then still implies it
-        for the kept principal submatrix.  f = 0 (real u, A columns only) and the nuisances
+        for the kept principal submatrix.  f = 0 (real pf, A columns only) and the nuisances
         (1 − μΔ_i² + g d_i² sd_i² > 0) alike.  Each H_f is tested by an LDLᴴ of
-        H_f − diag(τ_j), τ_j = 8k²ε·M_j, M_j = 1 + μD_j² + g(uᴴd²u)_jj: the test's own backward
+        H_f − diag(τ_j), τ_j = 8k²ε·M_j, M_j = 1 + μD_j² + g(Pᴴd²u)_jj: the test's own backward
         error and the rounding of H_f are E with |E_ij| <= (k + nh + 4)ε·√(M_i M_j) (nh <= k
         channels), so M^{-1/2}EM^{-1/2} has norm below 8k²ε and diag(τ) − E ⪰ 0: success
         implies H_f ≻ 0.  The bound holds for the exact S̃ of
@@ -357,20 +336,20 @@ class WhitenedColumns:
         posterior of a joint fit.  Sets it refuses get the shifted factorisation of
         :func:`cholesky_terms`.
         """
-        K_, nh, k = u0.shape
+        K_, nh, k = p0.shape
         if self.g <= 0.0:
             return np.zeros(K_, dtype=bool)
         mu, c = 1.0 / SCALED_CONDITION_MAX, 8 * k * k * _EPS
         D2T = np.concatenate([D2.T, np.zeros((1, K_))])  # every array below is (..., f, set); row n: 0
         Dj2 = np.max(D2T[self._iab], axis=0)  # (k, L+1, K); a column left out reads the 0
         cplx = T is not None
-        U = np.empty((nh, k, u.shape[1] + 1, K_), dtype=complex if cplx else float)
-        u0 = self.phase.real[:, None] * u0
+        U = np.empty((nh, k, pf.shape[1] + 1, K_), dtype=complex if cplx else float)
+        p0 = self.phase.real[:, None] * p0
         if T is not None:
-            u0, u = T @ u0, np.einsum("Kab,Kfbj->Kfaj", T * self.phase, u)
-        U[:, :, 0], U[:, :, 1:] = u0.transpose(1, 2, 0), u.transpose(2, 3, 1, 0)
-        dU = self._gd * U  # √g d ⊙ u (without a turn |D| = 1 drops out of (Du)ᴴd²(Du): all real)
-        H = np.einsum("aifK,ajfK->ijfK", np.conj(dU) if cplx else dU, dU)  # g uᴴd²u, (k, k, L+1, K)
+            p0, pf = T @ p0, np.einsum("Kab,Kfbj->Kfaj", T * self.phase, pf)
+        U[:, :, 0], U[:, :, 1:] = p0.transpose(1, 2, 0), pf.transpose(2, 3, 1, 0)
+        dU = self._gd * U  # √g d ⊙ pf (without a turn |D| = 1 drops out of (Du)ᴴd²(Du): all real)
+        H = np.einsum("aifK,ajfK->ijfK", np.conj(dU) if cplx else dU, dU)  # g Pᴴd²u, (k, k, L+1, K)
         cj = np.conj if cplx else (lambda x: x)
         # H_f − diag(τ_j), τ_j = c (1 + μD_j² + H_jj) (docstring)
         piv = [(1.0 - c) * (H[j, j].real + 1.0) - (1.0 + c) * mu * Dj2[j] for j in range(k)]
@@ -447,7 +426,7 @@ def cholesky_terms(PT: FloatArray, v: FloatArray, chi2_0: float, logdet_D: float
     return quad, logdet, ok
 
 
-def fixed_period_terms(PT: FloatArray, pr: Projection, logdet_D: float,
+def fixed_period_terms(PT: FloatArray, pr: WhitenedData, logdet_D: float,
                        certify: Callable[[FloatArray], NDArray[np.bool_]] | None = None
                        ) -> tuple[FloatArray, FloatArray]:
     """(quad, logdet) at the model's period from Pᵀ (:class:`WhitenedColumns`).

@@ -55,7 +55,7 @@ from numpy.typing import NDArray
 from bayesmap.forward.design import cos_row, sin_row
 from bayesmap.util.types import FloatArray
 
-__all__ = ["PeriodGram", "Projection", "project"]
+__all__ = ["PeriodGram", "WhitenedData", "whiten"]
 
 # |j δ s| up to this uses the moment series with _TERMS terms (module notes)
 _THETA_MAX = 4.0
@@ -63,7 +63,7 @@ _TERMS = 37
 
 
 @dataclass(frozen=True)
-class Projection:
+class WhitenedData:
     """The data projected once: G = Lg Lg^T (rank q), h = Lg v, χ²₀ = yᵀD⁻¹y − |v|² (from the rows)."""
 
     G: FloatArray
@@ -77,8 +77,8 @@ class Projection:
         return float(self.v @ self.v)
 
 
-def project(Wt: FloatArray, y: FloatArray, sigma: FloatArray) -> Projection:
-    """:class:`Projection` of rows ``Wt`` (N, r), data ``y`` and noise ``sigma``.
+def whiten(Wt: FloatArray, y: FloatArray, sigma: FloatArray) -> WhitenedData:
+    """:class:`WhitenedData` of rows ``Wt`` (N, r), data ``y`` and noise ``sigma``.
 
     The Jacobi-scaled Gram is eigendecomposed so that a rank cut is relative per direction:
     channels whose noise differs by 1e6 (µas vs R★, or near-noiseless) must not lose the
@@ -96,7 +96,7 @@ def project(Wt: FloatArray, y: FloatArray, sigma: FloatArray) -> Projection:
     Lg = (Qk * np.sqrt(ek)) / dg[:, None]
     v = (Qk.T @ (dg * h)) / np.sqrt(ek)
     z = dg * (Qk @ (v / np.sqrt(ek)))  # G^+ h
-    return Projection(G, h, Lg, v, float(np.sum((ys - Ws @ z) ** 2)))
+    return WhitenedData(G, h, Lg, v, float(np.sum((ys - Ws @ z) ** 2)))
 
 
 def _assembly(L: int) -> tuple[NDArray[np.int64], NDArray[np.int64], FloatArray, FloatArray]:

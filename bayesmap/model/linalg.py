@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -62,6 +62,8 @@ class Posterior:
     _Rt: FloatArray = field(repr=False)  # R^T, lower triangular (q, q)
     _v: FloatArray = field(repr=False)  # whitened data (q,)
     _size: int = field(default=0, repr=False)  # leading entries that are map coefficients (0: all)
+    _root: FloatArray | None = field(default=None, repr=False)  # S with Σ_map = S Sᵀ (None: diagonal)
+    _shift: FloatArray | None = field(default=None, repr=False)  # the prior mean of the map (None: zero)
 
     @property
     def std(self) -> FloatArray:
@@ -75,14 +77,45 @@ class Posterior:
         e = gen.standard_normal((size, self._v.size))
         x = np.linalg.solve(self._Rt, (self._v[None, :] - z0 @ self._K - e).T)
         out = self._sd * (z0 + (self._Q1 @ x).T)
+        out = _from_whitened(out, self._root, self._shift)
         return out[:, : self._size] if self._size else out
 
 
-def gaussian_posterior(V: FloatArray, var: FloatArray, v: FloatArray, where: str) -> Posterior:
+def _from_whitened(z: FloatArray, root: FloatArray | None, shift: FloatArray | None) -> FloatArray:
+    """Map entries from the whitened unknowns: a = S z + μ on the leading block (rows of ``z``)."""
+    if root is None and shift is None:
+        return z
+    out = np.array(z, dtype=float)
+    n = (root if root is not None else shift).shape[0]  # type: ignore[union-attr]
+    if root is not None:
+        out[..., :n] = out[..., :n] @ root.T
+    if shift is not None:
+        out[..., :n] += shift
+    return out
+
+
+def gaussian_posterior(V: FloatArray, var: FloatArray, v: FloatArray, where: str,
+                       root: FloatArray | None = None, shift: FloatArray | None = None) -> Posterior:
     """Conditional Gaussian of coefficients with prior variances ``var`` given whitened data ``v = V a + e``.
 
-    ``V`` is (q, n): the whitened design.  ``where`` names the parameters in errors.
+    ``V`` is (q, n): the whitened design.  ``where`` names the parameters in errors.  A prior
+    dense on the leading block a_map = S z + μ (``root`` S, ``shift`` μ, data already less
+    Vμ) is handled in the whitened unknowns z ~ N(0, I) there.
     """
+    if root is not None:
+        n = root.shape[0]
+        V = np.concatenate([V[:, :n] @ root, V[:, n:]], axis=1)
+        var = np.concatenate([np.ones(n), var[n:]])
+    if root is not None or shift is not None:
+        white = gaussian_posterior(V, var, v, where)
+        mean = _from_whitened(white.mean, root, shift)
+        cov = white.cov
+        if root is not None:
+            n = root.shape[0]
+            T = np.eye(cov.shape[0])
+            T[:n, :n] = root
+            cov = T @ cov @ T.T
+        return replace(white, mean=mean, cov=cov, _root=root, _shift=shift)
     sd = np.sqrt(var)
     # Whitened z = Σ^-½ a solves min |K^T z - v|² + |z|² with K = Σ^½ V^T.  The QR of
     # [K; I] = Q R gives S_q = I + V Σ V^T = R^T R without forming S_q (with tiny noise

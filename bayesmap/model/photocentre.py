@@ -116,7 +116,8 @@ def astrometric_channels(model: SurfaceModel) -> list[int]:
 
 
 def _scaled(c: Channel, factor: FloatArray) -> Channel:
-    return Channel.create(c.name, c.times, c.values, c.sigma, c.projection * factor[:, None], frame=c.frame)
+    return Channel.create(c.name, c.times, c.values, c.sigma, c.projection * factor[:, None], frame=c.frame,
+                          kind=c.kind)
 
 
 def _checked_flux(flux: Any, c: Channel) -> FloatArray:

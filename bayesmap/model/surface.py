@@ -1,7 +1,7 @@
 r"""The linear-Gaussian core: the map marginalised analytically (paper Sec. 3.2).
 
 Model: :math:`\mathbf y = A(\beta)\mathbf a + \mathbf n`, :math:`\mathbf n\sim N(0, D)`,
-:math:`\mathbf a\sim N(0, \Sigma)` with Σ from :func:`bayesmap.model.priors.prior_variance`.
+:math:`\mathbf a\sim N(0, \Sigma)` with Σ from the map prior (:mod:`bayesmap.model.priors`).
 The evidence is :math:`\log N(\mathbf y; 0, C)`, :math:`C = D + A\Sigma A^T`.
 
 Structure.  Every channel row is :math:`(p_k\otimes w_k)^T B(\beta)` (projection of (X, Y, F)
@@ -40,24 +40,25 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from bayesmap.data.channels import AliasingWarning, AlongScanData, AstrometricData, Channel, PhotometricData
-from bayesmap.forward.design import cos_row, kernel_parts, projected_design, sensitivity, sin_row, sinusoids
-from bayesmap.model import evidence as _evidence
 from bayesmap.model.components import DEFAULT_SCALE as DEFAULT_NUISANCE_SCALE
-from bayesmap.model.components import NuisancePosterior, Nuisances
+from bayesmap.model.components import LinearComponent, NuisancePosterior, Nuisances, component_from_config
 from bayesmap.model.components import build as build_nuisances
 from bayesmap.model.components import from_record as nuisances_from_record
 from bayesmap.model.distributions import Cosine, Uniform
-from bayesmap.model.gram import PeriodGram, Projection, project
+from bayesmap.model.engine import Batch, EvidenceEngine
+from bayesmap.model.kinds import KINDS, ChannelKind, Term
 from bayesmap.model.linalg import Posterior, gaussian_posterior, nuisance_gaussian
 from bayesmap.model.parameters import PARAMETERS, Parameter
-from bayesmap.model.priors import DEFAULT_MEAN_VARIANCE, batched_degree_variance
-from bayesmap.sphere.harmonics import n_packed, packed_index
+from bayesmap.model.priors import DEFAULT_MEAN_VARIANCE, GMRFPrior, MapPrior, prior_from_config
 from bayesmap.sphere.kernels import CHANNELS, LAWS, physical_limb_darkening
 from bayesmap.sphere.kernels import limb_darkening as _limb_darkening
 from bayesmap.util import validate as _validate
 from bayesmap.util.types import FloatArray
 
 __all__ = ["Posterior", "SurfaceModel"]
+
+# the arguments every model accepts, whether or not it samples them (defaults below)
+_COMMON = ("position_angle", "angular_radius", "period", "u1", "u2")
 
 
 class SurfaceModel:
@@ -77,17 +78,22 @@ class SurfaceModel:
         Gaia-like along-scan abscissae (sky frame), in mas with ``angular_radius``; the
         five standard nuisances are marginalised by default.
     channels : sequence of Channel, optional
-        Further channels.
+        Further channels, each of a registered kind (:mod:`bayesmap.model.kinds`).
     mean_variance : float, optional
-        Prior variance of the l = 0 coefficient (see :mod:`bayesmap.model.priors`).
+        Prior variance of the l = 0 coefficient of the default prior (see
+        :mod:`bayesmap.model.priors`).
+    prior : MapPrior, optional
+        The map prior (default: :class:`~bayesmap.model.priors.GMRFPrior` with ``mean_variance``).
+    components : sequence of LinearComponent, optional
+        Columns that depend on sampled parameters, marginalised with the map.
     sky_orientation : bool, optional
-        Sample the position angle Ω and β over [−π/2, π/2].  Default: exactly when a
-        channel is on sky axes (``frame="sky"``, e.g. ``along_scan``).  Photometry alone
-        cannot see Ω nor the sign of β: (β, Ω) and (−β, Ω + π) with the map mirrored
-        give the same light curve; astrometry sees the sense in which the photocentre
-        turns and tells them apart.  Astrometry alone has its own exact symmetry:
-        (β, Ω + π) with the map's l ≥ 1 part negated (a dark spot for a bright one)
-        gives the same abscissae, so the map's sign needs photometry.
+        Sample the position angle Ω and β over [−π/2, π/2].  Default: exactly when an
+        astrometric channel is on sky axes (``frame="sky"``, e.g. ``along_scan``).
+        Photometry alone cannot see Ω nor the sign of β: (β, Ω) and (−β, Ω + π) with the
+        map mirrored give the same light curve; astrometry sees the sense in which the
+        photocentre turns and tells them apart.  Astrometry alone has its own exact
+        symmetry: (β, Ω + π) with the map's l ≥ 1 part negated (a dark spot for a bright
+        one) gives the same abscissae, so the map's sign needs photometry.
     angular_radius : float, optional
         θ★ in mas: astrometric inputs are then in mas.  Fixed unless given a prior.
     limb_darkening : sequence of float or {"linear", "quadratic"}
@@ -97,23 +103,28 @@ class SurfaceModel:
         Default: none.  The period is the parameter ``period``, fixed at ``period`` unless
         given a prior (``priors={"period": bm.Normal(P, sd)}``).
     nuisances, nuisance_columns, nuisance_scale
-        Linear nuisances marginalised with the map (:mod:`bayesmap.model.components`): ``None``
-        (the five standard ones for along-scan data), True (also x/y offsets for 2-D
-        astrometry), False, or a :class:`~bayesmap.model.components.Nuisances`; extra columns by
-        name; the prior width factor.
+        Fixed linear nuisances marginalised with the map (:mod:`bayesmap.model.components`):
+        ``None`` (the five standard ones for along-scan data), True (also x/y offsets for
+        2-D astrometry), False, or a :class:`~bayesmap.model.components.Nuisances`; extra
+        columns by name; the prior width factor.
 
     Raises
     ------
     ValueError
-        No data, bad L or period.  A channel with fewer than 2L+1 epochs warns
-        (:class:`~bayesmap.data.channels.AliasingWarning`): the evidence stays exact, but
-        degree L cannot be resolved without aliasing.
+        No data, bad L or period, a channel of an unknown kind.  A channel with fewer
+        than 2L+1 epochs warns (:class:`~bayesmap.data.channels.AliasingWarning`): the
+        evidence stays exact, but degree L cannot be resolved without aliasing.
     """
+
+    #: The parameters of the default model, in order (:mod:`bayesmap.model.parameters`);
+    #: an instance's own ``parameters`` add what its parts declare.
+    parameters: tuple[Parameter, ...] = tuple(PARAMETERS[n] for n in ("beta", "log10_lam", "gamma", "kappa"))
 
     def __init__(self, L: int, period: float = 1.0, t0: float = 0.0,
                  astrometry: AstrometricData | None = None, photometry: PhotometricData | None = None,
                  *, along_scan: AlongScanData | None = None, channels: Sequence[Channel] = (),
-                 mean_variance: float = DEFAULT_MEAN_VARIANCE, sky_orientation: bool | None = None,
+                 mean_variance: float = DEFAULT_MEAN_VARIANCE, prior: MapPrior | None = None,
+                 components: Sequence[LinearComponent] = (), sky_orientation: bool | None = None,
                  angular_radius: float | None = None, nuisances: bool | Nuisances | None = None,
                  nuisance_columns: Mapping[str, ArrayLike] | None = None,
                  nuisance_scale: float = DEFAULT_NUISANCE_SCALE,
@@ -121,46 +132,18 @@ class SurfaceModel:
         self.L = _validate.degree(L)
         self.period = _validate.positive_scalar(period, "period")
         self.t0 = _validate.finite_scalar(t0, "t0")
-        self.mean_variance = _validate.positive_scalar(mean_variance, "mean_variance")
-        if astrometry is not None and not isinstance(astrometry, AstrometricData):
-            raise TypeError(f"expected astrometry to be AstrometricData; got {type(astrometry).__name__}")
-        if photometry is not None and not isinstance(photometry, PhotometricData):
-            raise TypeError(f"expected photometry to be PhotometricData; got {type(photometry).__name__}")
-        self.astrometry = astrometry
-        self.photometry = photometry
-        chans: list[Channel] = []
-        if astrometry is not None:
-            chans.extend(astrometry.channels())
-        if photometry is not None:
-            chans.extend(photometry.channels())
-        if along_scan is not None:
-            if not isinstance(along_scan, AlongScanData):
-                raise TypeError(f"expected along_scan to be AlongScanData; got {type(along_scan).__name__}")
-            chans.extend(along_scan.channels())
-        for c in channels:
-            if not isinstance(c, Channel):
-                raise TypeError(f"expected Channel objects in channels; got {type(c).__name__}")
-            chans.append(c)
-        if not chans:
-            raise ValueError("expected at least one of astrometry, photometry or channels; got none")
-        self.channels: tuple[Channel, ...] = tuple(chans)
-        frames = {c.frame for c in self.channels if np.any(c.projection[:, :2] != 0)}
-        if frames == {"spin", "sky"}:
-            raise ValueError("expected astrometry in one frame: got channels with the spin axis along +Y "
-                             "(frame 'spin', e.g. AstrometricData) and channels on sky axes (frame 'sky', e.g. "
-                             "along-scan data) together")
-        self.sky = ("sky" in frames) if sky_orientation is None else bool(sky_orientation)
-        if not self.sky and "sky" in frames:
-            raise ValueError("expected sky_orientation=True (or None) for channels on sky axes (frame 'sky')")
-        if self.sky:  # either pole may face us, and the spin axis points anywhere on the sky
-            self.parameters = (replace(PARAMETERS["beta"], prior=Cosine(-np.pi / 2, np.pi / 2)),
-                               PARAMETERS["position_angle"], *type(self).parameters[1:])
-        if angular_radius is not None:  # astrometry in mas: θ★ scales its rows (fixed unless given a prior)
-            theta = _validate.positive_scalar(angular_radius, "angular_radius")
-            self.parameters = (*self.parameters, replace(PARAMETERS["angular_radius"], fixed=theta))
-        self.angular_radius = None if angular_radius is None else float(angular_radius)
-        self.parameters = (*self.parameters, replace(PARAMETERS["period"], fixed=self.period))
+        self.prior = GMRFPrior(mean_variance) if prior is None else _checked_prior(prior)
+        self.components = tuple(_checked_component(c) for c in components)
+        self.astrometry = _checked(astrometry, AstrometricData, "astrometry")
+        self.photometry = _checked(photometry, PhotometricData, "photometry")
+        along_scan = _checked(along_scan, AlongScanData, "along_scan")
+        self.channels = _gather_channels(astrometry, photometry, along_scan, channels)
+        self.kinds = tuple(_kind_of(c) for c in self.channels)
+        self.sky = _sky_orientation(self.channels, self.kinds, sky_orientation)
+        self.angular_radius = None if angular_radius is None else \
+            _validate.positive_scalar(angular_radius, "angular_radius")
         self._set_limb_darkening(limb_darkening)
+        self.parameters = self._declare_parameters()
         self.y = np.concatenate([c.values for c in self.channels])
         if isinstance(nuisances, Nuisances):
             self.nuisances = nuisances
@@ -169,54 +152,15 @@ class SurfaceModel:
                 self.channels, self.y, astrometry=astrometry, along_scan=along_scan,
                 offsets=(along_scan is not None) if nuisances is None else bool(nuisances),
                 extra=nuisance_columns, scale=nuisance_scale)
-        if self.L == 0 and frames:  # some channel is astrometric
-            warnings.warn("degree L=0: astrometry sees no degree-0 harmonic and carries no information; use L >= 1",
-                          AliasingWarning, stacklevel=2)
-        for c in self.channels:
-            if c.size < 2 * self.L + 1:
-                warnings.warn(
-                    f"channel {c.name!r} has {c.size} epochs, fewer than 2L+1 = {2 * self.L + 1}: "
-                    f"degree L={self.L} is aliased", AliasingWarning, stacklevel=2)
-        self._precompute()
+        self._warn_aliasing()
+        self.engine = self._build_engine()
 
     # ------------------------------------------------------------------ set-up
-    def _precompute(self) -> None:
-        L = self.L
-        nf = 2 * L + 1
-        proj = np.concatenate([c.projection for c in self.channels])
-        used = [i for i in range(3) if np.any(proj[:, i] != 0) or (self.sky and i < 2)]
-        self.used_channels = tuple(CHANNELS[i] for i in used)
-        self._ids = tuple(used)  # indices into CHANNELS
-        sigma = np.concatenate([c.sigma for c in self.channels])
-        t = np.concatenate([c.times for c in self.channels])
-        self._rows = (t, proj[:, used], sigma)
-        self._r_map = len(used) * nf
-        self._proj = self._project(self.period)
-        self._r = self._proj.G.shape[0]
-        self._logdet_D = float(2.0 * np.sum(np.log(sigma)))
-        self.n_data = int(t.size)
-        self._period_gram: PeriodGram | None = None  # built when a period other than the model's is asked for
-        self._proj_cache: tuple[float, Projection] | None = None  # the last other period's projection
-        self.noise_variance = sigma**2
-        # r-index layout of M for the frequency blocks
-        nh = len(used)
-        f = np.arange(1, L + 1)
-        self._ic = np.arange(nh)[:, None] * nf + cos_row(f)  # (nh, L): cos rows of each channel
-        self._is = np.arange(nh)[:, None] * nf + sin_row(f)
-        self._i0 = np.arange(nh) * nf
-        ll, ff = np.meshgrid(np.arange(L + 1), np.arange(L + 1), indexing="ij")
-        # (f, l) -> packed (l, f) index of the rotated kernels; l < f points at an appended zero
-        self._pad = np.where(ll >= ff, packed_index(ll, np.minimum(ff, ll)), n_packed(L)).T
-        self._wf = np.where(np.arange(L + 1) == 0, 1.0, 2.0)
-        self._layout = (self._i0, self._ic, self._is)
-        self._astro = [i for i, ch in enumerate(self.used_channels) if ch in ("x", "y")]
-        phase = kernel_parts(L, np.zeros(()), self._ids, np.zeros(0))[1][:, 0]  # the channels' kernel phases
-        self._columns = _evidence.WhitenedColumns(self._proj.Lg, self._layout, self._r_map, self.nuisances.sd, phase)
-
     def _set_limb_darkening(self, law: Sequence[float] | str) -> None:
         if isinstance(law, str):
             if law not in LAWS:
-                raise ValueError(f"expected limb_darkening as (u1,), (u1, u2) or one of {sorted(LAWS)}; got {law!r}")
+                raise ValueError(f"expected limb_darkening as (u1,), (u1, u2) or one of {sorted(LAWS)}; "
+                                 f"got {law!r}")
             K, values = LAWS[law], None
         else:
             u = _limb_darkening(law)
@@ -228,51 +172,112 @@ class SurfaceModel:
                                  f"u1 + u2 <= 1, u1 + 2 u2 >= 0); got {u.tolist()}")
         self.n_limb = K
         self.limb_darkening = None if values is None else tuple(float(v) for v in values)
-        for k in range(K):
+
+    def _declare_parameters(self) -> tuple[Parameter, ...]:
+        """Every part's parameters, in the order of the standard model (β, Ω, prior, θ★, scales, P, u, components)."""
+        beta = PARAMETERS["beta"]
+        out: list[Parameter] = []
+        if self.sky:  # either pole may face us, and the spin axis points anywhere on the sky
+            out += [replace(beta, prior=Cosine(-np.pi / 2, np.pi / 2)), PARAMETERS["position_angle"]]
+        else:
+            out.append(beta)
+        out += self.prior.parameters
+        if self.angular_radius is not None:  # astrometry in mas: θ★ scales its rows (fixed unless given a prior)
+            out.append(replace(PARAMETERS["angular_radius"], fixed=self.angular_radius))
+        for kind in dict.fromkeys(self.kinds):
+            out += kind.parameters
+        out.append(replace(PARAMETERS["period"], fixed=self.period))
+        for k in range(self.n_limb):
             p = PARAMETERS[f"u{k + 1}"]
-            if K == 1:
+            if self.n_limb == 1:
                 p = replace(p, prior=Uniform(0.0, 1.0), domain=(0.0, 1.0))
-            self.parameters = (*self.parameters, replace(p, fixed=None if values is None else float(values[k])))
+            out.append(replace(p, fixed=None if self.limb_darkening is None else self.limb_darkening[k]))
+        for c in self.components:
+            out += c.parameters
+        base = {p.name for p in SurfaceModel.parameters}
+        own = [p for p in type(self).parameters if p.name not in base]  # a subclass's own declarations
+        self._own = frozenset(p.argument for p in own)  # the subclass evaluates them, not the engine
+        out += own
+        names = [p.name for p in out]
+        if len(set(names)) != len(names):
+            raise ValueError(f"expected distinct parameter names from the model's parts; got {names}")
+        return tuple(out)
 
-    def _project(self, period: float) -> Projection:
-        """The data projected on the time basis at ``period``, the nuisance columns joined."""
-        t, proj, sigma = self._rows
-        W = sinusoids(t, self.L, period, self.t0)
-        Wt = (proj[:, :, None] * W[:, None, :]).reshape(t.size, proj.shape[1] * W.shape[1])
-        return project(np.concatenate([Wt, self.nuisances.columns], axis=1), self.y, sigma)
+    def _warn_aliasing(self) -> None:
+        if self.L == 0 and any(k.astrometric for k in self.kinds):
+            warnings.warn("degree L=0: astrometry sees no degree-0 harmonic and carries no information; "
+                          "use L >= 1", AliasingWarning, stacklevel=3)
+        for c in self.channels:
+            if c.size < 2 * self.L + 1:
+                warnings.warn(
+                    f"channel {c.name!r} has {c.size} epochs, fewer than 2L+1 = {2 * self.L + 1}: "
+                    f"degree L={self.L} is aliased", AliasingWarning, stacklevel=3)
 
-    def _gram_at(self) -> PeriodGram:
-        if self._period_gram is None:
-            t, proj, sigma = self._rows
-            self._period_gram = PeriodGram(self.L, t, sigma, self.y, proj, self.nuisances.columns, self.t0,
-                                           2 * np.pi / self.period)
-        return self._period_gram
+    def _build_engine(self) -> EvidenceEngine:
+        """The terms the channels use (in canonical order), each row's weights on them, and the engine."""
+        used: set[Term] = set()
+        for c, kind in zip(self.channels, self.kinds):
+            used.update(t for col, t in kind.terms if np.any(c.projection[:, col] != 0))
+        if self.sky:  # Ω turns both moments even where one of them has no weight
+            used.update(t for col, t in KINDS["moments"].terms if t.turned)
+        terms = sorted(used, key=lambda t: (t.kernel_index, t.scale, t.turned))
+        weights = np.zeros((self.y.size, len(terms)))
+        o = 0
+        for c, kind in zip(self.channels, self.kinds):
+            for col, t in kind.terms:
+                if t in used:
+                    weights[o:o + c.size, terms.index(t)] = c.projection[:, col]
+            o += c.size
+        self.terms = tuple(terms)
+        self.used_channels = tuple(dict.fromkeys(CHANNELS[t.kernel_index] for t in terms))
+        sigma = np.concatenate([c.sigma for c in self.channels])
+        t = np.concatenate([c.times for c in self.channels])
+        rows = np.concatenate([np.full(c.size, c.name) for c in self.channels])
+        engine = EvidenceEngine(self.L, self.period, self.t0, terms, t, weights, sigma, self.y, rows,
+                                self.nuisances, self.components, self.prior, self.sky)
+        self.n_data = engine.n_data
+        self.noise_variance = sigma**2
+        return engine
 
     @property
     def n_coeffs(self) -> int:
         return (self.L + 1) ** 2
 
-    #: The sampled parameters this model uses, in order (:mod:`bayesmap.model.parameters`); arguments by name.
-    parameters: tuple[Parameter, ...] = tuple(PARAMETERS[n] for n in ("beta", "log10_lam", "gamma", "kappa"))
+    @property
+    def mean_variance(self) -> float:
+        """The l = 0 prior variance of the default prior (:class:`~bayesmap.model.priors.GMRFPrior`)."""
+        return float(getattr(self.prior, "mean_variance", DEFAULT_MEAN_VARIANCE))
 
     def config(self) -> dict[str, Any]:
-        """JSON-ready set-up (everything but the data) that :meth:`from_config` rebuilds the model from."""
+        """JSON-ready set-up (everything but the data) that :meth:`from_config` rebuilds the model from.
+
+        The keys of the standard model are those of earlier releases (a stored run still
+        resumes); a non-default prior adds ``prior`` and components add ``components``.
+        """
         law: list[float] | str = list(self.limb_darkening or ()) if self.limb_darkening is not None or \
             not self.n_limb else {v: k for k, v in LAWS.items()}[self.n_limb]
-        return {"L": self.L, "period": self.period, "t0": self.t0, "mean_variance": self.mean_variance,
-                "sky_orientation": self.sky, "angular_radius": self.angular_radius, "limb_darkening": law,
-                "nuisance_names": list(self.nuisances.names), "nuisance_sd": [float(v) for v in self.nuisances.sd]}
+        out: dict[str, Any] = {
+            "L": self.L, "period": self.period, "t0": self.t0, "mean_variance": self.mean_variance,
+            "sky_orientation": self.sky, "angular_radius": self.angular_radius, "limb_darkening": law,
+            "nuisance_names": list(self.nuisances.names), "nuisance_sd": [float(v) for v in self.nuisances.sd]}
+        if not isinstance(self.prior, GMRFPrior) or type(self.prior) is not GMRFPrior:
+            out["prior"] = self.prior.config()
+        if self.components:
+            out["components"] = [c.config() for c in self.components]
+        return out
 
     @classmethod
     def from_config(cls, config: Mapping[str, Any], channels: Sequence[Channel],
                     nuisance_columns: FloatArray | None = None) -> SurfaceModel:
         """The model of :meth:`config` on ``channels`` (no aliasing warning: it was given at fit time)."""
         cols = np.zeros((sum(c.size for c in channels), 0)) if nuisance_columns is None else nuisance_columns
+        mean_variance = float(config.get("mean_variance", DEFAULT_MEAN_VARIANCE))
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", AliasingWarning)
             theta = config.get("angular_radius")
             return cls(int(config["L"]), float(config["period"]), float(config["t0"]), channels=channels,
-                       mean_variance=float(config.get("mean_variance", DEFAULT_MEAN_VARIANCE)),
+                       mean_variance=mean_variance, prior=prior_from_config(config.get("prior"), mean_variance),
+                       components=[component_from_config(c) for c in config.get("components", ())],
                        sky_orientation=bool(config.get("sky_orientation", False)),
                        angular_radius=None if theta is None else float(theta),
                        nuisances=nuisances_from_record(config, cols),
@@ -282,218 +287,309 @@ class SurfaceModel:
         names = ", ".join(f"{c.name}:{c.size}" for c in self.channels)
         return f"SurfaceModel(L={self.L}, period={self.period}, channels=[{names}])"
 
-    # ------------------------------------------------------------------ pieces
-    def _degree_variance(self, lam: FloatArray, gamma: FloatArray, kappa: FloatArray) -> FloatArray:
-        return batched_degree_variance(self.L, lam, gamma, kappa, self.mean_variance)
+    # ------------------------------------------------------------------ the named batch
+    @property
+    def positional(self) -> tuple[str, ...]:
+        """The argument names in positional order: β, the prior's, then Ω, θ★, P, u1, u2."""
+        return ("beta", *self.prior.arguments, *_COMMON)
 
-    def _frame(self, Z: FloatArray, omega: FloatArray, theta: FloatArray, *, columns: bool) -> FloatArray:
-        """Z turned by Ω, scaled by θ★, with the nuisance block (:func:`bayesmap.model.evidence.frame`)."""
-        return _evidence.frame(Z, omega if self.sky else None, theta, self.L, self._astro,
-                     self.nuisances.sd if columns else np.ones(self.nuisances.size))
+    def _named(self, args: tuple[Any, ...], params: Mapping[str, Any], geometry_only: bool = False
+               ) -> dict[str, Any]:
+        """Positional arguments (or one mapping) and keywords as ``{argument: value}``; None means the default.
 
-    def _terms(self, beta: FloatArray, lam: FloatArray, gamma: FloatArray, kappa: FloatArray,
-               omega: FloatArray, theta: FloatArray, period: FloatArray, u: FloatArray
-               ) -> tuple[FloatArray, FloatArray]:
-        """(y^T C^-1 y, log|C|) for a batch of valid parameters (:mod:`bayesmap.model.evidence`).
-
-        At the model's period: the scaled Cholesky form where it is provably accurate, else QR.
-        At another period the Gram is G(ω) (:mod:`bayesmap.model.gram`); the fast form then needs
-        yᵀD⁻¹y < 1e8, and the exact form projects the data at that period.
+        Positional order: :attr:`positional`, or (β, Ω, θ★, P, u1, u2) for the geometry alone.
         """
-        ev, var = _evidence, self._degree_variance(lam, gamma, kappa)
-        c, phase = kernel_parts(self.L, beta, self._ids, u)  # the rotated kernels are phase · c
-        u0, u1 = ev.frequency_factors(c, var, self._pad, self._wf)  # real: M_f = D P_f P_fᵀ Dᴴ, D = diag(phase)
-        quad, logdet = np.full(beta.size, np.nan), np.full(beta.size, np.nan)
-        here, away = period == self.period, period != self.period
-        if here.any():  # P = Lgᵀ R from the factors, never R itself
-            T = ev.channel_turn(omega[here] if self.sky else None, theta[here], u0.shape[1], self._astro)
-            a0, a1 = (u0, u1) if here.all() else (u0[here], u1[here])
-            quad[here], logdet[here] = ev.fixed_period_terms(self._columns.columns(a0, a1, T), self._proj,
-                                                             self._logdet_D,
-                                                             lambda D2: self._columns.certified(a0, a1, T, D2))
-        if away.any():
-            us0, us = phase.real * u0[away], phase[None] * u1[away]  # the complex factors
-            R = self._frame(ev.prior_factor(us0, us, self._layout, self._r_map, self.L), omega[away],
-                            theta[away], columns=True)
-            pg, idx = self._gram_at(), np.flatnonzero(away)
-            rest = np.ones(idx.size, dtype=bool)
-            if pg.yDy < ev.CANCELLATION_SAFE:
-                G, h = pg.gram(2 * np.pi / period[away])
-                quad[idx], logdet[idx], ok = ev.fast_terms(R, G, h, 0.0, pg.yDy, self._logdet_D)
-                rest = ~ok
-            for j in np.flatnonzero(rest):  # exact, from the rows at that period (rare: costs O(N r²))
-                p_j = self._project(float(period[idx[j]]))
-                quad[idx[j]], logdet[idx[j]] = (v[0] for v in ev.qr_terms(R[j:j + 1], p_j.Lg, p_j.v, p_j.chi2_0,
-                                                                           self._logdet_D))
-        return quad, logdet
+        if len(args) == 1 and isinstance(args[0], Mapping):
+            args, params = (), {**args[0], **params}
+        names = ("beta", *_COMMON) if geometry_only else self.positional
+        if len(args) > len(names):
+            raise TypeError(f"expected at most {len(names)} positional arguments {names}; got {len(args)}")
+        named = dict(zip(names, args))
+        for k, v in params.items():
+            if k in named:
+                raise TypeError(f"got two values for argument {k!r}")
+            named[k] = v
+        return {k: v for k, v in named.items() if v is not None}
 
-    def _broadcast(self, beta: ArrayLike, lam: ArrayLike, gamma: ArrayLike, kappa: ArrayLike,
-                   position_angle: ArrayLike, angular_radius: ArrayLike | None, period: ArrayLike | None,
-                   u: tuple[ArrayLike | None, ...]) -> tuple[tuple[int, ...], list[FloatArray], NDArray[np.bool_]]:
-        theta = (1.0 if self.angular_radius is None else self.angular_radius) if angular_radius is None \
-            else angular_radius
-        given = [v for v in u[self.n_limb:] if v is not None]
-        if given:
-            raise ValueError(f"expected no limb-darkening coefficient beyond the model's law (u1..u{self.n_limb}); "
-                             "build the model with limb_darkening=... to fit one")
-        law = [(self.limb_darkening[k] if self.limb_darkening else np.nan) if u[k] is None else u[k]
-               for k in range(self.n_limb)]
-        if any(v is None for v in u[: self.n_limb]) and self.limb_darkening is None:
-            raise ValueError("expected u1, u2 for a model whose limb darkening is sampled; got none")
-        names = ("beta", "lam", "gamma", "kappa", "position_angle", "angular_radius", "period",
-                 *(f"u{k + 1}" for k in range(self.n_limb)))
-        raw = [np.asarray(v) for v in (beta, lam, gamma, kappa, position_angle, theta,
-                                       self.period if period is None else period, *law)]
-        for name, v in zip(names, raw):
+    def batch(self, *args: Any, geometry_only: bool = False, **params: Any
+              ) -> tuple[tuple[int, ...], Batch, NDArray[np.bool_]]:
+        """The named parameter batch (flattened), its broadcast shape and which sets lie in the support.
+
+        Arguments by model argument name (``lam``, not ``log10_lam``), positionally in the
+        order of :attr:`positional`, or one mapping.  Unknown names, complex or non-numeric
+        values and arguments the model does not have raise ``ValueError``; values outside
+        the support are flagged (the evidence is then −inf).  ``geometry_only`` lets the
+        prior's arguments be left out (for the design and the sensitivity).
+        """
+        named = self._named(args, params)
+        by_arg = {p.argument: p for p in self.parameters if p.argument not in self._own}
+        unknown = sorted(set(named) - set(by_arg) - set(_COMMON))
+        if unknown:
+            raise ValueError(f"expected arguments among {sorted(set(by_arg) | set(_COMMON))}; got {unknown}")
+        self._refuse_absent(named)
+        values: dict[str, Any] = {}
+        for arg, p in by_arg.items():
+            if arg in named:
+                values[arg] = named[arg]
+            elif arg in ("u1", "u2"):
+                if self.limb_darkening is None:
+                    raise ValueError("expected u1, u2 for a model whose limb darkening is sampled; got none")
+                values[arg] = self.limb_darkening[int(arg[1]) - 1]
+            elif p.fixed is not None:
+                values[arg] = float(p.to_argument(np.asarray(p.fixed)))
+            elif arg != "position_angle" and not (geometry_only and arg in self.prior.arguments):
+                raise ValueError(f"expected a value for {arg!r}; got none")
+        values.setdefault("position_angle", named.get("position_angle", 0.0))
+        values.setdefault("angular_radius", named.get("angular_radius", 1.0))
+        raw = {k: np.asarray(v) for k, v in values.items()}
+        for name, v in raw.items():
             if v.dtype.kind == "c":
                 raise ValueError(f"expected real {name}; got complex values (dtype {v.dtype})")
             if v.dtype.kind not in "biuf":
                 raise ValueError(f"expected numeric {name}; got dtype {v.dtype}")
-        if not self.sky and np.any(raw[4] != 0):
+        shape = np.broadcast_shapes(*(v.shape for v in raw.values()))
+        # read-only from here on (views of float64 input, copies of the rest)
+        flat = {k: (v if v.shape == shape else np.broadcast_to(v, shape)).astype(float, copy=False).ravel()
+                for k, v in raw.items()}
+        ok = np.isfinite(np.stack(list(flat.values()))).all(axis=0)
+        for arg, p in by_arg.items():
+            if p.argument == p.name and not p.periodic and arg in flat:
+                ok &= p.in_domain(flat[arg])
+        ok &= flat["angular_radius"] > 0
+        prior_args = {a: flat[a] for a in self.prior.arguments if a in flat}
+        if len(prior_args) == len(self.prior.arguments):
+            with np.errstate(invalid="ignore"):
+                ok &= self.prior.support(prior_args)
+        law = np.stack([flat[f"u{k + 1}"] for k in range(self.n_limb)], axis=-1) if self.n_limb \
+            else np.zeros((ok.size, 0))
+        if self.n_limb:
+            ok &= physical_limb_darkening(law)
+        extra = {a: flat[a] for c in self.components for a in c.arguments}
+        for c in self.components:
+            ok &= np.asarray(c.support({a: flat[a] for a in c.arguments}), dtype=bool)
+        scales = {name: flat[name] for _, name in self.engine.scaled}
+        batch = Batch(flat["beta"], prior_args, flat["position_angle"] if self.sky else None, scales,
+                      flat["period"], law, extra)
+        return shape, batch, ok
+
+    def _refuse_absent(self, named: Mapping[str, Any]) -> None:
+        """The arguments every model accepts, given where the model does not have them."""
+        ld = [k for k in ("u1", "u2")[self.n_limb:] if k in named]
+        if ld:
+            raise ValueError(f"expected no limb-darkening coefficient beyond the model's law (u1..u{self.n_limb}); "
+                             "build the model with limb_darkening=... to fit one")
+        if not self.sky and np.any(np.asarray(named.get("position_angle", 0.0)) != 0):
             raise ValueError("expected position_angle = 0 for a model whose astrometry has the spin axis along +Y "
                              "(frame 'spin'); the position angle needs sky-frame data or sky_orientation=True")
-        if self.angular_radius is None and np.any(raw[5] != 1.0):
+        if self.angular_radius is None and np.any(np.asarray(named.get("angular_radius", 1.0)) != 1.0):
             raise ValueError("expected no angular_radius for a model in stellar radii; build the model with "
                              "angular_radius=... to fit astrometry in angular units")
-        shape = np.broadcast_shapes(*(v.shape for v in raw))
-        # read-only from here on (views of float64 input, copies of the rest)
-        arrs = [(v if v.shape == shape else np.broadcast_to(v, shape)).astype(float, copy=False).ravel() for v in raw]
-        b, la, g, th, P = arrs[0], arrs[1], arrs[2], arrs[5], arrs[6]
-        ok = np.isfinite(np.stack(arrs)).all(axis=0) & (np.abs(b) <= np.pi / 2) & (la > 0) & (g > 0) \
-            & (th > 0) & (P > 0)
-        if self.n_limb:
-            ok &= physical_limb_darkening(np.stack(arrs[7:], axis=-1))
-        return shape, arrs, ok
 
-    @staticmethod
-    def _law(arrs: list[FloatArray], ok: NDArray[np.bool_]) -> FloatArray:  # (K, n_limb) from the broadcast
-        return np.stack([a[ok] for a in arrs[7:]], axis=-1) if len(arrs) > 7 else np.zeros((int(ok.sum()), 0))
+    def _one(self, args: tuple[Any, ...], params: Mapping[str, Any], geometry_only: bool = False) -> Batch:
+        """One validated parameter set as a batch of size 1; refuses what lies outside the support."""
+        named = self._named(args, params, geometry_only)
+        if "beta" in named:
+            b = _validate.latitude_of_sub_observer(named["beta"])
+            if b.ndim != 0:
+                raise ValueError(f"expected a scalar beta; got shape {b.shape}")
+        for k in ("lam", "gamma"):
+            if k in named and k in self.prior.arguments:
+                _validate.positive_scalar(named[k], k)
+        for k in ("kappa", "position_angle"):
+            if k in named:
+                _validate.finite_scalar(named[k], k)
+        for k in ("angular_radius", "period"):
+            if k in named:
+                _validate.positive_scalar(named[k], k)
+        shape, batch, ok = self.batch(geometry_only=geometry_only, **named)
+        if shape != ():
+            raise ValueError(f"expected scalar parameters; got shape {shape}")
+        if not ok[0]:
+            if self.n_limb and not bool(physical_limb_darkening(batch.law[0])):
+                raise ValueError(f"expected physical limb darkening; got u = {batch.law[0].tolist()}")
+            raise ValueError(f"expected parameters in the model's support; got {batch.one()}")
+        return batch
 
     # ------------------------------------------------------------------ public
-    def log_evidence(self, beta: ArrayLike, lam: ArrayLike, gamma: ArrayLike, kappa: ArrayLike,
-                     position_angle: ArrayLike = 0.0, angular_radius: ArrayLike | None = None,
-                     period: ArrayLike | None = None, u1: ArrayLike | None = None, u2: ArrayLike | None = None
-                     ) -> FloatArray | float:
-        r"""Log marginal likelihood :math:`\log N(\mathbf y; 0, D + A\Sigma A^T + N S N^T)`.
+    def log_evidence(self, *args: Any, **params: Any) -> FloatArray | float:
+        r"""Log marginal likelihood :math:`\log N(\mathbf y; A\mu, D + A\Sigma A^T + N S N^T)`.
 
-        All arguments broadcast; returns a float for scalar input.  Parameters outside
-        the support (|β| > π/2, λ ≤ 0, γ ≤ 0, θ★ ≤ 0, P ≤ 0, unphysical limb darkening,
-        non-finite) give −inf, never NaN, as a log density should.  ``position_angle``
-        (Ω, radians) matters for sky-frame models, ``angular_radius`` (θ★, mas; default the
-        model's) for angular units, ``period`` (default the model's) and ``u1``, ``u2``
-        (default the model's law) for every model.
+        Arguments by name (``beta``, the prior's ``lam``, ``gamma``, ``kappa``, and
+        ``position_angle``, ``angular_radius``, ``period``, ``u1``, ``u2`` and any part's
+        own), positionally in the order of :attr:`positional`, or one mapping.  All
+        broadcast; returns a float for scalar input.  Parameters outside the support
+        (|β| > π/2, λ ≤ 0, γ ≤ 0, θ★ ≤ 0, P ≤ 0, unphysical limb darkening, non-finite)
+        give −inf, never NaN, as a log density should.  ``position_angle`` (Ω, radians)
+        matters for sky-frame models, ``angular_radius`` (θ★, mas; default the model's)
+        for angular units, ``period`` (default the model's) and ``u1``, ``u2`` (default
+        the model's law) for every model.
         """
-        shape, arrs, ok = self._broadcast(beta, lam, gamma, kappa, position_angle, angular_radius, period, (u1, u2))
-        out = np.full(arrs[0].shape, -np.inf)
+        shape, batch, ok = self.batch(*args, **params)
+        out = np.full(batch.size, -np.inf)
         if ok.any():
             with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
-                b_, la_, g_, k_, om_, th_, P_ = (a[ok] for a in arrs[:7])
-                quad, logdet = self._terms(b_, la_, g_, k_, om_, th_, P_, self._law(arrs, ok))
+                quad, logdet = self.engine.terms_of(batch if ok.all() else batch.take(ok))
                 val = -0.5 * (quad + logdet + self.n_data * np.log(2.0 * np.pi))
             out[ok] = np.where(np.isnan(val), -np.inf, val)  # overflowing prior variances
-        out = out.reshape(shape)
-        return float(out) if out.ndim == 0 else out
+        res = out.reshape(shape)
+        return float(res) if res.ndim == 0 else res
 
-    def misfit(self, beta: ArrayLike, lam: ArrayLike, gamma: ArrayLike, kappa: ArrayLike,
-               position_angle: ArrayLike = 0.0, angular_radius: ArrayLike | None = None,
-               period: ArrayLike | None = None, u1: ArrayLike | None = None, u2: ArrayLike | None = None
-               ) -> FloatArray | float:
+    def misfit(self, *args: Any, **params: Any) -> FloatArray | float:
         """The paper's minimised objective y^T C^{-1} y (data misfit plus GMRF penalty at the MAP)."""
-        shape, arrs, ok = self._broadcast(beta, lam, gamma, kappa, position_angle, angular_radius, period, (u1, u2))
-        out = np.full(arrs[0].shape, np.inf)
+        shape, batch, ok = self.batch(*args, **params)
+        out = np.full(batch.size, np.inf)
         if ok.any():
-            b_, la_, g_, k_, om_, th_, P_ = (a[ok] for a in arrs[:7])
-            out[ok] = self._terms(b_, la_, g_, k_, om_, th_, P_, self._law(arrs, ok))[0]
-        out = out.reshape(shape)
-        return float(out) if out.ndim == 0 else out
+            out[ok] = self.engine.terms_of(batch if ok.all() else batch.take(ok))[0]
+        res = out.reshape(shape)
+        return float(res) if res.ndim == 0 else res
 
-    def _scalars(self, beta: float, position_angle: float, angular_radius: float | None, period: float | None,
-                 u1: float | None, u2: float | None) -> tuple[float, float, float, float, FloatArray]:
-        """Validated scalar (β, Ω, θ★, P, u) of one parameter set; refuses what the model does not have."""
-        b = _validate.latitude_of_sub_observer(beta)
-        if b.ndim != 0:
-            raise ValueError(f"expected a scalar beta; got shape {b.shape}")
-        om = _validate.finite_scalar(position_angle, "position_angle")
-        th = None if angular_radius is None else _validate.positive_scalar(angular_radius, "angular_radius")
-        P = self.period if period is None else _validate.positive_scalar(period, "period")
-        _, arrs, ok = self._broadcast(b, 1.0, 1.0, 1.0, om, th, P, (u1, u2))
-        if not ok[0]:
-            raise ValueError(f"expected physical limb darkening; got u = {[float(a[0]) for a in arrs[7:]]}")
-        theta = (self.angular_radius or 1.0) if th is None else th
-        return float(b), om, theta, P, self._law(arrs, ok)[0]
+    def sensitivity(self, *args: Any, **params: Any) -> FloatArray:
+        """B(β, u) of the model's terms, turned by Ω and scaled, with the nuisances' identity block.
 
-    def sensitivity(self, beta: float, position_angle: float = 0.0, angular_radius: float | None = None,
-                    period: float | None = None, u1: float | None = None, u2: float | None = None) -> FloatArray:
-        """B(β, u) for the channels in use, turned by Ω and scaled by θ★, with the nuisances' identity block."""
-        b, om, theta, _, u = self._scalars(beta, position_angle, angular_radius, period, u1, u2)
-        B = sensitivity(self.L, b, self.used_channels, limb_darkening=u)
-        return self._frame(B.reshape(1, -1, B.shape[-1]), np.atleast_1d(om), np.atleast_1d(theta), columns=False)[0]
+        Only the geometry matters here: the prior's arguments may be left out.
+        """
+        return self.engine.sensitivity(self._one(args, params, geometry_only=True))
 
-    def _map_variance(self, lam: float, gamma: float, kappa: float) -> FloatArray:
-        with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
-            var = np.repeat(self._degree_variance(np.asarray(_validate.positive_scalar(lam, "lam")),
-                                                  np.asarray(_validate.positive_scalar(gamma, "gamma")),
-                                                  np.asarray(_validate.finite_scalar(kappa, "kappa"))),
-                            2 * np.arange(self.L + 1) + 1)
+    def joint_posterior(self, *args: Any, **params: Any) -> Posterior:
+        """Conditional Gaussian of the map coefficients, the nuisances and the components' amplitudes, (n + k + m,)."""
+        batch = self._one(args, params)
+        V, v, var, root, mu = self.engine.whitened_system(batch)
+        where = ", ".join(f"{k}={val}" for k, val in batch.one().items() if k in ("beta", *self.prior.arguments))
         if not np.all(np.isfinite(var)):
-            raise ValueError(f"expected finite prior variances (1/lam)(gamma/l)^kappa; got an overflow at lam={lam}, "
-                             f"gamma={gamma}, kappa={kappa}: the conditional posterior overflowed")
-        return var
+            raise ValueError(f"expected finite prior variances; got an overflow at {where}: the conditional "
+                             "posterior overflowed")
+        return gaussian_posterior(V, var, v, where, root=root, shift=mu)
 
-    def _projection(self, period: float) -> Projection:
-        if period == self.period:
-            return self._proj
-        if self._proj_cache is None or self._proj_cache[0] != period:
-            self._proj_cache = (period, self._project(period))
-        return self._proj_cache[1]
-
-    def joint_posterior(self, beta: float, lam: float, gamma: float, kappa: float, position_angle: float = 0.0,
-                        angular_radius: float | None = None, period: float | None = None, u1: float | None = None,
-                        u2: float | None = None) -> Posterior:
-        """Conditional Gaussian of the map coefficients and the nuisances together, (n + k,)."""
-        B = self.sensitivity(beta, position_angle, angular_radius, period, u1, u2)
-        pr = self._projection(self.period if period is None else float(period))
-        var = np.concatenate([self._map_variance(lam, gamma, kappa), self.nuisances.sd ** 2])
-        return gaussian_posterior(pr.Lg.T @ B, var, pr.v, f"beta={float(beta)}, lam={lam}, gamma={gamma}, "
-                                  f"kappa={kappa}")
-
-    def posterior(self, beta: float, lam: float, gamma: float, kappa: float, position_angle: float = 0.0,
-                  angular_radius: float | None = None, period: float | None = None, u1: float | None = None,
-                  u2: float | None = None) -> Posterior:
+    def posterior(self, *args: Any, **params: Any) -> Posterior:
         """Conditional Gaussian posterior of the map coefficients at fixed parameters (nuisances marginalised)."""
-        j = self.joint_posterior(beta, lam, gamma, kappa, position_angle, angular_radius, period, u1, u2)
+        j = self.joint_posterior(*args, **params)
         n = self.n_coeffs
         return replace(j, mean=j.mean[:n], cov=j.cov[:n, :n], _size=n)
 
-    def nuisance_posterior(self, beta: float, lam: float, gamma: float, kappa: float,
-                           position_angle: float = 0.0, angular_radius: float | None = None,
-                           period: float | None = None, u1: float | None = None, u2: float | None = None
-                           ) -> NuisancePosterior:
-        """Conditional Gaussian of the linear nuisances at fixed parameters (the map marginalised).
+    def nuisance_posterior(self, *args: Any, **params: Any) -> NuisancePosterior:
+        """Conditional Gaussian of the linear nuisances and components at fixed parameters (the map marginalised).
 
-        ``.names`` as in :mod:`bayesmap.model.components`; ``.mean``, ``.cov`` in the data's units
-        (mas, mas/yr for Gaia data).  Raises ``ValueError`` if the model has none.
+        ``.names`` as in :mod:`bayesmap.model.components` (the fixed nuisances, then each
+        component's); ``.mean``, ``.cov`` in the data's units (mas, mas/yr for Gaia data).
+        Raises ``ValueError`` if the model has none.
         """
-        B = self.sensitivity(beta, position_angle, angular_radius, period, u1, u2)
-        if not self.nuisances.size:
+        batch = self._one(args, params)
+        if not self.nuisances.size and not self.components:
             raise ValueError("expected a model with linear nuisances (along_scan data, nuisances=True or "
-                             "nuisance_columns=...); this one has none")
-        pr = self._projection(self.period if period is None else float(period))
-        return nuisance_gaussian(pr.Lg.T @ B, self._map_variance(lam, gamma, kappa), self.nuisances, pr.v)
+                             "nuisance_columns=...) or components; this one has none")
+        V, v, var, root, _ = self.engine.whitened_system(batch)  # v is already less the prior mean's prediction
+        n = self.n_coeffs
+        if root is not None:
+            V = np.concatenate([V[:, :n] @ root, V[:, n:]], axis=1)
+            var = np.concatenate([np.ones(n), var[n:]])
+        names = (*self.nuisances.names, *self.engine.component_names)
+        linear = Nuisances(names, np.zeros((0, len(names))), np.sqrt(var[n:]))
+        return nuisance_gaussian(V, var[:n], linear, v)
 
-    def projections(self, position_angle: float = 0.0) -> list[FloatArray]:
+    def channel_weights(self, position_angle: float = 0.0) -> list[FloatArray]:
         """Each channel's weights of the model's (X, Y, F), (N, 3): sky-frame weights turned back by Ω."""
         co, si = (np.cos(position_angle), np.sin(position_angle)) if self.sky else (1.0, 0.0)
         turn = np.array([[co, -si, 0.0], [si, co, 0.0], [0.0, 0.0, 1.0]])
         return [np.asarray(c.projection) @ turn for c in self.channels]
 
-    def design(self, beta: float, position_angle: float = 0.0, angular_radius: float | None = None,
-               period: float | None = None, u1: float | None = None, u2: float | None = None) -> FloatArray:
-        """Dense stacked design matrix A(β, Ω, θ★, P, u) of the map, (N_total, n); nuisance columns are separate."""
-        b, om, theta, P, u = self._scalars(beta, position_angle, angular_radius, period, u1, u2)
-        blocks = []
-        for c, p in zip(self.channels, self.projections(om)):
-            p = p.copy()
-            p[:, :2] *= theta
-            blocks.append(projected_design(self.L, b, c.times, p, P, self.t0, limb_darkening=u))
-        return np.concatenate(blocks)
+    projections = channel_weights  # the name of earlier releases
+
+    def design(self, *args: Any, **params: Any) -> FloatArray:
+        """Dense stacked design matrix A of the map, (N_total, n); nuisance and component columns are separate.
+
+        Only the geometry matters here: the prior's arguments may be left out.
+        """
+        return self.engine.design(self._one(args, params, geometry_only=True))
+
+    def predict(self, coefficients: ArrayLike, *args: Any, channels: Sequence[Channel] | None = None,
+                **params: Any) -> list[FloatArray]:
+        """The map's prediction A a on each channel, at the named parameters.
+
+        ``coefficients`` (n,) or (K, n); returns one array per channel, (N_c,) or (K, N_c).
+        ``channels`` gives other rows to predict (channels of the model's kinds, e.g. a
+        fine time grid), default the model's own.  The linear nuisances and components are
+        not included (see :meth:`nuisance_posterior`).
+        """
+        a = _validate.real_array(coefficients, "coefficients")
+        if a.shape[-1] != self.n_coeffs or a.ndim > 2:
+            raise ValueError(f"expected coefficients of shape ({self.n_coeffs},) or (K, {self.n_coeffs}); "
+                             f"got {a.shape}")
+        batch = self._one(args, params, geometry_only=True)
+        B = self.engine.sensitivity(batch)[: self.engine.r_map, : self.n_coeffs]
+        period = float(batch.period[0])
+        out = []
+        for c in self.channels if channels is None else channels:
+            kind = _kind_of(c)
+            weights = np.zeros((c.size, len(self.terms)))
+            for col, t in kind.terms:
+                if t in self.terms:
+                    weights[:, self.terms.index(t)] = c.projection[:, col]
+                elif np.any(c.projection[:, col] != 0):
+                    raise ValueError(f"expected channels of the model's terms; channel {c.name!r} has a "
+                                     f"{t.kernel!r} term the model does not")
+            basis = _basis(c.times, weights, self.L, period, self.t0)
+            out.append((basis @ B @ a.T).T)
+        return out
+
+
+# ------------------------------------------------------------------------------ assembly helpers
+def _basis(times: FloatArray, weights: FloatArray, L: int, period: float, t0: float) -> FloatArray:
+    from bayesmap.forward.design import sinusoids
+
+    W = sinusoids(times, L, period, t0)
+    return (weights[:, :, None] * W[:, None, :]).reshape(times.size, -1)
+
+
+def _checked(value: Any, cls: type, name: str) -> Any:
+    if value is not None and not isinstance(value, cls):
+        raise TypeError(f"expected {name} to be {cls.__name__}; got {type(value).__name__}")
+    return value
+
+
+def _checked_prior(prior: Any) -> MapPrior:
+    if not isinstance(prior, MapPrior):
+        raise TypeError(f"expected prior to be a MapPrior (e.g. GMRFPrior); got {type(prior).__name__}")
+    return prior
+
+
+def _checked_component(c: Any) -> LinearComponent:
+    if not isinstance(c, LinearComponent):
+        raise TypeError(f"expected LinearComponent objects in components; got {type(c).__name__}")
+    return c
+
+
+def _gather_channels(astrometry: AstrometricData | None, photometry: PhotometricData | None,
+                     along_scan: AlongScanData | None, channels: Sequence[Channel]) -> tuple[Channel, ...]:
+    chans: list[Channel] = []
+    for data in (astrometry, photometry, along_scan):
+        if data is not None:
+            chans.extend(data.channels())
+    for c in channels:
+        if not isinstance(c, Channel):
+            raise TypeError(f"expected Channel objects in channels; got {type(c).__name__}")
+        chans.append(c)
+    if not chans:
+        raise ValueError("expected at least one of astrometry, photometry or channels; got none")
+    return tuple(chans)
+
+
+def _kind_of(c: Channel) -> ChannelKind:
+    if c.kind not in KINDS:
+        raise ValueError(f"expected channel {c.name!r} of a registered kind {sorted(KINDS)}; got {c.kind!r}")
+    kind = KINDS[c.kind]
+    if c.frame not in kind.frames:
+        raise ValueError(f"expected channel {c.name!r} of kind {c.kind!r} in frame {' or '.join(kind.frames)}; "
+                         f"got {c.frame!r}")
+    return kind
+
+
+def _sky_orientation(channels: Sequence[Channel], kinds: Sequence[ChannelKind], requested: bool | None) -> bool:
+    frames = {c.frame for c, k in zip(channels, kinds) if k.astrometric}
+    if frames == {"spin", "sky"}:
+        raise ValueError("expected astrometry in one frame: got channels with the spin axis along +Y "
+                         "(frame 'spin', e.g. AstrometricData) and channels on sky axes (frame 'sky', e.g. "
+                         "along-scan data) together")
+    sky = ("sky" in frames) if requested is None else bool(requested)
+    if not sky and "sky" in frames:
+        raise ValueError("expected sky_orientation=True (or None) for channels on sky axes (frame 'sky')")
+    return sky

@@ -25,7 +25,8 @@ from bayesmap.forward.design import complex_sensitivity, projected_design
 from bayesmap.inference.results import SampleResult
 from bayesmap.model.surface import SurfaceModel
 from bayesmap.output.summaries import MapPosterior, corner_plot, map_posterior
-from bayesmap.sphere.harmonics import darkest_point, degree_of, evaluate, evaluate_grid, lat_lon_grid
+from bayesmap.sphere.harmonics import degree_of, evaluate, evaluate_grid, lat_lon_grid
+from bayesmap.sphere.spots import darkest_point
 from bayesmap.util import seeds as _random
 from bayesmap.util import validate as _validate
 from bayesmap.util.types import FloatArray

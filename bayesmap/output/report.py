@@ -17,7 +17,6 @@ from __future__ import annotations
 import base64
 import datetime as _dt
 import html
-import io as _io
 import os
 import platform
 import string
@@ -32,6 +31,7 @@ from bayesmap._version import __version__
 from bayesmap.inference import results
 from bayesmap.inference.results import SampleResult
 from bayesmap.inference.sampling import DEFAULT_TEMPERING
+from bayesmap.output.html import figure_png, html_table
 from bayesmap.output.plots import (
     plot_corner,
     plot_data_fit,
@@ -42,6 +42,7 @@ from bayesmap.output.plots import (
 from bayesmap.output.skyplots import plot_along_scan_residuals, plot_sky_orientation
 from bayesmap.output.summaries import MapPosterior, RunSummary, map_posterior, significant_digits, summarize
 from bayesmap.util.blas import small_matrix_blas
+from bayesmap.util.files import atomic_write
 from bayesmap.util.types import PathLike
 
 if TYPE_CHECKING:
@@ -68,22 +69,7 @@ def _versions() -> dict[str, str]:
             "emcee": emcee.__version__, "arviz": arviz.__version__, "python": platform.python_version()}
 
 
-def _atomic_write(path: Path, data: bytes) -> None:
-    tmp = path.with_name(f".{path.name}.part")
-    tmp.write_bytes(data)
-    os.replace(tmp, path)
-
-
 # ------------------------------------------------------------------------------ figures
-def _png(fig: Figure) -> bytes:
-    import matplotlib.pyplot as plt
-
-    buf = _io.BytesIO()
-    fig.savefig(buf, format="png", dpi=_DPI)
-    plt.close(fig)
-    return buf.getvalue()
-
-
 def _figures(res: SampleResult, summ: RunSummary, truth: Mapping[str, Any]) -> dict[str, bytes]:
     coeffs = None if truth.get("coeffs") is None else np.asarray(truth["coeffs"], dtype=float)
     if coeffs is not None and coeffs.size != res.model.n_coeffs:
@@ -109,7 +95,7 @@ def _figures(res: SampleResult, summ: RunSummary, truth: Mapping[str, Any]) -> d
             makers["along_scan"] = lambda: plot_along_scan_residuals(res, nmean, map_post=summ.map, seed=res.seed)
     if not spin:
         del makers["data_fit"]  # along-scan data only: the along-scan figure shows the fit
-    return {name: _png(make()) for name, make in makers.items()}
+    return {name: figure_png(make(), dpi=_DPI) for name, make in makers.items()}
 
 
 # ------------------------------------------------------------------------------ html
@@ -121,15 +107,6 @@ def _fmt(x: Any, nd: int = 4) -> str:
     except (TypeError, ValueError):
         return html.escape(str(x))
     return f"{v:.{nd}g}" if np.isfinite(v) else "—"
-
-
-def _table(head: list[str], rows: list[list[str]], left: int = 1) -> str:
-    def cell(tag: str, i: int, c: str) -> str:
-        return f'<{tag} class="l">{c}</{tag}>' if i < left else f"<{tag}>{c}</{tag}>"
-
-    th = "".join(cell("th", i, h) for i, h in enumerate(head))
-    body = "".join("<tr>" + "".join(cell("td", i, c) for i, c in enumerate(r)) + "</tr>" for r in rows)
-    return f"<table><tr>{th}</tr>{body}</table>"
 
 
 def _kv_table(rows: list[tuple[str, str]]) -> str:
@@ -213,7 +190,7 @@ def _html(res: SampleResult, summ: RunSummary, images: Mapping[str, bytes], trut
     if summ.nuisances:
         rows_n = [[e(n), _fmt(m, 8), _fmt(sd, 3), _fmt(lo, 8), _fmt(hi, 8)] for n, (m, sd, lo, hi) in
                   summ.nuisances.items()]
-        sky += ("<h2>Linear nuisances</h2>" + _table(["nuisance", "mean", "sd", "5%", "95%"], rows_n)
+        sky += ("<h2>Linear nuisances</h2>" + html_table(["nuisance", "mean", "sd", "5%", "95%"], rows_n)
                 + '<p class="small">Marginalised analytically with the map; the mixture over the posterior '
                 "samples of each one's conditional Gaussian. Offsets and parallax in the data's unit (mas for Gaia), "
                 "proper motions per Julian year.</p>")
@@ -232,9 +209,9 @@ def _html(res: SampleResult, summ: RunSummary, images: Mapping[str, bytes], trut
                  "(the abscissae are identical), so the mean map averages the two and Ω may show two modes "
                  "180° apart: add photometry to fix the sign.")
     fields["warning"] = f'<p class="warn">{e(warn.strip())}</p>' if warn.strip() else ""
-    fields.update(key=key, summary_table=_table(head, rows), spot_table=_table(spot_head, spot_rows),
+    fields.update(key=key, summary_table=html_table(head, rows), spot_table=html_table(spot_head, spot_rows),
                   setup_table=_kv_table(setup), provenance_table=_kv_table(info),
-                  versions_table=_table(["package", "version (run)", "version (render)"], ver_rows))
+                  versions_table=html_table(["package", "version (run)", "version (render)"], ver_rows))
     return _template().substitute(fields)
 
 
@@ -252,9 +229,9 @@ def _render(res: SampleResult, idata: Any, out: Path, map_post: MapPosterior | N
 
 def _write_files(out: Path, images: Mapping[str, bytes], text: str) -> Path:
     for name, data in images.items():
-        _atomic_write(out / f"{name}.png", data)
+        atomic_write(out / f"{name}.png", data)
     path = out / REPORT_FILE
-    _atomic_write(path, text.encode("utf-8"))
+    atomic_write(path, text)
     return path
 
 

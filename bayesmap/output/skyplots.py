@@ -1,6 +1,7 @@
-"""Figures of the sky orientation: the spin axis on the sky and along-scan residuals (north up, east left).
+"""Figures of the sky orientation: the spin axis on the sky and along-scan residuals.
 
-Split from :mod:`bayesmap.output.plots` by meaning: these need sky-frame (along-scan) data.
+The sky is drawn north up, east left.  Split from :mod:`bayesmap.output.plots` by meaning:
+these need sky-frame (along-scan) data.
 """
 
 from __future__ import annotations
@@ -35,7 +36,10 @@ def plot_sky_orientation(beta: ArrayLike, position_angle: ArrayLike, *, n_lines:
     b = _validate.real_array(beta, "beta", ndim=1)
     om = _validate.real_array(position_angle, "position_angle", ndim=1)
     if b.shape != om.shape or b.size == 0:
-        raise ValueError(f"expected beta and position_angle of one shape (K,), K >= 1; got {b.shape}, {om.shape}")
+        raise ValueError(
+            "expected beta and position_angle of one shape (K,), K >= 1; "
+            f"got {b.shape}, {om.shape}"
+        )
     fig, ax = _new_axes(ax, figsize=(4.6, 4.6))
     ax.add_patch(plt.Circle((0, 0), 1.0, fill=False, color="0.5", lw=1.0))
     idx = np.linspace(0, b.size - 1, min(n_lines, b.size)).astype(int)
@@ -45,7 +49,8 @@ def plot_sky_orientation(beta: ArrayLike, position_angle: ArrayLike, *, n_lines:
     c = float(np.median(circular_unwrap(om, 2 * np.pi)))
     bm_ = float(np.median(b))
     ex, ny = -np.sin(c) * np.cos(bm_), np.cos(c) * np.cos(bm_)
-    ax.plot([-ex, ex], [-ny, ny], color="C3", lw=2.5, label=f"median Ω = {np.degrees(c) % 360:.1f}° (about the circular mean)")
+    label = f"median Ω = {np.degrees(c) % 360:.1f}° (about the circular mean)"
+    ax.plot([-ex, ex], [-ny, ny], color="C3", lw=2.5, label=label)
     ax.plot(ex, ny, "o", color="C3", ms=8, mfc="C3" if bm_ > 0 else "white", mew=2,
             label="north pole (visible)" if bm_ > 0 else "north pole end (south pole faces us)")
     ax.annotate("N", (0, 1.18), ha="center", fontsize=12)
@@ -62,15 +67,18 @@ def plot_sky_orientation(beta: ArrayLike, position_angle: ArrayLike, *, n_lines:
     return fig
 
 
-def plot_along_scan_residuals(result: SampleResult, nuisance_mean: ArrayLike, *, map_post: MapPosterior | None = None,
-                              n_draws: int = 60, seed: int = 0) -> Figure:
-    """Along-scan data minus the nuisances' posterior mean against time, with the model; and residuals.
+def plot_along_scan_residuals(
+    result: SampleResult, nuisance_mean: ArrayLike, *, map_post: MapPosterior | None = None,
+    n_draws: int = 60, seed: int = 0,
+) -> Figure:
+    """Along-scan data minus the nuisances' posterior mean, with the model, and the residuals.
 
-    Each of ``n_draws`` posterior samples gets one exact joint draw of the map and the
-    nuisances (:meth:`~bayesmap.SurfaceModel.joint_posterior`) at its own (β, Ω, θ★): the
-    prediction is the map's signal plus that draw's motion, so offsets traded between the
-    map's m = 0 terms and the nuisances do not widen the band.  Top: w − N b̄ with the
-    90% range of the predictions minus N b̄ at each epoch; bottom: (w − median prediction)/σ.
+    Both panels are against time.  Each of ``n_draws`` posterior samples gets one exact joint
+    draw of the map and the nuisances (:meth:`~bayesmap.SurfaceModel.joint_posterior`) at its
+    own (β, Ω, θ★): the prediction is the map's signal plus that draw's motion, so offsets
+    traded between the map's m = 0 terms and the nuisances do not widen the band.  Top:
+    w − N b̄ with the 90% range of the predictions minus N b̄ at each epoch; bottom:
+    (w − median prediction)/σ.
     """
     import matplotlib.pyplot as plt
 
@@ -88,8 +96,10 @@ def plot_along_scan_residuals(result: SampleResult, nuisance_mean: ArrayLike, *,
         args = result.space.arguments({name: np.asarray(v[j]) for name, v in mp.params.items()})
         scalar = {a: float(v) for a, v in args.items()}
         z = model.joint_posterior(**scalar).draw(rng, 1)[0]
-        A = model.design(scalar["beta"], scalar.get("position_angle", 0.0), scalar.get("angular_radius"),
-                         scalar.get("period"), scalar.get("u1"), scalar.get("u2"))
+        A = model.design(
+            scalar["beta"], scalar.get("position_angle", 0.0), scalar.get("angular_radius"),
+            scalar.get("period"), scalar.get("u1"), scalar.get("u2"),
+        )
         preds.append(A @ z[:n] + N @ z[n:])
     lo, med, hi = np.percentile(np.array(preds), [5, 50, 95], axis=0)
     rows = np.cumsum([0] + [c.size for c in model.channels])
@@ -101,8 +111,10 @@ def plot_along_scan_residuals(result: SampleResult, nuisance_mean: ArrayLike, *,
         y = c.values - shift[sl]
         axes[0].vlines(c.times, lo[sl] - shift[sl], hi[sl] - shift[sl], color="C1", lw=4, alpha=0.5,
                        label="model, 90% range")
-        axes[0].errorbar(c.times, y, yerr=c.sigma, fmt="o", ms=2.5, color="0.2", ecolor="0.6", elinewidth=0.8,
-                         label="data − mean motion")
+        axes[0].errorbar(
+            c.times, y, yerr=c.sigma, fmt="o", ms=2.5, color="0.2", ecolor="0.6", elinewidth=0.8,
+            label="data − mean motion",
+        )
         axes[1].plot(c.times, (c.values - med[sl]) / c.sigma, "o", ms=2.5, color="C0")
     handles, labels = axes[0].get_legend_handles_labels()
     axes[0].legend(handles[:2], labels[:2], fontsize=8)

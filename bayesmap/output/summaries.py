@@ -49,13 +49,23 @@ from typing import Any
 import numpy as np
 
 from bayesmap.inference.results import SampleResult, spot_and_draws, to_inference_data
-from bayesmap.sphere.harmonics import basis, darkest_point, lat_lon_grid
+from bayesmap.sphere.harmonics import basis, lat_lon_grid
+from bayesmap.sphere.spots import darkest_point
 from bayesmap.util import seeds as _random
 from bayesmap.util.blas import small_matrix_blas
 from bayesmap.util.types import FloatArray
 
-__all__ = ["MapPosterior", "RunSummary", "circular_unwrap", "corner_plot", "map_posterior", "nuisance_summary", "spot_interval", "summarize",
-           "summary"]
+__all__ = [
+    "MapPosterior",
+    "RunSummary",
+    "circular_unwrap",
+    "corner_plot",
+    "map_posterior",
+    "nuisance_summary",
+    "spot_interval",
+    "summarize",
+    "summary",
+]
 
 
 @dataclass(frozen=True)
@@ -92,9 +102,15 @@ class MapPosterior:
     def interval(self, q: float = 0.9) -> dict[str, tuple[float, float, float]]:
         """Median and central ``q`` interval of the spot latitude and longitude, in degrees.
 
-        ``q`` is a fraction in (0, 1), e.g. 0.9; ``spot_lat``/``spot_lon`` themselves are in radians.
+        ``q`` is a fraction in (0, 1), e.g. 0.9; ``spot_lat``/``spot_lon`` themselves are in
+        radians.
         """
-        if isinstance(q, bool) or not isinstance(q, (int, float, np.floating)) or not 0.0 < float(q) < 1.0:
+        is_fraction = (
+            not isinstance(q, bool)
+            and isinstance(q, (int, float, np.floating))
+            and 0.0 < float(q) < 1.0
+        )
+        if not is_fraction:
             raise ValueError(f"expected q as a fraction in (0, 1), e.g. 0.9; got {q!r}")
         return spot_interval(self.spot_lat, self.spot_lon, float(q))
 
@@ -104,15 +120,21 @@ class MapPosterior:
         return float(np.degrees(la[0])), float(np.degrees(lo[0]))
 
 
-def spot_interval(lat: FloatArray, lon: FloatArray, q: float) -> dict[str, tuple[float, float, float]]:
-    """(median, lower, upper) of the central ``q`` interval of spot positions (radians in, degrees out).
+def spot_interval(
+    lat: FloatArray, lon: FloatArray, q: float
+) -> dict[str, tuple[float, float, float]]:
+    """(median, lower, upper) of the central ``q`` interval of spot positions.
 
-    Longitude is circular: it is unwrapped about its circular mean (:func:`circular_unwrap`)
-    before the quantiles are taken.
+    Positions come in radians and go out in degrees.  Longitude is circular: it is unwrapped
+    about its circular mean (:func:`circular_unwrap`) before the quantiles are taken.
     """
     p = [50 * (1 - q), 50, 50 * (1 + q)]
     out = {}
-    for name, v in (("spot_lat_deg", np.asarray(lat)), ("spot_lon_deg", circular_unwrap(lon, 2 * np.pi))):
+    angles = (
+        ("spot_lat_deg", np.asarray(lat)),
+        ("spot_lon_deg", circular_unwrap(lon, 2 * np.pi)),
+    )
+    for name, v in angles:
         a, m, b = np.percentile(np.degrees(v), p)
         out[name] = (float(m), float(a), float(b))
     return out
@@ -137,25 +159,31 @@ def map_posterior(result: SampleResult, *, n_samples: int | None = None, seed: i
     named = _samples(result, thin)
     total = next(iter(named.values())).size
     if n_samples is not None and n_samples < total:
-        pick = np.sort(np.random.default_rng(_random.stream(s, "subset")).choice(total, n_samples, replace=False))
+        subset_rng = np.random.default_rng(_random.stream(s, "subset"))
+        pick = np.sort(subset_rng.choice(total, n_samples, replace=False))
         named = {k: v[pick] for k, v in named.items()}
     rng = np.random.default_rng(_random.stream(s, "coeffs"))
-    means, draws, (slat, slon), (clat, clon), second = spot_and_draws(result, named, rng, second_moment=True)
+    means, draws, (slat, slon), (clat, clon), second = spot_and_draws(
+        result, named, rng, second_moment=True
+    )
     assert second is not None
     mean = means.mean(axis=0)
     cov = second / means.shape[0] - np.outer(mean, mean)
     lat, lon = lat_lon_grid(nlat, nlon)
     Y = basis(result.model.L, lat[:, None], lon[None, :])  # (nlat, nlon, n)
     var_map = np.einsum("ijn,nm,ijm->ij", Y, cov, Y, optimize=True)
-    return MapPosterior(lat, lon, Y @ mean, np.sqrt(np.clip(var_map, 0, None)), mean, cov, draws, named,
-                        slat, slon, clat, clon)
+    mean_map = Y @ mean
+    std_map = np.sqrt(np.clip(var_map, 0, None))
+    return MapPosterior(
+        lat, lon, mean_map, std_map, mean, cov, draws, named, slat, slon, clat, clon
+    )
 
 
 def circular_unwrap(values: Any, period: float) -> FloatArray:
-    """Angles unwrapped onto the period centred on their circular mean (quantiles then mean something).
+    """Angles unwrapped onto the period centred on their circular mean.
 
-    The result lies in [c − period/2, c + period/2) with c the circular mean; it may leave
-    [0, period) — an interval "350°–10°" reads −10°–10°.
+    Quantiles then mean something.  The result lies in [c − period/2, c + period/2) with c
+    the circular mean; it may leave [0, period) — an interval "350°–10°" reads −10°–10°.
     """
     v = np.asarray(values, dtype=float)
     k = 2 * np.pi / period
@@ -197,10 +225,12 @@ def summary(result: SampleResult, idata: Any | None = None) -> Any:
         table = az.summary(idata, var_names=names, hdi_prob=0.9, kind="all", round_to="none")
     period = {n: _period_of(space, n) for n in names}
     vals = {n: np.asarray(idata.posterior[n].values, dtype=float).ravel() for n in names}
-    for n, per in period.items():  # an angle: centre on its circular mean, so quantiles and moments mean something
+    # an angle: centre on its circular mean, so quantiles and moments mean something
+    for n, per in period.items():
         if per is not None:
             vals[n] = circular_unwrap(vals[n], per)
-            table.loc[n, "mean"], table.loc[n, "sd"] = float(np.mean(vals[n])), float(np.std(vals[n]))
+            table.loc[n, "mean"] = float(np.mean(vals[n]))
+            table.loc[n, "sd"] = float(np.std(vals[n]))
     q = {n: np.percentile(vals[n], [5, 50, 95]) for n in names}
     table["median"] = [q[n][1] for n in table.index]
     table["q5"] = [q[n][0] for n in table.index]
@@ -214,7 +244,10 @@ def summary(result: SampleResult, idata: Any | None = None) -> Any:
 
 @dataclass(frozen=True)
 class RunSummary:
-    """What a report shows, computed once: the table, the map posterior, the spot and the warnings."""
+    """What a report shows, computed once.
+
+    The table, the map posterior, the spot and the warnings.
+    """
 
     table: Any
     map: MapPosterior
@@ -244,7 +277,8 @@ def nuisance_summary(result: SampleResult, *, max_draws: int = 300, seed: int | 
     means, variances, draws = [], [], []
     with small_matrix_blas():
         for i in range(pick.size):
-            post = result.model.nuisance_posterior(**{k: float(np.ravel(v)[i]) for k, v in args.items()})
+            scalar = {k: float(np.ravel(v)[i]) for k, v in args.items()}
+            post = result.model.nuisance_posterior(**scalar)
             means.append(post.mean)
             variances.append(post.std ** 2)
             draws.append(post.mean + post.std * rng.standard_normal(post.mean.size))
@@ -256,7 +290,9 @@ def nuisance_summary(result: SampleResult, *, max_draws: int = 300, seed: int | 
             for j, name in enumerate(result.model.nuisances.names)}
 
 
-def summarize(result: SampleResult, idata: Any | None = None, map_post: MapPosterior | None = None) -> RunSummary:
+def summarize(
+    result: SampleResult, idata: Any | None = None, map_post: MapPosterior | None = None
+) -> RunSummary:
     """Everything the report formats: :func:`summary`, :func:`map_posterior` and the spot location.
 
     ``map_post`` reuses a :func:`map_posterior` of the run file's draws already computed.
@@ -267,32 +303,47 @@ def summarize(result: SampleResult, idata: Any | None = None, map_post: MapPoste
     finite = [t for t in result.tau.values() if np.isfinite(t)]
     short = None
     if finite and result.kept_steps < 50 * max(finite):
-        short = (f"The chain after burn-in ({result.kept_steps} steps) is shorter than 50 autocorrelation "
-                 f"times (max τ = {max(finite):.1f} steps): run longer before trusting the intervals.")
+        short = (
+            f"The chain after burn-in ({result.kept_steps} steps) is shorter than 50 "
+            f"autocorrelation times (max τ = {max(finite):.1f} steps): run longer before "
+            "trusting the intervals."
+        )
     medians = {}
-    for k, v in result.draws(thin=None, flat=True).items():  # an angle's median about its circular mean
+    # an angle's median about its circular mean
+    for k, v in result.draws(thin=None, flat=True).items():
         per = _period_of(result.space, k)
         medians[k] = float(np.median(v if per is None else circular_unwrap(v, per)))
-    return RunSummary(table, mp, mp.interval(), mp.mean_map_darkest(), short, medians, nuisance_summary(result))
+    return RunSummary(
+        table, mp, mp.interval(), mp.mean_map_darkest(), short, medians, nuisance_summary(result)
+    )
 
 
 def significant_digits(value: float, spread: float, *, least: int = 3) -> int:
-    """Significant digits that show ``value`` to two digits of ``spread`` (a period of 1.0004 ± 5e-4)."""
+    """Significant digits that show ``value`` to two digits of ``spread``.
+
+    For example a period of 1.0004 ± 5e-4.
+    """
     if not (np.isfinite(value) and np.isfinite(spread)) or value == 0 or spread <= 0:
         return least
     return int(max(least, min(12, np.ceil(np.log10(abs(value) / spread)) + 2)))
 
 
 def _titles(fig: Any, samples: FloatArray, labels: list[str]) -> None:
-    """Corner titles with decimals per parameter, enough for two digits of its spread (a period of 1.7000 ± 5e-4),
-    and tick labels without matplotlib's offset (which overlaps the neighbouring panel)."""
+    """Corner titles with decimals per parameter, and tick labels without matplotlib's offset.
+
+    The decimals are enough for two digits of each parameter's spread (a period of
+    1.7000 ± 5e-4); the offset is dropped because it overlaps the neighbouring panel.
+    """
     n = samples.shape[1]
     axes = np.asarray(fig.axes).reshape(n, n)
     for j in range(n):
         q5, q50, q95 = np.percentile(samples[:, j], [5, 50, 95])
         spread = min(q95 - q50, q50 - q5)
         d = 3 if not spread > 0 else int(min(10, max(2, 1 - np.floor(np.log10(spread)))))
-        axes[j, j].set_title(f"{labels[j]} = ${q50:.{d}f}^{{+{q95 - q50:.{d}f}}}_{{-{q50 - q5:.{d}f}}}$")
+        axes[j, j].set_title(
+            f"{labels[j]} = ${q50:.{d}f}"
+            f"^{{+{q95 - q50:.{d}f}}}_{{-{q50 - q5:.{d}f}}}$"
+        )
     for ax in fig.axes:
         for axis in (ax.xaxis, ax.yaxis):
             fmt = axis.get_major_formatter()
@@ -300,7 +351,9 @@ def _titles(fig: Any, samples: FloatArray, labels: list[str]) -> None:
                 fmt.set_useOffset(False)
 
 
-def corner_plot(result: SampleResult, *, truths: Mapping[str, float] | None = None, **kwargs: Any) -> Any:
+def corner_plot(
+    result: SampleResult, *, truths: Mapping[str, float] | None = None, **kwargs: Any
+) -> Any:
     """Corner plot (corner.py) of the free parameters after burn-in; ``truths`` by name.
 
     ``truths`` may give a model argument instead of the parameter (``lam`` for

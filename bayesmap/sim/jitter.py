@@ -88,16 +88,20 @@ def reflex_amplitude_uas(
     return REFLEX_UAS * mp * a / (ms * _positive(distance_pc, "distance_pc"))
 
 
-def main_sequence_mass_msun(radius_rsun: ArrayLike, *, radius_exponent: float = 0.8) -> FloatOrArray:
-    r"""Stellar mass [M_sun] from :math:`R_\star/R_\odot = (M_\star/M_\odot)^p`, ``radius_exponent`` p = 0.8.
+def main_sequence_mass_msun(
+    radius_rsun: ArrayLike, *, radius_exponent: float = 0.8
+) -> FloatOrArray:
+    r"""Stellar mass [M_sun] from :math:`R_\star/R_\odot = (M_\star/M_\odot)^p`.
 
-    ``radius_rsun`` is :math:`R_\star` [R_sun], > 0.
+    ``radius_exponent`` is p = 0.8; ``radius_rsun`` is :math:`R_\star` [R_sun], > 0.
     """
     r = _positive(radius_rsun, "radius_rsun")
     return r ** (1.0 / _positive_scalar(radius_exponent, "radius_exponent"))
 
 
-def hz_semi_major_axis_au(star_mass_msun: ArrayLike, *, luminosity_exponent: float = 3.5) -> FloatOrArray:
+def hz_semi_major_axis_au(
+    star_mass_msun: ArrayLike, *, luminosity_exponent: float = 3.5
+) -> FloatOrArray:
     r"""Habitable-zone semi-major axis [AU] at Earth-equivalent insolation.
 
     .. math:: a_{\rm HZ} = \sqrt{L_\star/L_\odot}\ {\rm AU} = (M_\star/M_\odot)^{q/2}\ {\rm AU}
@@ -179,7 +183,9 @@ def spot_fraction_for_amplitude(
     amplitude_uas: ArrayLike, radius_rsun: ArrayLike, distance_pc: ArrayLike, *,
     contrast: ArrayLike = GAIA_G_CONTRAST,
 ) -> FloatOrArray:
-    r"""Spot radius fraction whose jitter equals ``amplitude_uas`` [µas] (inverts :func:`spot_jitter_uas`).
+    r"""Spot radius fraction whose jitter equals ``amplitude_uas`` [µas].
+
+    It inverts :func:`spot_jitter_uas`:
 
     .. math:: \frac{R_{\rm spot}}{R_\star} = \sqrt{\frac{\alpha\,(D/1\,{\rm pc})}
               {C\,(R_\star/R_\odot)\,(R_\odot/1\,{\rm pc})}}
@@ -195,7 +201,8 @@ def spot_fraction_for_amplitude(
 
 
 def threshold_spot_fraction(
-    radius_rsun: ArrayLike, *, planet_mass_mearth: ArrayLike = 1.0, contrast: ArrayLike = GAIA_G_CONTRAST,
+    radius_rsun: ArrayLike, *, planet_mass_mearth: ArrayLike = 1.0,
+    contrast: ArrayLike = GAIA_G_CONTRAST,
     luminosity_exponent: float = 3.5, radius_exponent: float = 0.8,
 ) -> FloatOrArray:
     r"""Spot radius fraction at which single-spot jitter equals :math:`\alpha_{\rm HZ}`.
@@ -238,7 +245,9 @@ def jitter_grid_uas(
 def hz_period_yr(
     radius_rsun: ArrayLike, *, luminosity_exponent: float = 3.5, radius_exponent: float = 0.8,
 ) -> FloatOrArray:
-    r"""Orbital period [yr] of the HZ planet of a main-sequence star (Kepler III, :math:`M_p \ll M_\star`).
+    r"""Orbital period [yr] of the HZ planet of a main-sequence star.
+
+    By Kepler III, with :math:`M_p \ll M_\star`:
 
     .. math:: P = \frac{(a_{\rm HZ}/{\rm AU})^{3/2}}{(M_\star/M_\odot)^{1/2}}\ {\rm yr}
               = \left(\frac{R_\star}{R_\odot}\right)^{(3q/4 - 1/2)/p}\ {\rm yr}

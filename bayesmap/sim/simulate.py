@@ -39,11 +39,23 @@ from bayesmap.util import seeds as _random
 from bayesmap.util import validate as _validate
 from bayesmap.util.types import FloatArray
 
-__all__ = ["PHOTOCENTRE_MODES", "cap_profile", "gaia_scan_law", "gmrf", "observe", "observe_along_scan", "spot", "spots"]
+__all__ = [
+    "PHOTOCENTRE_MODES",
+    "cap_profile",
+    "gaia_scan_law",
+    "gmrf",
+    "observe",
+    "observe_along_scan",
+    "spot",
+    "spots",
+]
 
 
 def cap_profile(L: int, radius: float) -> FloatArray:
-    """Zonal coefficients ∫_cap Y_l^0 dΩ, l = 0..L, for a cap of sin(angular radius) = ``radius``."""
+    """Zonal coefficients ∫_cap Y_l^0 dΩ, l = 0..L, of a spherical cap.
+
+    The cap has sin(angular radius) = ``radius``.
+    """
     L = _validate.degree(L)
     r = float(radius)
     if not np.isfinite(r) or not 0.0 < r < 1.0:
@@ -109,7 +121,9 @@ def spot(L: int, radius: float, lat: float, lon: float, *, contrast: float = 0.7
     ``radius`` is a fraction of R_star in (0, 1) (angular radius arcsin(radius));
     ``lat``/``lon`` in radians.  Raises ``ValueError`` for a radius outside (0, 1).
     """
-    return spots(L, [radius], [lat], [lon], contrast=[contrast], smoothing=smoothing, background=background)
+    return spots(
+        L, [radius], [lat], [lon], contrast=[contrast], smoothing=smoothing, background=background
+    )
 
 
 def gmrf(L: int, lam: float, gamma: float, kappa: float, rng: np.random.Generator | int,
@@ -124,7 +138,8 @@ def gmrf(L: int, lam: float, gamma: float, kappa: float, rng: np.random.Generato
     return gen.standard_normal(shape) * sd
 
 
-#: The observable of :func:`observe` and :func:`observe_along_scan`: the true photocentre or its linearisation.
+#: The observable of :func:`observe` and :func:`observe_along_scan`: the true photocentre or its
+#: linearisation.
 PHOTOCENTRE_MODES = ("exact", "linear")
 
 
@@ -138,23 +153,28 @@ def _positive_flux(flux: FloatArray) -> FloatArray:
     bad = np.flatnonzero(~(flux > 0))
     if bad.size:
         k = int(bad[0])
-        raise ValueError(f"expected a flux F(t) > 0 at every epoch for the exact photocentre (X, Y)/F; got "
-                         f"F = {float(flux[k])!r} at epoch {k} (a map without its l = 0 term? use "
-                         "photocentre='linear' for the first moments)")
+        raise ValueError(
+            "expected a flux F(t) > 0 at every epoch for the exact photocentre (X, Y)/F; got "
+            f"F = {float(flux[k])!r} at epoch {k} (a map without its l = 0 term? use "
+            "photocentre='linear' for the first moments)"
+        )
     return flux
 
 
 def _check_profile(limb_darkening: ArrayLike) -> None:
     u = _limb_darkening(limb_darkening)
     if u.size and not nonnegative_profile(u):
-        raise ValueError(f"expected limb darkening with a non-negative profile l(mu) on [0, 1] (a star is nowhere "
-                         f"darker than black); got u = {u.tolist()}")
+        raise ValueError(
+            "expected limb darkening with a non-negative profile l(mu) on [0, 1] "
+            f"(a star is nowhere darker than black); got u = {u.tolist()}"
+        )
 
 
-def observe(coeffs: ArrayLike, beta: float, times: ArrayLike, *, period: float = 1.0, t0: float = 0.0,
-            snr: float = 50.0, rng: np.random.Generator | int = 0, noise: bool = True,
-            photocentre: str = "exact", limb_darkening: ArrayLike = ()
-            ) -> tuple[AstrometricData, PhotometricData, dict[str, float]]:
+def observe(
+    coeffs: ArrayLike, beta: float, times: ArrayLike, *, period: float = 1.0, t0: float = 0.0,
+    snr: float = 50.0, rng: np.random.Generator | int = 0, noise: bool = True,
+    photocentre: str = "exact", limb_darkening: ArrayLike = (),
+) -> tuple[AstrometricData, PhotometricData, dict[str, float]]:
     r"""Noisy astrometry and photometry of a surface at SNR = ‖μ‖₂/σ per channel (paper Sec. 3.3).
 
     This is bayesmap's one simulator of data, with its one SNR definition: μ is the
@@ -206,8 +226,10 @@ def observe(coeffs: ArrayLike, beta: float, times: ArrayLike, *, period: float =
     mxy = A @ mod
     sx, sy, sf = (float(np.linalg.norm(mu)) / snr for mu in (mxy[:n], mxy[n:], F @ mod))
     if min(sx, sy, sf) <= 0:
-        raise ValueError("expected a surface that modulates every channel; got a signal of zero amplitude "
-                         "(a uniform map, or a symmetric one seen pole-on)")
+        raise ValueError(
+            "expected a surface that modulates every channel; got a signal of zero amplitude "
+            "(a uniform map, or a symmetric one seen pole-on)"
+        )
     if _photocentre_mode(photocentre) == "exact":
         xy = xy / np.tile(_positive_flux(flux), 2)
     e = gen.standard_normal((3, n)) * (1.0 if noise else 0.0)
@@ -245,11 +267,13 @@ def gaia_scan_law(span_days: float = 1826.0, *, n_pairs: int = 35, ecliptic_lati
     return times, psi, fpar
 
 
-def observe_along_scan(coeffs: ArrayLike, beta: float, times: ArrayLike, scan_angle: ArrayLike, *,
-                       position_angle: float = 0.0, angular_radius: float = 1.0, sigma: float,
-                       parallax_factor: ArrayLike | None = None, period: float = 1.0, t0: float = 0.0,
-                       astrometric: dict[str, float] | None = None, rng: np.random.Generator | int = 0,
-                       photocentre: str = "exact", limb_darkening: ArrayLike = ()) -> AlongScanData:
+def observe_along_scan(
+    coeffs: ArrayLike, beta: float, times: ArrayLike, scan_angle: ArrayLike, *,
+    position_angle: float = 0.0, angular_radius: float = 1.0, sigma: float,
+    parallax_factor: ArrayLike | None = None, period: float = 1.0, t0: float = 0.0,
+    astrometric: dict[str, float] | None = None, rng: np.random.Generator | int = 0,
+    photocentre: str = "exact", limb_darkening: ArrayLike = (),
+) -> AlongScanData:
     """Simulated along-scan abscissae: the spot's photocentre signal, the star's motion and noise.
 
     ``w = θ★ [X sin(Ω − ψ) + Y cos(Ω − ψ)] / F + nuisances + N(0, σ²)`` in the unit of
@@ -271,7 +295,8 @@ def observe_along_scan(coeffs: ArrayLike, beta: float, times: ArrayLike, scan_an
                               limb_darkening=limb_darkening,
                               scan_angle=scan_angle) @ c
     if _photocentre_mode(photocentre) == "exact":
-        w = w / _positive_flux(design_matrix(L, beta, t, period, t0, "photometry", limb_darkening=limb_darkening) @ c)
+        F = design_matrix(L, beta, t, period, t0, "photometry", limb_darkening=limb_darkening)
+        w = w / _positive_flux(F @ c)
     clean = AlongScanData(t, np.zeros(t.size), s, scan_angle, parallax_factor=parallax_factor)
     names, N = clean.nuisance_design()
     extra = set(astrometric or {}) - set(names)

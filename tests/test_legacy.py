@@ -52,8 +52,11 @@ def test_old_run_files_name_the_old_classes_and_load(name: str) -> None:
     kinds = {c.name: c.kind for c in res.model.channels}
     assert kinds == ({"x": "astrometry", "y": "astrometry", "flux": "photometry"} if name == "joint"
                      else {"w": "along_scan"})
-    chain = np.load(LEGACY / name / "chain.npy")
-    np.testing.assert_array_equal(res.chain, chain[res.start::res.thin][: res.chain.shape[0]])
+    chain = np.load(LEGACY / name / "chain.npy")[res.start::res.thin][: res.chain.shape[0]]
+    for j, p in enumerate(res.space.free):  # the run file holds angles wrapped into their domain
+        if res.space[p].periodic:
+            chain[..., j] = np.mod(chain[..., j], 2 * np.pi)
+    np.testing.assert_array_equal(res.chain, chain)
     table = bm.summary(res)
     assert "beta" in table.index and np.all(np.isfinite(table["mean"]))
 

@@ -68,7 +68,7 @@ class Batch:
     def size(self) -> int:
         return int(self.beta.size)
 
-    def take(self, which: NDArray[Any]) -> Batch:
+    def take(self, which: NDArray[Any] | slice) -> Batch:
         """The sets ``which`` (a mask or indices)."""
         def pick(d: Mapping[str, FloatArray]) -> dict[str, FloatArray]:
             return {k: v[which] for k, v in d.items()}
@@ -210,7 +210,8 @@ class EvidenceEngine:
         """The parameter-dependent columns, (K, N, m), or None without components."""
         if not self.components:
             return None
-        blocks = [c.columns(self.times, self.row_channels, {a: batch.extra[a] for a in c.arguments})
+        names = [str(r) for r in self.row_channels]
+        blocks = [c.columns(self.times, names, {a: batch.extra[a] for a in c.arguments})
                   for c in self.components]
         return np.concatenate([np.broadcast_to(b, (batch.size,) + b.shape[-2:]) for b in blocks], axis=-1)
 

@@ -165,7 +165,7 @@ def fast_terms(R: FloatArray, G: FloatArray, h: FloatArray, base: float, total: 
             return quad, logdet, np.zeros_like(ok)
         hR = (h @ R[ok]) if h.ndim == 1 else np.einsum("kr,krc->kc", h[ok], R[ok])
         x = np.linalg.solve(C, hR[..., None])[..., 0]
-        tot = total[ok] if np.ndim(total) else total
+        tot = np.asarray(total)[ok] if np.ndim(total) else total
         quad[ok] = base + np.maximum(tot - np.sum(x * x, axis=-1), 0.0)
         logdet[ok] = logdet_D + 2.0 * np.sum(np.log(np.diagonal(C, axis1=-2, axis2=-1)), axis=-1)
     return quad, logdet, ok

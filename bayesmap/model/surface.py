@@ -220,16 +220,16 @@ class SurfaceModel:
             used.update(t for col, t in kind.terms if np.any(c.projection[:, col] != 0))
         if self.sky:  # Ω turns both moments even where one of them has no weight
             used.update(t for col, t in KINDS["moments"].terms if t.turned)
-        terms = sorted(used, key=lambda t: (t.kernel_index, t.scale, t.turned))
+        terms = sorted(used, key=lambda term: (term.kernel_index, term.scale, term.turned))
         weights = np.zeros((self.y.size, len(terms)))
         o = 0
         for c, kind in zip(self.channels, self.kinds):
-            for col, t in kind.terms:
-                if t in used:
-                    weights[o:o + c.size, terms.index(t)] = c.projection[:, col]
+            for col, term in kind.terms:
+                if term in used:
+                    weights[o:o + c.size, terms.index(term)] = c.projection[:, col]
             o += c.size
         self.terms = tuple(terms)
-        self.used_channels = tuple(dict.fromkeys(CHANNELS[t.kernel_index] for t in terms))
+        self.used_channels = tuple(dict.fromkeys(CHANNELS[term.kernel_index] for term in terms))
         sigma = np.concatenate([c.sigma for c in self.channels])
         t = np.concatenate([c.times for c in self.channels])
         rows = np.concatenate([np.full(c.size, c.name) for c in self.channels])
@@ -300,8 +300,9 @@ class SurfaceModel:
         Positional order: :attr:`positional`, or (β, Ω, θ★, P, u1, u2) for the geometry alone.
         """
         if len(args) == 1 and isinstance(args[0], Mapping):
-            args, params = (), {**args[0], **params}
-        names = ("beta", *_COMMON) if geometry_only else self.positional
+            params = {**args[0], **params}
+            args = ()
+        names: tuple[str, ...] = ("beta", *_COMMON) if geometry_only else self.positional
         if len(args) > len(names):
             raise TypeError(f"expected at most {len(names)} positional arguments {names}; got {len(args)}")
         named = dict(zip(names, args))

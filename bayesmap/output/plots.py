@@ -15,13 +15,15 @@ side at phase 0.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
+from dataclasses import replace
 from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
 from numpy.typing import ArrayLike
 
-from bayesmap.forward.design import complex_sensitivity, projected_design
+from bayesmap.data.channels import Channel
+from bayesmap.forward.design import complex_sensitivity
 from bayesmap.inference.results import SampleResult
 from bayesmap.model.surface import SurfaceModel
 from bayesmap.output.summaries import MapPosterior, corner_plot, map_posterior
@@ -323,76 +325,93 @@ def plot_disc_views(map_post: MapPosterior, beta: float, *, truth: ArrayLike | N
 
 
 # ---------------------------------------------------------------------------- data
-def _draws_and_betas(result: SampleResult, map_post: MapPosterior | None, n_draws: int,
-                     seed: int) -> tuple[FloatArray, dict[str, FloatArray]]:
-    """Coefficient draws and the parameters of each (β, and the period and limb darkening if any)."""
+def _draws_and_params(result: SampleResult, map_post: MapPosterior | None, n_draws: int,
+                      seed: int) -> tuple[FloatArray, list[dict[str, float]]]:
+    """Coefficient draws and the model arguments of each (every parameter, by argument name)."""
     if map_post is None:
         map_post = map_posterior(result, n_samples=n_draws, seed=seed)
     draws = np.asarray(map_post.draws)
-    names = ["beta"] + [n for n in ("period", "u1", "u2") if n in map_post.params]
-    params = {n: np.asarray(map_post.params[n], dtype=float) for n in names}
+    idx = np.arange(draws.shape[0])
     if draws.shape[0] > n_draws:
         idx = np.sort(_random.generator(seed).choice(draws.shape[0], n_draws, replace=False))
-        draws, params = draws[idx], {n: v[idx] for n, v in params.items()}
-    return draws, params
+    named = {n: np.asarray(v, dtype=float)[idx] for n, v in map_post.params.items()}
+    arguments = result.space.arguments(named)
+    per_draw = [{a: float(v[k]) for a, v in arguments.items()} for k in range(idx.size)]
+    return draws[idx], per_draw
 
 
-def _predict(model: Any, params: dict[str, FloatArray], draws: FloatArray, times: FloatArray,
-             projection: FloatArray) -> FloatArray:
-    """Each draw's prediction at its own β, period and limb darkening (one batch when only β varies)."""
-    P = params.get("period", np.full(draws.shape[0], model.period))
-    law = np.stack([params[n] for n in ("u1", "u2") if n in params], axis=-1) if "u1" in params \
-        else np.zeros((draws.shape[0], 0))
-    if np.all(P == P[0]) and np.all(law == law[:1]):
-        A = projected_design(model.L, params["beta"], times, projection, float(P[0]), model.t0,
-                             limb_darkening=law[0])  # (K, N, n)
-        return np.einsum("ktn,kn->kt", A, draws)
-    return np.stack([projected_design(model.L, params["beta"][k], times, projection, float(P[k]), model.t0,
-                                      limb_darkening=law[k]) @ draws[k] for k in range(draws.shape[0])])
+def _predict(model: SurfaceModel, arguments: list[dict[str, float]], draws: FloatArray,
+             channel: Channel) -> FloatArray:
+    """Each draw's map prediction on ``channel``'s rows at its own parameters, (K, N)."""
+    return np.stack([model.predict(a, channels=[channel], **args)[0] for a, args in zip(draws, arguments)])
+
+
+def _linear_terms(model: SurfaceModel, arguments: Mapping[str, float]) -> FloatArray:
+    """The linear nuisances' and components' conditional mean on the model's rows, (N_total,).
+
+    Zero for a model without them; at ``arguments`` (the report passes the posterior medians).
+    """
+    if not model.nuisances.size and not model.components:
+        return np.zeros(model.y.size)
+    mean = model.nuisance_posterior(**arguments).mean
+    k = model.nuisances.size
+    out = model.nuisances.columns @ mean[:k]
+    if model.components:
+        _, batch, _ = model.batch(dict(arguments))
+        C = model.engine.component_columns(batch)
+        assert C is not None
+        out = out + C[0] @ mean[k:]
+    return out
 
 
 def plot_data_fit(result: SampleResult, *, map_post: MapPosterior | None = None, n_draws: int = 100,
                   seed: int = 0, channels: Sequence[int] | None = None) -> Figure:
     """Data and posterior-predictive median and 90% band, one panel per channel, folded on the period.
 
-    Predictions use one exact coefficient draw per posterior sample, each with its own β
-    (``map_post.draws`` and ``map_post.params`` if given, else
-    ``map_posterior(result, n_samples=n_draws)``).  A channel whose projection changes from
-    epoch to epoch (e.g. along-scan astrometry) is predicted at its data times only.
-    The legend gives χ²/N of the median prediction.  ``channels`` picks channels by index
-    (default: all); sky-frame channels are refused here (their prediction needs Ω, θ★ and
-    the nuisances: see :func:`bayesmap.output.skyplots.plot_along_scan_residuals`).
+    Predictions use one exact coefficient draw per posterior sample, each at its own
+    parameters (β, Ω, θ★, the period, the limb darkening, every kind's scale) through
+    :meth:`~bayesmap.SurfaceModel.predict` (``map_post.draws`` and ``map_post.params`` if
+    given, else ``map_posterior(result, n_samples=n_draws)``).  A model with linear
+    nuisances or components shows the data less their conditional mean at the posterior
+    median parameters.  A channel whose weights change from epoch to epoch (e.g.
+    along-scan astrometry) is predicted at its data times only.  The legend gives χ²/N of
+    the median prediction.  ``channels`` picks channels by index (default: all).
     """
     import matplotlib.pyplot as plt
 
-    picked = list(range(len(result.model.channels))) if channels is None else [int(i) for i in channels]
-    if not picked or any(result.model.channels[i].frame == "sky" for i in picked):
-        raise ValueError("expected at least one spin-frame channel to plot; sky-frame (along-scan) channels "
-                         "are drawn by bayesmap.output.skyplots.plot_along_scan_residuals")
+    model = result.model
+    picked = list(range(len(model.channels))) if channels is None else [int(i) for i in channels]
+    if not picked or any(not 0 <= i < len(model.channels) for i in picked):
+        raise ValueError(f"expected channel indices among 0..{len(model.channels) - 1}; got {picked}")
     n_draws = _validate.degree(n_draws, "n_draws")
     if n_draws < 1:
         raise ValueError(f"expected n_draws >= 1; got {n_draws}")
-    model = result.model
-    draws, params = _draws_and_betas(result, map_post, n_draws, seed)
-    P, t0 = float(np.median(params.get("period", [model.period]))), model.t0  # fold on the median period
-    chans = [model.channels[i] for i in picked]
-    fig, axes = plt.subplots(len(chans), 1, figsize=(9.0, 2.3 * len(chans) + 0.6), sharex=True,
+    draws, arguments = _draws_and_params(result, map_post, n_draws, seed)
+    middle = {a: float(np.median([args[a] for args in arguments])) for a in arguments[0]}
+    linear = _linear_terms(model, middle)
+    rows = np.cumsum([0] + [c.size for c in model.channels])
+    P, t0 = middle["period"], model.t0  # fold on the median period
+    fig, axes = plt.subplots(len(picked), 1, figsize=(9.0, 2.3 * len(picked) + 0.6), sharex=True,
                              layout="constrained", squeeze=False)
-    for ax, ch in zip(axes[:, 0], chans):
+    for ax, i in zip(axes[:, 0], picked):
+        ch = model.channels[i]
+        values = ch.values - linear[rows[i]:rows[i + 1]]
         phase = ((ch.times - t0) / P) % 1.0
-        at_data = _predict(model, params, draws, ch.times, ch.projection)
+        at_data = _predict(model, arguments, draws, ch)
         med_data = np.median(at_data, axis=0)
-        chi2 = float(np.mean(((ch.values - med_data) / ch.sigma) ** 2))
+        chi2 = float(np.mean(((values - med_data) / ch.sigma) ** 2))
         if np.allclose(ch.projection, ch.projection[0]):
             fine = np.linspace(0.0, 1.0, 301)
-            pred = _predict(model, params, draws, t0 + P * fine, np.tile(ch.projection[0], (fine.size, 1)))
-            xp = fine
+            grid = replace(ch, times=t0 + P * fine, values=np.zeros(fine.size), sigma=np.ones(fine.size),
+                           projection=np.tile(ch.projection[0], (fine.size, 1)))
+            pred, xp = _predict(model, arguments, draws, grid), fine
         else:
             order = np.argsort(phase)
             pred, xp = at_data[:, order], phase[order]
         lo, med, hi = np.percentile(pred, [5, 50, 95], axis=0)
-        ax.errorbar(phase, ch.values, yerr=ch.sigma, fmt="o", ms=3, color="0.25", ecolor="0.6", elinewidth=0.8,
-                    label="data", zorder=1)
+        label = "data − linear terms' mean" if np.any(linear[rows[i]:rows[i + 1]] != 0) else "data"
+        ax.errorbar(phase, values, yerr=ch.sigma, fmt="o", ms=3, color="0.25", ecolor="0.6",
+                    elinewidth=0.8, label=label, zorder=1)
         ax.fill_between(xp, lo, hi, color="C1", alpha=0.35, lw=0, label="90% band", zorder=2)
         ax.plot(xp, med, color="C1", lw=1.6, label=f"median (χ²/N = {chi2:.2f})", zorder=3)
         ax.set_ylabel(_UNITS.get(ch.name, ch.name))

@@ -78,12 +78,11 @@ def _figures(res: SampleResult, summ: RunSummary, truth: Mapping[str, Any]) -> d
     others: dict[str, Any] = {p.argument: float(p.to_argument(np.asarray(med[p.name]))) for p in res.space.parameters
               if p.name != "beta"}
     truths = {k: float(v) for k, v in truth.items() if isinstance(v, (int, float))}
-    spin = [i for i, c in enumerate(res.model.channels) if c.frame != "sky"]
     makers: dict[str, Callable[[], Figure]] = {
         "maps": lambda: plot_map_posterior(summ.map, truth=coeffs),
         "disc": lambda: plot_disc_views(summ.map, med["beta"], truth=coeffs),
         "corner": lambda: plot_corner(res, truths=truths or None),
-        "data_fit": lambda: plot_data_fit(res, map_post=summ.map, n_draws=100, seed=res.seed, channels=spin),
+        "data_fit": lambda: plot_data_fit(res, map_post=summ.map, n_draws=100, seed=res.seed),
         "evidence": lambda: plot_evidence(res.model, np.linspace(-np.pi / 2 if res.model.sky else 0.0, np.pi / 2,
                                                                  181), truth=truths.get("beta"), **others),
     }
@@ -93,8 +92,6 @@ def _figures(res: SampleResult, summ: RunSummary, truth: Mapping[str, Any]) -> d
         if summ.nuisances is not None and any(c.frame == "sky" for c in res.model.channels):
             nmean = np.array([summ.nuisances[n][0] for n in res.model.nuisances.names])
             makers["along_scan"] = lambda: plot_along_scan_residuals(res, nmean, map_post=summ.map, seed=res.seed)
-    if not spin:
-        del makers["data_fit"]  # along-scan data only: the along-scan figure shows the fit
     return {name: figure_png(make(), dpi=_DPI) for name, make in makers.items()}
 
 

@@ -1,0 +1,213 @@
+"""Three new model parts, each one module plus its registration (tests/toys/).
+
+Each toy's evidence is checked against the dense Gaussian built independently from
+:func:`bayesmap.design_matrix` (never from the engine), and its parameter is followed
+through sampling, the summary, the corner plot, the run file and the report.
+"""
+
+from __future__ import annotations
+
+import warnings
+from pathlib import Path
+from typing import Any
+
+import matplotlib
+
+matplotlib.use("Agg")
+
+import numpy as np
+import pytest
+from scipy import stats
+
+import bayesmap as bm
+from tests.toys.ar1_prior import AR1Prior
+from tests.toys.sinusoid import Sinusoid
+
+L, BETA, LAM, GAMMA, KAPPA = 3, 0.7, 30.0, 1.0, 2.0
+TIMES = np.sort(np.random.default_rng(11).uniform(0.0, 12.0, 90))
+
+
+def _coefficients() -> np.ndarray:
+    return bm.spot(L, 0.4, 0.6, 0.25)
+
+
+def _dense_evidence(A: np.ndarray, cov: np.ndarray, noise: np.ndarray, y: np.ndarray,
+                    mean: np.ndarray | None = None) -> float:
+    C = np.diag(noise) + A @ cov @ A.T
+    mu = np.zeros(y.size) if mean is None else A @ mean
+    return float(stats.multivariate_normal(mu, C).logpdf(y))
+
+
+def _gmrf_cov(lam: float = LAM, gamma: float = GAMMA, kappa: float = KAPPA) -> np.ndarray:
+    return np.diag(bm.prior_variance(L, lam, gamma, kappa))
+
+
+# ------------------------------------------------------------------------------ the channel kind
+def _scaled_x_model(gain: float = 2.0) -> bm.SurfaceModel:
+    import tests.toys.scaled_x  # noqa: F401  (registers the kind)
+
+    a = _coefficients()
+    rng = np.random.default_rng(5)
+    x = gain * bm.design_matrix(L, BETA, TIMES, kind="x") @ a
+    f = bm.design_matrix(L, BETA, TIMES, kind="flux") @ a
+    sx, sf = 0.05 * np.std(x), 0.05 * np.std(f)
+    gx = bm.Channel.create("gx", TIMES, x + sx * rng.standard_normal(x.size), np.full(x.size, sx),
+                           [1.0, 0.0, 0.0], kind="scaled_x")
+    flux = bm.PhotometricData(TIMES, f + sf * rng.standard_normal(f.size), sf)
+    return bm.SurfaceModel(L, photometry=flux, channels=[gx])
+
+
+def test_scaled_x_kind_evidence_is_the_dense_gaussian() -> None:
+    model = _scaled_x_model()
+    assert [p.name for p in model.parameters] == ["beta", "log10_lam", "gamma", "kappa", "x_gain", "period"]
+    for beta, g in [(0.7, 2.0), (-0.3, 0.5), (1.2, 5.0)]:
+        A = np.vstack([bm.design_matrix(L, beta, TIMES, kind="flux"),
+                       g * bm.design_matrix(L, beta, TIMES, kind="x")])
+        ref = _dense_evidence(A, _gmrf_cov(), model.noise_variance, model.y)
+        got = model.log_evidence(beta=beta, lam=LAM, gamma=GAMMA, kappa=KAPPA, x_gain=g)
+        assert got == pytest.approx(ref, rel=1e-9)
+        np.testing.assert_allclose(model.design(beta=beta, x_gain=g), A, rtol=1e-12, atol=1e-14)
+    # the gain is a scale of its own: the photometry alone does not feel it
+    assert model.log_evidence(BETA, LAM, GAMMA, KAPPA, x_gain=0.0) == -np.inf
+
+
+# ------------------------------------------------------------------------------ the prior family
+def _ar1_cov(rho: float, lam: float = LAM, gamma: float = GAMMA, kappa: float = KAPPA) -> np.ndarray:
+    """Dense Σ over the (l, m) coefficients: ρ^|l-l'| √(v_l v_l') between equal m, zero across m."""
+    v = bm.prior_variance(L, lam, gamma, kappa)[[l * l + l for l in range(L + 1)]]
+    n = (L + 1) ** 2
+    index = [(l, m) for l in range(L + 1) for m in range(-l, l + 1)]
+    cov = np.zeros((n, n))
+    for i, (l, m) in enumerate(index):
+        for j, (lp, mp) in enumerate(index):
+            if m == mp:
+                cov[i, j] = np.sqrt(v[l] * v[lp]) * rho ** abs(l - lp)
+    return cov
+
+
+def _ar1_model() -> bm.SurfaceModel:
+    ast, flux, _ = bm.observe(_coefficients(), BETA, TIMES, snr=30.0, rng=6, photocentre="linear")
+    return bm.SurfaceModel(L, astrometry=ast, photometry=flux, prior=AR1Prior(mean_intensity=1.0))
+
+
+def _joint_design(model: bm.SurfaceModel, beta: float) -> np.ndarray:
+    kinds = {"x": "x", "y": "y", "flux": "flux"}
+    return np.vstack([bm.design_matrix(L, beta, c.times, kind=kinds[c.name]) for c in model.channels])
+
+
+def test_ar1_prior_evidence_and_posterior_are_the_dense_gaussian() -> None:
+    model = _ar1_model()
+    assert model.prior.arguments == ("lam", "gamma", "kappa", "rho")
+    mean = np.zeros((L + 1) ** 2)
+    mean[0] = np.sqrt(4 * np.pi)
+    for beta, rho in [(0.7, 0.6), (-1.1, -0.4), (0.2, 0.0)]:
+        A = _joint_design(model, beta)
+        cov = _ar1_cov(rho)
+        ref = _dense_evidence(A, cov, model.noise_variance, model.y, mean)
+        got = model.log_evidence(beta=beta, lam=LAM, gamma=GAMMA, kappa=KAPPA, rho=rho)
+        assert got == pytest.approx(ref, rel=1e-9)
+    # the conditional posterior in information form: (Σ⁻¹ + AᵀD⁻¹A)⁻¹, mean μ + that × AᵀD⁻¹(y − Aμ)
+    A, cov = _joint_design(model, BETA), _ar1_cov(0.6)
+    AtD = A.T / model.noise_variance
+    post_cov = np.linalg.inv(np.linalg.inv(cov) + AtD @ A)
+    post = model.posterior(beta=BETA, lam=LAM, gamma=GAMMA, kappa=KAPPA, rho=0.6)
+    np.testing.assert_allclose(post.mean, mean + post_cov @ AtD @ (model.y - A @ mean), rtol=1e-7, atol=1e-9)
+    np.testing.assert_allclose(post.cov, post_cov, rtol=1e-6, atol=1e-12)
+    # ρ = 0 without the mean is the GMRF: the general path agrees with the fast one
+    zero = bm.SurfaceModel(L, astrometry=model.astrometry, photometry=model.photometry,
+                           prior=AR1Prior(mean_intensity=0.0))
+    plain = bm.SurfaceModel(L, astrometry=model.astrometry, photometry=model.photometry)
+    assert zero.log_evidence(BETA, LAM, GAMMA, KAPPA, 0.0) == pytest.approx(
+        plain.log_evidence(BETA, LAM, GAMMA, KAPPA), rel=1e-11)
+    assert model.log_evidence(BETA, LAM, GAMMA, KAPPA, rho=1.0) == -np.inf
+
+
+# ------------------------------------------------------------------------------ the component
+NU = 0.23
+
+
+def _sinusoid_model() -> bm.SurfaceModel:
+    ast, flux, _ = bm.observe(_coefficients(), BETA, TIMES, snr=30.0, rng=7, photocentre="linear")
+    amp = 3.0 * np.std(ast.x)
+    x = ast.x + amp * np.sin(2 * np.pi * NU * TIMES + 0.4)
+    ast = bm.AstrometricData(TIMES, x, ast.y, ast.sigma, sigma_y=ast.sigma_y)
+    return bm.SurfaceModel(L, astrometry=ast, photometry=flux, components=[Sinusoid(("x",))])
+
+
+def test_sinusoid_component_evidence_and_amplitudes_are_the_dense_gaussian() -> None:
+    model = _sinusoid_model()
+    sd = 10.0 * np.max(np.abs(model.y))
+    on = np.concatenate([np.full(c.size, c.name == "x") for c in model.channels])
+    t = np.concatenate([c.times for c in model.channels])
+    for beta, nu in [(BETA, NU), (-0.4, 0.11), (1.0, 0.41)]:
+        A = _joint_design(model, beta)
+        Cs = np.stack([np.sin(2 * np.pi * nu * t) * on, np.cos(2 * np.pi * nu * t) * on], axis=1)
+        full = np.hstack([A, Cs])
+        cov = np.zeros((full.shape[1],) * 2)
+        cov[: A.shape[1], : A.shape[1]] = _gmrf_cov()
+        cov[A.shape[1]:, A.shape[1]:] = np.diag([sd * sd] * 2)
+        ref = _dense_evidence(full, cov, model.noise_variance, model.y)
+        got = model.log_evidence(beta=beta, lam=LAM, gamma=GAMMA, kappa=KAPPA, nu=nu)
+        assert got == pytest.approx(ref, rel=1e-9)
+    # the amplitudes' conditional posterior, the map marginalised
+    Cn = np.diag(model.noise_variance) + A @ _gmrf_cov(LAM, GAMMA, KAPPA) @ A.T
+    Ci = np.linalg.inv(Cn)
+    prec = Cs.T @ Ci @ Cs + np.eye(2) / sd**2
+    mean = np.linalg.solve(prec, Cs.T @ Ci @ model.y)
+    amps = model.nuisance_posterior(beta=1.0, lam=LAM, gamma=GAMMA, kappa=KAPPA, nu=0.41)
+    assert amps.names == ("sin_amplitude", "cos_amplitude")
+    np.testing.assert_allclose(amps.mean, mean, rtol=1e-7)
+    np.testing.assert_allclose(amps.cov, np.linalg.inv(prec), rtol=1e-6)
+    # the evidence peaks at the injected frequency
+    grid = np.linspace(0.05, 0.5, 181)
+    z = model.log_evidence(beta=BETA, lam=LAM, gamma=GAMMA, kappa=KAPPA, nu=grid)
+    assert abs(grid[np.argmax(z)] - NU) < 0.01
+
+
+# ------------------------------------------------------------------------------ through the pipeline
+CASES: dict[str, tuple[Any, str, float, str]] = {
+    # model builder, parameter, truth, its description in the report
+    "scaled_x": (_scaled_x_model, "x_gain", 2.0, "gain g of the scaled-X channel"),
+    "ar1": (_ar1_model, "rho", np.nan, "degree correlation ρ"),
+    "sinusoid": (_sinusoid_model, "nu", NU, "sinusoid frequency ν (1/time)"),
+}
+
+
+@pytest.fixture(scope="module", params=sorted(CASES))
+def toy_run(request: pytest.FixtureRequest) -> tuple[str, bm.SampleResult]:
+    build = CASES[request.param][0]
+    fixed = {"gamma": GAMMA, "kappa": KAPPA}
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", bm.ShortChainWarning)
+        res = bm.sample(build(), nwalkers=16, nsteps=300, seed=3, progress=False, fixed=fixed)
+    return request.param, res
+
+
+def test_a_new_part_flows_through_sampling_summary_corner_run_file_and_report(
+        toy_run: tuple[str, bm.SampleResult], tmp_path: Path) -> None:
+    case, res = toy_run
+    _, name, truth, description = CASES[case]
+    assert name in res.free
+    draws = res.draws(flat=True)[name]
+    assert np.all(np.isfinite(draws))
+    if np.isfinite(truth):  # the data carry it: the 1–99% interval covers the truth
+        lo, hi = np.percentile(draws, [1, 99])
+        assert lo < truth < hi
+    table = bm.summary(res)
+    assert name in table.index and table.loc[name, "tau_emcee"] > 0
+    fig = bm.corner_plot(res)
+    label = next(p.label for p in res.model.parameters if p.name == name)
+    assert any(label in (ax.get_xlabel(), ax.get_ylabel()) for ax in fig.axes)
+    truths = {name: truth} if np.isfinite(truth) else None
+    path = bm.write_report(res, tmp_path, truth=truths)
+    assert description in path.read_text(encoding="utf-8")
+    back, idata = bm.load(tmp_path / "posterior.nc")
+    assert name in idata.posterior
+    assert back.model.config() == res.model.config()
+    assert [c.kind for c in back.model.channels] == [c.kind for c in res.model.channels]
+    last = res.space.arguments(res.space.unpack(res.chain[-1]))  # the walkers' final positions, by name
+    z = res.model.log_evidence(**last)
+    assert np.all(np.isfinite(z))
+    np.testing.assert_allclose(back.model.log_evidence(**last), z, rtol=1e-12)
+    np.testing.assert_array_equal(bm.summary(back).values, table.values)
+    assert description in bm.render_report(tmp_path).read_text(encoding="utf-8")

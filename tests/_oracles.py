@@ -43,7 +43,8 @@ def hemisphere_rule(L: int) -> tuple[np.ndarray, np.ndarray]:
 
 
 def limb_profile(mu: np.ndarray, u: tuple[float, ...]) -> np.ndarray:
-    """l(mu) = [1 - sum_k u_k (1 - mu)^k] / N(u), N(u) = 1 - sum_k 2 u_k / ((k+1)(k+2)) (CONVENTIONS.md)."""
+    """l(mu) = [1 - sum_k u_k (1 - mu)^k] / N(u), N(u) = 1 - sum_k 2 u_k / ((k+1)(k+2))
+    (CONVENTIONS.md)."""
     num = 1.0 - sum(uk * (1.0 - mu) ** k for k, uk in enumerate(u, start=1))
     norm = 1.0 - sum(2.0 * uk / ((k + 1) * (k + 2)) for k, uk in enumerate(u, start=1))
     return num / norm
@@ -85,7 +86,7 @@ def complex_whitened_columns(W, p0, pf, T):
         p0, pf = T @ p0, np.einsum("Kab,Kfbj->Kfaj", T, pf)
     Z0 = np.swapaxes(p0, 1, 2) @ W.A0T
     Z = np.swapaxes(pf, 2, 3) @ W.LamT
-    K_, k, q = Z0.shape
+    K_, k, _ = Z0.shape
     L = Z.shape[1]
     rows = [Z0[:, : min(k, L + 1)]]
     for f in range(L):

@@ -14,13 +14,14 @@ CLI_SIM = ["--L", str(CLI_L), "--n-epochs", "30", "--radius", "0.3", "--snr", "4
 
 def cli_fit_args(d: Path, out: Path, *extra: str, nsteps: int) -> list[str]:
     """``bayesmap fit`` of the files that ``bayesmap simulate ... CLI_SIM`` wrote to ``d``."""
-    return ["fit", str(d / "astrometry.csv"), "--photometry", str(d / "photometry.csv"), "--L", str(CLI_L),
-            "--period", "1", "--out", str(out), "--nwalkers", "8", "--nsteps", str(nsteps), *extra]
+    return ["fit", str(d / "astrometry.csv"), "--photometry", str(d / "photometry.csv"),
+            "--L", str(CLI_L), "--period", "1", "--out", str(out), "--nwalkers", "8",
+            "--nsteps", str(nsteps), *extra]
 
 
-def spot_data(L: int, beta: float, *, n: int = 60, seed: int = 0, snr: float = 30.0, radius: float = 0.25,
-              lat: float = 0.6, lon: float = 0.4, period: float = 1.0, t0: float = 0.0,
-              photocentre: str = "exact"):
+def spot_data(L: int, beta: float, *, n: int = 60, seed: int = 0, snr: float = 30.0,
+              radius: float = 0.25, lat: float = 0.6, lon: float = 0.4, period: float = 1.0,
+              t0: float = 0.0, photocentre: str = "exact"):
     """Joint astrometry + photometry of one spot; returns (truth coeffs, astrometry, photometry).
 
     ``photocentre`` as in :func:`bayesmap.observe`: "linear" gives data the linear model fits
@@ -29,6 +30,7 @@ def spot_data(L: int, beta: float, *, n: int = 60, seed: int = 0, snr: float = 3
     rng = np.random.default_rng(seed)
     a = bm.spot(L, radius, lat, lon)
     t = np.sort(rng.uniform(0.0, 3.0 * period, n))
-    ast, pho, _ = bm.observe(a, beta, t, period=period, t0=t0, snr=snr, rng=rng,  # the one simulator
+    # the one simulator
+    ast, pho, _ = bm.observe(a, beta, t, period=period, t0=t0, snr=snr, rng=rng,
                              photocentre=photocentre)
     return a, ast, pho

@@ -1,4 +1,5 @@
-"""Campaigns: seeds independent of the worker count, both executors, failures recorded, SIGKILL and resume."""
+"""Campaigns: seeds independent of the worker count, both executors, failures recorded, SIGKILL
+and resume."""
 
 from __future__ import annotations
 
@@ -48,8 +49,10 @@ def test_task_seed_is_the_spawned_child() -> None:
 
 def test_results_are_identical_at_one_and_two_workers(tmp_path: Path) -> None:
     tasks = _tiny_sbc(3)
-    r1 = run_campaign(tasks, tmp_path / "w1", executor="process", n_workers=1, seed=11, progress=False, kind="sbc")
-    r2 = run_campaign(tasks, tmp_path / "w2", executor="process", n_workers=2, seed=11, progress=False, kind="sbc")
+    r1 = run_campaign(tasks, tmp_path / "w1", executor="process", n_workers=1, seed=11,
+                      progress=False, kind="sbc")
+    r2 = run_campaign(tasks, tmp_path / "w2", executor="process", n_workers=2, seed=11,
+                      progress=False, kind="sbc")
     assert (r1.done, r2.done, r1.failed) == (3, 3, 0)
     t1, t2 = _table(tmp_path / "w1"), _table(tmp_path / "w2")
     assert t1 == t2
@@ -58,23 +61,26 @@ def test_results_are_identical_at_one_and_two_workers(tmp_path: Path) -> None:
         a, _ = bm.load(tmp_path / "w1" / "tasks" / t.id / "posterior.nc")
         b, _ = bm.load(tmp_path / "w2" / "tasks" / t.id / "posterior.nc")
         assert np.array_equal(a.chain, b.chain)
-    other = run_campaign(tasks, tmp_path / "s12", executor="process", n_workers=1, seed=12, progress=False,
-                         kind="sbc")
+    other = run_campaign(tasks, tmp_path / "s12", executor="process", n_workers=1, seed=12,
+                         progress=False, kind="sbc")
     assert other.done == 3 and _table(tmp_path / "s12") != t1
 
 
 def test_dask_localcluster_gives_the_same_results_as_the_process_pool(tmp_path: Path) -> None:
     pytest.importorskip("distributed")
     tasks = _tiny_sbc(2)
-    run_campaign(tasks, tmp_path / "p", executor="process", n_workers=1, seed=5, progress=False, kind="sbc")
-    r = run_campaign(tasks, tmp_path / "d", executor="dask", n_workers=2, seed=5, progress=False, kind="sbc")
+    run_campaign(tasks, tmp_path / "p", executor="process", n_workers=1, seed=5, progress=False,
+                 kind="sbc")
+    r = run_campaign(tasks, tmp_path / "d", executor="dask", n_workers=2, seed=5, progress=False,
+                     kind="sbc")
     assert r.done == 2
     assert _table(tmp_path / "d") == _table(tmp_path / "p")
 
 
 def test_fixed_noise_does_not_depend_on_the_drawn_parameters(tmp_path: Path) -> None:
     tasks = _tiny_sbc(3, "joint")
-    run_campaign(tasks, tmp_path, executor="process", n_workers=1, seed=3, progress=False, kind="sbc")
+    run_campaign(tasks, tmp_path, executor="process", n_workers=1, seed=3, progress=False,
+                 kind="sbc")
     sig = []
     for t in tasks:
         res, _ = bm.load(tmp_path / "tasks" / t.id / "posterior.nc")
@@ -105,7 +111,8 @@ def _manifest(tmp_path: Path, n: int) -> Path:
     return path
 
 
-def test_a_corrupt_data_file_fails_its_task_only_and_is_retried_on_request(tmp_path: Path, capsys) -> None:
+def test_a_corrupt_data_file_fails_its_task_only_and_is_retried_on_request(tmp_path: Path,
+                                                                           capsys) -> None:
     man = _manifest(tmp_path, 3)
     good = (tmp_path / "phot1.csv").read_text(encoding="utf-8")
     (tmp_path / "phot1.csv").write_text("time,flux,sigma\n0.1,abc,0.01\n", encoding="utf-8")
@@ -119,7 +126,8 @@ def test_a_corrupt_data_file_fails_its_task_only_and_is_retried_on_request(tmp_p
     assert tid == "star1" and "phot1.csv" in err and "flux" in err
     rows = {r["id"]: r for r in _table(out)}
     assert rows["star1"]["status"] == "failed" and "phot1.csv" in rows["star1"]["error"]
-    assert rows["star0"]["status"] == "done" and float(rows["star0"]["beta_q95"]) > float(rows["star0"]["beta_q5"])
+    assert (rows["star0"]["status"] == "done"
+            and float(rows["star0"]["beta_q95"]) > float(rows["star0"]["beta_q5"]))
     done0 = _digest(out / "tasks" / "star0" / "posterior.nc")
     capsys.readouterr()
     assert main(["campaign", "status", str(out)]) == 0
@@ -134,13 +142,15 @@ def test_a_corrupt_data_file_fails_its_task_only_and_is_retried_on_request(tmp_p
 
 @pytest.mark.parametrize("header,row,expect", [
     ("id,astrometry,L", "a,ast0.csv,2", "expected a 'period' column"),
-    ("id,astrometry,period,L", "a,ast0.csv,fast,2", "column 'period': expected a number; got 'fast'"),
-    ("id,astrometry,period,L", "a,nowhere.csv,1,2", "column 'astrometry': expected an existing data file"),
+    ("id,astrometry,period,L", "a,ast0.csv,fast,2",
+     "column 'period': expected a number; got 'fast'"),
+    ("id,astrometry,period,L", "a,nowhere.csv,1,2",
+     "column 'astrometry': expected an existing data file"),
     ("id,astrometry,period,L,colour", "a,ast0.csv,1,2,red", "got unknown ['colour']"),
     ("id,period,L", "a,1,2", "expected at least one data column"),
 ])
-def test_bad_manifests_exit_2_naming_what_was_expected(tmp_path: Path, capsys, header: str, row: str,
-                                                       expect: str) -> None:
+def test_bad_manifests_exit_2_naming_what_was_expected(tmp_path: Path, capsys, header: str,
+                                                       row: str, expect: str) -> None:
     _star(tmp_path, 0)
     man = tmp_path / "m.csv"
     man.write_text(f"{header}\n{row}\n", encoding="utf-8")
@@ -149,9 +159,11 @@ def test_bad_manifests_exit_2_naming_what_was_expected(tmp_path: Path, capsys, h
     assert expect in err and "Traceback" not in err
 
 
-def test_a_fit_failing_under_ctrl_c_is_done_again_but_a_real_failure_is_kept(tmp_path: Path, monkeypatch) -> None:
-    """Ctrl-C tears the workers down under their running fits, which then record e.g. 'ConnectionPool is
-    closed'.  Those records are dropped (the fits are pending again); a failure that arrived is kept."""
+def test_a_fit_failing_under_ctrl_c_is_done_again_but_a_real_failure_is_kept(tmp_path: Path,
+                                                                             monkeypatch) -> None:
+    """Ctrl-C tears the workers down under their running fits, which then record e.g.
+    'ConnectionPool is closed'.  Those records are dropped (the fits are pending again); a
+    failure that arrived is kept."""
     import concurrent.futures as cf
     import json
 
@@ -163,7 +175,8 @@ def test_a_fit_failing_under_ctrl_c_is_done_again_but_a_real_failure_is_kept(tmp
         tid = task_dict["id"]
         rec = {"id": tid, "index": k, "seed": seed, "status": "done" if k == 0 else "failed",
                "error": "" if k == 0 else "ValueError: a bad task"}
-        if k == 2:  # its worker is torn down by the interrupt: it records a failure, the campaign never hears
+        # its worker is torn down by the interrupt: it records a failure, the campaign never hears
+        if k == 2:
             time.sleep(0.3)  # tasks 0 and 1 (one thread: already finished) are collected first
             rec["error"] = "RuntimeError: ConnectionPool is closed"
         (Path(folder) / "tasks" / tid).mkdir(parents=True, exist_ok=True)
@@ -178,17 +191,21 @@ def test_a_fit_failing_under_ctrl_c_is_done_again_but_a_real_failure_is_kept(tmp
     status = {r["id"]: r["status"] for r in campaign.read_records(tmp_path, tasks)}
     assert list(status.values()) == ["done", "failed", "pending"]  # task 1 failed of itself
     monkeypatch.undo()
-    res = run_campaign(tasks, tmp_path, executor="process", n_workers=1, seed=1, progress=False, kind="sbc")
+    res = run_campaign(tasks, tmp_path, executor="process", n_workers=1, seed=1, progress=False,
+                       kind="sbc")
     assert (res.ran, res.failed, res.done) == (1, 1, 2)  # task 2 ran; task 1 kept its failure
 
 
 def test_a_rerun_with_another_seed_or_other_tasks_is_refused(tmp_path: Path) -> None:
     tasks = _tiny_sbc(2)
-    run_campaign(tasks, tmp_path, executor="process", n_workers=1, seed=1, progress=False, kind="sbc")
+    run_campaign(tasks, tmp_path, executor="process", n_workers=1, seed=1, progress=False,
+                 kind="sbc")
     with pytest.raises(ValueError, match="started with seed 1; got 2"):
-        run_campaign(tasks, tmp_path, executor="process", n_workers=1, seed=2, progress=False, kind="sbc")
+        run_campaign(tasks, tmp_path, executor="process", n_workers=1, seed=2, progress=False,
+                     kind="sbc")
     with pytest.raises(ValueError, match="has 2 tasks; got 3"):
-        run_campaign(_tiny_sbc(3), tmp_path, executor="process", n_workers=1, seed=1, progress=False, kind="sbc")
+        run_campaign(_tiny_sbc(3), tmp_path, executor="process", n_workers=1, seed=1,
+                     progress=False, kind="sbc")
 
 
 _KILL_SCRIPT = """
@@ -196,8 +213,10 @@ import sys
 from bayesmap.campaign.runner import run_campaign
 from bayesmap.campaign.task import sbc_tasks
 if __name__ == "__main__":
-    tasks = sbc_tasks(6, 2, "joint", n_epochs=25, sampler={{"nwalkers": 8, "nsteps": 400, "burn": 100}}, rank_draws=9)
-    run_campaign(tasks, sys.argv[1], executor="process", n_workers=1, seed=4, progress=False, kind="sbc")
+    tasks = sbc_tasks(6, 2, "joint", n_epochs=25,
+                      sampler={{"nwalkers": 8, "nsteps": 400, "burn": 100}}, rank_draws=9)
+    run_campaign(tasks, sys.argv[1], executor="process", n_workers=1, seed=4, progress=False,
+                 kind="sbc")
 """
 
 
@@ -206,33 +225,41 @@ def test_sigkill_mid_campaign_then_rerun_completes_without_recomputing(tmp_path:
     script = tmp_path / "run.py"
     script.write_text(textwrap.dedent(_KILL_SCRIPT.format()), encoding="utf-8")
     env = {**os.environ, "MPLBACKEND": "Agg"}
-    proc = subprocess.Popen([sys.executable, str(script), str(out)], env=env, start_new_session=True,
-                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    proc = subprocess.Popen([sys.executable, str(script), str(out)], env=env,
+                            start_new_session=True, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.PIPE)
     deadline = time.monotonic() + 240
     done: list[Path] = []
     while time.monotonic() < deadline and proc.poll() is None:
-        done = [p for p in (out / "tasks").glob("*/record.json") if '"done"' in p.read_text(encoding="utf-8")]
+        done = [p for p in (out / "tasks").glob("*/record.json")
+                if '"done"' in p.read_text(encoding="utf-8")]
         if len(done) >= 2:
             break
         time.sleep(0.1)
-    assert proc.poll() is None, f"the campaign ended before it could be killed: {proc.stderr.read()!r}"
+    assert proc.poll() is None, (
+        f"the campaign ended before it could be killed: {proc.stderr.read()!r}")
     assert len(done) >= 2
     os.killpg(proc.pid, signal.SIGKILL)  # the campaign and its pool worker, mid-task
     proc.wait(timeout=30)
-    finished = {p.parent.name: (_digest(p.parent / "posterior.nc"), (p.parent / "posterior.nc").stat().st_mtime_ns)
-                for p in (out / "tasks").glob("*/record.json") if '"done"' in p.read_text(encoding="utf-8")}
+    finished = {p.parent.name: (_digest(p.parent / "posterior.nc"),
+                                (p.parent / "posterior.nc").stat().st_mtime_ns)
+                for p in (out / "tasks").glob("*/record.json")
+                if '"done"' in p.read_text(encoding="utf-8")}
     assert 2 <= len(finished) < 6
-    res = run_campaign(sbc_tasks(6, 2, "joint", n_epochs=25, sampler={"nwalkers": 8, "nsteps": 400, "burn": 100},
-                                 rank_draws=9), out, executor="process", n_workers=1, seed=4, progress=False,
-                       kind="sbc")
+    res = run_campaign(sbc_tasks(6, 2, "joint", n_epochs=25,
+                                 sampler={"nwalkers": 8, "nsteps": 400, "burn": 100},
+                                 rank_draws=9),
+                       out, executor="process", n_workers=1, seed=4, progress=False, kind="sbc")
     assert (res.done, res.failed, res.skipped) == (6, 0, len(finished))
     for tid, (digest, mtime) in finished.items():
         nc = out / "tasks" / tid / "posterior.nc"
         assert (_digest(nc), nc.stat().st_mtime_ns) == (digest, mtime)
     assert not list(out.rglob("*.part"))
     # the killed and resumed campaign equals one run straight through
-    run_campaign(sbc_tasks(6, 2, "joint", n_epochs=25, sampler={"nwalkers": 8, "nsteps": 400, "burn": 100},
-                           rank_draws=9), tmp_path / "straight", executor="process", n_workers=2, seed=4,
+    run_campaign(sbc_tasks(6, 2, "joint", n_epochs=25,
+                           sampler={"nwalkers": 8, "nsteps": 400, "burn": 100},
+                           rank_draws=9),
+                 tmp_path / "straight", executor="process", n_workers=2, seed=4,
                  progress=False, kind="sbc")
     assert _table(out) == _table(tmp_path / "straight")
 
@@ -241,17 +268,19 @@ def test_uniformity_accepts_uniform_ranks_and_rejects_biased_ones() -> None:
     rng = np.random.default_rng(0)
     ok = uniformity("x", rng.integers(0, 100, 200), 100)
     assert ok.passed and ok.bins == 20 and sum(ok.counts) == 200
-    biased = uniformity("x", np.minimum(rng.integers(0, 100, 200) + 25, 99), 100)  # truth above the posterior
+    # truth above the posterior
+    biased = uniformity("x", np.minimum(rng.integers(0, 100, 200) + 25, 99), 100)
     assert biased.p_value < 1e-6 and not biased.ecdf_inside and biased.max_excursion > 0
-    narrow = uniformity("x", np.clip(np.round(rng.normal(50, 10, 200)), 0, 99).astype(int), 100)  # overdispersed
+    # overdispersed
+    narrow = uniformity("x", np.clip(np.round(rng.normal(50, 10, 200)), 0, 99).astype(int), 100)
     assert not narrow.passed
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("mode", ["photometry", "astrometry", "joint"])
 def test_sbc_ranks_are_uniform_in_each_data_mode(tmp_path: Path, mode: str) -> None:
-    tasks = sbc_tasks(60, 3, mode, n_epochs=40, sampler={"nwalkers": 16, "nsteps": 600, "burn": 150},
-                      rank_draws=49)
+    tasks = sbc_tasks(60, 3, mode, n_epochs=40,
+                      sampler={"nwalkers": 16, "nsteps": 600, "burn": 150}, rank_draws=49)
     res = run_campaign(tasks, tmp_path, n_workers=2, seed=100, progress=False, kind="sbc")
     assert res.done == 60
     rows = _table(tmp_path)
@@ -264,23 +293,27 @@ def test_sbc_ranks_are_uniform_in_each_data_mode(tmp_path: Path, mode: str) -> N
 
 def test_report_shows_the_sbc_tests_and_a_gallery_shows_recovery(tmp_path: Path, capsys) -> None:
     sbc = tmp_path / "sbc"
-    run_campaign(_tiny_sbc(4), sbc, executor="process", n_workers=2, seed=9, progress=False, kind="sbc",
-                 meta={"mode": "joint", "L": 2})
+    run_campaign(_tiny_sbc(4), sbc, executor="process", n_workers=2, seed=9, progress=False,
+                 kind="sbc", meta={"mode": "joint", "L": 2})
     assert main(["campaign", "report", str(sbc)]) == 0
     page = (sbc / "report.html").read_text(encoding="utf-8")
     assert "Simulation-based calibration" in page and page.count("data:image/png;base64,") == 1
     assert "χ²" in page and all(f"sim{k}" in page for k in range(4))
     assert (sbc / "sbc_ranks.png").stat().st_size > 10_000
-    spec = {"kind": "spot", "mode": "joint", "beta": 0.6, "radius": 0.3, "lat_deg": 30, "snr": 50, "n_epochs": 25}
-    tasks = [Task(f"g{k}", {"L": 2}, TINY, simulation={**spec, "beta": b}) for k, b in enumerate((0.3, 0.9))]
+    spec = {"kind": "spot", "mode": "joint", "beta": 0.6, "radius": 0.3, "lat_deg": 30, "snr": 50,
+            "n_epochs": 25}
+    tasks = [Task(f"g{k}", {"L": 2}, TINY, simulation={**spec, "beta": b})
+             for k, b in enumerate((0.3, 0.9))]
     gal = tmp_path / "gallery"
-    run_campaign(tasks, gal, executor="process", n_workers=2, seed=1, progress=False, kind="gallery")
+    run_campaign(tasks, gal, executor="process", n_workers=2, seed=1, progress=False,
+                 kind="gallery")
     assert main(["campaign", "report", str(gal)]) == 0
     page = (gal / "report.html").read_text(encoding="utf-8")
     assert "Recovery" in page and (gal / "recovery.png").stat().st_size > 10_000
     rows = {r["id"]: r for r in _table(gal)}
     assert [float(rows[f"g{k}"]["beta_truth"]) for k in range(2)] == [0.3, 0.9]
-    assert "beta_truth" in rows["g0"] and "log10_lam_truth" not in rows["g0"]  # a spot has no GMRF truth
+    # a spot has no GMRF truth
+    assert "beta_truth" in rows["g0"] and "log10_lam_truth" not in rows["g0"]
 
 
 def test_task_specs_are_checked() -> None:
@@ -309,14 +342,15 @@ def test_without_dask_the_default_is_a_process_pool(tmp_path: Path, monkeypatch)
     res = run_campaign(_tiny_sbc(2), tmp_path, n_workers=2, seed=5, progress=False, kind="sbc")
     assert res.done == 2 and made == [2]
     with pytest.raises(ImportError, match="bayesmap\\[dask\\]"):
-        run_campaign(_tiny_sbc(2), tmp_path / "d", executor="dask", seed=5, progress=False, kind="sbc")
+        run_campaign(_tiny_sbc(2), tmp_path / "d", executor="dask", seed=5, progress=False,
+                     kind="sbc")
 
 
 def test_cli_sbc_runs_resumes_and_reports(tmp_path: Path, capsys) -> None:
     out = tmp_path / "sbc"
-    args = ["campaign", "sbc", "--n", "3", "--L", "2", "--mode", "photometry", "--n-epochs", "25", "--nwalkers", "8",
-            "--nsteps", "150", "--burn", "50", "--rank-draws", "9", "--out", str(out), "--executor", "process",
-            "--workers", "1", "--seed", "3"]
+    args = ["campaign", "sbc", "--n", "3", "--L", "2", "--mode", "photometry", "--n-epochs", "25",
+            "--nwalkers", "8", "--nsteps", "150", "--burn", "50", "--rank-draws", "9",
+            "--out", str(out), "--executor", "process", "--workers", "1", "--seed", "3"]
     assert main(args) == 0
     assert "3 of 3 done, 0 failed (3 run now, 0 skipped)" in capsys.readouterr().out
     assert main(args) == 0
@@ -333,9 +367,10 @@ def test_campaign_fit_takes_priors_fixed_values_and_limb_darkening(tmp_path: Pat
     man = _manifest(tmp_path, 1)
     out = tmp_path / "camp"
     args = ["campaign", "fit", str(man), "--out", str(out), "--nwalkers", "12", "--nsteps", "40",
-            "--executor", "process", "--workers", "1", "--prior", "period=normal:1,0.01", "--fixed", "kappa=3",
-            "--limb-darkening", "quadratic"]
+            "--executor", "process", "--workers", "1", "--prior", "period=normal:1,0.01",
+            "--fixed", "kappa=3", "--limb-darkening", "quadratic"]
     assert main(args) == 0
     res, _ = bm.load(out / "tasks" / "star0" / "posterior.nc")
     assert {"period", "u1", "u2"} <= set(res.free) and res.fixed["kappa"] == 3.0
-    assert main(["campaign", "fit", str(man), "--out", str(tmp_path / "bad"), "--limb-darkening", "cubic"]) == 2
+    assert main(["campaign", "fit", str(man), "--out", str(tmp_path / "bad"),
+                 "--limb-darkening", "cubic"]) == 2

@@ -77,8 +77,8 @@ def test_simulate_rejects_bad_values(tmp_path: Path, capsys: pytest.CaptureFixtu
 # ------------------------------------------------------------------ fit and report
 def test_fit_writes_outputs(fitted: tuple[Path, str, str]) -> None:
     out, stdout, stderr = fitted
-    for name in ("chain.h5", "posterior.nc", "report.html", "maps.png", "corner.png", "data_fit.png",
-                 "evidence.png"):
+    for name in ("chain.h5", "posterior.nc", "report.html", "maps.png", "corner.png",
+                 "data_fit.png", "evidence.png"):
         assert (out / name).is_file(), name
     assert "inclination i = " in stdout and "truth 38.0°" in stdout
     assert f"report: {out / 'report.html'}" in stdout
@@ -90,7 +90,8 @@ def test_fit_posterior_reopens_with_arviz(fitted: tuple[Path, str, str], sim: Pa
     idata = az.from_netcdf(out / "posterior.nc")
     beta = idata.posterior["beta"].values
     assert beta.shape[0] == 8 and np.all((beta >= 0) & (beta <= np.pi / 2))
-    np.testing.assert_array_equal(idata.observed_data["x"].values, io.read_astrometry(sim / "astrometry.csv").x)
+    np.testing.assert_array_equal(idata.observed_data["x"].values,
+                                  io.read_astrometry(sim / "astrometry.csv").x)
     assert "bayesmap fit" in idata.posterior.attrs["bayesmap_command"]
     assert emcee.backends.HDFBackend(str(out / "chain.h5"), read_only=True).iteration == 80
 
@@ -99,7 +100,8 @@ def test_fit_resumes_from_the_chain(fitted: tuple[Path, str, str], sim: Path, tm
                                     capsys: pytest.CaptureFixture[str]) -> None:
     out = tmp_path / "fit"
     out.mkdir()
-    (out / "chain.h5").write_bytes((fitted[0] / "chain.h5").read_bytes())  # an "interrupted" run at step 80
+    # an "interrupted" run at step 80
+    (out / "chain.h5").write_bytes((fitted[0] / "chain.h5").read_bytes())
     assert cli.main(_fit_args(sim, out, "--resume", nsteps=100)) == 0
     assert "resuming" in capsys.readouterr().err
     be = emcee.backends.HDFBackend(str(out / "chain.h5"), read_only=True)
@@ -109,7 +111,8 @@ def test_fit_resumes_from_the_chain(fitted: tuple[Path, str, str], sim: Path, tm
     np.testing.assert_array_equal(be.get_chain()[:80], old)
 
 
-def test_fit_resume_with_other_settings_is_refused(fitted: tuple[Path, str, str], sim: Path, tmp_path: Path,
+def test_fit_resume_with_other_settings_is_refused(fitted: tuple[Path, str, str], sim: Path,
+                                                   tmp_path: Path,
                                                    capsys: pytest.CaptureFixture[str]) -> None:
     (tmp_path / "chain.h5").write_bytes((fitted[0] / "chain.h5").read_bytes())
     args = _fit_args(sim, tmp_path, "--resume", nsteps=100)
@@ -119,7 +122,8 @@ def test_fit_resume_with_other_settings_is_refused(fitted: tuple[Path, str, str]
     assert "walkers" in err and "Traceback" not in err
 
 
-def test_report_rerenders(fitted: tuple[Path, str, str], tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+def test_report_rerenders(fitted: tuple[Path, str, str], tmp_path: Path,
+                          capsys: pytest.CaptureFixture[str]) -> None:
     (tmp_path / "posterior.nc").write_bytes((fitted[0] / "posterior.nc").read_bytes())
     assert cli.main(["report", str(tmp_path)]) == 0
     assert (tmp_path / "report.html").is_file()
@@ -135,27 +139,31 @@ def test_report_without_posterior(tmp_path: Path, capsys: pytest.CaptureFixture[
 
 
 # ------------------------------------------------------------------ errors
-def test_malformed_file_exits_2_naming_file_line_column(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+def test_malformed_file_exits_2_naming_file_line_column(tmp_path: Path,
+                                                        capsys: pytest.CaptureFixture[str]) -> None:
     bad = tmp_path / "bad.csv"
     bad.write_text("# astrometry\ntime,x,y,sigma\n0,0.1,0.2,0.01\n1,oops,0.2,0.01\n")
-    assert cli.main(["fit", str(bad), "--L", "2", "--period", "1", "--out", str(tmp_path / "o")]) == 2
+    assert cli.main(["fit", str(bad), "--L", "2", "--period", "1",
+                     "--out", str(tmp_path / "o")]) == 2
     err = capsys.readouterr().err
     assert str(bad) in err and "line 4" in err and "column 'x'" in err
     assert "Traceback" not in err and err.count("\n") == 1
 
 
-def test_malformed_photometry(tmp_path: Path, sim: Path, capsys: pytest.CaptureFixture[str]) -> None:
+def test_malformed_photometry(tmp_path: Path, sim: Path,
+                              capsys: pytest.CaptureFixture[str]) -> None:
     bad = tmp_path / "phot.csv"
     bad.write_text("time,flux,sigma\n0,1.0,0\n")
-    args = ["fit", str(sim / "astrometry.csv"), "--photometry", str(bad), "--L", "2", "--period", "1",
-            "--out", str(tmp_path / "o")]
+    args = ["fit", str(sim / "astrometry.csv"), "--photometry", str(bad), "--L", "2",
+            "--period", "1", "--out", str(tmp_path / "o")]
     assert cli.main(args) == 2
     err = capsys.readouterr().err
     assert "phot.csv, line 2, column 'sigma'" in err and "Traceback" not in err
 
 
 def test_missing_file(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    assert cli.main(["fit", str(tmp_path / "nope.csv"), "--L", "2", "--period", "1", "--out", str(tmp_path)]) == 2
+    assert cli.main(["fit", str(tmp_path / "nope.csv"), "--L", "2", "--period", "1",
+                     "--out", str(tmp_path)]) == 2
     err = capsys.readouterr().err
     assert "no such file" in err and "nope.csv" in err and "Traceback" not in err
 
@@ -188,13 +196,14 @@ def test_help_exits_0(capsys: pytest.CaptureFixture[str]) -> None:
 def test_subprocess_module_entry_point(tmp_path: Path) -> None:
     bad = tmp_path / "bad.csv"
     bad.write_text("time,x,y,sigma\n0,0.1,0.2,0.01\n1,0.1,,0.01\n")
-    proc = subprocess.run([sys.executable, "-m", "bayesmap.cli", "fit", str(bad), "--L", "2", "--period", "1",
-                           "--out", str(tmp_path / "o")], check=False, capture_output=True, text=True, timeout=120)
+    proc = subprocess.run([sys.executable, "-m", "bayesmap.cli", "fit", str(bad), "--L", "2",
+                           "--period", "1", "--out", str(tmp_path / "o")],
+                          check=False, capture_output=True, text=True, timeout=120)
     assert proc.returncode == 2
     assert f"{bad}, line 3, column 'y'" in proc.stderr
     assert "Traceback" not in proc.stderr
-    ok = subprocess.run([sys.executable, "-m", "bayesmap.cli", "--version"], check=False, capture_output=True, text=True,
-                        timeout=120)
+    ok = subprocess.run([sys.executable, "-m", "bayesmap.cli", "--version"], check=False,
+                        capture_output=True, text=True, timeout=120)
     assert ok.returncode == 0 and bm.__version__ in ok.stdout
 
 
@@ -210,12 +219,14 @@ def test_demo_fast(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     assert abs(inc - 38.0) < 8.0  # a short chain, but the inclination is well constrained
 
 
-def test_fit_converts_angular_units(sim: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+def test_fit_converts_angular_units(sim: Path, tmp_path: Path,
+                                    capsys: pytest.CaptureFixture[str]) -> None:
     ast = io.read_astrometry(sim / "astrometry.csv")
-    uas = io.write_astrometry(tmp_path / "astrometry_uas.csv", ast, angular_radius=250.0)  # R* = 250 µas
+    # R* = 250 µas
+    uas = io.write_astrometry(tmp_path / "astrometry_uas.csv", ast, angular_radius=250.0)
     out = tmp_path / "fit"
-    args = ["fit", str(uas), "--L", "2", "--period", "1", "--out", str(out), "--nwalkers", "6", "--nsteps", "20",
-            "--angular-radius", "250"]
+    args = ["fit", str(uas), "--L", "2", "--period", "1", "--out", str(out), "--nwalkers", "6",
+            "--nsteps", "20", "--angular-radius", "250"]
     assert cli.main(args) == 0
     idata = az.from_netcdf(out / "posterior.nc")
     np.testing.assert_allclose(idata.observed_data["x"].values, ast.x, rtol=1e-12)
@@ -226,23 +237,25 @@ def test_fit_converts_angular_units(sim: Path, tmp_path: Path, capsys: pytest.Ca
 
 def test_photometry_only_fit_and_bad_truth_file(tmp_path):
     sim = tmp_path / "sim"
-    assert cli.main(["simulate", "--out", str(sim), "--L", "3", "--n-epochs", "30", "--seed", "1"]) == 0
+    assert cli.main(["simulate", "--out", str(sim), "--L", "3", "--n-epochs", "30",
+                     "--seed", "1"]) == 0
     out = tmp_path / "fitp"
-    assert cli.main(["fit", "--photometry", str(sim / "photometry.csv"), "--L", "3", "--period", "1",
-                 "--out", str(out), "--nwalkers", "8", "--nsteps", "40"]) == 0
+    assert cli.main(["fit", "--photometry", str(sim / "photometry.csv"), "--L", "3",
+                     "--period", "1", "--out", str(out), "--nwalkers", "8", "--nsteps", "40"]) == 0
     assert (out / "report.html").exists()
     bad = tmp_path / "truth.json"
     bad.write_text('{"beta": "0.9"}')
-    assert cli.main(["fit", str(sim / "astrometry.csv"), "--L", "3", "--period", "1", "--out", str(tmp_path / "f"),
-                 "--nwalkers", "8", "--nsteps", "20", "--truth", str(bad)]) == 2
+    assert cli.main(["fit", str(sim / "astrometry.csv"), "--L", "3", "--period", "1",
+                     "--out", str(tmp_path / "f"), "--nwalkers", "8", "--nsteps", "20",
+                     "--truth", str(bad)]) == 2
     assert cli.main(["fit", "--L", "3", "--period", "1", "--out", str(tmp_path / "g")]) == 2
 
 
 # ------------------------------------------------------------------ parity with bm.sample
 def test_fit_options_reach_the_sampler_and_the_run_file(sim: Path, tmp_path: Path) -> None:
-    args = _fit_args(sim, tmp_path, "--fixed", "kappa=3", "--prior", "beta=normal:0.9,0.2", "--fixed",
-                     "gamma=free", "--burn", "10", "--thin", "5", "--mean-variance", "2.5", "--seed", "7",
-                     nsteps=40)
+    args = _fit_args(sim, tmp_path, "--fixed", "kappa=3", "--prior", "beta=normal:0.9,0.2",
+                     "--fixed", "gamma=free", "--burn", "10", "--thin", "5",
+                     "--mean-variance", "2.5", "--seed", "7", nsteps=40)
     assert cli.main(args) == 0
     res, idata = bm.load(tmp_path / "posterior.nc")
     assert res.free == ("beta", "log10_lam", "gamma") and res.fixed == {"kappa": 3.0, "period": 1.0}
@@ -262,7 +275,8 @@ def test_fit_options_reach_the_sampler_and_the_run_file(sim: Path, tmp_path: Pat
     (["--nwalkers", "3", "--fixed", "beta=0.5", "--fixed", "lam=100"], "nwalkers >= 4"),
     (["--burn", "80"], "burn < nsteps"),
 ])
-def test_bad_fit_options_exit_2_with_one_line(sim: Path, tmp_path: Path, option: list[str], message: str,
+def test_bad_fit_options_exit_2_with_one_line(sim: Path, tmp_path: Path, option: list[str],
+                                              message: str,
                                               capsys: pytest.CaptureFixture[str]) -> None:
     assert cli.main(_fit_args(sim, tmp_path, *option)) == 2
     err = capsys.readouterr().err
@@ -278,6 +292,7 @@ def test_undecodable_input_names_the_file_and_line(tmp_path: Path, content: byte
                                                    capsys: pytest.CaptureFixture[str]) -> None:
     bad = tmp_path / "astrometry.csv"
     bad.write_bytes(content)
-    assert cli.main(["fit", str(bad), "--L", "2", "--period", "1", "--out", str(tmp_path / "o")]) == 2
+    assert cli.main(["fit", str(bad), "--L", "2", "--period", "1",
+                     "--out", str(tmp_path / "o")]) == 2
     err = capsys.readouterr().err
     assert str(bad) in err and message in err and "Traceback" not in err, err

@@ -89,18 +89,22 @@ def test_model_refuses_missing_or_wrong_data():
 @pytest.mark.parametrize("sigma", [1e-13, 1e-100, 1e-300, 5e-324, 1.01e100, 1e300])
 def test_sigma_outside_the_accepted_range_is_refused(sigma):
     s = np.array([0.1, 0.1, sigma])
-    msg = rf"expected photometry sigma in \[1e-12, 1e\+100\]; got {re.escape(repr(sigma))} at row 2; rescale the data"
+    msg = (rf"expected photometry sigma in \[1e-12, 1e\+100\]; got {re.escape(repr(sigma))} "
+           r"at row 2; rescale the data")
     with pytest.raises(ValueError, match=msg):
         bm.PhotometricData([0.0, 1.0, 2.0], [1.0, 1.0, 1.0], s)
-    with pytest.raises(ValueError, match=r"astrometry sigma_y in \[1e-12, 1e\+100\]; got .* at row 2.*µas"):
+    with pytest.raises(ValueError,
+                       match=r"astrometry sigma_y in \[1e-12, 1e\+100\]; got .* at row 2.*µas"):
         bm.AstrometricData([0.0, 1.0, 2.0], np.zeros(3), np.zeros(3), 0.1, sigma_y=s)
     with pytest.raises(ValueError, match=r"scan sigma in \[1e-12, 1e\+100\]"):
         bm.Channel.create("scan", [0.0, 1.0, 2.0], np.zeros(3), s, [1.0, 0.0, 0.0])
 
 
 def test_sigma_range_row_counts_rows_before_dropping_nan():
-    with pytest.warns(UserWarning, match="dropping 1"), pytest.raises(ValueError, match="got 1e-20 at row 3"):
-        bm.PhotometricData(np.arange(4.0), [1.0, np.nan, 1.0, 1.0], [0.1, 0.1, 0.1, 1e-20], drop_nan=True)
+    with (pytest.warns(UserWarning, match="dropping 1"),
+          pytest.raises(ValueError, match="got 1e-20 at row 3")):
+        bm.PhotometricData(np.arange(4.0), [1.0, np.nan, 1.0, 1.0], [0.1, 0.1, 0.1, 1e-20],
+                           drop_nan=True)
 
 
 def test_sigma_range_edges_are_accepted():
@@ -110,7 +114,8 @@ def test_sigma_range_edges_are_accepted():
 
 @pytest.mark.parametrize(("value", "sigma"), [(1e100, 0.1), (-1e89, 1e-12), (1e300, 1e100)])
 def test_values_too_many_sigmas_away_are_refused(value, sigma):
-    with pytest.raises(ValueError, match=r"\|photometry flux\| / sigma <= 1e\+100 \(its square enters chi\^2\)"
+    with pytest.raises(ValueError, match=r"\|photometry flux\| / sigma <= 1e\+100 "
+                                         r"\(its square enters chi\^2\)"
                                          r"; got .* at row 1; rescale"):
         bm.PhotometricData([0.0, 1.0], [0.0, value], sigma)
     with pytest.raises(ValueError, match=r"\|astrometry y\| / sigma"):
@@ -120,9 +125,10 @@ def test_values_too_many_sigmas_away_are_refused(value, sigma):
 
 
 def _dense_whitened(model, beta, lam, gamma, kappa):
-    """The dense Gaussian log N(y; 0, D + A Σ A^T) and the posterior mean, by an SVD of the explicitly
-    rescaled design D^-½ A Σ^½ = U s V^T: C = D^½ (I + U s² U^T) D^½, so log|C| = log|D| + Σ log(1 + s²)
-    and y^T C^-1 y = |ỹ|² - Σ s²/(1 + s²) (u·ỹ)², ỹ = D^-½ y.  No Woodbury, no Cholesky of I + RᵀGR."""
+    """The dense Gaussian log N(y; 0, D + A Σ A^T) and the posterior mean, by an SVD of the
+    explicitly rescaled design D^-½ A Σ^½ = U s V^T: C = D^½ (I + U s² U^T) D^½, so
+    log|C| = log|D| + Σ log(1 + s²) and y^T C^-1 y = |ỹ|² - Σ s²/(1 + s²) (u·ỹ)², ỹ = D^-½ y.
+    No Woodbury, no Cholesky of I + RᵀGR."""
     A = model.design(beta)
     sd = np.sqrt(bm.prior_variance(model.L, lam, gamma, kappa))
     sig = np.concatenate([c.sigma for c in model.channels])
@@ -138,14 +144,16 @@ def _dense_whitened(model, beta, lam, gamma, kappa):
 
 def _model(rng, sigma, n=25):
     t = np.sort(rng.uniform(0, 1, n))
-    ast = bm.AstrometricData(t, sigma * rng.standard_normal(n), sigma * rng.standard_normal(n), sigma)
+    ast = bm.AstrometricData(t, sigma * rng.standard_normal(n), sigma * rng.standard_normal(n),
+                             sigma)
     phot = bm.PhotometricData(t, sigma * rng.standard_normal(n), sigma)
     return bm.SurfaceModel(L=3, period=1.0, astrometry=ast, photometry=phot)
 
 
 @pytest.mark.parametrize("sigma", [1e-12, 1e-6, 1.0, 1e50, 1e100])
 def test_evidence_and_posterior_across_the_accepted_noise_range(rng, sigma):
-    """Data values scale with sigma; every accepted sigma gives the dense Gaussian's log evidence."""
+    """Data values scale with sigma; every accepted sigma gives the dense Gaussian's log
+    evidence."""
     model = _model(rng, sigma)
     args = (0.5, 1.0, 1.0, 3.0)
     logz = model.log_evidence(*args)
@@ -154,7 +162,8 @@ def test_evidence_and_posterior_across_the_accepted_noise_range(rng, sigma):
     assert logz == pytest.approx(ref, rel=1e-8)
     post = model.posterior(*args)
     assert np.all(np.isfinite(post.mean)) and np.all(np.isfinite(post.cov))
-    if sigma >= 1.0:  # here C = D + A Σ A^T is well conditioned: the textbook dense Gaussian as well
+    # here C = D + A Σ A^T is well conditioned: the textbook dense Gaussian as well
+    if sigma >= 1.0:
         from scipy.stats import multivariate_normal
 
         A = model.design(0.5)
@@ -185,5 +194,6 @@ def test_posterior_mean_matches_the_dense_gaussian_for_uninformative_data(rng, s
 
 @pytest.mark.parametrize("sigma", [1e-100, 1e-50])
 def test_noise_below_the_accepted_range_gets_a_clear_error(rng, sigma):
-    with pytest.raises(ValueError, match=r"astrometry sigma in \[1e-12, 1e\+100\]; got .*; rescale the data"):
+    with pytest.raises(ValueError,
+                       match=r"astrometry sigma in \[1e-12, 1e\+100\]; got .*; rescale the data"):
         _model(rng, sigma)

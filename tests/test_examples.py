@@ -27,14 +27,17 @@ EXPECTED = {
                          for noise in ("noiseless", "snr100", "snr10")] + ["recon_overview.png"],
     "g_gallery.py": ["gallery_summary.png", "gallery.csv"],
     "h_gaia_mdwarf.py": ["gaia_mdwarf.png"],
-    "i_photocentre_bias.py": ["photocentre_bias.png", "photocentre_bias.csv", "photocentre_bias.md"],
-    "j_honest_intervals.py": ["honest_intervals.png", "honest_intervals.csv", "honest_intervals.md"],
+    "i_photocentre_bias.py": ["photocentre_bias.png", "photocentre_bias.csv",
+                              "photocentre_bias.md"],
+    "j_honest_intervals.py": ["honest_intervals.png", "honest_intervals.csv",
+                              "honest_intervals.md"],
 }
 
 
 def test_every_example_is_covered():
     scripts = {p.name for p in EXAMPLES.glob("[a-z]_*.py")}
-    assert scripts == set(EXPECTED), f"examples without a smoke test: {sorted(scripts - set(EXPECTED))}"
+    assert scripts == set(EXPECTED), (
+        f"examples without a smoke test: {sorted(scripts - set(EXPECTED))}")
 
 
 SLOW = {"f_reconstruct.py"}  # the longest: run in CI's slow set (pytest -m slow)
@@ -44,8 +47,10 @@ SLOW = {"f_reconstruct.py"}  # the longest: run in CI's slow set (pytest -m slow
                                     for s in sorted(EXPECTED)])
 def test_example_runs_fast(script, tmp_path):
     env = dict(os.environ, MPLBACKEND="Agg")
-    proc = subprocess.run([sys.executable, str(EXAMPLES / script), "--fast", "--out", str(tmp_path)],
-                          cwd=EXAMPLES.parent, env=env, capture_output=True, text=True, timeout=120, check=False)
+    proc = subprocess.run([sys.executable, str(EXAMPLES / script), "--fast",
+                           "--out", str(tmp_path)],
+                          cwd=EXAMPLES.parent, env=env, capture_output=True, text=True, timeout=120,
+                          check=False)
     assert proc.returncode == 0, f"{script} failed:\n{proc.stdout[-2000:]}\n{proc.stderr[-4000:]}"
     for name in EXPECTED[script]:
         path = tmp_path / name
@@ -56,14 +61,17 @@ def test_example_runs_fast(script, tmp_path):
 
 
 def test_honest_intervals_confirmation_runs_fast(tmp_path):
-    """``--confirm``: fresh galleries fitted before and after, the paired table per gallery and pooled."""
+    """``--confirm``: fresh galleries fitted before and after, the paired table per gallery and
+    pooled."""
     env = dict(os.environ, MPLBACKEND="Agg")
-    proc = subprocess.run([sys.executable, str(EXAMPLES / "j_honest_intervals.py"), "--fast", "--out", str(tmp_path),
-                           "--confirm", "3:2,4:1", "--jobs", "1"],
-                          cwd=EXAMPLES.parent, env=env, capture_output=True, text=True, timeout=180, check=False)
+    proc = subprocess.run([sys.executable, str(EXAMPLES / "j_honest_intervals.py"), "--fast",
+                           "--out", str(tmp_path), "--confirm", "3:2,4:1", "--jobs", "1"],
+                          cwd=EXAMPLES.parent, env=env, capture_output=True, text=True, timeout=180,
+                          check=False)
     assert proc.returncode == 0, f"failed:\n{proc.stdout[-2000:]}\n{proc.stderr[-4000:]}"
     md = (tmp_path / "honest_intervals_confirm.md").read_text().splitlines()
-    assert [line.split("|")[1].strip() for line in md[2:]] == ["seed 3", "seed 4", "pooled (2 galleries)"]
+    assert ([line.split("|")[1].strip() for line in md[2:]]
+            == ["seed 3", "seed 4", "pooled (2 galleries)"])
     assert [int(line.split("|")[2]) for line in md[2:]] == [2, 1, 3]
     for seed in (3, 4):
         for name in ("before", "defaults"):

@@ -53,7 +53,8 @@ def oracle_real_to_complex(a: np.ndarray) -> np.ndarray:
             s[i] = a[i]
         elif m > 0:
             ap, an = a[i], a[pos[(l, -m)]]
-            # R_{l,m} = sqrt2 (-1)^m Re Y_l^m, R_{l,-m} = sqrt2 (-1)^m Im Y_l^m, Y_l^{-m} = (-1)^m conj Y_l^m
+            # R_{l,m} = sqrt2 (-1)^m Re Y_l^m, R_{l,-m} = sqrt2 (-1)^m Im Y_l^m,
+            # Y_l^{-m} = (-1)^m conj Y_l^m
             s[i] = (-1.0) ** m * (ap - 1j * an) / _oracles.SQRT2
             s[pos[(l, -m)]] = (ap + 1j * an) / _oracles.SQRT2
     return s
@@ -157,7 +158,8 @@ def test_gradient_matches_oracle_differences():
     L, beta, h = 4, 0.7, 1e-5
     times = TIMES[:6]
     G = bm.forward.design_matrix_gradient(L, beta, times, PERIOD, T0, kind="astrometry")
-    up, dn = oracle_design(L, beta + h, times, PERIOD, T0), oracle_design(L, beta - h, times, PERIOD, T0)
+    up, dn = (oracle_design(L, beta + h, times, PERIOD, T0),
+              oracle_design(L, beta - h, times, PERIOD, T0))
     fd = np.vstack([(up["x"] - dn["x"]) / (2 * h), (up["y"] - dn["y"]) / (2 * h)])
     assert np.max(np.abs(G - fd)) <= 1e-8 * np.max(np.abs(fd))
 
@@ -173,8 +175,9 @@ def test_array_of_betas_equals_separate_calls(kind):
     for k, b in enumerate(betas):
         np.testing.assert_allclose(stacked[k], bm.design_matrix(L, b, TIMES, PERIOD, T0, kind=kind),
                                    rtol=0, atol=1e-15)
-        np.testing.assert_allclose(grads[k], bm.forward.design_matrix_gradient(L, b, TIMES, PERIOD, T0, kind=kind),
-                                   rtol=0, atol=1e-14)
+        np.testing.assert_allclose(
+            grads[k], bm.forward.design_matrix_gradient(L, b, TIMES, PERIOD, T0, kind=kind),
+            rtol=0, atol=1e-14)
 
 
 # --------------------------------------------------------------- factorised forms
@@ -190,7 +193,8 @@ def test_factorized_reproduces_design_matrix():
     A = bm.design_matrix(L, beta, TIMES, PERIOD, T0, kind="astrometry")
     np.testing.assert_allclose(np.vstack([W @ B[0], W @ B[1]]), A, rtol=0, atol=1e-14)
     Wf, Bf = bm.forward.factorized(L, beta, TIMES, PERIOD, T0, kind="photometry")
-    np.testing.assert_allclose(Wf @ Bf[0], bm.design_matrix(L, beta, TIMES, PERIOD, T0, kind="photometry"),
+    np.testing.assert_allclose(Wf @ Bf[0],
+                               bm.design_matrix(L, beta, TIMES, PERIOD, T0, kind="photometry"),
                                rtol=0, atol=1e-14)
 
 
@@ -199,7 +203,8 @@ def test_complex_form_equals_real_design_matrix(beta, rng):
     L = 6
     Wc = bm.forward.complex_sinusoids(TIMES, L, PERIOD, T0)
     ph = 2 * np.pi * (TIMES - T0) / PERIOD
-    np.testing.assert_allclose(Wc, np.exp(-1j * ph[:, None] * np.arange(-L, L + 1)), rtol=0, atol=1e-13)
+    np.testing.assert_allclose(Wc, np.exp(-1j * ph[:, None] * np.arange(-L, L + 1)),
+                               rtol=0, atol=1e-13)
     a = rng.normal(size=(L + 1) ** 2)
     s = oracle_real_to_complex(a)
     A = bm.design_matrix(L, beta, TIMES, PERIOD, T0, kind="astrometry")
@@ -274,7 +279,8 @@ def test_complex_sinusoids_not_orthogonal_when_undersampled():
 
 
 def test_equator_on_orders_seen_by_x_and_y():
-    """beta = 0: X sees odd |m| and Y even |m| -- except at l = 2, where X sees |m| = 2 and Y |m| = 1.
+    """beta = 0: X sees odd |m| and Y even |m| -- except at l = 2, where X sees |m| = 2 and
+    Y |m| = 1.
 
     (Y_2^{+-2} ~ sin^2(theta) sin(2 phi) correlates with mu * y = sin^2(theta) sin(phi) cos(phi),
     so X sees an even order at l = 2; likewise Y sees Y_2^{+-1} ~ sin(theta) cos(theta) cos(phi).)
@@ -345,7 +351,8 @@ def test_pole_on_photometry_is_constant(rng):
         f = F @ rng.normal(size=(L + 1) ** 2)
         assert np.ptp(f) <= 1e-13 * np.max(np.abs(f))
     # and not constant just off the pole
-    f = bm.design_matrix(L, np.pi / 2 - 0.2, TIMES, PERIOD, T0, kind="photometry") @ rng.normal(size=81)
+    f = (bm.design_matrix(L, np.pi / 2 - 0.2, TIMES, PERIOD, T0, kind="photometry")
+         @ rng.normal(size=81))
     assert np.ptp(f) > 1e-3
 
 
@@ -429,7 +436,8 @@ def test_projection_of_wrong_shape_raises(shape):
 SKY_KW = {"celestial": {"position_angle": 2.1}, "along_scan": {"position_angle": 5.9}}
 
 
-@pytest.mark.parametrize("kind", ["astrometry", "photometry", "x", "y", "flux", "celestial", "along_scan"])
+@pytest.mark.parametrize("kind", ["astrometry", "photometry", "x", "y", "flux", "celestial",
+                                  "along_scan"])
 @pytest.mark.parametrize("law", [(), (0.45,), (0.3, 0.25)])
 @pytest.mark.parametrize("L", [0, 1, 4, 10])
 def test_observables_equal_design_matrix_times_coeffs(rng, kind, law, L) -> None:
@@ -442,15 +450,17 @@ def test_observables_equal_design_matrix_times_coeffs(rng, kind, law, L) -> None
         want = bm.design_matrix(L, beta, t, PERIOD, T0, kind, limb_darkening=law, **kw) @ s
         got = bm.observables(s, beta, t, PERIOD, T0, kind=kind, limb_darkening=law, **kw)
         assert got.shape == want.shape
-        np.testing.assert_allclose(got, want, rtol=0, atol=1e-12 * max(1.0, float(np.max(np.abs(want)))))
+        np.testing.assert_allclose(got, want, rtol=0,
+                                   atol=1e-12 * max(1.0, float(np.max(np.abs(want)))))
 
 
 def test_observables_of_a_uniform_map_give_unit_flux_and_no_photocentre(rng) -> None:
     s = np.zeros(bm.n_coeffs(5))
     s[0] = 2.0 * np.sqrt(np.pi)  # R_00 = 1/(2 sqrt(pi)): the uniform unit map
     t = rng.uniform(0, 3, 20)
-    np.testing.assert_allclose(bm.observables(s, 0.4, t, kind="photometry", limb_darkening=(0.5, 0.1)), 1.0,
-                               atol=1e-13)
+    np.testing.assert_allclose(bm.observables(s, 0.4, t, kind="photometry",
+                                              limb_darkening=(0.5, 0.1)),
+                               1.0, atol=1e-13)
     np.testing.assert_allclose(bm.observables(s, 0.4, t), 0.0, atol=1e-13)
 
 
@@ -482,12 +492,13 @@ def test_observables_refuse_what_design_matrix_refuses_with_the_same_message(kw,
     with pytest.raises(ValueError) as want:
         bm.design_matrix(3, args["beta"], args["times"], args["period"], args["t0"], kind, **rest)
     with pytest.raises(ValueError) as got:
-        bm.observables(np.ones(16), args["beta"], args["times"], args["period"], args["t0"], kind=kind, **rest)
+        bm.observables(np.ones(16), args["beta"], args["times"], args["period"], args["t0"],
+                       kind=kind, **rest)
     assert str(got.value) == str(want.value)
 
 
-@pytest.mark.parametrize("coeffs", [np.ones(15), np.ones((2, 16)), np.array([1.0 + 1j] * 4), ["a"] * 4,
-                                    [np.nan] * 4])
+@pytest.mark.parametrize("coeffs", [np.ones(15), np.ones((2, 16)), np.array([1.0 + 1j] * 4),
+                                    ["a"] * 4, [np.nan] * 4])
 def test_observables_refuse_bad_coefficients(coeffs) -> None:
     with pytest.raises(ValueError, match="coeff"):
         bm.observables(coeffs, 0.3, np.linspace(0, 1, 6))

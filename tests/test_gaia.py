@@ -31,24 +31,28 @@ TCB_J2017_5 = 236_682_000_000_000_000  # 2739.375 d in ns
 
 
 def _tcb(day: float, ccd: int) -> int:
-    """obs_time_tcb (ns) of CCD ``ccd`` of a transit ``day`` days after J2017.5; exact in float64."""
+    """obs_time_tcb (ns) of CCD ``ccd`` of a transit ``day`` days after J2017.5; exact in
+    float64."""
     ns = TCB_J2017_5 + round(day * NS_DAY) + ccd * 4_400_000_000
     return ns - ns % 1024
 
 
-# (source_id, obs_time_tcb [ns], centroid_pos_al [mas], centroid_pos_error_al [mas], scan_pos_angle [deg],
-#  used_by_agis_al, used_by_agis_ac, parallax_factor_al, obs_time_bary_corr [ns]); NaN = missing
+# (source_id, obs_time_tcb [ns], centroid_pos_al [mas], centroid_pos_error_al [mas],
+#  scan_pos_angle [deg], used_by_agis_al, used_by_agis_ac, parallax_factor_al,
+#  obs_time_bary_corr [ns]); NaN = missing
 TRANSITS: list[tuple[Any, ...]] = [
-    (SRC_A, [_tcb(10.25, 0), _tcb(10.25, 1), _tcb(10.25, 2)], [0.11, -0.25, 0.3125], [0.05, 0.0, 0.07],
-     [12.5, 12.5, 12.5], [True, False, True], [False, False, False], 0.61, 123_456_789_000),
+    (SRC_A, [_tcb(10.25, 0), _tcb(10.25, 1), _tcb(10.25, 2)], [0.11, -0.25, 0.3125],
+     [0.05, 0.0, 0.07], [12.5, 12.5, 12.5], [True, False, True], [False, False, False], 0.61,
+     123_456_789_000),
     (SRC_A, [], [], [], [], [], [], 0.2, 0),  # a wholly empty transit
-    (SRC_B, [_tcb(3.0, 0), _tcb(3.0, 1)], [2.0, 2.5], [0.3, 0.3], [45.0, 45.0], [True, True], [True, True],
-     0.9, 1_000),
+    (SRC_B, [_tcb(3.0, 0), _tcb(3.0, 1)], [2.0, 2.5], [0.3, 0.3], [45.0, 45.0], [True, True],
+     [True, True], 0.9, 1_000),
     (SRC_A, [_tcb(-30.5, k) for k in range(4)], [1.5, NAN, -0.7, 0.2], [0.1, 0.1, NAN, 0.1],
      [-101.25] * 4, [True, True, True, False], [True, False, True, False], -0.83, -98_765_432_000),
-    (SRC_A, [NAN, NAN], [NAN, NAN], [NAN, NAN], [NAN, NAN], [True, True], [False, False], 0.1, 5_000),  # all NaN
-    (SRC_A, [_tcb(200.0, 0), NAN], [0.4, 0.9], [0.2, 0.2], [359.5, 359.5], [True, True], [True, True], 0.05,
-     400_000_000_000),  # the second CCD has no time
+    (SRC_A, [NAN, NAN], [NAN, NAN], [NAN, NAN], [NAN, NAN], [True, True], [False, False], 0.1,
+     5_000),  # all NaN
+    (SRC_A, [_tcb(200.0, 0), NAN], [0.4, 0.9], [0.2, 0.2], [359.5, 359.5], [True, True],
+     [True, True], 0.05, 400_000_000_000),  # the second CCD has no time
     (SRC_B, [_tcb(-7.0, 0)], [-1.0], [0.4], [-3.0], [False], [False], 0.4, 2_000),
 ]
 FIELDS = ("source_id", "obs_time_tcb", "centroid_pos_al", "centroid_pos_error_al", "scan_pos_angle",
@@ -57,7 +61,8 @@ ARRAYS = FIELDS[1:7]
 
 
 def _expected(source: int, transits: list[tuple[Any, ...]] = TRANSITS) -> dict[str, np.ndarray]:
-    """The used, finite CCD values of ``source``, by hand, in time order; times through astropy.time."""
+    """The used, finite CCD values of ``source``, by hand, in time order; times through
+    astropy.time."""
     j2010 = Time("2010-01-01T00:00:00", scale="tcb")
     j2017_5 = Time(2017.5, format="jyear", scale="tcb")
     rows = []
@@ -66,8 +71,10 @@ def _expected(source: int, transits: list[tuple[Any, ...]] = TRANSITS) -> dict[s
             values = (tcb[k], pos[k], err[k], psi[k])
             if sid == source and used[k] and all(math.isfinite(v) for v in values):
                 ns = int(tcb[k]) + bary
-                t = j2010 + TimeDelta(ns // NS_DAY, (ns % NS_DAY) / NS_DAY, format="jd", scale="tcb")
-                rows.append(((t - j2017_5).to_value("d"), pos[k], err[k], math.radians(psi[k]), plx))
+                t = j2010 + TimeDelta(ns // NS_DAY, (ns % NS_DAY) / NS_DAY,
+                                      format="jd", scale="tcb")
+                rows.append(((t - j2017_5).to_value("d"), pos[k], err[k],
+                             math.radians(psi[k]), plx))
     rows.sort()
     t, w, s, a, f = (np.array(c) for c in zip(*rows, strict=True))
     return {"times": t, "w": w, "sigma": s, "scan_angle": a, "parallax_factor": f}
@@ -82,8 +89,10 @@ def _text(v: Any) -> str:
     return repr(v) if isinstance(v, float) else str(v)
 
 
-def write_csv(path: Path, transits: list[tuple[Any, ...]] = TRANSITS, names: tuple[str, ...] = FIELDS) -> Path:
-    """The archive's CSV: arrays as quoted "(a, b, …)"; the AC flags' header repeats ``used_by_agis_al``."""
+def write_csv(path: Path, transits: list[tuple[Any, ...]] = TRANSITS,
+              names: tuple[str, ...] = FIELDS) -> Path:
+    """The archive's CSV: arrays as quoted "(a, b, …)"; the AC flags' header repeats
+    ``used_by_agis_al``."""
     header = ["used_by_agis_al" if n == "used_by_agis_ac" else n for n in names]
     lines = [",".join(header)]
     for tr in transits:
@@ -103,7 +112,8 @@ def write_ecsv(path: Path, transits: list[tuple[Any, ...]] = TRANSITS) -> Path:
     for j, name in enumerate(FIELDS):
         col = [tr[j] for tr in transits]
         if name in ARRAYS:
-            col = ["[" + ",".join("null" if name == "obs_time_tcb" and _text(v) == "NaN" else _text(v) for v in c)
+            col = ["[" + ",".join("null" if name == "obs_time_tcb" and _text(v) == "NaN"
+                                  else _text(v) for v in c)
                    + "]" for c in col]
         t[name] = col
     t.write(path, format="ascii.ecsv")
@@ -111,16 +121,18 @@ def write_ecsv(path: Path, transits: list[tuple[Any, ...]] = TRANSITS) -> Path:
     return path
 
 
-VOT_TYPES = {"source_id": ("long", None), "obs_time_tcb": ("long", "*"), "centroid_pos_al": ("double", "*"),
-             "centroid_pos_error_al": ("double", "*"), "scan_pos_angle": ("double", "*"),
+VOT_TYPES = {"source_id": ("long", None), "obs_time_tcb": ("long", "*"),
+             "centroid_pos_al": ("double", "*"), "centroid_pos_error_al": ("double", "*"),
+             "scan_pos_angle": ("double", "*"),
              "used_by_agis_al": ("boolean", "*"), "used_by_agis_ac": ("boolean", "*"),
              "parallax_factor_al": ("double", None), "obs_time_bary_corr": ("long", None)}
-VOT_UNITS = {"obs_time_tcb": "ns", "centroid_pos_al": "mas", "centroid_pos_error_al": "mas", "scan_pos_angle": "deg",
-             "obs_time_bary_corr": "ns"}
+VOT_UNITS = {"obs_time_tcb": "ns", "centroid_pos_al": "mas", "centroid_pos_error_al": "mas",
+             "scan_pos_angle": "deg", "obs_time_bary_corr": "ns"}
 TCB_NULL = -1
 
 
-def write_votable(path: Path, transits: list[tuple[Any, ...]] = TRANSITS, fmt: str = "tabledata") -> Path:
+def write_votable(path: Path, transits: list[tuple[Any, ...]] = TRANSITS,
+                  fmt: str = "tabledata") -> Path:
     """A VOTable through astropy's writer; obs_time_tcb is a masked integer array (null -1)."""
     vot = VOTableFile()
     resource = Resource()
@@ -129,7 +141,8 @@ def write_votable(path: Path, transits: list[tuple[Any, ...]] = TRANSITS, fmt: s
     resource.tables.append(table)
     for name in FIELDS:
         datatype, arraysize = VOT_TYPES[name]
-        field = Field(vot, name=name, datatype=datatype, arraysize=arraysize, unit=VOT_UNITS.get(name))
+        field = Field(vot, name=name, datatype=datatype, arraysize=arraysize,
+                      unit=VOT_UNITS.get(name))
         if name == "obs_time_tcb":
             field.values.null = TCB_NULL
         table.fields.append(field)
@@ -137,14 +150,17 @@ def write_votable(path: Path, transits: list[tuple[Any, ...]] = TRANSITS, fmt: s
     for i, tr in enumerate(transits):
         row = []
         for name, v in zip(FIELDS, tr, strict=True):
-            if name == "obs_time_tcb":  # the tabledata writer ignores a mask: the null must be in the data
+            # the tabledata writer ignores a mask: the null must be in the data
+            if name == "obs_time_tcb":
                 missing = np.array([isinstance(x, float) and math.isnan(x) for x in v], dtype=bool)
-                ints = np.array([TCB_NULL if m else x for x, m in zip(v, missing, strict=True)], dtype=np.int64)
+                ints = np.array([TCB_NULL if m else x for x, m in zip(v, missing, strict=True)],
+                                dtype=np.int64)
                 row.append(np.ma.array(ints, mask=missing))
             elif name in ARRAYS:
                 dtype = bool if name.startswith("used") else np.float64
                 arr = np.array(v, dtype=dtype)
-                row.append(np.ma.array(arr, mask=np.zeros(arr.shape, bool) if dtype is bool else np.isnan(arr)))
+                row.append(np.ma.array(arr, mask=np.zeros(arr.shape, bool) if dtype is bool
+                                       else np.isnan(arr)))
             else:
                 row.append(v)
         table.array[i] = tuple(row)
@@ -178,7 +194,9 @@ def write_fits(path: Path, transits: list[tuple[Any, ...]] = TRANSITS, pos_unit:
             cols.append(fits.Column(name=name, format="PB()", array=np.array(data, dtype=object)))
         else:
             factor = scale if name in ("centroid_pos_al", "centroid_pos_error_al") else 1.0
-            unit = pos_unit if factor != 1.0 or name in ("centroid_pos_al", "centroid_pos_error_al") else None
+            unit = (pos_unit
+                    if factor != 1.0 or name in ("centroid_pos_al", "centroid_pos_error_al")
+                    else None)
             data = [np.array(v, dtype=float) * factor for v in values]
             cols.append(fits.Column(name=name, format="PD()", array=np.array(data, dtype=object),
                                     unit=unit or VOT_UNITS.get(name)))
@@ -199,7 +217,8 @@ def _check(data: AlongScanData, expected: dict[str, np.ndarray]) -> None:
     assert isinstance(data, AlongScanData) and len(data) == expected["times"].size
     np.testing.assert_allclose(data.times, expected["times"], rtol=0, atol=1e-9)
     for name in ("w", "sigma", "scan_angle", "parallax_factor"):
-        np.testing.assert_allclose(getattr(data, name), expected[name], rtol=1e-15, atol=0, err_msg=name)
+        np.testing.assert_allclose(getattr(data, name), expected[name], rtol=1e-15, atol=0,
+                                   err_msg=name)
     assert data.reference_epoch == 0.0
 
 
@@ -207,7 +226,8 @@ def _check(data: AlongScanData, expected: dict[str, np.ndarray]) -> None:
 def test_j2017_5_is_2739_375_days_after_j2010_tcb() -> None:
     j2010 = Time("2010-01-01T00:00:00", scale="tcb")
     assert j2010.jd == 2455197.5 and Time(2010.0, format="jyear", scale="tcb").jd == j2010.jd
-    assert (Time(2017.5, format="jyear", scale="tcb") - j2010).to_value("d") == J2017_5_DAYS_AFTER_J2010 == 2739.375
+    assert ((Time(2017.5, format="jyear", scale="tcb") - j2010).to_value("d")
+            == J2017_5_DAYS_AFTER_J2010 == 2739.375)
 
 
 @pytest.mark.parametrize("fmt", list(WRITERS))
@@ -221,8 +241,10 @@ def test_expected_values_by_hand() -> None:
     """The oracle itself: four used, finite values of source A, in time order."""
     e = _expected(SRC_A)
     np.testing.assert_array_equal(e["w"], [1.5, 0.11, 0.3125, 0.4])
-    np.testing.assert_allclose(e["times"][1], 10.25 + (_tcb(10.25, 0) - TCB_J2017_5 - round(10.25 * NS_DAY)
-                                                       + 123_456_789_000) / NS_DAY, atol=1e-12)
+    np.testing.assert_allclose(e["times"][1],
+                               10.25 + (_tcb(10.25, 0) - TCB_J2017_5 - round(10.25 * NS_DAY)
+                                        + 123_456_789_000) / NS_DAY,
+                               atol=1e-12)
     np.testing.assert_array_equal(e["parallax_factor"], [-0.83, 0.61, 0.61, 0.05])
 
 
@@ -236,7 +258,8 @@ def test_all_formats_give_the_same_data(tmp_path: Path) -> None:
 def test_csv_repeated_header_first_is_along_scan(tmp_path: Path) -> None:
     path = write_csv(tmp_path / "g.csv")
     assert path.read_text().splitlines()[0].count("used_by_agis_al") == 2
-    assert Table.read(path, format="ascii.csv").colnames[6] == "used_by_agis_al_1"  # astropy renames the repeat
+    # astropy renames the repeat
+    assert Table.read(path, format="ascii.csv").colnames[6] == "used_by_agis_al_1"
     # AC flags are all false in the first transit; AL flags select CCDs 0 and 2
     d = read_gaia_epoch_astrometry(path, source_id=SRC_A)
     assert 0.11 in d.w and 0.3125 in d.w and -0.25 not in d.w
@@ -262,7 +285,8 @@ def test_gzipped_fits_and_units_are_converted(tmp_path: Path) -> None:
 def test_fits_logical_flags(tmp_path: Path) -> None:
     path = write_fits(tmp_path / "logical.fits", flags="logical")
     assert Table.read(path)["used_by_agis_al"][0].dtype == bool
-    assert Table.read(write_fits(tmp_path / "bytes.fits"))["used_by_agis_al"][0].tolist() == [84, 70, 84]
+    assert (Table.read(write_fits(tmp_path / "bytes.fits"))["used_by_agis_al"][0].tolist()
+            == [84, 70, 84])
     _check(read_gaia_epoch_astrometry(path, source_id=SRC_A), _expected(SRC_A))
 
 
@@ -270,7 +294,8 @@ def test_votable_integer_arrays_are_masked_not_filled(tmp_path: Path) -> None:
     path = write_votable(tmp_path / "g.vot")
     col = Table.read(path)["obs_time_tcb"]
     cell = col[5]  # the transit whose second CCD has no time
-    assert isinstance(cell, np.ma.MaskedArray) and cell.dtype.kind == "i" and cell.mask.tolist() == [False, True]
+    assert (isinstance(cell, np.ma.MaskedArray) and cell.dtype.kind == "i"
+            and cell.mask.tolist() == [False, True])
     assert col[1].dtype == np.float64 and col[1].size == 0  # astropy's empty integer array is float
     assert np.all(np.abs(read_gaia_epoch_astrometry(path, source_id=SRC_A).times) < 1000)
 
@@ -278,8 +303,8 @@ def test_votable_integer_arrays_are_masked_not_filled(tmp_path: Path) -> None:
 def test_missing_parallax_factor_drops_with_a_warning(tmp_path: Path) -> None:
     transits = [tr[:7] + (NAN,) + tr[8:] if i == 0 else tr for i, tr in enumerate(TRANSITS)]
     path = write_csv(tmp_path / "g.csv", transits)
-    with pytest.warns(UserWarning, match=r"dropping 2 used CCD value\(s\) whose transit has no parallax_factor_al "
-                                         r"\(table rows 0\)"):
+    with pytest.warns(UserWarning, match=r"dropping 2 used CCD value\(s\) whose transit has no "
+                                         r"parallax_factor_al \(table rows 0\)"):
         d = read_gaia_epoch_astrometry(path, source_id=SRC_A)
     np.testing.assert_array_equal(d.w, [1.5, 0.4])
 
@@ -297,8 +322,8 @@ def test_several_sources_need_source_id(tmp_path: Path) -> None:
     for write in WRITERS.values():
         path = write(tmp_path)
         _raises(path, rf"holds 2 sources \({SRC_A}, {SRC_B}\); pass source_id=", "source_id")
-        _raises(path, rf"no rows with source_id 12; the file holds source_id {SRC_A}, {SRC_B}", "source_id",
-                source_id=12)
+        _raises(path, rf"no rows with source_id 12; the file holds source_id {SRC_A}, {SRC_B}",
+                "source_id", source_id=12)
 
 
 @pytest.mark.parametrize("bad", ["5853498713190525696", 1.0, True])
@@ -316,12 +341,14 @@ def test_unknown_suffix_missing_file_and_unreadable_files(tmp_path: Path) -> Non
         _raises(tmp_path / name, "cannot read as")
 
 
-@pytest.mark.parametrize("column", ["source_id", "obs_time_tcb", "centroid_pos_al", "centroid_pos_error_al",
-                                    "scan_pos_angle", "used_by_agis_al", "parallax_factor_al",
-                                    "obs_time_bary_corr"])
+@pytest.mark.parametrize("column", ["source_id", "obs_time_tcb", "centroid_pos_al",
+                                    "centroid_pos_error_al", "scan_pos_angle", "used_by_agis_al",
+                                    "parallax_factor_al", "obs_time_bary_corr"])
 def test_missing_column_is_named(tmp_path: Path, column: str) -> None:
-    names = tuple(n for n in FIELDS if n != column and not (column == "used_by_agis_al" and n == "used_by_agis_ac"))
-    _raises(write_csv(tmp_path / "g.csv", names=names), rf"missing column '{column}'; expected the EPOCH_", column)
+    names = tuple(n for n in FIELDS
+                  if n != column and not (column == "used_by_agis_al" and n == "used_by_agis_ac"))
+    _raises(write_csv(tmp_path / "g.csv", names=names),
+            rf"missing column '{column}'; expected the EPOCH_", column)
 
 
 def test_header_only_file(tmp_path: Path) -> None:
@@ -330,12 +357,15 @@ def test_header_only_file(tmp_path: Path) -> None:
 
 def test_no_usable_value(tmp_path: Path) -> None:
     unused = [tr[:5] + ([False] * len(tr[1]),) + tr[6:] for tr in TRANSITS]
-    _raises(write_ecsv(tmp_path / "u.ecsv", unused), rf"no usable CCD value for source_id {SRC_A}: 5 transit\(s\), "
+    _raises(write_ecsv(tmp_path / "u.ecsv", unused),
+            rf"no usable CCD value for source_id {SRC_A}: 5 transit\(s\), "
             r"11 CCD value\(s\), none has used_by_agis_al true", source_id=SRC_A)
     nan_only = [TRANSITS[1], TRANSITS[4]]
-    _raises(write_csv(tmp_path / "n.csv", nan_only), r"2 with used_by_agis_al true, none with a finite position")
+    _raises(write_csv(tmp_path / "n.csv", nan_only),
+            r"2 with used_by_agis_al true, none with a finite position")
     no_plx = [tr[:7] + (NAN,) + tr[8:] for tr in nan_only + [TRANSITS[0]]]
-    _raises(write_csv(tmp_path / "p.csv", no_plx), "lacks its parallax factor", "parallax_factor_al")
+    _raises(write_csv(tmp_path / "p.csv", no_plx), "lacks its parallax factor",
+            "parallax_factor_al")
 
 
 def _edit_csv(tmp_path: Path, old: str, new: str) -> Path:
@@ -348,12 +378,14 @@ def _edit_csv(tmp_path: Path, old: str, new: str) -> Path:
 
 @pytest.mark.parametrize(("old", "new", "column", "match"), [
     ('"(0.11, -0.25, 0.3125)"', '"(0.11, abc, 0.3125)"', "centroid_pos_al",
-     r"expected an array of numbers like '\(1.5, 2.0, NaN\)' in table row 0; got '\(0.11, abc, 0.3125\)'"),
+     (r"expected an array of numbers like '\(1.5, 2.0, NaN\)' in table row 0; "
+      r"got '\(0.11, abc, 0.3125\)'")),
     ('"(0.11, -0.25, 0.3125)"', '"(0.11, -0.25, 0.3125"', "centroid_pos_al", "in table row 0"),
     ('"(true, false, true)"', '"(yes, no, yes)"', "used_by_agis_al",
      r"expected an array of flags like '\(true, false\)' in table row 0"),
     ('"(0.11, -0.25, 0.3125)"', '"(0.11, -0.25)"', None,
-     "expected per-CCD arrays of one length in table row 0; got centroid_pos_al 2, centroid_pos_error_al 3"),
+     ("expected per-CCD arrays of one length in table row 0; "
+      "got centroid_pos_al 2, centroid_pos_error_al 3")),
     ('"(0.05, 0.0, 0.07)"', '"(-0.05, 0.0, 0.07)"', "centroid_pos_error_al",
      r"expected sigma > 0 \(mas\); got -0.05 at table row 0, CCD 0"),
     ('"(0.05, 0.0, 0.07)"', '"(1e-13, 0.0, 0.07)"', "centroid_pos_error_al",
@@ -362,10 +394,12 @@ def _edit_csv(tmp_path: Path, old: str, new: str) -> Path:
      r"expected degrees in \[-360, 360\); got 360.0 at table row 0, CCD 2"),
     ('"(0.11, -0.25, 0.3125)"', '"(1e300, -0.25, 0.3125)"', "centroid_pos_al",
      r"\|centroid_pos_al\| / sigma <= 1e\+100 .* at table row 0, CCD 0"),
-    (",0.61,", ',"(0.61, 0.7)",', "parallax_factor_al", "expected one value per transit in table row 0; got 2"),
+    (",0.61,", ',"(0.61, 0.7)",', "parallax_factor_al",
+     "expected one value per transit in table row 0; got 2"),
     (",0.61,", ",abc,", "parallax_factor_al", "expected an array of numbers"),
 ])
-def test_bad_cells_are_named(tmp_path: Path, old: str, new: str, column: str | None, match: str) -> None:
+def test_bad_cells_are_named(tmp_path: Path, old: str, new: str, column: str | None,
+                             match: str) -> None:
     _raises(_edit_csv(tmp_path, old, new), match, column, source_id=SRC_A)
 
 
@@ -376,16 +410,19 @@ def test_bad_cells_are_named(tmp_path: Path, old: str, new: str, column: str | N
     ('"(0.11, -0.25, 0.3125)"', '"[0.11,-0.25,0.3125]"'),
 ])
 def test_other_array_spellings(tmp_path: Path, old: str, new: str) -> None:
-    _check(read_gaia_epoch_astrometry(_edit_csv(tmp_path, old, new), source_id=SRC_A), _expected(SRC_A))
+    _check(read_gaia_epoch_astrometry(_edit_csv(tmp_path, old, new), source_id=SRC_A),
+           _expected(SRC_A))
 
 
 @pytest.mark.parametrize("suffix", [".votable", ".VOT"])
 def test_votable_suffixes(tmp_path: Path, suffix: str) -> None:
-    _check(read_gaia_epoch_astrometry(write_votable(tmp_path / f"g{suffix}"), source_id=SRC_A), _expected(SRC_A))
+    _check(read_gaia_epoch_astrometry(write_votable(tmp_path / f"g{suffix}"), source_id=SRC_A),
+           _expected(SRC_A))
 
 
 def test_fit_suffix(tmp_path: Path) -> None:
-    _check(read_gaia_epoch_astrometry(write_fits(tmp_path / "g.fit"), source_id=SRC_A), _expected(SRC_A))
+    _check(read_gaia_epoch_astrometry(write_fits(tmp_path / "g.fit"), source_id=SRC_A),
+           _expected(SRC_A))
 
 
 def test_unused_values_are_not_checked(tmp_path: Path) -> None:
@@ -409,7 +446,8 @@ def test_numeric_flags_other_than_0_1_84_70_are_refused(tmp_path: Path) -> None:
     al = [[84 if b else 70 for b in tr[5]] for tr in TRANSITS]
     al[0] = [84, 5, 70]
     path = write_fits(tmp_path / "g.fits", al_bytes=al)
-    _raises(path, r"expected flags \(true/false, 1/0, or FITS 'T'/'F' = 84/70\) in table row 0; got 5 at CCD 1",
+    _raises(path, r"expected flags \(true/false, 1/0, or FITS 'T'/'F' = 84/70\) in table row 0; "
+            r"got 5 at CCD 1",
             "used_by_agis_al", source_id=SRC_A)
 
 
@@ -419,10 +457,12 @@ def test_unknown_unit_is_assumed_with_a_warning(tmp_path: Path) -> None:
     with fits.open(path, mode="update") as hdul:
         hdul[1].header["TUNIT3"] = "furlong_per_fortnight"
         assert hdul[1].header["TTYPE3"] == "centroid_pos_al"
-    with pytest.warns(UserWarning, match="column 'centroid_pos_al' has unit 'furlong_per_fortnight', which "
+    with pytest.warns(UserWarning,
+                      match="column 'centroid_pos_al' has unit 'furlong_per_fortnight', which "
                       "astropy does not know; taking it to be in mas") as record:
         d = read_gaia_epoch_astrometry(path, source_id=SRC_A)
-    assert any(r.filename == __file__ for r in record)  # stacklevel: the warning points at the caller
+    # stacklevel: the warning points at the caller
+    assert any(r.filename == __file__ for r in record)
     _check(d, _expected(SRC_A))
 
 
@@ -447,13 +487,15 @@ def test_along_scan_data_attributes_and_channel(rng: np.random.Generator) -> Non
         assert not a.flags.writeable
     (ch,) = d.channels()
     assert ch.name == "w" and ch.frame == "sky" and ch.projection.shape == (8, 3)
-    np.testing.assert_allclose(ch.projection, np.stack([-np.sin(psi), np.cos(psi), np.zeros(8)], axis=1))
+    np.testing.assert_allclose(ch.projection,
+                               np.stack([-np.sin(psi), np.cos(psi), np.zeros(8)], axis=1))
     np.testing.assert_array_equal(ch.values, d.w)
     assert "N=8" in repr(d) and AlongScanData(t, t, 1.0, psi).parallax_factor is None
 
 
 @pytest.mark.parametrize("omega", [0.0, 0.7, 3.5])
-def test_projection_matches_design_matrix_along_scan(rng: np.random.Generator, omega: float) -> None:
+def test_projection_matches_design_matrix_along_scan(rng: np.random.Generator,
+                                                     omega: float) -> None:
     L, beta, n = 3, 0.4, 7
     t = rng.uniform(0, 2, n)
     psi = rng.uniform(-2 * np.pi, 2 * np.pi, n)
@@ -461,10 +503,13 @@ def test_projection_matches_design_matrix_along_scan(rng: np.random.Generator, o
     A = bm.design_matrix(L, beta, t, kind="astrometry") @ c
     X, Y = A[:n], A[n:]
     # the sky frame: (X'', Y'') = (X cos Ω − Y sin Ω, X sin Ω + Y cos Ω); at Ω = 0 it is (X, Y)
-    sky = np.stack([X * np.cos(omega) - Y * np.sin(omega), X * np.sin(omega) + Y * np.cos(omega), np.ones(n)], 1)
+    sky = np.stack([X * np.cos(omega) - Y * np.sin(omega),
+                    X * np.sin(omega) + Y * np.cos(omega),
+                    np.ones(n)], 1)
     (ch,) = AlongScanData(t, np.zeros(n), 1.0, psi).channels()
     w = np.einsum("kj,kj->k", ch.projection, sky)
-    along = bm.design_matrix(L, beta, t, kind="along_scan", position_angle=omega, scan_angle=psi) @ c
+    along = bm.design_matrix(L, beta, t, kind="along_scan", position_angle=omega,
+                             scan_angle=psi) @ c
     np.testing.assert_allclose(w, along, rtol=1e-12, atol=1e-14)
     if omega == 0.0:
         np.testing.assert_allclose(w, -np.sin(psi) * X + np.cos(psi) * Y, rtol=1e-12, atol=1e-14)
@@ -475,7 +520,8 @@ def test_nuisance_design_with_and_without_parallax() -> None:
     t = np.array([0.0, 365.25, -730.5])
     psi = np.array([0.0, np.pi / 2, np.pi / 6])
     f = np.array([0.3, -0.4, 0.9])
-    names, D = AlongScanData(t + 10.0, np.zeros(3), 1.0, psi, f, reference_epoch=10.0).nuisance_design()
+    names, D = AlongScanData(t + 10.0, np.zeros(3), 1.0, psi, f,
+                             reference_epoch=10.0).nuisance_design()
     assert names == ("ra_offset", "dec_offset", "parallax", "pmra", "pmdec")
     s, c, tau = np.sin(psi), np.cos(psi), np.array([0.0, 1.0, -2.0])
     np.testing.assert_allclose(D, np.stack([s, c, f, tau * s, tau * c], axis=1), atol=1e-15)
@@ -491,9 +537,11 @@ def test_along_scan_nan_rows_drop_together() -> None:
     t = np.arange(5.0)
     w = np.array([0.0, NAN, 1.0, 2.0, 3.0])
     f = np.array([0.1, 0.2, 0.3, np.inf, 0.5])
-    with pytest.raises(ValueError, match=r"got NaN or inf in 2 row\(s\): 1, 3 \(pass drop_nan=True"):
+    with pytest.raises(ValueError,
+                       match=r"got NaN or inf in 2 row\(s\): 1, 3 \(pass drop_nan=True"):
         AlongScanData(t, w, 1.0, np.zeros(5), f)
-    with pytest.warns(UserWarning, match=r"dropping 2 non-finite row\(s\) from along-scan data: 1, 3"):
+    with pytest.warns(UserWarning,
+                      match=r"dropping 2 non-finite row\(s\) from along-scan data: 1, 3"):
         d = AlongScanData(t, w, 1.0, np.array([0.0, NAN, 1.0, 2.0, 3.0]), f, drop_nan=True)
     np.testing.assert_array_equal(d.times, [0, 2, 4])
     np.testing.assert_array_equal(d.parallax_factor, [0.1, 0.3, 0.5])
@@ -502,28 +550,35 @@ def test_along_scan_nan_rows_drop_together() -> None:
 
 @pytest.mark.parametrize(("kwargs", "exc", "match"), [
     ({"scan_angle": [0.0, 2 * np.pi, 0.0]}, ValueError,
-     r"expected along-scan data scan_angle in \[-2π, 2π\) \(radians\); got 6.28\d+ at row 1 \(degrees\?"),
-    ({"scan_angle": [0.0, 0.0, -7.0]}, ValueError, r"scan_angle in \[-2π, 2π\) \(radians\); got -7.0 at row 2"),
+     (r"expected along-scan data scan_angle in \[-2π, 2π\) \(radians\); "
+      r"got 6.28\d+ at row 1 \(degrees\?")),
+    ({"scan_angle": [0.0, 0.0, -7.0]}, ValueError,
+     r"scan_angle in \[-2π, 2π\) \(radians\); got -7.0 at row 2"),
     ({"scan_angle": [0.0, 45.0, 0.0]}, ValueError, "got 45.0 at row 1"),
-    ({"scan_angle": [0.0, 0.0]}, ValueError, r"scan_angle of shape \(3,\) matching times \(N=3\); got \(2,\)"),
+    ({"scan_angle": [0.0, 0.0]}, ValueError,
+     r"scan_angle of shape \(3,\) matching times \(N=3\); got \(2,\)"),
     ({"scan_angle": [0.0, 1j, 0.0]}, ValueError, "expected along-scan data scan_angle to be real"),
     ({"scan_angle": ["a", "b", "c"]}, ValueError, "scan_angle to be numeric"),
     ({"times": [0.0, 1.0 + 0j, 2.0]}, ValueError, "expected along-scan data times to be real"),
     ({"times": [[0.0, 1.0, 2.0]]}, ValueError, r"times of shape \(N,\); got \(1, 3\)"),
-    ({"times": [], "w": [], "scan_angle": [], "parallax_factor": []}, ValueError, "at least one epoch"),
+    ({"times": [], "w": [], "scan_angle": [], "parallax_factor": []}, ValueError,
+     "at least one epoch"),
     ({"w": np.array([1, 2, 3], dtype=complex)}, ValueError, "along-scan data w to be real"),
     ({"w": [1.0, 2.0]}, ValueError, r"w of shape \(3,\) matching times \(N=3\); got \(2,\)"),
     ({"w": [1.0, 1e120, 0.0]}, ValueError, r"\|along-scan data w\| / sigma <= 1e\+100 .* at row 1"),
     ({"sigma": [0.1, 0.0, 0.1]}, ValueError, r"sigma > 0; got 0.0 at row 1"),
     ({"sigma": [0.1, 0.1, 1e-13]}, ValueError, r"sigma in \[1e-12, 1e\+100\]; got 1e-13 at row 2"),
     ({"sigma": 1j}, ValueError, "sigma to be real"),
-    ({"parallax_factor": [0.1, 0.2]}, ValueError, r"parallax_factor of shape \(3,\) matching times"),
+    ({"parallax_factor": [0.1, 0.2]}, ValueError,
+     r"parallax_factor of shape \(3,\) matching times"),
     ({"parallax_factor": [0.1, 0.2j, 0.3]}, ValueError, "parallax_factor to be real"),
     ({"reference_epoch": NAN}, ValueError, "reference_epoch to be a finite number; got nan"),
     ({"reference_epoch": 1j}, ValueError, "reference_epoch to be real"),
-    ({"reference_epoch": "J2017.5"}, ValueError, "reference_epoch to be a finite number; got 'J2017.5'"),
+    ({"reference_epoch": "J2017.5"}, ValueError,
+     "reference_epoch to be a finite number; got 'J2017.5'"),
 ])
-def test_along_scan_data_refuses_bad_input(kwargs: dict[str, Any], exc: type[Exception], match: str) -> None:
+def test_along_scan_data_refuses_bad_input(kwargs: dict[str, Any], exc: type[Exception],
+                                           match: str) -> None:
     args: dict[str, Any] = {"times": [0.0, 1.0, 2.0], "w": [0.1, 0.2, 0.3], "sigma": 0.1,
                             "scan_angle": [0.0, 1.0, -1.0], "parallax_factor": [0.5, 0.5, 0.5]}
     args.update(kwargs)
@@ -534,8 +589,9 @@ def test_along_scan_data_refuses_bad_input(kwargs: dict[str, Any], exc: type[Exc
 def test_cells_that_are_neither_text_nor_numbers() -> None:
     from bayesmap.data import gaia
 
-    with pytest.raises(DataFileError, match=r"g.vot, column 'centroid_pos_al': expected an array of numbers in "
-                       r"table row 4; got \{'a': 1\}"):
+    with pytest.raises(DataFileError, match=r"g.vot, column 'centroid_pos_al': expected an array "
+                       r"of numbers in table row 4; got \{'a': 1\}"):
         gaia._float_cell("g.vot", "centroid_pos_al", 4, {"a": 1})
-    with pytest.raises(DataFileError, match=r"g.vot, column 'used_by_agis_al': expected flags in table row 2"):
+    with pytest.raises(DataFileError,
+                       match=r"g.vot, column 'used_by_agis_al': expected flags in table row 2"):
         gaia._flag_cell("g.vot", "used_by_agis_al", 2, {"a": 1})

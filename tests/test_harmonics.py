@@ -38,7 +38,8 @@ def scipy_map(coeffs: np.ndarray, lat: np.ndarray, lon: np.ndarray) -> np.ndarra
 def random_points(rng: np.random.Generator, n: int) -> tuple[np.ndarray, np.ndarray]:
     lat = np.arcsin(rng.uniform(-1, 1, n))
     lon = rng.uniform(-np.pi, 3 * np.pi, n)  # outside [-pi, pi) too: periodic in longitude
-    return np.concatenate([lat, [np.pi / 2, -np.pi / 2, 0.0]]), np.concatenate([lon, [0.3, -1.2, 0.0]])
+    return (np.concatenate([lat, [np.pi / 2, -np.pi / 2, 0.0]]),
+            np.concatenate([lon, [0.3, -1.2, 0.0]]))
 
 
 # ----------------------------------------------------------------- indexing
@@ -71,7 +72,8 @@ def test_basis_matches_scipy(L, rng):
     lat, lon = random_points(rng, 200)
     got = bm.basis(L, lat, lon)
     assert got.shape == (lat.size, (L + 1) ** 2)
-    assert np.max(np.abs(got - _oracles.real_basis(L, np.pi / 2 - np.asarray(lat, dtype=float), lon))) <= 1e-12
+    assert np.max(np.abs(
+        got - _oracles.real_basis(L, np.pi / 2 - np.asarray(lat, dtype=float), lon))) <= 1e-12
 
 
 def test_basis_is_orthonormal_on_the_sphere():
@@ -206,7 +208,8 @@ def test_real_to_complex_explicit_values():
     """(l, m) = (1, +-1): s_1^1 = -(a_11 - i a_1-1)/sqrt2, s_1^-1 = (a_11 + i a_1-1)/sqrt2."""
     a = np.array([0.5, 2.0, -1.0, 3.0])  # (0,0), (1,-1), (1,0), (1,1)
     s = bm.real_to_complex(a)
-    np.testing.assert_allclose(s, [0.5, (3.0 + 2.0j) / _oracles.SQRT2, -1.0, -(3.0 - 2.0j) / _oracles.SQRT2], rtol=0, atol=1e-15)
+    np.testing.assert_allclose(s, [0.5, (3.0 + 2.0j) / _oracles.SQRT2, -1.0,
+                                   -(3.0 - 2.0j) / _oracles.SQRT2], rtol=0, atol=1e-15)
 
 
 def test_real_complex_round_trips(rng):

@@ -45,7 +45,8 @@ def oracle_rows(L: int, beta: float, times: np.ndarray) -> dict[str, np.ndarray]
         for l in range(L + 1):
             for m in range(-l, l + 1):
                 Y = sph_harm_y(l, abs(m), th, ph)
-                cols.append(Y.real if m == 0 else np.sqrt(2) * (-1.0) ** m * (Y.real if m > 0 else Y.imag))
+                cols.append(Y.real if m == 0
+                            else np.sqrt(2) * (-1.0) ** m * (Y.real if m > 0 else Y.imag))
         B = np.stack(cols, -1)
         rows["x"].append((wt * v[:, 1]) @ B)
         rows["y"].append((wt * v[:, 2]) @ B)
@@ -100,7 +101,8 @@ def test_numerical_rank_with_random_nonuniform_times(kind, rng):
 
 
 def test_numerical_rank_drops_near_the_pole_at_high_L():
-    """Documented limitation: at L = 20, beta = 1.2 the rtol = 1e-9 rank is below the structural one.
+    """Documented limitation: at L = 20, beta = 1.2 the rtol = 1e-9 rank is below the structural
+    one.
 
     The smallest non-zero singular values scale like cos(beta)^l ~ 1e-9 (cos 1.2 ~ 0.36), not
     zero: a tighter threshold recovers the structural rank, so this is conditioning, not physics.
@@ -128,7 +130,8 @@ def test_rank_formula_equals_counting():
     for L in range(5, 21):
         for regime in ("equator", "interior", "pole"):
             for kind in KINDS:
-                assert bm.rank_formula(L, regime, kind) == bm.rank_by_counting(L, regime, kind), (L, regime)
+                assert (bm.rank_formula(L, regime, kind)
+                        == bm.rank_by_counting(L, regime, kind)), (L, regime)
                 assert bm.rank_formula(L, regime, kind) == true_rank(L, regime, kind), (L, regime)
 
 
@@ -144,8 +147,9 @@ def test_paper_table1_is_not_what_the_model_gives():
     """Table 1's interior astrometry 4L-2 is wrong for every L; the other rows only for even L."""
     for L in range(5, 15):
         odd = L % 2 == 1
-        for regime, kind in (("interior", "astrometry"), ("interior", "photometry"), ("interior", "joint"),
-                             ("equator", "astrometry"), ("equator", "photometry"), ("equator", "joint")):
+        for regime, kind in (("interior", "astrometry"), ("interior", "photometry"),
+                             ("interior", "joint"), ("equator", "astrometry"),
+                             ("equator", "photometry"), ("equator", "joint")):
             beta = 0.0 if regime == "equator" else 0.6
             got = bm.rank(L, beta, kind=kind)
             assert got == true_rank(L, regime, kind)
@@ -194,7 +198,8 @@ def test_decompose_identities(kind, beta, rng):
     times = np.arange(4 * L + 4) / (4 * L + 4)
     A = bm.design_matrix(L, beta, times, kind="astrometry") if kind == "astrometry" else (
         bm.design_matrix(L, beta, times, kind="photometry") if kind == "photometry" else
-        np.vstack([bm.design_matrix(L, beta, times), bm.design_matrix(L, beta, times, kind="photometry")]))
+        np.vstack([bm.design_matrix(L, beta, times),
+                   bm.design_matrix(L, beta, times, kind="photometry")]))
     assert np.max(np.abs(A @ d.null)) <= 1e-12 * np.max(np.abs(A @ s))
     assert abs(d.row @ d.null) <= 1e-12 * (s @ s)
     assert d.row_fraction + d.null_fraction == pytest.approx(1.0, abs=1e-13)

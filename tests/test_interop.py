@@ -1,4 +1,5 @@
-"""Interop with starry / jaxoplanet.starry: exact round trips, an oracle for the basis map, light curves.
+"""Interop with starry / jaxoplanet.starry: exact round trips, an oracle for the basis map, light
+curves.
 
 The oracle for the mapping is the formula of CONVENTIONS.md ("Relation to starry and
 jaxoplanet.starry"), I(n) = (2/sqrt(pi)) sum y_lm R_lm(n_y, n_z, n_x), evaluated with
@@ -25,7 +26,8 @@ def _random_directions(rng: np.random.Generator, k: int) -> np.ndarray:
 
 
 def _starry_intensity_oracle(y: np.ndarray, n: np.ndarray) -> np.ndarray:
-    """I(n) = (2/sqrt(pi)) sum_lm y_lm R_lm(n'), n' = (n_y, n_z, n_x), straight from CONVENTIONS.md."""
+    """I(n) = (2/sqrt(pi)) sum_lm y_lm R_lm(n'), n' = (n_y, n_z, n_x), straight from
+    CONVENTIONS.md."""
     L = round(np.sqrt(y.size)) - 1
     nprime = n[:, [1, 2, 0]]
     colat = np.arccos(np.clip(nprime[:, 2], -1.0, 1.0))
@@ -56,12 +58,14 @@ def test_batches_convert_row_by_row(rng: np.random.Generator) -> None:
 
 @pytest.mark.parametrize("L", [0, 1, 3, 6])
 def test_from_starry_reproduces_the_conventions_intensity(rng: np.random.Generator, L: int) -> None:
-    """bm.evaluate(from_starry(y)) at body directions equals the CONVENTIONS.md formula (scipy oracle)."""
+    """bm.evaluate(from_starry(y)) at body directions equals the CONVENTIONS.md formula (scipy
+    oracle)."""
     y = rng.normal(size=(L + 1) ** 2)
     n = _random_directions(rng, 200)
     lat = np.arcsin(np.clip(n[:, 2], -1.0, 1.0))
     lon = np.arctan2(n[:, 1], n[:, 0])
-    np.testing.assert_allclose(bm.evaluate(bm.from_starry(y), lat, lon), _starry_intensity_oracle(y, n),
+    np.testing.assert_allclose(bm.evaluate(bm.from_starry(y), lat, lon),
+                               _starry_intensity_oracle(y, n),
                                rtol=0, atol=1e-12 * max(1.0, np.abs(y).sum()))
 
 
@@ -73,9 +77,11 @@ def test_blocks_are_orthogonal_and_the_cyclic_axis_permutation_has_order_three()
         np.testing.assert_allclose(M @ M @ M, np.eye(2 * l + 1), rtol=0, atol=1e-13)
         assert not M.flags.writeable
     # l = 1: R_{1,-1}, R_{1,0}, R_{1,1} are proportional to y, z, x, so (y', z', x') = (z, x, y)
-    np.testing.assert_allclose(basis_rotation(1), [[0, 1, 0], [0, 0, 1], [1, 0, 0]], rtol=0, atol=1e-15)
+    np.testing.assert_allclose(basis_rotation(1), [[0, 1, 0], [0, 0, 1], [1, 0, 0]],
+                               rtol=0, atol=1e-15)
     # l = 2 also moves the m = 0 harmonic: Y_20(n') ~ 3 n_x^2 - 1 mixes into m = 0 and m = 2.
-    assert abs(basis_rotation(2)[2, 2] + 0.5) < 1e-15 and abs(basis_rotation(2)[2, 4] - np.sqrt(3) / 2) < 1e-15
+    assert (abs(basis_rotation(2)[2, 2] + 0.5) < 1e-15
+            and abs(basis_rotation(2)[2, 4] - np.sqrt(3) / 2) < 1e-15)
 
 
 def test_uniform_map_normalisation() -> None:
@@ -132,10 +138,13 @@ def jaxoplanet_starry():
     from jaxoplanet.starry import Surface, Ylm
     from jaxoplanet.starry.light_curves import surface_light_curve
 
+    # u: array of static length, so one compilation per K
     @jax.jit
-    def _flux(y, inc, phase, times, period, u):  # u: array of static length, so one compilation per K
-        # Ylm.from_dense divides by y_00 unless told not to; Surface then keeps y_00 as the amplitude.
-        surface = Surface(y=Ylm.from_dense(y, normalize=False), inc=inc, u=tuple(u), period=period, phase=phase)
+    def _flux(y, inc, phase, times, period, u):
+        # Ylm.from_dense divides by y_00 unless told not to; Surface then keeps y_00 as the
+        # amplitude.
+        surface = Surface(y=Ylm.from_dense(y, normalize=False), inc=inc, u=tuple(u), period=period,
+                          phase=phase)
         theta = surface.rotational_phase(times)  # 2 pi t / P + phase
         return jax.vmap(lambda th: surface_light_curve(surface, theta=th))(theta)
 
@@ -149,7 +158,8 @@ def jaxoplanet_starry():
 
 
 def _random_starry_map(rng: np.random.Generator, L: int) -> np.ndarray:
-    y = 0.3 * rng.normal(size=(L + 1) ** 2) / (1.0 + np.repeat(np.arange(L + 1), 2 * np.arange(L + 1) + 1))
+    y = 0.3 * rng.normal(size=(L + 1) ** 2) / (
+        1.0 + np.repeat(np.arange(L + 1), 2 * np.arange(L + 1) + 1))
     y[0] = 1.7  # not 1, so the overall scale is tested too
     return y
 
@@ -158,7 +168,8 @@ BETAS = [0.0, 0.35, -0.6, 1.1, -1.45]
 
 
 @pytest.mark.parametrize("L", [4, 6])
-def test_light_curve_matches_jaxoplanet(rng: np.random.Generator, jaxoplanet_starry, L: int) -> None:
+def test_light_curve_matches_jaxoplanet(rng: np.random.Generator, jaxoplanet_starry,
+                                        L: int) -> None:
     y = _random_starry_map(rng, L)
     period, t0 = 1.7, 0.3
     times = np.sort(rng.uniform(-2.0, 4.0, 80))
@@ -172,7 +183,8 @@ def test_light_curve_matches_jaxoplanet(rng: np.random.Generator, jaxoplanet_sta
 
 def _oracle_flux(a: np.ndarray, beta: float, times: np.ndarray, period: float, t0: float,
                  u: tuple[float, ...]) -> np.ndarray:
-    """F(t) = (1/pi) sum_v w I(R(t)^-1 v) l(mu) mu by exact quadrature, with CONVENTIONS.md's law l(mu)."""
+    """F(t) = (1/pi) sum_v w I(R(t)^-1 v) l(mu) mu by exact quadrature, with CONVENTIONS.md's
+    law l(mu)."""
     L = round(np.sqrt(a.size)) - 1
     v, wt = hemisphere_rule(L + len(u))
     mu = v[:, 0]
@@ -180,7 +192,8 @@ def _oracle_flux(a: np.ndarray, beta: float, times: np.ndarray, period: float, t
     ld = (1.0 - sum(uk * (1.0 - mu) ** k for k, uk in enumerate(u, start=1))) / norm
     out = []
     for t in times:
-        R = Rotation.from_rotvec([0.0, beta, 0.0]) * Rotation.from_rotvec([0.0, 0.0, 2 * np.pi * (t - t0) / period])
+        R = (Rotation.from_rotvec([0.0, beta, 0.0])
+             * Rotation.from_rotvec([0.0, 0.0, 2 * np.pi * (t - t0) / period]))
         n = R.apply(v, inverse=True)
         Yb = real_basis(L, np.arccos(np.clip(n[:, 2], -1.0, 1.0)), np.arctan2(n[:, 1], n[:, 0]))
         out.append((wt * mu * ld) @ Yb @ a / np.pi)
@@ -189,7 +202,8 @@ def _oracle_flux(a: np.ndarray, beta: float, times: np.ndarray, period: float, t
 
 def test_jaxoplanet_limb_darkened_flux_is_pi_times_the_conventions_flux(rng: np.random.Generator,
                                                                          jaxoplanet_starry) -> None:
-    """Fixes what the limb-darkened comparison below expects: jaxoplanet's flux = pi F with N(u) normalisation."""
+    """Fixes what the limb-darkened comparison below expects: jaxoplanet's flux = pi F with N(u)
+    normalisation."""
     L, period, t0 = 4, 1.3, -0.2
     y = _random_starry_map(rng, L)
     times = np.sort(rng.uniform(0.0, 3.0, 25))
@@ -201,7 +215,8 @@ def test_jaxoplanet_limb_darkened_flux_is_pi_times_the_conventions_flux(rng: np.
         assert np.max(np.abs(reference - jaxoplanet_starry(y, beta, times, period, t0))) > 1e-3
 
 
-def test_limb_darkened_light_curve_matches_jaxoplanet(rng: np.random.Generator, jaxoplanet_starry) -> None:
+def test_limb_darkened_light_curve_matches_jaxoplanet(rng: np.random.Generator,
+                                                      jaxoplanet_starry) -> None:
     if "limb_darkening" not in inspect.signature(bm.design_matrix).parameters:
         pytest.skip("bm.design_matrix has no limb_darkening argument in this version")
     L, period, t0 = 5, 2.1, 0.4

@@ -26,7 +26,8 @@ def _write(tmp_path: Path, text: str, name: str = "data.csv") -> Path:
     return p
 
 
-def _raises(path: Path, line: int | None, column: str | None, match: str, reader=io.read_astrometry):
+def _raises(path: Path, line: int | None, column: str | None, match: str,
+            reader=io.read_astrometry):
     with pytest.raises(DataFileError, match=match) as info:
         reader(path)
     msg = str(info.value)
@@ -93,14 +94,16 @@ def test_bad_angular_radius(tmp_path: Path, bad: object) -> None:
 # ------------------------------------------------------------------ round trips
 def test_round_trip_astrometry_is_exact(tmp_path: Path, rng: np.random.Generator) -> None:
     t = np.sort(rng.uniform(0, 3, 20))
-    d = bm.AstrometricData(t, rng.normal(0, 0.01, 20), rng.normal(0, 0.01, 20), rng.uniform(1e-4, 1e-3, 20))
+    d = bm.AstrometricData(t, rng.normal(0, 0.01, 20), rng.normal(0, 0.01, 20),
+                           rng.uniform(1e-4, 1e-3, 20))
     back = io.read_astrometry(io.write_astrometry(tmp_path / "a.csv", d))
     for name in ("times", "x", "y", "sigma", "sigma_y"):
         np.testing.assert_array_equal(getattr(back, name), getattr(d, name))
     assert (tmp_path / "a.csv").read_text().splitlines()[1] == "time,x,y,sigma"
 
 
-def test_round_trip_astrometry_with_separate_sigmas(tmp_path: Path, rng: np.random.Generator) -> None:
+def test_round_trip_astrometry_with_separate_sigmas(tmp_path: Path,
+                                                    rng: np.random.Generator) -> None:
     t = np.arange(5.0)
     d = bm.AstrometricData(t, rng.normal(size=5), rng.normal(size=5), 0.1, sigma_y=0.2)
     p = io.write_astrometry(tmp_path / "a.csv", d)
@@ -139,7 +142,8 @@ def test_only_one_of_sigma_x_sigma_y(tmp_path: Path) -> None:
 
 
 def test_missing_photometry_column(tmp_path: Path) -> None:
-    _raises(_write(tmp_path, "time,sigma\n0,0.1\n"), 1, "flux", "missing column", reader=io.read_photometry)
+    _raises(_write(tmp_path, "time,sigma\n0,0.1\n"), 1, "flux", "missing column",
+            reader=io.read_photometry)
 
 
 def test_non_numeric_cell(tmp_path: Path) -> None:
@@ -243,7 +247,8 @@ def test_latin1_byte_names_its_line(tmp_path: Path, name: str, reader) -> None:
 @pytest.mark.parametrize("newline", [b"\n", b"\r\n", b"\r"])
 def test_line_of_a_bad_byte_counts_every_line_ending(tmp_path: Path, newline: bytes) -> None:
     lines = [b"time,flux,sigma", b"0,1,0.1", b"", b"# comment", b"1,0.99\xff,0.1", b"2,1,0.1"]
-    _raises(_write_bytes(tmp_path, newline.join(lines) + newline), 5, None, "UTF-8", reader=io.read_photometry)
+    _raises(_write_bytes(tmp_path, newline.join(lines) + newline), 5, None, "UTF-8",
+            reader=io.read_photometry)
 
 
 def test_bad_byte_after_a_utf8_bom_names_its_line(tmp_path: Path) -> None:
@@ -265,12 +270,14 @@ def test_non_ascii_utf8_comments_still_read(tmp_path: Path) -> None:
 @pytest.mark.parametrize("name", SUFFIXES)
 def test_nul_bytes_look_binary(tmp_path: Path, name: str) -> None:
     data = b"time,flux,sigma\n0,1,0.1\n\n1,1\x00\x00\x00,0.1\n"
-    _raises(_write_bytes(tmp_path, data, name), 4, None, "looks like a binary file", reader=io.read_photometry)
+    _raises(_write_bytes(tmp_path, data, name), 4, None, "looks like a binary file",
+            reader=io.read_photometry)
 
 
 def test_high_bytes_without_nul_look_binary(tmp_path: Path) -> None:
     data = b"time,flux,sigma\n" + bytes(range(0x80, 0x100)) * 8
-    err = _raises(_write_bytes(tmp_path, data), 2, None, "looks like a binary file", reader=io.read_photometry)
+    err = _raises(_write_bytes(tmp_path, data), 2, None, "looks like a binary file",
+                  reader=io.read_photometry)
     assert "0x80" in str(err)
 
 
@@ -316,9 +323,11 @@ def _zip(b: bytes) -> bytes:
     return buf.getvalue()
 
 
-@pytest.mark.parametrize(("compress", "kind"), [(_gzip, "gzip"), (_bz2, "bzip2"), (_xz, "xz"), (_zip, "zip")])
+@pytest.mark.parametrize(("compress", "kind"),
+                         [(_gzip, "gzip"), (_bz2, "bzip2"), (_xz, "xz"), (_zip, "zip")])
 @pytest.mark.parametrize("name", ["data.csv", "data.csv.gz", "data.ecsv"])
-def test_compressed_file_says_decompress_first(tmp_path: Path, compress, kind: str, name: str) -> None:
+def test_compressed_file_says_decompress_first(tmp_path: Path, compress, kind: str,
+                                               name: str) -> None:
     p = _write_bytes(tmp_path, compress(GOOD.encode()), name)
     err = _raises(p, 1, None, f"{kind}-compressed file")
     assert "decompress it first" in str(err)
@@ -330,7 +339,8 @@ def test_text_starting_like_bzip2_is_still_text(tmp_path: Path) -> None:
     np.testing.assert_array_equal(d.flux, [1.0])
 
 
-# ------------------------------------------------------------------ noise scale (bayesmap.data.channels.SIGMA_MIN/MAX)
+# ------------------------------------------------------------------ noise scale
+# (bayesmap.data.channels.SIGMA_MIN/MAX)
 @pytest.mark.parametrize("value", ["1e-13", "1e-200", "1e101"])
 def test_sigma_out_of_range_names_line(tmp_path: Path, value: str) -> None:
     p = _write(tmp_path, f"time,x,y,sigma_x,sigma_y\n0,1,2,0.1,0.1\n1,1,2,0.1,{value}\n")

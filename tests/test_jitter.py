@@ -11,7 +11,8 @@ from bayesmap.sim import jitter as jit
 
 
 def test_solar_angular_radius_constant_from_si_units():
-    # R_sun / 1 pc in µas, independently: arcsin not needed at this size; 1 rad = 206264.806... arcsec
+    # R_sun / 1 pc in µas, independently: arcsin not needed at this size;
+    # 1 rad = 206264.806... arcsec
     expected = 6.957e8 / 3.0856775814913673e16 * 206264.80624709636e6
     assert jit.SOLAR_RADIUS_AT_1PC_UAS == pytest.approx(expected, rel=1e-14)
     assert jit.SOLAR_RADIUS_AT_1PC_UAS == pytest.approx(4650.5, abs=0.1)
@@ -84,7 +85,8 @@ def test_threshold_with_other_planet_mass_and_contrast():
     r = 0.8
     f = jit.threshold_spot_fraction(r, planet_mass_mearth=10.0, contrast=0.3)
     got = jit.spot_jitter_uas(f, r, 7.0, contrast=0.3)
-    assert got == pytest.approx(jit.hz_reflex_amplitude_uas(r, 7.0, planet_mass_mearth=10.0), rel=1e-12)
+    assert got == pytest.approx(jit.hz_reflex_amplitude_uas(r, 7.0, planet_mass_mearth=10.0),
+                                rel=1e-12)
     # ten times the planet mass needs sqrt(10) times the spot radius
     assert f / jit.threshold_spot_fraction(r, contrast=0.3) == pytest.approx(math.sqrt(10.0))
 
@@ -93,7 +95,8 @@ def test_spot_fraction_for_amplitude_inverts_spot_jitter():
     f = np.array([0.01, 0.1, 0.29])
     r = np.array([[0.5], [1.7]])
     amp = jit.spot_jitter_uas(f, r, 10.0)
-    np.testing.assert_allclose(jit.spot_fraction_for_amplitude(amp, r, 10.0), np.broadcast_to(f, amp.shape))
+    np.testing.assert_allclose(jit.spot_fraction_for_amplitude(amp, r, 10.0),
+                               np.broadcast_to(f, amp.shape))
 
 
 def test_grid_shape_values_and_monotonicity():

@@ -39,14 +39,16 @@ def lm_list(L: int) -> list[tuple[int, int]]:
 def pbar(l: int, m: int) -> sp.Expr:
     """Pbar_l^m(u) with Y_l^m = Pbar_l^m(cos theta) e^{i m phi}, as scipy.special.sph_harm_y."""
     am = abs(m)
-    norm = sp.sqrt(sp.Integer(2 * l + 1) / (4 * sp.pi) * sp.factorial(l - am) / sp.factorial(l + am))
+    norm = sp.sqrt(sp.Integer(2 * l + 1) / (4 * sp.pi)
+                   * sp.factorial(l - am) / sp.factorial(l + am))
     P = norm * sp.assoc_legendre(l, am, u)  # sympy's assoc_legendre carries (-1)^m
     return (-1) ** am * P if m < 0 else P  # Y_l^{-m} = (-1)^m conj(Y_l^m)
 
 
 def in_s(expr: sp.Expr) -> sp.Poly:
     """Rewrite powers of (1-u^2) as powers of s and return a polynomial in (u, s)."""
-    e = sp.sympify(expr).replace(lambda x: x.is_Pow and x.base == ONE_MINUS_U2, lambda x: s ** (2 * x.exp))
+    e = sp.sympify(expr).replace(lambda x: x.is_Pow and x.base == ONE_MINUS_U2,
+                                 lambda x: s ** (2 * x.exp))
     return sp.Poly(sp.expand(e), u, s)
 
 
@@ -118,8 +120,10 @@ def test_oracle_monomial_integrals_match_mpmath_quadrature():
     with mpmath.workdps(30):
         for a in range(9):
             for b in range(9):
-                ref = mpmath.quad(lambda x, a=a, b=b: x**a * (1 - x**2) ** (mpmath.mpf(b) / 2), [-1, 0, 1])
-                assert abs(ref - mpmath.mpf(sp.N(monomial(a, b), 30))) <= mpmath.mpf(10) ** -25, (a, b)
+                ref = mpmath.quad(lambda x, a=a, b=b: x**a * (1 - x**2) ** (mpmath.mpf(b) / 2),
+                                  [-1, 0, 1])
+                assert (abs(ref - mpmath.mpf(sp.N(monomial(a, b), 30)))
+                        <= mpmath.mpf(10) ** -25), (a, b)
 
 
 @pytest.mark.parametrize("m", range(-6, 7))
@@ -204,7 +208,8 @@ def test_degree_selection_rule_zeros_are_exact(ch):
 
 
 def test_equator_on_rules():
-    """beta = 0: X sees odd m (l odd) and |m| = 2 at l = 2; Y sees even m (l odd) and |m| = 1 at l = 2."""
+    """beta = 0: X sees odd m (l odd) and |m| = 2 at l = 2; Y sees even m (l odd) and |m| = 1 at
+    l = 2."""
     L = 9
     lm = np.array(lm_list(L))
     l, m = lm[:, 0], lm[:, 1]
@@ -221,7 +226,8 @@ def test_kx_l2_m_minus2_has_opposite_sign():
     """k^X(2, -2) = -k^X(2, +2) (the paper's Appendix prints +i pi/4 for both phi-integrals)."""
     k = bm.kernels.kernel(2, "x")
     kp, km = k[4 + 2 + 2], k[4 + 2 - 2]
-    exact = 1j * np.sqrt(30) / (30 * np.sqrt(np.pi))  # (1/pi) * (2 sqrt30 / (15 sqrt pi)) * (i pi / 4)
+    # (1/pi) * (2 sqrt30 / (15 sqrt pi)) * (i pi / 4)
+    exact = 1j * np.sqrt(30) / (30 * np.sqrt(np.pi))
     assert abs(kp - exact) <= 1e-15
     assert abs(km + exact) <= 1e-15
     assert abs(km - kp) > 0.1  # the paper's version (equal values) is excluded
@@ -235,7 +241,8 @@ def test_uniform_flux_normalisation():
 
 
 def test_dipole_kernels_closed_form():
-    """Y_1^0 = sqrt(3/4pi) z: k^F_10 = 0 (z has no mean over the x-hemisphere), k^Y_10 = sqrt(3/4pi)/4."""
+    """Y_1^0 = sqrt(3/4pi) z: k^F_10 = 0 (z has no mean over the x-hemisphere),
+    k^Y_10 = sqrt(3/4pi)/4."""
     kY, kF = bm.kernels.kernel(1, "y"), bm.kernels.kernel(1, "flux")
     assert kY[2] == pytest.approx(np.sqrt(3 / (4 * np.pi)) / 4, rel=1e-14)
     assert kF[2] == 0.0

@@ -30,7 +30,8 @@ def sympy_power_kernels(L: int, p: int) -> dict[str, np.ndarray]:
     for l, m in lm_list(L):
         P = pbar(l, m)
         ic = sp.integrate(sp.cos(phi) ** p * sp.exp(sp.I * m * phi), (phi, -sp.pi / 2, sp.pi / 2))
-        isc = sp.integrate(sp.sin(phi) * sp.cos(phi) ** p * sp.exp(sp.I * m * phi), (phi, -sp.pi / 2, sp.pi / 2))
+        isc = sp.integrate(sp.sin(phi) * sp.cos(phi) ** p * sp.exp(sp.I * m * phi),
+                           (phi, -sp.pi / 2, sp.pi / 2))
         vals = {"flux": u_integral(s**p * P) * ic, "x": u_integral(s ** (p + 1) * P) * isc,
                 "y": u_integral(u * s**p * P) * ic}
         for ch, val in vals.items():
@@ -44,14 +45,16 @@ def test_power_kernels_match_sympy(p, ch):
     ref = sympy_power_kernels(5, p)[ch]
     got = kmod.power_kernel(5, ch, p)
     np.testing.assert_allclose(got, ref, rtol=0, atol=1e-14)
-    assert np.all((ref == 0) == (got == 0)), "a kernel the exact integral makes zero must be stored as 0"
+    assert np.all((ref == 0) == (got == 0)), (
+        "a kernel the exact integral makes zero must be stored as 0")
 
 
 @pytest.mark.parametrize("p", [1, 2, 3, 4])
 def test_phi_integrals_of_powers_match_sympy(p):
     for m in range(-6, 7):
         ic = sp.integrate(sp.cos(phi) ** p * sp.exp(sp.I * m * phi), (phi, -sp.pi / 2, sp.pi / 2))
-        isc = sp.integrate(sp.sin(phi) * sp.cos(phi) ** p * sp.exp(sp.I * m * phi), (phi, -sp.pi / 2, sp.pi / 2))
+        isc = sp.integrate(sp.sin(phi) * sp.cos(phi) ** p * sp.exp(sp.I * m * phi),
+                           (phi, -sp.pi / 2, sp.pi / 2))
         assert abs(kmod.phi_integral_cos(m, p) - complex(sp.N(ic, 30))) < 1e-15
         assert abs(kmod.phi_integral_sincos(m, p) - complex(sp.N(isc, 30))) < 1e-15
 
@@ -87,7 +90,8 @@ def test_raw_quadrature_vanishes_where_the_rule_says_zero():
                     continue
                 for m in range(deg + 1):
                     parity_ok = (deg - m) % 2 == (1 if ch == "y" else 0)
-                    phi_int = kmod.phi_integral_sincos(m, p) if ch == "x" else kmod.phi_integral_cos(m, p)
+                    phi_int = (kmod.phi_integral_sincos(m, p) if ch == "x"
+                               else kmod.phi_integral_cos(m, p))
                     if parity_ok and abs(phi_int) > 0:
                         assert abs(I[deg * (deg + 1) // 2 + m]) < 1e-13, (ch, p, deg, m)
 
@@ -97,7 +101,8 @@ def test_raw_quadrature_vanishes_where_the_rule_says_zero():
 def test_design_matrices_match_brute_force_with_limb_darkening(law, beta):
     L = 5
     ref = oracle_design(L, beta, TIMES, PERIOD, T0, limb_darkening=law)
-    for kind, chans in (("astrometry", ("x", "y")), ("photometry", ("flux",)), ("x", ("x",)), ("flux", ("flux",))):
+    for kind, chans in (("astrometry", ("x", "y")), ("photometry", ("flux",)), ("x", ("x",)),
+                        ("flux", ("flux",))):
         got = bm.design_matrix(L, beta, TIMES, PERIOD, T0, kind, limb_darkening=law)
         want = np.concatenate([ref[c] for c in chans])
         np.testing.assert_allclose(got, want, rtol=0, atol=1e-10 * np.max(np.abs(want)))
@@ -109,12 +114,14 @@ def test_sky_kinds_carry_limb_darkening(law):
     psi = np.random.default_rng(3).uniform(-np.pi, np.pi, TIMES.size)
     ref = oracle_design(L, beta, TIMES, PERIOD, T0, limb_darkening=law)
     X, Y = ref["x"], ref["y"]
-    cel = bm.design_matrix(L, beta, TIMES, PERIOD, T0, "celestial", position_angle=om, limb_darkening=law)
+    cel = bm.design_matrix(L, beta, TIMES, PERIOD, T0, "celestial", position_angle=om,
+                           limb_darkening=law)
     np.testing.assert_allclose(cel, np.concatenate([-np.cos(om) * X + np.sin(om) * Y,
                                                     np.sin(om) * X + np.cos(om) * Y]), atol=1e-12)
-    al = bm.design_matrix(L, beta, TIMES, PERIOD, T0, "along_scan", position_angle=om, scan_angle=psi,
-                          limb_darkening=law)
-    np.testing.assert_allclose(al, np.sin(om - psi)[:, None] * X + np.cos(om - psi)[:, None] * Y, atol=1e-12)
+    al = bm.design_matrix(L, beta, TIMES, PERIOD, T0, "along_scan", position_angle=om,
+                          scan_angle=psi, limb_darkening=law)
+    np.testing.assert_allclose(al, np.sin(om - psi)[:, None] * X + np.cos(om - psi)[:, None] * Y,
+                               atol=1e-12)
 
 
 def test_uniform_map_has_unit_flux_at_every_law():
@@ -143,7 +150,8 @@ def test_profile_normalisation_by_quadrature():
 def test_limb_darkened_sensitivity_is_affine_in_u_up_to_normalisation():
     """B(beta, u) N(u) = B_0 + sum_k u_k B_k: the pieces the evidence precomputes."""
     L, beta = 6, 0.7
-    B = {law: bm.forward.sensitivity(L, beta, limb_darkening=law) * kmod.normalisation(np.array(law))
+    B = {law: bm.forward.sensitivity(L, beta, limb_darkening=law)
+         * kmod.normalisation(np.array(law))
          for law in ((0.0, 0.0), (1.0, 0.0), (0.0, 1.0), (0.3, 0.45))}
     pieces = B[(0.3, 0.45)] - (B[(0.0, 0.0)] + 0.3 * (B[(1.0, 0.0)] - B[(0.0, 0.0)])
                                + 0.45 * (B[(0.0, 1.0)] - B[(0.0, 0.0)]))
@@ -165,12 +173,14 @@ def test_selection_rules_change_with_limb_darkening():
     assert seen("astrometry", ()) == {1, 2, 3, 5}
     assert seen("photometry", (0.5, 0.1)) == set(range(L + 1))
     assert seen("astrometry", (0.5, 0.1)) == set(range(1, L + 1))
-    # u1 + 2 u2 = 0: the mu^2 term vanishes, the mu^3 term only reaches l <= 4 (astrometry) and l <= 3
+    # u1 + 2 u2 = 0: the mu^2 term vanishes, the mu^3 term only reaches l <= 4 (astrometry) and
+    # l <= 3
     assert seen("photometry", (0.4, -0.2)) == {0, 1, 2, 3, 4, 6}
     assert seen("astrometry", (0.4, -0.2)) == {1, 2, 3, 4, 5}
 
 
-@pytest.mark.parametrize("bad, match", [((np.nan,), "finite"), ((0.2, np.inf), "finite"), ((3.0,), "N\\(u\\)"),
+@pytest.mark.parametrize("bad, match", [((np.nan,), "finite"), ((0.2, np.inf), "finite"),
+                                        ((3.0,), "N\\(u\\)"),
                                         (("a",), "numeric"), ((1j,), "complex")])
 def test_bad_limb_darkening_is_refused(bad, match):
     with pytest.raises(ValueError, match=match):
@@ -182,7 +192,9 @@ def test_limb_darkening_per_beta_batch_equals_separate_calls():
     laws = np.array([[0.1, 0.2], [0.5, 0.0], [0.3, -0.1]])
     got = bm.forward.rotated_kernels(5, betas, limb_darkening=laws)
     for i in range(3):
-        np.testing.assert_allclose(got[i], bm.forward.rotated_kernels(5, betas[i], limb_darkening=laws[i]), atol=1e-15)
+        np.testing.assert_allclose(got[i],
+                                   bm.forward.rotated_kernels(5, betas[i], limb_darkening=laws[i]),
+                                   atol=1e-15)
     with pytest.raises(ValueError, match="shape"):
         bm.forward.rotated_kernels(5, betas, limb_darkening=laws[:2])
 
@@ -205,12 +217,14 @@ def test_limb_darkened_rank_formula():
         for regime, beta in REGIMES:
             for kind in ("astrometry", "photometry", "joint"):
                 want = bm.rank(L, beta, kind=kind, limb_darkening=(0.45, 0.2))
-                assert bm.rank_formula(L, regime, kind, limb_darkening=(0.45, 0.2)) == want, (L, regime, kind)
+                assert bm.rank_formula(L, regime, kind, limb_darkening=(0.45, 0.2)) == want, (
+                    L, regime, kind)
     for L in range(2, 13):  # the linear law: the same, except the joint rank at the equator
         for regime, beta in REGIMES:
             for kind in ("astrometry", "photometry", "joint"):
                 want = bm.rank(L, beta, kind=kind, limb_darkening=(0.6,))
-                assert bm.rank_formula(L, regime, kind, limb_darkening=(0.6,)) == want, (L, regime, kind)
+                assert bm.rank_formula(L, regime, kind, limb_darkening=(0.6,)) == want, (
+                    L, regime, kind)
     assert bm.rank_formula(10, "interior", "astrometry", limb_darkening=(0.6,)) == 39
     with pytest.raises(ValueError, match="rank_by_counting"):
         bm.rank_formula(10, "interior", "joint", limb_darkening=(0.4, -0.2))

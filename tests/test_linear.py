@@ -42,7 +42,8 @@ def _dense_log_evidence(A, y, sigma, var):
         return _mp_log_evidence(A, y, sigma, var)
     ch = np.linalg.cholesky(C)
     z = np.linalg.solve(ch, y / sigma)
-    return -0.5 * (z @ z + 2 * np.log(np.diag(ch)).sum() + 2 * np.log(sigma).sum() + y.size * np.log(2 * np.pi))
+    return -0.5 * (z @ z + 2 * np.log(np.diag(ch)).sum() + 2 * np.log(sigma).sum()
+                   + y.size * np.log(2 * np.pi))
 
 
 def _mp_log_evidence(A, y, sigma, var, dps=30):
@@ -53,7 +54,8 @@ def _mp_log_evidence(A, y, sigma, var, dps=30):
         C[i, i] += mpmath.mpf(sigma[i]) ** 2
     ch = mpmath.cholesky(C)
     z = mpmath.lu_solve(ch, mpmath.matrix(y.tolist()))
-    return float(-0.5 * (sum(zi**2 for zi in z) + 2 * sum(mpmath.log(ch[i, i]) for i in range(y.size))
+    return float(-0.5 * (sum(zi**2 for zi in z)
+                         + 2 * sum(mpmath.log(ch[i, i]) for i in range(y.size))
                          + y.size * mpmath.log(2 * mpmath.pi)))
 
 
@@ -69,8 +71,8 @@ def data():
     sa = rng.uniform(5e-4, 2e-3, ta.size)  # per-epoch sigma
     sp = rng.uniform(1e-3, 3e-3, tp.size)
     x, y = np.split(A @ a, 2)
-    ast = bm.AstrometricData(ta, x + sa * rng.normal(size=ta.size), y + sa * rng.normal(size=ta.size), sa,
-                             sigma_y=1.5 * sa)
+    ast = bm.AstrometricData(ta, x + sa * rng.normal(size=ta.size),
+                             y + sa * rng.normal(size=ta.size), sa, sigma_y=1.5 * sa)
     pho = bm.PhotometricData(tp, F @ a + sp * rng.normal(size=tp.size), sp)
     return L, ast, pho
 
@@ -94,7 +96,8 @@ def test_evidence_at_tiny_lambda_against_high_precision(beta):
     """λ = 1e-6 makes C ill-conditioned beyond float64; mpmath gives the reference."""
     _, ast, pho = spot_data(4, 0.6, n=14, seed=2, snr=20.0)
     model = bm.SurfaceModel(4, 1.0, 0.0, astrometry=ast, photometry=pho)
-    A = np.vstack([bm.design_matrix(4, beta, ast.times), bm.design_matrix(4, beta, pho.times, kind="photometry")])
+    A = np.vstack([bm.design_matrix(4, beta, ast.times),
+                   bm.design_matrix(4, beta, pho.times, kind="photometry")])
     y, s = _stack(ast, pho)
     var = bm.prior_variance(4, 1e-6, 1.0, 2.0)
     ref = _mp_log_evidence(A, y, s, var, dps=40)
@@ -115,8 +118,8 @@ def test_evidence_is_finite_and_smooth_over_ten_decades(data):
 def test_out_of_support_gives_minus_inf_never_nan(data):
     L, ast, pho = data
     model = bm.SurfaceModel(L, PERIOD, T0, astrometry=ast, photometry=pho)
-    out = model.log_evidence([2.0, 0.3, 0.3, 0.3, np.nan, 0.3], [1, -1, 1, 1, 1, np.inf], [1, 1, 0, 1, 1, 1],
-                             [1, 1, 1, np.nan, 1, 1])
+    out = model.log_evidence([2.0, 0.3, 0.3, 0.3, np.nan, 0.3], [1, -1, 1, 1, 1, np.inf],
+                             [1, 1, 0, 1, 1, 1], [1, 1, 1, np.nan, 1, 1])
     assert np.all(out == -np.inf)
     assert model.log_evidence(-np.pi / 2, 1.0, 1.0, 1.0) > -np.inf
 
@@ -254,7 +257,8 @@ def test_evidence_and_posterior_with_channel_noise_a_million_apart(sigma_ast, si
     a = bm.spot(L, 0.3, 0.5, 0.2)
     x, y = np.split(bm.design_matrix(L, 0.7, t) @ a, 2)
     f = bm.design_matrix(L, 0.7, t, kind="photometry") @ a
-    ast = bm.AstrometricData(t, x + sigma_ast * rng.normal(size=n), y + sigma_ast * rng.normal(size=n), sigma_ast)
+    ast = bm.AstrometricData(t, x + sigma_ast * rng.normal(size=n),
+                             y + sigma_ast * rng.normal(size=n), sigma_ast)
     pho = bm.PhotometricData(t, f + sigma_flux * rng.normal(size=n), sigma_flux)
     model = bm.SurfaceModel(L, astrometry=ast, photometry=pho)
     A = model.design(0.7)

@@ -19,8 +19,8 @@ import bayesmap as bm
 from bayesmap.model.parameters import Parameter, prior_from_dict
 from bayesmap.model.surface import Posterior
 
-PRIORS = [bm.Uniform(1.0, 8.0), bm.LogUniform(0.1, 30.0), bm.Normal(2.37, 0.01), bm.Normal(0.0, 1.0, 0.5, 3.0),
-          bm.Cosine(0.0, np.pi / 2), bm.Cosine(-0.4, 1.2)]
+PRIORS = [bm.Uniform(1.0, 8.0), bm.LogUniform(0.1, 30.0), bm.Normal(2.37, 0.01),
+          bm.Normal(0.0, 1.0, 0.5, 3.0), bm.Cosine(0.0, np.pi / 2), bm.Cosine(-0.4, 1.2)]
 
 
 # ------------------------------------------------------------------ priors
@@ -28,9 +28,10 @@ PRIORS = [bm.Uniform(1.0, 8.0), bm.LogUniform(0.1, 30.0), bm.Normal(2.37, 0.01),
 def test_prior_density_is_normalised_and_its_draws_follow_it(prior: bm.parameters.Prior) -> None:
     lo = prior.lo if np.isfinite(prior.lo) else prior.mu - 12 * prior.sd
     hi = prior.hi if np.isfinite(prior.hi) else prior.mu + 12 * prior.sd
-    mass = integrate.quad(lambda x: float(np.exp(prior.log_prob(x))), lo, hi, points=[(lo + hi) / 2],
-                          limit=200)[0]
-    if not isinstance(prior, bm.Normal) or not prior.finite:  # a truncated Normal is normalised up to a constant
+    mass = integrate.quad(lambda x: float(np.exp(prior.log_prob(x))), lo, hi,
+                          points=[(lo + hi) / 2], limit=200)[0]
+    # a truncated Normal is normalised up to a constant
+    if not isinstance(prior, bm.Normal) or not prior.finite:
         assert mass == pytest.approx(1.0, rel=1e-6)
     x = prior.sample(np.random.default_rng(0), 4000)
     assert np.all((x >= prior.lo) & (x <= prior.hi))
@@ -65,7 +66,8 @@ def test_prior_errors() -> None:
 # ------------------------------------------------------------------ the space
 def test_space_unpacks_packs_and_converts_by_name() -> None:
     model_params = tuple(bm.PARAMETERS[n] for n in ("beta", "log10_lam", "gamma", "kappa"))
-    space = bm.ParameterSpace.create(model_params, priors={"kappa": bm.Normal(3.0, 1.0)}, fixed={"lam": 1e3})
+    space = bm.ParameterSpace.create(model_params, priors={"kappa": bm.Normal(3.0, 1.0)},
+                                     fixed={"lam": 1e3})
     assert space.free == ("beta", "kappa") and space.fixed == {"gamma": 1.0, "log10_lam": 3.0}
     theta = np.array([[0.1, 2.0], [0.2, 3.0]])
     named = space.unpack(theta)
@@ -76,7 +78,8 @@ def test_space_unpacks_packs_and_converts_by_name() -> None:
     assert set(args) == {"beta", "lam", "gamma", "kappa"} and np.allclose(args["lam"], 1e3)
     d = space.derived(named)
     np.testing.assert_allclose(d["inc_deg"], 90 - np.degrees([0.1, 0.2]))
-    # a Normal on kappa is truncated to nothing (kappa's domain is the real line); on beta to the sphere
+    # a Normal on kappa is truncated to nothing (kappa's domain is the real line); on beta to the
+    # sphere
     lp = space.log_prior({"beta": np.array([0.5, 2.0]), "kappa": np.array([3.0, 3.0])})
     assert np.isfinite(lp[0]) and lp[1] == -np.inf
     beta_normal = bm.ParameterSpace.create(model_params, priors={"beta": bm.Normal(1.5, 1.0)})
@@ -96,10 +99,12 @@ def test_space_errors() -> None:
     with pytest.raises(ValueError, match="inside its domain"):
         bm.ParameterSpace.create(params, bounds={"beta": (-2.0, 1.0)})
     with pytest.raises(ValueError, match="a prior on 'log10_lam'"):
-        bm.ParameterSpace.create(params, priors={"lam": bm.Uniform(100.0, 1000.0)})  # not silently in log10
+        # not silently in log10
+        bm.ParameterSpace.create(params, priors={"lam": bm.Uniform(100.0, 1000.0)})
     with pytest.raises(ValueError, match="fixed once"):
         bm.ParameterSpace.create(params, fixed={"lam": 1e3, "log10_lam": 5.0})
-    assert bm.ParameterSpace.create(params, bounds={"lam": (100.0, 1e6)}).priors["log10_lam"] == bm.Uniform(2, 6)
+    assert (bm.ParameterSpace.create(params, bounds={"lam": (100.0, 1e6)}).priors["log10_lam"]
+            == bm.Uniform(2, 6))
     with pytest.raises(ValueError, match="3 free values"):
         bm.ParameterSpace.create(params).unpack(np.zeros((2, 2)))
 
@@ -144,7 +149,8 @@ class ToyModel(bm.SurfaceModel):
 
     def _base_terms(self, beta, lam, gamma, kappa, noise_scale, period):
         s = np.asarray(noise_scale, dtype=float)
-        shape, batch, _ = self.batch(beta=beta, lam=np.asarray(lam) * s * s, gamma=gamma, kappa=kappa, period=period)
+        shape, batch, _ = self.batch(beta=beta, lam=np.asarray(lam) * s * s, gamma=gamma,
+                                     kappa=kappa, period=period)
         quad, logdet = self.engine.terms_of(batch)
         return quad, logdet, np.broadcast_to(s, shape).ravel(), shape
 
@@ -174,7 +180,8 @@ def toy_run() -> tuple[ToyModel, bm.SampleResult]:
     clean, _, sig = bm.observe(coeffs, beta, t, snr=40.0, rng=2, noise=False)
     e = np.random.default_rng(3).standard_normal((3, t.size))
     # the quoted σ is half the true noise: the toy parameter must find s ≈ 2
-    ast = bm.AstrometricData(t, clean.x + 2 * sig["sigma_x"] * e[0], clean.y + 2 * sig["sigma_y"] * e[1],
+    ast = bm.AstrometricData(t, clean.x + 2 * sig["sigma_x"] * e[0],
+                             clean.y + 2 * sig["sigma_y"] * e[1],
                              sig["sigma_x"], sigma_y=sig["sigma_y"])
     model = ToyModel(L, astrometry=ast)
     with warnings.catch_warnings():
@@ -187,7 +194,8 @@ def test_toy_evidence_is_the_dense_gaussian(toy_run: tuple[ToyModel, bm.SampleRe
     model, _ = toy_run
     A = model.design(0.8)
     s = 1.7
-    C = s * s * np.diag(model.noise_variance) + A @ np.diag(bm.prior_variance(4, 1e3, 1.0, 3.0)) @ A.T
+    C = (s * s * np.diag(model.noise_variance)
+         + A @ np.diag(bm.prior_variance(4, 1e3, 1.0, 3.0)) @ A.T)
     ref = stats.multivariate_normal(np.zeros(A.shape[0]), C).logpdf(model.y)
     assert model.log_evidence(0.8, 1e3, 1.0, 3.0, s) == pytest.approx(ref, rel=1e-9)
     assert model.log_evidence(0.8, 1e3, 1.0, 3.0, 1.0) == pytest.approx(

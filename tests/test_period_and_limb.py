@@ -33,10 +33,11 @@ def _data(law=(), *, n=70, seed=0, span=12.0, snr=40.0, period=P_TRUE, L_sim=L):
 
 
 def _dense(model, beta, lam, kappa, period, law):
-    A = np.concatenate([bm.design_matrix(model.L, beta, c.times, period, kind="astrometry" if c.name != "flux"
-                                         else "photometry", limb_darkening=law)[(slice(None, c.size) if c.name == "x"
-                                                                               else slice(c.size, None))
-                                                                              if c.name != "flux" else slice(None)]
+    A = np.concatenate([bm.design_matrix(model.L, beta, c.times, period,
+                                         kind="astrometry" if c.name != "flux" else "photometry",
+                                         limb_darkening=law)[
+                            (slice(None, c.size) if c.name == "x" else slice(c.size, None))
+                            if c.name != "flux" else slice(None)]
                         for c in model.channels])
     S = bm.prior_variance(model.L, lam, 1.0, kappa)
     C = np.diag(np.concatenate([c.sigma for c in model.channels]) ** 2) + (A * S) @ A.T
@@ -50,9 +51,10 @@ def test_evidence_with_limb_darkening_and_any_period_is_the_dense_gaussian(law, 
     model = bm.SurfaceModel(L, P_TRUE, astrometry=ast, photometry=ph, limb_darkening=law)
     for beta, lam, kappa in ((0.6, 1e3, 3.0), (-0.3, 10.0, 2.0)):
         got = model.log_evidence(beta, lam, 1.0, kappa, period=period)
-        # the dense Gaussian itself is good to ~1e-7 here (measured: a model built at that period agrees with
-        # the free-period evidence to 1e-9)
-        assert got == pytest.approx(_dense(model, beta, lam, kappa, period, law), rel=1e-9, abs=1e-7)
+        # the dense Gaussian itself is good to ~1e-7 here (measured: a model built at that period
+        # agrees with the free-period evidence to 1e-9)
+        assert got == pytest.approx(_dense(model, beta, lam, kappa, period, law),
+                                    rel=1e-9, abs=1e-7)
 
 
 def test_free_period_equals_a_model_built_at_that_period():
@@ -64,7 +66,8 @@ def test_free_period_equals_a_model_built_at_that_period():
     for P, b, g in zip(periods, beta, got):
         ref = bm.SurfaceModel(L, P, astrometry=ast, photometry=ph, limb_darkening=(0.3, 0.2))
         assert g == pytest.approx(ref.log_evidence(b, 300.0, 1.0, 2.5), abs=1e-8)
-        post, post_ref = model.posterior(b, 300.0, 1.0, 2.5, period=P), ref.posterior(b, 300.0, 1.0, 2.5)
+        post, post_ref = (model.posterior(b, 300.0, 1.0, 2.5, period=P),
+                          ref.posterior(b, 300.0, 1.0, 2.5))
         np.testing.assert_allclose(post.mean, post_ref.mean, atol=1e-10)
 
 
@@ -74,12 +77,14 @@ def test_free_period_with_sky_frame_data_and_nuisances():
     psi = rng.uniform(-np.pi, np.pi, t.size)
     c = bm.spot(L, 0.3, 0.4, 1.0)
     data = bm.observe_along_scan(c, 0.5, t, psi, period=9.3, position_angle=1.1, angular_radius=0.3,
-                                 sigma=0.002, rng=rng, parallax_factor=np.cos(2 * np.pi * t / 365.25))
+                                 sigma=0.002, rng=rng,
+                                 parallax_factor=np.cos(2 * np.pi * t / 365.25))
     model = bm.SurfaceModel(L, 9.3, along_scan=data, angular_radius=0.3)
     for P in (9.3, 9.3002, 9.5):
         ref = bm.SurfaceModel(L, P, along_scan=data, angular_radius=0.3)
         got = model.log_evidence(0.5, 1e3, 1.0, 3.0, position_angle=1.1, period=P)
-        assert got == pytest.approx(ref.log_evidence(0.5, 1e3, 1.0, 3.0, position_angle=1.1), abs=1e-8)
+        assert got == pytest.approx(ref.log_evidence(0.5, 1e3, 1.0, 3.0, position_angle=1.1),
+                                    abs=1e-8)
 
 
 def test_frequency_sums_both_paths_match_the_rows():
@@ -101,7 +106,8 @@ def test_frequency_sums_both_paths_match_the_rows():
             np.testing.assert_allclose(G[0], ref.G, rtol=0, atol=1e-11 * np.abs(ref.G).max())
             np.testing.assert_allclose(h[0], ref.h, rtol=0, atol=1e-11 * np.abs(ref.h).max())
     near = 2 * np.pi / 2.0005
-    np.testing.assert_allclose(pg.series(np.array([near])), pg.direct(np.array([near])), rtol=0, atol=1e-11)
+    np.testing.assert_allclose(pg.series(np.array([near])), pg.direct(np.array([near])),
+                               rtol=0, atol=1e-11)
 
 
 def test_unphysical_limb_darkening_is_outside_the_support():
@@ -109,7 +115,8 @@ def test_unphysical_limb_darkening_is_outside_the_support():
     model = bm.SurfaceModel(L, P_TRUE, astrometry=ast, photometry=ph, limb_darkening="quadratic")
     vals = model.log_evidence(0.5, 1e3, 1.0, 3.0, u1=np.array([0.4, 0.9, -0.1, 0.2]),
                               u2=np.array([0.2, 0.5, 0.3, -0.3]))
-    assert np.isfinite(vals[0]) and np.all(vals[1:] == -np.inf)  # u1 + u2 > 1, u1 < 0, u1 + 2 u2 < 0
+    # u1 + u2 > 1, u1 < 0, u1 + 2 u2 < 0
+    assert np.isfinite(vals[0]) and np.all(vals[1:] == -np.inf)
     with pytest.raises(ValueError, match="physical limb darkening"):
         bm.SurfaceModel(L, P_TRUE, photometry=ph, limb_darkening=(0.9, 0.5))
     with pytest.raises(ValueError, match="limb_darkening"):
@@ -130,10 +137,12 @@ def test_a_free_period_needs_a_prior():
 
 
 def test_sampled_limb_darkening_prior_is_uniform_on_the_triangle():
-    """Prior draws of (u1, u2) (start candidates) respect the triangle; its area is 1 in the (u1, u2) box."""
+    """Prior draws of (u1, u2) (start candidates) respect the triangle; its area is 1 in the
+    (u1, u2) box."""
     space = bm.ParameterSpace.create(bm.SurfaceModel(L, P_TRUE, photometry=_data()[2],
                                                      limb_darkening="quadratic").parameters)
-    u = space.draw(np.random.default_rng(0), 40000)[:, [space.free.index("u1"), space.free.index("u2")]]
+    u = space.draw(np.random.default_rng(0), 40000)[:, [space.free.index("u1"),
+                                                        space.free.index("u2")]]
     inside = bm.kernels.physical_limb_darkening(u)
     assert abs(inside.mean() - 0.25) < 0.01  # triangle area 1 of the box's 4
 
@@ -177,39 +186,44 @@ def test_cli_fit_with_free_period_and_limb_darkening(tmp_path):
 
     d = tmp_path / "sim"
     assert cli.main(["simulate", "--out", str(d), *CLI_SIM]) == 0
-    args = cli_fit_args(d, tmp_path / "fit", "--limb-darkening", "quadratic", "--prior", "period=normal:1,0.01",
+    args = cli_fit_args(d, tmp_path / "fit", "--limb-darkening", "quadratic",
+                        "--prior", "period=normal:1,0.01",
                         "--nwalkers", "12", nsteps=30)
     assert cli.main(args) == 0
     res, idata = bm.load(tmp_path / "fit" / "posterior.nc")
     assert {"period", "u1", "u2"} <= set(res.free)
     assert {"period", "u1", "u2"} <= set(idata.posterior.data_vars)
-    u = np.stack([idata.posterior["u1"].values.ravel(), idata.posterior["u2"].values.ravel()], axis=-1)
+    u = np.stack([idata.posterior["u1"].values.ravel(), idata.posterior["u2"].values.ravel()],
+                 axis=-1)
     assert np.all(bm.kernels.physical_limb_darkening(u))
     html = (tmp_path / "fit" / "report.html").read_text()
     assert "rotation period P" in html and "limb darkening u₁" in html
     assert res.model.config()["limb_darkening"] == "quadratic"
     # a fixed law, freed from the command line; a bad law is refused with the expected form
-    args = cli_fit_args(d, tmp_path / "fit2", "--limb-darkening", "0.4,0.2", "--fixed", "u2=free", nsteps=20)
+    args = cli_fit_args(d, tmp_path / "fit2", "--limb-darkening", "0.4,0.2", "--fixed", "u2=free",
+                        nsteps=20)
     assert cli.main(args) == 0
     res2, _ = bm.load(tmp_path / "fit2" / "posterior.nc")
     assert "u2" in res2.free and res2.fixed["u1"] == 0.4
-    assert cli.main(cli_fit_args(d, tmp_path / "fit3", "--limb-darkening", "0.9,0.5", nsteps=5)) == 2
+    assert cli.main(cli_fit_args(d, tmp_path / "fit3", "--limb-darkening", "0.9,0.5",
+                                 nsteps=5)) == 2
     assert cli.main(cli_fit_args(d, tmp_path / "fit4", "--limb-darkening", "cubic", nsteps=5)) == 2
 
 
 def test_limb_darkening_is_recovered_by_the_evidence():
-    """Joint data of a limb-darkened star: on a grid of (u1, u2) over the physical triangle, with the
-    other parameters at their truth, the posterior puts the truth inside its 2-sigma region and the
-    law without limb darkening far below it."""
+    """Joint data of a limb-darkened star: on a grid of (u1, u2) over the physical triangle, with
+    the other parameters at their truth, the posterior puts the truth inside its 2-sigma region and
+    the law without limb darkening far below it."""
     law = (0.55, 0.15)
     c = bm.spot(L, 0.3, 0.5, 0.4)
     t = np.sort(np.random.default_rng(5).uniform(0.0, 12.0, 300))
-    ast, ph, _ = bm.observe(c, 0.6, t, period=P_TRUE, snr=300.0, rng=5, photocentre="linear", limb_darkening=law)
+    ast, ph, _ = bm.observe(c, 0.6, t, period=P_TRUE, snr=300.0, rng=5, photocentre="linear",
+                            limb_darkening=law)
     model = bm.SurfaceModel(L, P_TRUE, astrometry=ast, photometry=ph, limb_darkening="quadratic")
     u1, u2 = np.meshgrid(np.linspace(0.0, 1.2, 61), np.linspace(-0.4, 0.6, 51), indexing="ij")
     ok = bm.kernels.physical_limb_darkening(np.stack([u1, u2], axis=-1))
-    # λ by the evidence at the true law, on a grid (a spot is no GMRF draw: the λ of its own variance
-    # is ~100x too strong a prior here, and then the prior, not the data, sets the law)
+    # λ by the evidence at the true law, on a grid (a spot is no GMRF draw: the λ of its own
+    # variance is ~100x too strong a prior here, and then the prior, not the data, sets the law)
     lams = np.logspace(-4, 2, 13) / np.var(c[1:])
     lam = float(lams[np.argmax(model.log_evidence(0.6, lams, 1.0, 3.0, u1=law[0], u2=law[1]))])
     logz = np.where(ok, model.log_evidence(0.6, lam, 1.0, 3.0, u1=u1, u2=u2), -np.inf)
@@ -218,22 +232,26 @@ def test_limb_darkening_is_recovered_by_the_evidence():
     m1, m2 = np.sum(p * u1), np.sum(p * u2)
     s1, s2 = np.sqrt(np.sum(p * (u1 - m1) ** 2)), np.sqrt(np.sum(p * (u2 - m2) ** 2))
     assert abs(m1 - law[0]) < 2 * s1 + 0.02 and abs(m2 - law[1]) < 2 * s2 + 0.02, (m1, s1, m2, s2)
-    none = bm.SurfaceModel(L, P_TRUE, astrometry=ast, photometry=ph).log_evidence(0.6, lam, 1.0, 3.0)
+    none = bm.SurfaceModel(L, P_TRUE, astrometry=ast, photometry=ph).log_evidence(
+        0.6, lam, 1.0, 3.0)
     assert logz.max() - none > 20.0
 
 
 def test_trial_findings_are_refused_clearly():
-    """From the user trial: a period prior with no mass, a law the model lacks, a black-limbed star."""
+    """From the user trial: a period prior with no mass, a law the model lacks, a black-limbed
+    star."""
     _, ast, ph = _data()
     model = bm.SurfaceModel(L, P_TRUE, astrometry=ast, photometry=ph)
     with pytest.raises(ValueError, match="to have mass in"):
-        bm.sample(model, nwalkers=12, nsteps=5, seed=0, progress=False, priors={"period": bm.Normal(-1.0, 0.1)})
+        bm.sample(model, nwalkers=12, nsteps=5, seed=0, progress=False,
+                  priors={"period": bm.Normal(-1.0, 0.1)})
     with pytest.raises(ValueError, match="u1 needs a limb-darkening law"):
         bm.sample(model, nwalkers=12, nsteps=5, seed=0, progress=False, fixed={"u1": None})
     with pytest.warns(UserWarning, match="outside the central 99.8%"):
-        bm.sample(model, nwalkers=12, nsteps=3, seed=0, progress=False, priors={"period": bm.Normal(3.0, 0.01)})
+        bm.sample(model, nwalkers=12, nsteps=3, seed=0, progress=False,
+                  priors={"period": bm.Normal(3.0, 0.01)})
     with pytest.raises(ValueError, match="non-negative profile"):
         bm.observe(bm.spot(L, 0.3, 0.5, 0.4), 0.6, np.linspace(0, 3, 20), limb_darkening=(1.5,))
-    res = bm.sample(bm.SurfaceModel(L, P_TRUE, photometry=ph, limb_darkening="quadratic"), nwalkers=12, nsteps=4,
-                    seed=0, progress=False)
+    res = bm.sample(bm.SurfaceModel(L, P_TRUE, photometry=ph, limb_darkening="quadratic"),
+                    nwalkers=12, nsteps=4, seed=0, progress=False)
     assert "walkers x 4 steps" in repr(res) and len(repr(res)) < 400

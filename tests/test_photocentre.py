@@ -1,4 +1,5 @@
-"""Tests for the exact photocentre: observe's (X, Y)/F and bayesmap.model.photocentre's relinearisation.
+"""Tests for the exact photocentre: observe's (X, Y)/F and bayesmap.model.photocentre's
+relinearisation.
 
 Oracles: brute-force quadrature of the visible hemisphere (``_oracles.oracle_design``) for
 the exact observable; the old linear formula of ``observe`` written out here for the
@@ -31,11 +32,13 @@ def _spot_times(n: int, seed: int) -> np.ndarray:
 
 
 def _small_joint():
-    """A 30% spot at L = 3, 20 epochs of joint data, its model and a parameter set near the truth."""
+    """A 30% spot at L = 3, 20 epochs of joint data, its model and a parameter set near the
+    truth."""
     L = 3
     t = _spot_times(20, 3)
     ast, ph, _ = bm.observe(bm.spot(L, 0.3, 0.5, 0.0), 0.6, t, snr=100.0, rng=3)
-    return t, ast, ph, bm.SurfaceModel(L, 1.0, 0.0, ast, ph), {"beta": 0.6, "lam": 10.0, "gamma": 1.0, "kappa": 2.0}
+    return (t, ast, ph, bm.SurfaceModel(L, 1.0, 0.0, ast, ph),
+            {"beta": 0.6, "lam": 10.0, "gamma": 1.0, "kappa": 2.0})
 
 
 # ----------------------------------------------------------------------- the simulator
@@ -50,7 +53,8 @@ def test_exact_photocentre_matches_quadrature():
     np.testing.assert_allclose(ast.x, (o["x"] @ c) / F, rtol=0, atol=1e-12)
     np.testing.assert_allclose(ast.y, (o["y"] @ c) / F, rtol=0, atol=1e-12)
     lin, _, _ = bm.observe(c, beta, t, period=P, t0=t0, snr=50.0, noise=False, photocentre="linear")
-    assert np.max(np.abs(ast.x - lin.x)) > 1e-3 * np.max(np.abs(lin.x))  # the two modes really differ
+    # the two modes really differ
+    assert np.max(np.abs(ast.x - lin.x)) > 1e-3 * np.max(np.abs(lin.x))
 
 
 def test_exact_along_scan_matches_quadrature():
@@ -60,12 +64,15 @@ def test_exact_along_scan_matches_quadrature():
     d = bm.observe_along_scan(c, beta, t, psi, position_angle=om, angular_radius=theta, sigma=1e-9,
                               parallax_factor=f, astrometric={"parallax": 5.0}, rng=3)
     o = oracle_design(L, beta, t, 1.0, 0.0)
-    w = theta * (np.sin(om - psi) * (o["x"] @ c) + np.cos(om - psi) * (o["y"] @ c)) / (o["flux"] @ c)
-    np.testing.assert_allclose(d.w, w + 5.0 * f, rtol=0, atol=1e-8)  # the motion is not divided by F
+    w = (theta * (np.sin(om - psi) * (o["x"] @ c) + np.cos(om - psi) * (o["y"] @ c))
+         / (o["flux"] @ c))
+    # the motion is not divided by F
+    np.testing.assert_allclose(d.w, w + 5.0 * f, rtol=0, atol=1e-8)
 
 
 def test_linear_mode_reproduces_the_old_data_bit_for_bit():
-    """The formula of observe before the photocentre option, written out: same σ, same noise draws."""
+    """The formula of observe before the photocentre option, written out: same σ, same noise
+    draws."""
     L, beta, snr = 6, 0.9, 40.0
     c = bm.spot(L, 0.25, 0.4, 0.3)
     t = _spot_times(30, 4)
@@ -75,7 +82,8 @@ def test_linear_mode_reproduces_the_old_data_bit_for_bit():
     mod = c.copy()
     mod[0] = 0.0
     n = t.size
-    sx, sy, sf = (float(np.linalg.norm(mu)) / snr for mu in ((A @ mod)[:n], (A @ mod)[n:], Fm @ mod))
+    sx, sy, sf = (float(np.linalg.norm(mu)) / snr
+                  for mu in ((A @ mod)[:n], (A @ mod)[n:], Fm @ mod))
     e = np.random.default_rng(7).standard_normal((3, n))
     xy = A @ c
     assert np.array_equal(ast.x, xy[:n] + sx * e[0]) and np.array_equal(ast.y, xy[n:] + sy * e[1])
@@ -90,8 +98,8 @@ def test_linear_mode_reproduces_the_old_data_bit_for_bit():
 def test_linear_along_scan_is_the_old_signal():
     c = bm.spot(4, 0.3, 0.5, 0.0)
     t, psi, _ = bm.gaia_scan_law(n_pairs=8, rng=4)
-    d = bm.observe_along_scan(c, 0.4, t, psi, position_angle=1.2, angular_radius=0.3, sigma=1e-3, rng=5,
-                              photocentre="linear")
+    d = bm.observe_along_scan(c, 0.4, t, psi, position_angle=1.2, angular_radius=0.3, sigma=1e-3,
+                              rng=5, photocentre="linear")
     w = 0.3 * bm.design_matrix(4, 0.4, t, kind="along_scan", position_angle=1.2, scan_angle=psi) @ c
     assert np.array_equal(d.w, w + 1e-3 * np.random.default_rng(5).standard_normal(t.size))
 
@@ -121,7 +129,8 @@ def _dense_log_evidence(A: np.ndarray, var: np.ndarray, y: np.ndarray, noise: np
     return float(stats.multivariate_normal(np.zeros(y.size), C).logpdf(y))
 
 
-def _dense_mean(A: np.ndarray, var: np.ndarray, y: np.ndarray, noise: np.ndarray, N=None, nsd=None) -> np.ndarray:
+def _dense_mean(A: np.ndarray, var: np.ndarray, y: np.ndarray, noise: np.ndarray, N=None,
+                nsd=None) -> np.ndarray:
     J = A if N is None else np.concatenate([A, N], axis=1)
     s2 = var if N is None else np.concatenate([var, nsd**2])
     C = np.diag(noise) + (J * s2) @ J.T
@@ -142,26 +151,32 @@ def test_relinearized_evidence_is_the_dense_gaussian_with_divided_rows():
     noise = np.concatenate([ast.sigma, ast.sigma_y, ph.sigma]) ** 2
     var = bm.prior_variance(L, p["lam"], p["gamma"], p["kappa"])
     Fbar = np.asarray(rel.photocentre["mean_flux"][0])  # the evidence is exact given F̄ ...
-    np.testing.assert_allclose(Fbar, o["flux"] @ _dense_mean(A, var, y, noise), rtol=1e-9)  # ... which is right
+    # ... which is right
+    np.testing.assert_allclose(Fbar, o["flux"] @ _dense_mean(A, var, y, noise), rtol=1e-9)
     for b in (0.2, 0.65, 1.3):
         ob = oracle_design(L, b, t, 1.0, 0.0)
         Ad = np.concatenate([ob["x"] / Fbar[:, None], ob["y"] / Fbar[:, None], ob["flux"]])
         want = _dense_log_evidence(Ad, var, y, noise)
-        assert rel.log_evidence(b, p["lam"], p["gamma"], p["kappa"]) == pytest.approx(want, rel=1e-9)
-        assert base.log_evidence(b, p["lam"], p["gamma"], p["kappa"]) != pytest.approx(want, abs=1e-3)
+        assert (rel.log_evidence(b, p["lam"], p["gamma"], p["kappa"])
+                == pytest.approx(want, rel=1e-9))
+        assert (base.log_evidence(b, p["lam"], p["gamma"], p["kappa"])
+                != pytest.approx(want, abs=1e-3))
 
 
 def test_relinearized_along_scan_evidence_is_the_dense_gaussian():
     L, beta, om, theta = 3, -0.5, 2.0, 0.3
     c = bm.spot(L, 0.35, -0.2, 0.4)
     t, psi, f = bm.gaia_scan_law(n_pairs=15, rng=6)
-    scan = bm.observe_along_scan(c, beta, t, psi, position_angle=om, angular_radius=theta, sigma=2e-3,
-                                 parallax_factor=f, astrometric={"parallax": 3.0, "pmra": 1.0}, rng=7)
+    scan = bm.observe_along_scan(c, beta, t, psi, position_angle=om, angular_radius=theta,
+                                 sigma=2e-3, parallax_factor=f,
+                                 astrometric={"parallax": 3.0, "pmra": 1.0}, rng=7)
     ft = np.linspace(0.0, 3.0, 25)
     ph = bm.observe(c, beta, ft, snr=100.0, rng=8)[1]
     # nuisance priors 1x (not 1e3x) the data's scale keep the dense covariance well conditioned
-    base = bm.SurfaceModel(L, along_scan=scan, photometry=ph, angular_radius=theta, nuisance_scale=1.0)
-    p = {"beta": beta, "lam": 2.0, "gamma": 1.0, "kappa": 2.0, "position_angle": om, "angular_radius": theta}
+    base = bm.SurfaceModel(L, along_scan=scan, photometry=ph, angular_radius=theta,
+                           nuisance_scale=1.0)
+    p = {"beta": beta, "lam": 2.0, "gamma": 1.0, "kappa": 2.0, "position_angle": om,
+         "angular_radius": theta}
     rel = relinearize(base, p, iterations=1, refit=False)
     assert astrometric_channels(base) == [1]  # photometry first, then the along-scan channel
     var = bm.prior_variance(L, p["lam"], p["gamma"], p["kappa"])
@@ -176,13 +191,15 @@ def test_relinearized_along_scan_evidence_is_the_dense_gaussian():
 
     AF, Aw, AFw = design(beta, om)
     Fbar = np.asarray(rel.photocentre["mean_flux"][1])
-    np.testing.assert_allclose(Fbar, AFw @ _dense_mean(np.concatenate([AF, Aw]), var, y, noise, N, nsd), rtol=1e-9)
+    np.testing.assert_allclose(Fbar,
+                               AFw @ _dense_mean(np.concatenate([AF, Aw]), var, y, noise, N, nsd),
+                               rtol=1e-9)
     for b, o_ in ((beta, om), (-0.9, 0.5)):
         AF, Aw, _ = design(b, o_)
         want = _dense_log_evidence(np.concatenate([AF, Aw / Fbar[:, None]]), var, y, noise, N, nsd)
         got = rel.log_evidence(b, p["lam"], p["gamma"], p["kappa"], position_angle=o_)
-        # the dense Gaussian over ~2000 d of phases is itself good to ~1e-7 here (two builds of the same
-        # model differ by 6e-9; the dense value moves by 1.5e-7 with rounding in its inputs)
+        # the dense Gaussian over ~2000 d of phases is itself good to ~1e-7 here (two builds of the
+        # same model differ by 6e-9; the dense value moves by 1.5e-7 with rounding in its inputs)
         assert got == pytest.approx(want, rel=3e-9)
 
 
@@ -194,11 +211,13 @@ def test_astrometry_only_relinearisation_warns_and_works():
     p = {"beta": 0.6, "lam": 10.0, "gamma": 1.0, "kappa": 2.0}
     with pytest.warns(UserWarning, match="without photometry"):
         rel = relinearize(m, p, iterations=1, refit=False)
-    # astrometry never sees l = 0: F̄ is the l >= 1 mean map's flux on a unit photosphere (a_00 = sqrt(4 pi))
+    # astrometry never sees l = 0: F̄ is the l >= 1 mean map's flux on a unit photosphere
+    # (a_00 = sqrt(4 pi))
     mean = m.posterior(**p).mean
     mean[0] = np.sqrt(4 * np.pi)
     F = np.asarray(rel.photocentre["mean_flux"][0])
-    np.testing.assert_allclose(F, oracle_design(L, 0.6, ast.times, 1.0, 0.0)["flux"] @ mean, rtol=1e-12)
+    np.testing.assert_allclose(F, oracle_design(L, 0.6, ast.times, 1.0, 0.0)["flux"] @ mean,
+                               rtol=1e-12)
     true_F = bm.design_matrix(L, 0.6, ast.times, kind="photometry") @ c
     assert np.all(F > 0.9) and np.corrcoef(F, true_F)[0, 1] > 0.9  # it follows the true light curve
 
@@ -278,8 +297,8 @@ BETA_GRID = np.linspace(0.0, np.pi / 2, 721)
 def _beta_fit(model: bm.SurfaceModel) -> tuple[float, float]:
     """(MAP β, sd of β on a grid at the MAP hyperparameters with prior cos β)."""
     p = map_parameters(model)
-    lz = np.asarray(model.log_evidence(BETA_GRID, p["lam"], p["gamma"], p["kappa"])) + np.log(np.cos(BETA_GRID)
-                                                                                            + 1e-300)
+    lz = (np.asarray(model.log_evidence(BETA_GRID, p["lam"], p["gamma"], p["kappa"]))
+          + np.log(np.cos(BETA_GRID) + 1e-300))
     w = np.exp(lz - lz.max())
     w /= w.sum()
     return p["beta"], float(np.sqrt(w @ (BETA_GRID - w @ BETA_GRID) ** 2))
@@ -320,21 +339,24 @@ def test_cli_fit_photocentre_exact_relinearises_and_records_it(sim, tmp_path, ca
     from bayesmap.cli import commands as cli
 
     truth = __import__("json").loads((sim / "truth.json").read_text())
-    assert truth["photocentre"] == "exact"  # bayesmap simulate writes the exact photocentre by default
+    # bayesmap simulate writes the exact photocentre by default
+    assert truth["photocentre"] == "exact"
     out = tmp_path / "fit"
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         assert cli.main(cli_fit_args(sim, out, "--photocentre", "exact", nsteps=12)) == 0
     stdout = capsys.readouterr().out
-    assert "relinearising the photocentre" in stdout and "mean flux F over the astrometric epochs" in stdout
+    assert ("relinearising the photocentre" in stdout
+            and "mean flux F over the astrometric epochs" in stdout)
     res, idata = bm.load(out / "posterior.nc")
     assert type(res.model) is bm.RelinearizedModel and res.model.photocentre["mode"] == "exact"
     flux = np.asarray(res.model.photocentre["mean_flux"][0])
     np.testing.assert_allclose(res.model.channels[0].projection[:, 0], 1.0 / flux, rtol=1e-15)
     np.testing.assert_array_equal(idata.constant_data["x_projection"].values[:, 0], 1.0 / flux)
     # photometry alone cannot be relinearised: one clear line, status 2
-    code = cli.main(["fit", "--photocentre", "exact", "--photometry", str(sim / "photometry.csv"), "--L", "3",
-                     "--period", "1", "--out", str(tmp_path / "ph"), "--nsteps", "5", "--nwalkers", "8"])
+    code = cli.main(["fit", "--photocentre", "exact", "--photometry", str(sim / "photometry.csv"),
+                     "--L", "3", "--period", "1", "--out", str(tmp_path / "ph"), "--nsteps", "5",
+                     "--nwalkers", "8"])
     assert code == 2 and "expected astrometry with --photocentre exact" in capsys.readouterr().err
 
 
@@ -345,8 +367,10 @@ def test_cli_simulate_linear_photocentre_is_the_old_data(tmp_path):
     from bayesmap.data import files as io
 
     assert cli.main(["simulate", "--out", str(tmp_path / "e"), *CLI_SIM]) == 0
-    assert cli.main(["simulate", "--out", str(tmp_path / "l"), *CLI_SIM, "--photocentre", "linear"]) == 0
+    assert cli.main(["simulate", "--out", str(tmp_path / "l"), *CLI_SIM,
+                     "--photocentre", "linear"]) == 0
     e, lin = (io.read_astrometry(tmp_path / d / "astrometry.csv") for d in ("e", "l"))
     ph = io.read_photometry(tmp_path / "e" / "photometry.csv")
-    np.testing.assert_array_equal(ph.flux, io.read_photometry(tmp_path / "l" / "photometry.csv").flux)
+    np.testing.assert_array_equal(ph.flux,
+                                  io.read_photometry(tmp_path / "l" / "photometry.csv").flux)
     assert not np.allclose(e.x, lin.x, rtol=1e-4, atol=0)

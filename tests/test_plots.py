@@ -42,7 +42,8 @@ def model(truth: np.ndarray) -> bm.SurfaceModel:
     xy = bm.design_matrix(L, BETA, t, 1.0, 0.0, "astrometry") @ truth
     f = bm.design_matrix(L, BETA, t, 1.0, 0.0, "photometry") @ truth
     sx, sf = 2e-3, 2e-3
-    ast = bm.AstrometricData(t, xy[:30] + sx * rng.standard_normal(30), xy[30:] + sx * rng.standard_normal(30), sx)
+    ast = bm.AstrometricData(t, xy[:30] + sx * rng.standard_normal(30),
+                             xy[30:] + sx * rng.standard_normal(30), sx)
     ph = bm.PhotometricData(t, f + sf * rng.standard_normal(30), sf)
     return bm.SurfaceModel(L, 1.0, 0.0, ast, ph)
 
@@ -64,7 +65,8 @@ def _images(fig: Figure) -> list[AxesImage]:
 
 
 def _meshes(fig: Figure) -> list[QuadMesh]:
-    return [c for ax in fig.axes if ax.name == "mollweide" for c in ax.collections if isinstance(c, QuadMesh)]
+    return [c for ax in fig.axes if ax.name == "mollweide"
+            for c in ax.collections if isinstance(c, QuadMesh)]
 
 
 def test_matplotlib_is_imported_lazily() -> None:
@@ -85,7 +87,8 @@ def test_sky_to_body_centre_is_sub_observer_point() -> None:
 
 
 def test_sky_to_body_limb_and_pole() -> None:
-    # equator-on at phase 0: sky +X (observer's right) is body +y (lon +90°), sky +Y is the north pole
+    # equator-on at phase 0: sky +X (observer's right) is body +y (lon +90°), sky +Y is the north
+    # pole
     lat, lon = plots.sky_to_body(1.0, 0.0, 0.0, 0.0)
     assert (lat, lon) == pytest.approx((0.0, np.pi / 2))
     lat, _ = plots.sky_to_body(0.0, 1.0, 0.0, 0.0)
@@ -118,7 +121,8 @@ def test_plot_map_orthographic_orientation(truth: np.ndarray) -> None:
         (im,) = _images(fig)
         img = im.get_array()
         assert img.shape == (101, 101)
-        assert img.mask[0, 0] and img.mask[-1, -1] and not img.mask[50, 50]  # outside / inside the disc
+        # outside / inside the disc
+        assert img.mask[0, 0] and img.mask[-1, -1] and not img.mask[50, 50]
         assert np.all(np.isfinite(img.compressed()))
         # independent rotation of the spot centre: R_y(beta) R_z(phase) n0
         c, s = np.cos(phase), np.sin(phase)
@@ -135,7 +139,8 @@ def test_plot_map_orthographic_orientation(truth: np.ndarray) -> None:
 
 def test_plot_map_into_given_axes_without_colorbar(truth: np.ndarray) -> None:
     fig0, ax = plt.subplots()
-    fig = plots.plot_map(truth, kind="orthographic", ax=ax, colorbar=False, vmin=0.0, vmax=1.0, nlon=20)
+    fig = plots.plot_map(truth, kind="orthographic", ax=ax, colorbar=False, vmin=0.0, vmax=1.0,
+                         nlon=20)
     assert fig is fig0 and len(fig.axes) == 1
     assert _images(fig)[0].get_clim() == (0.0, 1.0)
 
@@ -170,7 +175,8 @@ def test_plot_grid_rejects_mismatched_shape() -> None:
 def test_plot_map_posterior_with_truth(map_post: bm.MapPosterior, truth: np.ndarray) -> None:
     fig = plots.plot_map_posterior(map_post, truth=truth)
     maps = [a for a in fig.axes if a.name == "mollweide"]
-    assert [a.get_title() for a in maps] == ["truth", "posterior mean", "posterior std (uncertainty)"]
+    assert [a.get_title() for a in maps] == ["truth", "posterior mean",
+                                             "posterior std (uncertainty)"]
     assert len(fig.axes) == 6  # three maps, three colour bars
     meshes = _meshes(fig)
     assert len(meshes) == 3
@@ -198,12 +204,16 @@ def test_plot_map_posterior_with_truth(map_post: bm.MapPosterior, truth: np.ndar
     assert np.nansum(np.abs(steps)) == pytest.approx(width, rel=1e-9)
 
 
-def test_plot_map_posterior_longitude_bar_breaks_at_the_antimeridian(map_post: bm.MapPosterior) -> None:
+def test_plot_map_posterior_longitude_bar_breaks_at_the_antimeridian(
+        map_post: bm.MapPosterior) -> None:
     from dataclasses import replace
 
-    shifted = replace(map_post, spot_lon=np.mod(map_post.spot_lon - np.median(map_post.spot_lon) + np.pi, 2 * np.pi))
+    shifted = replace(map_post,
+                      spot_lon=np.mod(map_post.spot_lon - np.median(map_post.spot_lon) + np.pi,
+                                      2 * np.pi))
     fig = plots.plot_map_posterior(shifted)
-    lon_bar = next(ln for ln in fig.axes[0].get_lines() if ln.get_label().startswith("90% interval"))
+    lon_bar = next(ln for ln in fig.axes[0].get_lines()
+                   if ln.get_label().startswith("90% interval"))
     x = np.asarray(lon_bar.get_xdata(), dtype=float)
     assert np.isnan(x).sum() == 1  # one break where the bar crosses ±180°, no line across the map
     assert np.all(np.abs(np.diff(x)[np.isfinite(np.diff(x))]) < 0.1)
@@ -216,7 +226,8 @@ def test_plot_map_posterior_without_truth(map_post: bm.MapPosterior) -> None:
 
 
 # ------------------------------------------------------------------ data fit
-def test_plot_data_fit_one_panel_per_channel(result: bm.SampleResult, map_post: bm.MapPosterior) -> None:
+def test_plot_data_fit_one_panel_per_channel(result: bm.SampleResult,
+                                             map_post: bm.MapPosterior) -> None:
     fig = plots.plot_data_fit(result, map_post=map_post, n_draws=20)
     chans = result.model.channels
     assert len(fig.axes) == len(chans) == 3
@@ -247,7 +258,8 @@ def test_plot_data_fit_along_scan_channel_predicted_at_data_times(truth: np.ndar
     t = np.sort(rng.uniform(0, 2, 25))
     psi = rng.uniform(0, np.pi, 25)
     proj = np.stack([np.sin(psi), np.cos(psi), 0 * psi], 1)
-    vals = bm.forward.projected_design(L, BETA, t, proj, 1.0, 0.0) @ truth + 1e-3 * rng.standard_normal(25)
+    vals = (bm.forward.projected_design(L, BETA, t, proj, 1.0, 0.0) @ truth
+            + 1e-3 * rng.standard_normal(25))
     model = bm.SurfaceModel(L, 1.0, 0.0, channels=[bm.Channel.create("al", t, vals, 1e-3, proj)])
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", bm.ShortChainWarning)

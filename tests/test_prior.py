@@ -9,7 +9,8 @@ import bayesmap as bm
 from bayesmap.model import priors as prior_mod
 
 
-def expected_variances(L: int, lam: float, gamma: float, kappa: float, mean_variance: float) -> np.ndarray:
+def expected_variances(L: int, lam: float, gamma: float, kappa: float,
+                       mean_variance: float) -> np.ndarray:
     out = []
     for l in range(L + 1):
         v = mean_variance if l == 0 else (gamma / l) ** kappa / lam
@@ -17,12 +18,14 @@ def expected_variances(L: int, lam: float, gamma: float, kappa: float, mean_vari
     return np.array(out)
 
 
-@pytest.mark.parametrize("L,lam,gamma,kappa", [(0, 1.0, 1.0, 2.0), (1, 3.0, 0.5, 1.5), (7, 0.2, 4.0, 3.0),
-                                               (20, 1e3, 2.0, 0.0), (12, 5.0, 1.7, -1.0)])
+@pytest.mark.parametrize("L,lam,gamma,kappa", [(0, 1.0, 1.0, 2.0), (1, 3.0, 0.5, 1.5),
+                                               (7, 0.2, 4.0, 3.0), (20, 1e3, 2.0, 0.0),
+                                               (12, 5.0, 1.7, -1.0)])
 def test_prior_variance_values(L, lam, gamma, kappa):
     got = bm.prior_variance(L, lam, gamma, kappa)
     assert got.shape == ((L + 1) ** 2,)
-    np.testing.assert_allclose(got, expected_variances(L, lam, gamma, kappa, 4 * np.pi), rtol=1e-14, atol=0)
+    np.testing.assert_allclose(got, expected_variances(L, lam, gamma, kappa, 4 * np.pi),
+                               rtol=1e-14, atol=0)
 
 
 def test_prior_variance_explicit_numbers():

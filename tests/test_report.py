@@ -38,8 +38,8 @@ def result(truth: dict) -> bm.SampleResult:
     c = truth["coeffs"]
     xy = bm.design_matrix(L, BETA, t, 1.0, 0.0, "astrometry") @ c
     f = bm.design_matrix(L, BETA, t, 1.0, 0.0, "photometry") @ c
-    ast = bm.AstrometricData(t, xy[:30] + 2e-3 * rng.standard_normal(30), xy[30:] + 2e-3 * rng.standard_normal(30),
-                             2e-3)
+    ast = bm.AstrometricData(t, xy[:30] + 2e-3 * rng.standard_normal(30),
+                             xy[30:] + 2e-3 * rng.standard_normal(30), 2e-3)
     ph = bm.PhotometricData(t, f + 2e-3 * rng.standard_normal(30), 2e-3)
     model = bm.SurfaceModel(L, 1.0, 0.0, ast, ph)
     with warnings.catch_warnings():
@@ -134,7 +134,8 @@ def test_load_rebuilds_the_model_exactly(written: Path, result: bm.SampleResult)
     assert [c.name for c in res.model.channels] == ["x", "y", "flux"]
     # same data and set-up: the same evidence (the oracle is the original model)
     args = (np.array([0.2, 0.9, 1.3]), 50.0, 1.0, 3.0)
-    np.testing.assert_allclose(res.model.log_evidence(*args), result.model.log_evidence(*args), rtol=1e-12)
+    np.testing.assert_allclose(res.model.log_evidence(*args), result.model.log_evidence(*args),
+                               rtol=1e-12)
     np.testing.assert_array_equal(res.draws()["beta"], idata.posterior["beta"].values.T)
     assert res.free == result.free and res.tau == pytest.approx(result.tau)
     assert res.nsteps == result.nsteps and res.burn == result.burn
@@ -216,6 +217,7 @@ def test_evidence_caption_says_when_the_sampler_was_tempered(tmp_path: Path, wri
     title = "Inclination: evidence and grid-MAP objective"
     assert result.tempering == sampling.DEFAULT_TEMPERING != 1
     tempered = _section((written / "report.html").read_text(), title)
-    assert f"The log evidence (blue) is the evidence itself; the sampler used it to the power 1/T, T = {result.tempering:g}" in tempered
+    assert ("The log evidence (blue) is the evidence itself; the sampler used it to the power "
+            f"1/T, T = {result.tempering:g}") in tempered
     exact = report.write_report(replace(result, tempering=1.0), tmp_path).read_text()
     assert "power 1/T" not in _section(exact, title)

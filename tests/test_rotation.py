@@ -22,8 +22,9 @@ import bayesmap as bm
 
 # sympy's Rotation.d(...).doit() calls simplify() on every element (~35 ms each), so the
 # sweep is kept small: every element of every l <= 3 at one angle; otherwise (l = 4 there,
-# and all l <= 4 at two more angles) the elements with m >= |m'| (the other elements follow from d_{m m'} = (-1)^(m-m') d_{m' m}
-# = d_{-m', -m}, and are covered by the mpmath oracle, pinned to sympy below).
+# and all l <= 4 at two more angles) the elements with m >= |m'| (the other elements follow
+# from d_{m m'} = (-1)^(m-m') d_{m' m} = d_{-m', -m}, and are covered by the mpmath oracle,
+# pinned to sympy below).
 # Note: sympy evaluates d(beta) through the same Delta = d(pi/2) factorisation bayesmap
 # uses, so the mpmath Jacobi formula is the algorithmically independent oracle.
 SYMPY_CASES = [(0.7, 3), (-2.2, -1), (2.9, -1)]  # (beta, full matrices up to this l)
@@ -69,7 +70,8 @@ def jacobi_d(j: int, m: int, mp: int, beta) -> mpmath.mpf:
         a, lam = m - mp, m - mp
     b = 2 * j - 2 * k - a
     pref = (-1) ** lam * mpmath.sqrt(mpmath.binomial(2 * j - k, k + a) / mpmath.binomial(k + b, b))
-    return pref * mpmath.sin(beta / 2) ** a * mpmath.cos(beta / 2) ** b * mpmath.jacobi(k, a, b, mpmath.cos(beta))
+    return (pref * mpmath.sin(beta / 2) ** a * mpmath.cos(beta / 2) ** b
+            * mpmath.jacobi(k, a, b, mpmath.cos(beta)))
 
 
 def jacobi_matrix(l: int, beta: float) -> np.ndarray:
@@ -187,7 +189,8 @@ def test_array_beta_broadcasts():
     assert dd.shape == (2, 3, 7, 7)
     for idx in np.ndindex(betas.shape):
         np.testing.assert_allclose(d[idx], bm.wigner_d(3, betas[idx]), rtol=0, atol=1e-15)
-        np.testing.assert_allclose(dd[idx], bm.wigner_d_derivative(3, betas[idx]), rtol=0, atol=1e-15)
+        np.testing.assert_allclose(dd[idx], bm.wigner_d_derivative(3, betas[idx]), rtol=0,
+                                   atol=1e-15)
 
 
 # ----------------------------------------------------------------------- derivative

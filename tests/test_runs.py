@@ -31,7 +31,8 @@ ENV = {**os.environ, "MPLBACKEND": "Agg", "OPENBLAS_NUM_THREADS": "1"}
 
 
 def _fit_args(d: Path, out: Path, *extra: str, nsteps: int = 60) -> list[str]:
-    """A small fit; 60 steps take a few seconds (long enough to be killed part-way in a subprocess)."""
+    """A small fit; 60 steps take a few seconds (long enough to be killed part-way in a
+    subprocess)."""
     return cli_fit_args(d, out, "--seed", "3", *extra, nsteps=nsteps)
 
 
@@ -86,11 +87,13 @@ def test_a_chain_written_by_plain_emcee_is_refused(sim: Path, tmp_path: Path,
     before = (tmp_path / "chain.h5").read_bytes()
     assert cli.main(_fit_args(sim, tmp_path)) == 2
     err = capsys.readouterr().err
-    assert "without bayesmap's configuration" in err and "--restart" in err and "Traceback" not in err
+    assert ("without bayesmap's configuration" in err and "--restart" in err
+            and "Traceback" not in err)
     assert (tmp_path / "chain.h5").read_bytes() == before  # nothing overwritten
 
 
-def test_a_file_that_is_not_hdf5_is_refused(sim: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+def test_a_file_that_is_not_hdf5_is_refused(sim: Path, tmp_path: Path,
+                                            capsys: pytest.CaptureFixture[str]) -> None:
     (tmp_path / "chain.h5").write_text("my notes")
     assert cli.main(_fit_args(sim, tmp_path)) == 2
     assert "not an emcee HDF5 file" in capsys.readouterr().err
@@ -103,7 +106,8 @@ def test_a_file_that_is_not_hdf5_is_refused(sim: Path, tmp_path: Path, capsys: p
     (["--seed", "4"], "seed: stored 3; this run 4"),
     (["--t0", "0.5"], "model.t0: stored 0.0; this run 0.5"),
 ])
-def test_a_mismatched_configuration_names_the_field(sim: Path, tmp_path: Path, option: list[str], field: str,
+def test_a_mismatched_configuration_names_the_field(sim: Path, tmp_path: Path, option: list[str],
+                                                    field: str,
                                                     capsys: pytest.CaptureFixture[str]) -> None:
     assert cli.main(_fit_args(sim, tmp_path, nsteps=10)) == 0
     capsys.readouterr()
@@ -132,9 +136,10 @@ _KILLER = textwrap.dedent("""
 
 
 @pytest.mark.parametrize("kill_at", [1, 2, 37])
-def test_counters_stay_consistent_after_a_kill_between_writes(sim: Path, reference: Path, tmp_path: Path,
-                                                              kill_at: int) -> None:
-    """SIGKILL after a step's data but before its counter; resuming must not count the step twice."""
+def test_counters_stay_consistent_after_a_kill_between_writes(sim: Path, reference: Path,
+                                                              tmp_path: Path, kill_at: int) -> None:
+    """SIGKILL after a step's data but before its counter; resuming must not count the step
+    twice."""
     proc = subprocess.run([sys.executable, "-c", _KILLER, str(kill_at), *_fit_args(sim, tmp_path)],
                           check=False, env=ENV, capture_output=True, text=True, timeout=300)
     assert proc.returncode == -signal.SIGKILL, proc.stderr
@@ -159,14 +164,16 @@ def test_real_kills_at_random_moments_lose_nothing(sim: Path, tmp_path: Path) ->
     args = _fit_args(sim, out, nsteps=nsteps)
     done = []
     for _ in range(4):
-        proc = subprocess.Popen([sys.executable, "-m", "bayesmap", *args], env=ENV, stdout=subprocess.DEVNULL,
-                                stderr=subprocess.DEVNULL)
+        proc = subprocess.Popen([sys.executable, "-m", "bayesmap", *args], env=ENV,
+                                stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
         time.sleep(float(rng.uniform(3.0, 7.0)))
-        assert proc.poll() is None, "the fit ended before it was killed: the test would prove nothing"
+        assert proc.poll() is None, (
+            "the fit ended before it was killed: the test would prove nothing")
         proc.kill()
         proc.wait()
         done.append(int(sampling.RunBackend(str(out / "chain.h5"), read_only=True).iteration))
-    # progress was kept across kills, and at least one kill landed mid-chain (a late one may hit the report)
+    # progress was kept across kills, and at least one kill landed mid-chain (a late one may hit
+    # the report)
     assert done == sorted(done) and 0 < done[0] < nsteps, done
     assert cli.main(args) == 0
     chain, acc, _ = _chain(out / "chain.h5")
@@ -177,8 +184,10 @@ def test_real_kills_at_random_moments_lose_nothing(sim: Path, tmp_path: Path) ->
 
 # ------------------------------------------------------------------ Ctrl-C
 def _one_line(err: str) -> None:
-    """The interrupt is one line; besides it only bayesmap's own notes and tqdm's bar, and no traceback."""
-    lines = [ln for ln in err.splitlines() if ln.strip() and "it/s]" not in ln]  # not tqdm's progress bar
+    """The interrupt is one line; besides it only bayesmap's own notes and tqdm's bar, and no
+    traceback."""
+    # not tqdm's progress bar
+    lines = [ln for ln in err.splitlines() if ln.strip() and "it/s]" not in ln]
     assert "Traceback" not in err and all(ln.startswith("bayesmap: ") for ln in lines), err
     assert len([ln for ln in lines if "interrupted" in ln]) == 1, err
 
@@ -210,7 +219,7 @@ def test_ctrl_c_while_writing_the_report_keeps_the_old_files(
     def interrupted(*args: object, **kwargs: object) -> None:
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(bm.report, "plot_corner", interrupted)
+    monkeypatch.setattr(bm.output.report, "plot_corner", interrupted)
     assert cli.main(_fit_args(sim, tmp_path, nsteps=70)) == 130
     _one_line(capsys.readouterr().err)
     assert {n: (tmp_path / n).read_bytes() for n in before} == before
@@ -220,8 +229,8 @@ def test_ctrl_c_while_writing_the_report_keeps_the_old_files(
 def test_ctrl_c_in_a_real_process(sim: Path, tmp_path: Path) -> None:
     """SIGINT to a running `bayesmap fit`: exit 130, one line on stderr, the chain resumable."""
     args = _fit_args(sim, tmp_path, nsteps=100000)
-    proc = subprocess.Popen([sys.executable, "-m", "bayesmap", *args], env=ENV, stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen([sys.executable, "-m", "bayesmap", *args], env=ENV,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     chain = tmp_path / "chain.h5"
     deadline = time.monotonic() + 120
     while time.monotonic() < deadline:
@@ -251,7 +260,8 @@ def test_nwalkers_is_checked_against_the_moves(sim: Path) -> None:
         bm.sample(model, nwalkers=3, nsteps=5, fixed=one_free, progress=False)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", bm.ShortChainWarning)
-        res = bm.sample(model, nwalkers=4, nsteps=5, fixed=one_free, progress=False)  # the minimum works
+        # the minimum works
+        res = bm.sample(model, nwalkers=4, nsteps=5, fixed=one_free, progress=False)
         assert res.chain.shape == (5, 4, 1)
         stretch = emcee.moves.StretchMove()
         assert sampling.min_walkers(stretch, 1) == 2
@@ -281,7 +291,8 @@ def test_a_reader_holding_the_chain_file_does_not_break_the_writer(tmp_path: Pat
     path = tmp_path / "chain.h5"
     be = sampling.RunBackend(str(path))
     be.reset(4, 2)
-    code = f"import h5py, time; f = h5py.File({str(path)!r}, 'r'); print('open', flush=True); time.sleep(1.0)"
+    code = (f"import h5py, time; f = h5py.File({str(path)!r}, 'r'); "
+            "print('open', flush=True); time.sleep(1.0)")
     reader = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True)
     assert reader.stdout is not None and reader.stdout.readline().strip() == "open"
     start = time.monotonic()

@@ -80,7 +80,8 @@ def test_beta_interval_coverage_over_prior_simulations():
                                                                    y + s * rng.normal(size=n), s),
                                 photometry=bm.PhotometricData(t, f + s * rng.normal(size=n), s),
                                 mean_variance=1.0)
-        logp = np.asarray(model.log_evidence(grid, lam, gamma, kappa)) + np.log(np.cos(grid) + 1e-300)
+        logp = (np.asarray(model.log_evidence(grid, lam, gamma, kappa))
+                + np.log(np.cos(grid) + 1e-300))
         p = np.exp(logp - logp.max())
         cdf = np.cumsum(p) / p.sum()
         lo, hi = np.interp([0.05, 0.95], cdf, grid)
@@ -133,12 +134,14 @@ def test_vectorised_log_probability_matches_rows(joint):
     theta = np.array([[0.3, 2.0, 2.0], [1.0, 4.0, 3.0], [2.0, 4.0, 3.0], [0.5, 20.0, 2.0]])
     batch = target(theta)
     rows = [target(t[None])[0] for t in theta]
-    # equal to rounding, not bit for bit: the batched contractions of the evidence may block differently
-    # for another batch size (measured: 5e-16 relative); a resumed run repeats the same batches
+    # equal to rounding, not bit for bit: the batched contractions of the evidence may block
+    # differently for another batch size (measured: 5e-16 relative); a resumed run repeats the
+    # same batches
     np.testing.assert_allclose(batch, rows, rtol=1e-13, atol=0)
     assert batch[2] == -np.inf and batch[3] == -np.inf  # outside the prior bounds
     # normalised priors: cos(beta) on [0, pi/2], uniform log10_lam on [-4, 12] and kappa on [-1, 8]
-    ref = model.log_evidence(0.3, 100.0, 1.0, 2.0) + np.log(np.cos(0.3)) - np.log(16.0) - np.log(9.0)
+    ref = (model.log_evidence(0.3, 100.0, 1.0, 2.0) + np.log(np.cos(0.3)) - np.log(16.0)
+           - np.log(9.0))
     assert batch[0] == pytest.approx(ref)
 
 
@@ -148,7 +151,8 @@ def test_fixed_parameters_and_all_free(joint):
     res = _run(model, nsteps=40, fixed={"beta": 0.5, "lam": 100.0, "gamma": None})
     assert res.free == ("gamma", "kappa")
     d = res.draws(thin=1)
-    assert np.all(d["beta"] == 0.5) and np.allclose(d["log10_lam"], 2.0) and np.allclose(d["lam"], 100.0)
+    assert (np.all(d["beta"] == 0.5) and np.allclose(d["log10_lam"], 2.0)
+            and np.allclose(d["lam"], 100.0))
     res = _run(model, nsteps=40, fixed={"gamma": None})
     assert res.free == ("beta", "log10_lam", "gamma", "kappa")
 
@@ -177,7 +181,8 @@ def test_sample_bad_input(joint):
     with pytest.raises(ValueError, match="either fixed or given a prior"):
         bm.sample(model, priors={"kappa": bm.Uniform(1, 2)}, fixed={"kappa": 1.5}, progress=False)
     with pytest.raises(ValueError, match="at least one free parameter"):
-        bm.sample(model, fixed={"beta": 0.1, "lam": 1.0, "gamma": 1.0, "kappa": 2.0}, progress=False)
+        bm.sample(model, fixed={"beta": 0.1, "lam": 1.0, "gamma": 1.0, "kappa": 2.0},
+                  progress=False)
     with pytest.raises(ValueError, match="burn < nsteps"):
         bm.sample(model, nwalkers=8, nsteps=10, burn=10, progress=False)
     with pytest.raises(ValueError, match="fixed lam"):
@@ -205,7 +210,8 @@ def test_emcee_beta_quantiles_match_the_exact_grid_posterior_and_cover():
         model = bm.SurfaceModel(L, astrometry=bm.AstrometricData(t, x + s * rng.normal(size=n),
                                                                    y + s * rng.normal(size=n), s),
                                 mean_variance=1.0)
-        res = _run(model, nwalkers=8, nsteps=700, seed=trial, fixed={"lam": lam, "gamma": 1.0, "kappa": kappa},
+        res = _run(model, nwalkers=8, nsteps=700, seed=trial,
+                   fixed={"lam": lam, "gamma": 1.0, "kappa": kappa},
                    tempering=1.0)  # the exact posterior: tempering would widen it by design
         q_mc = np.percentile(res.draws(thin=1, flat=True)["beta"], [5, 50, 95])
         logp = np.asarray(model.log_evidence(grid, lam, 1.0, kappa)) + np.log(np.cos(grid) + 1e-300)
@@ -224,7 +230,8 @@ def test_fixed_merges_with_the_default_and_none_frees(joint):
     res = _run(model, nsteps=30, fixed={"beta": 0.7})
     assert res.free == ("log10_lam", "kappa")  # gamma stays fixed at its default
     assert np.all(res.draws(thin=1)["gamma"] == 1.0)
-    with pytest.raises(ValueError, match=r"fixed beta in \[-1.5708, 1.5708\] \(β \[rad\]\); got 2.0"):
+    with pytest.raises(ValueError,
+                       match=r"fixed beta in \[-1.5708, 1.5708\] \(β \[rad\]\); got 2.0"):
         bm.sample(model, fixed={"beta": 2.0}, progress=False)
     with pytest.raises(ValueError, match=r"as \(lower, upper\)"):
         bm.sample(model, bounds={"beta": (0.0, 1.0, 2.0)}, progress=False)

@@ -26,7 +26,8 @@ def cap_indicator(radius: float, lat0: float, lon0: float):
     cos_alpha = np.sqrt(1 - radius**2)
 
     def f(lat, lon):
-        dots = np.cos(lat) * np.cos(lon) * n0[0] + np.cos(lat) * np.sin(lon) * n0[1] + np.sin(lat) * n0[2]
+        dots = (np.cos(lat) * np.cos(lon) * n0[0] + np.cos(lat) * np.sin(lon) * n0[1]
+                + np.sin(lat) * n0[2])
         return (dots > cos_alpha).astype(float)
 
     return f
@@ -72,7 +73,8 @@ def test_spot_power_spectrum_is_rotation_invariant():
     L, r = 18, 0.35
     ref = degree_power(bm.spot(L, r, np.pi / 2, 0.0))
     for lat, lon in ((0.3, 1.0), (-0.9, -2.2), (0.0, 3.1)):
-        np.testing.assert_allclose(degree_power(bm.spot(L, r, lat, lon)), ref, rtol=1e-12, atol=1e-15)
+        np.testing.assert_allclose(degree_power(bm.spot(L, r, lat, lon)), ref,
+                                   rtol=1e-12, atol=1e-15)
 
 
 @pytest.mark.parametrize("radius,lat,lon", [(0.3, 0.5, -1.0), (0.5, -0.9, 2.5), (0.2, 0.0, 0.0),
@@ -97,13 +99,15 @@ def test_unsmoothed_large_spot_minimum_is_at_its_centre():
     assert np.arccos(np.clip(unit(-0.9, 2.5) @ unit(glat[i], glon[j]), -1, 1)) <= 0.06
 
 
-@pytest.mark.parametrize("radius,contrast,background", [(0.1, 0.7, 1.0), (0.6, 0.3, 2.0), (0.95, -0.4, 0.8)])
+@pytest.mark.parametrize("radius,contrast,background",
+                         [(0.1, 0.7, 1.0), (0.6, 0.3, 2.0), (0.95, -0.4, 0.8)])
 def test_l0_coefficient_is_the_integrated_deficit(radius, contrast, background):
     alpha = np.arcsin(radius)
     area = 2 * np.pi * (1 - np.cos(alpha))
     expected = np.sqrt(4 * np.pi) * background - contrast * area / np.sqrt(4 * np.pi)
     for smoothing in (0.0, 0.2):
-        c = bm.spot(12, radius, 0.3, -0.4, contrast=contrast, background=background, smoothing=smoothing)
+        c = bm.spot(12, radius, 0.3, -0.4, contrast=contrast, background=background,
+                    smoothing=smoothing)
         assert c[0] == pytest.approx(expected, rel=1e-14, abs=1e-14)
 
 
@@ -241,8 +245,10 @@ def test_observe_along_scan_adds_the_motion_to_the_spot_signal():
     names, N = d.nuisance_design()
     spot_w = 0.3 * bm.design_matrix(4, 0.4, t, period=2.0, kind="along_scan", position_angle=1.2,
                                     scan_angle=psi) @ c
-    spot_w /= bm.design_matrix(4, 0.4, t, period=2.0, kind="photometry") @ c  # the exact photocentre (default)
+    # the exact photocentre (default)
+    spot_w /= bm.design_matrix(4, 0.4, t, period=2.0, kind="photometry") @ c
     b = np.array([motion.get(k, 0.0) for k in names])
     np.testing.assert_allclose(d.w, spot_w + N @ b, atol=1e-7)
     with pytest.raises(ValueError, match="astrometric parameters among"):
-        bm.observe_along_scan(c, 0.4, t, psi, sigma=1e-3, astrometric={"parallax": 1.0})  # no factors given
+        # no factors given
+        bm.observe_along_scan(c, 0.4, t, psi, sigma=1e-3, astrometric={"parallax": 1.0})

@@ -1,4 +1,5 @@
-"""The package's shape: stages that import one way, no import cycle (lazy imports included), a learnable API."""
+"""The package's shape: stages that import one way, no import cycle (lazy imports included), a
+learnable API."""
 
 from __future__ import annotations
 
@@ -9,15 +10,18 @@ import bayesmap as bm
 
 PKG = Path(bm.__file__).parent
 # the stages in the order data travels; a module may import its own stage and the ones before it
-STAGES = ("util", "sphere", "forward", "data", "model", "sim", "inference", "output", "campaign", "cli")
+STAGES = ("util", "sphere", "forward", "data", "model", "sim", "inference", "output", "campaign",
+          "cli")
 MODULES = {".".join(p.relative_to(PKG).with_suffix("").parts): p for p in PKG.rglob("*.py")}
 
 
 def _imports(name: str, path: Path) -> set[str]:
-    """bayesmap modules imported anywhere in a file, function bodies included (dotted, without 'bayesmap.')."""
+    """bayesmap modules imported anywhere in a file, function bodies included (dotted, without
+    'bayesmap.')."""
     out: set[str] = set()
     for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
-        if isinstance(node, ast.ImportFrom) and node.module and node.module.split(".")[0] == "bayesmap":
+        if (isinstance(node, ast.ImportFrom) and node.module
+                and node.module.split(".")[0] == "bayesmap"):
             base = node.module.split(".", 1)[1] if "." in node.module else ""
             for a in node.names:  # from bayesmap.x import y: the module x.y, or a name of x
                 full = f"{base}.{a.name}" if base else a.name
@@ -30,7 +34,8 @@ def _imports(name: str, path: Path) -> set[str]:
 
 
 def test_every_module_sits_in_a_stage() -> None:
-    loose = [n for n in MODULES if n.split(".")[0] not in STAGES and n not in ("__init__", "__main__", "_version")]
+    loose = [n for n in MODULES
+             if n.split(".")[0] not in STAGES and n not in ("__init__", "__main__", "_version")]
     assert not loose, loose
 
 
@@ -63,23 +68,28 @@ def test_no_import_cycle_even_through_lazy_imports() -> None:
     for name in sorted(graph):
         if name not in state:
             visit(name, [])
-    # the intended direction inside the stages: the run file's owner below summaries, plots, report and cli
-    for low, high in [("inference.results", "output.summaries"), ("output.summaries", "output.plots"),
+    # the intended direction inside the stages: the run file's owner below summaries, plots, report
+    # and cli
+    for low, high in [("inference.results", "output.summaries"),
+                      ("output.summaries", "output.plots"),
                       ("output.plots", "output.report"), ("output.report", "cli.commands"),
-                      ("model.surface", "inference.results"), ("inference.results", "inference.sampling"),
+                      ("model.surface", "inference.results"),
+                      ("inference.results", "inference.sampling"),
                       ("model.parameters", "model.surface")]:
         assert low in graph[high] and high not in graph[low], (low, high)
 
 
 def test_public_api_has_the_contract_and_the_readers_but_not_the_internals() -> None:
-    contract = ["n_coeffs", "expand", "evaluate", "wigner_d", "design_matrix", "spot", "AstrometricData",
-                "PhotometricData", "prior_variance", "SurfaceModel", "sample", "Uniform", "LogUniform", "Normal"]
-    user = ["read_astrometry", "read_photometry", "write_astrometry", "write_photometry", "observe", "summary",
-            "map_posterior", "corner_plot", "write_report", "render_report", "load", "save", "darkest_point"]
+    contract = ["n_coeffs", "expand", "evaluate", "wigner_d", "design_matrix", "spot",
+                "AstrometricData", "PhotometricData", "prior_variance", "SurfaceModel", "sample",
+                "Uniform", "LogUniform", "Normal"]
+    user = ["read_astrometry", "read_photometry", "write_astrometry", "write_photometry", "observe",
+            "summary", "map_posterior", "corner_plot", "write_report", "render_report", "load",
+            "save", "darkest_point"]
     for name in contract + user:
         assert name in bm.__all__ and hasattr(bm, name), name
-    for internal in ("sinusoids", "complex_sensitivity", "complex_sinusoids", "projected_design", "factorized",
-                     "sensitivity"):
+    for internal in ("sinusoids", "complex_sensitivity", "complex_sinusoids", "projected_design",
+                     "factorized", "sensitivity"):
         assert internal not in bm.__all__ and not hasattr(bm, internal), internal
         assert callable(getattr(bm.forward, internal))
     assert sorted(bm.__all__) == sorted(set(bm.__all__))

@@ -26,7 +26,8 @@ def result():
 def test_inference_data_contents_and_netcdf_round_trip(result, tmp_path):
     idata = result.to_inference_data()
     post = idata.posterior
-    for name in ("beta", "inc_deg", "lam", "gamma", "kappa", "coeffs", "spot_lat_deg", "spot_lon_deg"):
+    for name in ("beta", "inc_deg", "lam", "gamma", "kappa", "coeffs", "spot_lat_deg",
+                 "spot_lon_deg"):
         assert name in post
     assert post["beta"].dims == ("chain", "draw") and post.sizes["chain"] == 12
     assert post["coeffs"].shape[-1] == 36
@@ -36,7 +37,8 @@ def test_inference_data_contents_and_netcdf_round_trip(result, tmp_path):
     np.testing.assert_allclose(post["inc_deg"].values, 90 - np.degrees(post["beta"].values))
     assert {"lp", "acceptance_rate"} <= set(idata.sample_stats.data_vars)
     assert {"x", "y", "flux"} <= set(idata.observed_data.data_vars)
-    np.testing.assert_array_equal(idata.observed_data["flux"].values, result.model.channels[2].values)
+    np.testing.assert_array_equal(idata.observed_data["flux"].values,
+                                  result.model.channels[2].values)
     path = tmp_path / "post.nc"
     idata.to_netcdf(str(path))
     back = az.from_netcdf(str(path))
@@ -64,7 +66,8 @@ def test_map_mixture_moments_match_brute_force(result):
     rng = np.random.default_rng(0)
     draws = np.concatenate([model.posterior(**a).draw(rng, 400) for a in rows])
     maps = bm.evaluate_grid(draws, mp.lat, mp.lon)
-    np.testing.assert_allclose(mp.mean_map, maps.mean(0), atol=5 * mp.std_map.max() / np.sqrt(draws.shape[0]))
+    np.testing.assert_allclose(mp.mean_map, maps.mean(0),
+                               atol=5 * mp.std_map.max() / np.sqrt(draws.shape[0]))
     np.testing.assert_allclose(mp.std_map, maps.std(0), rtol=0.06)
     assert mp.draws.shape == (30, 36) and mp.spot_lat.shape == (30,)
     iv = mp.interval()
@@ -97,7 +100,8 @@ def test_summary_is_identical_after_a_round_trip_through_the_run_file(result, tm
     assert back.stored and back.thin == result.default_thin() and back.start == result.burn
     a, b = bm.summary(result), bm.summary(back)
     assert list(a.index) == list(b.index) == ["beta", "inc_deg", "log10_lam", "lam", "kappa"]
-    for col in ("median", "q5", "q95", "mean", "sd", "tau_emcee", "ess_emcee", "ess_bulk", "hdi_5%"):
+    for col in ("median", "q5", "q95", "mean", "sd", "tau_emcee", "ess_emcee", "ess_bulk",
+                "hdi_5%"):
         np.testing.assert_array_equal(a[col].values, b[col].values, err_msg=col)
     # the emcee ESS counts every kept step of the original run, not the stored draws
     kept = (result.nsteps - result.burn) * result.nwalkers
@@ -107,7 +111,8 @@ def test_summary_is_identical_after_a_round_trip_through_the_run_file(result, tm
 
 
 def test_the_report_path_reuses_the_map_posteriors_draws_exactly(result):
-    """write_report computes the conditional posteriors once; the run file it writes is unchanged by that."""
+    """write_report computes the conditional posteriors once; the run file it writes is unchanged
+    by that."""
     plain = result.to_inference_data()
     mp = bm.map_posterior(result, nlat=6, nlon=12)
     reused = result.to_inference_data(precomputed=(mp.draws, mp.spot_lat, mp.spot_lon))

@@ -1,4 +1,5 @@
-"""Atomic writes: the file lands whole, its mode follows the umask, a failure leaves the old file and no debris."""
+"""Atomic writes: the file lands whole, its mode follows the umask, a failure leaves the old file
+and no debris."""
 
 from __future__ import annotations
 
@@ -32,7 +33,8 @@ def _umask(mask: int) -> Iterator[None]:
         os.umask(old)
 
 
-def test_bytes_and_text_land_whole_and_replace_the_old_file(tmp_path: Path, rng: np.random.Generator) -> None:
+def test_bytes_and_text_land_whole_and_replace_the_old_file(tmp_path: Path,
+                                                            rng: np.random.Generator) -> None:
     target = tmp_path / "data.bin"
     target.write_bytes(OLD)
     data = rng.integers(0, 256, 3_000_001, dtype=np.uint8).tobytes()
@@ -48,7 +50,8 @@ def test_the_target_holds_the_old_content_until_the_new_one_is_complete(tmp_path
     target = tmp_path / "posterior.nc"
     target.write_bytes(OLD)
     with atomic_path(target) as tmp:
-        assert tmp.parent == tmp_path and tmp.name.startswith(".posterior.nc-") and tmp.name.endswith(".part")
+        assert (tmp.parent == tmp_path and tmp.name.startswith(".posterior.nc-")
+                and tmp.name.endswith(".part"))
         assert tmp.is_file() and tmp.stat().st_size == 0
         tmp.write_bytes(b"half")
         assert target.read_bytes() == OLD
@@ -59,7 +62,8 @@ def test_the_target_holds_the_old_content_until_the_new_one_is_complete(tmp_path
     assert _debris(tmp_path) == []
 
 
-def test_a_relative_path_is_written_in_the_working_folder(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+def test_a_relative_path_is_written_in_the_working_folder(tmp_path: Path,
+                                                          monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.chdir(tmp_path)
     atomic_write("report.html", "<p>ok</p>")
     assert (tmp_path / "report.html").read_text(encoding="utf-8") == "<p>ok</p>"
@@ -100,8 +104,8 @@ def _in_block(exc: BaseException) -> Callable[[Path], None]:
 
 @pytest.mark.parametrize("how", ["disk full mid-write", "error in the block", "Ctrl-C in the block",
                                  "fsync fails", "rename fails"])
-def test_a_failure_leaves_the_old_file_intact_and_no_temporary_file(tmp_path: Path, how: str,
-                                                                     monkeypatch: pytest.MonkeyPatch) -> None:
+def test_a_failure_leaves_the_old_file_intact_and_no_temporary_file(
+        tmp_path: Path, how: str, monkeypatch: pytest.MonkeyPatch) -> None:
     target = tmp_path / "record.json"
     target.write_bytes(OLD)
     expected: type[BaseException] = OSError
@@ -129,7 +133,8 @@ def test_a_failure_leaves_the_old_file_intact_and_no_temporary_file(tmp_path: Pa
     assert _debris(tmp_path) == []
 
 
-def test_another_writers_temporary_file_is_never_touched(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+def test_another_writers_temporary_file_is_never_touched(tmp_path: Path,
+                                                         monkeypatch: pytest.MonkeyPatch) -> None:
     names = iter(["aaaa", "bbbb"])
     monkeypatch.setattr(files.secrets, "token_hex", lambda n: next(names))
     theirs = tmp_path / ".out.txt-aaaa.part"
@@ -139,7 +144,8 @@ def test_another_writers_temporary_file_is_never_touched(tmp_path: Path, monkeyp
     assert theirs.read_bytes() == b"someone else's"
 
 
-def test_bad_input_is_refused_and_writes_nothing(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+def test_bad_input_is_refused_and_writes_nothing(tmp_path: Path,
+                                                 monkeypatch: pytest.MonkeyPatch) -> None:
     with pytest.raises(TypeError, match="expected data as bytes or str; got int"):
         atomic_write(tmp_path / "x", 3)  # type: ignore[arg-type]
     with pytest.raises(FileNotFoundError):

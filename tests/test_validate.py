@@ -18,7 +18,8 @@ COMPLEX_ARRAYS = [
     np.array([1.0, np.complex128(2.0)], dtype=object),
     np.complex128(1.0),
 ]
-COMPLEX_SCALARS = [1 + 2j, 1 + 0j, np.complex128(1.0 + 2.0j), np.complex64(3.0), np.array(1.0 + 0.0j)]
+COMPLEX_SCALARS = [1 + 2j, 1 + 0j, np.complex128(1.0 + 2.0j), np.complex64(3.0),
+                   np.array(1.0 + 0.0j)]
 
 
 @pytest.fixture(autouse=True)
@@ -37,7 +38,8 @@ def test_real_array_refuses_complex(x) -> None:
 
 def test_real_array_still_takes_real_input() -> None:
     np.testing.assert_array_equal(_validate.real_array([1, 2.5, "3"], "x"), [1.0, 2.5, 3.0])
-    np.testing.assert_array_equal(_validate.real_array(np.array([1, 2], dtype=object), "x"), [1.0, 2.0])
+    np.testing.assert_array_equal(_validate.real_array(np.array([1, 2], dtype=object), "x"),
+                                  [1.0, 2.0])
     assert _validate.real_array(np.float32(2.0), "x").dtype == np.float64
     with pytest.raises(ValueError, match="numeric array-like"):
         _validate.real_array([[1.0], [1.0, 2.0]], "x")

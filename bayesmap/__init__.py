@@ -1,7 +1,9 @@
 """bayesmap: Bayesian stellar surface maps from astrometric jitter and light curves.
 
 The public API (the contract in ``shared/CONVENTIONS.md``) and what a user calls are
-re-exported here.  Forward-model internals stay in their modules, e.g.
+re-exported here, with the interfaces of the model's parts (:class:`ChannelKind`,
+:class:`MapPrior`, :class:`LinearComponent` and their ``register_*`` functions).
+Forward-model internals stay in their modules, e.g.
 ``bm.forward.sinusoids``, ``bm.forward.projected_design``, ``bm.forward.complex_sensitivity``.
 """
 
@@ -23,6 +25,8 @@ from bayesmap.inference.gridmap import GridMAP, evidence_curve, grid_map
 from bayesmap.inference.results import RunFileError, SampleResult, load, save, to_inference_data
 from bayesmap.inference.sampling import BackendMismatchError, ShortChainWarning, sample
 from bayesmap.model import parameters, photocentre
+from bayesmap.model.components import LinearComponent, register_component
+from bayesmap.model.kinds import ChannelKind, Term, register_kind
 from bayesmap.model.parameters import (
     PARAMETERS,
     Cosine,
@@ -33,7 +37,7 @@ from bayesmap.model.parameters import (
     Uniform,
 )
 from bayesmap.model.photocentre import RelinearizedModel, map_parameters, relinearize
-from bayesmap.model.priors import prior_variance
+from bayesmap.model.priors import GMRFPrior, MapPrior, prior_variance, register_prior
 from bayesmap.model.surface import Posterior, SurfaceModel
 from bayesmap.output import plots
 from bayesmap.output.report import render_report, write_report
@@ -64,11 +68,15 @@ __all__ = [
     "AstrometricData",
     "BackendMismatchError",
     "Channel",
+    "ChannelKind",
     "Cosine",
     "DataFileError",
+    "GMRFPrior",
     "GridMAP",
+    "LinearComponent",
     "LogUniform",
     "MapPosterior",
+    "MapPrior",
     "Normal",
     "Parameter",
     "ParameterSpace",
@@ -80,6 +88,7 @@ __all__ = [
     "SampleResult",
     "ShortChainWarning",
     "SurfaceModel",
+    "Term",
     "Uniform",
     "__version__",
     "basis",
@@ -123,6 +132,9 @@ __all__ = [
     "read_gaia_epoch_astrometry",
     "read_photometry",
     "real_to_complex",
+    "register_component",
+    "register_kind",
+    "register_prior",
     "relinearize",
     "render_report",
     "results",

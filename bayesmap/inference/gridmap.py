@@ -42,12 +42,19 @@ def evidence_curve(model: SurfaceModel, betas: ArrayLike, *args: Any, **kwargs: 
     return np.asarray(model.log_evidence(b, *args, **kwargs))
 
 
-def grid_map(model: SurfaceModel, betas: ArrayLike, lam: float, gamma: float, kappa: float) -> GridMAP:
-    """The paper's grid-MAP estimator (β̂, ŝ_β̂) at fixed hyperparameters (Sec. 3.2)."""
+def grid_map(model: SurfaceModel, betas: ArrayLike, lam: float | None = None, gamma: float | None = None,
+             kappa: float | None = None, **arguments: float) -> GridMAP:
+    """The paper's grid-MAP estimator (β̂, ŝ_β̂) at fixed hyperparameters (Sec. 3.2).
+
+    ``lam``, ``gamma``, ``kappa`` are the GMRF prior's; a model with another prior or more
+    parameters takes its fixed arguments by name in ``arguments``.
+    """
+    named = {k: v for k, v in (("lam", lam), ("gamma", gamma), ("kappa", kappa)) if v is not None}
+    named.update(arguments)
     b = _validate.latitude_of_sub_observer(_validate.real_array(betas, "betas", ndim=1))
     if b.size == 0:
         raise ValueError("expected at least one beta in the grid; got none")
-    obj = np.asarray(model.misfit(b, lam, gamma, kappa))
+    obj = np.asarray(model.misfit(beta=b, **named))
     i = int(np.argmin(obj))
-    return GridMAP(b, obj, np.asarray(model.log_evidence(b, lam, gamma, kappa)), float(b[i]),
-                   model.posterior(float(b[i]), lam, gamma, kappa).mean)
+    return GridMAP(b, obj, np.asarray(model.log_evidence(beta=b, **named)), float(b[i]),
+                   model.posterior(beta=float(b[i]), **named).mean)

@@ -11,7 +11,7 @@ Schema (version 1)
   coefficient draws ``coeffs`` (coordinate ``coeff`` with ``l``, ``m``) and the spot
   position ``spot_lat_deg``, ``spot_lon_deg`` of each coefficient draw: the spot of its
   conditional mean map (the darkest visible point) moved by the draw's own conditional error
-  (:func:`bayesmap.sphere.harmonics.spot_position`).
+  (:func:`bayesmap.sphere.spots.spot_position`).
 * ``sample_stats``: ``lp`` and ``acceptance_rate``.
 * ``observed_data`` / ``constant_data``: each channel's values, times, σ and projection.
 * attribute ``bayesmap_run`` of the posterior group (JSON): the schema version, the
@@ -252,7 +252,7 @@ def spot_and_draws(result: SampleResult, named: Mapping[str, FloatArray], rng: n
                                                             tuple[FloatArray, FloatArray], FloatArray | None]:
     """Conditional means, one exact draw each, the spots and the second moment.
 
-    The spots are (lat, lon) in radians: each draw's (:func:`bayesmap.sphere.harmonics.spot_position`),
+    The spots are (lat, lon) in radians: each draw's (:func:`bayesmap.sphere.spots.spot_position`),
     then each conditional mean's darkest visible point, which that step starts from.
     """
     means, draws, second = conditional_moments(result.model, result.space.arguments(named), rng,

@@ -162,6 +162,18 @@ class MapPrior:
             S[i, same] = roots[abs(m[i]), l[i], l[same]]
         return S, np.einsum("ij,ij->i", S, S)
 
+    def draw(self, L: int, args: Mapping[str, float], rng: np.random.Generator) -> FloatArray:
+        """One map (n,) drawn from this prior at ``args``: the mean plus S z, z standard normal.
+
+        A diagonal prior draws ``rng.standard_normal(n)`` times the standard deviations, the
+        stream of :func:`bayesmap.sim.simulate.gmrf`.
+        """
+        root, var = self.coefficient_root(L, args)
+        z = rng.standard_normal(var.size)
+        out = z * np.sqrt(var) if root is None else root @ z
+        mean = self.mean(L, {k: np.atleast_1d(np.asarray(v, dtype=float)) for k, v in args.items()})
+        return out if mean is None else out + mean[0]
+
     def config(self) -> dict[str, Any]:
         return {"kind": self.kind}
 

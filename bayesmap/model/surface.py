@@ -33,7 +33,7 @@ from __future__ import annotations
 
 import warnings
 from collections.abc import Mapping, Sequence
-from dataclasses import replace
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -59,6 +59,26 @@ __all__ = ["Posterior", "SurfaceModel"]
 
 # the arguments every model accepts, whether or not it samples them (defaults below)
 _COMMON = ("position_angle", "angular_radius", "period", "u1", "u2")
+
+
+@dataclass(frozen=True)
+class _Arguments:
+    """The model's arguments as :meth:`SurfaceModel.batch` reads them.
+
+    ``allowed``: every accepted name; ``required``: those without a default; ``defaults``:
+    the fixed values (and Ω = 0, θ★ = 1 where not sampled); ``model_args``/``order``: the
+    arguments the engine sees, in the order of the parameters; ``bounded``: (argument, low,
+    high, open low, open high) of the parameters whose domain is checked on the argument
+    itself; ``prior``: the map prior's arguments.
+    """
+
+    allowed: frozenset[str]
+    required: frozenset[str]
+    defaults: dict[str, float]
+    model_args: frozenset[str]
+    order: tuple[str, ...]
+    bounded: tuple[tuple[str, float, float, bool, bool], ...]
+    prior: tuple[str, ...]
 
 
 class SurfaceModel:
@@ -154,6 +174,7 @@ class SurfaceModel:
                 extra=nuisance_columns, scale=nuisance_scale)
         self._warn_aliasing()
         self.engine = self._build_engine()
+        self._declarations = self._declare_arguments()
 
     # ------------------------------------------------------------------ set-up
     def _set_limb_darkening(self, law: Sequence[float] | str) -> None:
@@ -202,6 +223,31 @@ class SurfaceModel:
         if len(set(names)) != len(names):
             raise ValueError(f"expected distinct parameter names from the model's parts; got {names}")
         return tuple(out)
+
+    def _declare_arguments(self) -> _Arguments:
+        """What :meth:`batch` accepts, requires and fills in, worked out once from the parameters."""
+        by_arg = {p.argument: p for p in self.parameters if p.argument not in self._own}
+        defaults: dict[str, float] = {}
+        required: set[str] = set()
+        for arg, p in by_arg.items():
+            if arg in ("u1", "u2"):
+                if self.limb_darkening is None:
+                    required.add(arg)
+                else:
+                    defaults[arg] = self.limb_darkening[int(arg[1]) - 1]
+            elif p.fixed is not None:
+                defaults[arg] = float(p.to_argument(np.asarray(p.fixed)))
+            elif arg != "position_angle":
+                required.add(arg)
+        defaults.setdefault("position_angle", 0.0)
+        defaults.setdefault("angular_radius", 1.0)
+        order = (*by_arg, *(k for k in ("position_angle", "angular_radius") if k not in by_arg))
+        bounded = tuple((p.argument, float(p.domain[0]), float(p.domain[1]), *p.open_bounds)
+                        for p in by_arg.values() if p.argument == p.name and not p.periodic
+                        and np.any(np.isfinite(p.domain)))
+        allowed = frozenset(by_arg) | frozenset(_COMMON) | self._own  # a subclass's own: accepted, not read
+        return _Arguments(allowed, frozenset(required), defaults,
+                          frozenset(order), order, bounded, tuple(self.prior.arguments))
 
     def _warn_aliasing(self) -> None:
         if self.L == 0 and any(k.astrometric for k in self.kinds):
@@ -323,42 +369,40 @@ class SurfaceModel:
         prior's arguments be left out (for the design and the sensitivity).
         """
         named = self._named(args, params)
-        by_arg = {p.argument: p for p in self.parameters if p.argument not in self._own}
-        unknown = sorted(set(named) - set(by_arg) - set(_COMMON))
+        decl = self._declarations
+        unknown = named.keys() - decl.allowed
         if unknown:
-            raise ValueError(f"expected arguments among {sorted(set(by_arg) | set(_COMMON))}; got {unknown}")
+            raise ValueError(f"expected arguments among {sorted(decl.allowed)}; got {sorted(unknown)}")
         self._refuse_absent(named)
-        values: dict[str, Any] = {}
-        for arg, p in by_arg.items():
-            if arg in named:
-                values[arg] = named[arg]
-            elif arg in ("u1", "u2"):
-                if self.limb_darkening is None:
-                    raise ValueError("expected u1, u2 for a model whose limb darkening is sampled; got none")
-                values[arg] = self.limb_darkening[int(arg[1]) - 1]
-            elif p.fixed is not None:
-                values[arg] = float(p.to_argument(np.asarray(p.fixed)))
-            elif arg != "position_angle" and not (geometry_only and arg in self.prior.arguments):
-                raise ValueError(f"expected a value for {arg!r}; got none")
-        values.setdefault("position_angle", named.get("position_angle", 0.0))
-        values.setdefault("angular_radius", named.get("angular_radius", 1.0))
-        raw = {k: np.asarray(v) for k, v in values.items()}
+        missing = decl.required - named.keys()
+        if geometry_only:
+            missing -= set(self.prior.arguments)
+        if missing:
+            if "u1" in missing or "u2" in missing:
+                raise ValueError("expected u1, u2 for a model whose limb darkening is sampled; got none")
+            raise ValueError(f"expected a value for {min(missing)!r}; got none")
+        raw = {k: np.asarray(v) for k, v in named.items() if k in decl.model_args}
         for name, v in raw.items():
             if v.dtype.kind == "c":
                 raise ValueError(f"expected real {name}; got complex values (dtype {v.dtype})")
             if v.dtype.kind not in "biuf":
                 raise ValueError(f"expected numeric {name}; got dtype {v.dtype}")
         shape = np.broadcast_shapes(*(v.shape for v in raw.values()))
-        # read-only from here on (views of float64 input, copies of the rest)
-        flat = {k: (v if v.shape == shape else np.broadcast_to(v, shape)).astype(float, copy=False).ravel()
-                for k, v in raw.items()}
+        size = int(np.prod(shape))
+        # read-only from here on (views of float64 input, copies of the rest); defaults are full arrays
+        flat = {k: np.full(size, v) for k, v in decl.defaults.items() if k not in raw}
+        flat.update({k: (v if v.shape == shape else np.broadcast_to(v, shape)).astype(float, copy=False).ravel()
+                     for k, v in raw.items()})
+        flat = {k: flat[k] for k in decl.order if k in flat}
         ok = np.isfinite(np.stack(list(flat.values()))).all(axis=0)
-        for arg, p in by_arg.items():
-            if p.argument == p.name and not p.periodic and arg in flat:
-                ok &= p.in_domain(flat[arg])
+        for arg, lo, hi, open_lo, open_hi in decl.bounded:  # finite already: the bounds alone
+            if arg in flat:
+                v = flat[arg]
+                ok &= (v > lo) if open_lo else (v >= lo)
+                ok &= (v < hi) if open_hi else (v <= hi)
         ok &= flat["angular_radius"] > 0
-        prior_args = {a: flat[a] for a in self.prior.arguments if a in flat}
-        if len(prior_args) == len(self.prior.arguments):
+        prior_args = {a: flat[a] for a in decl.prior if a in flat}
+        if len(prior_args) == len(decl.prior):
             with np.errstate(invalid="ignore"):
                 ok &= self.prior.support(prior_args)
         law = np.stack([flat[f"u{k + 1}"] for k in range(self.n_limb)], axis=-1) if self.n_limb \
@@ -379,10 +423,11 @@ class SurfaceModel:
         if ld:
             raise ValueError(f"expected no limb-darkening coefficient beyond the model's law (u1..u{self.n_limb}); "
                              "build the model with limb_darkening=... to fit one")
-        if not self.sky and np.any(np.asarray(named.get("position_angle", 0.0)) != 0):
+        if not self.sky and "position_angle" in named and np.any(np.asarray(named["position_angle"]) != 0):
             raise ValueError("expected position_angle = 0 for a model whose astrometry has the spin axis along +Y "
                              "(frame 'spin'); the position angle needs sky-frame data or sky_orientation=True")
-        if self.angular_radius is None and np.any(np.asarray(named.get("angular_radius", 1.0)) != 1.0):
+        if self.angular_radius is None and "angular_radius" in named and \
+                np.any(np.asarray(named["angular_radius"]) != 1.0):
             raise ValueError("expected no angular_radius for a model in stellar radii; build the model with "
                              "angular_radius=... to fit astrometry in angular units")
 
@@ -454,7 +499,8 @@ class SurfaceModel:
     def joint_posterior(self, *args: Any, **params: Any) -> Posterior:
         """Conditional Gaussian of the map coefficients, the nuisances and the components' amplitudes, (n + k + m,)."""
         batch = self._one(args, params)
-        V, v, var, root, mu = self.engine.whitened_system(batch)
+        with np.errstate(over="ignore", invalid="ignore"):  # overflowing prior variances: refused below
+            V, v, var, root, mu = self.engine.whitened_system(batch)
         where = ", ".join(f"{k}={val}" for k, val in batch.one().items() if k in ("beta", *self.prior.arguments))
         if not np.all(np.isfinite(var)):
             raise ValueError(f"expected finite prior variances; got an overflow at {where}: the conditional "

@@ -22,8 +22,8 @@ run file's ``coeffs`` (same samples, same random stream).
 
 **Spot location.**  For each sample the darkest point x₀ of the conditional mean map
 :math:`E[I\mid\theta_k,\mathbf y]` is found among the latitudes ever visible at that β
-(:func:`bayesmap.sphere.harmonics.darkest_point`); the sample's exact coefficient draw then moves
-it by one Newton step of the draw's map from x₀ (:func:`bayesmap.sphere.harmonics.spot_position`).
+(:func:`bayesmap.sphere.spots.darkest_point`); the sample's exact coefficient draw then moves
+it by one Newton step of the draw's map from x₀ (:func:`bayesmap.sphere.spots.spot_position`).
 The spread of x₀ alone is only the uncertainty that the inclination and the
 hyperparameters put on the spot; the step adds the map's own conditional uncertainty,
 to first order H⁻¹∇e for the conditional error e and the mean map's Hessian H, without

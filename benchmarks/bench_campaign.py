@@ -2,7 +2,8 @@
 
 Usage::
 
-    python benchmarks/bench_campaign.py [--fits 16] [--L 6] [--nsteps 1200] [--out benchmarks/output/campaign.json]
+    python benchmarks/bench_campaign.py [--fits 16] [--L 6] [--nsteps 1200]
+        [--out benchmarks/output/campaign.json]
 
 The same campaign (``--fits`` SBC-style joint fits: a prior draw, N = 60 epochs, 32
 walkers x ``--nsteps`` steps, burn nsteps/4, via :func:`bayesmap.campaign.task.sbc_tasks`) runs
@@ -46,11 +47,13 @@ def _cpu_model() -> str:
 def run_once(n_workers: int, fits: int, L: int, nsteps: int, folder: Path) -> dict:
     from distributed import Client, LocalCluster
 
-    tasks = sbc_tasks(fits, L, "joint", sampler={"nwalkers": 32, "nsteps": nsteps, "burn": nsteps // 4})
+    tasks = sbc_tasks(fits, L, "joint",
+                      sampler={"nwalkers": 32, "nsteps": nsteps, "burn": nsteps // 4})
     load0 = os.getloadavg()
     t0 = time.perf_counter()
-    with LocalCluster(n_workers=n_workers, threads_per_worker=1, processes=True, dashboard_address=":0") as cluster, \
-            Client(cluster) as client:
+    with (LocalCluster(n_workers=n_workers, threads_per_worker=1, processes=True,
+                       dashboard_address=":0") as cluster,
+          Client(cluster) as client):
         client.wait_for_workers(n_workers)
         startup = time.perf_counter() - t0
         res = run_campaign(tasks, folder, executor=client, seed=1, progress=False, kind="sbc")
@@ -76,25 +79,29 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         for w in (1, 2):
             r = run_once(w, args.fits, args.L, args.nsteps, Path(tmp) / f"w{w}")
-            print(f"{w} worker(s): {r['fits_per_min']:.1f} fits/min ({r['wall_s']:.1f} s for {r['fits']} fits; "
-                  f"cluster start {r['startup_s']:.1f} s; mean task {r['task_seconds_mean']:.2f} s; load "
+            print(f"{w} worker(s): {r['fits_per_min']:.1f} fits/min ({r['wall_s']:.1f} s for "
+                  f"{r['fits']} fits; cluster start {r['startup_s']:.1f} s; mean task "
+                  f"{r['task_seconds_mean']:.2f} s; load "
                   f"{r['load_before'][0]:.2f} -> {r['load_after'][0]:.2f})", flush=True)
             out.append(r)
     assert out[0]["table"] == out[1]["table"], "the fits differ between 1 and 2 workers"
     speedup = out[1]["fits_per_min"] / out[0]["fits_per_min"]
-    per_fit = out[0]["wall_s"] / args.fits  # one worker: the wall seconds of one fit, scheduling included
+    # one worker: the wall seconds of one fit, scheduling included
+    per_fit = out[0]["wall_s"] / args.fits
     gaia = 1e6 * per_fit / 1000.0
     print(f"scaling 1 -> 2 workers: {speedup:.2f}x (ideal 2x)")
     print(f"10^6 fits at {per_fit:.2f} core-s each on 1000 cores: {gaia / 3600:.2f} h "
           f"({1e6 * per_fit / 3600:.0f} core-hours), at perfect scaling")
-    meta = {"date_utc": _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds"), "cpu": _cpu_model(),
-            "cores": os.cpu_count(), "python": platform.python_version(), "L": args.L, "nsteps": args.nsteps,
-            "speedup": speedup, "core_s_per_fit": per_fit, "gaia_1e6_on_1000_cores_h": gaia / 3600}
+    meta = {"date_utc": _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds"),
+            "cpu": _cpu_model(), "cores": os.cpu_count(), "python": platform.python_version(),
+            "L": args.L, "nsteps": args.nsteps, "speedup": speedup, "core_s_per_fit": per_fit,
+            "gaia_1e6_on_1000_cores_h": gaia / 3600}
     if args.out:
         Path(args.out).parent.mkdir(parents=True, exist_ok=True)
         for r in out:
             r.pop("table")
-        Path(args.out).write_text(json.dumps({"meta": meta, "runs": out}, indent=1), encoding="utf-8")
+        Path(args.out).write_text(json.dumps({"meta": meta, "runs": out}, indent=1),
+                                  encoding="utf-8")
     print(json.dumps(meta))
 
 

@@ -3,12 +3,14 @@
 Run from the repository root::
 
     python benchmarks/bench_forward.py            # full grid, a few minutes
-    python benchmarks/bench_forward.py --quick    # L=10, N in {100, 1000}; a few seconds (CI smoke test)
+    python benchmarks/bench_forward.py --quick    # L=10, N in {100, 1000}; a few seconds
+                                                  # (CI smoke test)
     python benchmarks/bench_forward.py --out benchmarks/output/forward.json
 
 For every case (degree L, number of epochs N, one β or 64 β at once) it reports
 
-* ``design_matrix``: seconds for ``bayesmap.design_matrix(L, beta, times, period, t0, kind="astrometry")``;
+* ``design_matrix``: seconds for
+  ``bayesmap.design_matrix(L, beta, times, period, t0, kind="astrometry")``;
 * ``factorized``: seconds for ``bayesmap.factorized(...)``, the ``(W, B)`` pair the inference code
   uses instead of the full matrix (always timed);
 * ``matmul``: seconds for ``factorized`` plus ``np.matmul(W, B)``, the same dense product through
@@ -84,7 +86,8 @@ class Baseline:
     def __init__(self, L: int) -> None:
         self.L = L
         n = (L + 1) ** 2
-        # real_to_complex works on the last axis: row j of the result is U @ e_j, i.e. column j of U.
+        # real_to_complex works on the last axis: row j of the result is U @ e_j, i.e. column j
+        # of U.
         U = bm.real_to_complex(np.eye(n)).T
         blocks = [slice(l * l, (l + 1) ** 2) for l in range(L + 1)]
         self.U_blocks = [np.ascontiguousarray(U[b, b]) for b in blocks]
@@ -105,7 +108,8 @@ class Baseline:
                 out[h].append((d * k_l[None, :]).sum(axis=1))  # Σ_{m'} d_{m m'} k_{m'}, no BLAS
         return out
 
-    def rows(self, c: list[list[ComplexArray]], times: FloatArray, period: float, t0: float) -> FloatArray:
+    def rows(self, c: list[list[ComplexArray]], times: FloatArray, period: float,
+             t0: float) -> FloatArray:
         """Rows of one β's design matrix for ``times``: shape (2 * len(times), n)."""
         L = self.L
         N = times.size
@@ -124,9 +128,11 @@ class Baseline:
                     row[l * l : (l + 1) ** 2] = (v[:, None] * self.U_blocks[l]).sum(axis=0).real
         return A
 
-    def design_matrix(self, betas: FloatArray, times: FloatArray, period: float, t0: float) -> FloatArray:
+    def design_matrix(self, betas: FloatArray, times: FloatArray, period: float,
+                      t0: float) -> FloatArray:
         """Shape (len(betas), 2N, n)."""
-        return np.stack([self.rows(self.rotated_kernels(float(b)), times, period, t0) for b in betas])
+        return np.stack([self.rows(self.rotated_kernels(float(b)), times, period, t0)
+                         for b in betas])
 
 
 def check_baseline(tol: float = 1e-12) -> dict[str, Any]:
@@ -138,9 +144,11 @@ def check_baseline(tol: float = 1e-12) -> dict[str, Any]:
     base = Baseline(L)
     ref = base.design_matrix(betas, times, PERIOD, T0)
     got_many = bm.design_matrix(L, betas, times, PERIOD, T0, kind="astrometry")
-    got_one = np.stack([bm.design_matrix(L, float(b), times, PERIOD, T0, kind="astrometry") for b in betas])
+    got_one = np.stack([bm.design_matrix(L, float(b), times, PERIOD, T0, kind="astrometry")
+                        for b in betas])
     err = max(float(np.max(np.abs(ref - got_many))), float(np.max(np.abs(ref - got_one))))
-    assert ref.shape == got_many.shape == (betas.size, 2 * N, (L + 1) ** 2), (ref.shape, got_many.shape)
+    assert ref.shape == got_many.shape == (betas.size, 2 * N, (L + 1) ** 2), (ref.shape,
+                                                                              got_many.shape)
     assert err <= tol, f"baseline and design_matrix differ by {err:.3e} > {tol:.0e}"
     return {"L": L, "N": N, "n_beta": int(betas.size), "max_abs_diff": err, "tolerance": tol,
             "max_abs_element": float(np.max(np.abs(ref)))}
@@ -153,8 +161,9 @@ def check_baseline(tol: float = 1e-12) -> dict[str, Any]:
 TIMING = {"min_sample": 0.2, "repeats": 5}
 
 
-def best_time(fn: Callable[[], object], *, min_sample: float | None = None, repeats: int | None = None,
-              slow: float = 1.0, slow_repeats: int = 3) -> dict[str, Any]:
+def best_time(fn: Callable[[], object], *, min_sample: float | None = None,
+              repeats: int | None = None, slow: float = 1.0,
+              slow_repeats: int = 3) -> dict[str, Any]:
     """Best per-call seconds of ``fn`` over several samples, looping fast calls within a sample."""
     min_sample = TIMING["min_sample"] if min_sample is None else min_sample
     repeats = int(TIMING["repeats"] if repeats is None else repeats)
@@ -182,7 +191,8 @@ def time_baseline(L: int, betas: FloatArray, times: FloatArray, min_time: float)
     """Baseline seconds for all β and all N epochs; rows extrapolated from a subset if slow."""
     base = Baseline(L)  # β-independent tables, outside the timing (bayesmap caches its own too)
     N = times.size
-    setup = best_time(lambda: [base.rotated_kernels(float(b)) for b in betas], min_sample=0.02, repeats=3)
+    setup = best_time(lambda: [base.rotated_kernels(float(b)) for b in betas], min_sample=0.02,
+                      repeats=3)
     cs = [base.rotated_kernels(float(b)) for b in betas]
 
     def run(k: int) -> None:
@@ -204,7 +214,8 @@ def time_baseline(L: int, betas: FloatArray, times: FloatArray, min_time: float)
         "epochs_timed": k,  # of N, each for every β: 2 * k * len(betas) matrix rows
         "matrix_rows_timed": 2 * k * betas.size,
         "extrapolated": k < N,
-        "note": (f"extrapolated from {k} rows (epochs {k} of {N}, each for {betas.size} β x 2 channels)"
+        "note": (f"extrapolated from {k} rows (epochs {k} of {N}, each for {betas.size} β x "
+                 "2 channels)"
                  if k < N else "all rows timed"),
     }
 
@@ -232,7 +243,8 @@ def run_case(L: int, N: int, n_beta: int, rng: np.random.Generator, max_bytes: f
         "L": L, "N": N, "n_beta": n_beta, "n_coeffs": n,
         "full_bytes": full_bytes, "factorized_bytes": fact_bytes,
     }
-    out["factorized"] = best_time(lambda: bm.forward.factorized(L, beta, times, PERIOD, T0, kind="astrometry"))
+    out["factorized"] = best_time(lambda: bm.forward.factorized(L, beta, times, PERIOD, T0,
+                                                                kind="astrometry"))
     if full_bytes > max_bytes:
         out["factorized_only"] = True
         out["reason"] = (f"full output {n_beta}x{2 * N}x{n} float64 = {full_bytes / 1e9:.2f} GB "
@@ -254,7 +266,8 @@ def run_case(L: int, N: int, n_beta: int, rng: np.random.Generator, max_bytes: f
         out["fill"] = best_time(lambda: np.empty(shape).fill(1.0))
     out["baseline"] = time_baseline(L, betas, times, baseline_min_time)
     base_s = out["baseline"]["seconds"]
-    out["speedup"] = None if out["design_matrix"] is None else base_s / out["design_matrix"]["seconds"]
+    out["speedup"] = (None if out["design_matrix"] is None
+                      else base_s / out["design_matrix"]["seconds"])
     # Not like-for-like ((W, B) is not A), but it is what the inference code pays instead of A.
     out["speedup_vs_factorized"] = base_s / out["factorized"]["seconds"]
     return out
@@ -267,13 +280,15 @@ def machine_info() -> dict[str, Any]:
         "numpy": np.__version__,
         "bayesmap": bm.__version__,
         "platform": platform.platform(),
-        "nproc": len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count(),
+        "nproc": (len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity")
+                  else os.cpu_count()),
         "loadavg_at_end": os.getloadavg() if hasattr(os, "getloadavg") else None,
         "blas_thread_env": {k: os.environ[k] for k in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS",
                                                        "MKL_NUM_THREADS") if k in os.environ},
     }
     try:
-        lscpu = subprocess.run(["lscpu"], capture_output=True, text=True, check=True, timeout=10).stdout
+        lscpu = subprocess.run(["lscpu"], capture_output=True, text=True, check=True,
+                               timeout=10).stdout
         info["cpu"] = next((ln.split(":", 1)[1].strip() for ln in lscpu.splitlines()
                             if ln.startswith("Model name")), None)
     except (OSError, subprocess.SubprocessError):
@@ -305,8 +320,9 @@ def markdown_table(cases: list[dict[str, Any]]) -> str:
     lines = []
     for c in cases:
         base = c["baseline"]
-        base_txt = _fmt_s(base["seconds"]) + (f" (extrapolated from {base['epochs_timed']}/{c['N']} epochs)"
-                                              if base["extrapolated"] else "")
+        base_txt = _fmt_s(base["seconds"]) + (
+            f" (extrapolated from {base['epochs_timed']}/{c['N']} epochs)"
+            if base["extrapolated"] else "")
         if c["factorized_only"]:
             dm = f"factorised only ({c['full_bytes'] / 1e9:.1f} GB > limit)"
             sp = "—"
@@ -325,7 +341,8 @@ def markdown_table(cases: list[dict[str, Any]]) -> str:
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--quick", action="store_true", help="L=10, N in {100, 1000} only (a few seconds)")
+    p.add_argument("--quick", action="store_true",
+                   help="L=10, N in {100, 1000} only (a few seconds)")
     p.add_argument("--out", type=Path, default=None,
                    help="write results as JSON here (e.g. benchmarks/output/forward.json)")
     p.add_argument("--max-bytes", type=float, default=2e9,
@@ -337,7 +354,8 @@ def main(argv: list[str] | None = None) -> int:
     args = p.parse_args(argv)
 
     Ls, Ns = ((10,), (100, 1000)) if args.quick else ((10, 25, 50), (100, 1000, 10000))
-    min_time = args.baseline_min_time if args.baseline_min_time is not None else (0.05 if args.quick else 0.5)
+    min_time = (args.baseline_min_time if args.baseline_min_time is not None
+                else (0.05 if args.quick else 0.5))
     if args.quick:
         TIMING.update(min_sample=0.02, repeats=3)
     rng = np.random.default_rng(args.seed)
@@ -346,7 +364,8 @@ def main(argv: list[str] | None = None) -> int:
     load_start = os.getloadavg() if hasattr(os, "getloadavg") else None
     check = check_baseline()
     print(f"baseline check: L={check['L']}, N={check['N']}, {check['n_beta']} β: "
-          f"max |baseline - design_matrix| = {check['max_abs_diff']:.2e} (<= {check['tolerance']:.0e})",
+          f"max |baseline - design_matrix| = {check['max_abs_diff']:.2e} "
+          f"(<= {check['tolerance']:.0e})",
           flush=True)
     cases = []
     for L in Ls:
@@ -355,15 +374,18 @@ def main(argv: list[str] | None = None) -> int:
                 t = time.perf_counter()
                 c = run_case(L, N, n_beta, rng, args.max_bytes, min_time)
                 cases.append(c)
-                dm = "factorised only" if c["factorized_only"] else f"{c['design_matrix']['seconds']:.3e} s"
+                dm = ("factorised only" if c["factorized_only"]
+                      else f"{c['design_matrix']['seconds']:.3e} s")
                 print(f"L={L:2d} N={N:5d} nβ={n_beta:2d}: design_matrix {dm}, factorized "
-                      f"{c['factorized']['seconds']:.3e} s, baseline {c['baseline']['seconds']:.3e} s "
+                      f"{c['factorized']['seconds']:.3e} s, baseline "
+                      f"{c['baseline']['seconds']:.3e} s "
                       f"({c['baseline']['note']})  [{time.perf_counter() - t:.1f} s]", flush=True)
     info = machine_info()
     info["loadavg_at_start"] = load_start
     print()
     print(markdown_table(cases))
-    print(f"machine: {info['nproc']} CPUs, {info['cpu']}; Python {info['python']}, numpy {info['numpy']}, "
+    print(f"machine: {info['nproc']} CPUs, {info['cpu']}; Python {info['python']}, "
+          f"numpy {info['numpy']}, "
           f"BLAS {info['blas']}; {info['date_utc']}; total {time.perf_counter() - t_start:.0f} s; "
           f"load average start {load_start}, end {info['loadavg_at_end']}")
     if args.out is not None:

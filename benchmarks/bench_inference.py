@@ -84,21 +84,26 @@ def bench_evidence(Ls, Ns, dense_max_rows, rounds=7):
         for _ in range(rounds):
             for n in Ns:
                 m = models[n]
-                single[n] = min(single[n], best_time(lambda m=m: m.log_evidence(*args), min_time=0.1, repeats=1))
+                single[n] = min(single[n], best_time(lambda m=m: m.log_evidence(*args),
+                                                     min_time=0.1, repeats=1))
                 batch[n] = min(batch[n], best_time(lambda m=m: m.log_evidence(b32, 1e3, 1.0, 2.0),
                                                    min_time=0.1, repeats=1) / 32)
         for n in Ns:
             model = models[n]
-            row = {"L": L, "N_epochs": n, "rows": 3 * n, "setup_s": setup[n], "evidence_s": single[n],
-                   "evidence_per_walker_32_s": batch[n], "cost_vs_N100": single[n] / single[Ns[0]],
+            row = {"L": L, "N_epochs": n, "rows": 3 * n, "setup_s": setup[n],
+                   "evidence_s": single[n], "evidence_per_walker_32_s": batch[n],
+                   "cost_vs_N100": single[n] / single[Ns[0]],
                    "batch_cost_vs_N100": batch[n] / batch[Ns[0]]}
             if 3 * n <= dense_max_rows:
-                dense = best_time(lambda model=model: dense_log_evidence(model, *args), min_time=0.2, repeats=3)
+                dense = best_time(lambda model=model: dense_log_evidence(model, *args),
+                                  min_time=0.2, repeats=3)
                 ref = dense_log_evidence(model, *args)
-                row.update(dense_s=dense, speedup=dense / single[n], speedup_per_walker=dense / batch[n],
+                row.update(dense_s=dense, speedup=dense / single[n],
+                           speedup_per_walker=dense / batch[n],
                            rel_diff=float(abs(model.log_evidence(*args) - ref) / abs(ref)))
             rows.append(row)
-            print({k: (round(v, 6) if isinstance(v, float) else v) for k, v in row.items()}, flush=True)
+            print({k: (round(v, 6) if isinstance(v, float) else v) for k, v in row.items()},
+                  flush=True)
     return rows
 
 
@@ -126,8 +131,9 @@ def main() -> None:
         ev = bench_evidence([10, 20, 30], [100, 1000, 10_000, 100_000], dense_max_rows=6000)
         fit = bench_fit(2000)
     print(fit)
-    meta = {"date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()), "python": platform.python_version(),
-            "numpy": np.__version__, "cpus": os.cpu_count(), "machine": platform.processor() or platform.machine()}
+    meta = {"date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()),
+            "python": platform.python_version(), "numpy": np.__version__, "cpus": os.cpu_count(),
+            "machine": platform.processor() or platform.machine()}
     os.makedirs(os.path.dirname(args.out) or ".", exist_ok=True)
     with open(args.out, "w") as fh:
         json.dump({"meta": meta, "evidence": ev, "fit": fit}, fh, indent=1)

@@ -1,13 +1,16 @@
-"""The forward path ``bm.observables`` against ``design_matrix @ coeffs`` and jaxoplanet.starry, in one run.
+"""The forward path ``bm.observables`` against ``design_matrix @ coeffs`` and jaxoplanet.starry,
+in one run.
 
 Usage (jaxoplanet is optional; without it the jaxoplanet column is skipped)::
 
-    /work/venv-jax/bin/python benchmarks/bench_observables.py [--quick] [--out benchmarks/output/observables.json]
+    /work/venv-jax/bin/python benchmarks/bench_observables.py [--quick]
+        [--out benchmarks/output/observables.json]
 
 Issue 10, item 5(c).  L = 10, β = 0.6, N = 1000 times (also 100 and 10 000), a random map:
 
-* ``design_matrix``: ``design_matrix(..., "astrometry") @ s`` plus ``design_matrix(..., "photometry") @ s``
-  (the photocentre plus the light curve, as the simulators compute them today), and the flux alone;
+* ``design_matrix``: ``design_matrix(..., "astrometry") @ s`` plus
+  ``design_matrix(..., "photometry") @ s`` (the photocentre plus the light curve, as the
+  simulators compute them today), and the flux alone;
 * ``observables``: the same two through ``bm.observables`` (no design matrix), and the flux alone;
 * jaxoplanet.starry: ``surface_light_curve`` vmapped over the rotation phase and jitted, the
   surface and phases passed as arguments (a map in a fit changes); its first call (trace and
@@ -82,8 +85,9 @@ def time_bayesmap(s, t):
         diff = max(float(np.max(np.abs(bm.design_matrix(L, BETA, t, PERIOD, kind=k) @ s
                                        - bm.observables(s, BETA, t, PERIOD, kind=k))))
                    for k in ("astrometry", "photometry"))
-    return {"L": L, "N": t.size, "design_matrix_xy_flux_s": dm_both, "observables_xy_flux_s": ob_both,
-            "design_matrix_flux_s": dm_flux, "observables_flux_s": ob_flux, "max_abs_diff": diff,
+    return {"L": L, "N": t.size, "design_matrix_xy_flux_s": dm_both,
+            "observables_xy_flux_s": ob_both, "design_matrix_flux_s": dm_flux,
+            "observables_flux_s": ob_flux, "max_abs_diff": diff,
             "speedup_xy_flux": dm_both / ob_both, "speedup_flux": dm_flux / ob_flux}
 
 
@@ -103,7 +107,8 @@ def main() -> None:
         if jx is not None:
             row.update({"jaxoplanet_compile_s": jx[0], "jaxoplanet_flux_s": jx[1],
                         "jaxoplanet_over_observables_flux": jx[1] / row["observables_flux_s"],
-                        "jaxoplanet_over_observables_xy_flux": jx[1] / row["observables_xy_flux_s"]})
+                        "jaxoplanet_over_observables_xy_flux":
+                            jx[1] / row["observables_xy_flux_s"]})
         rows.append(row)
         print({k: (f"{v:.3g}" if isinstance(v, float) else v) for k, v in row.items()}, flush=True)
     meta = {"python": platform.python_version(), "numpy": np.__version__, "cpus": os.cpu_count(),

@@ -51,25 +51,32 @@ def main() -> None:
     near = P * (1 + rng.normal(0.0, 3e-5, K))
     far = P * (1 + rng.choice([-1, 1], K) * rng.uniform(0.01, 0.05, K))
     out: dict[str, object] = {"L": L, "N_epochs": n, "rows": 3 * n, "walkers": K,
-                              "machine": f"{platform.machine()}, {os.cpu_count()} CPUs, {platform.python_version()}"}
+                              "machine": f"{platform.machine()}, {os.cpu_count()} CPUs, "
+                                         f"{platform.python_version()}"}
     with threadpool_limits(1):
-        model.log_evidence(beta, lam, 1.0, kappa, period=near)  # builds the frequency-sum tables once
+        # builds the frequency-sum tables once
+        model.log_evidence(beta, lam, 1.0, kappa, period=near)
         fixed = best_time(lambda: model.log_evidence(beta, lam, 1.0, kappa))["seconds"]
-        free_near = best_time(lambda: model.log_evidence(beta, lam, 1.0, kappa, period=near))["seconds"]
-        free_far = best_time(lambda: model.log_evidence(beta, lam, 1.0, kappa, period=far), slow=0.5)["seconds"]
+        free_near = best_time(lambda: model.log_evidence(beta, lam, 1.0, kappa,
+                                                         period=near))["seconds"]
+        free_far = best_time(lambda: model.log_evidence(beta, lam, 1.0, kappa, period=far),
+                             slow=0.5)["seconds"]
         gram = model._gram_at()
-        rows_path = best_time(lambda: [model._project(float(p)) for p in far[:4]], slow=0.5)["seconds"] * K / 4
+        rows_path = best_time(lambda: [model._project(float(p)) for p in far[:4]],
+                              slow=0.5)["seconds"] * K / 4
     assert np.all(np.isfinite(model.log_evidence(beta, lam, 1.0, kappa, period=near)))
     check = bm.SurfaceModel(L, float(near[0]), 0.0, ast, ph)
     err = abs(model.log_evidence(beta[0], lam[0], 1.0, kappa[0], period=near[0])
               - check.log_evidence(beta[0], lam[0], 1.0, kappa[0]))
-    out.update({"fixed_ms": 1e3 * fixed, "free_near_ms": 1e3 * free_near, "free_far_ms": 1e3 * free_far,
-                "rows_path_ms": 1e3 * rows_path, "ratio_near": free_near / fixed, "ratio_far": free_far / fixed,
+    out.update({"fixed_ms": 1e3 * fixed, "free_near_ms": 1e3 * free_near,
+                "free_far_ms": 1e3 * free_far, "rows_path_ms": 1e3 * rows_path,
+                "ratio_near": free_near / fixed, "ratio_far": free_far / fixed,
                 "ratio_rows": rows_path / fixed, "abs_error_vs_model_at_that_period": err,
                 "series_terms": int(gram.moments.shape[-1])})
     for k, v in out.items():
         print(f"{k:>36}: {v:.4g}" if isinstance(v, float) else f"{k:>36}: {v}")
-    print(f"goal: free-period evidence <= 5x the fixed one: {'met' if out['ratio_near'] <= 5 else 'NOT met'} "
+    print("goal: free-period evidence <= 5x the fixed one: "
+          f"{'met' if out['ratio_near'] <= 5 else 'NOT met'} "
           f"({out['ratio_near']:.2f}x)")
     if args.out:
         os.makedirs(os.path.dirname(os.path.abspath(args.out)), exist_ok=True)

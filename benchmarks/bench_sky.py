@@ -39,8 +39,9 @@ def _models(L: int, n: int, rng: np.random.Generator) -> tuple[bm.SurfaceModel, 
     base = bm.SurfaceModel(L, 3.1, 0.0, ast, ph)
     psi = rng.uniform(-np.pi, np.pi, n)
     fpar = np.sin(2 * np.pi * t / 365.25) * np.sin(psi)
-    scan = bm.observe_along_scan(c, 0.6, t, psi, position_angle=2.0, angular_radius=0.3, sigma=1e-3,
-                                 parallax_factor=fpar, period=3.1, astrometric={"parallax": 20.0}, rng=rng)
+    scan = bm.observe_along_scan(c, 0.6, t, psi, position_angle=2.0, angular_radius=0.3,
+                                 sigma=1e-3, parallax_factor=fpar, period=3.1,
+                                 astrometric={"parallax": 20.0}, rng=rng)
     sky = bm.SurfaceModel(L, 3.1, 0.0, photometry=ph, along_scan=scan, angular_radius=0.3)
     return base, sky
 
@@ -65,11 +66,13 @@ def main() -> None:
         tb = best_time(lambda m=base: m.log_evidence(np.abs(beta), lam, 1.0, kappa))["seconds"]
         ts = best_time(lambda m=sky: m.log_evidence(beta, lam, 1.0, kappa, omega, theta))["seconds"]
         sky_100 = ts if sky_100 is None else sky_100
-        rows.append({"L": L, "N": n, "walkers": K, "baseline_ms_per_call": 1e3 * tb, "sky_ms_per_call": 1e3 * ts,
-                     "sky_over_baseline": ts / tb, "sky_cost_vs_N100": ts / sky_100})
+        rows.append({"L": L, "N": n, "walkers": K, "baseline_ms_per_call": 1e3 * tb,
+                     "sky_ms_per_call": 1e3 * ts, "sky_over_baseline": ts / tb,
+                     "sky_cost_vs_N100": ts / sky_100})
         print(json.dumps(rows[-1]))
     meta = {"machine": platform.processor() or platform.machine(), "cpus": os.cpu_count(),
-            "python": platform.python_version(), "numpy": np.__version__, "bayesmap": bm.__version__}
+            "python": platform.python_version(), "numpy": np.__version__,
+            "bayesmap": bm.__version__}
     if args.out:
         os.makedirs(os.path.dirname(os.path.abspath(args.out)), exist_ok=True)
         with open(args.out, "w", encoding="utf-8") as fh:

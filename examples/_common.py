@@ -57,7 +57,7 @@ MODES = ("astrometry", "photometry", "joint")
 # ----------------------------------------------------------------------------- command line
 def cli(doc: str, argv: list[str] | None = None, **extra: Any) -> argparse.Namespace:
     """Parse ``--out`` and ``--fast`` (plus ``extra`` name=(type, default, help)); use Agg."""
-    ap = argparse.ArgumentParser(description=doc.strip().splitlines()[0])
+    ap = argparse.ArgumentParser(description=" ".join(doc.strip().split("\n\n")[0].split()))
     ap.add_argument("--out", type=Path, default=Path("examples/output"), help="output directory")
     ap.add_argument("--fast", action="store_true", help="small, quick run (for CI)")
     for name, (typ, default, helptext) in extra.items():

@@ -35,7 +35,9 @@ def sky_position(lat: float, lon: float, beta: float, phase: np.ndarray) -> np.n
     c, s = np.cos(2 * np.pi * phase), np.sin(2 * np.pi * phase)
     rz = np.stack([c * n[0] - s * n[1], s * n[0] + c * n[1], np.full_like(c, n[2])], axis=-1)
     cb, sb = np.cos(beta), np.sin(beta)
-    return np.stack([cb * rz[:, 0] + sb * rz[:, 2], rz[:, 1], -sb * rz[:, 0] + cb * rz[:, 2]], axis=-1)
+    depth = cb * rz[:, 0] + sb * rz[:, 2]
+    sky_y = -sb * rz[:, 0] + cb * rz[:, 2]
+    return np.stack([depth, rz[:, 1], sky_y], axis=-1)
 
 
 def hidden(lat: float, radius: float, beta: float, phase: np.ndarray) -> np.ndarray:
@@ -89,13 +91,14 @@ def main(argv: list[str] | None = None) -> None:
     betas = (0.0, np.pi / 8, np.pi / 4, 3 * np.pi / 8, np.pi / 2)
     curves = []
     print(f"\n8% R_star spot at latitude 30 deg, contrast {CONTRAST}: peak displacement vs beta")
-    print(f"{'beta':>8} {'max|X|':>10} {'max|Y|':>10} {'max r':>10} {'min F':>8} {'|XY/F - XY|/max':>16}")
+    print(f"{'beta':>8} {'max|X|':>10} {'max|Y|':>10} {'max r':>10} {'min F':>8} "
+          f"{'|XY/F - XY|/max':>16}")
     for b in betas:
         x, y, f = signals(L, s1, b, phase)
         r = np.hypot(x, y)
         pc_err = max(np.max(np.abs(x / f - x)), np.max(np.abs(y / f - y))) / r.max()
-        print(f"{b:8.4f} {np.max(np.abs(x)):10.3e} {np.max(np.abs(y)):10.3e} {r.max():10.3e} {f.min():8.5f} "
-              f"{pc_err:16.2e}")
+        print(f"{b:8.4f} {np.max(np.abs(x)):10.3e} {np.max(np.abs(y)):10.3e} {r.max():10.3e} "
+              f"{f.min():8.5f} {pc_err:16.2e}")
         curves.append((rf"$\beta$ = {np.degrees(b):.1f}°", x, y))
     x, y, _ = signals(L, s1, np.pi / 2, phase)
     r = np.hypot(x, y)
@@ -104,9 +107,11 @@ def main(argv: list[str] | None = None) -> None:
           f"(relative {spread / r.mean():.1e}); circular to 1e-10: {spread < 1e-10}")
     eq = signals(L, s1, 0.0, phase)
     eq0 = signals(L, bm.spot(L, r1, 0.0, 0.0, contrast=CONTRAST), 0.0, phase)
-    print(f"equator-on, spot at lat 30: max|Y| / max|X| = {np.max(np.abs(eq[1])) / np.max(np.abs(eq[0])):.3f} "
+    ratio = np.max(np.abs(eq[1])) / np.max(np.abs(eq[0]))
+    print(f"equator-on, spot at lat 30: max|Y| / max|X| = {ratio:.3f} "
           "(an arc: the spot is off the equator)")
-    print(f"equator-on, spot at lat 0:  max|Y| / max|X| = {np.max(np.abs(eq0[1])) / np.max(np.abs(eq0[0])):.1e} "
+    ratio0 = np.max(np.abs(eq0[1])) / np.max(np.abs(eq0[0]))
+    print(f"equator-on, spot at lat 0:  max|Y| / max|X| = {ratio0:.1e} "
           "(back and forth along X only, as the paper describes)")
 
     fig = plt.figure(figsize=(15, 4.6), layout="constrained")
@@ -134,22 +139,27 @@ def main(argv: list[str] | None = None) -> None:
         rr = np.hypot(x, y)
         hid = hidden(la, r2, beta2, phase)
         leak = rr[hid].max() / rr.max() if hid.any() else float("nan")
-        print(f"{np.degrees(la):5.0f} {rr.max():10.3e} {np.sqrt(np.mean(rr**2)):10.3e} {np.ptp(x):10.3e} "
-              f"{np.ptp(y):10.3e} {hid.mean():8.1%} {leak:28.2e}")
+        print(f"{np.degrees(la):5.0f} {rr.max():10.3e} {np.sqrt(np.mean(rr**2)):10.3e} "
+              f"{np.ptp(x):10.3e} {np.ptp(y):10.3e} {hid.mean():8.1%} {leak:28.2e}")
         curves.append((rf"$\lambda$ = {np.degrees(la):.0f}°", x, y))
         masks.append(hid)
-    print("(the peak |r| is the same for every latitude: it is reached where the spot is 45 deg from the disc")
-    print(" centre, which every track here crosses.  The peak-to-peak X swing shrinks toward high latitude,")
-    print(" but the rms |r| grows there because the spot stays in view longer; 'less variation at higher")
+    print("(the peak |r| is the same for every latitude: it is reached where the spot is 45 deg "
+          "from the disc")
+    print(" centre, which every track here crosses.  The peak-to-peak X swing shrinks toward "
+          "high latitude,")
+    print(" but the rms |r| grows there because the spot stays in view longer; "
+          "'less variation at higher")
     print(" latitude' (paper) holds for the X swing, not for every measure)")
-    print("(while the spot is hidden the L-truncated signal is not exactly zero: that is the ringing of the")
+    print("(while the spot is hidden the L-truncated signal is not exactly zero: "
+          "that is the ringing of the")
     print(" degree-L expansion of a sharp cap; it shrinks as L grows)")
 
     fig = plt.figure(figsize=(15, 4.6), layout="constrained")
     gs = fig.add_gridspec(1, 4, width_ratios=[1.05, 1.2, 1.2, 1.0])
     ax0 = fig.add_subplot(gs[0])
     s_eq = bm.spot(L, r2, 0.0, 0.0, contrast=CONTRAST)
-    plots.plot_map(s_eq, kind="orthographic", beta=beta2, phase=0.0, ax=ax0, cmap="inferno", nlon=npix,
+    plots.plot_map(s_eq, kind="orthographic", beta=beta2, phase=0.0, ax=ax0, cmap="inferno",
+                   nlon=npix,
                    title=f"10% $R_*$ equatorial spot, L = {L}\nseen at β = 30°, phase 0")
     for i, la in enumerate(lats):  # where the other latitudes' spots would sit at phase 0
         p = sky_position(la, 0.0, beta2, np.zeros(1))[0]

@@ -37,15 +37,17 @@ def main(argv: list[str] | None = None) -> None:
           "(paper: 33% / 67%)")
     A = bm.design_matrix(L, BETA, default_times(L), kind="astrometry")
     print(f"checks: |A s_null| / |A s| = {np.linalg.norm(A @ d.null) / np.linalg.norm(A @ s):.1e}, "
-          f"row . null = {d.row @ d.null:.1e}, |row + null - s| = {np.linalg.norm(d.row + d.null - s):.1e}")
+          f"row . null = {d.row @ d.null:.1e}, "
+          f"|row + null - s| = {np.linalg.norm(d.row + d.null - s):.1e}")
 
     spot_only = bm.spot(L, RADIUS, LAT, 0.0)
     spot_only[0] = 0.0
     d0 = bm.decompose(spot_only, BETA)
-    print(f"spot alone (no GMRF): row space {d0.row_fraction:.1%}, null space {d0.null_fraction:.1%}")
+    print(f"spot alone (no GMRF): row space {d0.row_fraction:.1%}, "
+          f"null space {d0.null_fraction:.1%}")
     seeds = range(5 if args.fast else 50)
-    fr = np.array([bm.decompose(spot_surface(L, RADIUS, LAT, gmrf_fraction=GMRF_FRACTION, seed=k), BETA)
-                   .row_fraction for k in seeds])
+    surfaces = (spot_surface(L, RADIUS, LAT, gmrf_fraction=GMRF_FRACTION, seed=k) for k in seeds)
+    fr = np.array([bm.decompose(surface, BETA).row_fraction for surface in surfaces])
     print(f"row fraction over GMRF seeds 0..{len(fr) - 1}: median {np.median(fr):.1%}, "
           f"range {fr.min():.1%} - {fr.max():.1%}  (the paper's 33% is for its one surface)")
     for k in (0.0, 0.1, 0.3, 0.5):
@@ -85,7 +87,8 @@ def main(argv: list[str] | None = None) -> None:
     ax.legend()
     ax.grid(alpha=0.3, axis="y")
     fig.suptitle(rf"Astrometric row/null-space decomposition, L = {L}, $\beta$ = {BETA} "
-                 rf"({np.degrees(BETA):.0f}°); × marks the spot centre (lat 35°, lon 0)", fontsize=12)
+                 rf"({np.degrees(BETA):.0f}°); × marks the spot centre (lat 35°, lon 0)",
+                 fontsize=12)
     save(fig, args.out / "decomposition.png")
     print(f"runtime {clock}")
 

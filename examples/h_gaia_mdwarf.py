@@ -40,9 +40,11 @@ def simulate(seed: int = 0) -> tuple[bm.AlongScanData, bm.PhotometricData, np.nd
     rng = np.random.default_rng(seed)
     t, psi, fpar = bm.gaia_scan_law(1826.0, n_pairs=60, ecliptic_latitude=0.6, rng=rng)
     coeffs = bm.spot(L, 0.3, np.radians(-30.0), 0.4, contrast=0.6)
-    scan = bm.observe_along_scan(coeffs, BETA, t, psi, position_angle=OMEGA, angular_radius=THETA, sigma=5e-4,
-                                 parallax_factor=fpar, period=PERIOD, astrometric=MOTION, rng=rng,
-                                 photocentre="linear")  # the linear observable its README numbers were made with
+    scan = bm.observe_along_scan(coeffs, BETA, t, psi, position_angle=OMEGA, angular_radius=THETA,
+                                 sigma=5e-4, parallax_factor=fpar, period=PERIOD,
+                                 astrometric=MOTION, rng=rng,
+                                 # the linear observable its README numbers were made with
+                                 photocentre="linear")
     f = bm.design_matrix(L, BETA, t, period=PERIOD, kind="photometry") @ coeffs
     phot = bm.PhotometricData(t, f + 2e-4 * rng.standard_normal(t.size), 2e-4)
     return scan, phot, coeffs
@@ -63,10 +65,11 @@ def main(argv: list[str] | None = None) -> None:
         "along-scan": bm.SurfaceModel(L, PERIOD, along_scan=scan, angular_radius=THETA),
         "joint": bm.SurfaceModel(L, PERIOD, along_scan=scan, photometry=phot, angular_radius=THETA),
     }
-    print(f"theta* = {THETA:.3f} mas, N = {len(scan)} along-scan epochs, true beta = {np.degrees(BETA):.0f} deg, "
+    print(f"theta* = {THETA:.3f} mas, N = {len(scan)} along-scan epochs, "
+          f"true beta = {np.degrees(BETA):.0f} deg, "
           f"Omega = {np.degrees(OMEGA):.0f} deg; emcee 24 walkers x {nsteps} steps")
-    print(f"{'data':<11} {'beta [deg] 5/50/95%':>24} {'P(beta<0)':>9} {'Omega [deg] circ. mean':>22} "
-          f"{'parallax [mas]':>16}")
+    print(f"{'data':<11} {'beta [deg] 5/50/95%':>24} {'P(beta<0)':>9} "
+          f"{'Omega [deg] circ. mean':>22} {'parallax [mas]':>16}")
     results = {}
     for k, (name, model) in enumerate(models.items()):
         res = fit(model, nsteps, seed=k)
@@ -79,23 +82,24 @@ def main(argv: list[str] | None = None) -> None:
             s = summaries.nuisance_summary(res, max_draws=100)
             assert s is not None
             plx = f"{s['parallax'][0]:.4f} ± {s['parallax'][1]:.1e}"
-        print(f"{name:<11} {b[0]:7.1f} {b[1]:7.1f} {b[2]:7.1f}      {np.mean(d['beta'] < 0):8.2f} {om:22.1f} "
-              f"{plx:>16}")
+        print(f"{name:<11} {b[0]:7.1f} {b[1]:7.1f} {b[2]:7.1f}      "
+              f"{np.mean(d['beta'] < 0):8.2f} {om:22.1f} {plx:>16}")
     import matplotlib.pyplot as plt
 
     fig, axes = plt.subplots(1, 2, figsize=(10.0, 3.8), layout="constrained")
     for name, res in results.items():
         d = res.draws(flat=True)
-        axes[0].hist(np.degrees(d["beta"]), bins=60, range=(-90, 90), histtype="step", density=True, label=name)
-        axes[1].hist(np.degrees(d["position_angle"]), bins=72, range=(0, 360), histtype="step", density=True,
+        axes[0].hist(np.degrees(d["beta"]), bins=60, range=(-90, 90), histtype="step", density=True,
                      label=name)
+        axes[1].hist(np.degrees(d["position_angle"]), bins=72, range=(0, 360), histtype="step",
+                     density=True, label=name)
     axes[0].axvline(np.degrees(BETA), color="k", ls=":", label="truth")
     axes[1].axvline(np.degrees(OMEGA), color="k", ls=":")
     axes[0].set_xlabel(r"sub-observer latitude $\beta$ [deg] ($\beta<0$: south pole toward us)")
     axes[1].set_xlabel(r"position angle $\Omega$ [deg], north through east")
     axes[0].legend(fontsize=8)
-    fig.suptitle("M dwarf at 5 pc, 30% R★ spot, 0.5 µas along-scan noise: what each data set constrains",
-                 fontsize=10)
+    fig.suptitle("M dwarf at 5 pc, 30% R★ spot, 0.5 µas along-scan noise: "
+                 "what each data set constrains", fontsize=10)
     C.save(fig, args.out / "gaia_mdwarf.png")
 
 

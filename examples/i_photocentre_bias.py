@@ -1,4 +1,5 @@
-"""Linearisation bias of the photocentre: the linear model, relinearisation and multiplying by the photometry.
+"""Linearisation bias of the photocentre: the linear model, relinearisation and multiplying by
+the photometry.
 
 Data: ``bayesmap.observe`` with the exact photocentre (X, Y)/F (its default), one dark
 spot (contrast 0.7) of radius 5, 10, 20, 30, 40% R★ at latitudes 20°, 45°, 60° (longitude
@@ -19,9 +20,9 @@ prior × evidence over β, log10 λ and κ, γ = 1 fixed, as ``bayesmap fit`` sa
 
 Scores per fit: Δβ = β̂ − β (degrees); the linearisation shift (β̂ − β̂_ref) / σ_β, with
 σ_β the sd of the β posterior at the fitted hyperparameters (on a grid, prior cos β; it
-is narrower than the full posterior, which also integrates over λ and κ); the spot-latitude error of the
-darkest point of the posterior-mean map (``bayesmap.darkest_point``); the map error
-‖â − a‖₂ / ‖a − a_unspotted‖₂ (coefficients, i.e. L2 over the sphere by Parseval,
+is narrower than the full posterior, which also integrates over λ and κ); the spot-latitude
+error of the darkest point of the posterior-mean map (``bayesmap.darkest_point``); the map
+error ‖â − a‖₂ / ‖a − a_unspotted‖₂ (coefficients, i.e. L2 over the sphere by Parseval,
 relative to the spot's own deficit map).  Each table cell is the mean over the 6 data sets.
 
 Outputs ``photocentre_bias.csv``, ``photocentre_bias.md`` (the README table) and
@@ -51,14 +52,15 @@ SNRS = (30.0, 100.0, 300.0)
 LATS = (20.0, 45.0, 60.0)
 SEEDS = (0, 1)
 METHODS = ("ref", "linear", "relin", "mult")
-FIELDS = ("radius", "snr", "lat_deg", "seed", "method", "beta_deg", "dbeta_deg", "sigma_beta_deg", "z_beta", "shift",
-          "lat_fit_deg", "dlat_deg", "map_err", "iterations")
+FIELDS = ("radius", "snr", "lat_deg", "seed", "method", "beta_deg", "dbeta_deg", "sigma_beta_deg",
+          "z_beta", "shift", "lat_fit_deg", "dlat_deg", "map_err", "iterations")
 BETA_GRID = np.linspace(0.0, np.pi / 2, 361)
 
 
 def beta_sd(model: bm.SurfaceModel, p: dict) -> float:
     """sd of β on a grid, the hyperparameters at the fit, prior cos β."""
-    lz = np.asarray(model.log_evidence(BETA_GRID, p["lam"], p["gamma"], p["kappa"])) + np.log(np.cos(BETA_GRID) + 1e-300)
+    lz = (np.asarray(model.log_evidence(BETA_GRID, p["lam"], p["gamma"], p["kappa"]))
+          + np.log(np.cos(BETA_GRID) + 1e-300))
     w = np.exp(lz - lz.max())
     w /= w.sum()
     mu = float(w @ BETA_GRID)
@@ -71,9 +73,10 @@ def score(model: bm.SurfaceModel, p: dict, truth: np.ndarray, lat: float) -> dic
     deficit = truth.copy()
     deficit[0] -= np.sqrt(4 * np.pi)
     sd = beta_sd(model, p)
-    return {"beta_deg": np.degrees(p["beta"]), "dbeta_deg": np.degrees(p["beta"] - BETA), "sigma_beta_deg": np.degrees(sd),
-            "z_beta": (p["beta"] - BETA) / sd, "lat_fit_deg": np.degrees(flat[0]),
-            "dlat_deg": np.degrees(flat[0]) - lat, "map_err": float(np.linalg.norm(mean - truth) / np.linalg.norm(deficit))}
+    return {"beta_deg": np.degrees(p["beta"]), "dbeta_deg": np.degrees(p["beta"] - BETA),
+            "sigma_beta_deg": np.degrees(sd), "z_beta": (p["beta"] - BETA) / sd,
+            "lat_fit_deg": np.degrees(flat[0]), "dlat_deg": np.degrees(flat[0]) - lat,
+            "map_err": float(np.linalg.norm(mean - truth) / np.linalg.norm(deficit))}
 
 
 def multiplied(ast: bm.AstrometricData, ph: bm.PhotometricData) -> bm.AstrometricData:
@@ -98,13 +101,15 @@ def run(job: tuple) -> list[dict]:
     rows = []
     base = {"radius": radius, "snr": snr, "lat_deg": lat, "seed": seed}
     ref = bm.SurfaceModel(L, 1.0, 0.0, ast_l, ph_l)
-    rows.append({**base, "method": "ref", **score(ref, map_parameters(ref), truth, lat), "iterations": 0})
+    rows.append({**base, "method": "ref", **score(ref, map_parameters(ref), truth, lat),
+                 "iterations": 0})
     lin = bm.SurfaceModel(L, 1.0, 0.0, ast, ph)
     p_lin = map_parameters(lin)
     rows.append({**base, "method": "linear", **score(lin, p_lin, truth, lat), "iterations": 0})
     rel = relinearize(lin, p_lin, iterations=3)
     p_rel = map_parameters(rel)
-    rows.append({**base, "method": "relin", **score(rel, p_rel, truth, lat), "iterations": rel.photocentre["iterations"]})
+    rows.append({**base, "method": "relin", **score(rel, p_rel, truth, lat),
+                 "iterations": rel.photocentre["iterations"]})
     mul = bm.SurfaceModel(L, 1.0, 0.0, multiplied(ast, ph), ph)
     p_mul = map_parameters(mul)
     rows.append({**base, "method": "mult", **score(mul, p_mul, truth, lat), "iterations": 0})
@@ -117,16 +122,19 @@ def table(rows: list[dict], radii: tuple, snrs: tuple) -> str:
     def cell(r: float, s: float, key: str, fmt: str, methods: tuple = METHODS) -> str:
         vals = []
         for m in methods:
-            v = [row[key] for row in rows if row["radius"] == r and row["snr"] == s and row["method"] == m]
+            v = [row[key] for row in rows
+                 if row["radius"] == r and row["snr"] == s and row["method"] == m]
             vals.append(format(float(np.mean(v)), fmt))
         return " / ".join(vals)
 
-    out = [("| spot radius | SNR | σ_β [deg] | Δβ [deg]: ref / linear / relin / mult | shift (β̂ − β̂_ref)/σ_β: "
-           "linear / relin / mult | Δlat [deg]: ref / linear / relin / mult | map error: ref / linear / relin / mult |"),
+    out = [("| spot radius | SNR | σ_β [deg] | Δβ [deg]: ref / linear / relin / mult | "
+            "shift (β̂ − β̂_ref)/σ_β: linear / relin / mult | "
+            "Δlat [deg]: ref / linear / relin / mult | map error: ref / linear / relin / mult |"),
            "|---|---|---|---|---|---|---|"]
     for r, s in itertools.product(radii, snrs):
         out.append(f"| {r:.0%} | {s:g} | {cell(r, s, 'sigma_beta_deg', '.2f', ('ref',))} | "
-                   f"{cell(r, s, 'dbeta_deg', '+.2f')} | {cell(r, s, 'shift', '+.2f', METHODS[1:])} | "
+                   f"{cell(r, s, 'dbeta_deg', '+.2f')} | "
+                   f"{cell(r, s, 'shift', '+.2f', METHODS[1:])} | "
                    f"{cell(r, s, 'dlat_deg', '+.1f')} | {cell(r, s, 'map_err', '.3f')} |")
     return "\n".join(out)
 
@@ -152,7 +160,8 @@ def figure(rows: list[dict], radii: tuple, snrs: tuple, path) -> None:
 
 def main() -> None:
     args = C.cli(__doc__, jobs=(int, 2, "worker processes"))
-    radii, snrs, lats, seeds = ((0.10, 0.30), (100.0,), (45.0,), (0,)) if args.fast else (RADII, SNRS, LATS, SEEDS)
+    radii, snrs, lats, seeds = (((0.10, 0.30), (100.0,), (45.0,), (0,)) if args.fast
+                                else (RADII, SNRS, LATS, SEEDS))
     jobs = list(itertools.product(radii, snrs, lats, seeds))
     timer = C.Timer()
     with warnings.catch_warnings():

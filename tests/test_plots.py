@@ -269,6 +269,22 @@ def test_plot_data_fit_along_scan_channel_predicted_at_data_times(truth: np.ndar
     assert median.get_xdata().size == 25
 
 
+def test_plot_data_fit_predicts_sky_channels_at_their_own_orientation(truth: np.ndarray) -> None:
+    """The panel's prediction is the model's: Ω turns and θ★ scales along-scan rows (once ignored)."""
+    t, psi, pf = bm.gaia_scan_law(400.0, n_pairs=20, rng=5)
+    w = bm.observe_along_scan(truth, BETA, t, psi, position_angle=0.9, angular_radius=0.4,
+                              sigma=1e-3, parallax_factor=pf, period=9.0, rng=6,
+                              photocentre="linear")
+    model = bm.SurfaceModel(L, 9.0, along_scan=w, angular_radius=0.4, nuisances=False)
+    args = {"beta": BETA, "position_angle": 0.9, "angular_radius": 0.4, "period": 9.0}
+    got = plots._predict(model, [args], truth[None], model.channels[0])[0]
+    np.testing.assert_allclose(got, model.design(**args) @ truth, rtol=1e-12, atol=1e-15)
+    chi2 = np.mean(((w.w - got) / w.sigma) ** 2)
+    assert chi2 < 2.0  # the noise alone: the data were made at this Ω and θ★
+    unturned = plots._predict(model, [{**args, "position_angle": 0.0}], truth[None], model.channels[0])
+    assert np.mean(((w.w - unturned[0]) / w.sigma) ** 2) > 10 * chi2
+
+
 def test_plot_data_fit_rejects_zero_draws(result: bm.SampleResult) -> None:
     with pytest.raises(ValueError, match="n_draws"):
         plots.plot_data_fit(result, n_draws=0)

@@ -1,4 +1,5 @@
-r"""Galleries of real-like spotted stars as campaign tasks (the study of :mod:`bayesmap.campaign.calibration`).
+r"""Galleries of real-like spotted stars as campaign tasks (the study of
+:mod:`bayesmap.campaign.calibration`).
 
 :func:`gallery_configs` draws reproducible one- and two-spot configurations;
 :func:`gallery_tasks` turns them into :class:`~bayesmap.campaign.task.Task` objects of
@@ -40,8 +41,8 @@ def gallery_configs(n: int, seed: int, *, radius: tuple[float, float] = (0.05, 0
     for name, (lo, hi), low, high in (("radius", radius, 0.0, 1.0), ("snr", snr, 0.0, np.inf),
                                       ("contrast", contrast, -np.inf, 1.0)):
         if not (np.isfinite(lo) and np.isfinite(hi) and low < lo <= hi and hi <= high):
-            raise ValueError(f"expected a {name} range (lo, hi) with {low:g} < lo <= hi <= {high:g}, finite; "
-                             f"got ({lo}, {hi})")
+            raise ValueError(f"expected a {name} range (lo, hi) with {low:g} < lo <= hi "
+                             f"<= {high:g}, finite; got ({lo}, {hi})")
     if not 0.0 <= float(two_spot_fraction) <= 1.0:
         raise ValueError(f"expected two_spot_fraction in [0, 1]; got {two_spot_fraction}")
     rng = np.random.default_rng(seed)
@@ -49,22 +50,26 @@ def gallery_configs(n: int, seed: int, *, radius: tuple[float, float] = (0.05, 0
     for _ in range(n):
         beta = float(np.arcsin(rng.uniform(0.0, 1.0)))
         lo = max(np.degrees(beta) - 90.0 + 15.0, -75.0)
-        lat = float(np.degrees(np.arcsin(rng.uniform(np.sin(np.radians(lo)), np.sin(np.radians(75.0))))))
+        lat = float(np.degrees(np.arcsin(rng.uniform(np.sin(np.radians(lo)),
+                                                     np.sin(np.radians(75.0))))))
         r = float(rng.uniform(*radius))
         spots = [{"radius": r, "lat_deg": lat, "lon_deg": float(rng.uniform(-180, 180)),
                   "contrast": float(rng.uniform(*contrast))}]
         if rng.uniform() < two_spot_fraction:
             spots.append({"radius": max(radius[0], r * float(rng.uniform(0.4, 0.8))),
                           "lat_deg": float(np.degrees(np.arcsin(rng.uniform(-1, 1)))),
-                          "lon_deg": float(rng.uniform(-180, 180)), "contrast": float(rng.uniform(*contrast))})
+                          "lon_deg": float(rng.uniform(-180, 180)),
+                          "contrast": float(rng.uniform(*contrast))})
         out.append({"beta": beta, "snr": float(np.exp(rng.uniform(*np.log(snr)))), "spots": spots})
     return out
 
 
-def gallery_tasks(configs: Sequence[Mapping[str, Any]], *, L: int = 10, modes: Iterable[str] = ("joint",),
-                  L_sim: int = 30, n_epochs: int = 100, n_rotations: float = 3.0, smoothing: float = 0.02,
+def gallery_tasks(configs: Sequence[Mapping[str, Any]], *, L: int = 10,
+                  modes: Iterable[str] = ("joint",), L_sim: int = 30, n_epochs: int = 100,
+                  n_rotations: float = 3.0, smoothing: float = 0.02,
                   sampler: Mapping[str, Any] | None = None, model: Mapping[str, Any] | None = None,
-                  band_limited: bool = False, random_signs: bool = False, prefix: str = "g") -> list[Task]:
+                  band_limited: bool = False, random_signs: bool = False,
+                  prefix: str = "g") -> list[Task]:
     """Campaign tasks of a gallery: one per (configuration, mode), kind ``"spots"``.
 
     ``band_limited`` simulates at the fit's L instead of ``L_sim`` (the control for truncation);
@@ -77,22 +82,26 @@ def gallery_tasks(configs: Sequence[Mapping[str, Any]], *, L: int = 10, modes: I
     bad = [m for m in modes if m not in MODES]
     if bad or not modes or len(set(modes)) != len(modes):
         raise ValueError(f"expected distinct data modes among {MODES}; got {list(modes)}")
-    L, L_sim, n_epochs = _validate.degree(L, "L"), _validate.degree(L_sim, "L_sim"), _count(n_epochs, "n_epochs")
+    L, L_sim, n_epochs = (_validate.degree(L, "L"), _validate.degree(L_sim, "L_sim"),
+                          _count(n_epochs, "n_epochs"))
     if L_sim < L:
-        raise ValueError(f"expected L_sim >= L (the truth above the fit's degree; band_limited=True for L_sim = L); "
-                         f"got L_sim = {L_sim} < L = {L}")
+        raise ValueError("expected L_sim >= L (the truth above the fit's degree; "
+                         f"band_limited=True for L_sim = L); got L_sim = {L_sim} < L = {L}")
     for k, cfg in enumerate(configs):
         missing = [key for key in ("beta", "snr", "spots") if key not in cfg]
         if missing or not cfg.get("spots"):
-            raise ValueError(f"configuration {k}: expected keys beta, snr and a non-empty spots list "
-                             f"(gallery_configs); missing {missing or ['spots']}")
+            raise ValueError(f"configuration {k}: expected keys beta, snr and a non-empty spots "
+                             f"list (gallery_configs); missing {missing or ['spots']}")
     tasks = []
     for k, cfg in enumerate(configs):
         for mode in modes:
-            sim = {"kind": "spots", "mode": mode, "beta": float(cfg["beta"]), "snr": float(cfg["snr"]),
-                   "spots": [dict(s) for s in cfg["spots"]], "L_sim": int(L) if band_limited else int(L_sim),
-                   "smoothing": float(smoothing), "n_epochs": int(n_epochs), "n_rotations": float(n_rotations),
+            sim = {"kind": "spots", "mode": mode, "beta": float(cfg["beta"]),
+                   "snr": float(cfg["snr"]), "spots": [dict(s) for s in cfg["spots"]],
+                   "L_sim": int(L) if band_limited else int(L_sim), "smoothing": float(smoothing),
+                   "n_epochs": int(n_epochs), "n_rotations": float(n_rotations),
                    "random_signs": bool(random_signs)}
-            tasks.append(Task(f"{prefix}{k:03d}-{mode}", {"L": int(L), "period": 1.0, **dict(model or {})},
-                              {**GALLERY_SAMPLER, **dict(sampler or {})}, simulation=sim, coeff_draws=False))
+            tasks.append(Task(f"{prefix}{k:03d}-{mode}",
+                              {"L": int(L), "period": 1.0, **dict(model or {})},
+                              {**GALLERY_SAMPLER, **dict(sampler or {})}, simulation=sim,
+                              coeff_draws=False))
     return tasks

@@ -44,10 +44,11 @@ def _rows(path: Path) -> tuple[list[str], list[dict[str, str]]]:
         try:
             table = Table.read(path, format="ascii.ecsv")
         except Exception as exc:  # noqa: BLE001 - astropy raises many kinds for a malformed ECSV
-            raise ManifestError(f"{path}: expected an ECSV table; cannot read it ({type(exc).__name__}: {exc})"
-                                ) from None
+            raise ManifestError(f"{path}: expected an ECSV table; cannot read it "
+                                f"({type(exc).__name__}: {exc})") from None
         cols = list(table.colnames)
-        return cols, [{c: "" if getattr(row[c], "mask", False) is True else str(row[c]) for c in cols}
+        return cols, [{c: "" if getattr(row[c], "mask", False) is True else str(row[c])
+                       for c in cols}
                       for row in table]
     with open(path, encoding="utf-8", newline="") as fh:
         lines = [ln for ln in fh if ln.strip() and not ln.lstrip().startswith("#")]
@@ -56,8 +57,8 @@ def _rows(path: Path) -> tuple[list[str], list[dict[str, str]]]:
     rows: list[dict[str, str]] = []
     for raw in reader:
         if None in raw:
-            raise ManifestError(f"{path}, row {len(rows) + 1}: expected {len(cols)} values (the header's columns); "
-                                f"got more")
+            raise ManifestError(f"{path}, row {len(rows) + 1}: expected {len(cols)} values "
+                                f"(the header's columns); got more")
         rows.append({k.strip(): (v or "").strip() for k, v in raw.items()})
     return cols, rows
 
@@ -66,17 +67,21 @@ def _number(path: Path, k: int, col: str, text: str, *, integer: bool = False) -
     try:
         v = float(text)
     except ValueError:
-        raise ManifestError(f"{path}, row {k}, column {col!r}: expected a number; got {text!r}") from None
+        raise ManifestError(f"{path}, row {k}, column {col!r}: expected a number; "
+                            f"got {text!r}") from None
     if not math.isfinite(v):
-        raise ManifestError(f"{path}, row {k}, column {col!r}: expected a finite number; got {text!r}")
+        raise ManifestError(f"{path}, row {k}, column {col!r}: expected a finite number; "
+                            f"got {text!r}")
     if integer:
         if v != int(v) or v < 0:
-            raise ManifestError(f"{path}, row {k}, column {col!r}: expected a non-negative integer; got {text!r}")
+            raise ManifestError(f"{path}, row {k}, column {col!r}: expected a non-negative "
+                                f"integer; got {text!r}")
         return int(v)
     return v
 
 
-def read_manifest(path: PathLike, *, L: int | None = None, sampler: Mapping[str, Any] | None = None) -> list[Task]:
+def read_manifest(path: PathLike, *, L: int | None = None,
+                  sampler: Mapping[str, Any] | None = None) -> list[Task]:
     """The tasks of a manifest; ``L`` is the degree of rows without an ``L`` column value."""
     p = Path(path)
     if not p.is_file():
@@ -86,9 +91,11 @@ def read_manifest(path: PathLike, *, L: int | None = None, sampler: Mapping[str,
     if unknown:
         raise ManifestError(f"{p}: expected columns among {list(_KNOWN)}; got unknown {unknown}")
     if not any(c in cols for c in DATA_COLUMNS):
-        raise ManifestError(f"{p}: expected at least one data column among {list(DATA_COLUMNS)}; got columns {cols}")
+        raise ManifestError(f"{p}: expected at least one data column among {list(DATA_COLUMNS)}; "
+                            f"got columns {cols}")
     if "period" not in cols:
-        raise ManifestError(f"{p}: expected a 'period' column (the rotation period of each star); got columns {cols}")
+        raise ManifestError(f"{p}: expected a 'period' column (the rotation period of each star); "
+                            f"got columns {cols}")
     if "L" not in cols and L is None:
         raise ManifestError(f"{p}: expected an 'L' column or the --L option; got neither")
     if not rows:
@@ -100,18 +107,19 @@ def read_manifest(path: PathLike, *, L: int | None = None, sampler: Mapping[str,
             if row.get(c):
                 f = Path(row[c]) if Path(row[c]).is_absolute() else p.parent / row[c]
                 if not f.is_file():
-                    raise ManifestError(f"{p}, row {k}, column {c!r}: expected an existing data file; "
-                                        f"{str(f)!r} does not exist")
+                    raise ManifestError(f"{p}, row {k}, column {c!r}: expected an existing data "
+                                        f"file; {str(f)!r} does not exist")
                 data[c] = str(f.resolve())
         if not data:
-            raise ManifestError(f"{p}, row {k}: expected a data file in one of {[c for c in DATA_COLUMNS if c in cols]}; "
-                                f"got none")
+            raise ManifestError(f"{p}, row {k}: expected a data file in one of "
+                                f"{[c for c in DATA_COLUMNS if c in cols]}; got none")
         model: dict[str, Any] = {}
         for c in NUMBER_COLUMNS:
             if row.get(c):
                 model[c] = _number(p, k, c, row[c], integer=c in ("L", "source_id"))
             elif c == "period":
-                raise ManifestError(f"{p}, row {k}, column 'period': expected a number; got an empty value")
+                raise ManifestError(f"{p}, row {k}, column 'period': expected a number; "
+                                    "got an empty value")
         if model["period"] <= 0 or model.get("angular_radius", 1.0) <= 0:
             raise ManifestError(f"{p}, row {k}: expected a positive period and angular radius; got "
                                 f"{row.get('period')!r} and {row.get('angular_radius')!r}")

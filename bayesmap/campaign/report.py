@@ -33,12 +33,15 @@ _MAX_ROWS = 2000
 _DPI = 110
 
 
-def _records_table(fields: Sequence[str], rows: Sequence[Mapping[str, Any]], *, left: Sequence[str] = ()) -> str:
-    """:func:`~bayesmap.output.html.html_table` of rows keyed by field, escaped; a status is coloured."""
+def _records_table(fields: Sequence[str], rows: Sequence[Mapping[str, Any]], *,
+                   left: Sequence[str] = ()) -> str:
+    """:func:`~bayesmap.output.html.html_table` of rows keyed by field, escaped; a status is
+    coloured."""
     status = fields.index("status") if "status" in fields else None
 
     def status_class(i: int, cell: str) -> str | None:
-        return None if i != status else "good" if cell == "done" else "bad" if cell == "failed" else "l"
+        return (None if i != status else "good" if cell == "done"
+                else "bad" if cell == "failed" else "l")
 
     return html_table([html.escape(f) for f in fields],
                       [[html.escape(str(r.get(f, ""))) for f in fields] for r in rows],
@@ -46,7 +49,8 @@ def _records_table(fields: Sequence[str], rows: Sequence[Mapping[str, Any]], *, 
 
 
 def sbc_results(records: Sequence[Mapping[str, Any]]) -> tuple[dict[str, list[int]], int]:
-    """(ranks by parameter over the finished simulations, number of rank values = rank_draws + 1)."""
+    """(ranks by parameter over the finished simulations, number of rank values =
+    rank_draws + 1)."""
     done = [r for r in records if r.get("status") == "done" and "ranks" in r]
     if not done:
         return {}, 0
@@ -56,55 +60,64 @@ def sbc_results(records: Sequence[Mapping[str, Any]]) -> tuple[dict[str, list[in
 
 
 def plot_recovery(records: Sequence[Mapping[str, Any]]) -> Any | None:
-    """Posterior median and 90% interval against the truth: a panel per parameter with a truth and per data mode."""
+    """Posterior median and 90% interval against the truth: a panel per parameter with a truth
+    and per data mode."""
     import matplotlib.pyplot as plt
 
     done = [r for r in records if r.get("status") == "done" and r.get("truth")]
     names = [n for n in (done[0]["free"] if done else []) if all(n in r["truth"] for r in done)]
     if not names:
         return None
-    modes = list(dict.fromkeys(str(r.get("mode", "")) for r in done))  # a gallery's records name their mode
-    fig, axes = plt.subplots(len(modes), len(names), figsize=(4.3 * len(names), 4.2 * len(modes)), squeeze=False,
-                             layout="constrained")
+    # a gallery's records name their mode
+    modes = list(dict.fromkeys(str(r.get("mode", "")) for r in done))
+    fig, axes = plt.subplots(len(modes), len(names), figsize=(4.3 * len(names), 4.2 * len(modes)),
+                             squeeze=False, layout="constrained")
     for row, mode in zip(axes, modes):
         sub = [r for r in done if str(r.get("mode", "")) == mode]
         for ax, n in zip(row, names):
             t = np.array([r["truth"][n] for r in sub])
-            med, lo, hi = (np.array([r["stats"][n][k] for r in sub]) for k in ("median", "q5", "q95"))
+            med, lo, hi = (np.array([r["stats"][n][k] for r in sub])
+                           for k in ("median", "q5", "q95"))
             cover = (lo <= t) & (t <= hi)
-            ax.errorbar(t[cover], med[cover], yerr=[med[cover] - lo[cover], hi[cover] - med[cover]], fmt="o",
-                        ms=3, color="C0", alpha=0.6, lw=0.8, label="90% interval covers")
-            ax.errorbar(t[~cover], med[~cover], yerr=[med[~cover] - lo[~cover], hi[~cover] - med[~cover]],
+            ax.errorbar(t[cover], med[cover], yerr=[med[cover] - lo[cover], hi[cover] - med[cover]],
+                        fmt="o", ms=3, color="C0", alpha=0.6, lw=0.8, label="90% interval covers")
+            ax.errorbar(t[~cover], med[~cover],
+                        yerr=[med[~cover] - lo[~cover], hi[~cover] - med[~cover]],
                         fmt="o", ms=3, color="C3", alpha=0.8, lw=0.8, label="misses")
             span = [min(t.min(), lo.min()), max(t.max(), hi.max())]
             ax.plot(span, span, color="0.5", lw=1)
             ax.set_xlabel(f"true {n}")
             ax.set_ylabel(f"posterior median {n}")
             what = f"{mode}: " if mode else ""
-            ax.set_title(f"{what}{n}: 90% coverage {cover.mean():.2f} ({cover.sum()}/{cover.size})", fontsize=10)
+            ax.set_title(f"{what}{n}: 90% coverage {cover.mean():.2f} ({cover.sum()}/{cover.size})",
+                         fontsize=10)
             ax.legend(fontsize=8, loc="upper left", framealpha=0.9)
     return fig
 
 
-def _sbc_section(records: Sequence[Mapping[str, Any]], folder: Path, spec: Mapping[str, Any]) -> str:
+def _sbc_section(records: Sequence[Mapping[str, Any]], folder: Path,
+                 spec: Mapping[str, Any]) -> str:
     ranks, n_values = sbc_results(records)
     if not ranks:
         return "<h2>Simulation-based calibration</h2><p>No finished simulations yet.</p>"
     tests = [uniformity(n, r, n_values) for n, r in ranks.items()]
     meta = spec.get("meta", {})
-    title = (f"SBC, {meta.get('mode', '')} data, L = {meta.get('L', '')}: {tests[0].n} simulations, "
-             f"ranks among {n_values - 1} thinned draws")
+    title = (f"SBC, {meta.get('mode', '')} data, L = {meta.get('L', '')}: {tests[0].n} "
+             f"simulations, ranks among {n_values - 1} thinned draws")
     png = figure_png(plot_sbc(ranks, n_values, title), dpi=_DPI)
     atomic_write(folder / "sbc_ranks.png", png)
-    rows = [{"parameter": u.name, "simulations": u.n, "bins": u.bins, "χ²": f"{u.chi2:.1f}", "dof": u.bins - 1,
-             "p": f"{u.p_value:.3f}", "ECDF in 95% band": "yes" if u.ecdf_inside else "no",
-             "max excursion": f"{u.max_excursion:.3f}", "calibrated": "yes" if u.passed else "NO"} for u in tests]
+    rows = [{"parameter": u.name, "simulations": u.n, "bins": u.bins, "χ²": f"{u.chi2:.1f}",
+             "dof": u.bins - 1, "p": f"{u.p_value:.3f}",
+             "ECDF in 95% band": "yes" if u.ecdf_inside else "no",
+             "max excursion": f"{u.max_excursion:.3f}", "calibrated": "yes" if u.passed else "NO"}
+            for u in tests]
     table = _records_table(list(rows[0]), rows, left=("parameter",))
     return ("<h2>Simulation-based calibration (Talts et al. 2018)</h2>" + table
-            + '<p class="small">Each simulation draws the parameters from the prior, the map from the GMRF prior, '
-            "and data with a fixed noise σ; the rank of each truth among thinned posterior draws is uniform if the "
-            "posterior is right. χ² on the rank histogram (pass: p &gt; 0.01) and the simultaneous 95% band of the "
-            "ECDF of the fractional ranks (Säilynoja et al. 2022, as drawn by arviz.plot_ecdf).</p>"
+            + '<p class="small">Each simulation draws the parameters from the prior, the map from '
+            "the GMRF prior, and data with a fixed noise σ; the rank of each truth among thinned "
+            "posterior draws is uniform if the posterior is right. χ² on the rank histogram "
+            "(pass: p &gt; 0.01) and the simultaneous 95% band of the ECDF of the fractional ranks "
+            "(Säilynoja et al. 2022, as drawn by arviz.plot_ecdf).</p>"
             f'<img alt="SBC rank histograms and ECDF differences" src="data:image/png;base64,'
             f'{base64.b64encode(png).decode()}">')
 
@@ -123,24 +136,30 @@ def render_campaign_report(out_dir: PathLike) -> Path:
     if fig is not None:
         png = figure_png(fig, dpi=_DPI)
         atomic_write(folder / "recovery.png", png)
-        sections.append("<h2>Recovery</h2><p class=\"small\">Posterior median and central 90% interval of each "
-                        "task against its true value (grey: equality).</p>"
-                        f'<img alt="recovery" src="data:image/png;base64,{base64.b64encode(png).decode()}">')
+        sections.append("<h2>Recovery</h2><p class=\"small\">Posterior median and central 90% "
+                        "interval of each task against its true value (grey: equality).</p>"
+                        '<img alt="recovery" src="data:image/png;base64,'
+                        f'{base64.b64encode(png).decode()}">')
     if st["failures"]:
         rows = [{"task": t, "error": e} for t, e in st["failures"]]
-        sections.append("<h2>Failed tasks</h2>" + _records_table(["task", "error"], rows, left=("task", "error")))
+        sections.append("<h2>Failed tasks</h2>"
+                        + _records_table(["task", "error"], rows, left=("task", "error")))
     fields, rows = table_rows(records)
     note = f" The first {_MAX_ROWS} of {len(rows)} rows are shown." if len(rows) > _MAX_ROWS else ""
-    wall = f"; {st['mean_wall_s']:.1f} s per fit on average" if st["mean_wall_s"] is not None else ""
-    key = (f"{st['n_tasks']} tasks: {st['done']} done, {st['failed']} failed, {st['pending']} pending "
-           f"(seed {st['seed']}){wall}")
+    wall = (f"; {st['mean_wall_s']:.1f} s per fit on average" if st["mean_wall_s"] is not None
+            else "")
+    key = (f"{st['n_tasks']} tasks: {st['done']} done, {st['failed']} failed, "
+           f"{st['pending']} pending (seed {st['seed']}){wall}")
     command = spec.get("meta", {}).get("command", "")
-    footer = (f"bayesmap {__version__}; rendered {_dt.datetime.now(_dt.UTC).isoformat(timespec='seconds')}"
+    footer = (f"bayesmap {__version__}; rendered "
+              f"{_dt.datetime.now(_dt.UTC).isoformat(timespec='seconds')}"
               + (f"; command <code>{html.escape(str(command))}</code>" if command else ""))
-    tmpl = string.Template(resources.files("bayesmap.campaign").joinpath("templates/campaign.html").read_text("utf-8"))
+    tmpl = string.Template(resources.files("bayesmap.campaign").joinpath("templates/campaign.html")
+                           .read_text("utf-8"))
     page = tmpl.substitute(title=html.escape(f"{kind} — {folder.name}"), key=html.escape(key),
-                           sections="\n".join(sections), table=_records_table(fields, rows[:_MAX_ROWS],
-                                                                            left=("id", "status", "error")),
+                           sections="\n".join(sections),
+                           table=_records_table(fields, rows[:_MAX_ROWS],
+                                                left=("id", "status", "error")),
                            table_note=note, footer=footer)
     path = folder / "report.html"
     atomic_write(path, page)

@@ -29,8 +29,8 @@ passed.  Both go through :func:`concurrent.futures.as_completed`.
 only with ``retry_failed=True`` — except one that failed while the campaign was being
 interrupted (Ctrl-C tears its worker down under it): that record is dropped, so it runs
 again.  Each task writes its own files before the campaign hears of it, so a campaign
-killed at any moment (even SIGKILL) loses only the tasks that were running.  Seeds: :func:`bayesmap.campaign.task.task_seed`, so results do not
-depend on the number of workers.
+killed at any moment (even SIGKILL) loses only the tasks that were running.  Seeds:
+:func:`bayesmap.campaign.task.task_seed`, so results do not depend on the number of workers.
 """
 
 from __future__ import annotations
@@ -67,8 +67,8 @@ __all__ = [
 
 CAMPAIGN_FILE = "campaign.json"
 TABLE_FILE = "campaign.csv"
-TABLE_FIELDS = ("id", "index", "status", "error", "seed", "wall_s", "nwalkers", "nsteps", "burn", "acceptance",
-                "short_chain")
+TABLE_FIELDS = ("id", "index", "status", "error", "seed", "wall_s", "nwalkers", "nsteps", "burn",
+                "acceptance", "short_chain")
 _STAT_FIELDS = ("median", "q5", "q95", "tau", "ess")
 
 
@@ -90,19 +90,22 @@ class CampaignResult:
 
 
 # ------------------------------------------------------------------------------ the folder
-def _campaign_spec(tasks: Sequence[Task], seed: int, kind: str, meta: Mapping[str, Any] | None) -> dict[str, Any]:
+def _campaign_spec(tasks: Sequence[Task], seed: int, kind: str,
+                   meta: Mapping[str, Any] | None) -> dict[str, Any]:
     return {"format": "bayesmap-campaign", "version": 1, "kind": kind, "seed": int(seed),
             "meta": dict(meta or {}), "tasks": [t.to_dict() for t in tasks]}
 
 
 def load_campaign(out_dir: PathLike) -> dict[str, Any]:
-    """The ``campaign.json`` of a campaign folder; ``ValueError`` naming the folder if there is none."""
+    """The ``campaign.json`` of a campaign folder; ``ValueError`` naming the folder if there is
+    none."""
     p = Path(out_dir) / CAMPAIGN_FILE
     try:
         with open(p, encoding="utf-8") as fh:
             spec = json.load(fh)
     except FileNotFoundError:
-        raise ValueError(f"{out_dir}: expected a campaign folder holding {CAMPAIGN_FILE}; there is none") from None
+        raise ValueError(f"{out_dir}: expected a campaign folder holding {CAMPAIGN_FILE}; "
+                         "there is none") from None
     except ValueError as exc:
         raise ValueError(f"{p}: not valid JSON ({exc})") from None
     if not isinstance(spec, dict) or spec.get("format") != "bayesmap-campaign":
@@ -113,27 +116,32 @@ def load_campaign(out_dir: PathLike) -> dict[str, Any]:
 def _check_same(old: Mapping[str, Any], new: Mapping[str, Any], where: Path) -> None:
     hint = "; use another folder, or the same tasks and seed"
     if old["seed"] != new["seed"]:
-        raise ValueError(f"{where}: the campaign there was started with seed {old['seed']}; got {new['seed']}{hint}")
+        raise ValueError(f"{where}: the campaign there was started with seed {old['seed']}; "
+                         f"got {new['seed']}{hint}")
     if old.get("kind") != new.get("kind"):
-        raise ValueError(f"{where}: the campaign there is a {old.get('kind')!r} campaign; got {new.get('kind')!r}"
-                         f"{hint}")
+        raise ValueError(f"{where}: the campaign there is a {old.get('kind')!r} campaign; "
+                         f"got {new.get('kind')!r}{hint}")
     ot, nt = old["tasks"], new["tasks"]
     if len(ot) != len(nt):
         raise ValueError(f"{where}: the campaign there has {len(ot)} tasks; got {len(nt)}{hint}")
     for k, (a, b) in enumerate(zip(ot, nt)):
         if a != b:
             keys = sorted(key for key in set(a) | set(b) if a.get(key) != b.get(key))
-            raise ValueError(f"{where}: task {k} ({a.get('id')!r}) differs from the stored one in {keys}{hint}")
+            raise ValueError(f"{where}: task {k} ({a.get('id')!r}) differs from the stored one "
+                             f"in {keys}{hint}")
 
 
-def read_records(out_dir: PathLike, tasks: Sequence[Mapping[str, Any] | Task]) -> list[dict[str, Any]]:
-    """One record per task (a :class:`Task` or its dict), in task order; a task without one is ``pending``."""
+def read_records(out_dir: PathLike,
+                 tasks: Sequence[Mapping[str, Any] | Task]) -> list[dict[str, Any]]:
+    """One record per task (a :class:`Task` or its dict), in task order; a task without one is
+    ``pending``."""
     base = Path(out_dir) / "tasks"
     out = []
     for k, t in enumerate(tasks):
         tid = str(t.id if isinstance(t, Task) else t["id"])
         rec = read_record(base / tid)
-        out.append(rec if rec is not None else {"id": tid, "index": k, "status": "pending", "error": ""})
+        out.append(rec if rec is not None
+                   else {"id": tid, "index": k, "status": "pending", "error": ""})
     return out
 
 
@@ -147,9 +155,10 @@ def _fmt(v: Any) -> str:
     return str(v)
 
 
-#: columns of a gallery task's map checks (:func:`bayesmap.campaign.calibration.map_checks`) in the table
-_CHECK_FIELDS = ("mode", "spot_lat_truth", "spot_lat_median", "spot_lat_q5", "spot_lat_q95", "spot_lat_covered",
-                 "spot_lon_covered", "pixel_coverage")
+#: columns of a gallery task's map checks (:func:`bayesmap.campaign.calibration.map_checks`) in
+#: the table
+_CHECK_FIELDS = ("mode", "spot_lat_truth", "spot_lat_median", "spot_lat_q5", "spot_lat_q95",
+                 "spot_lat_covered", "spot_lon_covered", "pixel_coverage")
 
 
 def _check_fields(r: Mapping[str, Any]) -> dict[str, Any]:
@@ -159,12 +168,14 @@ def _check_fields(r: Mapping[str, Any]) -> dict[str, Any]:
     lat = list(c.get("spot_lat", (None, None, None)))
     return {"mode": r.get("mode"), "spot_lat_truth": dict(r.get("truth", {})).get("spot_lat_deg"),
             "spot_lat_median": lat[0], "spot_lat_q5": lat[1], "spot_lat_q95": lat[2],
-            "spot_lat_covered": c.get("spot_lat_covered"), "spot_lon_covered": c.get("spot_lon_covered"),
+            "spot_lat_covered": c.get("spot_lat_covered"),
+            "spot_lon_covered": c.get("spot_lon_covered"),
             "pixel_coverage": c.get("pixel_coverage")}
 
 
 def table_rows(records: Sequence[Mapping[str, Any]]) -> tuple[list[str], list[dict[str, str]]]:
-    """(fields, rows) of the campaign table: :data:`TABLE_FIELDS`, then per parameter its statistics."""
+    """(fields, rows) of the campaign table: :data:`TABLE_FIELDS`, then per parameter its
+    statistics."""
     params: list[str] = []
     for r in records:
         params.extend(p for p in r.get("free", ()) if p not in params)
@@ -183,7 +194,8 @@ def table_rows(records: Sequence[Mapping[str, Any]]) -> tuple[list[str], list[di
         row["error"] = " ".join(str(r.get("error", "")).split())
         for p, st in dict(r.get("stats", {})).items():
             row.update({f"{p}_{s}": _fmt(st.get(s)) for s in _STAT_FIELDS})
-        row.update({f"{p}_truth": _fmt(v) for p, v in dict(r.get("truth", {})).items() if f"{p}_truth" in fields})
+        row.update({f"{p}_truth": _fmt(v) for p, v in dict(r.get("truth", {})).items()
+                    if f"{p}_truth" in fields})
         row.update({f"{p}_rank": _fmt(v) for p, v in dict(r.get("ranks", {})).items()})
         row.update({f: _fmt(v) for f, v in _check_fields(r).items()})
         rows.append({f: row.get(f, "") for f in fields})
@@ -215,7 +227,8 @@ def campaign_status(out_dir: PathLike) -> dict[str, Any]:
 
 # ------------------------------------------------------------------------------ executors
 def _exit_with_parent(parent: int, interval: float = 1.0) -> None:
-    """Pool-worker initializer: end the worker when the campaign process is gone (killed, even by SIGKILL).
+    """Pool-worker initializer: end the worker when the campaign process is gone (killed, even by
+    SIGKILL).
 
     A pool worker otherwise outlives a killed parent, finishes its task and then blocks
     forever on the dead pipe.  The worker's own writes are atomic (:mod:`bayesmap.util.files`), so
@@ -235,7 +248,8 @@ def dask_available() -> bool:
 
 @contextmanager
 def _executor(executor: Any, n_workers: int) -> Iterator[cf.Executor]:
-    """A concurrent.futures Executor for ``executor`` (see :func:`run_campaign`), shut down after use if made here."""
+    """A concurrent.futures Executor for ``executor`` (see :func:`run_campaign`), shut down after
+    use if made here."""
     if isinstance(executor, cf.Executor):
         yield executor
         return
@@ -248,8 +262,8 @@ def _executor(executor: Any, n_workers: int) -> Iterator[cf.Executor]:
             yield pool
         return
     if executor is not None and not isinstance(executor, str):
-        raise TypeError(f"expected executor None, 'dask', 'process', a scheduler address, a dask Client or a "
-                        f"concurrent.futures.Executor; got {type(executor).__name__}")
+        raise TypeError("expected executor None, 'dask', 'process', a scheduler address, a dask "
+                        f"Client or a concurrent.futures.Executor; got {type(executor).__name__}")
     if not dask_available():
         raise ImportError("expected dask.distributed for executor='dask' or a scheduler address: "
                           "pip install 'bayesmap[dask]' (or use executor='process')")
@@ -258,8 +272,8 @@ def _executor(executor: Any, n_workers: int) -> Iterator[cf.Executor]:
     from distributed import Client, LocalCluster
 
     if executor in (None, "dask"):
-        cluster = LocalCluster(n_workers=n_workers, threads_per_worker=1, processes=True, dashboard_address=":0",
-                               silence_logs=logging.ERROR)
+        cluster = LocalCluster(n_workers=n_workers, threads_per_worker=1, processes=True,
+                               dashboard_address=":0", silence_logs=logging.ERROR)
         with cluster, Client(cluster) as client:
             yield client.get_executor(pure=False)
     else:
@@ -275,12 +289,15 @@ def _progress_bar(total: int, enabled: bool, desc: str) -> Any:
 
 
 _WINDOW = 1000  # tasks in flight at once: a 10^6-task campaign never holds 10^6 futures
-_TABLE_EVERY = 5.0  # seconds between rewrites of the table while running (the records are the truth)
+# seconds between rewrites of the table while running (the records are the truth)
+_TABLE_EVERY = 5.0
 
 
-def _drain(ex: cf.Executor, todo: Sequence[int], task_dicts: Sequence[Mapping[str, Any]], seed: int, out: Path,
-           records: list[dict[str, Any]], bar: Any, *, window: int, collected: set[int]) -> None:
-    """Run the tasks ``todo`` with at most ``window`` in flight, updating records, table and progress bar.
+def _drain(ex: cf.Executor, todo: Sequence[int], task_dicts: Sequence[Mapping[str, Any]],
+           seed: int, out: Path, records: list[dict[str, Any]], bar: Any, *, window: int,
+           collected: set[int]) -> None:
+    """Run the tasks ``todo`` with at most ``window`` in flight, updating records, table and
+    progress bar.
 
     ``collected`` gets the index of every task whose outcome reached this process.
     """
@@ -319,16 +336,19 @@ def _drain(ex: cf.Executor, todo: Sequence[int], task_dicts: Sequence[Mapping[st
             if time.monotonic() - last_table > _TABLE_EVERY:
                 write_table(out, records)
                 last_table = time.monotonic()
-    except BaseException:  # Ctrl-C: do not start what is queued; what runs finishes or is lost whole
+    except BaseException:
+        # Ctrl-C: do not start what is queued; what runs finishes or is lost whole
         for fut in inflight:
             fut.cancel()
         raise
 
 
-def _forget_interrupted(out: Path, task_dicts: Sequence[Mapping[str, Any]], uncollected: Sequence[int]) -> None:
-    """After Ctrl-C: a task that ran then but whose outcome never arrived and that recorded a failure
-    failed *because* its worker was torn down (a closed connection or file pool, a signal), not
-    of itself.  Its record is removed so that the next run does it again (it is pending)."""
+def _forget_interrupted(out: Path, task_dicts: Sequence[Mapping[str, Any]],
+                        uncollected: Sequence[int]) -> None:
+    """After Ctrl-C: a task that ran then but whose outcome never arrived and that recorded a
+    failure failed *because* its worker was torn down (a closed connection or file pool, a
+    signal), not of itself.  Its record is removed so that the next run does it again (it is
+    pending)."""
     for k in uncollected:
         path = out / "tasks" / str(task_dicts[k]["id"]) / RECORD_FILE
         rec = read_record(path.parent)
@@ -336,8 +356,9 @@ def _forget_interrupted(out: Path, task_dicts: Sequence[Mapping[str, Any]], unco
             path.unlink(missing_ok=True)
 
 
-def run_campaign(tasks: Sequence[Task], out_dir: PathLike, *, executor: Any = None, n_workers: int | None = None,
-                 seed: int = 0, retry_failed: bool = False, progress: bool = True, kind: str = "fit",
+def run_campaign(tasks: Sequence[Task], out_dir: PathLike, *, executor: Any = None,
+                 n_workers: int | None = None, seed: int = 0, retry_failed: bool = False,
+                 progress: bool = True, kind: str = "fit",
                  meta: Mapping[str, Any] | None = None) -> CampaignResult:
     """Run every task not yet done; write each run file, record and the campaign table.
 
@@ -383,20 +404,23 @@ def run_campaign(tasks: Sequence[Task], out_dir: PathLike, *, executor: Any = No
     else:
         write_json(out / CAMPAIGN_FILE, spec)
     records = read_records(out, spec["tasks"])
-    todo = [k for k, r in enumerate(records) if r["status"] == "pending" or (retry_failed and r["status"] == "failed")]
+    todo = [k for k, r in enumerate(records)
+            if r["status"] == "pending" or (retry_failed and r["status"] == "failed")]
     skipped = len(tasks) - len(todo)
     clock = time.perf_counter()
     write_table(out, records)
     if todo:
         collected: set[int] = set()
         try:
-            with _executor(executor, workers) as ex, _progress_bar(len(todo), progress, kind) as bar:
-                _drain(ex, todo, spec["tasks"], seed, out, records, bar, window=max(_WINDOW, 4 * workers),
-                       collected=collected)
+            with (_executor(executor, workers) as ex,
+                  _progress_bar(len(todo), progress, kind) as bar):
+                _drain(ex, todo, spec["tasks"], seed, out, records, bar,
+                       window=max(_WINDOW, 4 * workers), collected=collected)
         except BaseException:
             _forget_interrupted(out, spec["tasks"], [k for k in todo if k not in collected])
             raise
     write_table(out, records)
     done = sum(r["status"] == "done" for r in records)
     failed = sum(r["status"] == "failed" for r in records)
-    return CampaignResult(out, len(tasks), done, failed, skipped, len(todo), time.perf_counter() - clock)
+    return CampaignResult(out, len(tasks), done, failed, skipped, len(todo),
+                          time.perf_counter() - clock)

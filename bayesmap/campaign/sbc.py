@@ -35,14 +35,17 @@ from scipy import stats as _stats
 from bayesmap.forward.design import design_matrix
 from bayesmap.model.priors import prior_variance
 
-__all__ = ["Uniformity", "ecdf_band", "fixed_sigma", "plot_sbc", "rank_bins", "ranks_of_truth", "uniformity"]
+__all__ = ["Uniformity", "ecdf_band", "fixed_sigma", "plot_sbc", "rank_bins", "ranks_of_truth",
+           "uniformity"]
 
-_TYPICAL = {"beta": np.pi / 6, "lam": 1e4, "kappa": 4.5}  # the default prior's medians (β: cos prior on [0, π/2])
+# the default prior's medians (β: cos prior on [0, π/2])
+_TYPICAL = {"beta": np.pi / 6, "lam": 1e4, "kappa": 4.5}
 
 
-def fixed_sigma(L: int, n_epochs: int, *, n_rotations: float = 3.0, period: float = 1.0, snr: float = 10.0
-                ) -> tuple[float, float, float]:
-    """σ of X, Y and flux: the rms signal expected under the prior at its median parameters, over ``snr``.
+def fixed_sigma(L: int, n_epochs: int, *, n_rotations: float = 3.0, period: float = 1.0,
+                snr: float = 10.0) -> tuple[float, float, float]:
+    """σ of X, Y and flux: the rms signal expected under the prior at its median parameters, over
+    ``snr``.
 
     The expected squared signal of channel h, E‖A_h s‖² = tr(A_h V A_hᵀ), is exact for
     s ~ N(0, V) with V the prior variance at β = π/6, λ = 10⁴, γ = 1, κ = 4.5 (the
@@ -73,14 +76,15 @@ def ranks_of_truth(result: Any, truth: Mapping[str, float], n_draws: int, rng: n
     draws = result.draws(thin=thin * result.thin, flat=True, derived=False)
     total = next(iter(draws.values())).size
     if total < n_draws:
-        raise ValueError(f"expected at least {n_draws} thinned draws for the ranks; the chain gives {total} "
-                         f"(thin {thin}): run more steps or walkers")
+        raise ValueError(f"expected at least {n_draws} thinned draws for the ranks; the chain "
+                         f"gives {total} (thin {thin}): run more steps or walkers")
     pick = rng.choice(total, n_draws, replace=False)
     return {n: int(np.sum(draws[n][pick] < truth[n])) for n in result.space.free}
 
 
 def rank_bins(n_sims: int, n_values: int) -> int:
-    """Histogram bins: the most among the divisors of ``n_values`` with ≥ 10 expected counts each (≥ 2)."""
+    """Histogram bins: the most among the divisors of ``n_values`` with ≥ 10 expected counts each
+    (≥ 2)."""
     divs = [b for b in range(2, n_values + 1) if n_values % b == 0 and n_sims / b >= 10]
     return max(divs) if divs else 2 if n_values % 2 == 0 else 1
 
@@ -105,7 +109,8 @@ class Uniformity:
 
 def ecdf_band(n_sims: int, n_values: int, prob: float = 0.95, seed: int = 0
               ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(eval points, lower, upper) of the simultaneous ECDF band of ``n_sims`` uniform ranks on 0..n_values−1.
+    """(eval points, lower, upper) of the simultaneous ECDF band of ``n_sims`` uniform ranks on
+    0..n_values−1.
 
     Fractional ranks z = rank / n_values; the band is arviz's optimised simultaneous band
     (Säilynoja et al. 2022) at the support points.
@@ -120,7 +125,8 @@ def ecdf_band(n_sims: int, n_values: int, prob: float = 0.95, seed: int = 0
 
 def uniformity(name: str, ranks: Sequence[int], n_values: int, *, bins: int | None = None,
                prob: float = 0.95) -> Uniformity:
-    """χ² of the rank histogram and whether the ECDF lies in the simultaneous band of level ``prob`` (95%)."""
+    """χ² of the rank histogram and whether the ECDF lies in the simultaneous band of level
+    ``prob`` (95%)."""
     r = np.asarray(ranks, dtype=int)
     if r.size < 2 or r.min() < 0 or r.max() >= n_values:
         raise ValueError(f"expected at least 2 ranks in 0..{n_values - 1}; got {r.size} in "
@@ -136,12 +142,14 @@ def uniformity(name: str, ranks: Sequence[int], n_values: int, *, bins: int | No
 
 
 def plot_sbc(ranks: Mapping[str, Sequence[int]], n_values: int, title: str = "") -> Any:
-    """Rank histograms (top, with the 99% band of a uniform count) and ECDF differences with the 95% band."""
+    """Rank histograms (top, with the 99% band of a uniform count) and ECDF differences with the
+    95% band."""
     import arviz as az
     import matplotlib.pyplot as plt
 
     names = list(ranks)
-    fig, axes = plt.subplots(2, len(names), figsize=(4.2 * len(names), 6.4), squeeze=False, layout="constrained")
+    fig, axes = plt.subplots(2, len(names), figsize=(4.2 * len(names), 6.4), squeeze=False,
+                             layout="constrained")
     for j, name in enumerate(names):
         u = uniformity(name, ranks[name], n_values)
         ax = axes[0, j]
@@ -151,16 +159,19 @@ def plot_sbc(ranks: Mapping[str, Sequence[int]], n_values: int, title: str = "")
         ax.axhspan(lo, hi, color="0.85", label="99% of a uniform bin")
         ax.axhline(u.n / u.bins, color="0.4", lw=1)
         ax.hist(r, bins=edges, color="C0", edgecolor="white")
-        ax.set_title(f"{name}: χ² = {u.chi2:.1f} ({u.bins - 1} dof), p = {u.p_value:.3f}", fontsize=10)
+        ax.set_title(f"{name}: χ² = {u.chi2:.1f} ({u.bins - 1} dof), p = {u.p_value:.3f}",
+                     fontsize=10)
         ax.set_xlabel(f"rank of the truth among {n_values - 1} draws")
         ax.set_ylabel("simulations")
         ax.legend(fontsize=8, loc="lower right")
         z, *_ = ecdf_band(u.n, n_values)
         ax2 = axes[1, j]
-        az.plot_ecdf(r / n_values, eval_points=z, cdf=lambda x: (np.floor(np.asarray(x) * n_values + 1e-9) + 1)
-                     / n_values, difference=True, confidence_bands="optimized", ci_prob=0.95, ax=ax2,
+        az.plot_ecdf(r / n_values, eval_points=z,
+                     cdf=lambda x: (np.floor(np.asarray(x) * n_values + 1e-9) + 1) / n_values,
+                     difference=True, confidence_bands="optimized", ci_prob=0.95, ax=ax2,
                      random_state=0)
-        ax2.set_title(f"ECDF − uniform CDF, 95% band: {'inside' if u.ecdf_inside else 'OUTSIDE'}", fontsize=10)
+        ax2.set_title(f"ECDF − uniform CDF, 95% band: {'inside' if u.ecdf_inside else 'OUTSIDE'}",
+                      fontsize=10)
         ax2.set_xlabel("fractional rank")
     fig.suptitle(title)
     return fig

@@ -45,8 +45,9 @@ of shape ``gmrf_gamma`` = 2, ``gmrf_kappa`` = 1 scaled to f times the spot's nor
 "n_epochs": 100, "n_rotations": 3}`` — a real-like star (:mod:`bayesmap.campaign.calibration`):
 unit photosphere with dark spots, expanded to degree ``L_sim`` (above the fit's L: not
 band-limited; edges tapered by ``smoothing`` radians), observed as the linear moments and
-the flux; ``"random_signs": true`` flips each l >= 1 coefficient's sign at random.  The truth keeps the map truncated at the fit's L and the first spot's centre,
-and the record gets :func:`bayesmap.campaign.calibration.map_checks`.
+the flux; ``"random_signs": true`` flips each l >= 1 coefficient's sign at random.  The truth
+keeps the map truncated at the fit's L and the first spot's centre, and the record gets
+:func:`bayesmap.campaign.calibration.map_checks`.
 """
 
 from __future__ import annotations
@@ -73,17 +74,18 @@ from bayesmap.sphere.harmonics import band_limit
 from bayesmap.util.blas import small_matrix_blas
 from bayesmap.util.files import atomic_write
 
-__all__ = ["MODES", "RECORD_FILE", "RUN_FILE", "SBC_SAMPLER", "Task", "execute", "read_record", "sbc_tasks",
-           "task_seed", "write_json"]
+__all__ = ["MODES", "RECORD_FILE", "RUN_FILE", "SBC_SAMPLER", "Task", "execute", "read_record",
+           "sbc_tasks", "task_seed", "write_json"]
 
 MODES = ("joint", "photometry", "astrometry")
 RUN_FILE = "posterior.nc"
 RECORD_FILE = "record.json"
 _DATA_KEYS = ("astrometry", "photometry", "along_scan", "gaia")
-_MODEL_KEYS = ("L", "period", "t0", "angular_radius", "mean_variance", "limb_darkening", "source_id")
+_MODEL_KEYS = ("L", "period", "t0", "angular_radius", "mean_variance", "limb_darkening",
+               "source_id")
 _SAMPLER_KEYS = ("nwalkers", "nsteps", "burn", "priors", "fixed", "tempering")
-#: the sampler of an SBC fit: 32 walkers x 1200 steps, burn 300 (τ ≈ 10-15 steps at L = 6: ~70 τ kept),
-#: untempered: SBC checks the exact posterior on data the model assumes
+#: the sampler of an SBC fit: 32 walkers x 1200 steps, burn 300 (τ ≈ 10-15 steps at L = 6:
+#: ~70 τ kept), untempered: SBC checks the exact posterior on data the model assumes
 SBC_SAMPLER = {"nwalkers": 32, "nsteps": 1200, "burn": 300, "tempering": 1.0}
 
 
@@ -102,20 +104,24 @@ class Task:
     def __post_init__(self) -> None:
         tid = str(self.id)
         if not tid or tid in (".", "..") or any(c in tid for c in "/\\\0") or tid.strip() != tid:
-            raise ValueError(f"expected a task id usable as a folder name (no slashes, not empty); got {self.id!r}")
-        for what, given, known in (("model", self.model, _MODEL_KEYS), ("sampler", self.sampler, _SAMPLER_KEYS),
+            raise ValueError("expected a task id usable as a folder name (no slashes, not empty); "
+                             f"got {self.id!r}")
+        for what, given, known in (("model", self.model, _MODEL_KEYS),
+                                   ("sampler", self.sampler, _SAMPLER_KEYS),
                                    ("data", self.data, _DATA_KEYS)):
             extra = sorted(set(given) - set(known))
             if extra:
-                raise ValueError(f"task {tid!r}: expected {what} keys among {list(known)}; got {extra}")
+                raise ValueError(f"task {tid!r}: expected {what} keys among {list(known)}; "
+                                 f"got {extra}")
         if "L" not in self.model:
             raise ValueError(f"task {tid!r}: expected the model's degree 'L'")
         if bool(self.data) == (self.simulation is not None):
             raise ValueError(f"task {tid!r}: expected either data files or a simulation spec, not "
                              f"{'both' if self.data else 'neither'}")
-        if self.simulation is not None and self.simulation.get("kind") not in ("prior", "spot", "spots"):
-            raise ValueError(f"task {tid!r}: expected a simulation kind 'prior', 'spot' or 'spots'; got "
-                             f"{self.simulation.get('kind')!r}")
+        if (self.simulation is not None
+                and self.simulation.get("kind") not in ("prior", "spot", "spots")):
+            raise ValueError(f"task {tid!r}: expected a simulation kind 'prior', 'spot' or "
+                             f"'spots'; got {self.simulation.get('kind')!r}")
 
     def to_dict(self) -> dict[str, Any]:
         return json.loads(json.dumps(asdict(self)))
@@ -145,20 +151,21 @@ def read_record(folder: Path) -> dict[str, Any] | None:
     return rec if isinstance(rec, dict) else None
 
 
-def sbc_tasks(n: int, L: int, mode: str, *, n_epochs: int = 60, n_rotations: float = 3.0, snr: float = 10.0,
-              rank_draws: int = 99, sampler: Mapping[str, Any] | None = None, period: float = 1.0,
-              prefix: str = "sim") -> list[Task]:
+def sbc_tasks(n: int, L: int, mode: str, *, n_epochs: int = 60, n_rotations: float = 3.0,
+              snr: float = 10.0, rank_draws: int = 99, sampler: Mapping[str, Any] | None = None,
+              period: float = 1.0, prefix: str = "sim") -> list[Task]:
     """The ``n`` tasks of an SBC study of one data mode (each draws its own truth from its seed)."""
     if mode not in MODES:
         raise ValueError(f"expected a data mode among {MODES}; got {mode!r}")
     if n < 1:
         raise ValueError(f"expected n >= 1 simulations; got {n}")
-    spec = {"kind": "prior", "mode": mode, "n_epochs": int(n_epochs), "n_rotations": float(n_rotations),
-            "snr": float(snr)}
+    spec = {"kind": "prior", "mode": mode, "n_epochs": int(n_epochs),
+            "n_rotations": float(n_rotations), "snr": float(snr)}
     samp = {**SBC_SAMPLER, **dict(sampler or {})}
     width = len(str(n - 1))
-    return [Task(f"{prefix}{k:0{width}d}", {"L": int(L), "period": float(period)}, samp, simulation=spec,
-                 rank_draws=int(rank_draws), coeff_draws=False) for k in range(n)]
+    return [Task(f"{prefix}{k:0{width}d}", {"L": int(L), "period": float(period)}, samp,
+                 simulation=spec, rank_draws=int(rank_draws), coeff_draws=False)
+            for k in range(n)]
 
 
 # ------------------------------------------------------------------------------ data
@@ -176,7 +183,8 @@ def _read_data(task: Task) -> dict[str, Any]:
         out["along_scan"] = read_along_scan(d["along_scan"])
     if d.get("gaia"):
         sid = m.get("source_id")
-        out["along_scan"] = read_gaia_epoch_astrometry(d["gaia"], source_id=None if sid is None else int(sid))
+        out["along_scan"] = read_gaia_epoch_astrometry(
+            d["gaia"], source_id=None if sid is None else int(sid))
     if "along_scan" in out:
         if m.get("angular_radius") is None:
             raise ValueError(f"task {task.id!r}: along-scan data need the angular radius (mas)")
@@ -192,7 +200,8 @@ def _model(task: Task, channels: Mapping[str, Any]) -> SurfaceModel:
     if m.get("limb_darkening"):
         ld = m["limb_darkening"]
         extra["limb_darkening"] = ld if isinstance(ld, str) else tuple(float(u) for u in ld)
-    return SurfaceModel(int(m["L"]), float(m.get("period", 1.0)), float(m.get("t0", 0.0)), **channels, **extra)
+    return SurfaceModel(int(m["L"]), float(m.get("period", 1.0)), float(m.get("t0", 0.0)),
+                        **channels, **extra)
 
 
 def _tempering(task: Task) -> dict[str, Any]:
@@ -214,7 +223,8 @@ def _times(spec: Mapping[str, Any], period: float, rng: np.random.Generator) -> 
 def _mode_channels(mode: str, ast: AstrometricData, ph: PhotometricData) -> dict[str, Any]:
     if mode not in MODES:
         raise ValueError(f"expected a data mode among {MODES}; got {mode!r}")
-    return {"astrometry": ast if mode != "photometry" else None, "photometry": ph if mode != "astrometry" else None}
+    return {"astrometry": ast if mode != "photometry" else None,
+            "photometry": ph if mode != "astrometry" else None}
 
 
 def _simulate(task: Task, rng: np.random.Generator) -> tuple[dict[str, Any], dict[str, Any]]:
@@ -222,50 +232,56 @@ def _simulate(task: Task, rng: np.random.Generator) -> tuple[dict[str, Any], dic
     from bayesmap.campaign.sbc import fixed_sigma
 
     spec = dict(task.simulation or {})
-    L, period, t0 = int(task.model["L"]), float(task.model.get("period", 1.0)), float(task.model.get("t0", 0.0))
+    L, period, t0 = (int(task.model["L"]), float(task.model.get("period", 1.0)),
+                     float(task.model.get("t0", 0.0)))
     mode = str(spec.get("mode", "joint"))
     t = _times(spec, period, rng)
     if spec["kind"] == "spots":
         sp = list(spec["spots"])
-        c = spots(int(spec.get("L_sim", 30)), [float(d["radius"]) for d in sp], np.radians([float(d["lat_deg"]) for d in sp]),
+        c = spots(int(spec.get("L_sim", 30)), [float(d["radius"]) for d in sp],
+                  np.radians([float(d["lat_deg"]) for d in sp]),
                   np.radians([float(d.get("lon_deg", 0.0)) for d in sp]),
-                  contrast=[float(d.get("contrast", 0.7)) for d in sp], smoothing=float(spec.get("smoothing", 0.0)))
+                  contrast=[float(d.get("contrast", 0.7)) for d in sp],
+                  smoothing=float(spec.get("smoothing", 0.0)))
         if spec.get("random_signs"):  # the spot's spectrum without its phases: a Gaussian-like star
             c[1:] *= rng.choice([-1.0, 1.0], c.size - 1)
         beta = float(spec["beta"])
-        ast, ph, _ = observe(c, beta, t, period=period, t0=t0, snr=float(spec.get("snr", 100.0)), rng=rng,
-                             photocentre=str(spec.get("photocentre", "linear")))
+        ast, ph, _ = observe(c, beta, t, period=period, t0=t0, snr=float(spec.get("snr", 100.0)),
+                             rng=rng, photocentre=str(spec.get("photocentre", "linear")))
         return _mode_channels(mode, ast, ph), {"beta": beta, "coeffs": band_limit(c, L).tolist(),
                                                "spot_lat_deg": float(sp[0]["lat_deg"]),
                                                "spot_lon_deg": float(sp[0].get("lon_deg", 0.0))}
     if spec["kind"] == "spot":
         c = spot(L, float(spec["radius"]), np.radians(float(spec["lat_deg"])),
-                 np.radians(float(spec.get("lon_deg", 0.0))), contrast=float(spec.get("contrast", 0.7)))
+                 np.radians(float(spec.get("lon_deg", 0.0))),
+                 contrast=float(spec.get("contrast", 0.7)))
         if spec.get("remove_mean"):
             c[0] = 0.0
         frac = float(spec.get("gmrf_fraction", 0.0))
         if frac > 0:  # plus a small random GMRF component, scaled to a fraction of the spot's norm
-            g = gmrf(L, 1.0, float(spec.get("gmrf_gamma", 2.0)), float(spec.get("gmrf_kappa", 1.0)), rng)
+            g = gmrf(L, 1.0, float(spec.get("gmrf_gamma", 2.0)),
+                     float(spec.get("gmrf_kappa", 1.0)), rng)
             g[0] = 0.0
             c = c + frac * np.linalg.norm(c[1:]) / np.linalg.norm(g) * g
         beta = float(spec["beta"])
         # the exact photocentre (X, Y)/F unless asked otherwise; a mean-free map has none (F <= 0)
         mode_pc = str(spec.get("photocentre", "linear" if spec.get("remove_mean") else "exact"))
-        ast, ph, _ = observe(c, beta, t, period=period, t0=t0, snr=float(spec.get("snr", 50.0)), rng=rng,
-                             photocentre=mode_pc)
+        ast, ph, _ = observe(c, beta, t, period=period, t0=t0, snr=float(spec.get("snr", 50.0)),
+                             rng=rng, photocentre=mode_pc)
         return _mode_channels(mode, ast, ph), {"beta": beta, "coeffs": c.tolist()}
-    # "prior": parameters from the fit's prior, the map from the GMRF prior, fixed noise
-    probe = _model(task, _mode_channels(mode, *observe(spot(L, 0.3, 0.5, 0.0), 0.5, t, period=period, t0=t0)[:2]))
+    # "prior": parameters from the fit's prior, the map from the model's map prior, fixed noise
+    probe = _model(task, _mode_channels(mode, *observe(spot(L, 0.3, 0.5, 0.0), 0.5, t,
+                                                       period=period, t0=t0)[:2]))
     space = ParameterSpace.create(probe.parameters, **_space_options(task))
     named = space.unpack(space.draw(rng, 1))
     truth = {k: float(np.ravel(v)[0]) for k, v in named.items()}
     args = space.arguments({k: np.ravel(v) for k, v in named.items()})
-    c = gmrf(L, float(args["lam"][0]), float(np.ravel(args["gamma"])[0]), float(np.ravel(args["kappa"])[0]),
-             rng, mean_variance=probe.mean_variance)
-    # SBC simulates the model's own likelihood: the linear observable (a GMRF draw may have F <= 0)
-    clean, cleanf, _ = observe(c, truth["beta"], t, period=period, t0=t0, noise=False, photocentre="linear")
-    sx, sy, sf = fixed_sigma(L, t.size, n_rotations=float(spec.get("n_rotations", 3.0)), period=period,
-                             snr=float(spec.get("snr", 10.0)))
+    c = probe.prior.draw(L, {a: float(np.ravel(args[a])[0]) for a in probe.prior.arguments}, rng)
+    # SBC simulates the model's own likelihood: the linear observable (a prior draw may have F <= 0)
+    clean, cleanf, _ = observe(c, truth["beta"], t, period=period, t0=t0, noise=False,
+                               photocentre="linear")
+    sx, sy, sf = fixed_sigma(L, t.size, n_rotations=float(spec.get("n_rotations", 3.0)),
+                             period=period, snr=float(spec.get("snr", 10.0)))
     e = rng.standard_normal((3, t.size))
     ast = AstrometricData(t, clean.x + sx * e[0], clean.y + sy * e[1], sx, sigma_y=sy)
     ph = PhotometricData(t, cleanf.flux + sf * e[2], sf)
@@ -299,17 +315,19 @@ def _fit(task: Task, folder: Path, child: np.random.SeedSequence) -> dict[str, A
     s = task.sampler
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", ShortChainWarning)
-        res = sample(model, nwalkers=int(s.get("nwalkers", 32)), nsteps=int(s.get("nsteps", 2000)), seed=fit_seed,
-                     progress=False, burn=None if s.get("burn") is None else int(s["burn"]), **_space_options(task),
-                     **_tempering(task))
+        res = sample(model, nwalkers=int(s.get("nwalkers", 32)), nsteps=int(s.get("nsteps", 2000)),
+                     seed=fit_seed, progress=False,
+                     burn=None if s.get("burn") is None else int(s["burn"]),
+                     **_space_options(task), **_tempering(task))
     short = any(issubclass(w.category, ShortChainWarning) for w in caught)
     idata = to_inference_data(res, coeff_draws=task.coeff_draws)
     if truth:
         annotate(idata, truth=truth)
     save(idata, folder / RUN_FILE)
-    rec: dict[str, Any] = {"free": list(res.space.free), "stats": _stats(res, idata), "fit_seed": fit_seed,
-                           "nwalkers": res.nwalkers, "nsteps": res.nsteps, "burn": res.burn,
-                           "acceptance": float(np.mean(res.acceptance)), "short_chain": short}
+    rec: dict[str, Any] = {"free": list(res.space.free), "stats": _stats(res, idata),
+                           "fit_seed": fit_seed, "nwalkers": res.nwalkers, "nsteps": res.nsteps,
+                           "burn": res.burn, "acceptance": float(np.mean(res.acceptance)),
+                           "short_chain": short}
     if truth:
         rec["truth"] = {k: v for k, v in truth.items() if k != "coeffs"}
     if task.simulation is not None and task.simulation.get("kind") == "spots":
@@ -318,7 +336,8 @@ def _fit(task: Task, folder: Path, child: np.random.SeedSequence) -> dict[str, A
         rec["mode"] = str(task.simulation.get("mode", "joint"))
         rec["checks"] = map_checks(res, truth, seed=int(rank_ss.generate_state(1)[0]))
     if task.rank_draws:
-        rec["ranks"] = ranks_of_truth(res, rec["truth"], int(task.rank_draws), np.random.default_rng(rank_ss))
+        rec["ranks"] = ranks_of_truth(res, rec["truth"], int(task.rank_draws),
+                                      np.random.default_rng(rank_ss))
         rec["rank_draws"] = int(task.rank_draws)
     return rec
 

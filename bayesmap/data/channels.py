@@ -35,8 +35,8 @@ from numpy.typing import ArrayLike
 from bayesmap.util import validate as _validate
 from bayesmap.util.types import FloatArray
 
-__all__ = ["MAX_SIGNIFICANCE", "SIGMA_MAX", "SIGMA_MIN", "AliasingWarning", "AlongScanData", "AstrometricData", "Channel",
-           "PhotometricData"]
+__all__ = ["MAX_SIGNIFICANCE", "SIGMA_MAX", "SIGMA_MIN", "AliasingWarning", "AlongScanData",
+           "AstrometricData", "Channel", "PhotometricData"]
 
 #: Smallest accepted noise standard deviation (see the module docstring).
 SIGMA_MIN = 1e-12
@@ -46,8 +46,9 @@ SIGMA_MAX = 1e100
 MAX_SIGNIFICANCE = 1e100
 
 #: How to fix a sigma or value out of range; shared with :mod:`bayesmap.data.files`.
-RESCALE_HINT = ("rescale the data: the model works in stellar radii (astrometry: give angular positions and "
-                "errors, e.g. in µas, with the star's angular radius, read_astrometry(..., angular_radius=...)) "
+RESCALE_HINT = ("rescale the data: the model works in stellar radii (astrometry: give angular "
+                "positions and errors, e.g. in µas, with the star's angular radius, "
+                "read_astrometry(..., angular_radius=...)) "
                 "and in units of the unspotted star's flux (photometry)")
 
 
@@ -78,14 +79,16 @@ def sigma_problem(sigma: FloatArray) -> tuple[int, str] | None:
 
 
 def significance_problem(values: FloatArray, sigma: FloatArray) -> int | None:
-    """First row with ``|values| / sigma > MAX_SIGNIFICANCE`` (finite, positive sigma), or ``None``."""
+    """First row with ``|values| / sigma > MAX_SIGNIFICANCE`` (finite, positive sigma), or
+    ``None``."""
     with np.errstate(over="ignore"):
         bad = np.flatnonzero(np.abs(values) > MAX_SIGNIFICANCE * sigma)
     return int(bad[0]) if bad.size else None
 
 
 def significance_message(what: str, value: float, sig: float, where: str = "") -> str:
-    """The error text for a value that :func:`significance_problem` found; ``where`` e.g. ``" at row 3"``."""
+    """The error text for a value that :func:`significance_problem` found; ``where`` e.g.
+    ``" at row 3"``."""
     with np.errstate(over="ignore"):
         ratio = abs(value) / sig
     return (f"expected |{what}| / sigma <= {MAX_SIGNIFICANCE:g} (its square enters chi^2); got "
@@ -114,7 +117,8 @@ def _columns(label: str, drop_nan: bool, *, pairs: tuple[tuple[str, str], ...] =
             out[name] = np.full(t.size, float(arr))
         elif arr.shape != t.shape:
             raise ValueError(
-                f"expected {label} {name} of shape ({t.size},) matching times (N={t.size}); got {arr.shape}"
+                f"expected {label} {name} of shape ({t.size},) matching times (N={t.size}); "
+                f"got {arr.shape}"
             )
     bad = np.zeros(t.size, dtype=bool)
     for arr in out.values():
@@ -125,15 +129,16 @@ def _columns(label: str, drop_nan: bool, *, pairs: tuple[tuple[str, str], ...] =
         shown = ", ".join(map(str, rows[:10])) + (" ..." if rows.size > 10 else "")
         if not drop_nan:
             raise ValueError(
-                f"expected finite values in {label}; got NaN or inf in {rows.size} row(s): {shown} "
-                "(pass drop_nan=True to drop them)"
+                f"expected finite values in {label}; got NaN or inf in {rows.size} row(s): "
+                f"{shown} (pass drop_nan=True to drop them)"
             )
         warnings.warn(f"dropping {rows.size} non-finite row(s) from {label}: {shown}", UserWarning,
                       stacklevel=3)
         out = {k: v[~bad] for k, v in out.items()}
         row = row[~bad]
         if out["times"].size == 0:
-            raise ValueError(f"expected at least one finite epoch in {label}; every row had NaN or inf")
+            raise ValueError(f"expected at least one finite epoch in {label}; "
+                             "every row had NaN or inf")
     for name, arr in out.items():
         if name.startswith("sigma"):
             problem = sigma_problem(arr)
@@ -142,8 +147,8 @@ def _columns(label: str, drop_nan: bool, *, pairs: tuple[tuple[str, str], ...] =
                 got = f"got {float(arr[i])!r} at row {row[i]}"
                 if expected == "sigma > 0":
                     raise ValueError(f"expected {label} {name} > 0; {got}")
-                raise ValueError(f"expected {label} {name} in [{SIGMA_MIN:g}, {SIGMA_MAX:g}]; {got}; "
-                                 f"{RESCALE_HINT}")
+                raise ValueError(f"expected {label} {name} in [{SIGMA_MIN:g}, {SIGMA_MAX:g}]; "
+                                 f"{got}; {RESCALE_HINT}")
     for vname, sname in pairs:
         j = significance_problem(out[vname], out[sname])
         if j is not None:
@@ -201,12 +206,12 @@ class Channel:
         """
         p = _validate.real_array(projection, f"{name} projection")
         if p.shape == (3,):
-            cols = _columns(name, drop_nan, pairs=(("values", "sigma"),), times=times, values=values,
-                            sigma=sigma)
+            cols = _columns(name, drop_nan, pairs=(("values", "sigma"),), times=times,
+                            values=values, sigma=sigma)
             proj = np.tile(p, (cols["times"].size, 1))
         elif p.ndim == 2 and p.shape[1] == 3:
-            cols = _columns(name, drop_nan, pairs=(("values", "sigma"),), times=times, values=values,
-                            sigma=sigma, px=p[:, 0], py=p[:, 1], pf=p[:, 2])
+            cols = _columns(name, drop_nan, pairs=(("values", "sigma"),), times=times,
+                            values=values, sigma=sigma, px=p[:, 0], py=p[:, 1], pf=p[:, 2])
             proj = np.stack([cols["px"], cols["py"], cols["pf"]], axis=1)
         else:
             raise ValueError(f"expected {name} projection of shape (3,) or (N, 3); got {p.shape}")
@@ -263,10 +268,10 @@ class AstrometricData:
 
     def channels(self) -> tuple[Channel, Channel]:
         return (
-            Channel("x", self.times, self.x, self.sigma, _frozen(np.tile([1.0, 0.0, 0.0], (len(self), 1))),
-                    kind="astrometry"),
-            Channel("y", self.times, self.y, self.sigma_y, _frozen(np.tile([0.0, 1.0, 0.0], (len(self), 1))),
-                    kind="astrometry"),
+            Channel("x", self.times, self.x, self.sigma,
+                    _frozen(np.tile([1.0, 0.0, 0.0], (len(self), 1))), kind="astrometry"),
+            Channel("y", self.times, self.y, self.sigma_y,
+                    _frozen(np.tile([0.0, 1.0, 0.0], (len(self), 1))), kind="astrometry"),
         )
 
     def __repr__(self) -> str:
@@ -291,8 +296,10 @@ class PhotometricData:
         [1e-12, 1e100]; ``|flux| / sigma`` above 1e100.
     """
 
-    def __init__(self, times: ArrayLike, flux: ArrayLike, sigma: ArrayLike, *, drop_nan: bool = False) -> None:
-        cols = _columns("photometry", drop_nan, pairs=(("flux", "sigma"),), times=times, flux=flux, sigma=sigma)
+    def __init__(self, times: ArrayLike, flux: ArrayLike, sigma: ArrayLike, *,
+                 drop_nan: bool = False) -> None:
+        cols = _columns("photometry", drop_nan, pairs=(("flux", "sigma"),), times=times, flux=flux,
+                        sigma=sigma)
         self.times = _frozen(cols["times"])
         self.flux = _frozen(cols["flux"])
         self.sigma = _frozen(cols["sigma"])
@@ -371,7 +378,8 @@ class AlongScanData:
         if out_of_range.any():
             i = int(np.flatnonzero(out_of_range.ravel())[0])
             raise ValueError(f"expected {label} scan_angle in [-2π, 2π) (radians); got "
-                             f"{float(psi.ravel()[i])!r} at row {i} (degrees? convert with np.radians)")
+                             f"{float(psi.ravel()[i])!r} at row {i} "
+                             "(degrees? convert with np.radians)")
         extra = {} if parallax_factor is None else {"parallax_factor": parallax_factor}
         cols = _columns(label, drop_nan, pairs=(("w", "sigma"),), times=times, w=w, sigma=sigma,
                         scan_angle=psi, **extra)
@@ -387,15 +395,19 @@ class AlongScanData:
         return int(self.times.size)
 
     def channels(self) -> tuple[Channel]:
-        """The one sky-frame channel ``"w"``, with projection (−sin ψ_k, cos ψ_k, 0) of (X'', Y'', F)."""
-        proj = np.stack([-np.sin(self.scan_angle), np.cos(self.scan_angle), np.zeros(len(self))], axis=1)
-        return (Channel("w", self.times, self.w, self.sigma, _frozen(proj), frame="sky", kind="along_scan"),)
+        """The one sky-frame channel ``"w"``, with projection (−sin ψ_k, cos ψ_k, 0) of
+        (X'', Y'', F)."""
+        proj = np.stack([-np.sin(self.scan_angle), np.cos(self.scan_angle), np.zeros(len(self))],
+                        axis=1)
+        return (Channel("w", self.times, self.w, self.sigma, _frozen(proj), frame="sky",
+                        kind="along_scan"),)
 
     def nuisance_design(self) -> tuple[tuple[str, ...], FloatArray]:
         r"""Design of the standard astrometric nuisances (``shared/CONVENTIONS.md``).
 
         .. math:: w_k \mathrel{+}= \Delta\alpha^*_0 \sin\psi_k + \Delta\delta_0 \cos\psi_k
-                  + \varpi f_{\varpi,k} + (\mu_{\alpha^*} \sin\psi_k + \mu_\delta \cos\psi_k)\,\tau_k,
+                  + \varpi f_{\varpi,k}
+                  + (\mu_{\alpha^*} \sin\psi_k + \mu_\delta \cos\psi_k)\,\tau_k,
                   \qquad \tau_k = (t_k - t_\mathrm{ref}) / 365.25.
 
         Returns
@@ -420,4 +432,5 @@ class AlongScanData:
 
     def __repr__(self) -> str:
         px = "with" if self.parallax_factor is not None else "without"
-        return f"AlongScanData(N={len(self)}, {px} parallax factors, reference_epoch={self.reference_epoch:g})"
+        return (f"AlongScanData(N={len(self)}, {px} parallax factors, "
+                f"reference_epoch={self.reference_epoch:g})")

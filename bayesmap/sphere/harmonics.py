@@ -65,8 +65,10 @@ def index(l: ArrayLike, m: ArrayLike) -> NDArray[np.int64]:
 
 
 def packed_index(l: ArrayLike, m: ArrayLike) -> NDArray[np.int64]:
-    """Packed index ``l(l+1)/2 + m`` of (l, m >= 0), the layout of :func:`legendre` and the kernels."""
-    return np.asarray(l, dtype=np.int64) * (np.asarray(l, dtype=np.int64) + 1) // 2 + np.asarray(m, dtype=np.int64)
+    """Packed index ``l(l+1)/2 + m`` of (l, m >= 0), the layout of :func:`legendre` and the
+    kernels."""
+    return (np.asarray(l, dtype=np.int64) * (np.asarray(l, dtype=np.int64) + 1) // 2
+            + np.asarray(m, dtype=np.int64))
 
 
 def n_packed(L: int) -> int:
@@ -123,7 +125,8 @@ def legendre(L: int, cos_theta: ArrayLike) -> FloatArray:
 
 
 def _trig(L: int, lon: FloatArray) -> FloatArray:
-    """Columns ``[cos(m lon) for m=0..L]`` then ``[sin(m lon) for m=1..L]`` stacked as (..., 2L+1)."""
+    """Columns ``[cos(m lon) for m=0..L]`` then ``[sin(m lon) for m=1..L]`` stacked as
+    (..., 2L+1)."""
     m = np.arange(L + 1)
     ang = lon[..., None] * m
     return np.concatenate([np.cos(ang), np.sin(ang[..., 1:])], axis=-1)
@@ -159,7 +162,8 @@ def basis(L: int, lat: ArrayLike, lon: ArrayLike) -> FloatArray:
     lo = _validate.real_array(lon, "lon")
     la, lo = np.broadcast_arrays(la, lo)
     if np.any(np.abs(la) > np.pi / 2 + 1e-12):
-        raise ValueError(f"expected latitudes in [-pi/2, pi/2]; got max |lat| = {np.max(np.abs(la))}")
+        raise ValueError("expected latitudes in [-pi/2, pi/2]; "
+                         f"got max |lat| = {np.max(np.abs(la))}")
     return _assemble(L, legendre(L, np.sin(la)), _trig(L, lo))
 
 
@@ -228,7 +232,8 @@ def evaluate_grid(coeffs: ArrayLike, lat: ArrayLike, lon: ArrayLike) -> FloatArr
     la = _validate.real_array(lat, "lat", ndim=1)
     lo = _validate.real_array(lon, "lon", ndim=1)
     if np.any(np.abs(la) > np.pi / 2 + 1e-12):
-        raise ValueError(f"expected latitudes in [-pi/2, pi/2]; got max |lat| = {np.max(np.abs(la))}")
+        raise ValueError("expected latitudes in [-pi/2, pi/2]; "
+                         f"got max |lat| = {np.max(np.abs(la))}")
     plm = legendre(L, np.sin(la))  # (nlat, P)
     l_all, m_all = degrees_orders(L)
     am = np.abs(m_all)
@@ -244,7 +249,8 @@ def evaluate_grid(coeffs: ArrayLike, lat: ArrayLike, lon: ArrayLike) -> FloatArr
     return out if c.ndim == 2 else out[0]
 
 
-def expand(func: Callable[[FloatArray, FloatArray], ArrayLike], L: int, *, oversample: int = 2) -> FloatArray:
+def expand(func: Callable[[FloatArray, FloatArray], ArrayLike], L: int, *,
+           oversample: int = 2) -> FloatArray:
     r"""Real coefficients of ``func(lat, lon)`` up to degree ``L``.
 
     Gauss–Legendre quadrature in :math:`\sin(\mathrm{lat})` times a uniform grid in

@@ -64,7 +64,8 @@ def _block(l: int) -> FloatArray:
     by Dᵀ; the real basis is R = T Y with T unitary, so M = T Dᵀ T^H.
     """
     m = np.arange(-l, l + 1)
-    D = np.exp(1j * np.pi * m)[:, None] * wigner_d(l, -np.pi / 2) * np.exp(0.5j * np.pi * m)[None, :]
+    D = (np.exp(1j * np.pi * m)[:, None] * wigner_d(l, -np.pi / 2)
+         * np.exp(0.5j * np.pi * m)[None, :])
     # Column j of S holds the complex coefficients of the real basis function R_{l, j-l}: S = Tᵀ.
     eye = np.zeros((2 * l + 1, (l + 1) ** 2))
     eye[:, l * l :] = np.eye(2 * l + 1)
@@ -76,7 +77,8 @@ def _block(l: int) -> FloatArray:
 
 
 def basis_rotation(l: int) -> FloatArray:
-    r"""The real orthogonal block :math:`M^l`, with :math:`R_{lm}(\mathbf n') = \sum_{m'} M^l_{mm'} R_{lm'}(\mathbf n)`.
+    r"""The real orthogonal block :math:`M^l`, with
+    :math:`R_{lm}(\mathbf n') = \sum_{m'} M^l_{mm'} R_{lm'}(\mathbf n)`.
 
     Parameters
     ----------
@@ -100,7 +102,8 @@ def _coefficients(x: ArrayLike, name: str) -> tuple[FloatArray, int]:
         L = degree_of(arr.shape[-1])
     except ValueError:
         raise ValueError(
-            f"expected {name} with a last axis of length (L+1)**2 (1, 4, 9, 16, ...); got shape {arr.shape}"
+            f"expected {name} with a last axis of length (L+1)**2 (1, 4, 9, 16, ...); "
+            f"got shape {arr.shape}"
         ) from None
     return arr, L
 
@@ -145,7 +148,8 @@ def from_starry(y: ArrayLike) -> FloatArray:
 
 
 def to_starry(coeffs: ArrayLike) -> FloatArray:
-    r"""starry / jaxoplanet.starry coefficients of a bayesmap map; the inverse of :func:`from_starry`.
+    r"""starry / jaxoplanet.starry coefficients of a bayesmap map; the inverse of
+    :func:`from_starry`.
 
     .. math:: y_l = \frac{\sqrt\pi}{2}\, M^l a_l
 

@@ -17,10 +17,12 @@ Each factorises into a φ-integral over :math:`[-\pi/2, \pi/2]` and a u-integral
     k^F = I^F_u\,I_\phi(m)/\pi,\quad k^X = I^X_u\,J_\phi(m)/\pi,\quad k^Y = I^Y_u\,I_\phi(m)/\pi,
 
     I_\phi(m) = \int\cos\phi\,e^{im\phi}d\phi =
-      \begin{cases}\pi/2 & |m|=1\\ -2\cos(m\pi/2)/(m^2-1) & m \text{ even}\\ 0 & \text{else}\end{cases}
+      \begin{cases}\pi/2 & |m|=1\\ -2\cos(m\pi/2)/(m^2-1) & m \text{ even}\\
+        0 & \text{else}\end{cases}
 
     J_\phi(m) = \int\sin\phi\cos\phi\,e^{im\phi}d\phi =
-      \begin{cases}\operatorname{sign}(m)\,i\pi/4 & |m|=2\\ -2i\sin(m\pi/2)/(m^2-4) & m \text{ odd}\\ 0 & \text{else}\end{cases}
+      \begin{cases}\operatorname{sign}(m)\,i\pi/4 & |m|=2\\
+        -2i\sin(m\pi/2)/(m^2-4) & m \text{ odd}\\ 0 & \text{else}\end{cases}
 
     I^F_u = \int_{-1}^1\!\sqrt{1-u^2}\,\bar P_l^m du,\quad
     I^X_u = \int_{-1}^1\!(1-u^2)\,\bar P_l^m du,\quad
@@ -101,7 +103,8 @@ __all__ = [
 
 
 def _half_circle(n: NDArray[np.int64]) -> FloatArray:
-    """∫_{-π/2}^{π/2} e^{inφ} dφ for integer n, exactly: π at 0, 0 for even n, 2(-1)^((n-1)/2)/n for odd n."""
+    """∫_{-π/2}^{π/2} e^{inφ} dφ for integer n, exactly: π at 0, 0 for even n,
+    2(-1)^((n-1)/2)/n for odd n."""
     n = np.asarray(n, dtype=np.int64)
     out = np.zeros(n.shape)
     out[n == 0] = np.pi
@@ -120,7 +123,8 @@ def phi_integral_cos(m: ArrayLike, p: int = 1) -> FloatArray:
 def phi_integral_sincos(m: ArrayLike, p: int = 1) -> ComplexArray:
     """∫_{-π/2}^{π/2} sin φ cos^p φ e^{imφ} dφ (purely imaginary), = [I_p(m+1) − I_p(m−1)]/(2i)."""
     m = np.asarray(m, dtype=np.int64)
-    return np.asarray(-0.5j * (phi_integral_cos(m + 1, p) - phi_integral_cos(m - 1, p)), dtype=np.complex128)
+    return np.asarray(-0.5j * (phi_integral_cos(m + 1, p) - phi_integral_cos(m - 1, p)),
+                      dtype=np.complex128)
 
 
 def _rule(n: int, half_integer: bool) -> tuple[FloatArray, FloatArray]:
@@ -144,7 +148,8 @@ def _power(p: int) -> int:
 
 @lru_cache(maxsize=64)
 def u_integrals(L: int, p: int = 1) -> tuple[FloatArray, FloatArray, FloatArray]:
-    """The u-integrals ``(I^F_u, I^X_u, I^Y_u)`` of weight μ^p for all (l, m>=0), packed as in :func:`legendre`.
+    """The u-integrals ``(I^F_u, I^X_u, I^Y_u)`` of weight μ^p for all (l, m>=0), packed as in
+    :func:`legendre`.
 
     Weights (1-u²)^{p/2}, (1-u²)^{(p+1)/2} and u(1-u²)^{p/2}; with P̄_lm ∝ (1-u²)^{m/2}·poly
     the integrand is a polynomial or sqrt(1-u²) times one, and the rule is exact for it.
@@ -164,8 +169,8 @@ def u_integrals(L: int, p: int = 1) -> tuple[FloatArray, FloatArray, FloatArray]
 
 
 def degrees_seen(l: ArrayLike, p: int, channel: str) -> NDArray[np.bool_]:
-    """Whether a weight μ^p lets ``channel`` see degree(s) ``l`` (module notes); the others vanish by
-    orthogonality."""
+    """Whether a weight μ^p lets ``channel`` see degree(s) ``l`` (module notes); the others
+    vanish by orthogonality."""
     l = np.asarray(l)
     if channel == "flux":
         return np.asarray((l <= p) | ((l - p) % 2 == 1))
@@ -180,9 +185,12 @@ def _power_kernels(L: int, p: int) -> tuple[ComplexArray, ComplexArray, ComplexA
     # P̄_l^{-m} = (-1)^m P̄_l^m (Condon–Shortley), so Y_l^{-m} = (-1)^m conj(Y_l^m).
     sign = np.where(m < 0, (-1.0) ** np.abs(m), 1.0)
     even_lm = (l - m) % 2 == 0  # u-parity: flux and x need l - m even, y odd
-    kF = np.where(even_lm & degrees_seen(l, p, "flux"), sign * IF[packed], 0.0) * phi_integral_cos(m, p) / np.pi
-    kX = np.where(even_lm & degrees_seen(l, p, "x"), sign * IX[packed], 0.0) * phi_integral_sincos(m, p) / np.pi
-    kY = np.where(~even_lm & degrees_seen(l, p, "y"), sign * IY[packed], 0.0) * phi_integral_cos(m, p) / np.pi
+    kF = (np.where(even_lm & degrees_seen(l, p, "flux"), sign * IF[packed], 0.0)
+          * phi_integral_cos(m, p) / np.pi)
+    kX = (np.where(even_lm & degrees_seen(l, p, "x"), sign * IX[packed], 0.0)
+          * phi_integral_sincos(m, p) / np.pi)
+    kY = (np.where(~even_lm & degrees_seen(l, p, "y"), sign * IY[packed], 0.0)
+          * phi_integral_cos(m, p) / np.pi)
     res = tuple(np.asarray(k, dtype=np.complex128) for k in (kX, kY, kF))
     for k in res:
         k.setflags(write=False)
@@ -210,7 +218,8 @@ def limb_darkening(u: ArrayLike) -> FloatArray:
     if arr.ndim == 0:
         arr = arr[None]
     if arr.size and np.any(normalisation(arr) <= 0):
-        raise ValueError(f"expected limb darkening with N(u) = 1 - sum 2 u_k/((k+1)(k+2)) > 0; got u = {arr.tolist()}")
+        raise ValueError("expected limb darkening with N(u) = 1 - sum 2 u_k/((k+1)(k+2)) > 0; "
+                         f"got u = {arr.tolist()}")
     return arr
 
 
@@ -256,7 +265,8 @@ def kernel(L: int, channel: str, limb_darkening: ArrayLike = ()) -> ComplexArray
     h = _channel(channel)
     u = _checked_law(limb_darkening)
     if u.ndim != 1:
-        raise ValueError(f"expected limb_darkening as one sequence (u_1, ..., u_K); got shape {u.shape}")
+        raise ValueError("expected limb_darkening as one sequence (u_1, ..., u_K); "
+                         f"got shape {u.shape}")
     if not u.size:
         return _power_kernels(L, 1)[h]
     w = limb_darkening_weights(u)
@@ -264,7 +274,8 @@ def kernel(L: int, channel: str, limb_darkening: ArrayLike = ()) -> ComplexArray
 
 
 def nonnegative_profile(u: ArrayLike) -> bool:
-    """Whether ℓ(μ) ≥ 0 on [0, 1] (checked at 2001 points: the profile is a polynomial of degree K)."""
+    """Whether ℓ(μ) ≥ 0 on [0, 1] (checked at 2001 points: the profile is a polynomial of
+    degree K)."""
     a = np.asarray(u, dtype=float).ravel()
     mu = np.linspace(0.0, 1.0, 2001)
     return bool(np.all(1.0 - sum(a[k] * (1.0 - mu) ** (k + 1) for k in range(a.size)) >= -1e-12))
@@ -281,5 +292,6 @@ def physical_limb_darkening(u: ArrayLike) -> NDArray[np.bool_]:
     if a.shape[-1] == 1:
         return np.asarray((a[..., 0] >= 0) & (a[..., 0] <= 1))
     if a.shape[-1] == 2:
-        return np.asarray((a[..., 0] >= 0) & (a[..., 0] + a[..., 1] <= 1) & (a[..., 0] + 2 * a[..., 1] >= 0))
+        return np.asarray((a[..., 0] >= 0) & (a[..., 0] + a[..., 1] <= 1)
+                          & (a[..., 0] + 2 * a[..., 1] >= 0))
     return np.ones(a.shape[:-1], dtype=bool)

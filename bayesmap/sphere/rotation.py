@@ -119,7 +119,8 @@ def wigner_d(l: int, beta: ArrayLike) -> FloatArray:
 
 
 def wigner_d_derivative(l: int, beta: ArrayLike) -> FloatArray:
-    """Analytic derivative :math:`\\partial d^l(\\beta)/\\partial\\beta`, same shape as :func:`wigner_d`."""
+    """Analytic derivative :math:`\\partial d^l(\\beta)/\\partial\\beta`, same shape as
+    :func:`wigner_d`."""
     D = delta(l)
     b = _angle_array(beta)
     k, P, Q = _phase_tables(_validate.degree(l, "l"))

@@ -20,7 +20,8 @@ __all__ = ["darkest_point", "spot_position"]
 
 def darkest_point(coeffs: ArrayLike, betas: ArrayLike | None = None, *, nlat: int = 45,
                   nlon: int = 90) -> tuple[FloatArray, FloatArray]:
-    """Darkest point (latitude, longitude in radians) of each map, among the latitudes ever visible at its β.
+    """Darkest point (latitude, longitude in radians) of each map, among the latitudes ever
+    visible at its β.
 
     ``coeffs`` is (n,) or (K, n); ``betas`` broadcasts to (K,) (``None``: the whole sphere).
     This is the one spot finder of the package: summaries, the run file, the plots and
@@ -34,7 +35,8 @@ def darkest_point(coeffs: ArrayLike, betas: ArrayLike | None = None, *, nlat: in
     """
     coeffs = np.atleast_2d(np.asarray(coeffs, dtype=float))
     L = degree_of(coeffs.shape[-1])
-    b = np.full(coeffs.shape[0], -np.pi / 2) if betas is None else np.asarray(betas, dtype=float).reshape(-1)
+    b = (np.full(coeffs.shape[0], -np.pi / 2) if betas is None
+         else np.asarray(betas, dtype=float).reshape(-1))
     betas = np.broadcast_to(b, (coeffs.shape[0],))
     lat, lon = lat_lon_grid(nlat, nlon)
     Y = basis(L, lat[:, None], lon[None, :]).reshape(-1, (L + 1) ** 2)
@@ -44,10 +46,12 @@ def darkest_point(coeffs: ArrayLike, betas: ArrayLike | None = None, *, nlat: in
     idx = np.argmin(np.where(hidden, np.inf, vals), axis=1)
     lat0, lon0 = LA.ravel()[idx], LO.ravel()[idx]
     out_lat, out_lon = lat0.copy(), lon0.copy()
-    for scale in (1.0 / 3.0, 1.0 / 9.0):  # ± one cell at a third of a cell, then ± a third at a ninth
+    # ± one cell at a third of a cell, then ± a third at a ninth
+    for scale in (1.0 / 3.0, 1.0 / 9.0):
         off = np.linspace(-3.0, 3.0, 7) * scale
         for sl in np.array_split(np.arange(lat0.size), max(1, lat0.size // 200)):
-            fla = np.clip(out_lat[sl, None, None] + off[None, :, None] * (np.pi / nlat), -np.pi / 2, np.pi / 2)
+            fla = np.clip(out_lat[sl, None, None] + off[None, :, None] * (np.pi / nlat),
+                          -np.pi / 2, np.pi / 2)
             flo = out_lon[sl, None, None] + off[None, None, :] * (2 * np.pi / nlon)
             fla, flo = np.broadcast_arrays(fla, flo)
             v = np.einsum("sijn,sn->sij", basis(L, fla, flo), coeffs[sl])
@@ -59,10 +63,13 @@ def darkest_point(coeffs: ArrayLike, betas: ArrayLike | None = None, *, nlat: in
     return out_lat, out_lon
 
 
-def _tangent_points(lat0: FloatArray, lon0: FloatArray, x: FloatArray, y: FloatArray) -> tuple[FloatArray, FloatArray]:
-    """Latitude and longitude of the points at tangent offsets (x east, y north; radians) of (lat0, lon0).
+def _tangent_points(lat0: FloatArray, lon0: FloatArray, x: FloatArray,
+                    y: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """Latitude and longitude of the points at tangent offsets (x east, y north; radians) of
+    (lat0, lon0).
 
-    The exponential map of the sphere: a great-circle step of length √(x² + y²), valid at the poles too.
+    The exponential map of the sphere: a great-circle step of length √(x² + y²), valid at the
+    poles too.
     """
     cl, sl, co, so = np.cos(lat0), np.sin(lat0), np.cos(lon0), np.sin(lon0)
     n0 = np.stack([cl * co, cl * so, sl], axis=-1)
@@ -81,8 +88,10 @@ _MAX_SHIFT = 0.5
 
 
 def spot_position(means: ArrayLike, draws: ArrayLike, betas: ArrayLike | None = None, *,
-                  start: tuple[FloatArray, FloatArray] | None = None) -> tuple[FloatArray, FloatArray]:
-    r"""The spot position of each exact draw (latitude, longitude in radians), near its conditional mean's.
+                  start: tuple[FloatArray, FloatArray] | None = None
+                  ) -> tuple[FloatArray, FloatArray]:
+    r"""The spot position of each exact draw (latitude, longitude in radians), near its
+    conditional mean's.
 
     ``means`` and ``draws`` are (K, n): the conditional posterior mean of the map and one exact
     draw from the same conditional Gaussian.  The spot of the mean is its darkest visible point
@@ -104,17 +113,21 @@ def spot_position(means: ArrayLike, draws: ArrayLike, betas: ArrayLike | None = 
     means = np.atleast_2d(np.asarray(means, dtype=float))
     draws = np.atleast_2d(np.asarray(draws, dtype=float))
     if means.shape != draws.shape:
-        raise ValueError(f"expected means and draws of one shape; got {means.shape} and {draws.shape}")
+        raise ValueError(f"expected means and draws of one shape; got {means.shape} "
+                         f"and {draws.shape}")
     L = degree_of(means.shape[-1])
-    lat0, lon0 = darkest_point(means, betas) if start is None else (np.asarray(a, dtype=float) for a in start)
+    lat0, lon0 = (darkest_point(means, betas) if start is None
+                  else (np.asarray(a, dtype=float) for a in start))
     h = _FD_STEP
     o = np.array([-h, 0.0, h])
     X, Y = (np.broadcast_to(a, (lat0.size, 3, 3)) for a in np.meshgrid(o, o, indexing="xy"))
-    la, lo = _tangent_points(lat0[:, None, None], lon0[:, None, None], X, Y)  # (K, 3, 3), [y index, x index]
+    # (K, 3, 3), [y index, x index]
+    la, lo = _tangent_points(lat0[:, None, None], lon0[:, None, None], X, Y)
     B = basis(L, la, lo)
     fm = np.einsum("kijn,kn->kij", B, means)
     fd = np.einsum("kijn,kn->kij", B, draws)
-    g = np.stack([(fd[:, 1, 2] - fd[:, 1, 0]) / (2 * h), (fd[:, 2, 1] - fd[:, 0, 1]) / (2 * h)], axis=-1)
+    g = np.stack([(fd[:, 1, 2] - fd[:, 1, 0]) / (2 * h), (fd[:, 2, 1] - fd[:, 0, 1]) / (2 * h)],
+                 axis=-1)
     hxx = (fm[:, 1, 2] - 2 * fm[:, 1, 1] + fm[:, 1, 0]) / h**2
     hyy = (fm[:, 2, 1] - 2 * fm[:, 1, 1] + fm[:, 0, 1]) / h**2
     hxy = (fm[:, 2, 2] - fm[:, 2, 0] - fm[:, 0, 2] + fm[:, 0, 0]) / (4 * h * h)

@@ -22,11 +22,13 @@ from bayesmap.util.types import PathLike
 __all__ = ["atomic_path", "atomic_write"]
 
 # O_EXCL: never open someone else's file; mode 0o666 as open() uses, the kernel applies the umask
-_CREATE = os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_BINARY", 0) | getattr(os, "O_CLOEXEC", 0)
+_CREATE = (os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_BINARY", 0)
+           | getattr(os, "O_CLOEXEC", 0))
 
 
 def _create_temporary(target: Path) -> Path:
-    """A new empty file ``.<name>-<random>.part`` next to ``target``, mode ``0o666`` less the umask."""
+    """A new empty file ``.<name>-<random>.part`` next to ``target``, mode ``0o666`` less the
+    umask."""
     for _ in range(100):
         tmp = target.with_name(f".{target.name}-{secrets.token_hex(4)}.part")
         try:
@@ -34,12 +36,14 @@ def _create_temporary(target: Path) -> Path:
         except FileExistsError:
             continue
         return tmp
-    raise FileExistsError(f"expected a free temporary name next to {os.fspath(target)!r}; found none in 100 tries")
+    raise FileExistsError(f"expected a free temporary name next to {os.fspath(target)!r}; "
+                          "found none in 100 tries")
 
 
 @contextlib.contextmanager
 def atomic_path(path: PathLike) -> Iterator[Path]:
-    """Yield a temporary path to write ``path``'s new content to; it replaces ``path`` on a clean exit.
+    """Yield a temporary path to write ``path``'s new content to; it replaces ``path`` on a clean
+    exit.
 
     For writers that need a path of their own (netCDF, arviz).  The temporary file exists
     (empty) when yielded; on leaving the block it is fsynced and renamed onto ``path``.
@@ -66,7 +70,8 @@ def atomic_path(path: PathLike) -> Iterator[Path]:
 
 
 def atomic_write(path: PathLike, data: bytes | str) -> None:
-    """Write ``data`` to ``path`` atomically (see :func:`atomic_path`); a ``str`` is written as UTF-8.
+    """Write ``data`` to ``path`` atomically (see :func:`atomic_path`); a ``str`` is written as
+    UTF-8.
 
     Raises
     ------

@@ -20,14 +20,16 @@ __all__ = ["STREAMS", "generator", "legacy_state", "stream"]
 
 
 def generator(rng: Any, name: str = "rng") -> np.random.Generator:
-    """A ``numpy.random.Generator`` from a Generator (returned as is), a SeedSequence or an int seed."""
+    """A ``numpy.random.Generator`` from a Generator (returned as is), a SeedSequence or an int
+    seed."""
     if isinstance(rng, np.random.Generator):
         return rng
     if isinstance(rng, np.random.SeedSequence):
         return np.random.default_rng(rng)
     if isinstance(rng, numbers.Integral) and not isinstance(rng, bool) and int(rng) >= 0:
         return np.random.default_rng(int(rng))
-    raise TypeError(f"expected {name} to be a numpy Generator or a non-negative int seed; got {rng!r}")
+    raise TypeError(f"expected {name} to be a numpy Generator or a non-negative int seed; "
+                    f"got {rng!r}")
 
 
 def stream(seed: int, purpose: str) -> np.random.SeedSequence:
@@ -38,5 +40,6 @@ def stream(seed: int, purpose: str) -> np.random.SeedSequence:
 
 
 def legacy_state(seed: int, purpose: str = "emcee") -> Any:
-    """The state tuple of a legacy ``RandomState`` on the ``purpose`` stream (emcee still uses one)."""
+    """The state tuple of a legacy ``RandomState`` on the ``purpose`` stream (emcee still uses
+    one)."""
     return np.random.RandomState(np.random.MT19937(stream(seed, purpose))).get_state()

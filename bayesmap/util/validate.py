@@ -15,7 +15,8 @@ from bayesmap.util.types import FloatArray
 
 
 def degree(L: Any, name: str = "L") -> int:
-    """Return ``L`` as a non-negative int, or raise (complex, bool, fractional and negative refused)."""
+    """Return ``L`` as a non-negative int, or raise (complex, bool, fractional and negative
+    refused)."""
     if _is_complex(L):
         raise ValueError(f"expected {name} to be a non-negative integer; got complex {L!r}")
     ok = isinstance(L, numbers.Integral) or (isinstance(L, numbers.Real) and float(L).is_integer())
@@ -28,7 +29,8 @@ def degree(L: Any, name: str = "L") -> int:
 
 
 def _is_complex(x: Any) -> bool:
-    """True for a complex scalar or array (a complex dtype, or complex objects in an object array)."""
+    """True for a complex scalar or array (a complex dtype, or complex objects in an object
+    array)."""
     if isinstance(x, complex | np.complexfloating):
         return True
     if getattr(getattr(x, "dtype", None), "kind", None) == "c":
@@ -49,7 +51,8 @@ def _complex_message(name: str, what: str, x: Any) -> str:
             "silently: pass the real part (x.real) if that is what you mean")
 
 
-def real_array(x: Any, name: str, *, ndim: int | None = None, allow_nan: bool = False) -> FloatArray:
+def real_array(x: Any, name: str, *, ndim: int | None = None,
+               allow_nan: bool = False) -> FloatArray:
     """Convert ``x`` to a float64 array, refusing complex, non-numeric, ragged or non-finite input.
 
     Parameters
@@ -77,20 +80,22 @@ def real_array(x: Any, name: str, *, ndim: int | None = None, allow_nan: bool = 
     try:
         raw = np.asarray(x)
     except (TypeError, ValueError) as exc:  # ragged nesting
-        raise ValueError(f"expected {name} to be numeric array-like; got {type(x).__name__} ({exc})") from None
+        raise ValueError(f"expected {name} to be numeric array-like; "
+                         f"got {type(x).__name__} ({exc})") from None
     if _is_complex(raw):
         raise ValueError(_complex_message(name, "a float array", raw))
     try:
         arr = np.asarray(raw, dtype=np.float64)
     except (TypeError, ValueError) as exc:
-        raise ValueError(f"expected {name} to be numeric array-like; got {type(x).__name__} ({exc})") from None
+        raise ValueError(f"expected {name} to be numeric array-like; "
+                         f"got {type(x).__name__} ({exc})") from None
     if ndim is not None and arr.ndim != ndim:
         raise ValueError(f"expected {name} to have {ndim} dimension(s); got shape {arr.shape}")
     if not allow_nan and not np.all(np.isfinite(arr)):
         bad = np.flatnonzero(~np.isfinite(arr.ravel()))
         raise ValueError(
-            f"expected finite values in {name}; got {bad.size} non-finite value(s), first at flat index "
-            f"{bad[:5].tolist()}"
+            f"expected finite values in {name}; got {bad.size} non-finite value(s), first at "
+            f"flat index {bad[:5].tolist()}"
         )
     return arr
 

@@ -8,7 +8,13 @@ Forward-model internals stay in their modules, e.g.
 """
 
 from bayesmap._version import __version__
-from bayesmap.data.channels import AliasingWarning, AlongScanData, AstrometricData, Channel, PhotometricData
+from bayesmap.data.channels import (
+    AliasingWarning,
+    AlongScanData,
+    AstrometricData,
+    Channel,
+    PhotometricData,
+)
 from bayesmap.data.files import (
     DataFileError,
     read_astrometry,
@@ -19,7 +25,13 @@ from bayesmap.data.files import (
 from bayesmap.data.gaia import read_gaia_epoch_astrometry
 from bayesmap.forward import design as forward
 from bayesmap.forward.design import design_matrix, observables
-from bayesmap.forward.identifiability import decompose, nullity, rank, rank_by_counting, rank_formula
+from bayesmap.forward.identifiability import (
+    decompose,
+    nullity,
+    rank,
+    rank_by_counting,
+    rank_formula,
+)
 from bayesmap.inference import results
 from bayesmap.inference.gridmap import GridMAP, evidence_curve, grid_map
 from bayesmap.inference.results import RunFileError, SampleResult, load, save, to_inference_data
@@ -41,7 +53,14 @@ from bayesmap.model.priors import GMRFPrior, MapPrior, prior_variance, register_
 from bayesmap.model.surface import Posterior, SurfaceModel
 from bayesmap.output import plots
 from bayesmap.output.report import render_report, write_report
-from bayesmap.output.summaries import MapPosterior, RunSummary, corner_plot, map_posterior, summarize, summary
+from bayesmap.output.summaries import (
+    MapPosterior,
+    RunSummary,
+    corner_plot,
+    map_posterior,
+    summarize,
+    summary,
+)
 from bayesmap.sim import jitter
 from bayesmap.sim.simulate import gaia_scan_law, gmrf, observe, observe_along_scan, spot, spots
 from bayesmap.sphere import harmonics, interop, kernels, rotation

@@ -2,5 +2,6 @@
 
 from bayesmap.cli.commands import main
 
-if __name__ == "__main__":  # a dask or process-pool worker re-imports this module: it must not run the CLI
+# a dask or process-pool worker re-imports this module: it must not run the CLI
+if __name__ == "__main__":
     raise SystemExit(main())

@@ -33,7 +33,8 @@ from bayesmap.inference.legacy import MODEL_CLASS_ALIASES, canonical_model_class
 from bayesmap.model.parameters import ParameterSpace
 
 LEGACY = Path(__file__).parent / "fixtures" / "legacy"
-RUNS = {"joint": {"nwalkers": 16, "nsteps": 80, "seed": 3}, "gaia": {"nwalkers": 16, "nsteps": 60, "seed": 4}}
+RUNS = {"joint": {"nwalkers": 16, "nsteps": 80, "seed": 3},
+        "gaia": {"nwalkers": 16, "nsteps": 60, "seed": 4}}
 
 
 def _stored(name: str) -> dict:
@@ -45,10 +46,12 @@ def _stored(name: str) -> dict:
 
 @pytest.mark.parametrize("name", sorted(RUNS))
 def test_old_run_files_name_the_old_classes_and_load(name: str) -> None:
-    assert _stored(name)["model_class"] == "bayesmap.linear:SurfaceModel"  # the fixture is what it claims
+    # the fixture is what it claims
+    assert _stored(name)["model_class"] == "bayesmap.linear:SurfaceModel"
     res, _ = bm.load(LEGACY / name / "posterior.nc")
     assert type(res.model) is bm.SurfaceModel
-    assert canonical_model_class(_stored(name)["model_class"]) == "bayesmap.model.surface:SurfaceModel"
+    assert (canonical_model_class(_stored(name)["model_class"])
+            == "bayesmap.model.surface:SurfaceModel")
     kinds = {c.name: c.kind for c in res.model.channels}
     assert kinds == ({"x": "astrometry", "y": "astrometry", "flux": "photometry"} if name == "joint"
                      else {"w": "along_scan"})
@@ -93,20 +96,24 @@ def test_an_old_chain_file_resumes_and_keeps_its_steps(name: str, tmp_path: Path
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", bm.ShortChainWarning)
         with pytest.warns(sampling.ResumeWarning, match="resuming"):
-            more = bm.sample(res.model, nwalkers=run["nwalkers"], nsteps=run["nsteps"] + 10, seed=run["seed"],
-                             progress=False, backend=path)
+            more = bm.sample(res.model, nwalkers=run["nwalkers"], nsteps=run["nsteps"] + 10,
+                             seed=run["seed"], progress=False, backend=path)
     old = np.load(LEGACY / name / "chain.npy")
     full = emcee.backends.HDFBackend(str(path), read_only=True).get_chain()
     assert full.shape[0] == run["nsteps"] + 10
-    np.testing.assert_array_equal(full[: run["nsteps"]], old)  # the stored steps are kept as they were
+    # the stored steps are kept as they were
+    np.testing.assert_array_equal(full[: run["nsteps"]], old)
     assert more.nsteps == run["nsteps"] + 10
-    # the configuration of the stored run (old class path) and of this one compare equal after the upgrade
-    assert _stored(name)["model_class"] != sampling.run_config(res.model, more.space, run["seed"], run["nwalkers"],
-                                                               more.moves, more.tempering)["model_class"]
+    # the configuration of the stored run (old class path) and of this one compare equal after the
+    # upgrade
+    assert _stored(name)["model_class"] != sampling.run_config(
+        res.model, more.space, run["seed"], run["nwalkers"], more.moves,
+        more.tempering)["model_class"]
 
 
 def test_a_rerun_of_the_joint_fixture_matches_its_first_steps() -> None:
-    """Same seed, same settings: today's chain equals the release's until BLAS rounding can have grown."""
+    """Same seed, same settings: today's chain equals the release's until BLAS rounding can have
+    grown."""
     L = 3
     truth = bm.spot(L, radius=0.3, lat=0.5, lon=0.4, contrast=0.6)
     t = np.sort(np.random.default_rng(1).uniform(0, 3, 40))

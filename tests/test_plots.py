@@ -270,7 +270,10 @@ def test_plot_data_fit_along_scan_channel_predicted_at_data_times(truth: np.ndar
 
 
 def test_plot_data_fit_predicts_sky_channels_at_their_own_orientation(truth: np.ndarray) -> None:
-    """The panel's prediction is the model's: Ω turns and θ★ scales along-scan rows (once ignored)."""
+    """The panel's prediction is the model's: Ω turns and θ★ scales along-scan rows.
+
+    (The data-fit panel once predicted with the spin-frame design, ignoring both.)
+    """
     t, psi, pf = bm.gaia_scan_law(400.0, n_pairs=20, rng=5)
     w = bm.observe_along_scan(truth, BETA, t, psi, position_angle=0.9, angular_radius=0.4,
                               sigma=1e-3, parallax_factor=pf, period=9.0, rng=6,
@@ -281,7 +284,8 @@ def test_plot_data_fit_predicts_sky_channels_at_their_own_orientation(truth: np.
     np.testing.assert_allclose(got, model.design(**args) @ truth, rtol=1e-12, atol=1e-15)
     chi2 = np.mean(((w.w - got) / w.sigma) ** 2)
     assert chi2 < 2.0  # the noise alone: the data were made at this Ω and θ★
-    unturned = plots._predict(model, [{**args, "position_angle": 0.0}], truth[None], model.channels[0])
+    unturned = plots._predict(model, [{**args, "position_angle": 0.0}], truth[None],
+                              model.channels[0])
     assert np.mean(((w.w - unturned[0]) / w.sigma) ** 2) > 10 * chi2
 
 

@@ -59,7 +59,8 @@ def _scaled_x_model(gain: float = 2.0) -> bm.SurfaceModel:
 
 def test_scaled_x_kind_evidence_is_the_dense_gaussian() -> None:
     model = _scaled_x_model()
-    assert [p.name for p in model.parameters] == ["beta", "log10_lam", "gamma", "kappa", "x_gain", "period"]
+    assert [p.name for p in model.parameters] == ["beta", "log10_lam", "gamma", "kappa", "x_gain",
+                                                  "period"]
     for beta, g in [(0.7, 2.0), (-0.3, 0.5), (1.2, 5.0)]:
         A = np.vstack([bm.design_matrix(L, beta, TIMES, kind="flux"),
                        g * bm.design_matrix(L, beta, TIMES, kind="x")])
@@ -72,7 +73,8 @@ def test_scaled_x_kind_evidence_is_the_dense_gaussian() -> None:
 
 
 # ------------------------------------------------------------------------------ the prior family
-def _ar1_cov(rho: float, lam: float = LAM, gamma: float = GAMMA, kappa: float = KAPPA) -> np.ndarray:
+def _ar1_cov(rho: float, lam: float = LAM, gamma: float = GAMMA,
+             kappa: float = KAPPA) -> np.ndarray:
     """Dense Σ over the (l, m) coefficients: ρ^|l-l'| √(v_l v_l') between equal m, zero across m."""
     v = bm.prior_variance(L, lam, gamma, kappa)[[l * l + l for l in range(L + 1)]]
     n = (L + 1) ** 2
@@ -92,7 +94,8 @@ def _ar1_model() -> bm.SurfaceModel:
 
 def _joint_design(model: bm.SurfaceModel, beta: float) -> np.ndarray:
     kinds = {"x": "x", "y": "y", "flux": "flux"}
-    return np.vstack([bm.design_matrix(L, beta, c.times, kind=kinds[c.name]) for c in model.channels])
+    return np.vstack([bm.design_matrix(L, beta, c.times, kind=kinds[c.name])
+                      for c in model.channels])
 
 
 def test_ar1_prior_evidence_and_posterior_are_the_dense_gaussian() -> None:
@@ -111,7 +114,8 @@ def test_ar1_prior_evidence_and_posterior_are_the_dense_gaussian() -> None:
     AtD = A.T / model.noise_variance
     post_cov = np.linalg.inv(np.linalg.inv(cov) + AtD @ A)
     post = model.posterior(beta=BETA, lam=LAM, gamma=GAMMA, kappa=KAPPA, rho=0.6)
-    np.testing.assert_allclose(post.mean, mean + post_cov @ AtD @ (model.y - A @ mean), rtol=1e-7, atol=1e-9)
+    np.testing.assert_allclose(post.mean, mean + post_cov @ AtD @ (model.y - A @ mean),
+                               rtol=1e-7, atol=1e-9)
     np.testing.assert_allclose(post.cov, post_cov, rtol=1e-6, atol=1e-12)
     # ρ = 0 without the mean is the GMRF: the general path agrees with the fast one
     zero = bm.SurfaceModel(L, astrometry=model.astrometry, photometry=model.photometry,
@@ -164,7 +168,7 @@ def test_sinusoid_component_evidence_and_amplitudes_are_the_dense_gaussian() -> 
     assert abs(grid[np.argmax(z)] - NU) < 0.01
 
 
-# ------------------------------------------------------------------------------ through the pipeline
+# ----------------------------------------------------------------------------- through the pipeline
 CASES: dict[str, tuple[Any, str, float, str]] = {
     # model builder, parameter, truth, its description in the report
     "scaled_x": (_scaled_x_model, "x_gain", 2.0, "gain g of the scaled-X channel"),
@@ -205,7 +209,8 @@ def test_a_new_part_flows_through_sampling_summary_corner_run_file_and_report(
     assert name in idata.posterior
     assert back.model.config() == res.model.config()
     assert [c.kind for c in back.model.channels] == [c.kind for c in res.model.channels]
-    last = res.space.arguments(res.space.unpack(res.chain[-1]))  # the walkers' final positions, by name
+    # the walkers' final positions, by name
+    last = res.space.arguments(res.space.unpack(res.chain[-1]))
     z = res.model.log_evidence(**last)
     assert np.all(np.isfinite(z))
     np.testing.assert_allclose(back.model.log_evidence(**last), z, rtol=1e-12)

@@ -1,13 +1,18 @@
 """Data containers: astrometric and photometric time series, and the general channel.
 
-A *channel* is (times, a linear projection of (X, Y, F) per epoch, values, sigma).
-``AstrometricData`` is two channels (X with weights (1, 0, 0) and Y with (0, 1, 0));
-``PhotometricData`` is one (weights (0, 0, 1)).  Along-scan astrometry at scan angle ψ
+A *channel* is (times, the weights of (X, Y, F) per epoch, values, sigma) and a declared
+*kind* (:mod:`bayesmap.model.kinds`) that says what those weights feed; the model never
+guesses it from which weights are non-zero.  ``AstrometricData`` is two channels of kind
+``astrometry`` (X with weights (1, 0, 0) and Y with (0, 1, 0)); ``PhotometricData`` is
+one of kind ``photometry`` (weights (0, 0, 1)).  Along-scan astrometry at scan angle ψ
 (:class:`AlongScanData`) is a single channel on sky axes (``frame="sky"``) with weights
-(−sin ψ, cos ψ, 0) of the sky-frame moments (X'', Y''), i.e. w = Δα* sin ψ + Δδ cos ψ.
+(−sin ψ, cos ψ, 0) of the sky-frame moments (X'', Y''), i.e. w = Δα* sin ψ + Δδ cos ψ,
+of kind ``along_scan``.  ``weights`` and ``projection`` name the same (N, 3) array
+(``projection`` is the name of earlier releases).
 
-Units: X, Y are first moments in stellar radii (CONVENTIONS.md); flux is in units of
-the flux of a uniform unit-intensity star.  Channels may have different times.
+Units: X, Y are first moments in stellar radii (CONVENTIONS.md), or in mas for a model
+with an angular radius θ★; flux is in units of the flux of a uniform unit-intensity star.
+Channels may have different times.
 
 Noise scale.  The prior puts coefficients of order one on these units, so the noise
 ``sigma`` must lie in [:data:`SIGMA_MIN`, :data:`SIGMA_MAX`] = [1e-12, 1e100] and every

@@ -64,7 +64,8 @@ class RunBackend(emcee.backends.HDFBackend):  # type: ignore[misc]
             g = f[self.name]
             g.create_dataset("accepted_steps", (0, nwalkers), maxshape=(None, nwalkers), dtype=bool)
             g.create_dataset("rng_keys", (2, 624), dtype=np.uint32)
-            g.create_dataset("rng_misc", (2, 3), dtype=np.float64)  # pos, has_gauss, cached_gaussian
+            # pos, has_gauss, cached_gaussian
+            g.create_dataset("rng_misc", (2, 3), dtype=np.float64)
             g.attrs["rng_stored"] = 0
 
     def grow(self, ngrow: int, blobs: Any) -> None:
@@ -115,7 +116,8 @@ class RunBackend(emcee.backends.HDFBackend):  # type: ignore[misc]
 
     # ---------------------------------------------------------------- configuration
     def is_bayesmap(self) -> bool:
-        """True for a file written by :class:`RunBackend` (it has per-step acceptance and a configuration)."""
+        """True for a file written by :class:`RunBackend` (it has per-step acceptance and a
+        configuration)."""
         with self.open() as f:
             g = f[self.name]
             return "accepted_steps" in g and CONFIG_ATTR in g.attrs

@@ -42,8 +42,9 @@ def evidence_curve(model: SurfaceModel, betas: ArrayLike, *args: Any, **kwargs: 
     return np.asarray(model.log_evidence(b, *args, **kwargs))
 
 
-def grid_map(model: SurfaceModel, betas: ArrayLike, lam: float | None = None, gamma: float | None = None,
-             kappa: float | None = None, **arguments: float) -> GridMAP:
+def grid_map(model: SurfaceModel, betas: ArrayLike, lam: float | None = None,
+             gamma: float | None = None, kappa: float | None = None,
+             **arguments: float) -> GridMAP:
     """The paper's grid-MAP estimator (β̂, ŝ_β̂) at fixed hyperparameters (Sec. 3.2).
 
     ``lam``, ``gamma``, ``kappa`` are the GMRF prior's; a model with another prior or more

@@ -20,7 +20,8 @@ MODEL_CLASS_ALIASES: dict[str, str] = {
     "bayesmap.linear:SurfaceModel": "bayesmap.model.surface:SurfaceModel",
     "bayesmap.photocentre:RelinearizedModel": "bayesmap.model.photocentre:RelinearizedModel",
 }
-"""Model-class paths of the flat layout (release 73eef60 and before) and where the classes live now."""
+"""Model-class paths of the flat layout (release 73eef60 and before) and where the classes live
+now."""
 
 
 def canonical_model_class(path: str) -> str:
@@ -29,7 +30,8 @@ def canonical_model_class(path: str) -> str:
 
 
 def upgrade_config(config: Mapping[str, Any]) -> dict[str, Any]:
-    """A stored run configuration in today's terms (its model class canonical), for comparison on resume."""
+    """A stored run configuration in today's terms (its model class canonical), for comparison on
+    resume."""
     out = dict(config)
     if "model_class" in out:
         out["model_class"] = canonical_model_class(str(out["model_class"]))

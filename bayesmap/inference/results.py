@@ -132,7 +132,8 @@ class SampleResult:
 
     def __repr__(self) -> str:  # the chain itself would fill a notebook
         taus = ", ".join(f"{k} {v:.3g}" for k, v in self.tau.items())
-        return (f"SampleResult({self.model!r}, free={list(self.free)}, {self.nwalkers} walkers x {self.nsteps} steps, "
+        return (f"SampleResult({self.model!r}, free={list(self.free)}, "
+                f"{self.nwalkers} walkers x {self.nsteps} steps, "
                 f"burn {self.burn}, seed {self.seed}, tau: {taus})")
 
     def default_thin(self) -> int:
@@ -150,11 +151,13 @@ class SampleResult:
     def _rows(self, thin: int | None) -> np.ndarray:
         th = self.default_thin() if thin is None else int(thin)
         if th < 1 or th % self.thin:
-            raise ValueError(f"expected thin to be a multiple of the stored thinning {self.thin}; got {th}")
+            raise ValueError(f"expected thin to be a multiple of the stored thinning {self.thin}; "
+                             f"got {th}")
         steps = self.start + self.thin * np.arange(self.chain.shape[0])
         return np.flatnonzero((steps >= self.burn) & ((steps - self.burn) % th == 0))
 
-    def draws(self, *, thin: int | None = None, flat: bool = False, derived: bool = True) -> dict[str, FloatArray]:
+    def draws(self, *, thin: int | None = None, flat: bool = False,
+              derived: bool = True) -> dict[str, FloatArray]:
         """Kept samples by name, shape (draws, walkers) or flat; fixed parameters repeated.
 
         ``thin=None`` is :meth:`default_thin`, the thinning of the run file (``thin=1``
@@ -172,7 +175,8 @@ class SampleResult:
         return self.log_prob[self._rows(thin)]
 
     def free_samples(self, *, thin: int | None = None) -> FloatArray:
-        """Flat (n, n_free) array of the kept free parameters (for corner plots); ``thin`` as in :meth:`draws`."""
+        """Flat (n, n_free) array of the kept free parameters (for corner plots); ``thin`` as in
+        :meth:`draws`."""
         c = self.chain[self._rows(thin)]
         return c.reshape(-1, c.shape[-1])
 
@@ -187,7 +191,8 @@ def _channel_key(model: SurfaceModel, i: int) -> str:
     return f"{ch.name}_{i}" if sum(c.name == ch.name for c in model.channels) > 1 else ch.name
 
 
-def _observed(model: SurfaceModel) -> tuple[dict[str, FloatArray], dict[str, FloatArray], dict[str, list[str]]]:
+def _observed(model: SurfaceModel) -> tuple[dict[str, FloatArray], dict[str, FloatArray],
+                                            dict[str, list[str]]]:
     obs: dict[str, FloatArray] = {}
     const: dict[str, FloatArray] = {}
     dims: dict[str, list[str]] = {}
@@ -219,15 +224,18 @@ def run_record(result: SampleResult, thin: int) -> dict[str, Any]:
         "channels": [_channel_key(result.model, i) for i in range(len(result.model.channels))],
         "channel_frames": [c.frame for c in result.model.channels],
         "channel_kinds": [c.kind for c in result.model.channels],
-        "run": {"nsteps": result.nsteps, "burn": result.burn, "thin": thin, "nwalkers": result.nwalkers,
-                "seed": result.seed, "tau": dict(result.tau), "moves": result.moves,
-                "acceptance": [float(a) for a in result.acceptance], "tempering": float(result.tempering)},
+        "run": {"nsteps": result.nsteps, "burn": result.burn, "thin": thin,
+                "nwalkers": result.nwalkers, "seed": result.seed, "tau": dict(result.tau),
+                "moves": result.moves, "acceptance": [float(a) for a in result.acceptance],
+                "tempering": float(result.tempering)},
     }
 
 
-def conditional_moments(model: SurfaceModel, arguments: Mapping[str, FloatArray], rng: np.random.Generator,
-                        *, second_moment: bool = False) -> tuple[FloatArray, FloatArray, FloatArray | None]:
-    """Conditional posterior mean and one exact draw of the coefficients at each of K parameter sets.
+def conditional_moments(model: SurfaceModel, arguments: Mapping[str, FloatArray],
+                        rng: np.random.Generator, *, second_moment: bool = False
+                        ) -> tuple[FloatArray, FloatArray, FloatArray | None]:
+    """Conditional posterior mean and one exact draw of the coefficients at each of K parameter
+    sets.
 
     ``arguments`` maps the model's arguments to (K,) arrays.  Returns means (K, n), draws
     (K, n) and, with ``second_moment``, Σ_k (Cov_k + μ_k μ_kᵀ) for the mixture covariance.
@@ -239,7 +247,8 @@ def conditional_moments(model: SurfaceModel, arguments: Mapping[str, FloatArray]
     second = np.zeros((n, n)) if second_moment else None
     with small_matrix_blas():
         for i in range(K):
-            post = model.posterior(**{k: float(np.asarray(v).reshape(-1)[i]) for k, v in arguments.items()})
+            post = model.posterior(**{k: float(np.asarray(v).reshape(-1)[i])
+                                      for k, v in arguments.items()})
             means[i] = post.mean
             draws[i] = post.draw(rng, 1)[0]
             if second is not None:
@@ -247,9 +256,10 @@ def conditional_moments(model: SurfaceModel, arguments: Mapping[str, FloatArray]
     return means, draws, second
 
 
-def spot_and_draws(result: SampleResult, named: Mapping[str, FloatArray], rng: np.random.Generator,
-                   *, second_moment: bool = False) -> tuple[FloatArray, FloatArray, tuple[FloatArray, FloatArray],
-                                                            tuple[FloatArray, FloatArray], FloatArray | None]:
+def spot_and_draws(result: SampleResult, named: Mapping[str, FloatArray],
+                   rng: np.random.Generator, *, second_moment: bool = False
+                   ) -> tuple[FloatArray, FloatArray, tuple[FloatArray, FloatArray],
+                              tuple[FloatArray, FloatArray], FloatArray | None]:
     """Conditional means, one exact draw each, the spots and the second moment.
 
     The spots are (lat, lon) in radians: each draw's (:func:`bayesmap.sphere.spots.spot_position`),
@@ -290,9 +300,10 @@ def to_inference_data(result: SampleResult, *, thin: int | None = None, coeff_dr
             _, draws, (slat, slon), _, _ = spot_and_draws(result, named, rng)
         else:
             draws, slat, slon = (np.asarray(a, dtype=float) for a in precomputed)
-            if draws.shape != (nchain * ndraw, model.n_coeffs) or {slat.shape, slon.shape} != {(nchain * ndraw,)}:
-                raise ValueError(f"expected precomputed draws of shape ({nchain * ndraw}, {model.n_coeffs}); got "
-                                 f"{draws.shape}")
+            if (draws.shape != (nchain * ndraw, model.n_coeffs)
+                    or {slat.shape, slon.shape} != {(nchain * ndraw,)}):
+                raise ValueError("expected precomputed draws of shape "
+                                 f"({nchain * ndraw}, {model.n_coeffs}); got {draws.shape}")
         post["coeffs"] = draws.reshape(nchain, ndraw, model.n_coeffs)
         post["spot_lat_deg"] = np.degrees(slat).reshape(nchain, ndraw)
         post["spot_lon_deg"] = np.degrees(slon).reshape(nchain, ndraw)
@@ -317,7 +328,8 @@ def to_inference_data(result: SampleResult, *, thin: int | None = None, coeff_dr
 
 def annotate(idata: Any, *, truth: Mapping[str, Any] | None = None, command: str | None = None,
              versions: Mapping[str, str] | None = None, created: str | None = None) -> Any:
-    """Add provenance to the run file's attributes (JSON for structured values); returns ``idata``."""
+    """Add provenance to the run file's attributes (JSON for structured values); returns
+    ``idata``."""
     attrs = idata.posterior.attrs
     if truth:
         attrs["bayesmap_truth"] = json.dumps(dict(truth))
@@ -333,7 +345,8 @@ def annotate(idata: Any, *, truth: Mapping[str, Any] | None = None, command: str
 def provenance(idata: Any) -> dict[str, Any]:
     """The annotations of :func:`annotate`: ``truth`` and ``versions`` parsed, the rest as text."""
     a = idata.posterior.attrs
-    out: dict[str, Any] = {"command": a.get("bayesmap_command"), "created": a.get("bayesmap_created")}
+    out: dict[str, Any] = {"command": a.get("bayesmap_command"),
+                           "created": a.get("bayesmap_created")}
     for key in ("truth", "versions"):
         try:
             out[key] = dict(json.loads(a[f"bayesmap_{key}"]))
@@ -365,13 +378,15 @@ def _channels(idata: Any, keys: list[str], frames: list[str] | None = None,
     for key in keys:
         try:
             values = idata.observed_data[key].values
-            t, s, p = (idata.constant_data[f"{key}_{v}"].values for v in ("time", "sigma", "projection"))
+            t, s, p = (idata.constant_data[f"{key}_{v}"].values
+                       for v in ("time", "sigma", "projection"))
         except KeyError as exc:
             raise ValueError(f"expected the values, time, sigma and projection of channel {key!r}; "
                              f"missing {exc}") from None
         name = key.rsplit("_", 1)[0] if key[-1].isdigit() else key
         frame = frames[len(chans)] if frames else "spin"
-        kind = kinds[len(chans)] if kinds else channel_kind(name, frame)  # files before kinds: inferred
+        # files before kinds: inferred
+        kind = kinds[len(chans)] if kinds else channel_kind(name, frame)
         chans.append(Channel.create(name, t, values, s, p, frame=frame, kind=kind))
     if not chans:
         raise ValueError("expected at least one observed channel; got none")
@@ -385,51 +400,57 @@ def from_inference_data(idata: Any) -> SampleResult:
     group, attribute or variable, a wrong shape, or non-finite parameters.
     """
     if not hasattr(idata, "posterior"):
-        raise ValueError("expected a posterior group written by bayesmap.to_inference_data; got none")
+        raise ValueError("expected a posterior group written by bayesmap.to_inference_data; "
+                         "got none")
     post = idata.posterior
     if RUN_ATTR not in post.attrs:
-        raise ValueError(f"expected the attribute {RUN_ATTR!r} written by bayesmap.to_inference_data; "
-                         f"got attributes {sorted(post.attrs)}")
+        raise ValueError(f"expected the attribute {RUN_ATTR!r} written by "
+                         f"bayesmap.to_inference_data; got attributes {sorted(post.attrs)}")
     try:
         rec = json.loads(post.attrs[RUN_ATTR])
         run = rec["run"]
         if int(rec["schema"]) != SCHEMA_VERSION:
             raise ValueError(f"expected run-file schema {SCHEMA_VERSION}; got {rec['schema']}")
         cls = _model_class(str(rec["model_class"]))
-        cols = idata.constant_data["nuisance_columns"].values if "nuisance_columns" in idata.constant_data else None
-        chans = _channels(idata, list(rec["channels"]), rec.get("channel_frames"), rec.get("channel_kinds"))
+        cols = (idata.constant_data["nuisance_columns"].values
+                if "nuisance_columns" in idata.constant_data else None)
+        chans = _channels(idata, list(rec["channels"]), rec.get("channel_frames"),
+                          rec.get("channel_kinds"))
         model = cls.from_config(rec["model"], chans, cols)
         space = ParameterSpace.from_dict(model.parameters, rec["parameters"])
         nsteps, burn, thin, nwalkers = (int(run[k]) for k in ("nsteps", "burn", "thin", "nwalkers"))
         tau = {str(k): float(v) for k, v in dict(run["tau"]).items()}
         acceptance = np.asarray(run["acceptance"], dtype=float)
-    except (KeyError, TypeError, json.JSONDecodeError) as exc:  # TypeError: also a foreign model class
-        raise ValueError(f"expected a complete {RUN_ATTR!r} record; it is malformed ({exc!r})") from None
+    except (KeyError, TypeError, json.JSONDecodeError) as exc:
+        # TypeError: also a foreign model class
+        raise ValueError(f"expected a complete {RUN_ATTR!r} record; "
+                         f"it is malformed ({exc!r})") from None
     missing = [n for n in space.free if n not in post]
     if missing:
         raise ValueError(f"expected posterior variables {list(space.free)}; missing {missing}")
     chain = np.stack([np.asarray(post[n].values, dtype=float) for n in space.free], axis=-1)
     ndraw = -(-(nsteps - burn) // thin)
     if chain.shape[:2] != (nwalkers, ndraw):
-        raise ValueError(f"expected posterior draws of shape (walkers, draws) = ({nwalkers}, {ndraw}); "
-                         f"got {chain.shape[:2]}: the file is incomplete")
+        raise ValueError("expected posterior draws of shape (walkers, draws) = "
+                         f"({nwalkers}, {ndraw}); got {chain.shape[:2]}: the file is incomplete")
     if not np.all(np.isfinite(chain)):
         raise ValueError("expected finite posterior samples; the file holds NaN or inf")
     if not hasattr(idata, "sample_stats") or "lp" not in idata.sample_stats:
         raise ValueError("expected sample_stats with 'lp'; the file has none")
     lp = np.asarray(idata.sample_stats["lp"].values, dtype=float)
     if lp.shape != (nwalkers, ndraw) or acceptance.shape != (nwalkers,):
-        raise ValueError(f"expected lp of shape ({nwalkers}, {ndraw}) and one acceptance per walker; got "
-                         f"{lp.shape} and {acceptance.shape}")
+        raise ValueError(f"expected lp of shape ({nwalkers}, {ndraw}) and one acceptance per "
+                         f"walker; got {lp.shape} and {acceptance.shape}")
     for name in ("coeffs", "spot_lat_deg", "spot_lon_deg"):
         if name in post and not np.all(np.isfinite(post[name].values)):
             raise ValueError(f"expected finite {name!r}; the file holds NaN or inf")
     if "coeffs" in post and post["coeffs"].shape != (nwalkers, ndraw, model.n_coeffs):
         raise ValueError(f"expected coeffs of shape ({nwalkers}, {ndraw}, {model.n_coeffs}); got "
                          f"{post['coeffs'].shape}")
-    return SampleResult(model, space, np.swapaxes(chain, 0, 1), np.swapaxes(lp, 0, 1), acceptance, tau,
-                        int(run["seed"]), nsteps, burn, start=burn, thin=thin, moves=str(run.get("moves", "")),
-                        stored=True, tempering=float(run.get("tempering", 1.0)))
+    return SampleResult(model, space, np.swapaxes(chain, 0, 1), np.swapaxes(lp, 0, 1),
+                        acceptance, tau, int(run["seed"]), nsteps, burn, start=burn, thin=thin,
+                        moves=str(run.get("moves", "")), stored=True,
+                        tempering=float(run.get("tempering", 1.0)))
 
 
 # ------------------------------------------------------------------------------ files
@@ -439,7 +460,8 @@ def save(result_or_idata: SampleResult | Any, path: PathLike) -> Any:
     An interrupted save leaves any previous file at ``path`` intact.  Returns the
     InferenceData written.
     """
-    idata = to_inference_data(result_or_idata) if isinstance(result_or_idata, SampleResult) else result_or_idata
+    idata = (to_inference_data(result_or_idata) if isinstance(result_or_idata, SampleResult)
+             else result_or_idata)
     from_inference_data(idata)  # refuse to write something that cannot be read back
     with atomic_path(path) as tmp:
         idata.to_netcdf(os.fspath(tmp))
@@ -467,8 +489,10 @@ def load(path: PathLike) -> tuple[SampleResult, Any]:
         idata = az.from_netcdf(p)
         for group in idata.groups():
             idata[group].load()
-    except Exception as exc:  # noqa: BLE001 - h5py, netCDF and xarray raise many kinds; name the file
-        raise RunFileError(f"{p}: cannot be read as a bayesmap run file ({type(exc).__name__}: {exc})") from None
+    except Exception as exc:  # noqa: BLE001 - h5py, netCDF and xarray raise many kinds:
+        # name the file
+        raise RunFileError(f"{p}: cannot be read as a bayesmap run file "
+                           f"({type(exc).__name__}: {exc})") from None
     try:
         result = from_inference_data(idata)
     except ValueError as exc:

@@ -76,7 +76,8 @@ from bayesmap.util.types import FloatArray, PathLike
 
 log = logging.getLogger(__name__)
 
-__all__ = ["DEFAULT_TEMPERING", "BackendMismatchError", "ResumeWarning", "ShortChainWarning", "min_walkers", "sample"]
+__all__ = ["DEFAULT_TEMPERING", "BackendMismatchError", "ResumeWarning", "ShortChainWarning",
+           "min_walkers", "sample"]
 
 #: tempering T of :func:`sample` unless given: calibrated on spot galleries (module notes)
 DEFAULT_TEMPERING = 4.0
@@ -93,7 +94,8 @@ class ResumeWarning(UserWarning):
 
 
 class BackendMismatchError(ValueError):
-    """A chain file that this run cannot continue: foreign, or written with another configuration."""
+    """A chain file that this run cannot continue: foreign, or written with another
+    configuration."""
 
 
 @dataclass(frozen=True)
@@ -187,10 +189,12 @@ def _initial_state(target: _Target, nwalkers: int, rng: np.random.Generator) -> 
     """
     n = max(40 * nwalkers, 1000)
     cand = target.space.draw(rng, n)
-    lp = np.concatenate([target(chunk) for chunk in np.array_split(cand, -(-n // 256))])  # bounded memory
+    # bounded memory
+    lp = np.concatenate([target(chunk) for chunk in np.array_split(cand, -(-n // 256))])
     order = np.argsort(-lp)
     if not np.isfinite(lp[order[0]]):
-        raise ValueError("could not find starting points with finite probability; check the data and priors")
+        raise ValueError("could not find starting points with finite probability; "
+                         "check the data and priors")
     good = order[lp[order] >= lp[order[0]] - _START_WINDOW]
     pick = good[np.arange(nwalkers) % good.size]
     best = cand[pick]
@@ -214,23 +218,29 @@ def _open_backend(path: PathLike, config: dict[str, Any], nwalkers: int, n_free:
         os.replace(p, p + ".bak")
         log.info("restart: kept the previous chain as %s.bak", p)
     if os.path.exists(p) and not existing_group(p):
-        raise BackendMismatchError(f"{p}: expected an HDF5 chain file written by bayesmap; it is not an emcee "
-                                   "HDF5 file (restart=True, or --restart, replaces it and keeps a .bak copy)")
+        raise BackendMismatchError(f"{p}: expected an HDF5 chain file written by bayesmap; "
+                                   "it is not an emcee HDF5 file (restart=True, or --restart, "
+                                   "replaces it and keeps a .bak copy)")
     be = RunBackend(p)
     if be.initialized and be.iteration > 0:
         if not be.is_bayesmap():
-            raise BackendMismatchError(f"{p}: expected a chain file written by bayesmap; it holds an emcee chain "
-                                       "without bayesmap's configuration (written by plain emcee or an older "
-                                       "bayesmap); restart=True, or --restart, starts afresh")
-        stored = upgrade_config(be.read_config() or {})  # a run of an earlier layout compares in today's terms
-        untempered = {"tempering": 1.0}  # runs at T = 1 store no tempering: compare as 1, not as absent
+            raise BackendMismatchError(f"{p}: expected a chain file written by bayesmap; "
+                                       "it holds an emcee chain without bayesmap's configuration "
+                                       "(written by plain emcee or an older bayesmap); "
+                                       "restart=True, or --restart, starts afresh")
+        # a run of an earlier layout compares in today's terms
+        stored = upgrade_config(be.read_config() or {})
+        # runs at T = 1 store no tempering: compare as 1, not as absent
+        untempered = {"tempering": 1.0}
         diff = config_mismatch({**untempered, **stored}, {**untempered, **config})
         if diff:
-            raise BackendMismatchError(f"{p}: cannot resume: the stored run differs in " + "; ".join(diff)
-                                       + " (restart=True, or --restart, starts afresh and keeps a .bak copy)")
+            raise BackendMismatchError(f"{p}: cannot resume: the stored run differs in "
+                                       + "; ".join(diff)
+                                       + " (restart=True, or --restart, starts afresh and keeps "
+                                         "a .bak copy)")
         if be.shape != (nwalkers, n_free):
-            raise BackendMismatchError(f"{p}: expected {nwalkers} walkers x {n_free} parameters; it holds "
-                                       f"{be.shape}")
+            raise BackendMismatchError(f"{p}: expected {nwalkers} walkers x {n_free} parameters; "
+                                       f"it holds {be.shape}")
     else:
         be.reset(nwalkers, n_free)
         be.write_config(config)
@@ -250,7 +260,8 @@ def _deferred_interrupt() -> Iterator[list[bool]]:
         yield flag
         return
     previous = signal.getsignal(signal.SIGINT)
-    if previous is signal.SIG_IGN:  # e.g. a background job: the caller asked for SIGINT to be ignored
+    # e.g. a background job: the caller asked for SIGINT to be ignored
+    if previous is signal.SIG_IGN:
         yield flag
         return
 
@@ -338,17 +349,18 @@ def sample(model: SurfaceModel, nwalkers: int = 32, nsteps: int = 2000, seed: in
     if "period" in space.free:
         lo, hi = space.priors["period"].sample_quantiles((1e-3, 1 - 1e-3))
         if not lo <= model.period <= hi:
-            warnings.warn(f"the model's period {model.period:g} lies outside the central 99.8% [{lo:.6g}, {hi:.6g}] "
-                          f"of the period prior {space.priors['period']}: build the model at the prior's centre "
-                          "(CLI --period), the reference of the fast frequency sums", UserWarning, stacklevel=2)
+            warnings.warn(f"the model's period {model.period:g} lies outside the central 99.8% "
+                          f"[{lo:.6g}, {hi:.6g}] of the period prior {space.priors['period']}: "
+                          "build the model at the prior's centre (CLI --period), the reference "
+                          "of the fast frequency sums", UserWarning, stacklevel=2)
     nwalkers = _validate.degree(nwalkers, "nwalkers")
     nsteps = _validate.degree(nsteps, "nsteps")
     seed = _validate.degree(seed, "seed")
     moves = _default_moves() if moves is None else moves
     need = min_walkers(moves, space.n_free)
     if nwalkers < need:
-        raise ValueError(f"expected nwalkers >= {need} for {space.n_free} free parameter(s) {space.free} with "
-                         f"the moves {_describe_moves(moves)}; got {nwalkers}")
+        raise ValueError(f"expected nwalkers >= {need} for {space.n_free} free parameter(s) "
+                         f"{space.free} with the moves {_describe_moves(moves)}; got {nwalkers}")
     if nsteps < 1:
         raise ValueError(f"expected nsteps >= 1; got {nsteps}")
     burn = nsteps // 4 if burn is None else _validate.degree(burn, "burn")
@@ -356,24 +368,27 @@ def sample(model: SurfaceModel, nwalkers: int = 32, nsteps: int = 2000, seed: in
         raise ValueError(f"expected burn < nsteps={nsteps}; got {burn}")
     tempering = _validate.finite_scalar(tempering, "tempering")
     if not 1.0 <= tempering <= MAX_TEMPERING:
-        raise ValueError(f"expected tempering T in [1, {MAX_TEMPERING:g}] (1: the exact posterior); got {tempering}")
+        raise ValueError(f"expected tempering T in [1, {MAX_TEMPERING:g}] "
+                         f"(1: the exact posterior); got {tempering}")
     target = _Target(model, space, tempering)
     moves_text = _describe_moves(moves)
     be = None
     done = 0
     if backend is not None:
-        be = _open_backend(backend, run_config(model, space, seed, nwalkers, moves_text, tempering), nwalkers,
-                           space.n_free, restart)
+        be = _open_backend(backend, run_config(model, space, seed, nwalkers, moves_text, tempering),
+                           nwalkers, space.n_free, restart)
         done = be.iteration
         if done:
             warnings.warn(f"resuming the chain in {os.fspath(backend)} at step {done} of {nsteps} "
-                          "(restart=True, or --restart, starts afresh and keeps it as a .bak)", ResumeWarning,
-                          stacklevel=2)
-    sampler = emcee.EnsembleSampler(nwalkers, space.n_free, target, vectorize=True, backend=be, moves=moves)
+                          "(restart=True, or --restart, starts afresh and keeps it as a .bak)",
+                          ResumeWarning, stacklevel=2)
+    sampler = emcee.EnsembleSampler(nwalkers, space.n_free, target, vectorize=True, backend=be,
+                                    moves=moves)
     with small_matrix_blas():
         if done == 0:
             sampler.random_state = _random.legacy_state(seed, "emcee")
-            p0 = _initial_state(target, nwalkers, np.random.default_rng(_random.stream(seed, "start")))
+            p0 = _initial_state(target, nwalkers,
+                                np.random.default_rng(_random.stream(seed, "start")))
             _run(sampler, p0, nsteps, progress)
         elif done < nsteps:
             _run(sampler, sampler.get_last_sample(), nsteps - done, progress)
@@ -390,5 +405,5 @@ def sample(model: SurfaceModel, nwalkers: int = 32, nsteps: int = 2000, seed: in
             f"(max tau = {max(tau_arr):.1f}); run longer before trusting the intervals",
             ShortChainWarning, stacklevel=2)
     acc = np.asarray(sampler.backend.accepted, dtype=float) / max(sampler.backend.iteration, 1)
-    return SampleResult(model, space, np.asarray(chain), np.asarray(log_prob), acc, tau, seed, nsteps, burn,
-                        moves=moves_text, tempering=tempering)
+    return SampleResult(model, space, np.asarray(chain), np.asarray(log_prob), acc, tau, seed,
+                        nsteps, burn, moves=moves_text, tempering=tempering)

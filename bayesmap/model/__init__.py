@@ -1,1 +1,2 @@
-"""Stage 4, the model: parameters, map priors, linear components, channels and the exact evidence."""
+"""Stage 4, the model: parameters, map priors, linear components, channels and the exact
+evidence."""

@@ -42,8 +42,8 @@ from bayesmap.util.types import FloatArray
 
 DEFAULT_SCALE = 1e3
 
-__all__ = ["COMPONENTS", "DEFAULT_SCALE", "LinearComponent", "NuisancePosterior", "Nuisances", "build",
-           "register_component"]
+__all__ = ["COMPONENTS", "DEFAULT_SCALE", "LinearComponent", "NuisancePosterior", "Nuisances",
+           "build", "register_component"]
 
 
 @dataclass(frozen=True)
@@ -61,7 +61,8 @@ class Nuisances:
 
 @dataclass(frozen=True)
 class NuisancePosterior:
-    """Conditional Gaussian of the linear nuisances at fixed parameters (``model.nuisance_posterior``)."""
+    """Conditional Gaussian of the linear nuisances at fixed parameters
+    (``model.nuisance_posterior``)."""
 
     names: tuple[str, ...]
     mean: FloatArray
@@ -73,7 +74,8 @@ class NuisancePosterior:
 
 
 class LinearComponent:
-    r"""Columns marginalised with the map that depend on sampled parameters (a Keplerian orbit, a sinusoid).
+    r"""Columns marginalised with the map that depend on sampled parameters (a Keplerian orbit,
+    a sinusoid).
 
     The data gain :math:`C(\theta)\mathbf b`, :math:`\mathbf b\sim N(0, \mathrm{diag}\,s^2)`.  A
     subclass declares ``parameters`` (sampled by name, passed as ``Parameter.argument``),
@@ -91,7 +93,8 @@ class LinearComponent:
     def arguments(self) -> tuple[str, ...]:
         return tuple(p.argument for p in self.parameters)
 
-    def columns(self, times: FloatArray, channels: Sequence[str], args: Mapping[str, FloatArray]) -> FloatArray:
+    def columns(self, times: FloatArray, channels: Sequence[str],
+                args: Mapping[str, FloatArray]) -> FloatArray:
         """The columns on the model's stacked rows, (K, N, len(names)).
 
         ``times`` (N,) are the stacked data times and ``channels`` (N,) each row's channel
@@ -100,7 +103,8 @@ class LinearComponent:
         raise NotImplementedError
 
     def sd(self, y: FloatArray) -> FloatArray:
-        """Prior standard deviations of the column amplitudes, (len(names),), from the stacked data ``y``."""
+        """Prior standard deviations of the column amplitudes, (len(names),), from the stacked
+        data ``y``."""
         raise NotImplementedError
 
     def support(self, args: Mapping[str, FloatArray]) -> Any:
@@ -116,11 +120,14 @@ COMPONENTS: dict[str, type[LinearComponent]] = {}
 
 
 def register_component(cls: type[LinearComponent]) -> type[LinearComponent]:
-    """Register a :class:`LinearComponent` subclass under its ``kind`` (usable as a class decorator)."""
+    """Register a :class:`LinearComponent` subclass under its ``kind`` (usable as a class
+    decorator)."""
     if not (isinstance(cls, type) and issubclass(cls, LinearComponent)) or not cls.kind:
         raise TypeError(f"expected a LinearComponent subclass with a kind; got {cls!r}")
-    if COMPONENTS.get(cls.kind, cls) is not cls:
-        raise ValueError(f"expected a new component kind; {cls.kind!r} is registered already")
+    taken = COMPONENTS.get(cls.kind, cls)
+    if taken is not cls and _qualified(taken) != _qualified(cls):  # a re-run cell redefines it
+        raise ValueError(f"expected a new component kind; {cls.kind!r} is registered already "
+                         f"by {_qualified(taken)}")
     COMPONENTS[cls.kind] = cls
     return cls
 
@@ -128,8 +135,9 @@ def register_component(cls: type[LinearComponent]) -> type[LinearComponent]:
 def component_from_config(config: Mapping[str, Any]) -> LinearComponent:
     kind = str(config.get("kind", ""))
     if kind not in COMPONENTS:
-        raise ValueError(f"expected a registered component kind {sorted(COMPONENTS)}; got {kind!r} (import the "
-                         "module that registers it before loading the run)")
+        raise ValueError(f"expected a registered component kind {sorted(COMPONENTS)}; "
+                         f"got {kind!r} (import the module that registers it before loading "
+                         "the run)")
     return COMPONENTS[kind](**{k: v for k, v in config.items() if k != "kind"})
 
 
@@ -146,7 +154,8 @@ def _offsets(channels: Sequence[Channel], rows: Sequence[slice], which: Sequence
 
 
 def build(channels: Sequence[Channel], y: FloatArray, *, astrometry: AstrometricData | None,
-          along_scan: AlongScanData | None, offsets: bool, extra: Mapping[str, ArrayLike] | None = None,
+          along_scan: AlongScanData | None, offsets: bool,
+          extra: Mapping[str, ArrayLike] | None = None,
           scale: float = DEFAULT_SCALE) -> Nuisances:
     """The nuisance columns of a model's channels (stacked in ``channels`` order) and their priors.
 
@@ -176,8 +185,8 @@ def build(channels: Sequence[Channel], y: FloatArray, *, astrometry: Astrometric
     for name, col in (extra or {}).items():
         arr = _validate.real_array(col, f"nuisance column {name!r}", ndim=1)
         if arr.shape != (total,):
-            raise ValueError(f"expected nuisance column {name!r} of shape ({total},), one value per stacked data "
-                             f"row; got {arr.shape}")
+            raise ValueError(f"expected nuisance column {name!r} of shape ({total},), "
+                             f"one value per stacked data row; got {arr.shape}")
         names.append(str(name))
         cols.append(arr)
     if len(set(names)) != len(names):
@@ -189,7 +198,8 @@ def build(channels: Sequence[Channel], y: FloatArray, *, astrometry: Astrometric
     for j, name in enumerate(names):
         on = N[:, j] != 0
         if not on.any():
-            raise ValueError(f"expected nuisance column {name!r} to be non-zero somewhere; it is all zero")
+            raise ValueError(f"expected nuisance column {name!r} to be non-zero somewhere; "
+                             "it is all zero")
         peak = float(np.max(np.abs(y[on]))) or 1.0
         sd[j] = scale * peak / float(np.max(np.abs(N[on, j])))
     return Nuisances(tuple(names), N, sd)
@@ -199,7 +209,13 @@ def from_record(record: Mapping[str, Any], columns: FloatArray) -> Nuisances:
     """Rebuild from a run file: names and sds from the record, columns from constant_data."""
     names = tuple(str(n) for n in record.get("nuisance_names", ()))
     sd = np.asarray(record.get("nuisance_sd", []), dtype=float)
-    cols = np.asarray(columns, dtype=float).reshape(-1, len(names)) if names else np.zeros((columns.shape[0], 0))
+    cols = (np.asarray(columns, dtype=float).reshape(-1, len(names)) if names
+            else np.zeros((columns.shape[0], 0)))
     if sd.shape != (len(names),) or cols.shape[1] != len(names):
-        raise ValueError(f"expected {len(names)} nuisance columns and prior sds; got {cols.shape[1]} and {sd.shape}")
+        raise ValueError(f"expected {len(names)} nuisance columns and prior sds; "
+                         f"got {cols.shape[1]} and {sd.shape}")
     return Nuisances(names, cols, sd)
+
+
+def _qualified(cls: type) -> str:
+    return f"{cls.__module__}.{cls.__qualname__}"

@@ -34,9 +34,11 @@ class Prior:
         try:
             lo, hi = float(self.lo), float(self.hi)
         except (TypeError, ValueError):
-            raise ValueError(f"expected real {type(self).__name__} bounds; got ({self.lo!r}, {self.hi!r})") from None
+            raise ValueError(f"expected real {type(self).__name__} bounds; "
+                             f"got ({self.lo!r}, {self.hi!r})") from None
         if math.isnan(lo) or math.isnan(hi) or not lo < hi:
-            raise ValueError(f"expected {type(self).__name__} bounds lo < hi; got ({self.lo}, {self.hi})")
+            raise ValueError(f"expected {type(self).__name__} bounds lo < hi; "
+                             f"got ({self.lo}, {self.hi})")
         object.__setattr__(self, "lo", lo)
         object.__setattr__(self, "hi", hi)
 
@@ -114,7 +116,8 @@ class LogUniform(Prior):
     def __post_init__(self) -> None:
         super().__post_init__()
         if not (self.lo > 0 and self.finite):
-            raise ValueError(f"expected LogUniform bounds 0 < lo < hi < inf; got ({self.lo}, {self.hi})")
+            raise ValueError("expected LogUniform bounds 0 < lo < hi < inf; "
+                             f"got ({self.lo}, {self.hi})")
 
     def _log_density(self, x: FloatArray) -> FloatArray:
         return -np.log(x) - np.log(np.log(self.hi / self.lo))
@@ -143,7 +146,8 @@ class Normal(Prior):
         return -0.5 * z * z - np.log(self.sd * np.sqrt(2.0 * np.pi))
 
     def _ppf(self, u: FloatArray) -> FloatArray:
-        a, b = special.ndtr((self.lo - self.mu) / self.sd), special.ndtr((self.hi - self.mu) / self.sd)
+        a, b = (special.ndtr((self.lo - self.mu) / self.sd),
+                special.ndtr((self.hi - self.mu) / self.sd))
         x = self.mu + self.sd * special.ndtri(a + u * (b - a))
         return np.clip(x, self.lo, self.hi)
 
@@ -151,23 +155,26 @@ class Normal(Prior):
         """The same law on the overlap; refused if it holds (almost) none of the Gaussian's mass."""
         out = super().truncate(lo, hi)
         za, zb = (out.lo - self.mu) / self.sd, (out.hi - self.mu) / self.sd
-        mass = float(special.ndtr(zb) - special.ndtr(za)) if za < 0 else float(special.ndtr(-za) - special.ndtr(-zb))
+        mass = (float(special.ndtr(zb) - special.ndtr(za)) if za < 0
+                else float(special.ndtr(-za) - special.ndtr(-zb)))
         if mass < 1e-9:
-            raise ValueError(f"expected {self} to have mass in [{out.lo:g}, {out.hi:g}] (the parameter's domain and "
-                             f"bounds); it has {mass:.1e} there")
+            raise ValueError(f"expected {self} to have mass in [{out.lo:g}, {out.hi:g}] "
+                             f"(the parameter's domain and bounds); it has {mass:.1e} there")
         return out
 
 
 @dataclass(frozen=True)
 class Cosine(Prior):
-    """Density ∝ cos x on ``[lo, hi]`` ⊂ [−π/2, π/2]: an isotropic axis in latitude, p(i) ∝ sin i."""
+    """Density ∝ cos x on ``[lo, hi]`` ⊂ [−π/2, π/2]: an isotropic axis in latitude,
+    p(i) ∝ sin i."""
 
     kind: ClassVar[str] = "cosine"
 
     def __post_init__(self) -> None:
         super().__post_init__()
         if self.lo < -np.pi / 2 - 1e-12 or self.hi > np.pi / 2 + 1e-12:
-            raise ValueError(f"expected Cosine bounds inside [-pi/2, pi/2]; got ({self.lo}, {self.hi})")
+            raise ValueError("expected Cosine bounds inside [-pi/2, pi/2]; "
+                             f"got ({self.lo}, {self.hi})")
 
     def _log_density(self, x: FloatArray) -> FloatArray:
         return np.log(np.clip(np.cos(x), 0.0, None)) - np.log(np.sin(self.hi) - np.sin(self.lo))

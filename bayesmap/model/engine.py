@@ -72,7 +72,8 @@ class Batch:
         """The sets ``which`` (a mask or indices)."""
         def pick(d: Mapping[str, FloatArray]) -> dict[str, FloatArray]:
             return {k: v[which] for k, v in d.items()}
-        return Batch(self.beta[which], pick(self.prior), None if self.omega is None else self.omega[which],
+        return Batch(self.beta[which], pick(self.prior),
+                     None if self.omega is None else self.omega[which],
                      pick(self.scales), self.period[which], self.law[which], pick(self.extra))
 
     def one(self, i: int = 0) -> dict[str, float]:
@@ -112,7 +113,8 @@ class EvidenceEngine:
                  sky: bool) -> None:
         self.L, self.period, self.t0 = L, period, t0
         self.terms = tuple(terms)
-        self.kernels = tuple(CHANNELS[t.kernel_index] for t in self.terms)  # the kernel of each term
+        # the kernel of each term
+        self.kernels = tuple(CHANNELS[t.kernel_index] for t in self.terms)
         self.ids = tuple(t.kernel_index for t in self.terms)  # indices into CHANNELS
         self.times, self.weights, self.sigma, self.y = times, weights, sigma, y
         self.row_channels = row_channels
@@ -127,8 +129,10 @@ class EvidenceEngine:
         self.r = self.data.G.shape[0]
         self.logdet_D = float(2.0 * np.sum(np.log(sigma)))
         self.n_data = int(times.size)
-        self._period_gram: PeriodGram | None = None  # built when a period other than the model's is asked for
-        self._other: tuple[float, WhitenedData] | None = None  # the last other period's whitened data
+        # built when a period other than the model's is asked for
+        self._period_gram: PeriodGram | None = None
+        # the last other period's whitened data
+        self._other: tuple[float, WhitenedData] | None = None
         # r-index layout of M for the frequency blocks
         nh = len(self.terms)
         f = np.arange(1, L + 1)
@@ -140,20 +144,24 @@ class EvidenceEngine:
         # (f, l) -> packed (l, f) index of the rotated kernels; l < f points at an appended zero
         self.pad = np.where(ll >= ff, packed_index(ll, np.minimum(ff, ll)), n_packed(L)).T
         self.wf = np.where(np.arange(L + 1) == 0, 1.0, 2.0)
-        phase = kernel_parts(L, np.zeros(()), self.ids, np.zeros(0))[1][:, 0]  # the terms' kernel phases
-        self.columns = ev.WhitenedColumns(self.data.Lg, self.layout, self.r_map, nuisances.sd, phase)
+        # the terms' kernel phases
+        phase = kernel_parts(L, np.zeros(()), self.ids, np.zeros(0))[1][:, 0]
+        self.columns = ev.WhitenedColumns(self.data.Lg, self.layout, self.r_map, nuisances.sd,
+                                          phase)
 
     def _turned_pair(self) -> tuple[int, int]:
         turned = [(t.kernel, i) for i, t in enumerate(self.terms) if t.turned]
         kernels = sorted(k for k, _ in turned)
         if kernels != ["x", "y"]:
-            raise ValueError(f"expected one x and one y term turned by the position angle; got {kernels}")
+            raise ValueError("expected one x and one y term turned by the position angle; "
+                             f"got {kernels}")
         d = dict(turned)
         return d["x"], d["y"]
 
     # ---------------------------------------------------------------- the basis
     def basis(self, period: float) -> FloatArray:
-        """The time basis W̃ at ``period``, (N, r_map): each row's term weights times its sinusoids."""
+        """The time basis W̃ at ``period``, (N, r_map): each row's term weights times its
+        sinusoids."""
         W = sinusoids(self.times, self.L, period, self.t0)
         Wt = self.weights[:, :, None] * W[:, None, :]
         return Wt.reshape(self.times.size, self.r_map)
@@ -186,13 +194,15 @@ class EvidenceEngine:
         return [(i, batch.scales[name]) for i, name in self.scaled]
 
     def frame(self, Z: FloatArray, batch: Batch, *, columns: bool) -> FloatArray:
-        """Z turned by Ω and scaled, with the nuisance block (:func:`bayesmap.model.evidence.frame`)."""
+        """Z turned by Ω and scaled, with the nuisance block
+        (:func:`bayesmap.model.evidence.frame`)."""
         block = self.nuisances.sd if columns else np.ones(self.nuisances.size)
         return ev.frame(Z, batch.omega, self.scale_list(batch), self.L, block, self.turn or (0, 1))
 
     def factors(self, batch: Batch) -> tuple[FloatArray, NDArray[Any], NDArray[Any]]:
         """The real frequency factors (P_0, P_f) of the batch and the terms' kernel phases."""
-        c, phase = kernel_parts(self.L, batch.beta, self.ids, batch.law)  # the rotated kernels are phase · c
+        # the rotated kernels are phase · c
+        c, phase = kernel_parts(self.L, batch.beta, self.ids, batch.law)
         if self.prior.diagonal:
             var = self.prior.degree_variance(self.L, batch.prior)
             p0, pf = ev.frequency_factors(c, var, self.pad, self.wf)
@@ -213,7 +223,8 @@ class EvidenceEngine:
         names = [str(r) for r in self.row_channels]
         blocks = [c.columns(self.times, names, {a: batch.extra[a] for a in c.arguments})
                   for c in self.components]
-        return np.concatenate([np.broadcast_to(b, (batch.size,) + b.shape[-2:]) for b in blocks], axis=-1)
+        return np.concatenate([np.broadcast_to(b, (batch.size,) + b.shape[-2:]) for b in blocks],
+                              axis=-1)
 
     @property
     def component_names(self) -> tuple[str, ...]:
@@ -237,7 +248,8 @@ class EvidenceEngine:
         rest = ~here
         if rest.any():
             idx = np.flatnonzero(rest)
-            q, d = self._general_terms(batch.take(rest), phase.real * p0[rest], phase[None] * pf[rest],
+            q, d = self._general_terms(batch.take(rest), phase.real * p0[rest],
+                                       phase[None] * pf[rest],
                                        None if mean is None else mean[rest])
             quad[idx], logdet[idx] = q, d
         return quad, logdet
@@ -245,7 +257,8 @@ class EvidenceEngine:
     def _general_terms(self, batch: Batch, p0: FloatArray, pf: NDArray[Any], mean: FloatArray | None
                        ) -> tuple[FloatArray, FloatArray]:
         """The Gram augmented per set: another period, parameter-dependent columns, a prior mean."""
-        R = self.frame(ev.prior_factor(p0, pf, self.layout, self.r_map, self.L), batch, columns=True)
+        R = self.frame(ev.prior_factor(p0, pf, self.layout, self.r_map, self.L), batch,
+                       columns=True)
         away = batch.period != self.period
         if away.any():
             pg = self.period_gram()
@@ -259,7 +272,8 @@ class EvidenceEngine:
         total: float | FloatArray = yDy
         if C is not None:  # [[G, g], [gᵀ, h_C]] with g = W̃ᵀD⁻¹C, per set
             G, h, R = self._augment(batch, G, h, R, C)
-        if mean is not None:  # y − Aμ: h − G b, yᵀD⁻¹y − 2 bᵀh + bᵀGb with b the basis coefficients of Aμ
+        # y − Aμ: h − G b, yᵀD⁻¹y − 2 bᵀh + bᵀGb with b the basis coefficients of Aμ
+        if mean is not None:
             b = np.zeros((batch.size, h.shape[-1]))
             kernels = sensitivity(self.L, batch.beta, self.kernels, limb_darkening=batch.law)
             B = self.frame(kernels.reshape(batch.size, self.r_map, -1), batch, columns=False)
@@ -294,7 +308,8 @@ class EvidenceEngine:
         ha[:, :r] = h
         for P in np.unique(batch.period):
             at = batch.period == P
-            Ww = np.concatenate([self.basis(float(P)), self.nuisances.columns], axis=1) * iv[:, None]
+            Ww = (np.concatenate([self.basis(float(P)), self.nuisances.columns], axis=1)
+                  * iv[:, None])
             g = np.einsum("nr,knm->krm", Ww, Cw[at])
             Ga[at, :r, r:] = g
             Ga[at, r:, :r] = np.swapaxes(g, 1, 2)
@@ -312,8 +327,8 @@ class EvidenceEngine:
         B = self.sensitivity(batch)[: self.r_map, : (self.L + 1) ** 2]
         return self.basis(float(batch.period[0])) @ B
 
-    def whitened_system(self, batch: Batch) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray | None,
-                                                      FloatArray]:
+    def whitened_system(self, batch: Batch) -> tuple[FloatArray, FloatArray, FloatArray,
+                                                      FloatArray | None, FloatArray]:
         """(V, v, prior variances, map root or None, prior mean) of the joint Gaussian of set 0.
 
         The unknowns are [map (n), fixed nuisances (k), component amplitudes (m)]; the map's
@@ -339,5 +354,6 @@ class EvidenceEngine:
             Baug[B.shape[0]:, B.shape[1]:] = np.eye(m)
             B = Baug
         V = w.Lg.T @ B
-        var = np.concatenate([map_var, self.nuisances.sd ** 2, *(s ** 2 for s in self.component_sd)])
+        var = np.concatenate([map_var, self.nuisances.sd ** 2,
+                              *(s ** 2 for s in self.component_sd)])
         return V, w.v, var, root, mu

@@ -1,4 +1,5 @@
-r"""The evidence's per-evaluation numerics, kept apart so that :mod:`bayesmap.model.surface` reads as the model.
+r"""The evidence's per-evaluation numerics, kept apart so that :mod:`bayesmap.model.surface`
+reads as the model.
 
 With the data Gram :math:`G = \mathcal L\mathcal L^T`, :math:`\mathbf h = \mathcal L\mathbf v`
 (:mod:`bayesmap.model.gram`) and the prior factor :math:`M = RR^T` of the frequency-domain prior
@@ -13,7 +14,8 @@ At the model's period (:func:`fixed_period_terms`) the whitened columns P = Lg�
 straight from the per-frequency factors (:class:`WhitenedColumns`, never R itself) and
 :func:`cholesky_terms` factors S, each parameter set certified well conditioned (Jacobi-scaled)
 by a bound from the frequency-block structure (:meth:`WhitenedColumns.certified`) or else by a
-shifted factorisation; :func:`qr_whitened` (no cancellation at all, slower) takes the sets it refuses.
+shifted factorisation; :func:`qr_whitened` (no cancellation at all, slower) takes the sets it
+refuses.
 With a free period the Gram differs per evaluation: R is formed (:func:`prior_factor`) and
 :func:`fast_terms` uses a Cholesky of *S*; it loses ε|v|², harmless unless the data are nearly
 noiseless, and only :math:`\chi^2_0 + |\mathbf v|^2 = \mathbf y^TD^{-1}\mathbf y` is known
@@ -85,7 +87,8 @@ def _gather(nh: int, npos: int, pad: NDArray[Any]) -> NDArray[np.intp]:
     key = (nh, npos, np.asarray(pad).tobytes())
     if key not in _GATHER:
         h = np.arange(nh)[None, :, None]
-        _GATHER[key] = np.where(pad[:, None, :] < npos, h * npos + pad[:, None, :], nh * npos).astype(np.intp)
+        _GATHER[key] = np.where(pad[:, None, :] < npos, h * npos + pad[:, None, :],
+                                nh * npos).astype(np.intp)
     return _GATHER[key]
 
 
@@ -177,7 +180,8 @@ def qr_terms(R: FloatArray, Lg: FloatArray, v: FloatArray, chi2_0: float, logdet
     return qr_whitened(Lg.T @ R, v, chi2_0, logdet_D)
 
 
-def qr_whitened(P: FloatArray, v: FloatArray, chi2_0: float, logdet_D: float) -> tuple[FloatArray, FloatArray]:
+def qr_whitened(P: FloatArray, v: FloatArray, chi2_0: float, logdet_D: float
+                ) -> tuple[FloatArray, FloatArray]:
     """(quad, logdet) without cancellation, for near-noiseless data or ill-conditioned S.
 
     One QR of [[P, v], [I, 0]] (P = Lgᵀ R, (K, q, r')).  Its R factor is [[Rr, ·], [0, ρ]] with
@@ -221,23 +225,27 @@ class WhitenedColumns:
     Λ_f = C_f − iS_f, [C_f | S_f] = Lgᵀ[:, cos f | sin f] (q, nh each), and the turned factor
     pf = T P_f (``T`` from :func:`channel_turn`), the two column blocks of frequency f are
     Re(Λ_f pf) = C_f Re pf + S_f Im pf and −Im(Λ_f pf) = −C_f Im pf + S_f Re pf: one complex product
-    per frequency for all K parameter sets.  The nuisance block is Lgᵀ[:, nuisances] · sd.  Cost O(K q nh k L), not
-    the O(K q r r') of Lgᵀ R.  Returns Pᵀ, (K, r', q), its rows (P's columns) ordered f = 0,
-    then per f ≥ 1 the A then B columns, then the nuisances: a permutation of R's columns,
-    which leaves |S| and the quadratic form unchanged, without the factor's structural zeros
-    (``rows``: the columns kept).  :meth:`certified` bounds λmin of the Jacobi-scaled S from
-    the same factors.
+    per frequency for all K parameter sets.  The nuisance block is Lgᵀ[:, nuisances] · sd.
+    Cost O(K q nh k L), not the O(K q r r') of Lgᵀ R.  Returns Pᵀ, (K, r', q), its rows (P's
+    columns) ordered f = 0, then per f ≥ 1 the A then B columns, then the nuisances: a
+    permutation of R's columns, which leaves |S| and the quadratic form unchanged, without the
+    factor's structural zeros (``rows``: the columns kept).  :meth:`certified` bounds λmin of
+    the Jacobi-scaled S from the same factors.
     """
 
     def __init__(self, Lg: FloatArray, layout: tuple[NDArray[Any], ...], r_map: int, sd: FloatArray,
                  phase: NDArray[Any] | None = None) -> None:
         i0, ic, is_ = layout
         self.A0T = np.ascontiguousarray(Lg[i0])  # (nh, q)
-        self.LamT = np.ascontiguousarray((Lg[ic] - 1j * Lg[is_]).transpose(1, 0, 2))  # Λ_fᵀ = (C_f − iS_f)ᵀ, (L, nh, q)
-        # real factors (:meth:`columns`): P_f = D pf with D = diag(phase), the channels' kernel phases
-        self.phase = np.ones(i0.size, dtype=complex) if phase is None else np.asarray(phase, dtype=complex).ravel()
+        # Λ_fᵀ = (C_f − iS_f)ᵀ, (L, nh, q)
+        self.LamT = np.ascontiguousarray((Lg[ic] - 1j * Lg[is_]).transpose(1, 0, 2))
+        # real factors (:meth:`columns`): P_f = D pf with D = diag(phase), the channels' kernel
+        # phases
+        self.phase = (np.ones(i0.size, dtype=complex) if phase is None
+                      else np.asarray(phase, dtype=complex).ravel())
         LamD = self.LamT * self.phase[None, :, None]  # DΛᵀ
-        self._LamRI = np.ascontiguousarray(np.concatenate([LamD.real, -LamD.imag], axis=-1))  # (L, nh, 2q)
+        # (L, nh, 2q)
+        self._LamRI = np.ascontiguousarray(np.concatenate([LamD.real, -LamD.imag], axis=-1))
         self.PnT = Lg[r_map:] * sd[:, None]  # (k_n, q)
         # F_f has L + 1 - f non-zero columns (degrees l >= f), so factor columns j >= L + 1 - f are
         # zero up to rounding (ε‖F‖: a contribution ε²‖F‖²‖G‖ to S); they are left out
@@ -248,8 +256,10 @@ class WhitenedColumns:
         self.rows = None if keep.all() else np.flatnonzero(keep)
         self._bound_tables(Lg, layout, r_map, sd)
 
-    def _bound_tables(self, Lg: FloatArray, layout: tuple[NDArray[Any], ...], r_map: int, sd: FloatArray) -> None:
-        """Set-up of :meth:`certified`: g, the row scales per (f, channel) and where each (f, j) sits in Pᵀ."""
+    def _bound_tables(self, Lg: FloatArray, layout: tuple[NDArray[Any], ...], r_map: int,
+                      sd: FloatArray) -> None:
+        """Set-up of :meth:`certified`: g, the row scales per (f, channel) and where each (f, j)
+        sits in Pᵀ."""
         i0, ic, is_ = layout
         k, L = i0.size, ic.shape[1]
         dg2 = np.einsum("iq,iq->i", Lg, Lg)  # diag(G), G = Lg Lgᵀ
@@ -257,13 +267,16 @@ class WhitenedColumns:
         if Lg.shape[1] == Lg.shape[0] and np.all(dg2 > 0):
             Gs = Lg / np.sqrt(dg2)[:, None]
             lam = np.linalg.eigvalsh(Gs @ Gs.T)
-            # eigvalsh is backward stable: |error| <= c n ε ‖Gs Gsᵀ‖ (<= n: unit diagonal); a wide margin
+            # eigvalsh is backward stable: |error| <= c n ε ‖Gs Gsᵀ‖ (<= n: unit diagonal); a wide
+            # margin
             self.g = max(0.0, float(lam[0]) - 1e3 * Lg.shape[0] ** 2 * np.finfo(float).eps)
         dg = np.sqrt(dg2)
-        self._d = np.concatenate([dg[i0][None], np.minimum(dg[ic], dg[is_]).T])  # (L+1, nh): d_f per channel
+        # (L+1, nh): d_f per channel
+        self._d = np.concatenate([dg[i0][None], np.minimum(dg[ic], dg[is_]).T])
         self._dn2 = dg2[r_map:] * sd * sd  # nuisance rows: R = diag(sd) there
         n = k + 2 * k * L + sd.size if self.rows is None else self.rows.size  # Pᵀ's rows
-        ia, ib = np.zeros((L + 1, k), dtype=int), np.zeros((L + 1, k), dtype=int)  # rows of A_j and B_j in Pᵀ
+        # rows of A_j and B_j in Pᵀ
+        ia, ib = np.zeros((L + 1, k), dtype=int), np.zeros((L + 1, k), dtype=int)
         k0 = min(k, L + 1)
         ia[0, :k0] = ib[0, :k0] = np.arange(k0)  # f = 0: A columns only
         o = k0
@@ -275,7 +288,8 @@ class WhitenedColumns:
         assert o + sd.size == n
         self._n = n
         kept = np.arange(k)[None] < np.minimum(k, L + 1 - np.arange(L + 1))[:, None]  # (L+1, k)
-        self._iab = np.where(kept.T[None], np.stack([ia.T, ib.T]), n)  # (2, k, L+1): rows of A_j, B_j (n: left out)
+        # (2, k, L+1): rows of A_j, B_j (n: left out)
+        self._iab = np.where(kept.T[None], np.stack([ia.T, ib.T]), n)
         self._nuis = np.arange(o, n)
         self._gd = (np.sqrt(self.g) * self._d.T)[:, None, :, None]  # (nh, 1, L+1, 1)
 
@@ -299,48 +313,37 @@ class WhitenedColumns:
             Lam = np.concatenate([Lc.real, -Lc.imag], axis=-1)
         # one small product per (set, f), so that a set gives the same bits alone or in a batch
         uT = np.swapaxes(pf, 2, 3)  # (K, L, k, nh)
-        k0, full = min(k, L + 1), max(0, min(L, L + 1 - k))  # f = 0 keeps k0; f = 1..full keep all k
+        # f = 0 keeps k0; f = 1..full keep all k
+        k0, full = min(k, L + 1), max(0, min(L, L + 1 - k))
         PT = np.empty((K_, self._n, q))
         np.matmul(np.swapaxes(p0, 1, 2)[:, :k0], self.A0T, out=PT[:, :k0])
         o = k0 + 2 * full * k
         np.matmul(uT[:, :full], Lam[..., :full, :, :], out=PT[:, k0:o].reshape(K_, full, k, 2 * q))
         for f in range(full, L):  # the last frequencies: columns j < L + 1 - (f + 1) only
             kj = min(k, L - f)
-            np.matmul(uT[:, f, :kj], Lam[..., f, :, :], out=PT[:, o:o + 2 * kj].reshape(K_, kj, 2 * q))
+            np.matmul(uT[:, f, :kj], Lam[..., f, :, :],
+                      out=PT[:, o:o + 2 * kj].reshape(K_, kj, 2 * q))
             o += 2 * kj
         PT[:, o:] = self.PnT
         return PT
 
-    def certified(self, p0: FloatArray, pf: FloatArray, T: FloatArray | None, D2: FloatArray) -> NDArray[np.bool_]:
-        r"""Sets whose Jacobi-scaled S̃ = Δ⁻¹(I + PᵀP)Δ⁻¹ provably has λmin(S̃) > μ = 1/``SCALED_CONDITION_MAX``.
+    def certified(self, p0: FloatArray, pf: FloatArray, T: FloatArray | None,
+                  D2: FloatArray) -> NDArray[np.bool_]:
+        r"""Sets whose Jacobi-scaled S̃ = Δ⁻¹(I + PᵀP)Δ⁻¹ provably has
+        λmin(S̃) > μ = 1/``SCALED_CONDITION_MAX``.
 
-        ``p0``, ``u``, ``T`` as for :meth:`columns`, ``D2`` = Δ² = diag(S), (K, r').
-        Proof.  With Dg² = diag(G) and g = λmin(Dg⁻¹GDg⁻¹) (set-up, less a margin for eigvalsh's
-        error; 0 unless G has full rank), G ⪰ g Dg² ⪰ g Dm², where Dm ≤ Dg takes, per channel
-        and frequency, the smaller of the cos and sin rows' scales.  So PᵀP = RᵀGR ⪰ g RᵀDm²R,
-        and RᵀDm²R is block diagonal: a column of R lives on the rows of its frequency
-        (nuisance: its own row).  The block of frequency f ≥ 1 in the (A, B) columns is
-        Φ(Pᴴd²u), Φ(X) = [[Re X, −Im X], [Im X, Re X]], d = Dm on that frequency's rows.  Hence
-        λmin(S̃) > μ ⇐ I + g RᵀDm²R − μΔ² ≻ 0 ⇐ (raising Δ to D_j = max(Δ_{A_j}, Δ_{B_j}),
-        which only lowers the left side) Φ(H_f) ≻ 0 for every f, with the k × k Hermitian
-        H_f = diag(1 − μD_j²) + g Pᴴd²u, and Φ(H) ≻ 0 ⇔ H ≻ 0 (the same eigenvalues, doubled).
-        A column left out (structural zero) is given D_j = 0: H_f ≻ 0 then still implies it
-        for the kept principal submatrix.  f = 0 (real pf, A columns only) and the nuisances
-        (1 − μΔ_i² + g d_i² sd_i² > 0) alike.  Each H_f is tested by an LDLᴴ of
-        H_f − diag(τ_j), τ_j = 8k²ε·M_j, M_j = 1 + μD_j² + g(Pᴴd²u)_jj: the test's own backward
-        error and the rounding of H_f are E with |E_ij| <= (k + nh + 4)ε·√(M_i M_j) (nh <= k
-        channels), so M^{-1/2}EM^{-1/2} has norm below 8k²ε and diag(τ) − E ⪰ 0: success
-        implies H_f ≻ 0.  The bound holds for the exact S̃ of
-        the computed factors; the computed S̃ differs by rounding, O(qε/g) ≪ μ.  Costs
-        O(K L k³) instead of a second factorisation; measured ≈ 0.1 (true λmin ≈ 0.3) near the
-        posterior of a joint fit.  Sets it refuses get the shifted factorisation of
-        :func:`cholesky_terms`.
+        ``p0``, ``pf``, ``T`` as for :meth:`columns`, ``D2`` = Δ² = diag(S), (K, r').  The
+        certificate needs only the small per-frequency factors, O(K L k³) per batch instead
+        of a second factorisation; its proof, with the rounding margins τ_j of the LDLᴴ
+        tests, is in ``docs/numerics.md`` ("The Cholesky certificate").  Sets it refuses
+        get the shifted factorisation of :func:`cholesky_terms`.
         """
         K_, nh, k = p0.shape
         if self.g <= 0.0:
             return np.zeros(K_, dtype=bool)
         mu, c = 1.0 / SCALED_CONDITION_MAX, 8 * k * k * _EPS
-        D2T = np.concatenate([D2.T, np.zeros((1, K_))])  # every array below is (..., f, set); row n: 0
+        # every array below is (..., f, set); row n: 0
+        D2T = np.concatenate([D2.T, np.zeros((1, K_))])
         Dj2 = np.max(D2T[self._iab], axis=0)  # (k, L+1, K); a column left out reads the 0
         cplx = T is not None
         U = np.empty((nh, k, pf.shape[1] + 1, K_), dtype=complex if cplx else float)
@@ -367,8 +370,8 @@ class WhitenedColumns:
         out = ok.all(axis=0)
         if self._nuis.size:
             Dn2 = D2[:, self._nuis]
-            out &= np.all(1.0 - mu * Dn2 + self.g * self._dn2 > 8 * _EPS * (1.0 + mu * Dn2 + self.g * self._dn2),
-                          axis=1)
+            out &= np.all(1.0 - mu * Dn2 + self.g * self._dn2
+                          > 8 * _EPS * (1.0 + mu * Dn2 + self.g * self._dn2), axis=1)
         return np.asarray(out, dtype=bool)
 
 
@@ -378,17 +381,18 @@ def cholesky_terms(PT: FloatArray, v: FloatArray, chi2_0: float, logdet_D: float
     r"""(quad, logdet, ok) by a Cholesky of S = I + PᵀP, certified by its Jacobi-scaled form.
 
     ``PT`` is Pᵀ, (K, r', q) (:class:`WhitenedColumns`).  With Δ² = diag(S) = 1 + |p_i|² and
-    P̃ = PΔ⁻¹, :math:`\tilde S = \Delta^{-1}S\Delta^{-1} = \Delta^{-2} + \tilde P^T\tilde P` has a unit
-    diagonal.  Cholesky's backward error E obeys :math:`|E_{ij}|\lesssim c\,\varepsilon
+    P̃ = PΔ⁻¹, :math:`\tilde S = \Delta^{-1}S\Delta^{-1} = \Delta^{-2} + \tilde P^T\tilde P`
+    has a unit diagonal.  Cholesky's backward error E obeys :math:`|E_{ij}|\lesssim c\,\varepsilon
     \sqrt{S_{ii}S_{jj}}` whatever the scaling, so the errors of log|S| and of the solve are
     governed by :math:`\|\tilde S^{-1}\|`, not by the spread of diag(S) (a prior far above
     the noise), and S itself is factored (S̃ is never formed).  A certificate bounds it:
     λmin(S̃) > μ = 1/``SCALED_CONDITION_MAX``; log|S| is then good to ~r ε/μ (~1e-11) however
     large diag(S) (measured near the posterior of a joint fit: λmin(S̃) ≈ 0.33).
     ``certify(Δ²)`` (:meth:`WhitenedColumns.certified`) proves it cheaply for most sets; for
-    the rest the certificate is a second Cholesky, of :math:`S - \mu\Delta^2 = \Delta(\tilde S - \mu I)\Delta`,
-    which succeeds only if :math:`\lambda_{\min}(\tilde S) > \mu` (up to its own backward error,
-    ~r²ε ≪ μ; a third of the cost of LAPACK's condition estimate dpocon at this size).  The
+    the rest the certificate is a second Cholesky, of
+    :math:`S - \mu\Delta^2 = \Delta(\tilde S - \mu I)\Delta`, which succeeds only if
+    :math:`\lambda_{\min}(\tilde S) > \mu` (up to its own backward error, ~r²ε ≪ μ; a third of
+    the cost of LAPACK's condition estimate dpocon at this size).  The
     rest (rank-deficient data, nearly collinear columns) get ok = False and go to
     :func:`qr_whitened`.  The quadratic form is the residual
     :math:`\rho^2 = |\mathbf v - P\mathbf z|^2 + |\mathbf z|^2`, z = S⁻¹Pᵀv: stationary in z, so
@@ -403,7 +407,8 @@ def cholesky_terms(PT: FloatArray, v: FloatArray, chi2_0: float, logdet_D: float
     Sd = np.einsum("kii->ki", S)  # a view of the diagonals
     Sd += 1.0  # S = I + PᵀP
     D2 = Sd.copy()  # Δ²
-    z = PT @ v  # Pᵀv (one product per set: the same bits alone or in a batch); overwritten by S⁻¹Pᵀv
+    # Pᵀv (one product per set: the same bits alone or in a batch); overwritten by S⁻¹Pᵀv
+    z = PT @ v
     proven = [False] * K_ if certify is None else certify(D2).tolist()
     bad = []
     for i in range(K_):  # symmetric: the F-ordered view is S; factored and solved in place
@@ -440,5 +445,6 @@ def fixed_period_terms(PT: FloatArray, pr: WhitenedData, logdet_D: float,
         quad, logdet, ok = cholesky_terms(PT, pr.v, pr.chi2_0, logdet_D, certify)
         rest = ~ok
     if rest.any():
-        quad[rest], logdet[rest] = qr_whitened(np.swapaxes(PT[rest], 1, 2), pr.v, pr.chi2_0, logdet_D)
+        quad[rest], logdet[rest] = qr_whitened(np.swapaxes(PT[rest], 1, 2), pr.v, pr.chi2_0,
+                                               logdet_D)
     return quad, logdet

@@ -3,8 +3,9 @@ r"""The data projected onto the model's time basis: the Gram at a fixed period, 
 Every data row is :math:`\tilde w_k^T = (p_k \otimes W_k, n_k)`: the projection of (X, Y, F)
 times the real sinusoids :math:`W_k = [1, \cos\varphi_k, \sin\varphi_k, \ldots]`,
 :math:`\varphi_k = \omega(t_k - t_0)`, then the nuisance columns.  The evidence needs the
-data only through :math:`G = \tilde W^T D^{-1}\tilde W`, :math:`\mathbf h = \tilde W^T D^{-1}\mathbf y`
-and :math:`\mathbf y^T D^{-1}\mathbf y` (:mod:`bayesmap.model.surface`).
+data only through :math:`G = \tilde W^T D^{-1}\tilde W`,
+:math:`\mathbf h = \tilde W^T D^{-1}\mathbf y` and :math:`\mathbf y^T D^{-1}\mathbf y`
+(:mod:`bayesmap.model.surface`).
 
 **Fixed period** (:func:`project`): formed once from the rows and eigendecomposed, with the
 residual χ²₀ computed from the rows (no cancellation).
@@ -64,7 +65,8 @@ _TERMS = 37
 
 @dataclass(frozen=True)
 class WhitenedData:
-    """The data projected once: G = Lg Lg^T (rank q), h = Lg v, χ²₀ = yᵀD⁻¹y − |v|² (from the rows)."""
+    """The data projected once: G = Lg Lg^T (rank q), h = Lg v, χ²₀ = yᵀD⁻¹y − |v|² (from the
+    rows)."""
 
     G: FloatArray
     h: FloatArray
@@ -100,7 +102,8 @@ def whiten(Wt: FloatArray, y: FloatArray, sigma: FloatArray) -> WhitenedData:
 
 
 def _assembly(L: int) -> tuple[NDArray[np.int64], NDArray[np.int64], FloatArray, FloatArray]:
-    """Index and coefficient tables: block[i, i'] = c1 X[i1] + c2 X[i2], X = [C_0..C_2L, S_0..S_2L]."""
+    """Index and coefficient tables: block[i, i'] = c1 X[i1] + c2 X[i2],
+    X = [C_0..C_2L, S_0..S_2L]."""
     nf = 2 * L + 1
     f = np.zeros(nf, dtype=np.int64)
     is_sin = np.zeros(nf, dtype=bool)
@@ -116,10 +119,12 @@ def _assembly(L: int) -> tuple[NDArray[np.int64], NDArray[np.int64], FloatArray,
     i1 = np.where(si == sj, diff, S0 + summ)
     i2 = np.where(si == sj, summ, S0 + diff)
     c1 = np.where(si == sj, 0.5, 0.5)
-    c2 = np.where(~si & ~sj, 0.5, np.where(si & sj, -0.5,
-                                           np.where(sj, 0.5 * np.sign(fj - fi), 0.5 * np.sign(fi - fj))))
+    c2 = np.where(~si & ~sj, 0.5,
+                  np.where(si & sj, -0.5,
+                           np.where(sj, 0.5 * np.sign(fj - fi), 0.5 * np.sign(fi - fj))))
     c1 = np.broadcast_to(c1, (nf, nf)).astype(float)
-    return np.broadcast_to(i1, (nf, nf)), np.broadcast_to(i2, (nf, nf)), c1, np.asarray(c2, dtype=float)
+    return (np.broadcast_to(i1, (nf, nf)), np.broadcast_to(i2, (nf, nf)), c1,
+            np.asarray(c2, dtype=float))
 
 
 class PeriodGram:
@@ -136,25 +141,29 @@ class PeriodGram:
         The centre of the moment series (2π / the model's period).
     """
 
-    def __init__(self, L: int, times: FloatArray, sigma: FloatArray, values: FloatArray, projection: FloatArray,
-                 columns: FloatArray, t0: float, omega_ref: float) -> None:
+    def __init__(self, L: int, times: FloatArray, sigma: FloatArray, values: FloatArray,
+                 projection: FloatArray, columns: FloatArray, t0: float,
+                 omega_ref: float) -> None:
         self.L, self.nh, self.k = L, projection.shape[1], columns.shape[1]
         self.nf = 2 * L + 1
         self.tau = times - t0
         iv = 1.0 / sigma**2
         pairs = [(a, b) for a in range(self.nh) for b in range(a, self.nh)]
         second = [projection[:, a] * projection[:, b] * iv for a, b in pairs]  # j = 0..2L
-        first = [projection[:, a] * columns[:, c] * iv for a in range(self.nh) for c in range(self.k)]
+        first = [projection[:, a] * columns[:, c] * iv
+                 for a in range(self.nh) for c in range(self.k)]
         first += [projection[:, a] * values * iv for a in range(self.nh)]  # j = 0..L
         self.pairs = pairs
         weights = np.array(second + first).reshape(len(second) + len(first), times.size)
         self.n_second = len(second)
-        # each weight vector only over the rows where it is non-zero (a channel's own rows), grouped by row set
+        # each weight vector only over the rows where it is non-zero (a channel's own rows),
+        # grouped by row set
         self.n_weights = weights.shape[0]
         groups: dict[bytes, list[int]] = {}
         for i, w in enumerate(weights):
             groups.setdefault(np.flatnonzero(w).tobytes(), []).append(i)
-        self.groups: list[tuple[NDArray[np.int64], NDArray[np.int64], FloatArray]] = []  # rows, ids, weights
+        # rows, ids, weights
+        self.groups: list[tuple[NDArray[np.int64], NDArray[np.int64], FloatArray]] = []
         for members in groups.values():
             idx = np.array(members)
             rows = np.flatnonzero(weights[idx[0]])
@@ -171,14 +180,16 @@ class PeriodGram:
         j = np.arange(2 * L + 1)
         E0 = np.exp(1j * self.omega_ref * self.tau[:, None] * j)  # (N, 2L+1)
         powers = x[:, None] ** np.arange(_TERMS)  # (N, n)
-        self.moments = np.empty((self.n_weights, 2 * L + 1, _TERMS), dtype=np.complex128)  # (n_w, 2L+1, n)
+        # (n_w, 2L+1, n)
+        self.moments = np.empty((self.n_weights, 2 * L + 1, _TERMS), dtype=np.complex128)
         for rows, ids, Wg in self.groups:
             self.moments[ids] = np.einsum("wk,kj,kn->wjn", Wg, E0[rows], powers[rows])
         self.inv_fact = 1.0 / np.array([float(factorial(n)) for n in range(_TERMS)])
 
     # ---------------------------------------------------------------- the sums
     def direct(self, omega: FloatArray) -> NDArray[np.complex128]:
-        """Z (K, n_w, 2L+1) by the O(N·L) sums: powers of e^{iωτ} per row set, one product per set."""
+        """Z (K, n_w, 2L+1) by the O(N·L) sums: powers of e^{iωτ} per row set, one product per
+        set."""
         omega = np.atleast_1d(omega)
         out = np.empty((omega.size, self.n_weights, 2 * self.L + 1), dtype=np.complex128)
         for rows, ids, Wg in self.groups:
@@ -232,7 +243,8 @@ class PeriodGram:
         f = np.arange(1, self.L + 1)
         first = Z[:, self.n_second:, : self.L + 1]  # (K, nh*k + nh, L+1)
 
-        def rows(zz: NDArray[np.complex128]) -> FloatArray:  # (K, ..., L+1) -> (K, ..., nf) in W's layout
+        # (K, ..., L+1) -> (K, ..., nf) in W's layout
+        def rows(zz: NDArray[np.complex128]) -> FloatArray:
             out = np.empty(zz.shape[:-1] + (nf,))
             out[..., 0] = zz[..., 0].real
             out[..., cos_row(f)] = zz[..., 1:].real

@@ -37,7 +37,8 @@ KERNELS = ("x", "y", "f")
 
 @dataclass(frozen=True, order=True)
 class Term:
-    """One block of the model: a kernel, the parameter that scales it (or None) and whether Ω turns it.
+    """One block of the model: a kernel, the parameter that scales it (or None) and
+    whether Ω turns it.
 
     Terms sort by kernel, then by scale name: the standard x, y, f come out in that order.
     """

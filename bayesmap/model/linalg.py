@@ -1,4 +1,5 @@
-"""Small dense linear algebra used by the evidence (kept apart so that ``linear`` reads as the model)."""
+"""Small dense linear algebra used by the evidence (kept apart so that ``linear`` reads as the
+model)."""
 
 from __future__ import annotations
 
@@ -27,7 +28,8 @@ def pivoted_row_factor(F: NDArray[Any], overwrite: bool = False) -> NDArray[Any]
     """
     batch, (h, n) = F.shape[:-2], F.shape[-2:]
     cplx = np.iscomplexobj(F)
-    X = np.array(F, dtype=np.complex128 if cplx else np.float64, copy=None if overwrite else True, order="C").reshape(-1, h, n)
+    X = np.array(F, dtype=np.complex128 if cplx else np.float64,
+                 copy=None if overwrite else True, order="C").reshape(-1, h, n)
     Xv = X.view(np.float64)  # (B, h, 2n) for complex: |row|² as one real contraction
     P = np.empty((X.shape[0], h, h), dtype=X.dtype)
     rows = np.arange(X.shape[0])
@@ -36,7 +38,8 @@ def pivoted_row_factor(F: NDArray[Any], overwrite: bool = False) -> NDArray[Any]
         norms = np.einsum("bhn,bhn->bh", Xv, Xv)
         piv = np.argmax(norms, axis=-1)
         nrm = np.sqrt(norms[rows, piv])
-        q = X[rows, piv] * (1.0 / np.where(nrm > 0, nrm, 1.0))[:, None]  # (B, n); a zero row stays zero
+        # (B, n); a zero row stays zero
+        q = X[rows, piv] * (1.0 / np.where(nrm > 0, nrm, 1.0))[:, None]
         c = np.einsum("bhn,bn->bh", X, np.conj(q) if cplx else q)  # einsum: no per-matrix BLAS call
         P[:, :, i] = c
         if i + 1 < h:
@@ -62,8 +65,10 @@ class Posterior:
     _Rt: FloatArray = field(repr=False)  # R^T, lower triangular (q, q)
     _v: FloatArray = field(repr=False)  # whitened data (q,)
     _size: int = field(default=0, repr=False)  # leading entries that are map coefficients (0: all)
-    _root: FloatArray | None = field(default=None, repr=False)  # S with Σ_map = S Sᵀ (None: diagonal)
-    _shift: FloatArray | None = field(default=None, repr=False)  # the prior mean of the map (None: zero)
+    # S with Σ_map = S Sᵀ (None: diagonal)
+    _root: FloatArray | None = field(default=None, repr=False)
+    # the prior mean of the map (None: zero)
+    _shift: FloatArray | None = field(default=None, repr=False)
 
     @property
     def std(self) -> FloatArray:
@@ -95,8 +100,10 @@ def _from_whitened(z: FloatArray, root: FloatArray | None, shift: FloatArray | N
 
 
 def gaussian_posterior(V: FloatArray, var: FloatArray, v: FloatArray, where: str,
-                       root: FloatArray | None = None, shift: FloatArray | None = None) -> Posterior:
-    """Conditional Gaussian of coefficients with prior variances ``var`` given whitened data ``v = V a + e``.
+                       root: FloatArray | None = None,
+                       shift: FloatArray | None = None) -> Posterior:
+    """Conditional Gaussian of coefficients with prior variances ``var`` given whitened data
+    ``v = V a + e``.
 
     ``V`` is (q, n): the whitened design.  ``where`` names the parameters in errors.  A prior
     dense on the leading block a_map = S z + μ (``root`` S, ``shift`` μ, data already less

@@ -144,10 +144,10 @@ PARAMETERS: dict[str, Parameter] = {p.name: p for p in (
               "position angle Ω of the spin axis [rad]", open_bounds=(False, True), periodic=True,
               derived=(Derived("position_angle_deg", np.degrees, "position angle Ω [deg]"),)),
     # the model sets the period's fixed value; freeing it needs the user's prior (requires_prior)
-    Parameter("period", LogUniform(1e-3, 1e4), (0.0, np.inf), r"$P$", "rotation period P (units of time)",
-              open_bounds=(True, False), requires_prior=True),
-    # limb darkening: the box of the quadratic law's physical triangle (Kipping 2013), which the model
-    # imposes on (u1, u2) jointly: u1 >= 0, u1 + u2 <= 1, u1 + 2 u2 >= 0
+    Parameter("period", LogUniform(1e-3, 1e4), (0.0, np.inf), r"$P$",
+              "rotation period P (units of time)", open_bounds=(True, False), requires_prior=True),
+    # limb darkening: the box of the quadratic law's physical triangle (Kipping 2013), which the
+    # model imposes on (u1, u2) jointly: u1 >= 0, u1 + u2 <= 1, u1 + 2 u2 >= 0
     Parameter("u1", Uniform(0.0, 2.0), (0.0, 2.0), r"$u_1$", "limb darkening u₁"),
     Parameter("u2", Uniform(-1.0, 1.0), (-1.0, 1.0), r"$u_2$", "limb darkening u₂"),
 )}
@@ -156,17 +156,19 @@ PARAMETERS: dict[str, Parameter] = {p.name: p for p in (
 
 # what a model needs for a standard parameter it does not have (for error messages)
 _NEEDS = {"u1": "a limb-darkening law: SurfaceModel(limb_darkening=...), CLI --limb-darkening",
-          "u2": "a quadratic limb-darkening law: SurfaceModel(limb_darkening=...), CLI --limb-darkening",
+          "u2": "a quadratic limb-darkening law: SurfaceModel(limb_darkening=...), "
+                "CLI --limb-darkening",
           "position_angle": "sky-frame data (along-scan, Gaia) or sky_orientation=True",
-          "angular_radius": "astrometry in angles: SurfaceModel(angular_radius=...), CLI --angular-radius"}
+          "angular_radius": "astrometry in angles: SurfaceModel(angular_radius=...), "
+                            "CLI --angular-radius"}
 
 
 # ------------------------------------------------------------------------------ the space
 def _as_prior(name: str, p: Any) -> Prior:
     if isinstance(p, Prior):
         return p
-    raise TypeError(f"expected the prior of {name!r} to be a bayesmap prior (Uniform, LogUniform, Normal, "
-                    f"Cosine); got {type(p).__name__}")
+    raise TypeError(f"expected the prior of {name!r} to be a bayesmap prior "
+                    f"(Uniform, LogUniform, Normal, Cosine); got {type(p).__name__}")
 
 
 @dataclass(frozen=True)
@@ -214,8 +216,9 @@ class ParameterSpace:
         for key, value in (priors or {}).items():
             p = lookup(key, "priors")
             if key != p.name:
-                raise ValueError(f"expected a prior on {p.name!r}, the sampled parameter ({p.argument} is derived "
-                                 f"from it); got one on {key!r}: e.g. LogUniform(a, b) on lam is "
+                raise ValueError(f"expected a prior on {p.name!r}, the sampled parameter "
+                                 f"({p.argument} is derived from it); got one on {key!r}: "
+                                 "e.g. LogUniform(a, b) on lam is "
                                  "Uniform(log10 a, log10 b) on log10_lam")
             user_priors[p.name] = _as_prior(key, value)
         for name in user_priors:
@@ -224,7 +227,8 @@ class ParameterSpace:
         for key, value in (fixed or {}).items():
             p = lookup(key, "fixed parameters")
             if p.name in seen:
-                raise ValueError(f"expected {p.name!r} fixed once; got both {seen[p.name]!r} and {key!r}")
+                raise ValueError(f"expected {p.name!r} fixed once; "
+                                 f"got both {seen[p.name]!r} and {key!r}")
             seen[p.name] = key
             if value is None:
                 fx.pop(p.name, None)
@@ -236,11 +240,13 @@ class ParameterSpace:
                 with np.errstate(invalid="ignore", divide="ignore"):
                     converted = float(p.from_argument(np.asarray(v)))
                 if not np.isfinite(converted):
-                    raise ValueError(f"expected fixed {key} inside its domain (e.g. lam > 0); got {v}")
+                    raise ValueError(f"expected fixed {key} inside its domain (e.g. lam > 0); "
+                                     f"got {v}")
                 v = converted
             if not bool(p.in_domain(np.asarray(v))):
                 lo, hi = p.domain
-                span = f"{'(' if p.open_bounds[0] else '['}{lo:g}, {hi:g}{')' if p.open_bounds[1] else ']'}"
+                span = (f"{'(' if p.open_bounds[0] else '['}{lo:g}, "
+                        f"{hi:g}{')' if p.open_bounds[1] else ']'}")
                 raise ValueError(f"expected fixed {p.name} in {span} ({p.text}); got {v}")
             fx[p.name] = v
         pri: dict[str, Prior] = {}
@@ -248,10 +254,12 @@ class ParameterSpace:
             if p.name in fx:
                 continue
             if p.requires_prior and p.name not in user_priors:
-                raise ValueError(f"expected a prior for the free parameter {p.name!r} ({p.text}), e.g. "
-                                 f"priors={{{p.name!r}: bm.Normal(mu, sd)}} or bm.LogUniform(lo, hi); got none")
+                raise ValueError(f"expected a prior for the free parameter {p.name!r} "
+                                 f"({p.text}), e.g. priors={{{p.name!r}: bm.Normal(mu, sd)}} "
+                                 "or bm.LogUniform(lo, hi); got none")
             prior = user_priors.get(p.name, p.prior)
-            pri[p.name] = prior if p.periodic else prior.truncate(*p.domain)  # an angle's prior wraps instead
+            # an angle's prior wraps instead
+            pri[p.name] = prior if p.periodic else prior.truncate(*p.domain)
         for key, bd in (bounds or {}).items():
             p = lookup(key, "bounds")
             if p.name not in pri:
@@ -259,19 +267,24 @@ class ParameterSpace:
             try:
                 pair = tuple(bd)
             except TypeError:
-                raise ValueError(f"expected bounds of {p.name} as (lower, upper); got {bd!r}") from None
+                raise ValueError(f"expected bounds of {p.name} as (lower, upper); "
+                                 f"got {bd!r}") from None
             if len(pair) != 2:
                 raise ValueError(f"expected bounds of {p.name} as (lower, upper); got {bd!r}")
             lo, hi = (_validate.finite_scalar(v, f"bound of {key}") for v in pair)
-            if key != p.name:  # bounds of the model argument (lam): map them to the sampled parameter
+            # bounds of the model argument (lam): map them to the sampled parameter
+            if key != p.name:
                 with np.errstate(invalid="ignore", divide="ignore"):
                     lo, hi = (float(p.from_argument(np.asarray(v))) for v in (lo, hi))
                 if not (np.isfinite(lo) and np.isfinite(hi)):
-                    raise ValueError(f"expected bounds of {key} inside its domain (e.g. lam > 0); got {bd!r}")
+                    raise ValueError(f"expected bounds of {key} inside its domain (e.g. lam > 0); "
+                                     f"got {bd!r}")
             if not lo < hi:
-                raise ValueError(f"expected bounds of {p.name} as (lower, upper) with lower < upper; got {bd!r}")
+                raise ValueError(f"expected bounds of {p.name} as (lower, upper) with "
+                                 f"lower < upper; got {bd!r}")
             if lo < p.domain[0] or hi > p.domain[1] or (p.open_bounds[0] and lo <= p.domain[0]):
-                raise ValueError(f"expected bounds of {p.name} inside its domain {p.domain}; got ({lo}, {hi})")
+                raise ValueError(f"expected bounds of {p.name} inside its domain {p.domain}; "
+                                 f"got ({lo}, {hi})")
             pri[p.name] = pri[p.name].truncate(lo, hi)
         free = tuple(p.name for p in params if p.name in pri)
         if not free:
@@ -295,10 +308,12 @@ class ParameterSpace:
 
     # ---------------------------------------------------------------- the one mapping
     def unpack(self, theta: Any) -> dict[str, FloatArray]:
-        """emcee's free vector(s), shape (K, n_free) or (n_free,), to ``{name: (K,)}`` for every parameter."""
+        """emcee's free vector(s), shape (K, n_free) or (n_free,), to ``{name: (K,)}`` for every
+        parameter."""
         th = np.atleast_2d(np.asarray(theta, dtype=float))
         if th.shape[-1] != self.n_free:
-            raise ValueError(f"expected {self.n_free} free values {self.free}; got shape {th.shape}")
+            raise ValueError(f"expected {self.n_free} free values {self.free}; "
+                             f"got shape {th.shape}")
         out: dict[str, FloatArray] = {}
         for p in self.parameters:
             if p.name in self.fixed:
@@ -316,7 +331,8 @@ class ParameterSpace:
 
     def arguments(self, named: Mapping[str, Any]) -> dict[str, Any]:
         """Model keyword arguments (``lam`` from ``log10_lam``) from parameter values by name."""
-        return {p.argument: p.to_argument(np.asarray(named[p.name], dtype=float)) for p in self.parameters}
+        return {p.argument: p.to_argument(np.asarray(named[p.name], dtype=float))
+                for p in self.parameters}
 
     def derived(self, named: Mapping[str, Any]) -> dict[str, FloatArray]:
         """Every parameter and its derived quantities, by name."""
@@ -347,11 +363,13 @@ class ParameterSpace:
         return lp
 
     def draw(self, rng: np.random.Generator, size: int) -> FloatArray:
-        """(size, n_free) prior draws of the free parameters; priors must have finite support or be Normal."""
+        """(size, n_free) prior draws of the free parameters; priors must have finite support or
+        be Normal."""
         cols = []
         for n in self.free:
             x, p = self.priors[n].sample(rng, size), self[n]
-            cols.append(p.domain[0] + np.mod(x - p.domain[0], p.domain[1] - p.domain[0]) if p.periodic else x)
+            cols.append(p.domain[0] + np.mod(x - p.domain[0], p.domain[1] - p.domain[0])
+                        if p.periodic else x)
         return np.stack(cols, axis=1)
 
     def widths(self) -> FloatArray:
@@ -392,11 +410,13 @@ class ParameterSpace:
         params = tuple(parameters)
         names = [p.name for p in params]
         if list(d.get("names", names)) != names:
-            raise ValueError(f"expected stored parameters {list(d.get('names', []))} to match the model's {names}")
+            raise ValueError(f"expected stored parameters {list(d.get('names', []))} "
+                             f"to match the model's {names}")
         priors = {k: prior_from_dict(v) for k, v in dict(d["priors"]).items()}
         fixed = {str(k): float(v) for k, v in dict(d["fixed"]).items()}
         free = tuple(str(n) for n in d["free"])
         if set(free) != set(priors) or set(free) | set(fixed) != set(names):
-            raise ValueError(f"expected every parameter {names} either free with a prior or fixed; got free "
-                             f"{list(free)}, priors {sorted(priors)}, fixed {sorted(fixed)}")
+            raise ValueError(f"expected every parameter {names} either free with a prior or "
+                             f"fixed; got free {list(free)}, priors {sorted(priors)}, "
+                             f"fixed {sorted(fixed)}")
         return cls(params, free, fixed, priors)

@@ -2,7 +2,8 @@ r"""The exact photocentre (X, Y)/F by relinearisation about the mean flux.
 
 A star is seen at its photocentre (``shared/CONVENTIONS.md``, "Observables"),
 
-.. math:: x_k = \frac{X(t_k)}{F(t_k)} = \frac{\mathbf a_X(t_k)^T\mathbf a}{\mathbf a_F(t_k)^T\mathbf a},
+.. math:: x_k = \frac{X(t_k)}{F(t_k)}
+          = \frac{\mathbf a_X(t_k)^T\mathbf a}{\mathbf a_F(t_k)^T\mathbf a},
 
 which is not linear in the map **a**.  :class:`bayesmap.SurfaceModel` fits the first
 moments X, i.e. it takes F = 1; the error is ≈ 1 − F, the spot's flux deficit (~6% of the
@@ -53,7 +54,8 @@ from bayesmap.model.surface import SurfaceModel
 from bayesmap.util import seeds as _random
 from bayesmap.util.types import FloatArray
 
-__all__ = ["RelinearizedModel", "astrometric_channels", "divide_by_flux", "map_parameters", "mean_flux", "relinearize"]
+__all__ = ["RelinearizedModel", "astrometric_channels", "divide_by_flux", "map_parameters",
+           "mean_flux", "relinearize"]
 
 
 class RelinearizedModel(SurfaceModel):
@@ -79,13 +81,13 @@ class RelinearizedModel(SurfaceModel):
         model = super().from_config(config, channels, nuisance_columns)
         record = config.get("photocentre")
         if not isinstance(record, Mapping) or record.get("mode") != "exact":
-            raise ValueError(f"expected a 'photocentre' record with mode 'exact' in a relinearised model's "
-                             f"config; got {record!r}")
+            raise ValueError("expected a 'photocentre' record with mode 'exact' in a "
+                             f"relinearised model's config; got {record!r}")
         flux = record.get("mean_flux")
         if not isinstance(flux, list) or len(flux) != len(channels) or any(
                 f is not None and len(f) != c.size for f, c in zip(flux, channels)):
-            raise ValueError("expected the record's mean_flux to hold one list per channel (None for the ones "
-                             "left alone), each of the channel's length")
+            raise ValueError("expected the record's mean_flux to hold one list per channel "
+                             "(None for the ones left alone), each of the channel's length")
         assert isinstance(model, RelinearizedModel)
         model.photocentre = dict(record)
         return model
@@ -93,7 +95,8 @@ class RelinearizedModel(SurfaceModel):
     def linear_channels(self) -> tuple[Channel, ...]:
         """The channels before the division by F̄ (its projections multiplied back)."""
         out = []
-        for c, f in zip(self.channels, self.photocentre.get("mean_flux") or [None] * len(self.channels)):
+        for c, f in zip(self.channels,
+                        self.photocentre.get("mean_flux") or [None] * len(self.channels)):
             out.append(c if f is None else _scaled(c, np.asarray(f, dtype=float)))
         return tuple(out)
 
@@ -108,27 +111,30 @@ def astrometric_channels(model: SurfaceModel) -> list[int]:
     for i, c in enumerate(model.channels):
         pos = np.any(c.projection[:, :2] != 0)
         if pos and np.any(c.projection[:, 2] != 0):
-            raise ValueError(f"expected each channel to observe positions or flux, not both; channel {c.name!r} "
-                             "mixes them, and its photocentre division is undefined")
+            raise ValueError("expected each channel to observe positions or flux, not both; "
+                             f"channel {c.name!r} mixes them, and its photocentre division is "
+                             "undefined")
         if pos:
             out.append(i)
     return out
 
 
 def _scaled(c: Channel, factor: FloatArray) -> Channel:
-    return Channel.create(c.name, c.times, c.values, c.sigma, c.projection * factor[:, None], frame=c.frame,
-                          kind=c.kind)
+    return Channel.create(c.name, c.times, c.values, c.sigma, c.projection * factor[:, None],
+                          frame=c.frame, kind=c.kind)
 
 
 def _checked_flux(flux: Any, c: Channel) -> FloatArray:
     f = np.asarray(flux, dtype=float)
     if f.shape != (c.size,):
-        raise ValueError(f"expected a mean flux of shape ({c.size},) for channel {c.name!r}; got {f.shape}")
+        raise ValueError(f"expected a mean flux of shape ({c.size},) for channel {c.name!r}; "
+                         f"got {f.shape}")
     bad = np.flatnonzero(~(np.isfinite(f) & (f > 0)))
     if bad.size:
         k = int(bad[0])
-        raise ValueError(f"expected a finite mean flux F > 0 at every epoch of channel {c.name!r}; got "
-                         f"{float(f[k])!r} at epoch {k}: the photocentre (X, Y)/F is undefined there")
+        raise ValueError("expected a finite mean flux F > 0 at every epoch of channel "
+                         f"{c.name!r}; got {float(f[k])!r} at epoch {k}: the photocentre "
+                         "(X, Y)/F is undefined there")
     return f
 
 
@@ -137,7 +143,8 @@ def mean_flux(model: SurfaceModel, params: Mapping[str, float], times: Any) -> F
 
     ``params`` are model arguments by name (``beta``, ``lam``, ``gamma``, ``kappa`` and, as
     the model has them, ``position_angle``, ``angular_radius``, ``period``, ``u1``, ``u2``),
-    as :func:`map_parameters` returns them; F̄ is evaluated at that period and limb darkening.  ``times`` in the model's time unit; returns shape (N,).
+    as :func:`map_parameters` returns them; F̄ is evaluated at that period and limb darkening.
+    ``times`` in the model's time unit; returns shape (N,).
 
     Without photometry the l = 0 coefficient is unconstrained (astrometry does not see it)
     and its posterior mean is the prior's, 0, which would give F̄ ≈ 0.  It is then set to
@@ -150,14 +157,17 @@ def mean_flux(model: SurfaceModel, params: Mapping[str, float], times: Any) -> F
     if "flux" not in model.used_channels:
         mean[0] = np.sqrt(4 * np.pi)
     P = float(params.get("period", model.period))
-    law = [float(params[f"u{k + 1}"]) if f"u{k + 1}" in params else float((model.limb_darkening or ())[k])
+    law = [float(params[f"u{k + 1}"]) if f"u{k + 1}" in params
+           else float((model.limb_darkening or ())[k])
            for k in range(model.n_limb)]
-    A = design_matrix(model.L, float(params["beta"]), times, P, model.t0, "photometry", limb_darkening=law)
+    A = design_matrix(model.L, float(params["beta"]), times, P, model.t0, "photometry",
+                      limb_darkening=law)
     return np.asarray(A @ mean)
 
 
 def map_parameters(model: SurfaceModel, *, priors: Mapping[str, Any] | None = None,
-                   fixed: Mapping[str, float | None] | None = None, rng: np.random.Generator | int = 0,
+                   fixed: Mapping[str, float | None] | None = None,
+                   rng: np.random.Generator | int = 0,
                    n_draws: int = 1000, n_starts: int = 3) -> dict[str, float]:
     """The maximum of prior × evidence over the free parameters: the fast path of a fit.
 
@@ -174,14 +184,18 @@ def map_parameters(model: SurfaceModel, *, priors: Mapping[str, Any] | None = No
         ok = np.isfinite(lp)
         out = np.full(lp.shape, -np.inf)
         if ok.any():
-            ev = np.asarray(model.log_evidence(**space.arguments({k: v[ok] for k, v in named.items()})), dtype=float)
+            ev = np.asarray(
+                model.log_evidence(**space.arguments({k: v[ok] for k, v in named.items()})),
+                dtype=float)
             out[ok] = lp[ok] + np.where(np.isnan(ev), -np.inf, ev)
         return out
 
     cand = space.draw(gen, int(n_draws))
-    lp = np.concatenate([logp(chunk) for chunk in np.array_split(cand, max(1, cand.shape[0] // 256))])
+    lp = np.concatenate([logp(chunk)
+                         for chunk in np.array_split(cand, max(1, cand.shape[0] // 256))])
     if not np.isfinite(lp).any():
-        raise ValueError("could not find parameters with finite probability; check the data and priors")
+        raise ValueError("could not find parameters with finite probability; "
+                         "check the data and priors")
     best_x, best_v = cand[int(np.argmax(lp))], float(np.max(lp))
     for i in np.argsort(-lp)[: int(n_starts)]:
         res = optimize.minimize(lambda x: -float(logp(x)[0]), cand[i], method="Nelder-Mead",
@@ -192,8 +206,8 @@ def map_parameters(model: SurfaceModel, *, priors: Mapping[str, Any] | None = No
     return {k: float(np.asarray(v).ravel()[0]) for k, v in args.items()}
 
 
-def divide_by_flux(model: SurfaceModel, flux: Sequence[Any], *, record: Mapping[str, Any] | None = None
-                   ) -> RelinearizedModel:
+def divide_by_flux(model: SurfaceModel, flux: Sequence[Any], *,
+                   record: Mapping[str, Any] | None = None) -> RelinearizedModel:
     """``model`` with each astrometric channel's projection rows divided by a reference flux F̄.
 
     ``flux`` holds one entry per channel of ``model`` (in ``model.channels`` order): an
@@ -222,13 +236,15 @@ def divide_by_flux(model: SurfaceModel, flux: Sequence[Any], *, record: Mapping[
     chans = [c if f is None else _scaled(c, 1.0 / f) for c, f in zip(base, checked)]
     rec = {"mode": "exact", **(record or {}),
            "mean_flux": [None if f is None else [float(v) for v in f] for f in checked]}
-    out = RelinearizedModel.from_config({**model.config(), "photocentre": rec}, chans, model.nuisances.columns)
+    out = RelinearizedModel.from_config({**model.config(), "photocentre": rec}, chans,
+                                        model.nuisances.columns)
     assert isinstance(out, RelinearizedModel)
     return out
 
 
-def relinearize(model: SurfaceModel, params: Mapping[str, float] | None = None, *, iterations: int = 3,
-                tol: float = 1e-5, refit: bool = True, priors: Mapping[str, Any] | None = None,
+def relinearize(model: SurfaceModel, params: Mapping[str, float] | None = None, *,
+                iterations: int = 3, tol: float = 1e-5, refit: bool = True,
+                priors: Mapping[str, Any] | None = None,
                 fixed: Mapping[str, float | None] | None = None, rng: np.random.Generator | int = 0
                 ) -> RelinearizedModel:
     r"""The model of the exact photocentre (X, Y)/F, linear about the mean flux F̄.
@@ -240,7 +256,8 @@ def relinearize(model: SurfaceModel, params: Mapping[str, float] | None = None, 
     nuisance columns are left alone: the star's motion moves the whole disc).  It stops
     after ``iterations``, or once F̄ changes by less than ``tol`` (max relative).
 
-    .. math:: \log p(\mathbf y\mid\theta, \bar F) = \log N(\mathbf y; 0, D + A_{\bar F}\Sigma A_{\bar F}^T),
+    .. math:: \log p(\mathbf y\mid\theta, \bar F)
+              = \log N(\mathbf y; 0, D + A_{\bar F}\Sigma A_{\bar F}^T),
               \qquad (A_{\bar F})_k = (A)_k / \bar F_k \ \text{(astrometric rows)}.
 
     Parameters
@@ -278,11 +295,12 @@ def relinearize(model: SurfaceModel, params: Mapping[str, float] | None = None, 
         raise ValueError(f"expected iterations >= 1 (an integer); got {iterations!r}")
     which = astrometric_channels(model)
     if not which:
-        raise ValueError("expected a model with astrometry (2-D or along-scan); it has only photometry, "
-                         "which the photocentre does not affect")
+        raise ValueError("expected a model with astrometry (2-D or along-scan); "
+                         "it has only photometry, which the photocentre does not affect")
     if "flux" not in model.used_channels:
-        warnings.warn("relinearising without photometry: the mean flux comes from the astrometry-only posterior, "
-                      "which constrains the flux poorly; the correction is only as good as that guess",
+        warnings.warn("relinearising without photometry: the mean flux comes from the "
+                      "astrometry-only posterior, which constrains the flux poorly; "
+                      "the correction is only as good as that guess",
                       UserWarning, stacklevel=2)
     current: SurfaceModel = model  # a relinearised model's mean map is the better first F̄
     theta = None if params is None else dict(params)
@@ -294,19 +312,22 @@ def relinearize(model: SurfaceModel, params: Mapping[str, float] | None = None, 
             theta = map_parameters(current, priors=priors, fixed=fixed, rng=rng)
         flux: list[FloatArray | None] = [None] * len(model.channels)
         for i in which:
-            flux[i] = _checked_flux(mean_flux(current, theta, model.channels[i].times), model.channels[i])
+            flux[i] = _checked_flux(mean_flux(current, theta, model.channels[i].times),
+                                    model.channels[i])
         stacked = np.concatenate([f for f in flux if f is not None])
         if prev is not None:
             change = float(np.max(np.abs(stacked - prev) / stacked))
         prev = stacked
-        out = divide_by_flux(model, flux, record={"iterations": it + 1, "reference": theta,
-                                                  "flux_change": None if not np.isfinite(change) else change})
+        out = divide_by_flux(model, flux,
+                             record={"iterations": it + 1, "reference": theta,
+                                     "flux_change": None if not np.isfinite(change) else change})
         current = out
         if change < tol:
             break
     assert out is not None
     if n_it > 1 and not change < tol:
-        warnings.warn(f"relinearisation stopped after {n_it} iterations with F̄ still changing by {change:.1e} "
-                      f"(tol {tol:g}): the reference point moves between refits (e.g. sampled limb darkening on a "
-                      "prior edge); raise iterations, or fix the parameters that move", UserWarning, stacklevel=2)
+        warnings.warn(f"relinearisation stopped after {n_it} iterations with F̄ still changing "
+                      f"by {change:.1e} (tol {tol:g}): the reference point moves between refits "
+                      "(e.g. sampled limb darkening on a prior edge); raise iterations, or fix "
+                      "the parameters that move", UserWarning, stacklevel=2)
     return out

@@ -36,8 +36,8 @@ from bayesmap.util.types import FloatArray
 
 DEFAULT_MEAN_VARIANCE = 4.0 * np.pi
 
-__all__ = ["DEFAULT_MEAN_VARIANCE", "PRIORS", "GMRFPrior", "MapPrior", "degree_variance", "prior_from_config",
-           "prior_variance", "register_prior"]
+__all__ = ["DEFAULT_MEAN_VARIANCE", "PRIORS", "GMRFPrior", "MapPrior", "degree_variance",
+           "prior_from_config", "prior_variance", "register_prior"]
 
 
 def degree_variance(L: int, lam: float, gamma: float, kappa: float,
@@ -48,12 +48,14 @@ def degree_variance(L: int, lam: float, gamma: float, kappa: float,
     gamma = _validate.positive_scalar(gamma, "gamma")
     kappa = _validate.finite_scalar(kappa, "kappa")
     mean_variance = _validate.positive_scalar(mean_variance, "mean_variance")
-    return batched_degree_variance(L, np.asarray(lam), np.asarray(gamma), np.asarray(kappa), mean_variance)
+    return batched_degree_variance(L, np.asarray(lam), np.asarray(gamma), np.asarray(kappa),
+                                   mean_variance)
 
 
 def batched_degree_variance(L: int, lam: FloatArray, gamma: FloatArray, kappa: FloatArray,
                             mean_variance: float) -> FloatArray:
-    """:func:`degree_variance` for arrays of already-validated parameters, shape ``lam.shape + (L+1,)``."""
+    """:func:`degree_variance` for arrays of already-validated parameters, shape
+    ``lam.shape + (L+1,)``."""
     l = np.arange(1, L + 1, dtype=float)
     out = np.empty(np.shape(lam) + (L + 1,))
     out[..., 0] = mean_variance
@@ -124,7 +126,8 @@ class MapPrior:
 
     def degree_variance(self, L: int, args: Mapping[str, FloatArray]) -> FloatArray:
         """Variance per degree, (K, L+1), for a diagonal prior."""
-        raise NotImplementedError(f"prior {self.kind!r} has no per-degree variance; it gives order_roots")
+        raise NotImplementedError(f"prior {self.kind!r} has no per-degree variance; "
+                                  "it gives order_roots")
 
     def order_roots(self, L: int, args: Mapping[str, FloatArray]) -> FloatArray:
         r"""Lower-triangular roots of the order blocks, (K, L+1, L+1, L+1) indexed [set, f, l, l'].
@@ -148,7 +151,8 @@ class MapPrior:
         """Which sets of arguments the prior accepts (finite values are checked elsewhere)."""
         return np.ones(np.shape(next(iter(args.values()), np.zeros(0))), dtype=bool)
 
-    def coefficient_root(self, L: int, args: Mapping[str, float]) -> tuple[FloatArray | None, FloatArray]:
+    def coefficient_root(self, L: int, args: Mapping[str, float]
+                         ) -> tuple[FloatArray | None, FloatArray]:
         """(root S with Σ = S Sᵀ, or None for a diagonal prior; the variances diag Σ) of one set."""
         one = {k: np.atleast_1d(np.asarray(v, dtype=float)) for k, v in args.items()}
         l, m = degrees_orders(L)
@@ -183,7 +187,8 @@ class MapPrior:
 
 
 class GMRFPrior(MapPrior):
-    r"""The paper's isotropic prior per degree, :math:`(1/\lambda)(\gamma/l)^\kappa`, and ``mean_variance`` at l = 0.
+    r"""The paper's isotropic prior per degree, :math:`(1/\lambda)(\gamma/l)^\kappa`, and
+    ``mean_variance`` at l = 0.
 
     Sampled as ``log10_lam`` (argument ``lam``), ``gamma`` (fixed at 1 by default: see the
     module notes on the degeneracy) and ``kappa``.
@@ -196,7 +201,8 @@ class GMRFPrior(MapPrior):
         self.mean_variance = _validate.positive_scalar(mean_variance, "mean_variance")
 
     def degree_variance(self, L: int, args: Mapping[str, FloatArray]) -> FloatArray:
-        return batched_degree_variance(L, args["lam"], args["gamma"], args["kappa"], self.mean_variance)
+        return batched_degree_variance(L, args["lam"], args["gamma"], args["kappa"],
+                                       self.mean_variance)
 
     def support(self, args: Mapping[str, FloatArray]) -> NDArray[np.bool_]:
         return np.asarray((args["lam"] > 0) & (args["gamma"] > 0))
@@ -213,8 +219,10 @@ def register_prior(cls: type[MapPrior]) -> type[MapPrior]:
     """Register a :class:`MapPrior` subclass under its ``kind`` (usable as a class decorator)."""
     if not (isinstance(cls, type) and issubclass(cls, MapPrior)) or not cls.kind:
         raise TypeError(f"expected a MapPrior subclass with a kind; got {cls!r}")
-    if PRIORS.get(cls.kind, cls) is not cls:
-        raise ValueError(f"expected a new prior kind; {cls.kind!r} is registered already")
+    taken = PRIORS.get(cls.kind, cls)
+    if taken is not cls and _qualified(taken) != _qualified(cls):  # a re-run cell redefines it
+        raise ValueError(f"expected a new prior kind; {cls.kind!r} is registered already "
+                         f"by {_qualified(taken)}")
     PRIORS[cls.kind] = cls
     return cls
 
@@ -222,12 +230,18 @@ def register_prior(cls: type[MapPrior]) -> type[MapPrior]:
 register_prior(GMRFPrior)
 
 
-def prior_from_config(config: Mapping[str, Any] | None, mean_variance: float = DEFAULT_MEAN_VARIANCE) -> MapPrior:
-    """The prior of a model's :meth:`~bayesmap.SurfaceModel.config` (None: the GMRF of older run files)."""
+def prior_from_config(config: Mapping[str, Any] | None,
+                      mean_variance: float = DEFAULT_MEAN_VARIANCE) -> MapPrior:
+    """The prior of a model's :meth:`~bayesmap.SurfaceModel.config` (None: the GMRF of older run
+    files)."""
     if not config:
         return GMRFPrior(mean_variance)
     kind = str(config.get("kind", ""))
     if kind not in PRIORS:
-        raise ValueError(f"expected a registered prior kind {sorted(PRIORS)}; got {kind!r} (import the module "
-                         "that registers it before loading the run)")
+        raise ValueError(f"expected a registered prior kind {sorted(PRIORS)}; got {kind!r} "
+                         "(import the module that registers it before loading the run)")
     return PRIORS[kind](**{k: v for k, v in config.items() if k != "kind"})
+
+
+def _qualified(cls: type) -> str:
+    return f"{cls.__module__}.{cls.__qualname__}"

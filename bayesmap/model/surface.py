@@ -12,21 +12,22 @@ W^T D^{-1}\mathbf y` and the residual χ²₀.  Per evaluation the frequency-dom
 covariance :math:`M = B\Sigma B^T` (block-diagonal by order) is factored through its square
 root, :math:`M = RR^T`, by a pivoted Gram–Schmidt of :math:`B_f\Sigma_f^{1/2}`; with
 :math:`S = I + R^T G R`, :math:`\log N(\mathbf y;0,C) = -\tfrac12[\chi^2_0 + |\mathbf v|^2 -
-\mathbf w^T S^{-1}\mathbf w + \log|D| + \log|S| + N\log 2\pi]`, :math:`\mathbf w = R^T\mathcal L\mathbf v`,
-by Woodbury and the determinant lemma: O(L³) per call, independent of N, with no N × N
-matrix and no explicit inverse.  *R* is rank-revealing, so the exact rank deficiencies
-at β = 0 and π/2 stay exactly zero (forming I + LᵀML directly loses ~1e-4 of the log
-evidence at λ = 1e-6 pole-on).  The position angle Ω and the angular radius θ★ only
-turn and scale the astrometric rows of *R*, and the linear nuisances
+\mathbf w^T S^{-1}\mathbf w + \log|D| + \log|S| + N\log 2\pi]`,
+:math:`\mathbf w = R^T\mathcal L\mathbf v`, by Woodbury and the determinant lemma: O(L³) per
+call, independent of N, with no N × N matrix and no explicit inverse.  *R* is rank-revealing,
+so the exact rank deficiencies at β = 0 and π/2 stay exactly zero (forming I + LᵀML directly
+loses ~1e-4 of the log evidence at λ = 1e-6 pole-on).  The position angle Ω and the angular
+radius θ★ only turn and scale the astrometric rows of *R*, and the linear nuisances
 (:mod:`bayesmap.model.components`) add fixed columns to W̃ and a fixed block to *R*: all stay
 N-independent.  Limb darkening enters the rotated kernels linearly,
 B(β, u) = [B₁(β) + Σ_p a_p(u) B_p(β)]/N(u), from precomputed tables per power of μ
-(:mod:`bayesmap.sphere.kernels`); the physical triangle of the quadratic law (Kipping 2013) is the
-support of (u1, u2).  A free period changes the Gram itself; it depends on ω only through
+(:mod:`bayesmap.sphere.kernels`); the physical triangle of the quadratic law (Kipping 2013) is
+the support of (u1, u2).  A free period changes the Gram itself; it depends on ω only through
 sums of e^{ijωt_k} with fixed weights, evaluated in O(L) per weight near the model's period
-and O(N·L) elsewhere (:mod:`bayesmap.model.gram`).  The conditional posterior uses the whitened form
-(:func:`bayesmap.model.linalg.gaussian_posterior`), exact draws by Matheron's rule.  The
-paper's grid-MAP estimator (:mod:`bayesmap.inference.gridmap`) minimises :meth:`SurfaceModel.misfit`.
+and O(N·L) elsewhere (:mod:`bayesmap.model.gram`).  The conditional posterior uses the
+whitened form (:func:`bayesmap.model.linalg.gaussian_posterior`), exact draws by Matheron's
+rule.  The paper's grid-MAP estimator (:mod:`bayesmap.inference.gridmap`) minimises
+:meth:`SurfaceModel.misfit`.
 """
 
 from __future__ import annotations
@@ -39,9 +40,20 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from bayesmap.data.channels import AliasingWarning, AlongScanData, AstrometricData, Channel, PhotometricData
+from bayesmap.data.channels import (
+    AliasingWarning,
+    AlongScanData,
+    AstrometricData,
+    Channel,
+    PhotometricData,
+)
 from bayesmap.model.components import DEFAULT_SCALE as DEFAULT_NUISANCE_SCALE
-from bayesmap.model.components import LinearComponent, NuisancePosterior, Nuisances, component_from_config
+from bayesmap.model.components import (
+    LinearComponent,
+    NuisancePosterior,
+    Nuisances,
+    component_from_config,
+)
 from bayesmap.model.components import build as build_nuisances
 from bayesmap.model.components import from_record as nuisances_from_record
 from bayesmap.model.distributions import Cosine, Uniform
@@ -138,10 +150,12 @@ class SurfaceModel:
 
     #: The parameters of the default model, in order (:mod:`bayesmap.model.parameters`);
     #: an instance's own ``parameters`` add what its parts declare.
-    parameters: tuple[Parameter, ...] = tuple(PARAMETERS[n] for n in ("beta", "log10_lam", "gamma", "kappa"))
+    parameters: tuple[Parameter, ...] = tuple(PARAMETERS[n]
+                                              for n in ("beta", "log10_lam", "gamma", "kappa"))
 
     def __init__(self, L: int, period: float = 1.0, t0: float = 0.0,
-                 astrometry: AstrometricData | None = None, photometry: PhotometricData | None = None,
+                 astrometry: AstrometricData | None = None,
+                 photometry: PhotometricData | None = None,
                  *, along_scan: AlongScanData | None = None, channels: Sequence[Channel] = (),
                  mean_variance: float = DEFAULT_MEAN_VARIANCE, prior: MapPrior | None = None,
                  components: Sequence[LinearComponent] = (), sky_orientation: bool | None = None,
@@ -180,30 +194,35 @@ class SurfaceModel:
     def _set_limb_darkening(self, law: Sequence[float] | str) -> None:
         if isinstance(law, str):
             if law not in LAWS:
-                raise ValueError(f"expected limb_darkening as (u1,), (u1, u2) or one of {sorted(LAWS)}; "
-                                 f"got {law!r}")
+                raise ValueError("expected limb_darkening as (u1,), (u1, u2) or one of "
+                                 f"{sorted(LAWS)}; got {law!r}")
             K, values = LAWS[law], None
         else:
             u = _limb_darkening(law)
             if u.ndim != 1 or u.size > 2:
-                raise ValueError(f"expected limb_darkening as (u1,) or (u1, u2); got {np.asarray(law).tolist()}")
+                raise ValueError("expected limb_darkening as (u1,) or (u1, u2); "
+                                 f"got {np.asarray(law).tolist()}")
             K, values = u.size, u
             if K and not bool(physical_limb_darkening(u)):
-                raise ValueError(f"expected physical limb darkening (linear: 0 <= u1 <= 1; quadratic: u1 >= 0, "
-                                 f"u1 + u2 <= 1, u1 + 2 u2 >= 0); got {u.tolist()}")
+                raise ValueError("expected physical limb darkening (linear: 0 <= u1 <= 1; "
+                                 "quadratic: u1 >= 0, u1 + u2 <= 1, u1 + 2 u2 >= 0); "
+                                 f"got {u.tolist()}")
         self.n_limb = K
         self.limb_darkening = None if values is None else tuple(float(v) for v in values)
 
     def _declare_parameters(self) -> tuple[Parameter, ...]:
-        """Every part's parameters, in the order of the standard model (β, Ω, prior, θ★, scales, P, u, components)."""
+        """Every part's parameters, in the order of the standard model
+        (β, Ω, prior, θ★, scales, P, u, components)."""
         beta = PARAMETERS["beta"]
         out: list[Parameter] = []
         if self.sky:  # either pole may face us, and the spin axis points anywhere on the sky
-            out += [replace(beta, prior=Cosine(-np.pi / 2, np.pi / 2)), PARAMETERS["position_angle"]]
+            out += [replace(beta, prior=Cosine(-np.pi / 2, np.pi / 2)),
+                    PARAMETERS["position_angle"]]
         else:
             out.append(beta)
         out += self.prior.parameters
-        if self.angular_radius is not None:  # astrometry in mas: θ★ scales its rows (fixed unless given a prior)
+        # astrometry in mas: θ★ scales its rows (fixed unless given a prior)
+        if self.angular_radius is not None:
             out.append(replace(PARAMETERS["angular_radius"], fixed=self.angular_radius))
         for kind in dict.fromkeys(self.kinds):
             out += kind.parameters
@@ -212,20 +231,25 @@ class SurfaceModel:
             p = PARAMETERS[f"u{k + 1}"]
             if self.n_limb == 1:
                 p = replace(p, prior=Uniform(0.0, 1.0), domain=(0.0, 1.0))
-            out.append(replace(p, fixed=None if self.limb_darkening is None else self.limb_darkening[k]))
+            out.append(replace(p, fixed=None if self.limb_darkening is None
+                               else self.limb_darkening[k]))
         for c in self.components:
             out += c.parameters
         base = {p.name for p in SurfaceModel.parameters}
-        own = [p for p in type(self).parameters if p.name not in base]  # a subclass's own declarations
-        self._own = frozenset(p.argument for p in own)  # the subclass evaluates them, not the engine
+        # a subclass's own declarations
+        own = [p for p in type(self).parameters if p.name not in base]
+        # the subclass evaluates them, not the engine
+        self._own = frozenset(p.argument for p in own)
         out += own
         names = [p.name for p in out]
         if len(set(names)) != len(names):
-            raise ValueError(f"expected distinct parameter names from the model's parts; got {names}")
+            raise ValueError("expected distinct parameter names from the model's parts; "
+                             f"got {names}")
         return tuple(out)
 
     def _declare_arguments(self) -> _Arguments:
-        """What :meth:`batch` accepts, requires and fills in, worked out once from the parameters."""
+        """What :meth:`batch` accepts, requires and fills in, worked out once from the
+        parameters."""
         by_arg = {p.argument: p for p in self.parameters if p.argument not in self._own}
         defaults: dict[str, float] = {}
         required: set[str] = set()
@@ -245,14 +269,15 @@ class SurfaceModel:
         bounded = tuple((p.argument, float(p.domain[0]), float(p.domain[1]), *p.open_bounds)
                         for p in by_arg.values() if p.argument == p.name and not p.periodic
                         and np.any(np.isfinite(p.domain)))
-        allowed = frozenset(by_arg) | frozenset(_COMMON) | self._own  # a subclass's own: accepted, not read
+        # a subclass's own: accepted, not read
+        allowed = frozenset(by_arg) | frozenset(_COMMON) | self._own
         return _Arguments(allowed, frozenset(required), defaults,
                           frozenset(order), order, bounded, tuple(self.prior.arguments))
 
     def _warn_aliasing(self) -> None:
         if self.L == 0 and any(k.astrometric for k in self.kinds):
-            warnings.warn("degree L=0: astrometry sees no degree-0 harmonic and carries no information; "
-                          "use L >= 1", AliasingWarning, stacklevel=3)
+            warnings.warn("degree L=0: astrometry sees no degree-0 harmonic and carries no "
+                          "information; use L >= 1", AliasingWarning, stacklevel=3)
         for c in self.channels:
             if c.size < 2 * self.L + 1:
                 warnings.warn(
@@ -260,7 +285,8 @@ class SurfaceModel:
                     f"degree L={self.L} is aliased", AliasingWarning, stacklevel=3)
 
     def _build_engine(self) -> EvidenceEngine:
-        """The terms the channels use (in canonical order), each row's weights on them, and the engine."""
+        """The terms the channels use (in canonical order), each row's weights on them, and the
+        engine."""
         used: set[Term] = set()
         for c, kind in zip(self.channels, self.kinds):
             used.update(t for col, t in kind.terms if np.any(c.projection[:, col] != 0))
@@ -279,8 +305,8 @@ class SurfaceModel:
         sigma = np.concatenate([c.sigma for c in self.channels])
         t = np.concatenate([c.times for c in self.channels])
         rows = np.concatenate([np.full(c.size, c.name) for c in self.channels])
-        engine = EvidenceEngine(self.L, self.period, self.t0, terms, t, weights, sigma, self.y, rows,
-                                self.nuisances, self.components, self.prior, self.sky)
+        engine = EvidenceEngine(self.L, self.period, self.t0, terms, t, weights, sigma, self.y,
+                                rows, self.nuisances, self.components, self.prior, self.sky)
         self.n_data = engine.n_data
         self.noise_variance = sigma**2
         return engine
@@ -291,21 +317,25 @@ class SurfaceModel:
 
     @property
     def mean_variance(self) -> float:
-        """The l = 0 prior variance of the default prior (:class:`~bayesmap.model.priors.GMRFPrior`)."""
+        """The l = 0 prior variance of the default prior
+        (:class:`~bayesmap.model.priors.GMRFPrior`)."""
         return float(getattr(self.prior, "mean_variance", DEFAULT_MEAN_VARIANCE))
 
     def config(self) -> dict[str, Any]:
-        """JSON-ready set-up (everything but the data) that :meth:`from_config` rebuilds the model from.
+        """JSON-ready set-up (everything but the data) that :meth:`from_config` rebuilds the
+        model from.
 
         The keys of the standard model are those of earlier releases (a stored run still
         resumes); a non-default prior adds ``prior`` and components add ``components``.
         """
-        law: list[float] | str = list(self.limb_darkening or ()) if self.limb_darkening is not None or \
-            not self.n_limb else {v: k for k, v in LAWS.items()}[self.n_limb]
+        law: list[float] | str = list(self.limb_darkening or ()) \
+            if self.limb_darkening is not None or not self.n_limb \
+            else {v: k for k, v in LAWS.items()}[self.n_limb]
         out: dict[str, Any] = {
             "L": self.L, "period": self.period, "t0": self.t0, "mean_variance": self.mean_variance,
-            "sky_orientation": self.sky, "angular_radius": self.angular_radius, "limb_darkening": law,
-            "nuisance_names": list(self.nuisances.names), "nuisance_sd": [float(v) for v in self.nuisances.sd]}
+            "sky_orientation": self.sky, "angular_radius": self.angular_radius,
+            "limb_darkening": law, "nuisance_names": list(self.nuisances.names),
+            "nuisance_sd": [float(v) for v in self.nuisances.sd]}
         if not isinstance(self.prior, GMRFPrior) or type(self.prior) is not GMRFPrior:
             out["prior"] = self.prior.config()
         if self.components:
@@ -315,14 +345,17 @@ class SurfaceModel:
     @classmethod
     def from_config(cls, config: Mapping[str, Any], channels: Sequence[Channel],
                     nuisance_columns: FloatArray | None = None) -> SurfaceModel:
-        """The model of :meth:`config` on ``channels`` (no aliasing warning: it was given at fit time)."""
-        cols = np.zeros((sum(c.size for c in channels), 0)) if nuisance_columns is None else nuisance_columns
+        """The model of :meth:`config` on ``channels`` (no aliasing warning: it was given at fit
+        time)."""
+        cols = (np.zeros((sum(c.size for c in channels), 0)) if nuisance_columns is None
+                else nuisance_columns)
         mean_variance = float(config.get("mean_variance", DEFAULT_MEAN_VARIANCE))
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", AliasingWarning)
             theta = config.get("angular_radius")
-            return cls(int(config["L"]), float(config["period"]), float(config["t0"]), channels=channels,
-                       mean_variance=mean_variance, prior=prior_from_config(config.get("prior"), mean_variance),
+            return cls(int(config["L"]), float(config["period"]), float(config["t0"]),
+                       channels=channels, mean_variance=mean_variance,
+                       prior=prior_from_config(config.get("prior"), mean_variance),
                        components=[component_from_config(c) for c in config.get("components", ())],
                        sky_orientation=bool(config.get("sky_orientation", False)),
                        angular_radius=None if theta is None else float(theta),
@@ -341,7 +374,8 @@ class SurfaceModel:
 
     def _named(self, args: tuple[Any, ...], params: Mapping[str, Any], geometry_only: bool = False
                ) -> dict[str, Any]:
-        """Positional arguments (or one mapping) and keywords as ``{argument: value}``; None means the default.
+        """Positional arguments (or one mapping) and keywords as ``{argument: value}``; None
+        means the default.
 
         Positional order: :attr:`positional`, or (β, Ω, θ★, P, u1, u2) for the geometry alone.
         """
@@ -350,7 +384,8 @@ class SurfaceModel:
             args = ()
         names: tuple[str, ...] = ("beta", *_COMMON) if geometry_only else self.positional
         if len(args) > len(names):
-            raise TypeError(f"expected at most {len(names)} positional arguments {names}; got {len(args)}")
+            raise TypeError(f"expected at most {len(names)} positional arguments {names}; "
+                            f"got {len(args)}")
         named = dict(zip(names, args))
         for k, v in params.items():
             if k in named:
@@ -360,7 +395,8 @@ class SurfaceModel:
 
     def batch(self, *args: Any, geometry_only: bool = False, **params: Any
               ) -> tuple[tuple[int, ...], Batch, NDArray[np.bool_]]:
-        """The named parameter batch (flattened), its broadcast shape and which sets lie in the support.
+        """The named parameter batch (flattened), its broadcast shape and which sets lie in the
+        support.
 
         Arguments by model argument name (``lam``, not ``log10_lam``), positionally in the
         order of :attr:`positional`, or one mapping.  Unknown names, complex or non-numeric
@@ -372,14 +408,16 @@ class SurfaceModel:
         decl = self._declarations
         unknown = named.keys() - decl.allowed
         if unknown:
-            raise ValueError(f"expected arguments among {sorted(decl.allowed)}; got {sorted(unknown)}")
+            raise ValueError(f"expected arguments among {sorted(decl.allowed)}; "
+                             f"got {sorted(unknown)}")
         self._refuse_absent(named)
         missing = decl.required - named.keys()
         if geometry_only:
             missing -= set(self.prior.arguments)
         if missing:
             if "u1" in missing or "u2" in missing:
-                raise ValueError("expected u1, u2 for a model whose limb darkening is sampled; got none")
+                raise ValueError("expected u1, u2 for a model whose limb darkening is sampled; "
+                                 "got none")
             raise ValueError(f"expected a value for {min(missing)!r}; got none")
         raw = {k: np.asarray(v) for k, v in named.items() if k in decl.model_args}
         for name, v in raw.items():
@@ -389,9 +427,11 @@ class SurfaceModel:
                 raise ValueError(f"expected numeric {name}; got dtype {v.dtype}")
         shape = np.broadcast_shapes(*(v.shape for v in raw.values()))
         size = int(np.prod(shape))
-        # read-only from here on (views of float64 input, copies of the rest); defaults are full arrays
+        # read-only from here on (views of float64 input, copies of the rest); defaults are full
+        # arrays
         flat = {k: np.full(size, v) for k, v in decl.defaults.items() if k not in raw}
-        flat.update({k: (v if v.shape == shape else np.broadcast_to(v, shape)).astype(float, copy=False).ravel()
+        flat.update({k: (v if v.shape == shape
+                         else np.broadcast_to(v, shape)).astype(float, copy=False).ravel()
                      for k, v in raw.items()})
         flat = {k: flat[k] for k in decl.order if k in flat}
         ok = np.isfinite(np.stack(list(flat.values()))).all(axis=0)
@@ -413,26 +453,32 @@ class SurfaceModel:
         for c in self.components:
             ok &= np.asarray(c.support({a: flat[a] for a in c.arguments}), dtype=bool)
         scales = {name: flat[name] for _, name in self.engine.scaled}
-        batch = Batch(flat["beta"], prior_args, flat["position_angle"] if self.sky else None, scales,
-                      flat["period"], law, extra)
+        batch = Batch(flat["beta"], prior_args, flat["position_angle"] if self.sky else None,
+                      scales, flat["period"], law, extra)
         return shape, batch, ok
 
     def _refuse_absent(self, named: Mapping[str, Any]) -> None:
         """The arguments every model accepts, given where the model does not have them."""
         ld = [k for k in ("u1", "u2")[self.n_limb:] if k in named]
         if ld:
-            raise ValueError(f"expected no limb-darkening coefficient beyond the model's law (u1..u{self.n_limb}); "
-                             "build the model with limb_darkening=... to fit one")
-        if not self.sky and "position_angle" in named and np.any(np.asarray(named["position_angle"]) != 0):
-            raise ValueError("expected position_angle = 0 for a model whose astrometry has the spin axis along +Y "
-                             "(frame 'spin'); the position angle needs sky-frame data or sky_orientation=True")
+            raise ValueError("expected no limb-darkening coefficient beyond the model's law "
+                             f"(u1..u{self.n_limb}); build the model with limb_darkening=... "
+                             "to fit one")
+        if not self.sky and "position_angle" in named and \
+                np.any(np.asarray(named["position_angle"]) != 0):
+            raise ValueError("expected position_angle = 0 for a model whose astrometry has the "
+                             "spin axis along +Y (frame 'spin'); the position angle needs "
+                             "sky-frame data or sky_orientation=True")
         if self.angular_radius is None and "angular_radius" in named and \
                 np.any(np.asarray(named["angular_radius"]) != 1.0):
-            raise ValueError("expected no angular_radius for a model in stellar radii; build the model with "
-                             "angular_radius=... to fit astrometry in angular units")
+            raise ValueError("expected no angular_radius for a model in stellar radii; "
+                             "build the model with angular_radius=... to fit astrometry in "
+                             "angular units")
 
-    def _one(self, args: tuple[Any, ...], params: Mapping[str, Any], geometry_only: bool = False) -> Batch:
-        """One validated parameter set as a batch of size 1; refuses what lies outside the support."""
+    def _one(self, args: tuple[Any, ...], params: Mapping[str, Any],
+             geometry_only: bool = False) -> Batch:
+        """One validated parameter set as a batch of size 1; refuses what lies outside the
+        support."""
         named = self._named(args, params, geometry_only)
         if "beta" in named:
             b = _validate.latitude_of_sub_observer(named["beta"])
@@ -452,7 +498,8 @@ class SurfaceModel:
             raise ValueError(f"expected scalar parameters; got shape {shape}")
         if not ok[0]:
             if self.n_limb and not bool(physical_limb_darkening(batch.law[0])):
-                raise ValueError(f"expected physical limb darkening; got u = {batch.law[0].tolist()}")
+                raise ValueError("expected physical limb darkening; "
+                                 f"got u = {batch.law[0].tolist()}")
             raise ValueError(f"expected parameters in the model's support; got {batch.one()}")
         return batch
 
@@ -481,7 +528,8 @@ class SurfaceModel:
         return float(res) if res.ndim == 0 else res
 
     def misfit(self, *args: Any, **params: Any) -> FloatArray | float:
-        """The paper's minimised objective y^T C^{-1} y (data misfit plus GMRF penalty at the MAP)."""
+        """The paper's minimised objective y^T C^{-1} y (data misfit plus GMRF penalty at the
+        MAP)."""
         shape, batch, ok = self.batch(*args, **params)
         out = np.full(batch.size, np.inf)
         if ok.any():
@@ -497,24 +545,29 @@ class SurfaceModel:
         return self.engine.sensitivity(self._one(args, params, geometry_only=True))
 
     def joint_posterior(self, *args: Any, **params: Any) -> Posterior:
-        """Conditional Gaussian of the map coefficients, the nuisances and the components' amplitudes, (n + k + m,)."""
+        """Conditional Gaussian of the map coefficients, the nuisances and the components'
+        amplitudes, (n + k + m,)."""
         batch = self._one(args, params)
-        with np.errstate(over="ignore", invalid="ignore"):  # overflowing prior variances: refused below
+        # overflowing prior variances: refused below
+        with np.errstate(over="ignore", invalid="ignore"):
             V, v, var, root, mu = self.engine.whitened_system(batch)
-        where = ", ".join(f"{k}={val}" for k, val in batch.one().items() if k in ("beta", *self.prior.arguments))
+        where = ", ".join(f"{k}={val}" for k, val in batch.one().items()
+                          if k in ("beta", *self.prior.arguments))
         if not np.all(np.isfinite(var)):
-            raise ValueError(f"expected finite prior variances; got an overflow at {where}: the conditional "
-                             "posterior overflowed")
+            raise ValueError(f"expected finite prior variances; got an overflow at {where}: "
+                             "the conditional posterior overflowed")
         return gaussian_posterior(V, var, v, where, root=root, shift=mu)
 
     def posterior(self, *args: Any, **params: Any) -> Posterior:
-        """Conditional Gaussian posterior of the map coefficients at fixed parameters (nuisances marginalised)."""
+        """Conditional Gaussian posterior of the map coefficients at fixed parameters
+        (nuisances marginalised)."""
         j = self.joint_posterior(*args, **params)
         n = self.n_coeffs
         return replace(j, mean=j.mean[:n], cov=j.cov[:n, :n], _size=n)
 
     def nuisance_posterior(self, *args: Any, **params: Any) -> NuisancePosterior:
-        """Conditional Gaussian of the linear nuisances and components at fixed parameters (the map marginalised).
+        """Conditional Gaussian of the linear nuisances and components at fixed parameters
+        (the map marginalised).
 
         ``.names`` as in :mod:`bayesmap.model.components` (the fixed nuisances, then each
         component's); ``.mean``, ``.cov`` in the data's units (mas, mas/yr for Gaia data).
@@ -522,9 +575,11 @@ class SurfaceModel:
         """
         batch = self._one(args, params)
         if not self.nuisances.size and not self.components:
-            raise ValueError("expected a model with linear nuisances (along_scan data, nuisances=True or "
-                             "nuisance_columns=...) or components; this one has none")
-        V, v, var, root, _ = self.engine.whitened_system(batch)  # v is already less the prior mean's prediction
+            raise ValueError("expected a model with linear nuisances (along_scan data, "
+                             "nuisances=True or nuisance_columns=...) or components; "
+                             "this one has none")
+        # v is already less the prior mean's prediction
+        V, v, var, root, _ = self.engine.whitened_system(batch)
         n = self.n_coeffs
         if root is not None:
             V = np.concatenate([V[:, :n] @ root, V[:, n:]], axis=1)
@@ -534,7 +589,8 @@ class SurfaceModel:
         return nuisance_gaussian(V, var[:n], linear, v)
 
     def channel_weights(self, position_angle: float = 0.0) -> list[FloatArray]:
-        """Each channel's weights of the model's (X, Y, F), (N, 3): sky-frame weights turned back by Ω."""
+        """Each channel's weights of the model's (X, Y, F), (N, 3): sky-frame weights turned
+        back by Ω."""
         co, si = (np.cos(position_angle), np.sin(position_angle)) if self.sky else (1.0, 0.0)
         turn = np.array([[co, -si, 0.0], [si, co, 0.0], [0.0, 0.0, 1.0]])
         return [np.asarray(c.projection) @ turn for c in self.channels]
@@ -542,13 +598,15 @@ class SurfaceModel:
     projections = channel_weights  # the name of earlier releases
 
     def design(self, *args: Any, **params: Any) -> FloatArray:
-        """Dense stacked design matrix A of the map, (N_total, n); nuisance and component columns are separate.
+        """Dense stacked design matrix A of the map, (N_total, n); nuisance and component
+        columns are separate.
 
         Only the geometry matters here: the prior's arguments may be left out.
         """
         return self.engine.design(self._one(args, params, geometry_only=True))
 
-    def predict(self, coefficients: ArrayLike, *args: Any, channels: Sequence[Channel] | None = None,
+    def predict(self, coefficients: ArrayLike, *args: Any,
+                channels: Sequence[Channel] | None = None,
                 **params: Any) -> list[FloatArray]:
         """The map's prediction A a on each channel, at the named parameters.
 
@@ -559,8 +617,8 @@ class SurfaceModel:
         """
         a = _validate.real_array(coefficients, "coefficients")
         if a.shape[-1] != self.n_coeffs or a.ndim > 2:
-            raise ValueError(f"expected coefficients of shape ({self.n_coeffs},) or (K, {self.n_coeffs}); "
-                             f"got {a.shape}")
+            raise ValueError(f"expected coefficients of shape ({self.n_coeffs},) or "
+                             f"(K, {self.n_coeffs}); got {a.shape}")
         batch = self._one(args, params, geometry_only=True)
         B = self.engine.sensitivity(batch)[: self.engine.r_map, : self.n_coeffs]
         period = float(batch.period[0])
@@ -572,8 +630,9 @@ class SurfaceModel:
                 if t in self.terms:
                     weights[:, self.terms.index(t)] = c.projection[:, col]
                 elif np.any(c.projection[:, col] != 0):
-                    raise ValueError(f"expected channels of the model's terms; channel {c.name!r} has a "
-                                     f"{t.kernel!r} term the model does not")
+                    raise ValueError("expected channels of the model's terms; "
+                                     f"channel {c.name!r} has a {t.kernel!r} term the model "
+                                     "does not")
             basis = _basis(c.times, weights, self.L, period, self.t0)
             out.append((basis @ B @ a.T).T)
         return out
@@ -595,7 +654,8 @@ def _checked(value: Any, cls: type, name: str) -> Any:
 
 def _checked_prior(prior: Any) -> MapPrior:
     if not isinstance(prior, MapPrior):
-        raise TypeError(f"expected prior to be a MapPrior (e.g. GMRFPrior); got {type(prior).__name__}")
+        raise TypeError("expected prior to be a MapPrior (e.g. GMRFPrior); "
+                        f"got {type(prior).__name__}")
     return prior
 
 
@@ -606,7 +666,8 @@ def _checked_component(c: Any) -> LinearComponent:
 
 
 def _gather_channels(astrometry: AstrometricData | None, photometry: PhotometricData | None,
-                     along_scan: AlongScanData | None, channels: Sequence[Channel]) -> tuple[Channel, ...]:
+                     along_scan: AlongScanData | None,
+                     channels: Sequence[Channel]) -> tuple[Channel, ...]:
     chans: list[Channel] = []
     for data in (astrometry, photometry, along_scan):
         if data is not None:
@@ -622,21 +683,24 @@ def _gather_channels(astrometry: AstrometricData | None, photometry: Photometric
 
 def _kind_of(c: Channel) -> ChannelKind:
     if c.kind not in KINDS:
-        raise ValueError(f"expected channel {c.name!r} of a registered kind {sorted(KINDS)}; got {c.kind!r}")
+        raise ValueError(f"expected channel {c.name!r} of a registered kind {sorted(KINDS)}; "
+                         f"got {c.kind!r} (import the module that registers it first)")
     kind = KINDS[c.kind]
     if c.frame not in kind.frames:
-        raise ValueError(f"expected channel {c.name!r} of kind {c.kind!r} in frame {' or '.join(kind.frames)}; "
-                         f"got {c.frame!r}")
+        raise ValueError(f"expected channel {c.name!r} of kind {c.kind!r} in frame "
+                         f"{' or '.join(kind.frames)}; got {c.frame!r}")
     return kind
 
 
-def _sky_orientation(channels: Sequence[Channel], kinds: Sequence[ChannelKind], requested: bool | None) -> bool:
+def _sky_orientation(channels: Sequence[Channel], kinds: Sequence[ChannelKind],
+                     requested: bool | None) -> bool:
     frames = {c.frame for c, k in zip(channels, kinds) if k.astrometric}
     if frames == {"spin", "sky"}:
-        raise ValueError("expected astrometry in one frame: got channels with the spin axis along +Y "
-                         "(frame 'spin', e.g. AstrometricData) and channels on sky axes (frame 'sky', e.g. "
-                         "along-scan data) together")
+        raise ValueError("expected astrometry in one frame: got channels with the spin axis "
+                         "along +Y (frame 'spin', e.g. AstrometricData) and channels on sky axes "
+                         "(frame 'sky', e.g. along-scan data) together")
     sky = ("sky" in frames) if requested is None else bool(requested)
     if not sky and "sky" in frames:
-        raise ValueError("expected sky_orientation=True (or None) for channels on sky axes (frame 'sky')")
+        raise ValueError("expected sky_orientation=True (or None) for channels on sky axes "
+                         "(frame 'sky')")
     return sky

@@ -43,5 +43,6 @@ def html_table(head: Sequence[str], rows: Iterable[Sequence[str]], *, left: Coll
         return f'<{tag} class="{cls}">{c}</{tag}>' if cls else f"<{tag}>{c}</{tag}>"
 
     th = "".join(cell("th", i, h) for i, h in enumerate(head))
-    body = "".join("<tr>" + "".join(cell("td", i, c) for i, c in enumerate(r)) + "</tr>" for r in rows)
+    body = "".join("<tr>" + "".join(cell("td", i, c) for i, c in enumerate(r)) + "</tr>"
+                   for r in rows)
     return f"<table><tr>{th}</tr>{body}</table>"

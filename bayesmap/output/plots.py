@@ -70,7 +70,8 @@ def _rotation(beta: float, phase: float) -> FloatArray:
     return _rot_y(beta) @ _rot_z(phase)
 
 
-def sky_to_body(X: ArrayLike, Y: ArrayLike, beta: float, phase: float) -> tuple[FloatArray, FloatArray]:
+def sky_to_body(X: ArrayLike, Y: ArrayLike, beta: float,
+                phase: float) -> tuple[FloatArray, FloatArray]:
     """Body latitude and longitude (radians) of the visible point at sky position (X, Y).
 
     ``X``, ``Y`` in stellar radii with ``X² + Y² <= 1``; ``beta`` the sub-observer
@@ -81,7 +82,8 @@ def sky_to_body(X: ArrayLike, Y: ArrayLike, beta: float, phase: float) -> tuple[
     Xa, Ya = np.broadcast_arrays(Xa, Ya)
     r2 = Xa**2 + Ya**2
     if np.any(r2 > 1.0 + 1e-12):
-        raise ValueError(f"expected sky points inside the unit disc; got max X²+Y² = {float(np.max(r2))}")
+        raise ValueError("expected sky points inside the unit disc; "
+                         f"got max X²+Y² = {float(np.max(r2))}")
     v = np.stack([np.sqrt(np.clip(1.0 - r2, 0.0, None)), Xa, Ya], axis=-1)
     R = _rotation(_validate.finite_scalar(beta, "beta"), _validate.finite_scalar(phase, "phase"))
     n = v @ R  # rows: R^T v = R^{-1} v
@@ -117,7 +119,8 @@ def _edges(centres: FloatArray, lo: float, hi: float) -> FloatArray:
     if c.size == 1:
         return np.array([lo, hi])
     mid = 0.5 * (c[1:] + c[:-1])
-    return np.clip(np.concatenate([[c[0] - (mid[0] - c[0])], mid, [c[-1] + (c[-1] - mid[-1])]]), lo, hi)
+    return np.clip(np.concatenate([[c[0] - (mid[0] - c[0])], mid, [c[-1] + (c[-1] - mid[-1])]]),
+                   lo, hi)
 
 
 def _cmap(name: Any, bad: str = "white") -> Any:
@@ -133,7 +136,8 @@ def _mollweide(ax: Axes | None, values: FloatArray, lat: FloatArray, lon: FloatA
     fig, ax = _new_axes(ax, projection="mollweide")
     v = np.asarray(values, dtype=float)
     if v.shape != (lat.size, lon.size):
-        raise ValueError(f"expected values of shape (nlat, nlon) = ({lat.size}, {lon.size}); got {v.shape}")
+        raise ValueError(f"expected values of shape (nlat, nlon) = ({lat.size}, {lon.size}); "
+                         f"got {v.shape}")
     mesh = ax.pcolormesh(_edges(lon, -np.pi, np.pi), _edges(lat, -np.pi / 2, np.pi / 2),
                          np.ma.masked_invalid(v), cmap=_cmap(cmap), vmin=vmin, vmax=vmax,
                          shading="flat", rasterized=True)
@@ -162,8 +166,8 @@ def _check_coeffs(coeffs: ArrayLike) -> FloatArray:
 # ---------------------------------------------------------------------------- maps
 def plot_map(coeffs: ArrayLike, *, kind: str = "mollweide", beta: float = 0.0, phase: float = 0.0,
              ax: Axes | None = None, cmap: Any = "inferno", vmin: float | None = None,
-             vmax: float | None = None, title: str | None = None, colorbar: bool = True, nlat: int = 90,
-             nlon: int = 180) -> Figure:
+             vmax: float | None = None, title: str | None = None, colorbar: bool = True,
+             nlat: int = 90, nlon: int = 180) -> Figure:
     """Draw a surface map.
 
     Parameters
@@ -208,12 +212,13 @@ def plot_map(coeffs: ArrayLike, *, kind: str = "mollweide", beta: float = 0.0, p
     lat, lon = sky_to_body(X[inside], Y[inside], b, ph)
     img[inside] = evaluate(c, lat, lon)
     fig, ax = _new_axes(ax, figsize=(4.6, 4.2))
-    im = ax.imshow(np.ma.masked_invalid(img), origin="lower", extent=(-1, 1, -1, 1), cmap=_cmap(cmap),
-                   vmin=vmin, vmax=vmax, interpolation="nearest")
+    im = ax.imshow(np.ma.masked_invalid(img), origin="lower", extent=(-1, 1, -1, 1),
+                   cmap=_cmap(cmap), vmin=vmin, vmax=vmax, interpolation="nearest")
     t = np.linspace(0, 2 * np.pi, 361)
     ax.plot(np.cos(t), np.sin(t), color="0.3", lw=1.0)
     for n, style in ((np.stack([np.cos(t), np.sin(t), 0 * t], 1), "--"),  # equator
-                     (np.stack([np.cos(t / 2 - np.pi / 2), 0 * t, np.sin(t / 2 - np.pi / 2)], 1), ":")):
+                     (np.stack([np.cos(t / 2 - np.pi / 2), 0 * t,
+                                np.sin(t / 2 - np.pi / 2)], 1), ":")):
         v = _body_to_sky(n, b, ph)
         vis = np.where(v[:, 0] >= 0, 1.0, np.nan)
         ax.plot(v[:, 1] * vis, v[:, 2] * vis, style, color="0.75", lw=0.8)
@@ -243,8 +248,8 @@ def plot_grid(values: ArrayLike, lat: ArrayLike, lon: ArrayLike, *, ax: Axes | N
     la = _validate.real_array(lat, "lat", ndim=1)
     lo = _validate.real_array(lon, "lon", ndim=1)
     v = _validate.real_array(values, "values", ndim=2, allow_nan=True)
-    return _mollweide(ax, v, la, lo, cmap=cmap, vmin=vmin, vmax=vmax, title=title, colorbar=colorbar,
-                      label=label)
+    return _mollweide(ax, v, la, lo, cmap=cmap, vmin=vmin, vmax=vmax, title=title,
+                      colorbar=colorbar, label=label)
 
 
 def _wrap_deg(x: ArrayLike) -> FloatArray:
@@ -276,7 +281,8 @@ def plot_map_posterior(map_post: MapPosterior, *, truth: ArrayLike | None = None
     if truth_map is not None:
         _mollweide(axes[0], truth_map, lat, lon, cmap=cmap, vmin=vmin, vmax=vmax, title="truth",
                    colorbar=True, label="intensity")
-        tla, tlo = (float(v[0]) for v in darkest_point(_check_coeffs(np.asarray(truth, dtype=float))))
+        tla, tlo = (float(v[0])
+                    for v in darkest_point(_check_coeffs(np.asarray(truth, dtype=float))))
         axes[0].plot(tlo, tla, "X", mfc="w", mec="k", ms=9, mew=0.8)
         k = 1
     _mollweide(axes[k], map_post.mean_map, lat, lon, cmap=cmap, vmin=vmin, vmax=vmax,
@@ -286,27 +292,33 @@ def plot_map_posterior(map_post: MapPosterior, *, truth: ArrayLike | None = None
     (lat_m, la0, la1), (lon_m, lo0, lo1) = map_post.interval().values()  # degrees
     mla, lat_bar, mlo = np.radians(lat_m), np.radians([la0, la1]), np.radians(_wrap_deg(lon_m))
     arc = np.radians(_wrap_deg(np.linspace(lo0, lo1, 90)))
-    arc[1:][np.abs(np.diff(arc)) > np.pi] = np.nan  # break the longitude bar where it wraps at ±180°
+    # break the longitude bar where it wraps at ±180°
+    arc[1:][np.abs(np.diff(arc)) > np.pi] = np.nan
     for a in axes[k:]:
         if truth_map is not None:
             a.plot(tlo, tla, "X", mfc="w", mec="k", ms=9, mew=0.8, label="true darkest point")
-        a.plot(mlo, mla, "o", mfc="none", mec="c", ms=12, mew=2, label="median darkest point (posterior)")
+        a.plot(mlo, mla, "o", mfc="none", mec="c", ms=12, mew=2,
+               label="median darkest point (posterior)")
         a.plot(arc, np.full_like(arc, mla), "c-", lw=1.5, label="90% interval of the spot position")
         a.plot(np.full(2, mlo), lat_bar, "c-", lw=1.5)
     handles, labels = axes[-1].get_legend_handles_labels()
-    fig.legend(handles, labels, loc="outside lower center", ncols=len(labels), fontsize=9, frameon=False)
+    fig.legend(handles, labels, loc="outside lower center", ncols=len(labels), fontsize=9,
+               frameon=False)
     return fig
 
 
 def plot_disc_views(map_post: MapPosterior, beta: float, *, truth: ArrayLike | None = None,
                     phases_deg: Sequence[float] = (0.0, 90.0, 180.0, 270.0)) -> Figure:
-    """The posterior-mean map (and the truth, if given) as the observer sees it at ``beta``, at several phases."""
+    """The posterior-mean map (and the truth, if given) as the observer sees it at ``beta``, at
+    several phases."""
     import matplotlib.pyplot as plt
 
     truth_c = None if truth is None else _check_coeffs(truth)
-    rows = [("posterior mean", map_post.mean)] + ([("truth", truth_c)] if truth_c is not None else [])
+    rows = ([("posterior mean", map_post.mean)]
+            + ([("truth", truth_c)] if truth_c is not None else []))
     phases = np.radians(np.asarray(phases_deg, dtype=float))
-    fig, axes = plt.subplots(len(rows), phases.size, figsize=(3.1 * phases.size + 0.1, 3.3 * len(rows)),
+    fig, axes = plt.subplots(len(rows), phases.size,
+                             figsize=(3.1 * phases.size + 0.1, 3.3 * len(rows)),
                              squeeze=False, layout="constrained")
     vals = [map_post.mean_map.ravel()]
     if truth_c is not None:
@@ -314,12 +326,14 @@ def plot_disc_views(map_post: MapPosterior, beta: float, *, truth: ArrayLike | N
     vmin, vmax = float(min(v.min() for v in vals)), float(max(v.max() for v in vals))
     for r, (label, c) in enumerate(rows):
         for k, ph in enumerate(phases):
-            plot_map(c, kind="orthographic", beta=beta, phase=float(ph), ax=axes[r, k], colorbar=False,
-                     vmin=vmin, vmax=vmax, nlon=120, title=f"{label}, phase {np.degrees(ph):.0f}°")
+            plot_map(c, kind="orthographic", beta=beta, phase=float(ph), ax=axes[r, k],
+                     colorbar=False, vmin=vmin, vmax=vmax, nlon=120,
+                     title=f"{label}, phase {np.degrees(ph):.0f}°")
             if k:
                 axes[r, k].set_ylabel("")
     fig.colorbar(axes[0, 0].get_images()[0], ax=axes[:, -1].tolist(), shrink=0.8, label="intensity")
-    fig.suptitle(rf"disc seen by the observer at the posterior-median $\beta$ = {np.degrees(beta):.1f}°"
+    fig.suptitle("disc seen by the observer at the posterior-median "
+                 rf"$\beta$ = {np.degrees(beta):.1f}°"
                  r" (sky $X$ right, $Y$ up; + north pole)", fontsize=11)
     return fig
 
@@ -343,7 +357,8 @@ def _draws_and_params(result: SampleResult, map_post: MapPosterior | None, n_dra
 def _predict(model: SurfaceModel, arguments: list[dict[str, float]], draws: FloatArray,
              channel: Channel) -> FloatArray:
     """Each draw's map prediction on ``channel``'s rows at its own parameters, (K, N)."""
-    return np.stack([model.predict(a, channels=[channel], **args)[0] for a, args in zip(draws, arguments)])
+    return np.stack([model.predict(a, channels=[channel], **args)[0]
+                     for a, args in zip(draws, arguments)])
 
 
 def _linear_terms(model: SurfaceModel, arguments: Mapping[str, float]) -> FloatArray:
@@ -366,7 +381,8 @@ def _linear_terms(model: SurfaceModel, arguments: Mapping[str, float]) -> FloatA
 
 def plot_data_fit(result: SampleResult, *, map_post: MapPosterior | None = None, n_draws: int = 100,
                   seed: int = 0, channels: Sequence[int] | None = None) -> Figure:
-    """Data and posterior-predictive median and 90% band, one panel per channel, folded on the period.
+    """Data and posterior-predictive median and 90% band, one panel per channel, folded on the
+    period.
 
     Predictions use one exact coefficient draw per posterior sample, each at its own
     parameters (β, Ω, θ★, the period, the limb darkening, every kind's scale) through
@@ -382,7 +398,8 @@ def plot_data_fit(result: SampleResult, *, map_post: MapPosterior | None = None,
     model = result.model
     picked = list(range(len(model.channels))) if channels is None else [int(i) for i in channels]
     if not picked or any(not 0 <= i < len(model.channels) for i in picked):
-        raise ValueError(f"expected channel indices among 0..{len(model.channels) - 1}; got {picked}")
+        raise ValueError(f"expected channel indices among 0..{len(model.channels) - 1}; "
+                         f"got {picked}")
     n_draws = _validate.degree(n_draws, "n_draws")
     if n_draws < 1:
         raise ValueError(f"expected n_draws >= 1; got {n_draws}")
@@ -402,7 +419,8 @@ def plot_data_fit(result: SampleResult, *, map_post: MapPosterior | None = None,
         chi2 = float(np.mean(((values - med_data) / ch.sigma) ** 2))
         if np.allclose(ch.projection, ch.projection[0]):
             fine = np.linspace(0.0, 1.0, 301)
-            grid = replace(ch, times=t0 + P * fine, values=np.zeros(fine.size), sigma=np.ones(fine.size),
+            grid = replace(ch, times=t0 + P * fine, values=np.zeros(fine.size),
+                           sigma=np.ones(fine.size),
                            projection=np.tile(ch.projection[0], (fine.size, 1)))
             pred, xp = _predict(model, arguments, draws, grid), fine
         else:
@@ -423,8 +441,9 @@ def plot_data_fit(result: SampleResult, *, map_post: MapPosterior | None = None,
 
 
 # ---------------------------------------------------------------------------- inclination
-def plot_evidence(model: SurfaceModel, betas: ArrayLike, lam: float | None = None, gamma: float | None = None,
-                  kappa: float | None = None, *, truth: float | None = None, ax: Axes | None = None,
+def plot_evidence(model: SurfaceModel, betas: ArrayLike, lam: float | None = None,
+                  gamma: float | None = None, kappa: float | None = None, *,
+                  truth: float | None = None, ax: Axes | None = None,
                   **arguments: float) -> Figure:
     r"""Log evidence and the paper's grid-MAP objective vs β, each relative to its maximum.
 
@@ -454,11 +473,13 @@ def plot_evidence(model: SurfaceModel, betas: ArrayLike, lam: float | None = Non
     deg = np.degrees(b)
     dz, do = logz - np.max(logz), obj - np.max(obj)
     ax.plot(deg, dz, color="C0", lw=1.8, label=r"log evidence $\log Z(\beta)$")
-    ax.plot(deg, do, color="C2", lw=1.4, ls="--", label=r"grid-MAP objective $-\frac{1}{2}y^TC^{-1}y$")
+    ax.plot(deg, do, color="C2", lw=1.4, ls="--",
+            label=r"grid-MAP objective $-\frac{1}{2}y^TC^{-1}y$")
     ax.plot(deg[np.argmax(dz)], 0.0, "o", color="C0", ms=5)
     ax.plot(deg[np.argmax(do)], 0.0, "s", color="C2", ms=4, mfc="none")
     if truth is not None:
-        ax.axvline(np.degrees(float(truth)), color="k", lw=1.0, ls=":", label=f"truth ({np.degrees(truth):.1f}°)")
+        ax.axvline(np.degrees(float(truth)), color="k", lw=1.0, ls=":",
+                   label=f"truth ({np.degrees(truth):.1f}°)")
     lowest = float(min(np.min(dz), np.min(do)))
     ax.set_ylim(max(lowest, -60.0) * 1.05 - 1.0, 0.05 * max(1.0, -max(lowest, -60.0)) + 0.5)
     ax.set_xlabel(r"sub-observer latitude $\beta$ [deg]")
@@ -476,7 +497,8 @@ def plot_evidence(model: SurfaceModel, betas: ArrayLike, lam: float | None = Non
 
 
 def plot_corner(result: SampleResult, *, truths: dict[str, float] | None = None) -> Figure:
-    """Corner plot of the free parameters (wraps :func:`bayesmap.corner_plot`); ``truths`` by name."""
+    """Corner plot of the free parameters (wraps :func:`bayesmap.corner_plot`); ``truths`` by
+    name."""
     return corner_plot(result, truths=truths)
 
 
@@ -486,8 +508,9 @@ def plot_sensitivity(L: int, beta: float, *, channels: Sequence[str] = ("x", "y"
     """Images of :math:`|B^h(\\beta)|` per channel (rows m = −L..L, columns the flat (l, m) index).
 
     Zeros are masked (white): exact zeros and entries at rounding level
-    (``|B| <= 1e-12 max|B|``, e.g. the odd degrees l >= 3 of the flux).  ``ax`` is one axes per channel (a single axes for
-    one channel).  Raises ``ValueError`` for an unknown channel or a mismatched ``ax``.
+    (``|B| <= 1e-12 max|B|``, e.g. the odd degrees l >= 3 of the flux).  ``ax`` is one axes
+    per channel (a single axes for one channel).  Raises ``ValueError`` for an unknown
+    channel or a mismatched ``ax``.
     """
     import matplotlib.pyplot as plt
 
@@ -508,7 +531,8 @@ def plot_sensitivity(L: int, beta: float, *, channels: Sequence[str] = ("x", "y"
     cm = _cmap("viridis")
     for a, ch in zip(axes, chans):
         B = np.abs(complex_sensitivity(L, beta, ch))
-        shown = np.ma.masked_less_equal(B, 1e-12 * float(B.max())) if B.max() > 0 else np.ma.masked_all(B.shape)
+        shown = (np.ma.masked_less_equal(B, 1e-12 * float(B.max())) if B.max() > 0
+                 else np.ma.masked_all(B.shape))
         im = a.imshow(shown, origin="lower", aspect="auto", cmap=cm,
                       extent=(-0.5, n - 0.5, -L - 0.5, L + 0.5), interpolation="nearest", vmin=0.0)
         for l in range(1, L + 1):

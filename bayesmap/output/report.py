@@ -40,7 +40,13 @@ from bayesmap.output.plots import (
     plot_map_posterior,
 )
 from bayesmap.output.skyplots import plot_along_scan_residuals, plot_sky_orientation
-from bayesmap.output.summaries import MapPosterior, RunSummary, map_posterior, significant_digits, summarize
+from bayesmap.output.summaries import (
+    MapPosterior,
+    RunSummary,
+    map_posterior,
+    significant_digits,
+    summarize,
+)
 from bayesmap.util.blas import small_matrix_blas
 from bayesmap.util.files import atomic_write
 from bayesmap.util.types import PathLike
@@ -57,7 +63,8 @@ _DPI = 100
 
 
 def _template() -> string.Template:
-    return string.Template(resources.files("bayesmap.output").joinpath("templates/report.html").read_text("utf-8"))
+    return string.Template(
+        resources.files("bayesmap.output").joinpath("templates/report.html").read_text("utf-8"))
 
 
 def _versions() -> dict[str, str]:
@@ -66,7 +73,8 @@ def _versions() -> dict[str, str]:
     import scipy
 
     return {"bayesmap": __version__, "numpy": np.__version__, "scipy": scipy.__version__,
-            "emcee": emcee.__version__, "arviz": arviz.__version__, "python": platform.python_version()}
+            "emcee": emcee.__version__, "arviz": arviz.__version__,
+            "python": platform.python_version()}
 
 
 # ------------------------------------------------------------------------------ figures
@@ -75,23 +83,26 @@ def _figures(res: SampleResult, summ: RunSummary, truth: Mapping[str, Any]) -> d
     if coeffs is not None and coeffs.size != res.model.n_coeffs:
         coeffs = None  # a truth at another degree cannot be drawn on this grid
     med = summ.medians
-    others: dict[str, Any] = {p.argument: float(p.to_argument(np.asarray(med[p.name]))) for p in res.space.parameters
-              if p.name != "beta"}
+    others: dict[str, Any] = {p.argument: float(p.to_argument(np.asarray(med[p.name])))
+                              for p in res.space.parameters if p.name != "beta"}
     truths = {k: float(v) for k, v in truth.items() if isinstance(v, (int, float))}
     makers: dict[str, Callable[[], Figure]] = {
         "maps": lambda: plot_map_posterior(summ.map, truth=coeffs),
         "disc": lambda: plot_disc_views(summ.map, med["beta"], truth=coeffs),
         "corner": lambda: plot_corner(res, truths=truths or None),
         "data_fit": lambda: plot_data_fit(res, map_post=summ.map, n_draws=100, seed=res.seed),
-        "evidence": lambda: plot_evidence(res.model, np.linspace(-np.pi / 2 if res.model.sky else 0.0, np.pi / 2,
-                                                                 181), truth=truths.get("beta"), **others),
+        "evidence": lambda: plot_evidence(res.model,
+                                          np.linspace(-np.pi / 2 if res.model.sky else 0.0,
+                                                      np.pi / 2, 181),
+                                          truth=truths.get("beta"), **others),
     }
     if res.model.sky:  # sky orientation and along-scan residuals
         d = res.draws(flat=True)
         makers["sky"] = lambda: plot_sky_orientation(d["beta"], d["position_angle"])
         if summ.nuisances is not None and any(c.frame == "sky" for c in res.model.channels):
             nmean = np.array([summ.nuisances[n][0] for n in res.model.nuisances.names])
-            makers["along_scan"] = lambda: plot_along_scan_residuals(res, nmean, map_post=summ.map, seed=res.seed)
+            makers["along_scan"] = lambda: plot_along_scan_residuals(res, nmean, map_post=summ.map,
+                                                                     seed=res.seed)
     return {name: figure_png(make(), dpi=_DPI) for name, make in makers.items()}
 
 
@@ -107,7 +118,8 @@ def _fmt(x: Any, nd: int = 4) -> str:
 
 
 def _kv_table(rows: list[tuple[str, str]]) -> str:
-    return "<table>" + "".join(f'<tr><th class="l">{k}</th><td class="l">{v}</td></tr>' for k, v in rows) + "</table>"
+    return "<table>" + "".join(f'<tr><th class="l">{k}</th><td class="l">{v}</td></tr>'
+                               for k, v in rows) + "</table>"
 
 
 def _truth_of(name: str, res: SampleResult, truth: Mapping[str, Any]) -> float | None:
@@ -120,7 +132,8 @@ def _truth_of(name: str, res: SampleResult, truth: Mapping[str, Any]) -> float |
         base = float(src.from_argument(np.asarray(float(truth[src.argument]))))
     if not isinstance(base, (int, float)):
         return None
-    return float(res.space.derived({p.name: np.asarray(float(base)) for p in res.space.parameters})[name])
+    return float(res.space.derived({p.name: np.asarray(float(base))
+                                    for p in res.space.parameters})[name])
 
 
 def _tempering_text(T: float) -> str:
@@ -132,15 +145,16 @@ def _tempering_text(T: float) -> str:
     return f"{T:g} (evidence^(1/T); not the calibrated default {DEFAULT_TEMPERING:g})"
 
 
-def _html(res: SampleResult, summ: RunSummary, images: Mapping[str, bytes], truth: Mapping[str, Any],
-          prov: Mapping[str, Any]) -> str:
+def _html(res: SampleResult, summ: RunSummary, images: Mapping[str, bytes],
+          truth: Mapping[str, Any], prov: Mapping[str, Any]) -> str:
     e = html.escape
     t = summ.table
     truths = {name: _truth_of(name, res, truth) for name in t.index}
     key = ""
     if "inc_deg" in t.index:
         r = t.loc["inc_deg"]
-        key = f"Inclination <b>i = {r['median']:.1f}°</b> (90% interval {r['q5']:.1f}°–{r['q95']:.1f}°)"
+        key = (f"Inclination <b>i = {r['median']:.1f}°</b> "
+               f"(90% interval {r['q5']:.1f}°–{r['q95']:.1f}°)")
         if truths["inc_deg"] is not None:
             key += f"; truth {truths['inc_deg']:.1f}°"
     else:
@@ -151,64 +165,79 @@ def _html(res: SampleResult, summ: RunSummary, images: Mapping[str, bytes], trut
     def nd(r: Any) -> int:  # enough digits to show the spread (a period of 1.0004 ± 5e-4)
         return max(4, significant_digits(float(r["median"]), float(r["sd"])))
 
-    rows = [[e(res.space.text(n)), _fmt(r["median"], nd(r)), _fmt(r["q5"], nd(r)), _fmt(r["q95"], nd(r)),
-             _fmt(r["mean"], nd(r)), _fmt(r["sd"], 3), _fmt(r["tau_emcee"], 3), _fmt(r["ess_emcee"], 4),
-             _fmt(r.get("ess_bulk"), 4)]
+    rows = [[e(res.space.text(n)), _fmt(r["median"], nd(r)), _fmt(r["q5"], nd(r)),
+             _fmt(r["q95"], nd(r)), _fmt(r["mean"], nd(r)), _fmt(r["sd"], 3),
+             _fmt(r["tau_emcee"], 3), _fmt(r["ess_emcee"], 4), _fmt(r.get("ess_bulk"), 4)]
             + ([_fmt(truths[n])] if has_truth else []) for n, r in t.iterrows()]
     st = truth.get("spot_lat_deg"), truth.get("spot_lon_deg")
     show_t = any(v is not None for v in st)
-    spot_rows = [[e(lbl), f"{m:.1f}", f"{lo:.1f}", f"{hi:.1f}", f"{pm:.1f}"] + ([_fmt(tv, 3)] if show_t else [])
-                 for (lbl, (m, lo, hi)), pm, tv in zip((("latitude [deg]", summ.spot["spot_lat_deg"]),
-                                                        ("longitude [deg]", summ.spot["spot_lon_deg"])),
-                                                       summ.spot_mean_map, st)]
-    spot_head = ["darkest point", "median", "5%", "95%", "of the mean map"] + (["truth"] if show_t else [])
+    spot_rows = [[e(lbl), f"{m:.1f}", f"{lo:.1f}", f"{hi:.1f}", f"{pm:.1f}"]
+                 + ([_fmt(tv, 3)] if show_t else [])
+                 for (lbl, (m, lo, hi)), pm, tv in zip(
+                     (("latitude [deg]", summ.spot["spot_lat_deg"]),
+                      ("longitude [deg]", summ.spot["spot_lon_deg"])),
+                     summ.spot_mean_map, st)]
+    spot_head = (["darkest point", "median", "5%", "95%", "of the mean map"]
+                 + (["truth"] if show_t else []))
     m = res.model
-    chans = ", ".join(f"{c.name} ({c.size} epochs, median σ = {np.median(c.sigma):.3g})" for c in m.channels)
+    chans = ", ".join(f"{c.name} ({c.size} epochs, median σ = {np.median(c.sigma):.3g})"
+                      for c in m.channels)
     priors = "; ".join(f"{n}: {res.space.priors[n]}" for n in res.free)
     if any(n in res.free for n in ("u1", "u2")):  # the model's support restricts (u1, u2) jointly
-        priors += ("; (u1, u2) restricted to the physical triangle u1 ≥ 0, u1 + u2 ≤ 1, u1 + 2 u2 ≥ 0"
+        priors += ("; (u1, u2) restricted to the physical triangle u1 ≥ 0, u1 + u2 ≤ 1, "
+                   "u1 + 2 u2 ≥ 0"
                    if m.n_limb == 2 else "; u1 in [0, 1]")
-    setup = [("degree L", str(m.L)), ("period P", _fmt(m.period)), ("t0", _fmt(m.t0)), ("channels", e(chans)),
+    setup = [("degree L", str(m.L)), ("period P", _fmt(m.period)), ("t0", _fmt(m.t0)),
+             ("channels", e(chans)),
              ("free parameters and priors", e(priors)),
              ("fixed", e(", ".join(f"{k} = {v:.4g}" for k, v in res.fixed.items()) or "none")),
-             ("walkers × steps", f"{res.nwalkers} × {res.nsteps} (burn-in {res.burn}, stored thin {res.thin})"),
+             ("walkers × steps",
+              f"{res.nwalkers} × {res.nsteps} (burn-in {res.burn}, stored thin {res.thin})"),
              ("moves", e(res.moves)), ("mean acceptance", _fmt(np.nanmean(res.acceptance), 3)),
              ("tempering T", e(_tempering_text(res.tempering))),
              ("seed", str(res.seed))]
-    info = [("command", e(str(prov.get("command") or "(not recorded)"))), ("run date", e(str(prov.get("created") or ""))),
-            ("rendered", _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")), ("file", e(str(prov["file"])))]
+    info = [("command", e(str(prov.get("command") or "(not recorded)"))),
+            ("run date", e(str(prov.get("created") or ""))),
+            ("rendered", _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")),
+            ("file", e(str(prov["file"])))]
     ver_rows = [[e(k), e(str(prov["versions"].get(k, "—"))), e(v)] for k, v in _versions().items()]
     fields = {f"fig_{k}": base64.b64encode(v).decode("ascii") for k, v in images.items()}
     sky = ""
     if "sky" in images:
-        sky += ('<h2>Sky orientation</h2><p class="small">Position angle Ω of the projected spin axis, north through '
-                "east; β &lt; 0 turns the south pole toward us.</p>"
+        sky += ('<h2>Sky orientation</h2><p class="small">Position angle Ω of the projected '
+                "spin axis, north through east; β &lt; 0 turns the south pole toward us.</p>"
                 f'<img alt="spin axis on the sky" src="data:image/png;base64,{fields["fig_sky"]}">')
     if summ.nuisances:
-        rows_n = [[e(n), _fmt(m, 8), _fmt(sd, 3), _fmt(lo, 8), _fmt(hi, 8)] for n, (m, sd, lo, hi) in
-                  summ.nuisances.items()]
-        sky += ("<h2>Linear nuisances</h2>" + html_table(["nuisance", "mean", "sd", "5%", "95%"], rows_n)
-                + '<p class="small">Marginalised analytically with the map; the mixture over the posterior '
-                "samples of each one's conditional Gaussian. Offsets and parallax in the data's unit (mas for Gaia), "
-                "proper motions per Julian year.</p>")
+        rows_n = [[e(n), _fmt(m, 8), _fmt(sd, 3), _fmt(lo, 8), _fmt(hi, 8)]
+                  for n, (m, sd, lo, hi) in summ.nuisances.items()]
+        sky += ("<h2>Linear nuisances</h2>"
+                + html_table(["nuisance", "mean", "sd", "5%", "95%"], rows_n)
+                + '<p class="small">Marginalised analytically with the map; the mixture over the '
+                "posterior samples of each one's conditional Gaussian. Offsets and parallax in the "
+                "data's unit (mas for Gaia), proper motions per Julian year.</p>")
     if "along_scan" in images:
-        sky += ('<h2>Along-scan residuals</h2><img alt="along-scan data and residuals against time" '
+        sky += ('<h2>Along-scan residuals</h2>'
+                '<img alt="along-scan data and residuals against time" '
                 f'src="data:image/png;base64,{fields["fig_along_scan"]}">')
     fields["sky_sections"] = sky
     fields["evidence_note"] = "" if res.tempering == 1 else e(
-        f" The log evidence (blue) is the evidence itself; the sampler used it to the power 1/T, T = {res.tempering:g}.")
-    fields["data_fit_section"] = (f'<img alt="data with posterior predictive bands" src="data:image/png;base64,'
-                                  f'{fields["fig_data_fit"]}">' if "fig_data_fit" in fields else
-                                  '<p class="small">Along-scan data only: see "Along-scan residuals".</p>')
+        " The log evidence (blue) is the evidence itself; the sampler used it to the power 1/T, "
+        f"T = {res.tempering:g}.")
+    fields["data_fit_section"] = (
+        '<img alt="data with posterior predictive bands" src="data:image/png;base64,'
+        f'{fields["fig_data_fit"]}">' if "fig_data_fit" in fields else
+        '<p class="small">Along-scan data only: see "Along-scan residuals".</p>')
     warn = summ.short_chain or ""
     if res.model.sky and "flux" not in res.model.used_channels:
-        warn += (" Astrometry alone cannot tell a dark spot at position angle Ω from a bright one at Ω + π "
-                 "(the abscissae are identical), so the mean map averages the two and Ω may show two modes "
-                 "180° apart: add photometry to fix the sign.")
+        warn += (" Astrometry alone cannot tell a dark spot at position angle Ω from a bright "
+                 "one at Ω + π (the abscissae are identical), so the mean map averages the two "
+                 "and Ω may show two modes 180° apart: add photometry to fix the sign.")
     fields["warning"] = f'<p class="warn">{e(warn.strip())}</p>' if warn.strip() else ""
-    fields.update(key=key, summary_table=html_table(head, rows), spot_table=html_table(spot_head, spot_rows),
+    fields.update(key=key, summary_table=html_table(head, rows),
+                  spot_table=html_table(spot_head, spot_rows),
                   setup_table=_kv_table(setup), provenance_table=_kv_table(info),
-                  versions_table=html_table(["package", "version (run)", "version (render)"], ver_rows))
+                  versions_table=html_table(["package", "version (run)", "version (render)"],
+                                            ver_rows))
     return _template().substitute(fields)
 
 
@@ -236,7 +265,8 @@ def _truth_dict(truth: Any) -> dict[str, Any]:
     if truth is None:
         return {}
     if not isinstance(truth, Mapping):
-        raise TypeError(f"expected truth as a dict (beta, coeffs, lam, ...); got {type(truth).__name__}")
+        raise TypeError("expected truth as a dict (beta, coeffs, lam, ...); "
+                        f"got {type(truth).__name__}")
     out: dict[str, Any] = {}
     for k, v in truth.items():
         if k == "coeffs":
@@ -284,17 +314,20 @@ def write_report(result_or_idata: SampleResult | Any, out_dir: PathLike, *,
     out.mkdir(parents=True, exist_ok=True)
     mp = None
     if isinstance(result_or_idata, SampleResult):
-        with small_matrix_blas():  # one pass of conditional posteriors serves the run file and the maps
+        # one pass of conditional posteriors serves the run file and the maps
+        with small_matrix_blas():
             mp = map_posterior(result_or_idata, thin=thin)
             idata = results.to_inference_data(result_or_idata, thin=thin,
                                               precomputed=(mp.draws, mp.spot_lat, mp.spot_lon))
     else:
         idata = result_or_idata
     tr = _truth_dict(truth)
-    res = results.from_inference_data(idata)  # fail early, before writing, on a foreign InferenceData
+    # fail early, before writing, on a foreign InferenceData
+    res = results.from_inference_data(idata)
     results.annotate(idata, truth=tr or None, command=command, versions=_versions(),
                      created=_dt.datetime.now(_dt.UTC).isoformat(timespec="seconds"))
-    images, text = _render(res, idata, out, mp)  # everything first, so an interrupt leaves the old files whole
+    # everything first, so an interrupt leaves the old files whole
+    images, text = _render(res, idata, out, mp)
     results.save(idata, out / POSTERIOR_FILE)
     return _write_files(out, images, text)
 
@@ -309,6 +342,7 @@ def render_report(out_dir: PathLike) -> Path:
     out = Path(os.fspath(out_dir))
     nc = out / POSTERIOR_FILE
     if not nc.is_file():
-        raise FileNotFoundError(f"no {POSTERIOR_FILE} in {os.fspath(out)!r}; run `bayesmap fit` first")
+        raise FileNotFoundError(f"no {POSTERIOR_FILE} in {os.fspath(out)!r}; "
+                                "run `bayesmap fit` first")
     res, idata = results.load(nc)
     return _write_files(out, *_render(res, idata, out))

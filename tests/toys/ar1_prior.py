@@ -1,4 +1,5 @@
-r"""Toy map prior: the GMRF variances with an AR(1) correlation ρ between neighbouring degrees at each order.
+r"""Toy map prior: the GMRF variances with an AR(1) correlation ρ between neighbouring degrees
+at each order.
 
 :math:`\Sigma_{|m|}[l, l'] = \sqrt{v_l v_{l'}}\,\rho^{|l - l'|}` on l, l' ≥ |m|, v_l the GMRF
 variances, and a prior mean: a unit-intensity photosphere, :math:`\mu_{00} = \sqrt{4\pi}\,\bar I`.
@@ -14,7 +15,12 @@ import numpy as np
 from numpy.typing import NDArray
 
 from bayesmap.model.parameters import PARAMETERS, Parameter, Uniform
-from bayesmap.model.priors import DEFAULT_MEAN_VARIANCE, MapPrior, batched_degree_variance, register_prior
+from bayesmap.model.priors import (
+    DEFAULT_MEAN_VARIANCE,
+    MapPrior,
+    batched_degree_variance,
+    register_prior,
+)
 from bayesmap.util.types import FloatArray
 
 RHO = Parameter("rho", Uniform(-0.9, 0.9), (-1.0, 1.0), r"$\rho$", "degree correlation ρ",
@@ -27,12 +33,14 @@ class AR1Prior(MapPrior):
     parameters = (PARAMETERS["log10_lam"], PARAMETERS["gamma"], PARAMETERS["kappa"], RHO)
     diagonal = False
 
-    def __init__(self, mean_variance: float = DEFAULT_MEAN_VARIANCE, mean_intensity: float = 1.0) -> None:
+    def __init__(self, mean_variance: float = DEFAULT_MEAN_VARIANCE,
+                 mean_intensity: float = 1.0) -> None:
         self.mean_variance = float(mean_variance)
         self.mean_intensity = float(mean_intensity)
 
     def order_roots(self, L: int, args: Mapping[str, FloatArray]) -> FloatArray:
-        v = batched_degree_variance(L, args["lam"], args["gamma"], args["kappa"], self.mean_variance)
+        v = batched_degree_variance(L, args["lam"], args["gamma"], args["kappa"],
+                                    self.mean_variance)
         l = np.arange(L + 1)
         rho = args["rho"][:, None, None]
         corr = rho ** np.abs(l[:, None] - l[None, :])  # (K, L+1, L+1)
@@ -51,4 +59,5 @@ class AR1Prior(MapPrior):
         return np.asarray((args["lam"] > 0) & (args["gamma"] > 0) & (np.abs(args["rho"]) < 1))
 
     def config(self) -> dict[str, Any]:
-        return {"kind": self.kind, "mean_variance": self.mean_variance, "mean_intensity": self.mean_intensity}
+        return {"kind": self.kind, "mean_variance": self.mean_variance,
+                "mean_intensity": self.mean_intensity}

@@ -1,4 +1,5 @@
-"""Toy linear component: a sinusoid of sampled frequency ν on some channels, amplitude and phase marginalised.
+"""Toy linear component: a sinusoid of sampled frequency ν on some channels, amplitude and
+phase marginalised.
 
 Columns sin 2πνt and cos 2πνt on the rows of the named channels (zero elsewhere), with
 broad priors (``scale`` × the largest |y|).  Its columns change with ν, so they augment
@@ -30,7 +31,8 @@ class Sinusoid(LinearComponent):
         self.scale = float(scale)
         self.names = ("sin_amplitude", "cos_amplitude")
 
-    def columns(self, times: FloatArray, channels: Sequence[str], args: Mapping[str, FloatArray]) -> FloatArray:
+    def columns(self, times: FloatArray, channels: Sequence[str],
+                args: Mapping[str, FloatArray]) -> FloatArray:
         on = np.isin(np.asarray(channels), self.channels)
         phase = 2 * np.pi * args["nu"][:, None] * times[None, :]
         return np.stack([np.sin(phase) * on, np.cos(phase) * on], axis=-1)

@@ -216,3 +216,26 @@ def test_a_new_part_flows_through_sampling_summary_corner_run_file_and_report(
     np.testing.assert_allclose(back.model.log_evidence(**last), z, rtol=1e-12)
     np.testing.assert_array_equal(bm.summary(back).values, table.values)
     assert description in bm.render_report(tmp_path).read_text(encoding="utf-8")
+
+
+def test_registration_refuses_a_taken_kind_and_accepts_a_redefinition() -> None:
+    with pytest.raises(ValueError, match="'gmrf' is registered already by "
+                                         "bayesmap.model.priors.GMRFPrior"):
+        bm.register_prior(type("Impostor", (bm.MapPrior,), {"kind": "gmrf"}))
+    with pytest.raises(TypeError, match="expected a LinearComponent subclass with a kind"):
+        bm.register_component(AR1Prior)  # type: ignore[arg-type]
+    with pytest.raises(ValueError, match="'photometry' is registered already"):
+        bm.register_kind(bm.ChannelKind("photometry", ((0, bm.Term("x")),)))
+    # a class defined again under its own module and name (a cell run twice) replaces itself
+    namespace = {"__module__": Sinusoid.__module__, "__qualname__": Sinusoid.__qualname__,
+                 "kind": Sinusoid.kind}
+    again = type("Sinusoid", (Sinusoid,), namespace)
+    try:
+        assert bm.register_component(again) is again
+        assert bm.model.components.COMPONENTS["sinusoid"] is again
+    finally:
+        bm.register_component(Sinusoid)
+    with pytest.raises(ValueError, match="of a registered kind .* got 'nowhere' \\(import the "
+                                         "module that registers it first\\)"):
+        bm.SurfaceModel(2, channels=[bm.Channel.create("c", TIMES, np.zeros(TIMES.size), 1.0,
+                                                       [1.0, 0.0, 0.0], kind="nowhere")])

@@ -38,6 +38,7 @@ from numpy.typing import ArrayLike
 
 from bayesmap.data.channels import AlongScanData, AstrometricData, Channel
 from bayesmap.util import validate as _validate
+from bayesmap.util.registry import register
 from bayesmap.util.types import FloatArray
 
 DEFAULT_SCALE = 1e3
@@ -122,14 +123,7 @@ COMPONENTS: dict[str, type[LinearComponent]] = {}
 def register_component(cls: type[LinearComponent]) -> type[LinearComponent]:
     """Register a :class:`LinearComponent` subclass under its ``kind`` (usable as a class
     decorator)."""
-    if not (isinstance(cls, type) and issubclass(cls, LinearComponent)) or not cls.kind:
-        raise TypeError(f"expected a LinearComponent subclass with a kind; got {cls!r}")
-    taken = COMPONENTS.get(cls.kind, cls)
-    if taken is not cls and _qualified(taken) != _qualified(cls):  # a re-run cell redefines it
-        raise ValueError(f"expected a new component kind; {cls.kind!r} is registered already "
-                         f"by {_qualified(taken)}")
-    COMPONENTS[cls.kind] = cls
-    return cls
+    return register(COMPONENTS, cls, LinearComponent, "component")
 
 
 def component_from_config(config: Mapping[str, Any]) -> LinearComponent:
@@ -215,7 +209,3 @@ def from_record(record: Mapping[str, Any], columns: FloatArray) -> Nuisances:
         raise ValueError(f"expected {len(names)} nuisance columns and prior sds; "
                          f"got {cols.shape[1]} and {sd.shape}")
     return Nuisances(names, cols, sd)
-
-
-def _qualified(cls: type) -> str:
-    return f"{cls.__module__}.{cls.__qualname__}"

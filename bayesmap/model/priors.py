@@ -32,6 +32,7 @@ from numpy.typing import NDArray
 from bayesmap.model.parameters import PARAMETERS, Parameter
 from bayesmap.sphere.harmonics import degrees_orders
 from bayesmap.util import validate as _validate
+from bayesmap.util.registry import register
 from bayesmap.util.types import FloatArray
 
 DEFAULT_MEAN_VARIANCE = 4.0 * np.pi
@@ -217,14 +218,7 @@ PRIORS: dict[str, type[MapPrior]] = {}
 
 def register_prior(cls: type[MapPrior]) -> type[MapPrior]:
     """Register a :class:`MapPrior` subclass under its ``kind`` (usable as a class decorator)."""
-    if not (isinstance(cls, type) and issubclass(cls, MapPrior)) or not cls.kind:
-        raise TypeError(f"expected a MapPrior subclass with a kind; got {cls!r}")
-    taken = PRIORS.get(cls.kind, cls)
-    if taken is not cls and _qualified(taken) != _qualified(cls):  # a re-run cell redefines it
-        raise ValueError(f"expected a new prior kind; {cls.kind!r} is registered already "
-                         f"by {_qualified(taken)}")
-    PRIORS[cls.kind] = cls
-    return cls
+    return register(PRIORS, cls, MapPrior, "prior")
 
 
 register_prior(GMRFPrior)
@@ -241,7 +235,3 @@ def prior_from_config(config: Mapping[str, Any] | None,
         raise ValueError(f"expected a registered prior kind {sorted(PRIORS)}; got {kind!r} "
                          "(import the module that registers it before loading the run)")
     return PRIORS[kind](**{k: v for k, v in config.items() if k != "kind"})
-
-
-def _qualified(cls: type) -> str:
-    return f"{cls.__module__}.{cls.__qualname__}"

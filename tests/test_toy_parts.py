@@ -20,6 +20,7 @@ import pytest
 from scipy import stats
 
 import bayesmap as bm
+from bayesmap.cli import commands as cli
 from tests.toys.ar1_prior import AR1Prior
 from tests.toys.sinusoid import Sinusoid
 
@@ -216,6 +217,9 @@ def test_a_new_part_flows_through_sampling_summary_corner_run_file_and_report(
     np.testing.assert_allclose(back.model.log_evidence(**last), z, rtol=1e-12)
     np.testing.assert_array_equal(bm.summary(back).values, table.values)
     assert description in bm.render_report(tmp_path).read_text(encoding="utf-8")
+    module = {"scaled_x": "scaled_x", "ar1": "ar1_prior", "sinusoid": "sinusoid"}[case]
+    assert cli.main(["report", str(tmp_path), "--import", f"tests.toys.{module}"]) == 0
+    assert cli.main(["report", str(tmp_path), "--import", "tests.toys.nowhere"]) == 2
 
 
 def test_registration_refuses_a_taken_kind_and_accepts_a_redefinition() -> None:
@@ -239,3 +243,96 @@ def test_registration_refuses_a_taken_kind_and_accepts_a_redefinition() -> None:
                                          "module that registers it first\\)"):
         bm.SurfaceModel(2, channels=[bm.Channel.create("c", TIMES, np.zeros(TIMES.size), 1.0,
                                                        [1.0, 0.0, 0.0], kind="nowhere")])
+
+
+@bm.register_component
+class _Broken(Sinusoid):
+    """A sinusoid whose columns come out wrong in the way ``how`` says."""
+
+    kind = "broken_sinusoid"
+
+    def __init__(self, how: str = "", channels: tuple[str, ...] = ("x",), scale: float = 10.0
+                 ) -> None:
+        super().__init__(channels, scale)
+        self.how = how
+
+    def columns(self, times: Any, channels: Any, args: Any) -> Any:
+        good = super().columns(times, channels, args)
+        return {"2d": good[..., 0], "rows": good[:, :-3], "list": good.tolist(),
+                "nan": good * np.nan, "complex": good * (1 + 1j),
+                "extra": np.concatenate([good, good], axis=-1)}.get(self.how, good)
+
+    def sd(self, y: Any) -> Any:
+        return {"short": np.ones(1), "negative": -np.ones(2)}.get(self.how, super().sd(y))
+
+    def config(self) -> dict[str, Any]:
+        return {**super().config(), "how": self.how}
+
+
+@pytest.mark.parametrize("how, message", [
+    ("2d", r"got shape \(1, 270\)"), ("rows", r"got shape \(1, 267, 2\)"), ("list", "got list"),
+    ("nan", "got non-finite values"), ("complex", "got complex128"),
+    ("extra", r"got shape \(1, 270, 4\)"),
+])
+def test_a_component_with_wrong_columns_is_refused_by_name(how: str, message: str) -> None:
+    model = _sinusoid_model()
+    broken = bm.SurfaceModel(L, astrometry=model.astrometry, photometry=model.photometry,
+                             components=[_Broken(how)])
+    with pytest.raises(ValueError, match=r"expected _Broken \(kind 'broken_sinusoid'\) to return "
+                                         r"real, "
+                                         r"finite columns of shape .*; " + message):
+        broken.log_evidence(beta=BETA, lam=LAM, gamma=GAMMA, kappa=KAPPA, nu=NU)
+
+
+@pytest.mark.parametrize("how", ["short", "negative"])
+def test_a_component_with_wrong_widths_is_refused_when_the_model_is_built(how: str) -> None:
+    model = _sinusoid_model()
+    with pytest.raises(ValueError, match=r"expected _Broken.sd \(kind 'broken_sinusoid'\) to "
+                                         r"return 2 positive, finite"):
+        bm.SurfaceModel(L, astrometry=model.astrometry, components=[_Broken(how)])
+
+
+def test_a_part_that_cannot_be_rebuilt_from_its_config_is_refused_before_the_fit() -> None:
+    class NoKind(Sinusoid):
+        def config(self) -> dict[str, Any]:
+            return {"channels": list(self.channels)}
+
+    class Unbuildable(Sinusoid):
+        def config(self) -> dict[str, Any]:
+            return {**super().config(), "colour": "red"}
+
+    model = _sinusoid_model()
+    with pytest.raises(ValueError, match=r"expected NoKind.config\(\) to return \{'kind': "
+                                         r"'sinusoid', ...\}"):
+        bm.SurfaceModel(L, astrometry=model.astrometry, components=[NoKind()])
+    with pytest.raises(ValueError, match=r"expected Unbuildable\(\*\*config\) to rebuild"):
+        bm.SurfaceModel(L, astrometry=model.astrometry, components=[Unbuildable()])
+
+
+def test_channels_and_kinds_are_checked_where_they_meet_the_model() -> None:
+    import tests.toys.scaled_x  # noqa: F401  (registers the kind)
+
+    y = np.zeros(TIMES.size)
+    stray = bm.Channel.create("gx", TIMES, y, 1.0, [1.0, 0.0, 1.0], kind="scaled_x")
+    with pytest.raises(ValueError, match="expected channel 'gx' of kind 'scaled_x' to weigh only "
+                                         "X; got non-zero weights on F"):
+        bm.SurfaceModel(L, channels=[stray])
+    twice = [bm.Channel.create("c", TIMES, y, 1.0, [0.0, 0.0, 1.0], kind="photometry")] * 2
+    with pytest.raises(ValueError, match=r"expected distinct channel names .* \['c'\] more than"):
+        bm.SurfaceModel(L, channels=twice)
+    with pytest.raises(ValueError, match="expected the scale 'nope' of kind 'k1' among its "
+                                         "declared parameters"):
+        bm.register_kind(bm.ChannelKind("k1", ((0, bm.Term("x", "nope")),)))
+    with pytest.raises(ValueError, match=r"expected new parameter names in kind 'k2'; \['beta'\]"):
+        bm.register_kind(bm.ChannelKind("k2", ((0, bm.Term("x", "beta")),),
+                                        parameters=(bm.PARAMETERS["beta"],)))
+
+
+def test_named_arguments_say_which_names_are_wrong() -> None:
+    model = _ar1_model()
+    with pytest.raises(ValueError, match=r"expected values for \['kappa', 'lam', 'rho'\]"):
+        model.log_evidence(beta=BETA)
+    with pytest.raises(ValueError, match=r"broadcast to one shape; got beta \(3,\), lam \(2,\)"):
+        model.log_evidence(beta=np.zeros(3), lam=np.ones(2), gamma=1.0, kappa=2.0, rho=0.1)
+    with pytest.raises(ValueError, match="expected numeric beta; got dtype bool"):
+        model.log_evidence(beta=True, lam=LAM, gamma=GAMMA, kappa=KAPPA, rho=0.1)

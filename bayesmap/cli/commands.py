@@ -10,7 +10,7 @@
                  [--nwalkers 32] [--nsteps 2000] [--burn N] [--thin N] [--seed 0]
                  [--angular-radius R] [--fixed NAME=VALUE ...] [--prior NAME=KIND:A,B ...]
                  [--mean-variance V] [--photocentre linear|exact] [--truth truth.json] [--restart]
-    bayesmap report DIR
+    bayesmap report DIR [--import MODULE ...]
     bayesmap campaign fit|sbc|status|report ...   (see bayesmap.cli.campaign)
 
 ``fit`` keeps its chain in ``OUT/chain.h5``.  Run again with the same data and options,
@@ -379,8 +379,16 @@ def _relinearized(
 
 
 def _cmd_report(args: argparse.Namespace, command: str) -> int:
+    import importlib
+
     from bayesmap.output.report import render_report
 
+    for module in args.plugins:  # modules that register a run's own kinds, priors, components
+        try:
+            importlib.import_module(module)
+        except ImportError as exc:
+            raise ValueError(f"expected --import {module} to be an importable module (on "
+                             f"PYTHONPATH or installed); importing it failed: {exc}") from None
     print(f"report: {render_report(args.dir)}")
     return 0
 
@@ -495,6 +503,9 @@ def _parser() -> argparse.ArgumentParser:
 
     r = sub.add_parser("report", help="re-render DIR/report.html from DIR/posterior.nc")
     r.add_argument("dir", help="directory holding posterior.nc")
+    r.add_argument("--import", dest="plugins", action="append", default=[], metavar="MODULE",
+                   help="import MODULE first: it registers a custom channel kind, map prior or "
+                        "component that the run uses (repeatable)")
     cli_campaign.add_parser(sub)
     return ap
 

@@ -384,14 +384,21 @@ def sample(model: SurfaceModel, nwalkers: int = 32, nsteps: int = 2000, seed: in
                           ResumeWarning, stacklevel=2)
     sampler = emcee.EnsembleSampler(nwalkers, space.n_free, target, vectorize=True, backend=be,
                                     moves=moves)
-    with small_matrix_blas():
-        if done == 0:
-            sampler.random_state = _random.legacy_state(seed, "emcee")
-            p0 = _initial_state(target, nwalkers,
-                                np.random.default_rng(_random.stream(seed, "start")))
-            _run(sampler, p0, nsteps, progress)
-        elif done < nsteps:
-            _run(sampler, sampler.get_last_sample(), nsteps - done, progress)
+    try:
+        with small_matrix_blas():
+            if done == 0:
+                sampler.random_state = _random.legacy_state(seed, "emcee")
+                p0 = _initial_state(target, nwalkers,
+                                    np.random.default_rng(_random.stream(seed, "start")))
+                _run(sampler, p0, nsteps, progress)
+            elif done < nsteps:
+                _run(sampler, sampler.get_last_sample(), nsteps - done, progress)
+    except KeyboardInterrupt as exc:
+        if backend is not None and be is not None:
+            exc.add_note(f"bayesmap: the {be.iteration} steps so far are in "
+                         f"{os.fspath(backend)}; call sample() again with the same backend and "
+                         "settings to resume")
+        raise
     chain = sampler.get_chain()[:nsteps]
     log_prob = sampler.get_log_prob()[:nsteps]
     with np.errstate(invalid="ignore", divide="ignore"):  # a walker-constant chain has no τ

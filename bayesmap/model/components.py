@@ -84,6 +84,17 @@ class LinearComponent:
     :meth:`sd`, and a ``kind`` with :meth:`config` for run files (:func:`register_component`).
     The fixed nuisances above are the parameter-free case; they join the time basis once,
     while these columns augment the Gram per parameter set (:mod:`bayesmap.model.engine`).
+
+    The contract, checked where the model meets the component (a break names the component):
+
+    * :meth:`columns` returns real, finite values of shape (K, N, len(names)), or
+      (1, N, len(names)) when they do not depend on the arguments;
+    * :meth:`sd` returns len(names) positive, finite widths;
+    * :meth:`config` returns ``{"kind": kind, **keywords}``, JSON-ready, such that
+      ``type(self)(**keywords)`` rebuilds the component: a run file stores it, and
+      :func:`component_from_config` calls the registered class with it (checked when a
+      model is built, not after a long fit);
+    * :meth:`support` returns a (K,) boolean array (default: every set).
     """
 
     kind: str = ""
@@ -109,11 +120,40 @@ class LinearComponent:
         raise NotImplementedError
 
     def support(self, args: Mapping[str, FloatArray]) -> Any:
-        """Which argument sets the component accepts (finite values are checked elsewhere)."""
+        """Which argument sets the component accepts, (K,) bool (finite values are checked
+        elsewhere)."""
         return np.ones(np.shape(next(iter(args.values()), np.zeros(0))), dtype=bool)
 
     def config(self) -> dict[str, Any]:
+        """``{"kind": kind, **keywords}`` with ``type(self)(**keywords)`` the same component."""
         return {"kind": self.kind}
+
+
+def checked_columns(component: LinearComponent, value: Any, K: int, N: int) -> FloatArray:
+    """``component.columns(...)``'s output, refused unless real, finite and (K or 1, N, m)."""
+    m = len(component.names)
+    expected = f"real, finite columns of shape ({K}, {N}, {m}) or (1, {N}, {m})"
+    name = f"{type(component).__name__} (kind {component.kind!r})"
+    if not isinstance(value, np.ndarray) or value.dtype.kind not in "biuf":
+        what = type(value).__name__ if not isinstance(value, np.ndarray) else value.dtype
+        raise ValueError(f"expected {name} to return {expected}; got {what}")
+    if value.ndim != 3 or value.shape[0] not in (1, K) or value.shape[1:] != (N, m):
+        raise ValueError(f"expected {name} to return {expected}; got shape {value.shape}")
+    if not np.all(np.isfinite(value)):
+        raise ValueError(f"expected {name} to return {expected}; got non-finite values")
+    return value.astype(float, copy=False)
+
+
+def checked_sd(component: LinearComponent, y: FloatArray) -> FloatArray:
+    """``component.sd(y)``, refused unless len(names) positive finite widths."""
+    m = len(component.names)
+    sd = np.asarray(component.sd(y))
+    name = f"{type(component).__name__}.sd (kind {component.kind!r})"
+    if sd.dtype.kind not in "biuf" or sd.shape != (m,) or not np.all(np.isfinite(sd)) \
+            or not np.all(sd > 0):
+        raise ValueError(f"expected {name} to return {m} positive, finite widths (one per "
+                         f"name in {component.names}); got {sd.tolist()!r}")
+    return sd.astype(float)
 
 
 COMPONENTS: dict[str, type[LinearComponent]] = {}

@@ -36,7 +36,7 @@ from numpy.typing import NDArray
 
 from bayesmap.forward.design import cos_row, kernel_parts, sensitivity, sin_row, sinusoids
 from bayesmap.model import evidence as ev
-from bayesmap.model.components import LinearComponent, Nuisances
+from bayesmap.model.components import LinearComponent, Nuisances, checked_columns, checked_sd
 from bayesmap.model.gram import PeriodGram, WhitenedData, whiten
 from bayesmap.model.kinds import Term
 from bayesmap.model.priors import MapPrior
@@ -122,7 +122,7 @@ class EvidenceEngine:
         self.sky = sky
         self.turn = self._turned_pair() if sky else None
         self.scaled = tuple((i, t.scale) for i, t in enumerate(self.terms) if t.scale)
-        self.component_sd = [np.asarray(c.sd(y), dtype=float) for c in self.components]
+        self.component_sd = [checked_sd(c, y) for c in self.components]
         nf = 2 * L + 1
         self.r_map = len(self.terms) * nf
         self.data = self.whiten(period)
@@ -221,7 +221,9 @@ class EvidenceEngine:
         if not self.components:
             return None
         names = [str(r) for r in self.row_channels]
-        blocks = [c.columns(self.times, names, {a: batch.extra[a] for a in c.arguments})
+        K, N = batch.size, self.times.size
+        blocks = [checked_columns(c, c.columns(self.times, names,
+                                               {a: batch.extra[a] for a in c.arguments}), K, N)
                   for c in self.components]
         return np.concatenate([np.broadcast_to(b, (batch.size,) + b.shape[-2:]) for b in blocks],
                               axis=-1)

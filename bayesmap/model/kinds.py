@@ -28,7 +28,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from bayesmap.model.parameters import Parameter
+from bayesmap.model.parameters import PARAMETERS, Parameter
 
 __all__ = ["KINDS", "ChannelKind", "Term", "register_kind"]
 
@@ -95,6 +95,15 @@ def register_kind(kind: ChannelKind) -> ChannelKind:
         if col not in (0, 1, 2) or term.kernel not in KERNELS:
             raise ValueError(f"expected terms on weight columns 0, 1, 2 of kernels {KERNELS}; "
                              f"got column {col} of kernel {term.kernel!r} in kind {kind.name!r}")
+    declared = {p.argument for p in kind.parameters}
+    for _, term in kind.terms:
+        if term.scale and term.scale != "angular_radius" and term.scale not in declared:
+            raise ValueError(f"expected the scale {term.scale!r} of kind {kind.name!r} among its "
+                             f"declared parameters {sorted(declared)} (or 'angular_radius')")
+    clash = sorted({p.name for p in kind.parameters} & set(PARAMETERS))
+    if clash:
+        raise ValueError(f"expected new parameter names in kind {kind.name!r}; {clash} belong to "
+                         "the standard model")
     KINDS[kind.name] = kind
     return kind
 

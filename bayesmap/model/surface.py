@@ -47,13 +47,14 @@ from bayesmap.data.channels import (
     Channel,
     PhotometricData,
 )
-from bayesmap.model.components import DEFAULT_SCALE as DEFAULT_NUISANCE_SCALE
 from bayesmap.model.components import (
+    COMPONENTS,
     LinearComponent,
     NuisancePosterior,
     Nuisances,
     component_from_config,
 )
+from bayesmap.model.components import DEFAULT_SCALE as DEFAULT_NUISANCE_SCALE
 from bayesmap.model.components import build as build_nuisances
 from bayesmap.model.components import from_record as nuisances_from_record
 from bayesmap.model.distributions import Cosine, Uniform
@@ -61,10 +62,17 @@ from bayesmap.model.engine import Batch, EvidenceEngine
 from bayesmap.model.kinds import KINDS, ChannelKind, Term
 from bayesmap.model.linalg import Posterior, gaussian_posterior, nuisance_gaussian
 from bayesmap.model.parameters import PARAMETERS, Parameter
-from bayesmap.model.priors import DEFAULT_MEAN_VARIANCE, GMRFPrior, MapPrior, prior_from_config
+from bayesmap.model.priors import (
+    DEFAULT_MEAN_VARIANCE,
+    PRIORS,
+    GMRFPrior,
+    MapPrior,
+    prior_from_config,
+)
 from bayesmap.sphere.kernels import CHANNELS, LAWS, physical_limb_darkening
 from bayesmap.sphere.kernels import limb_darkening as _limb_darkening
 from bayesmap.util import validate as _validate
+from bayesmap.util.registry import checked_config
 from bayesmap.util.types import FloatArray
 
 __all__ = ["Posterior", "SurfaceModel"]
@@ -189,6 +197,7 @@ class SurfaceModel:
         self._warn_aliasing()
         self.engine = self._build_engine()
         self._declarations = self._declare_arguments()
+        self._defaults_of_size: tuple[int, dict[str, FloatArray]] | None = None
 
     # ------------------------------------------------------------------ set-up
     def _set_limb_darkening(self, law: Sequence[float] | str) -> None:
@@ -418,29 +427,35 @@ class SurfaceModel:
             if "u1" in missing or "u2" in missing:
                 raise ValueError("expected u1, u2 for a model whose limb darkening is sampled; "
                                  "got none")
-            raise ValueError(f"expected a value for {min(missing)!r}; got none")
+            raise ValueError(f"expected values for {sorted(missing)}; got none for them")
         raw = {k: np.asarray(v) for k, v in named.items() if k in decl.model_args}
         for name, v in raw.items():
             if v.dtype.kind == "c":
                 raise ValueError(f"expected real {name}; got complex values (dtype {v.dtype})")
-            if v.dtype.kind not in "biuf":
+            if v.dtype.kind not in "iuf":
                 raise ValueError(f"expected numeric {name}; got dtype {v.dtype}")
-        shape = np.broadcast_shapes(*(v.shape for v in raw.values()))
+        try:
+            shape = np.broadcast_shapes(*(v.shape for v in raw.values()))
+        except ValueError:
+            shapes = ", ".join(f"{k} {v.shape}" for k, v in raw.items() if v.shape)
+            raise ValueError(f"expected arguments that broadcast to one shape; got {shapes}"
+                             ) from None
         size = int(np.prod(shape))
-        # read-only from here on (views of float64 input, copies of the rest); defaults are full
-        # arrays
-        flat = {k: np.full(size, v) for k, v in decl.defaults.items() if k not in raw}
-        flat.update({k: (v if v.shape == shape
-                         else np.broadcast_to(v, shape)).astype(float, copy=False).ravel()
-                     for k, v in raw.items()})
-        flat = {k: flat[k] for k in decl.order if k in flat}
-        ok = np.isfinite(np.stack(list(flat.values()))).all(axis=0)
+        # read-only from here on (views of float64 input, copies of the rest); the defaults are
+        # finite, positive where they must be, and shared between calls of one size
+        given = {k: (v if v.shape == shape
+                     else np.broadcast_to(v, shape)).astype(float, copy=False).ravel()
+                 for k, v in raw.items()}
+        flat = {**self._default_arrays(size), **given}
+        ok = np.isfinite(np.stack(list(given.values()))).all(axis=0) if given \
+            else np.ones(size, dtype=bool)
         for arg, lo, hi, open_lo, open_hi in decl.bounded:  # finite already: the bounds alone
             if arg in flat:
                 v = flat[arg]
                 ok &= (v > lo) if open_lo else (v >= lo)
                 ok &= (v < hi) if open_hi else (v <= hi)
-        ok &= flat["angular_radius"] > 0
+        if "angular_radius" in given:
+            ok &= given["angular_radius"] > 0
         prior_args = {a: flat[a] for a in decl.prior if a in flat}
         if len(prior_args) == len(decl.prior):
             with np.errstate(invalid="ignore"):
@@ -456,6 +471,18 @@ class SurfaceModel:
         batch = Batch(flat["beta"], prior_args, flat["position_angle"] if self.sky else None,
                       scales, flat["period"], law, extra)
         return shape, batch, ok
+
+    def _default_arrays(self, size: int) -> dict[str, FloatArray]:
+        """Read-only (size,) arrays of the default arguments, kept for the last size asked."""
+        cached = self._defaults_of_size
+        if cached is None or cached[0] != size:
+            arrays = {}
+            for k, v in self._declarations.defaults.items():
+                a = np.full(size, v)
+                a.flags.writeable = False
+                arrays[k] = a
+            self._defaults_of_size = cached = (size, arrays)
+        return cached[1]
 
     def _refuse_absent(self, named: Mapping[str, Any]) -> None:
         """The arguments every model accepts, given where the model does not have them."""
@@ -656,12 +683,14 @@ def _checked_prior(prior: Any) -> MapPrior:
     if not isinstance(prior, MapPrior):
         raise TypeError("expected prior to be a MapPrior (e.g. GMRFPrior); "
                         f"got {type(prior).__name__}")
+    checked_config(prior, PRIORS, "prior")
     return prior
 
 
 def _checked_component(c: Any) -> LinearComponent:
     if not isinstance(c, LinearComponent):
         raise TypeError(f"expected LinearComponent objects in components; got {type(c).__name__}")
+    checked_config(c, COMPONENTS, "component")
     return c
 
 
@@ -678,6 +707,11 @@ def _gather_channels(astrometry: AstrometricData | None, photometry: Photometric
         chans.append(c)
     if not chans:
         raise ValueError("expected at least one of astrometry, photometry or channels; got none")
+    names = [c.name for c in chans]
+    twice = sorted({n for n in names if names.count(n) > 1})
+    if twice:
+        raise ValueError(f"expected distinct channel names (components and plots select channels "
+                         f"by name); got {names}, with {twice} more than once")
     return tuple(chans)
 
 
@@ -686,6 +720,12 @@ def _kind_of(c: Channel) -> ChannelKind:
         raise ValueError(f"expected channel {c.name!r} of a registered kind {sorted(KINDS)}; "
                          f"got {c.kind!r} (import the module that registers it first)")
     kind = KINDS[c.kind]
+    used = {col for col, _ in kind.terms}
+    stray = [col for col in range(3) if col not in used and np.any(c.projection[:, col] != 0)]
+    if stray:
+        raise ValueError(f"expected channel {c.name!r} of kind {c.kind!r} to weigh only "
+                         f"{' and '.join('XYF'[col] for col in sorted(used))}; got non-zero "
+                         f"weights on {' and '.join('XYF'[col] for col in stray)}")
     if c.frame not in kind.frames:
         raise ValueError(f"expected channel {c.name!r} of kind {c.kind!r} in frame "
                          f"{' or '.join(kind.frames)}; got {c.frame!r}")

@@ -361,22 +361,37 @@ def _predict(model: SurfaceModel, arguments: list[dict[str, float]], draws: Floa
                      for a, args in zip(draws, arguments)])
 
 
-def _linear_terms(model: SurfaceModel, arguments: Mapping[str, float]) -> FloatArray:
-    """The linear nuisances' and components' conditional mean on the model's rows, (N_total,).
+def _has_linear_terms(model: SurfaceModel) -> bool:
+    return bool(model.nuisances.size or model.components)
 
-    Zero for a model without them; at ``arguments`` (the report passes the posterior medians).
-    """
-    if not model.nuisances.size and not model.components:
-        return np.zeros(model.y.size)
-    mean = model.nuisance_posterior(**arguments).mean
+
+def _linear_rows(model: SurfaceModel, arguments: Mapping[str, float],
+                 amplitudes: FloatArray) -> FloatArray:
+    """The nuisances' and components' signal on the model's rows for the given amplitudes."""
     k = model.nuisances.size
-    out = model.nuisances.columns @ mean[:k]
+    out = model.nuisances.columns @ amplitudes[:k]
     if model.components:
         _, batch, _ = model.batch(dict(arguments))
         C = model.engine.component_columns(batch)
         assert C is not None
-        out = out + C[0] @ mean[k:]
+        out = out + C[0] @ amplitudes[k:]
     return out
+
+
+def _joint_predictions(model: SurfaceModel, arguments: list[dict[str, float]],
+                       seed: int) -> FloatArray:
+    """One exact joint draw of the map and the linear terms per sample, on the model's rows.
+
+    The map's low orders trade with the nuisances and components (a mean level with an
+    offset, say), so the band comes from joint draws, not from map draws alone.
+    """
+    rng = np.random.default_rng(seed)
+    n = model.n_coeffs
+    out = []
+    for args in arguments:
+        z = model.joint_posterior(**args).draw(rng, 1)[0]
+        out.append(model.design(**args) @ z[:n] + _linear_rows(model, args, z[n:]))
+    return np.array(out)
 
 
 def plot_data_fit(result: SampleResult, *, map_post: MapPosterior | None = None, n_draws: int = 100,
@@ -389,8 +404,10 @@ def plot_data_fit(result: SampleResult, *, map_post: MapPosterior | None = None,
     :meth:`~bayesmap.SurfaceModel.predict` (``map_post.draws`` and ``map_post.params`` if
     given, else ``map_posterior(result, n_samples=n_draws)``).  A model with linear
     nuisances or components shows the data less their conditional mean at the posterior
-    median parameters.  A channel whose weights change from epoch to epoch (e.g.
-    along-scan astrometry) is predicted at its data times only.  The legend gives χ²/N of
+    median parameters, and its band comes from one exact joint draw of the map and the
+    linear terms per sample (less the same mean), at the data times.  A channel whose
+    weights change from epoch to epoch (e.g. along-scan astrometry) is also predicted at
+    its data times only.  The legend gives χ²/N of
     the median prediction.  ``channels`` picks channels by index (default: all).
     """
     import matplotlib.pyplot as plt
@@ -405,7 +422,13 @@ def plot_data_fit(result: SampleResult, *, map_post: MapPosterior | None = None,
         raise ValueError(f"expected n_draws >= 1; got {n_draws}")
     draws, arguments = _draws_and_params(result, map_post, n_draws, seed)
     middle = {a: float(np.median([args[a] for args in arguments])) for a in arguments[0]}
-    linear = _linear_terms(model, middle)
+    joint = _has_linear_terms(model)
+    if joint:  # the data less the linear terms' mean at the median parameters, as the draws
+        mean = model.nuisance_posterior(**middle).mean
+        linear = _linear_rows(model, middle, mean)
+        everything = _joint_predictions(model, arguments, seed) - linear
+    else:
+        linear = np.zeros(model.y.size)
     rows = np.cumsum([0] + [c.size for c in model.channels])
     P, t0 = middle["period"], model.t0  # fold on the median period
     fig, axes = plt.subplots(len(picked), 1, figsize=(9.0, 2.3 * len(picked) + 0.6), sharex=True,
@@ -414,10 +437,13 @@ def plot_data_fit(result: SampleResult, *, map_post: MapPosterior | None = None,
         ch = model.channels[i]
         values = ch.values - linear[rows[i]:rows[i + 1]]
         phase = ((ch.times - t0) / P) % 1.0
-        at_data = _predict(model, arguments, draws, ch)
+        if joint:
+            at_data = everything[:, rows[i]:rows[i + 1]]
+        else:
+            at_data = _predict(model, arguments, draws, ch)
         med_data = np.median(at_data, axis=0)
         chi2 = float(np.mean(((values - med_data) / ch.sigma) ** 2))
-        if np.allclose(ch.projection, ch.projection[0]):
+        if np.allclose(ch.projection, ch.projection[0]) and not joint:
             fine = np.linspace(0.0, 1.0, 301)
             grid = replace(ch, times=t0 + P * fine, values=np.zeros(fine.size),
                            sigma=np.ones(fine.size),
@@ -427,7 +453,7 @@ def plot_data_fit(result: SampleResult, *, map_post: MapPosterior | None = None,
             order = np.argsort(phase)
             pred, xp = at_data[:, order], phase[order]
         lo, med, hi = np.percentile(pred, [5, 50, 95], axis=0)
-        label = "data − linear terms' mean" if np.any(linear[rows[i]:rows[i + 1]] != 0) else "data"
+        label = "data − linear terms' mean" if joint else "data"
         ax.errorbar(phase, values, yerr=ch.sigma, fmt="o", ms=3, color="0.25", ecolor="0.6",
                     elinewidth=0.8, label=label, zorder=1)
         ax.fill_between(xp, lo, hi, color="C1", alpha=0.35, lw=0, label="90% band", zorder=2)
@@ -441,6 +467,11 @@ def plot_data_fit(result: SampleResult, *, map_post: MapPosterior | None = None,
 
 
 # ---------------------------------------------------------------------------- inclination
+#: How the evidence plot's title writes the model's fixed arguments.
+_SYMBOLS = {"lam": "λ", "gamma": "γ", "kappa": "κ", "position_angle": "Ω",
+            "angular_radius": "θ★ [mas]", "period": "P"}
+
+
 def plot_evidence(model: SurfaceModel, betas: ArrayLike, lam: float | None = None,
                   gamma: float | None = None, kappa: float | None = None, *,
                   truth: float | None = None, ax: Axes | None = None,
@@ -483,8 +514,9 @@ def plot_evidence(model: SurfaceModel, betas: ArrayLike, lam: float | None = Non
     lowest = float(min(np.min(dz), np.min(do)))
     ax.set_ylim(max(lowest, -60.0) * 1.05 - 1.0, 0.05 * max(1.0, -max(lowest, -60.0)) + 0.5)
     ax.set_xlabel(r"sub-observer latitude $\beta$ [deg]")
-    ax.set_ylabel(r"$\Delta$ log likelihood")
-    ax.set_title(", ".join(f"{k} = {v:.3g}" for k, v in named.items()), fontsize=10)
+    ax.set_ylabel("each curve less its maximum")
+    fixed = ", ".join(f"{_SYMBOLS.get(k, k)} = {float(v):.3g}" for k, v in named.items())
+    ax.set_title(f"at {fixed}" if fixed else "", fontsize=10)
     ax.set_xlim(deg.min(), deg.max())
     def flip(x: Any) -> Any:
         return 90.0 - np.asarray(x)

@@ -8,9 +8,10 @@ again) replaces its earlier self.
 
 from __future__ import annotations
 
-from typing import TypeVar
+from collections.abc import Mapping
+from typing import Any, TypeVar
 
-__all__ = ["qualified", "register"]
+__all__ = ["checked_config", "qualified", "register"]
 
 T = TypeVar("T", bound=type)
 
@@ -30,3 +31,27 @@ def register(registry: dict[str, T], cls: T, base: type, what: str) -> T:
                          f"{qualified(taken)}")
     registry[kind] = cls
     return cls
+
+
+def checked_config(part: Any, registry: Mapping[str, type], what: str) -> dict[str, Any]:
+    """``part.config()``, refused unless it names the part's registered kind and rebuilds it.
+
+    A run file stores the configuration and rebuilds the part as
+    ``registry[kind](**keywords)``; a part that cannot be rebuilt is refused when a model is
+    built, not after a long fit.
+    """
+    name = type(part).__name__
+    config = part.config()
+    if not isinstance(config, Mapping) or config.get("kind") != part.kind:
+        raise ValueError(f"expected {name}.config() to return {{'kind': {part.kind!r}, ...}} "
+                         f"(the run file rebuilds the {what} from it); got {config!r}")
+    if registry.get(part.kind) is None:
+        raise ValueError(f"expected {name} registered for run files (register_{what}); kind "
+                         f"{part.kind!r} is not")
+    keywords = {k: v for k, v in config.items() if k != "kind"}
+    try:
+        registry[part.kind](**keywords)
+    except TypeError as exc:
+        raise ValueError(f"expected {name}(**config) to rebuild the {what} from {keywords!r} "
+                         f"(the run file does so); it raised: {exc}") from None
+    return dict(config)

@@ -32,6 +32,7 @@ rule.  The paper's grid-MAP estimator (:mod:`bayesmap.inference.gridmap`) minimi
 
 from __future__ import annotations
 
+import math
 import warnings
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, replace
@@ -87,9 +88,9 @@ class _Arguments:
 
     ``allowed``: every accepted name; ``required``: those without a default; ``defaults``:
     the fixed values (and Ω = 0, θ★ = 1 where not sampled); ``model_args``/``order``: the
-    arguments the engine sees, in the order of the parameters; ``bounded``: (argument, low,
-    high, open low, open high) of the parameters whose domain is checked on the argument
-    itself; ``prior``: the map prior's arguments.
+    arguments the engine sees, in the order of the parameters; ``bounded``: (argument,
+    comparison, bound) for each finite side of the domains checked on the argument itself
+    (and θ★ > 0); ``prior``: the map prior's arguments; ``positional``: the positional order.
     """
 
     allowed: frozenset[str]
@@ -97,8 +98,9 @@ class _Arguments:
     defaults: dict[str, float]
     model_args: frozenset[str]
     order: tuple[str, ...]
-    bounded: tuple[tuple[str, float, float, bool, bool], ...]
+    bounded: tuple[tuple[str, np.ufunc, float], ...]
     prior: tuple[str, ...]
+    positional: tuple[str, ...]
 
 
 class SurfaceModel:
@@ -275,13 +277,21 @@ class SurfaceModel:
         defaults.setdefault("position_angle", 0.0)
         defaults.setdefault("angular_radius", 1.0)
         order = (*by_arg, *(k for k in ("position_angle", "angular_radius") if k not in by_arg))
-        bounded = tuple((p.argument, float(p.domain[0]), float(p.domain[1]), *p.open_bounds)
-                        for p in by_arg.values() if p.argument == p.name and not p.periodic
-                        and np.any(np.isfinite(p.domain)))
+        sides: list[tuple[str, float, bool, bool]] = [  # (argument, bound, open, lower)
+            (p.argument, float(bound), is_open, lower)
+            for p in by_arg.values() if p.argument == p.name and not p.periodic
+            for bound, is_open, lower in zip(p.domain, p.open_bounds, (True, False))
+            if np.isfinite(bound)]
+        if "angular_radius" not in by_arg:  # θ★ > 0 even where it is not a parameter
+            sides.append(("angular_radius", 0.0, True, True))
+        ops = {(True, True): np.greater, (False, True): np.greater_equal,
+               (True, False): np.less, (False, False): np.less_equal}
+        bounded = tuple((arg, ops[is_open, lower], bound) for arg, bound, is_open, lower in sides)
         # a subclass's own: accepted, not read
         allowed = frozenset(by_arg) | frozenset(_COMMON) | self._own
         return _Arguments(allowed, frozenset(required), defaults,
-                          frozenset(order), order, bounded, tuple(self.prior.arguments))
+                          frozenset(order), order, bounded, tuple(self.prior.arguments),
+                          ("beta", *self.prior.arguments, *_COMMON))
 
     def _warn_aliasing(self) -> None:
         if self.L == 0 and any(k.astrometric for k in self.kinds):
@@ -379,7 +389,7 @@ class SurfaceModel:
     @property
     def positional(self) -> tuple[str, ...]:
         """The argument names in positional order: β, the prior's, then Ω, θ★, P, u1, u2."""
-        return ("beta", *self.prior.arguments, *_COMMON)
+        return self._declarations.positional
 
     def _named(self, args: tuple[Any, ...], params: Mapping[str, Any], geometry_only: bool = False
                ) -> dict[str, Any]:
@@ -391,7 +401,8 @@ class SurfaceModel:
         if len(args) == 1 and isinstance(args[0], Mapping):
             params = {**args[0], **params}
             args = ()
-        names: tuple[str, ...] = ("beta", *_COMMON) if geometry_only else self.positional
+        names: tuple[str, ...] = ("beta", *_COMMON) if geometry_only else \
+            self._declarations.positional
         if len(args) > len(names):
             raise TypeError(f"expected at most {len(names)} positional arguments {names}; "
                             f"got {len(args)}")
@@ -435,27 +446,24 @@ class SurfaceModel:
             if v.dtype.kind not in "iuf":
                 raise ValueError(f"expected numeric {name}; got dtype {v.dtype}")
         try:
-            shape = np.broadcast_shapes(*(v.shape for v in raw.values()))
+            shapes = {v.shape for v in raw.values()}
+            shape = next(iter(shapes)) if len(shapes) == 1 else np.broadcast_shapes(*shapes)
         except ValueError:
-            shapes = ", ".join(f"{k} {v.shape}" for k, v in raw.items() if v.shape)
-            raise ValueError(f"expected arguments that broadcast to one shape; got {shapes}"
+            listed = ", ".join(f"{k} {v.shape}" for k, v in raw.items() if v.shape)
+            raise ValueError(f"expected arguments that broadcast to one shape; got {listed}"
                              ) from None
-        size = int(np.prod(shape))
+        size = math.prod(shape)
         # read-only from here on (views of float64 input, copies of the rest); the defaults are
         # finite, positive where they must be, and shared between calls of one size
         given = {k: (v if v.shape == shape
                      else np.broadcast_to(v, shape)).astype(float, copy=False).ravel()
                  for k, v in raw.items()}
         flat = {**self._default_arrays(size), **given}
-        ok = np.isfinite(np.stack(list(given.values()))).all(axis=0) if given \
-            else np.ones(size, dtype=bool)
-        for arg, lo, hi, open_lo, open_hi in decl.bounded:  # finite already: the bounds alone
-            if arg in flat:
-                v = flat[arg]
-                ok &= (v > lo) if open_lo else (v >= lo)
-                ok &= (v < hi) if open_hi else (v <= hi)
-        if "angular_radius" in given:
-            ok &= given["angular_radius"] > 0
+        ok = np.isfinite(np.concatenate(list(given.values()))).reshape(-1, size).all(axis=0) \
+            if given else np.ones(size, dtype=bool)
+        for arg, compare, bound in decl.bounded:  # finite already: the finite bounds alone
+            if arg in given:  # the defaults lie in their domains
+                ok &= compare(given[arg], bound)
         prior_args = {a: flat[a] for a in decl.prior if a in flat}
         if len(prior_args) == len(decl.prior):
             with np.errstate(invalid="ignore"):

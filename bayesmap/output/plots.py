@@ -54,6 +54,16 @@ __all__ = [
 _UNITS = {"x": r"$X$ [$R_*$]", "y": r"$Y$ [$R_*$]", "flux": r"flux $F$"}
 
 
+def _axis_label(model: SurfaceModel, channel: Channel) -> str:
+    """A channel's axis label with its unit: mas for astrometry of a model with θ★."""
+    angular = model.angular_radius is not None
+    if channel.kind == "along_scan":
+        return "along-scan $w$ [mas]" if angular else r"along-scan $w$ [$R_*$]"
+    if channel.kind == "astrometry" and angular:
+        return f"${channel.name.upper()}$ [mas]"
+    return _UNITS.get(channel.name, channel.name)
+
+
 # ---------------------------------------------------------------------------- geometry
 def _rot_y(b: float) -> FloatArray:
     c, s = np.cos(b), np.sin(b)
@@ -458,7 +468,7 @@ def plot_data_fit(result: SampleResult, *, map_post: MapPosterior | None = None,
                     elinewidth=0.8, label=label, zorder=1)
         ax.fill_between(xp, lo, hi, color="C1", alpha=0.35, lw=0, label="90% band", zorder=2)
         ax.plot(xp, med, color="C1", lw=1.6, label=f"median (χ²/N = {chi2:.2f})", zorder=3)
-        ax.set_ylabel(_UNITS.get(ch.name, ch.name))
+        ax.set_ylabel(_axis_label(model, ch))
         ax.set_title(f"channel {ch.name!r} ({ch.size} epochs)", fontsize=10, loc="left")
         ax.legend(fontsize=8, loc="best", ncols=3)
     axes[-1, 0].set_xlabel(rf"rotational phase $((t - t_0)/P)$ mod 1   (P = {P:g}, $t_0$ = {t0:g})")

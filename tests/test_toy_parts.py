@@ -260,7 +260,8 @@ class _Broken(Sinusoid):
         good = super().columns(times, channels, args)
         return {"2d": good[..., 0], "rows": good[:, :-3], "list": good.tolist(),
                 "nan": good * np.nan, "complex": good * (1 + 1j),
-                "extra": np.concatenate([good, good], axis=-1)}.get(self.how, good)
+                "extra": np.concatenate([good, good], axis=-1),
+                "first": good[:1]}.get(self.how, good)
 
     def sd(self, y: Any) -> Any:
         return {"short": np.ones(1), "negative": -np.ones(2)}.get(self.how, super().sd(y))
@@ -270,18 +271,19 @@ class _Broken(Sinusoid):
 
 
 @pytest.mark.parametrize("how, message", [
-    ("2d", r"got shape \(1, 270\)"), ("rows", r"got shape \(1, 267, 2\)"), ("list", "got list"),
+    ("2d", r"got shape \(3, 270\)"), ("rows", r"got shape \(3, 267, 2\)"), ("list", "got list"),
     ("nan", "got non-finite values"), ("complex", "got complex128"),
-    ("extra", r"got shape \(1, 270, 4\)"),
+    ("extra", r"got shape \(3, 270, 4\)"), ("first", r"got shape \(1, 270, 2\)"),
 ])
 def test_a_component_with_wrong_columns_is_refused_by_name(how: str, message: str) -> None:
+    """Three sets at once: one set's columns for all three (``first``) is refused too."""
     model = _sinusoid_model()
     broken = bm.SurfaceModel(L, astrometry=model.astrometry, photometry=model.photometry,
                              components=[_Broken(how)])
     with pytest.raises(ValueError, match=r"expected _Broken \(kind 'broken_sinusoid'\) to return "
                                          r"real, "
                                          r"finite columns of shape .*; " + message):
-        broken.log_evidence(beta=BETA, lam=LAM, gamma=GAMMA, kappa=KAPPA, nu=NU)
+        broken.log_evidence(beta=BETA, lam=LAM, gamma=GAMMA, kappa=KAPPA, nu=[0.1, NU, 0.4])
 
 
 @pytest.mark.parametrize("how", ["short", "negative"])
@@ -301,7 +303,20 @@ def test_a_part_that_cannot_be_rebuilt_from_its_config_is_refused_before_the_fit
         def config(self) -> dict[str, Any]:
             return {**super().config(), "colour": "red"}
 
+    class Forgetful(Sinusoid):  # the scale is not in its config: a reload would lose it
+        def config(self) -> dict[str, Any]:
+            return {"kind": self.kind, "channels": list(self.channels)}
+
+    class NotJSON(Sinusoid):
+        def config(self) -> dict[str, Any]:
+            return {**super().config(), "scale": np.float32(self.scale)}
+
     model = _sinusoid_model()
+    with pytest.raises(ValueError, match=r"expected Forgetful.config\(\) to hold everything "
+                                         r"that sets the component: .* attributes \['scale'\]"):
+        bm.SurfaceModel(L, astrometry=model.astrometry, components=[Forgetful(scale=3.0)])
+    with pytest.raises(ValueError, match=r"expected NotJSON.config\(\) to be JSON-ready"):
+        bm.SurfaceModel(L, astrometry=model.astrometry, components=[NotJSON()])
     with pytest.raises(ValueError, match=r"expected NoKind.config\(\) to return \{'kind': "
                                          r"'sinusoid', ...\}"):
         bm.SurfaceModel(L, astrometry=model.astrometry, components=[NoKind()])

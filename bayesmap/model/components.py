@@ -87,13 +87,15 @@ class LinearComponent:
 
     The contract, checked where the model meets the component (a break names the component):
 
-    * :meth:`columns` returns real, finite values of shape (K, N, len(names)), or
-      (1, N, len(names)) when they do not depend on the arguments;
+    * :meth:`columns` returns real, finite values of shape (K, N, len(names)), one block per
+      argument set (a component without parameters may return (1, N, len(names)));
+      ``channels`` names each stacked row's channel (``"x"``, ``"y"``, ``"flux"``, ``"w"``
+      for the standard containers, else the :class:`~bayesmap.Channel`'s own name);
     * :meth:`sd` returns len(names) positive, finite widths;
     * :meth:`config` returns ``{"kind": kind, **keywords}``, JSON-ready, such that
-      ``type(self)(**keywords)`` rebuilds the component: a run file stores it, and
-      :func:`component_from_config` calls the registered class with it (checked when a
-      model is built, not after a long fit);
+      ``type(self)(**keywords)`` rebuilds the component with the same config: a run file
+      stores it, and :func:`component_from_config` calls the registered class with it
+      (checked when a model is built, not after a long fit);
     * :meth:`support` returns a (K,) boolean array (default: every set).
     """
 
@@ -130,14 +132,19 @@ class LinearComponent:
 
 
 def checked_columns(component: LinearComponent, value: Any, K: int, N: int) -> FloatArray:
-    """``component.columns(...)``'s output, refused unless real, finite and (K or 1, N, m)."""
+    """``component.columns(...)``'s output, refused unless real, finite and (K, N, m).
+
+    A leading 1 is accepted only from a component without parameters (its columns cannot
+    depend on the set); from one with parameters it would mean one set's columns for all.
+    """
     m = len(component.names)
-    expected = f"real, finite columns of shape ({K}, {N}, {m}) or (1, {N}, {m})"
+    firsts = (K,) if component.parameters and K > 1 else tuple(dict.fromkeys((K, 1)))
+    expected = "real, finite columns of shape " + " or ".join(f"({k}, {N}, {m})" for k in firsts)
     name = f"{type(component).__name__} (kind {component.kind!r})"
     if not isinstance(value, np.ndarray) or value.dtype.kind not in "biuf":
         what = type(value).__name__ if not isinstance(value, np.ndarray) else value.dtype
         raise ValueError(f"expected {name} to return {expected}; got {what}")
-    if value.ndim != 3 or value.shape[0] not in (1, K) or value.shape[1:] != (N, m):
+    if value.ndim != 3 or value.shape[0] not in firsts or value.shape[1:] != (N, m):
         raise ValueError(f"expected {name} to return {expected}; got shape {value.shape}")
     if not np.all(np.isfinite(value)):
         raise ValueError(f"expected {name} to return {expected}; got non-finite values")

@@ -291,7 +291,7 @@ class SurfaceModel:
         allowed = frozenset(by_arg) | frozenset(_COMMON) | self._own
         return _Arguments(allowed, frozenset(required), defaults,
                           frozenset(order), order, bounded, tuple(self.prior.arguments),
-                          ("beta", *self.prior.arguments, *_COMMON))
+                          self._positional_order(by_arg))
 
     def _warn_aliasing(self) -> None:
         if self.L == 0 and any(k.astrometric for k in self.kinds):
@@ -388,7 +388,8 @@ class SurfaceModel:
     # ------------------------------------------------------------------ the named batch
     @property
     def positional(self) -> tuple[str, ...]:
-        """The argument names in positional order: β, the prior's, then Ω, θ★, P, u1, u2."""
+        """The argument names in positional order: β, the prior's, Ω, θ★, P, u1, u2, then the
+        kinds' scales and the components' arguments."""
         return self._declarations.positional
 
     def _named(self, args: tuple[Any, ...], params: Mapping[str, Any], geometry_only: bool = False
@@ -479,6 +480,12 @@ class SurfaceModel:
         batch = Batch(flat["beta"], prior_args, flat["position_angle"] if self.sky else None,
                       scales, flat["period"], law, extra)
         return shape, batch, ok
+
+    def _positional_order(self, by_arg: Mapping[str, Parameter]) -> tuple[str, ...]:
+        """β, the prior's arguments, Ω, θ★, P, u1, u2 (the GMRF order of earlier releases), then
+        the kinds' scales and the components' arguments in declaration order."""
+        head = ("beta", *self.prior.arguments, *_COMMON)
+        return head + tuple(a for a in by_arg if a not in head)
 
     def _default_arrays(self, size: int) -> dict[str, FloatArray]:
         """Read-only (size,) arrays of the default arguments, kept for the last size asked."""

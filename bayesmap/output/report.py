@@ -136,6 +136,13 @@ def _truth_of(name: str, res: SampleResult, truth: Mapping[str, Any]) -> float |
                                     for p in res.space.parameters})[name])
 
 
+def _part_text(config: Mapping[str, Any]) -> str:
+    """A model part as its kind and settings, e.g. ``gmrf (mean_variance = 12.57)``."""
+    settings = ", ".join(f"{k} = {_fmt(v) if isinstance(v, float) else v}"
+                         for k, v in config.items() if k != "kind")
+    return f"{config.get('kind', '?')} ({settings})" if settings else str(config.get("kind", "?"))
+
+
 def _tempering_text(T: float) -> str:
     """The set-up table's tempering entry."""
     if T == 1:
@@ -189,6 +196,9 @@ def _html(res: SampleResult, summ: RunSummary, images: Mapping[str, bytes],
                    if m.n_limb == 2 else "; u1 in [0, 1]")
     setup = [("degree L", str(m.L)), ("period P", _fmt(m.period)), ("t0", _fmt(m.t0)),
              ("channels", e(chans)),
+             ("map prior", e(_part_text(m.prior.config()))),
+             ("linear components", e("; ".join(_part_text(c.config()) for c in m.components)
+                                     or "none")),
              ("free parameters and priors", e(priors)),
              ("fixed", e(", ".join(f"{k} = {v:.4g}" for k, v in res.fixed.items()) or "none")),
              ("walkers × steps",

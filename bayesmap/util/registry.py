@@ -8,8 +8,11 @@ again) replaces its earlier self.
 
 from __future__ import annotations
 
+import json
 from collections.abc import Mapping
 from typing import Any, TypeVar
+
+import numpy as np
 
 __all__ = ["checked_config", "qualified", "register"]
 
@@ -48,10 +51,31 @@ def checked_config(part: Any, registry: Mapping[str, type], what: str) -> dict[s
     if registry.get(part.kind) is None:
         raise ValueError(f"expected {name} registered for run files (register_{what}); kind "
                          f"{part.kind!r} is not")
-    keywords = {k: v for k, v in config.items() if k != "kind"}
     try:
-        registry[part.kind](**keywords)
+        stored = json.loads(json.dumps(dict(config)))
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"expected {name}.config() to be JSON-ready (the run file stores it); "
+                         f"got {config!r}: {exc}") from None
+    keywords = {k: v for k, v in stored.items() if k != "kind"}
+    try:
+        rebuilt = registry[part.kind](**keywords)
     except TypeError as exc:
         raise ValueError(f"expected {name}(**config) to rebuild the {what} from {keywords!r} "
                          f"(the run file does so); it raised: {exc}") from None
+    again = json.loads(json.dumps(dict(rebuilt.config())))
+    differ = [k for k in sorted(set(vars(part)) | set(vars(rebuilt)))
+              if not _same(vars(part).get(k), vars(rebuilt).get(k))]
+    if again != stored or differ:
+        where = f"attributes {differ} differ" if differ else f"it reports {again!r}"
+        raise ValueError(f"expected {name}.config() to hold everything that sets the {what}: "
+                         f"rebuilt from {stored!r}, {where}")
     return dict(config)
+
+
+def _same(a: Any, b: Any) -> bool:
+    """Whether two attribute values agree (arrays element by element)."""
+    try:
+        return bool(np.array_equal(a, b)) if isinstance(a, np.ndarray) or \
+            isinstance(b, np.ndarray) else bool(a == b)
+    except (TypeError, ValueError):  # values that cannot be compared are not judged
+        return True

@@ -299,15 +299,24 @@ def test_a_part_that_cannot_be_rebuilt_from_its_config_is_refused_before_the_fit
         def config(self) -> dict[str, Any]:
             return {"channels": list(self.channels)}
 
+    @bm.register_component
     class Unbuildable(Sinusoid):
+        kind = "unbuildable"
+
         def config(self) -> dict[str, Any]:
             return {**super().config(), "colour": "red"}
 
+    @bm.register_component
     class Forgetful(Sinusoid):  # the scale is not in its config: a reload would lose it
+        kind = "forgetful"
+
         def config(self) -> dict[str, Any]:
             return {"kind": self.kind, "channels": list(self.channels)}
 
+    @bm.register_component
     class NotJSON(Sinusoid):
+        kind = "not_json"
+
         def config(self) -> dict[str, Any]:
             return {**super().config(), "scale": np.float32(self.scale)}
 
@@ -351,3 +360,41 @@ def test_named_arguments_say_which_names_are_wrong() -> None:
         model.log_evidence(beta=np.zeros(3), lam=np.ones(2), gamma=1.0, kappa=2.0, rho=0.1)
     with pytest.raises(ValueError, match="expected numeric beta; got dtype bool"):
         model.log_evidence(beta=True, lam=LAM, gamma=GAMMA, kappa=KAPPA, rho=0.1)
+
+
+def test_a_prior_with_wrong_blocks_is_refused_by_name_when_the_model_is_built() -> None:
+    @bm.register_prior
+    class Negative(bm.GMRFPrior):
+        kind = "negative"
+
+        def degree_variance(self, L: int, args: Any) -> Any:
+            return -super().degree_variance(L, args)
+
+    @bm.register_prior
+    class Short(bm.GMRFPrior):
+        kind = "short"
+
+        def degree_variance(self, L: int, args: Any) -> Any:
+            return super().degree_variance(L, args)[:, :-1]
+
+    @bm.register_prior
+    class Ragged(AR1Prior):
+        kind = "ragged"
+
+        def order_roots(self, L: int, args: Any) -> Any:
+            return super().order_roots(L, args)[..., :-1]
+
+    class Unregistered(bm.GMRFPrior):  # kind "gmrf": a run file would rebuild a GMRFPrior
+        pass
+
+    ast = _ar1_model().astrometry
+    with pytest.raises(ValueError, match=r"expected Unregistered registered under a kind of its "
+                                         r"own \(a run file would rebuild a GMRFPrior"):
+        bm.SurfaceModel(L, astrometry=ast, prior=Unregistered())
+    with pytest.raises(ValueError, match=r"expected Negative.degree_variance finite and positive"):
+        bm.SurfaceModel(L, astrometry=ast, prior=Negative())
+    with pytest.raises(ValueError, match=r"expected Short.degree_variance of shape \(3, 4\) for 3 "
+                                         r"argument sets at L = 3; got shape \(3, 3\)"):
+        bm.SurfaceModel(L, astrometry=ast, prior=Short())
+    with pytest.raises(ValueError, match=r"expected Ragged.order_roots of shape \(3, 4, 4, 4\)"):
+        bm.SurfaceModel(L, astrometry=ast, prior=Ragged())

@@ -177,6 +177,8 @@ class SurfaceModel:
         self.period = _validate.positive_scalar(period, "period")
         self.t0 = _validate.finite_scalar(t0, "t0")
         self.prior = GMRFPrior(mean_variance) if prior is None else _checked_prior(prior)
+        if prior is not None:
+            _check_prior_blocks(self.prior, self.L)
         self.components = tuple(_checked_component(c) for c in components)
         self.astrometry = _checked(astrometry, AstrometricData, "astrometry")
         self.photometry = _checked(photometry, PhotometricData, "photometry")
@@ -700,6 +702,34 @@ def _checked_prior(prior: Any) -> MapPrior:
                         f"got {type(prior).__name__}")
     checked_config(prior, PRIORS, "prior")
     return prior
+
+
+def _check_prior_blocks(prior: MapPrior, L: int) -> None:
+    """The prior's blocks at its parameters' 10%, 50% and 90% prior quantiles, refused by name
+    unless of the declared shape, finite and (variances) positive where the prior supports."""
+    args = {p.argument: p.to_argument(np.asarray(p.prior.sample_quantiles([0.1, 0.5, 0.9])))
+            for p in prior.parameters}
+    name, n = type(prior).__name__, (L + 1) ** 2
+    with np.errstate(all="ignore"):
+        ok = np.asarray(prior.support(args), dtype=bool) if args else np.ones(3, dtype=bool)
+        shape: tuple[int, ...]
+        if prior.diagonal:
+            what, shape = "degree_variance", (3, L + 1)
+            block = np.asarray(prior.degree_variance(L, args))
+        else:
+            what, shape = "order_roots", (3, L + 1, L + 1, L + 1)
+            block = np.asarray(prior.order_roots(L, args))
+        mean = prior.mean(L, args)
+    if block.shape != shape:
+        raise ValueError(f"expected {name}.{what} of shape {shape} for 3 argument sets at L = {L}; "
+                         f"got shape {block.shape}")
+    bad = ~np.isfinite(block[ok]) | ((block[ok] <= 0) if prior.diagonal else False)
+    if np.any(bad):
+        raise ValueError(f"expected {name}.{what} finite{' and positive' * prior.diagonal} "
+                         f"at its parameters' prior quantiles {args}; got {block[ok].tolist()}")
+    if mean is not None and (np.shape(mean) != (3, n) or not np.all(np.isfinite(mean))):
+        raise ValueError(f"expected {name}.mean of shape (3, {n}), finite; got "
+                         f"{np.shape(mean)}")
 
 
 def _checked_component(c: Any) -> LinearComponent:

@@ -43,14 +43,18 @@ def checked_config(part: Any, registry: Mapping[str, type], what: str) -> dict[s
     ``registry[kind](**keywords)``; a part that cannot be rebuilt is refused when a model is
     built, not after a long fit.
     """
-    name = type(part).__name__
+    name, kind = type(part).__name__, str(part.kind)
     config = part.config()
     if not isinstance(config, Mapping) or config.get("kind") != part.kind:
         raise ValueError(f"expected {name}.config() to return {{'kind': {part.kind!r}, ...}} "
                          f"(the run file rebuilds the {what} from it); got {config!r}")
-    if registry.get(part.kind) is None:
+    owner = registry.get(part.kind)
+    if owner is None:
         raise ValueError(f"expected {name} registered for run files (register_{what}); kind "
                          f"{part.kind!r} is not")
+    if owner is not type(part):
+        raise ValueError(f"expected {name} registered under a kind of its own (a run file would "
+                         f"rebuild a {owner.__name__}, the class of kind {part.kind!r})")
     try:
         stored = json.loads(json.dumps(dict(config)))
     except (TypeError, ValueError) as exc:
@@ -58,7 +62,7 @@ def checked_config(part: Any, registry: Mapping[str, type], what: str) -> dict[s
                          f"got {config!r}: {exc}") from None
     keywords = {k: v for k, v in stored.items() if k != "kind"}
     try:
-        rebuilt = registry[part.kind](**keywords)
+        rebuilt: Any = registry[kind](**keywords)
     except TypeError as exc:
         raise ValueError(f"expected {name}(**config) to rebuild the {what} from {keywords!r} "
                          f"(the run file does so); it raised: {exc}") from None

@@ -117,7 +117,8 @@ def _half_circle(n: NDArray[np.int64]) -> FloatArray:
 def phi_integral_cos(m: ArrayLike, p: int = 1) -> FloatArray:
     """∫_{-π/2}^{π/2} cos^p φ e^{imφ} dφ (real), from cos^p φ = 2^{-p} Σ_q C(p,q) e^{i(p-2q)φ}."""
     m = np.abs(np.asarray(m, dtype=np.int64))  # even in m; |m| makes I_p(m) = I_p(-m) bit for bit
-    return sum(comb(p, q) * _half_circle(m + p - 2 * q) for q in range(p + 1)) / 2.0**p  # type: ignore[return-value]
+    total = sum(comb(p, q) * _half_circle(m + p - 2 * q) for q in range(p + 1))
+    return np.asarray(total / 2.0**p, dtype=float)
 
 
 def phi_integral_sincos(m: ArrayLike, p: int = 1) -> ComplexArray:
@@ -270,7 +271,8 @@ def kernel(L: int, channel: str, limb_darkening: ArrayLike = ()) -> ComplexArray
     if not u.size:
         return _power_kernels(L, 1)[h]
     w = limb_darkening_weights(u)
-    return sum(w[p - 1] * _power_kernels(L, p)[h] for p in range(1, u.size + 2))  # type: ignore[return-value]
+    total = sum(w[p - 1] * _power_kernels(L, p)[h] for p in range(1, u.size + 2))
+    return np.asarray(total)
 
 
 def nonnegative_profile(u: ArrayLike) -> bool:

@@ -110,7 +110,8 @@ def finite_scalar(x: Any, name: str, *, positive: bool = False) -> float:
     if _is_complex(x):
         raise ValueError(_complex_message(name, what, x))
     if isinstance(x, (str, bytes)):
-        raise ValueError(f"expected {name} to be {what}; got {x!r} (text, not a number)")  # noqa: TRY004 (ValueError, as for any non-number)
+        raise ValueError(  # noqa: TRY004 (ValueError, as for any non-number)
+            f"expected {name} to be {what}; got {x!r} (text, not a number)")
     try:
         v = float(x)
     except (TypeError, ValueError):

@@ -344,6 +344,40 @@ def _sky_angle(value: ArrayLike, name: str, *, lo: float, hi: float, what: str) 
     return a
 
 
+def _position_angle(kind: str, position_angle: float, scan_angle: ArrayLike | None
+                    ) -> float | None:
+    """Ω for the sky-frame kinds ('celestial', 'along_scan'); None, after refusing Ω and ψ,
+    for the spin-frame ones."""
+    if kind not in ("celestial", "along_scan"):
+        if position_angle != 0.0 or scan_angle is not None:
+            raise ValueError(
+                "expected position_angle and scan_angle only with kind='celestial' or "
+                f"'along_scan'; kind={kind!r} is in the frame of the projected spin axis"
+            )
+        return None
+    return float(_sky_angle(position_angle, "position_angle", lo=0.0, hi=2 * np.pi,
+                            what="[0, 2π)"))
+
+
+def _scan_angles(kind: str, scan_angle: ArrayLike | None, n: int) -> FloatArray | None:
+    """ψ per epoch for kind 'along_scan', validated against the ``n`` times; None for
+    'celestial', which takes none."""
+    if kind == "celestial":
+        if scan_angle is not None:
+            raise ValueError(
+                "expected no scan_angle for kind='celestial' (it is for 'along_scan'); got one"
+            )
+        return None
+    if scan_angle is None:
+        raise ValueError(f"expected scan_angle of shape ({n},) for kind='along_scan'; got none")
+    psi = _sky_angle(scan_angle, "scan_angle", lo=-2 * np.pi, hi=2 * np.pi, what="[-2π, 2π)")
+    if psi.shape != (n,):
+        raise ValueError(
+            f"expected scan_angle of shape ({n},) matching times (N={n}); got {psi.shape}"
+        )
+    return psi
+
+
 def design_matrix(
     L: int, beta: ArrayLike, times: ArrayLike, period: float = 1.0, t0: float = 0.0,
     kind: str = "astrometry", *, position_angle: float = 0.0, scan_angle: ArrayLike | None = None,
@@ -393,33 +427,18 @@ def design_matrix(
         β, Ω or ψ out of range, a scan angle per epoch missing or of the wrong shape,
         an unknown ``kind``, or limb darkening that is not finite or has N(u) <= 0.
     """
-    if kind not in ("celestial", "along_scan"):
-        if position_angle != 0.0 or scan_angle is not None:
-            raise ValueError(
-                "expected position_angle and scan_angle only with kind='celestial' or "
-                f"'along_scan'; kind={kind!r} is in the frame of the projected spin axis"
-            )
+    om = _position_angle(kind, position_angle, scan_angle)
+    if om is None:
         W, B = factorized(L, beta, times, period, t0, kind, limb_darkening)
         return _stack(W, B)
-    om = float(_sky_angle(position_angle, "position_angle", lo=0.0, hi=2 * np.pi, what="[0, 2π)"))
     A = design_matrix(L, beta, times, period, t0, "astrometry", limb_darkening=limb_darkening)
     n = A.shape[-2] // 2
     AX, AY = A[..., :n, :], A[..., n:, :]
-    if kind == "celestial":
-        if scan_angle is not None:
-            raise ValueError(
-                "expected no scan_angle for kind='celestial' (it is for 'along_scan'); got one"
-            )
+    psi = _scan_angles(kind, scan_angle, n)
+    if psi is None:
         d_ra = -np.cos(om) * AX + np.sin(om) * AY  # Δα*
         d_dec = np.sin(om) * AX + np.cos(om) * AY  # Δδ
         return np.concatenate([d_ra, d_dec], axis=-2)
-    if scan_angle is None:
-        raise ValueError(f"expected scan_angle of shape ({n},) for kind='along_scan'; got none")
-    psi = _sky_angle(scan_angle, "scan_angle", lo=-2 * np.pi, hi=2 * np.pi, what="[-2π, 2π)")
-    if psi.shape != (n,):
-        raise ValueError(
-            f"expected scan_angle of shape ({n},) matching times (N={n}); got {psi.shape}"
-        )
     return np.sin(om - psi)[:, None] * AX + np.cos(om - psi)[:, None] * AY
 
 
@@ -485,34 +504,11 @@ def observables(
     if s.ndim != 1:
         raise ValueError(f"expected coeffs of shape ((L+1)**2,); got shape {s.shape}")
     L = degree_of(s.size)
-    sky = kind in ("celestial", "along_scan")
-    if not sky and (position_angle != 0.0 or scan_angle is not None):
-        raise ValueError(
-            "expected position_angle and scan_angle only with kind='celestial' or "
-            f"'along_scan'; kind={kind!r} is in the frame of the projected spin axis"
-        )
-    channels = ("x", "y") if sky else _kind(kind)
-    if sky:
-        om = float(
-            _sky_angle(position_angle, "position_angle", lo=0.0, hi=2 * np.pi, what="[0, 2π)")
-        )
-    else:
-        om = 0.0
+    om = _position_angle(kind, position_angle, scan_angle)
+    channels = ("x", "y") if om is not None else _kind(kind)
     ph = _phase(times, period, t0)
     n = ph.size
-    psi = None
-    if kind == "celestial" and scan_angle is not None:
-        raise ValueError(
-            "expected no scan_angle for kind='celestial' (it is for 'along_scan'); got one"
-        )
-    if kind == "along_scan":
-        if scan_angle is None:
-            raise ValueError(f"expected scan_angle of shape ({n},) for kind='along_scan'; got none")
-        psi = _sky_angle(scan_angle, "scan_angle", lo=-2 * np.pi, hi=2 * np.pi, what="[-2π, 2π)")
-        if psi.shape != (n,):
-            raise ValueError(
-                f"expected scan_angle of shape ({n},) matching times (N={n}); got {psi.shape}"
-            )
+    psi = None if om is None else _scan_angles(kind, scan_angle, n)
     c = rotated_kernels(L, beta, channels, limb_darkening=limb_darkening)  # (..., nh, npos)
     onehot, pos, neg, sign = _order_sums(L)
     # s_{l,f} - i s_{l,-f} per packed (l, f)
@@ -524,7 +520,7 @@ def observables(
         E[:, 1] = np.exp(1j * ph)
         np.cumprod(np.broadcast_to(E[:, 1:2], (n, L)), axis=1, out=E[:, 1:])
     h = (np.conj(z) @ E.T).real  # (..., nh, N)
-    if not sky:
+    if om is None:
         return h.reshape(h.shape[:-2] + (h.shape[-2] * n,))
     X, Y = h[..., 0, :], h[..., 1, :]
     if psi is None:

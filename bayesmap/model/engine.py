@@ -117,7 +117,7 @@ class EvidenceEngine:
         self.kernels = tuple(CHANNELS[t.kernel_index] for t in self.terms)
         self.ids = tuple(t.kernel_index for t in self.terms)  # indices into CHANNELS
         self.times, self.weights, self.sigma, self.y = times, weights, sigma, y
-        self.row_channels = row_channels
+        self.row_channels = tuple(str(r) for r in row_channels)  # what components are given
         self.nuisances, self.components, self.prior = nuisances, tuple(components), prior
         self.sky = sky
         self.turn = self._turned_pair() if sky else None
@@ -220,9 +220,8 @@ class EvidenceEngine:
         """The parameter-dependent columns, (K, N, m), or None without components."""
         if not self.components:
             return None
-        names = [str(r) for r in self.row_channels]
         K, N = batch.size, self.times.size
-        blocks = [checked_columns(c, c.columns(self.times, names,
+        blocks = [checked_columns(c, c.columns(self.times, self.row_channels,
                                                {a: batch.extra[a] for a in c.arguments}), K, N)
                   for c in self.components]
         return np.concatenate([np.broadcast_to(b, (batch.size,) + b.shape[-2:]) for b in blocks],

@@ -595,3 +595,128 @@ def test_cells_that_are_neither_text_nor_numbers() -> None:
     with pytest.raises(DataFileError,
                        match=r"g.vot, column 'used_by_agis_al': expected flags in table row 2"):
         gaia._flag_cell("g.vot", "used_by_agis_al", 2, {"a": 1})
+
+
+# ----------------------------------------------------------------------- the real sample
+# ESA's gaiasupdate sample (tests/data/gaiasupdate/NOTICE.md): one source, 79 transits.
+SAMPLE_DIR = Path(__file__).parent / "data" / "gaiasupdate"
+SAMPLE_CSV = SAMPLE_DIR / "epoch_astrometry_sample.csv"
+SAMPLE_ECSV = SAMPLE_DIR / "epoch_astrometry_sample.ecsv"
+SAMPLE_USED = 672  # CCD values with used_by_agis_al true (all finite)
+# gaiasupdate tests/test_gacs_interface.py: [Δα*, Δδ (mas), ϖ (mas), μα*, μδ (mas/yr)]
+ESA_PARAMETERS = {
+    "csv": [-1.48336910e-03, -3.85162037e-03, 3.07244859e00, -9.89371411e00, 6.01353995e00],
+    "ecsv": [-1.48337410e-03, -3.85162113e-03, 3.07244857e00, -9.89371411e00, 6.01353995e00],
+}
+
+
+def _wls(design: np.ndarray, w: np.ndarray, var: np.ndarray,
+         weight: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Weighted least squares with weights ``weight / var``: parameters, residuals, normal
+    matrix."""
+    k = (np.ones_like(w) if weight is None else weight) / var
+    normal = design.T @ (design * k[:, None])
+    p = np.linalg.solve(normal, design.T @ (k * w))
+    return p, w - design @ p, normal
+
+
+def _decay_downweight(z: np.ndarray) -> np.ndarray:
+    """AGIS's decay downweight of normalised residuals (gaiasupdate solver.decay_downweight)."""
+    x = np.abs(z)
+    a, b = 1.77373519609519, 1.14161463726663
+    return np.where(x <= 2, 1.0, np.where(x < 3, 1 - a * (x - 2) ** 2 + b * (x - 2) ** 3,
+                                          np.exp(-x / 3)))
+
+
+def _agis_robust_fit(design: np.ndarray, w: np.ndarray,
+                     sigma: np.ndarray) -> tuple[np.ndarray, float, np.ndarray]:
+    """The source update gaiasupdate's test computes (``DesignEquation.solve()``, i.e.
+    ``solve_like_agis`` without a given variance): an excess-source variance estimated from
+    the data (not the file's ``agis_source_excess_noise``) and AGIS decay downweights,
+    iterated as in its ``calculate_estimate`` and ``calculate_excess_source_noise``.
+
+    Returns the parameters, the excess source noise (mas) and the downweights.
+    """
+    var, n, npar = sigma**2, w.size, design.shape[1]
+
+    def dof(weight: np.ndarray) -> int:
+        return n - npar - int(np.sum(weight < 0.2))
+
+    def ssr(weight: np.ndarray, esv: float) -> tuple[float, float]:
+        _, r, _ = _wls(design, w, var + esv, weight)
+        return (float(np.sum(weight * r**2 / (var + esv))),
+                -float(np.sum(weight * r**2 / (var + esv) ** 2)))
+
+    def improved(weight: np.ndarray, esv: float, nu: int) -> float:
+        s, ds = ssr(weight, esv)
+        return max(esv - s / ds * (s / nu - 1.0), 0.0)
+
+    weight, esv = np.ones(n), 0.0
+    if ssr(weight, 0.0)[0] > dof(weight):
+        q = np.quantile(w, [1 / 6, 2 / 6, 3 / 6, 4 / 6, 5 / 6])  # from the prefit residuals
+        esv = (0.5 * (q[4] - q[0]) + abs(q[2])) ** 2
+        delta = esv
+        weight = _decay_downweight(w / np.sqrt(var + esv))
+        nu = dof(weight)
+        for _ in range(30):
+            if abs(delta) <= 1e-6 * esv:
+                break
+            old, esv = esv, improved(weight, esv, nu)
+            _, r, _ = _wls(design, w, var + esv, weight)
+            weight = _decay_downweight(r / np.sqrt(var + esv))
+            nu, delta = dof(weight), esv - old
+        esv, nu = 0.0, dof(weight)  # the excess noise again, at these downweights
+        if ssr(weight, 0.0)[0] > nu:
+            esv = improved(weight, 0.0, nu)
+            delta = esv
+            for _ in range(10):
+                if abs(delta) <= 1e-6 * esv:
+                    break
+                old, esv = esv, improved(weight, esv, nu)
+                delta = esv - old
+    p, _, _ = _wls(design, w, var + esv, weight)
+    return p, math.sqrt(esv), weight
+
+
+def test_real_sample_reads_the_same_in_csv_and_ecsv() -> None:
+    csv = read_gaia_epoch_astrometry(SAMPLE_CSV)
+    ecsv = read_gaia_epoch_astrometry(SAMPLE_ECSV)
+    for data in (csv, ecsv):
+        assert len(data) == SAMPLE_USED
+        assert np.all(np.diff(data.times) >= 0)
+        assert np.all(data.sigma > 0)
+        assert data.parallax_factor is not None and np.all(np.isfinite(data.parallax_factor))
+        assert data.reference_epoch == 0.0
+    # the ECSV prints float32 cells in full (the CSV shortest), so agree to float32 precision
+    np.testing.assert_allclose(ecsv.times, csv.times, rtol=0, atol=1e-9)
+    np.testing.assert_array_equal(ecsv.w, csv.w)
+    np.testing.assert_allclose(ecsv.sigma, csv.sigma, rtol=1e-7)
+    np.testing.assert_array_equal(ecsv.scan_angle, csv.scan_angle)
+    # within DR4's span (2014-07-25 to 2020-01-20), from J2017.5: 2014.81 to 2019.93
+    assert -2.95 * 365.25 < csv.times[0] < -2.6 * 365.25
+    assert 2.3 * 365.25 < csv.times[-1] < 2.6 * 365.25
+
+
+@pytest.mark.parametrize("fmt", ["csv", "ecsv"])
+def test_real_sample_reproduces_esa_source_update(fmt: str) -> None:
+    """ESA's five parameters come from its robust AGIS-like solver (estimated excess noise,
+    decay downweights); that solver on the reader's output and the standard nuisance design
+    reproduces them to ~1e-9 relative.  A plain weighted least-squares fit with the formal
+    errors is within one formal standard error of them (the largest difference, in ϖ, is
+    0.96 σ) and has chi²/dof 1.752."""
+    data = read_gaia_epoch_astrometry(SAMPLE_DIR / f"epoch_astrometry_sample.{fmt}")
+    names, design = data.nuisance_design()
+    assert names == ("ra_offset", "dec_offset", "parallax", "pmra", "pmdec")
+    esa = np.array(ESA_PARAMETERS[fmt])
+
+    robust, excess_noise, weight = _agis_robust_fit(design, data.w, data.sigma)
+    np.testing.assert_allclose(robust, esa, rtol=1e-7, atol=1e-10)
+    assert excess_noise == pytest.approx(0.063603, abs=1e-6)
+    assert int(np.sum(weight < 1)) == 47 and int(np.sum(weight < 0.2)) == 0
+
+    p, r, normal = _wls(design, data.w, data.sigma**2)
+    formal = np.sqrt(np.diag(np.linalg.inv(normal)))
+    assert np.all(np.abs(p - esa) < formal)
+    assert not np.allclose(p, esa, rtol=1e-3)  # not the same estimator
+    chi2_dof = float(np.sum((r / data.sigma) ** 2)) / (len(data) - 5)
+    assert chi2_dof == pytest.approx(1.7516, abs=1e-4)

@@ -39,6 +39,7 @@ from bayesmap.model import evidence as ev
 from bayesmap.model.components import LinearComponent, Nuisances, checked_columns, checked_sd
 from bayesmap.model.gram import PeriodGram, WhitenedData, whiten
 from bayesmap.model.kinds import Term
+from bayesmap.model.noise import NoiseLayout, NoiseModel
 from bayesmap.model.priors import MapPrior
 from bayesmap.sphere.harmonics import n_packed, packed_index
 from bayesmap.sphere.kernels import CHANNELS
@@ -63,6 +64,7 @@ class Batch:
     period: FloatArray
     law: FloatArray
     extra: dict[str, FloatArray] = field(default_factory=dict)
+    noise: dict[str, FloatArray] = field(default_factory=dict)
 
     @property
     def size(self) -> int:
@@ -74,7 +76,8 @@ class Batch:
             return {k: v[which] for k, v in d.items()}
         return Batch(self.beta[which], pick(self.prior),
                      None if self.omega is None else self.omega[which],
-                     pick(self.scales), self.period[which], self.law[which], pick(self.extra))
+                     pick(self.scales), self.period[which], self.law[which], pick(self.extra),
+                     pick(self.noise))
 
     def one(self, i: int = 0) -> dict[str, float]:
         """Set ``i`` as plain floats by role name (for messages)."""
@@ -85,6 +88,7 @@ class Batch:
         out["period"] = float(self.period[i])
         out.update({f"u{k + 1}": float(u) for k, u in enumerate(self.law[i])})
         out.update({k: float(v[i]) for k, v in self.extra.items()})
+        out.update({k: float(v[i]) for k, v in self.noise.items()})
         return out
 
 
@@ -105,12 +109,16 @@ class EvidenceEngine:
     prior : MapPrior
     sky : bool
         Whether Ω turns the astrometric terms.
+    noise : NoiseModel, optional
+        Sampled noise scales and excess noises (:mod:`bayesmap.model.noise`).
+    row_kinds : (N,) each row's channel kind (for the noise model)
     """
 
     def __init__(self, L: int, period: float, t0: float, terms: Sequence[Term], times: FloatArray,
                  weights: FloatArray, sigma: FloatArray, y: FloatArray, row_channels: NDArray[Any],
                  nuisances: Nuisances, components: Sequence[LinearComponent], prior: MapPrior,
-                 sky: bool) -> None:
+                 sky: bool, noise: NoiseModel | None = None,
+                 row_kinds: Sequence[str] | None = None) -> None:
         self.L, self.period, self.t0 = L, period, t0
         self.terms = tuple(terms)
         # the kernel of each term
@@ -148,6 +156,11 @@ class EvidenceEngine:
         phase = kernel_parts(L, np.zeros(()), self.ids, np.zeros(0))[1][:, 0]
         self.columns = ev.WhitenedColumns(self.data.Lg, self.layout, self.r_map, nuisances.sd,
                                           phase)
+        self.noise = NoiseModel() if noise is None else noise
+        self.row_kinds = tuple(str(k) for k in (row_kinds if row_kinds is not None
+                                                else ("",) * self.n_data))
+        self.noise_layout = NoiseLayout(self.noise, self.row_kinds, sigma, *self._whitened_rows(
+            period)) if self.noise.active else None
 
     def _turned_pair(self) -> tuple[int, int]:
         turned = [(t.kernel, i) for i, t in enumerate(self.terms) if t.turned]
@@ -166,14 +179,42 @@ class EvidenceEngine:
         Wt = self.weights[:, :, None] * W[:, None, :]
         return Wt.reshape(self.times.size, self.r_map)
 
-    def whiten(self, period: float, extra: FloatArray | None = None, shift: FloatArray | None = None
-               ) -> WhitenedData:
-        """The data (less ``shift``) whitened on [W̃(period), nuisances, ``extra`` columns]."""
+    def whiten(self, period: float, extra: FloatArray | None = None,
+               shift: FloatArray | None = None, sigma: FloatArray | None = None) -> WhitenedData:
+        """The data (less ``shift``) whitened on [W̃(period), nuisances, ``extra`` columns], by
+        ``sigma`` (default the formal σ)."""
         cols = [self.basis(period), self.nuisances.columns]
         if extra is not None:
             cols.append(extra)
         y = self.y if shift is None else self.y - shift
-        return whiten(np.concatenate(cols, axis=1), y, self.sigma)
+        return whiten(np.concatenate(cols, axis=1), y, self.sigma if sigma is None else sigma)
+
+    def _whitened_rows(self, period: float) -> tuple[FloatArray, FloatArray]:
+        """The rows [W̃(period), nuisances] and the data, divided by the formal σ."""
+        iv = 1.0 / self.sigma
+        Ww = np.concatenate([self.basis(period), self.nuisances.columns], axis=1) * iv[:, None]
+        return Ww, self.y * iv
+
+    def noise_sigma(self, batch: Batch) -> FloatArray | None:
+        """Each set's noise standard deviations (K, N), or None without a noise model."""
+        if not self.noise.active:
+            return None
+        return np.sqrt(self.noise.variance(self.sigma, self.row_kinds, batch.noise))
+
+    def _noise_data(self, batch: Batch) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray,
+                                                  FloatArray]:
+        """(G, h, yᵀD⁻¹y, log|D|, row factors) per set under the noise model
+        (:class:`~bayesmap.model.noise.NoiseLayout`); rows at another period per set."""
+        layout = self.noise_layout
+        assert layout is not None
+        f = layout.factors(batch.noise, batch.size)
+        G, h, yy, logdet = layout.terms(f)
+        rows = layout.row_factors(f)
+        for j in np.flatnonzero(batch.period != self.period):
+            Ww, yw = self._whitened_rows(float(batch.period[j]))
+            Wf = Ww * rows[j, :, None]
+            G[j], h[j] = Wf.T @ Ww, Wf.T @ yw
+        return G, h, yy, logdet, rows
 
     def whitened_at(self, period: float) -> WhitenedData:
         """:meth:`whiten` at ``period``, cached for the model's period and the last other one."""
@@ -237,7 +278,7 @@ class EvidenceEngine:
         p0, pf, phase = self.factors(batch)
         mean = self.prior.mean(self.L, batch.prior)
         quad, logdet = np.full(batch.size, np.nan), np.full(batch.size, np.nan)
-        simple = mean is None and not self.components
+        simple = mean is None and not self.components and not self.noise.active
         here = (batch.period == self.period) if simple else np.zeros(batch.size, dtype=bool)
         if here.any():  # P = Lgᵀ R from the factors, never R itself
             sub = batch if here.all() else batch.take(here)
@@ -261,18 +302,23 @@ class EvidenceEngine:
         R = self.frame(ev.prior_factor(p0, pf, self.layout, self.r_map, self.L), batch,
                        columns=True)
         away = batch.period != self.period
-        if away.any():
+        logdet_D: float | FloatArray = self.logdet_D
+        rows: FloatArray | None = None  # the noise model's factors on D⁻¹ per row
+        yDy: float | FloatArray
+        if self.noise.active:
+            G, h, yDy, logdet_D, rows = self._noise_data(batch)
+        elif away.any():
             pg = self.period_gram()
             G = np.broadcast_to(self.data.G, (batch.size,) + self.data.G.shape).copy()
             h = np.broadcast_to(self.data.h, (batch.size,) + self.data.h.shape).copy()
             G[away], h[away] = pg.gram(2 * np.pi / batch.period[away])
-            yDy: float = pg.yDy
+            yDy = pg.yDy
         else:
             G, h, yDy = self.data.G, self.data.h, self.data.chi2_0 + self.data.vv
         C = self.component_columns(batch)
         total: float | FloatArray = yDy
         if C is not None:  # [[G, g], [gᵀ, h_C]] with g = W̃ᵀD⁻¹C, per set
-            G, h, R = self._augment(batch, G, h, R, C)
+            G, h, R = self._augment(batch, G, h, R, C, rows)
         # y − Aμ: h − G b, yᵀD⁻¹y − 2 bᵀh + bᵀGb with b the basis coefficients of Aμ
         if mean is not None:
             b = np.zeros((batch.size, h.shape[-1]))
@@ -286,23 +332,27 @@ class EvidenceEngine:
         quad, logdet = np.full(batch.size, np.nan), np.full(batch.size, np.nan)
         rest = np.ones(batch.size, dtype=bool)
         if np.max(total) < ev.CANCELLATION_SAFE:
-            quad, logdet, ok = ev.fast_terms(R, G, h, 0.0, total, self.logdet_D)
+            quad, logdet, ok = ev.fast_terms(R, G, h, 0.0, total, logdet_D)
             rest = ~ok
+        sd = None if rows is None else self.sigma / np.sqrt(rows)
         for j in np.flatnonzero(rest):  # exact, from the rows of that set (rare: costs O(N r²))
             one = batch.take(np.array([j]))
             extra = None if C is None else C[j]
             shift = None if mean is None else self.design(one) @ mean[j]
-            w = self.whiten(float(batch.period[j]), extra, shift)
-            q, d = ev.qr_terms(R[j:j + 1], w.Lg, w.v, w.chi2_0, self.logdet_D)
+            w = self.whiten(float(batch.period[j]), extra, shift, None if sd is None else sd[j])
+            q, d = ev.qr_terms(R[j:j + 1], w.Lg, w.v, w.chi2_0,
+                               float(np.atleast_1d(logdet_D)[j if np.ndim(logdet_D) else 0]))
             quad[j], logdet[j] = q[0], d[0]
         return quad, logdet
 
-    def _augment(self, batch: Batch, G: FloatArray, h: FloatArray, R: FloatArray, C: FloatArray
-                 ) -> tuple[FloatArray, FloatArray, FloatArray]:
+    def _augment(self, batch: Batch, G: FloatArray, h: FloatArray, R: FloatArray, C: FloatArray,
+                 rows: FloatArray | None = None) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """``rows``: the noise model's factors on D⁻¹ per set and row (K, N), or None."""
         K_, r, m = batch.size, G.shape[-1], C.shape[-1]
         iv = 1.0 / self.sigma
         Cw = C * iv[None, :, None]
         yw = self.y * iv
+        Cf = Cw if rows is None else Cw * rows[:, :, None]  # D⁻¹ C in whitened units
         Ga = np.zeros((K_, r + m, r + m))
         ha = np.zeros((K_, r + m))
         Ga[:, :r, :r] = G
@@ -311,11 +361,11 @@ class EvidenceEngine:
             at = batch.period == P
             Ww = (np.concatenate([self.basis(float(P)), self.nuisances.columns], axis=1)
                   * iv[:, None])
-            g = np.einsum("nr,knm->krm", Ww, Cw[at])
+            g = np.einsum("nr,knm->krm", Ww, Cf[at])
             Ga[at, :r, r:] = g
             Ga[at, r:, :r] = np.swapaxes(g, 1, 2)
-        Ga[:, r:, r:] = np.einsum("knm,knp->kmp", Cw, Cw)
-        ha[:, r:] = np.einsum("knm,n->km", Cw, yw)
+        Ga[:, r:, r:] = np.einsum("knm,knp->kmp", Cf, Cw)
+        ha[:, r:] = np.einsum("knm,n->km", Cf, yw)
         sd = np.concatenate(self.component_sd)
         Ra = np.zeros((K_, r + m, R.shape[2] + m))
         Ra[:, :r, : R.shape[2]] = R
@@ -343,10 +393,12 @@ class EvidenceEngine:
         C = self.component_columns(batch.take(slice(0, 1)))
         extra = None if C is None else C[0]
         P = float(batch.period[0])
-        if extra is None and mean is None:
+        sd = self.noise_sigma(batch.take(slice(0, 1)))
+        if extra is None and mean is None and sd is None:
             w = self.whitened_at(P)
         else:
-            w = self.whiten(P, extra, None if mean is None else self.design(batch) @ mu)
+            w = self.whiten(P, extra, None if mean is None else self.design(batch) @ mu,
+                            None if sd is None else sd[0])
         B = self.sensitivity(batch)
         if extra is not None:
             m = extra.shape[1]

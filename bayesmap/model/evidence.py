@@ -145,12 +145,13 @@ def frame(Z: FloatArray, omega: FloatArray | None, scales: Sequence[tuple[int, F
 
 
 def fast_terms(R: FloatArray, G: FloatArray, h: FloatArray, base: float, total: float | FloatArray,
-               logdet_D: float) -> tuple[FloatArray, FloatArray, NDArray[np.bool_]]:
+               logdet_D: float | FloatArray) -> tuple[FloatArray, FloatArray, NDArray[np.bool_]]:
     """(quad, logdet, ok) by a Cholesky of S = I + RᵀGR, for the sets whose S has a modest spread.
 
     ``G`` is (r, r) or (K, r, r), ``h`` (r,) or (K, r); quad = base + max(total − |x|², 0)
     with (base, total) = (χ²₀, |v|²) at a fixed period and (0, yᵀD⁻¹y) at a free one (``total``
-    may be (K,), one per set, when the data are shifted by a prior mean).  A
+    may be (K,), one per set, when the data are shifted by a prior mean; ``logdet_D`` (K,)
+    under a noise model).  A
     prior far above the noise makes S ill-conditioned (measured: diag(S) ~ 3e11 at λ = 1e-6
     loses 3e-9 of the log evidence, ~1e16 rounds it indefinite): those sets get ok = False.
     """
@@ -170,7 +171,8 @@ def fast_terms(R: FloatArray, G: FloatArray, h: FloatArray, base: float, total: 
         x = np.linalg.solve(C, hR[..., None])[..., 0]
         tot = np.asarray(total)[ok] if np.ndim(total) else total
         quad[ok] = base + np.maximum(tot - np.sum(x * x, axis=-1), 0.0)
-        logdet[ok] = logdet_D + 2.0 * np.sum(np.log(np.diagonal(C, axis1=-2, axis2=-1)), axis=-1)
+        ld = np.asarray(logdet_D)[ok] if np.ndim(logdet_D) else logdet_D
+        logdet[ok] = ld + 2.0 * np.sum(np.log(np.diagonal(C, axis1=-2, axis2=-1)), axis=-1)
     return quad, logdet, ok
 
 

@@ -62,6 +62,7 @@ from bayesmap.model.distributions import Cosine, Uniform
 from bayesmap.model.engine import Batch, EvidenceEngine
 from bayesmap.model.kinds import KINDS, ChannelKind, Term
 from bayesmap.model.linalg import Posterior, gaussian_posterior, nuisance_gaussian
+from bayesmap.model.noise import NoiseModel
 from bayesmap.model.parameters import PARAMETERS, Parameter
 from bayesmap.model.priors import (
     DEFAULT_MEAN_VARIANCE,
@@ -149,6 +150,11 @@ class SurfaceModel:
         ``None`` (the five standard ones for along-scan data), True (also x/y offsets for
         2-D astrometry), False, or a :class:`~bayesmap.model.components.Nuisances`; extra
         columns by name; the prior width factor.
+    noise_scale, excess_noise : bool or sequence of str
+        A noise model for real data (:mod:`bayesmap.model.noise`): for the channel kinds
+        named (True: every kind), σ² → s²σ² + ε² with a sampled scale s
+        (``noise_scale_<kind>``) and/or excess noise ε (``excess_noise_<kind>``, in the
+        data's unit).  Default: σ exact.
 
     Raises
     ------
@@ -172,7 +178,9 @@ class SurfaceModel:
                  angular_radius: float | None = None, nuisances: bool | Nuisances | None = None,
                  nuisance_columns: Mapping[str, ArrayLike] | None = None,
                  nuisance_scale: float = DEFAULT_NUISANCE_SCALE,
-                 limb_darkening: Sequence[float] | str = ()) -> None:
+                 limb_darkening: Sequence[float] | str = (),
+                 noise_scale: bool | Sequence[str] = False,
+                 excess_noise: bool | Sequence[str] = False) -> None:
         self.L = _validate.degree(L)
         self.period = _validate.positive_scalar(period, "period")
         self.t0 = _validate.finite_scalar(t0, "t0")
@@ -189,6 +197,7 @@ class SurfaceModel:
         self.angular_radius = None if angular_radius is None else \
             _validate.positive_scalar(angular_radius, "angular_radius")
         self._set_limb_darkening(limb_darkening)
+        self.noise = NoiseModel.create([k.name for k in self.kinds], noise_scale, excess_noise)
         self.parameters = self._declare_parameters()
         self.y = np.concatenate([c.values for c in self.channels])
         if isinstance(nuisances, Nuisances):
@@ -248,6 +257,7 @@ class SurfaceModel:
                                else self.limb_darkening[k]))
         for c in self.components:
             out += c.parameters
+        out += self._noise_parameters()
         base = {p.name for p in SurfaceModel.parameters}
         # a subclass's own declarations
         own = [p for p in type(self).parameters if p.name not in base]
@@ -259,6 +269,18 @@ class SurfaceModel:
             raise ValueError("expected distinct parameter names from the model's parts; "
                              f"got {names}")
         return tuple(out)
+
+    def _noise_parameters(self) -> tuple[Parameter, ...]:
+        """The noise model's parameters, with each kind's median σ and unit for the excess's
+        prior and label."""
+        typical, units = {}, {}
+        for k in self.noise.kinds:
+            chans = [c for c, kind in zip(self.channels, self.kinds) if kind.name == k]
+            typical[k] = float(np.median(np.concatenate([c.sigma for c in chans])))
+            kind = next(kind for kind in self.kinds if kind.name == k)
+            units[k] = ("mas" if self.angular_radius is not None else "R★") \
+                if kind.astrometric else "flux"
+        return self.noise.parameters(typical, units)
 
     def _declare_arguments(self) -> _Arguments:
         """What :meth:`batch` accepts, requires and fills in, worked out once from the
@@ -326,8 +348,11 @@ class SurfaceModel:
         sigma = np.concatenate([c.sigma for c in self.channels])
         t = np.concatenate([c.times for c in self.channels])
         rows = np.concatenate([np.full(c.size, c.name) for c in self.channels])
+        row_kinds = np.concatenate([np.full(c.size, k.name)
+                                    for c, k in zip(self.channels, self.kinds)])
         engine = EvidenceEngine(self.L, self.period, self.t0, terms, t, weights, sigma, self.y,
-                                rows, self.nuisances, self.components, self.prior, self.sky)
+                                rows, self.nuisances, self.components, self.prior, self.sky,
+                                noise=self.noise, row_kinds=tuple(row_kinds.tolist()))
         self.n_data = engine.n_data
         self.noise_variance = sigma**2
         return engine
@@ -361,6 +386,8 @@ class SurfaceModel:
             out["prior"] = self.prior.config()
         if self.components:
             out["components"] = [c.config() for c in self.components]
+        if self.noise.active:
+            out["noise"] = self.noise.config()
         return out
 
     @classmethod
@@ -374,6 +401,7 @@ class SurfaceModel:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", AliasingWarning)
             theta = config.get("angular_radius")
+            noise = config.get("noise") or {}
             return cls(int(config["L"]), float(config["period"]), float(config["t0"]),
                        channels=channels, mean_variance=mean_variance,
                        prior=prior_from_config(config.get("prior"), mean_variance),
@@ -381,7 +409,9 @@ class SurfaceModel:
                        sky_orientation=bool(config.get("sky_orientation", False)),
                        angular_radius=None if theta is None else float(theta),
                        nuisances=nuisances_from_record(config, cols),
-                       limb_darkening=config.get("limb_darkening", ()))
+                       limb_darkening=config.get("limb_darkening", ()),
+                       noise_scale=noise.get("noise_scale", ()),
+                       excess_noise=noise.get("excess_noise", ()))
 
     def __repr__(self) -> str:
         names = ", ".join(f"{c.name}:{c.size}" for c in self.channels)
@@ -425,7 +455,8 @@ class SurfaceModel:
         order of :attr:`positional`, or one mapping.  Unknown names, complex or non-numeric
         values and arguments the model does not have raise ``ValueError``; values outside
         the support are flagged (the evidence is then −inf).  ``geometry_only`` lets the
-        prior's arguments be left out (for the design and the sensitivity).
+        prior's and the noise model's arguments be left out (for the design and the
+        sensitivity).
         """
         named = self._named(args, params)
         decl = self._declarations
@@ -436,7 +467,7 @@ class SurfaceModel:
         self._refuse_absent(named)
         missing = decl.required - named.keys()
         if geometry_only:
-            missing -= set(self.prior.arguments)
+            missing -= {*self.prior.arguments, *self.noise.arguments}
         if missing:
             if "u1" in missing or "u2" in missing:
                 raise ValueError("expected u1, u2 for a model whose limb darkening is sampled; "
@@ -479,8 +510,9 @@ class SurfaceModel:
         for c in self.components:
             ok &= np.asarray(c.support({a: flat[a] for a in c.arguments}), dtype=bool)
         scales = {name: flat[name] for _, name in self.engine.scaled}
+        noise = {a: flat[a] for a in self.noise.arguments if a in flat}
         batch = Batch(flat["beta"], prior_args, flat["position_angle"] if self.sky else None,
-                      scales, flat["period"], law, extra)
+                      scales, flat["period"], law, extra, noise)
         return shape, batch, ok
 
     def _positional_order(self, by_arg: Mapping[str, Parameter]) -> tuple[str, ...]:

@@ -1,0 +1,200 @@
+"""The noise model for real data: σ² → s²σ² + ε² per channel kind, in the exact evidence.
+
+Every evidence is checked against the dense Gaussian N(y; 0, D(s, ε) + A Σ Aᵀ [+ N S Nᵀ])
+built from :func:`bayesmap.design_matrix` and the data's own σ, never from the engine.
+"""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import pytest
+from scipy import stats
+
+import bayesmap as bm
+from bayesmap.model import noise as noise_module
+
+L, BETA, LAM, GAMMA, KAPPA, P = 3, 0.6, 40.0, 1.0, 2.0, 1.3
+
+
+def _joint(seed: int = 0, uniform: bool = False, **kw: object) -> bm.SurfaceModel:
+    """Astrometry and photometry of a spotted star with σ that vary row by row (or not)."""
+    rng = np.random.default_rng(seed)
+    t = np.sort(rng.uniform(0.0, 8.0, 70))
+    a = bm.spot(L, 0.4, 0.5, 0.2)
+    x, y, f = (bm.design_matrix(L, BETA, t, period=P, kind=k) @ a for k in ("x", "y", "flux"))
+    sa = np.full(t.size, 4e-3) if uniform else rng.uniform(2e-3, 6e-3, t.size)
+    sf = np.full(t.size, 3e-3) if uniform else rng.uniform(1e-3, 5e-3, t.size)
+    # the data's noise is 1.4x and 2e-3 above what their σ say
+    ax = x + 1.4 * sa * rng.standard_normal(t.size)
+    ay = y + 1.4 * sa * rng.standard_normal(t.size)
+    ff = f + np.hypot(sf, 2e-3) * rng.standard_normal(t.size)
+    return bm.SurfaceModel(L, period=P, astrometry=bm.AstrometricData(t, ax, ay, sa),
+                           photometry=bm.PhotometricData(t, ff, sf), **kw)
+
+
+def _dense(model: bm.SurfaceModel, variance: np.ndarray, period: float = P,
+           lam: float = LAM) -> float:
+    A = model.design(BETA, period=period)
+    C = np.diag(variance) + A @ np.diag(bm.prior_variance(L, lam, GAMMA, KAPPA)) @ A.T
+    return float(stats.multivariate_normal(np.zeros(model.y.size), C).logpdf(model.y))
+
+
+def _variance(model: bm.SurfaceModel, s_ast: float, s_pho: float, e_pho: float) -> np.ndarray:
+    sigma = np.sqrt(model.noise_variance)
+    n = model.channels[0].size
+    scale = np.concatenate([np.full(2 * n, s_ast), np.full(n, s_pho)])
+    excess = np.concatenate([np.zeros(2 * n), np.full(n, e_pho)])
+    return (scale * sigma) ** 2 + excess**2
+
+
+@pytest.mark.parametrize("uniform", [False, True])
+@pytest.mark.parametrize(("s_ast", "s_pho", "e_pho"), [(1.0, 1.0, 0.0), (1.4, 0.7, 2e-3),
+                                                      (0.3, 3.0, 1e-2)])
+def test_noise_scale_and_excess_evidence_is_the_dense_gaussian(uniform: bool, s_ast: float,
+                                                               s_pho: float, e_pho: float) -> None:
+    model = _joint(uniform=uniform, noise_scale=True, excess_noise=["photometry"])
+    assert [p.name for p in model.parameters][-3:] == [
+        "noise_scale_astrometry", "noise_scale_photometry", "excess_noise_photometry"]
+    got = model.log_evidence(beta=BETA, lam=LAM, gamma=GAMMA, kappa=KAPPA,
+                             noise_scale_astrometry=s_ast, noise_scale_photometry=s_pho,
+                             excess_noise_photometry=e_pho)
+    variance = _variance(model, s_ast, s_pho, e_pho)
+    # the dense float64 reference itself loses ~5e-10 at s = 0.3 (C ill-conditioned) ...
+    assert got == pytest.approx(_dense(model, variance), rel=1e-9)
+    # ... and the standard engine on channels whose σ are the rescaled ones (its certified
+    # fixed-period path) agrees to rounding
+    n, sd = model.channels[0].size, np.sqrt(variance)
+    rescaled = [bm.Channel.create(c.name, c.times, c.values, sd[i * n:(i + 1) * n], c.projection,
+                                  kind=c.kind) for i, c in enumerate(model.channels)]
+    ref = bm.SurfaceModel(L, period=P, channels=rescaled)
+    assert got == pytest.approx(ref.log_evidence(beta=BETA, lam=LAM, gamma=GAMMA, kappa=KAPPA),
+                                rel=1e-11)
+
+
+def test_uniform_sigma_makes_one_block_per_kind_and_distinct_sigma_one_per_value() -> None:
+    for uniform, blocks in ((True, 2), (False, 1 + 70)):
+        model = _joint(uniform=uniform, noise_scale=True, excess_noise=["photometry"])
+        assert model.engine.noise_layout.n_blocks == blocks
+
+
+def test_a_batch_of_noise_parameters_equals_one_at_a_time_and_the_row_form(monkeypatch) -> None:
+    model = _joint(noise_scale=["astrometry"], excess_noise=["photometry"])
+    s = np.array([0.5, 1.0, 2.0, 1.3])
+    e = np.array([0.0, 1e-3, 5e-3, 2e-2])
+    args = {"beta": BETA, "lam": LAM, "gamma": GAMMA, "kappa": KAPPA}
+    batch = model.log_evidence(**args, noise_scale_astrometry=s, excess_noise_photometry=e)
+    one = [model.log_evidence(**args, noise_scale_astrometry=a, excess_noise_photometry=b)
+           for a, b in zip(s, e)]
+    np.testing.assert_allclose(batch, one, rtol=1e-10)
+    monkeypatch.setattr(noise_module, "STACK_MAX", 0)  # the per-set row form, no stack
+    rows = _joint(noise_scale=["astrometry"], excess_noise=["photometry"])
+    assert not rows.engine.noise_layout.stacked
+    np.testing.assert_allclose(
+        rows.log_evidence(**args, noise_scale_astrometry=s, excess_noise_photometry=e), batch,
+        rtol=1e-10)
+
+
+def test_unit_noise_equals_the_model_without_a_noise_model() -> None:
+    plain = _joint()
+    noisy = _joint(noise_scale=True, excess_noise=True)
+    args = {"beta": BETA, "lam": LAM, "gamma": GAMMA, "kappa": KAPPA}
+    assert noisy.log_evidence(**args, noise_scale_astrometry=1.0, noise_scale_photometry=1.0,
+                              excess_noise_astrometry=0.0, excess_noise_photometry=0.0) == \
+        pytest.approx(plain.log_evidence(**args), rel=1e-10)
+
+
+def test_noise_at_another_period_is_the_dense_gaussian() -> None:
+    model = _joint(noise_scale=True, excess_noise=["photometry"])
+    got = model.log_evidence(beta=BETA, lam=LAM, gamma=GAMMA, kappa=KAPPA, period=1.1 * P,
+                             noise_scale_astrometry=1.2, noise_scale_photometry=0.8,
+                             excess_noise_photometry=3e-3)
+    ref = _dense(model, _variance(model, 1.2, 0.8, 3e-3), period=1.1 * P)
+    assert got == pytest.approx(ref, rel=1e-10)
+
+
+def test_noise_with_gaia_nuisances_is_the_dense_gaussian() -> None:
+    rng = np.random.default_rng(3)
+    n, theta = 90, 0.3
+    t = np.sort(rng.uniform(-600.0, 600.0, n))
+    psi = rng.uniform(-np.pi, np.pi, n)
+    fpar = np.sin(2 * np.pi * t / 365.25 + 0.3) * np.sin(psi + 0.5)
+    sigma = rng.uniform(1e-3, 3e-3, n)
+    w = theta * bm.design_matrix(L, 0.6, t, period=3.1, kind="along_scan", position_angle=2.2,
+                                 scan_angle=psi) @ bm.spot(L, 0.3, 0.5, 0.2)
+    data = bm.AlongScanData(t, w + 1.5 * sigma * rng.standard_normal(n), sigma, psi,
+                            parallax_factor=fpar)
+    model = bm.SurfaceModel(L, period=3.1, along_scan=data, angular_radius=theta,
+                            noise_scale=True, excess_noise=True)
+    s, e = 1.3, 1.5e-3
+    got = model.log_evidence(beta=0.6, lam=LAM, gamma=GAMMA, kappa=KAPPA, position_angle=2.2,
+                             noise_scale_along_scan=s, excess_noise_along_scan=e)
+    A = model.design(0.6, 2.2, theta, period=3.1)
+    N = model.nuisances.columns * model.nuisances.sd
+    C = (np.diag((s * sigma) ** 2 + e**2) + A @ np.diag(bm.prior_variance(L, LAM, GAMMA, KAPPA))
+         @ A.T)
+    # the broad nuisances by the determinant lemma and Woodbury around a dense Cholesky of C
+    Lc = np.linalg.cholesky(C)
+    Gn = np.linalg.solve(Lc, N)
+    u = Gn.T @ np.linalg.solve(Lc, model.y)
+    M = np.eye(N.shape[1]) + Gn.T @ Gn
+    ref = (float(stats.multivariate_normal(np.zeros(n), C).logpdf(model.y))
+           - 0.5 * np.linalg.slogdet(M)[1] + 0.5 * float(u @ np.linalg.solve(M, u)))
+    assert got == pytest.approx(ref, rel=1e-9)
+
+
+def test_the_posterior_under_the_noise_model_is_the_dense_conditional() -> None:
+    model = _joint(noise_scale=True, excess_noise=["photometry"])
+    args = {"beta": BETA, "lam": LAM, "gamma": GAMMA, "kappa": KAPPA,
+            "noise_scale_astrometry": 1.4, "noise_scale_photometry": 0.9,
+            "excess_noise_photometry": 2e-3}
+    post = model.posterior(**args)
+    A = model.design(BETA)
+    Dinv = 1.0 / _variance(model, 1.4, 0.9, 2e-3)
+    S_inv = np.diag(1.0 / bm.prior_variance(L, LAM, GAMMA, KAPPA))
+    cov = np.linalg.inv(S_inv + A.T @ (Dinv[:, None] * A))
+    np.testing.assert_allclose(post.cov, cov, rtol=1e-8, atol=1e-12 * np.abs(cov).max())
+    np.testing.assert_allclose(post.mean, cov @ (A.T @ (Dinv * model.y)), rtol=1e-8,
+                               atol=1e-10 * np.abs(post.mean).max())
+
+
+def test_the_evidence_recovers_an_understated_sigma() -> None:
+    # σ stated 1.4x too small for the astrometry and 2e-3 of excess on the photometry: the
+    # evidence over a grid of (s, ε), the rest at the truth, peaks near them (90 rows a kind)
+    model = _joint(seed=4, noise_scale=["astrometry"], excess_noise=["photometry"])
+    s = np.linspace(0.8, 2.2, 57)
+    e = np.linspace(0.0, 6e-3, 61)
+    logz = model.log_evidence(beta=BETA, lam=LAM, gamma=GAMMA, kappa=KAPPA,
+                              noise_scale_astrometry=s[:, None], excess_noise_photometry=e[None])
+    post = np.exp(logz - logz.max())
+    ps, pe = post.sum(axis=1), post.sum(axis=0)
+    mean_s, mean_e = float(s @ ps / ps.sum()), float(e @ pe / pe.sum())
+    sd_s = float(np.sqrt(((s - mean_s) ** 2) @ ps / ps.sum()))
+    sd_e = float(np.sqrt(((e - mean_e) ** 2) @ pe / pe.sum()))
+    assert abs(mean_s - 1.4) < 3 * sd_s and sd_s < 0.15
+    assert abs(mean_e - 2e-3) < 3 * sd_e and sd_e < 1.5e-3
+
+
+def test_noise_parameters_are_declared_with_priors_units_and_a_config() -> None:
+    model = _joint(noise_scale=["photometry"], excess_noise=["astrometry"])
+    by_name = {p.name: p for p in model.parameters}
+    scale, excess = by_name["noise_scale_photometry"], by_name["excess_noise_astrometry"]
+    assert scale.domain == (0.0, np.inf) and scale.fixed is None
+    assert "R★" in excess.text and excess.prior.sd == pytest.approx(
+        3 * np.median(model.channels[0].sigma))
+    cfg = model.config()
+    assert cfg["noise"] == {"noise_scale": ["photometry"], "excess_noise": ["astrometry"]}
+    again = bm.SurfaceModel.from_config(cfg, model.channels)
+    args = {"beta": BETA, "lam": LAM, "gamma": GAMMA, "kappa": KAPPA,
+            "noise_scale_photometry": 1.2, "excess_noise_astrometry": 1e-3}
+    assert again.log_evidence(**args) == model.log_evidence(**args)
+    # out of the domain: −inf, never NaN
+    assert model.log_evidence(**{**args, "noise_scale_photometry": 0.0}) == -np.inf
+    assert model.log_evidence(**{**args, "excess_noise_astrometry": -1e-3}) == -np.inf
+    with pytest.raises(ValueError, match="expected noise_scale for channel kinds"):
+        _joint(noise_scale=["along_scan"])
+    with pytest.raises(ValueError, match="noise_scale_photometry"), warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        model.log_evidence(beta=BETA, lam=LAM, gamma=GAMMA, kappa=KAPPA,
+                           excess_noise_astrometry=1e-3)

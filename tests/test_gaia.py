@@ -7,6 +7,7 @@ cells, VOTable with masked (integer) arrays, FITS with flags as the bytes 'T'/'F
 
 from __future__ import annotations
 
+import csv
 import math
 from collections.abc import Callable
 from pathlib import Path
@@ -720,3 +721,83 @@ def test_real_sample_reproduces_esa_source_update(fmt: str) -> None:
     assert not np.allclose(p, esa, rtol=1e-3)  # not the same estimator
     chi2_dof = float(np.sum((r / data.sigma) ** 2)) / (len(data) - 5)
     assert chi2_dof == pytest.approx(1.7516, abs=1e-4)
+
+
+# ------------------------------------------------------------- scan angles in radians
+def _sample_csv_in_radians(path: Path) -> Path:
+    """The real CSV sample with every scan_pos_angle converted to radians (no unit: CSV)."""
+    with SAMPLE_CSV.open(newline="") as fh:
+        records = list(csv.reader(fh))
+    j = records[0].index("scan_pos_angle")
+    for rec in records[1:]:
+        inner = rec[j].strip()[1:-1]
+        values = [math.radians(float(v)) if v.strip() != "NaN" else NAN
+                  for v in inner.split(",") if v.strip()]
+        rec[j] = "(" + ", ".join(map(_text, values)) + ")"
+    with path.open("w", newline="") as fh:
+        csv.writer(fh, lineterminator="\n").writerows(records)
+    return path
+
+
+def _sample_ecsv_with_scan_angle(path: Path, unit: str | None, radians: bool) -> Path:
+    """The real ECSV sample, edited as text: scan_pos_angle's header unit replaced
+    (``None``: no unit line), its values in radians if ``radians``."""
+    lines = SAMPLE_ECSV.read_text().splitlines()
+    k = lines.index("# - name: scan_pos_angle") + 1
+    assert lines[k] == "#   unit: deg"
+    lines[k:k + 1] = [] if unit is None else [f"#   unit: {unit}"]
+    body = [n for n, line in enumerate(lines) if not line.startswith("#")]
+    j = lines[body[0]].split(" ").index("scan_pos_angle")
+    for n in body[1:] if radians else []:
+        cells = lines[n].split(" ")
+        cells[j] = "[" + ",".join(v if v in ("NaN", "null") else repr(math.radians(float(v)))
+                                  for v in cells[j][1:-1].split(",")) + "]"
+        lines[n] = " ".join(cells)
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def test_scan_angles_in_degrees_without_unit_are_accepted() -> None:
+    """The real CSV has no units and angles from -166.7 to 178.3 deg."""
+    data = read_gaia_epoch_astrometry(SAMPLE_CSV)
+    assert np.degrees(data.scan_angle).min() == pytest.approx(-166.654, abs=1e-3)
+    assert np.degrees(data.scan_angle).max() == pytest.approx(178.260, abs=1e-3)
+
+
+def test_scan_angles_in_radians_without_unit_are_refused(tmp_path: Path) -> None:
+    err = _raises(_sample_csv_in_radians(tmp_path / "rad.csv"), "only radians explain",
+                  column="scan_pos_angle")
+    msg = str(err)
+    assert "rad.csv" in msg and "672 used values" in msg and "77 transits" in msg
+    assert "[-2.90866, 3.11123]" in msg and "spread over 6.02" in msg
+    assert "unit: rad" in msg and "convert" in msg
+    ecsv = _sample_ecsv_with_scan_angle(tmp_path / "rad.ecsv", None, radians=True)
+    assert "unit: deg" not in ecsv.read_text()
+    _raises(ecsv, "only radians explain", column="scan_pos_angle")
+
+
+def test_scan_angles_with_unit_rad_are_converted(tmp_path: Path) -> None:
+    deg = read_gaia_epoch_astrometry(SAMPLE_ECSV)
+    rad = read_gaia_epoch_astrometry(
+        _sample_ecsv_with_scan_angle(tmp_path / "rad.ecsv", "rad", radians=True))
+    np.testing.assert_allclose(rad.scan_angle, deg.scan_angle, rtol=1e-14)
+    np.testing.assert_array_equal(rad.w, deg.w)
+    nounit = read_gaia_epoch_astrometry(
+        _sample_ecsv_with_scan_angle(tmp_path / "deg.ecsv", None, radians=False))
+    np.testing.assert_array_equal(nounit.scan_angle, deg.scan_angle)
+
+
+def test_few_transits_or_a_narrow_spread_are_read_as_degrees(tmp_path: Path) -> None:
+    """Values within +-2 pi are refused only from >= 8 transits spread over >= 1."""
+    def transits(angles: list[float]) -> list[tuple[Any, ...]]:
+        return [(SRC_A, [_tcb(10.0 * k, 0)], [0.1], [0.1], [a], [True], [True], 0.5, 0)
+                for k, a in enumerate(angles)]
+
+    seven = [0.5, -2.0, 3.0, 1.0, 6.2, -0.3, 2.5]
+    assert len(read_gaia_epoch_astrometry(write_csv(tmp_path / "a.csv", transits(seven)))) == 7
+    narrow = [4.0 + 0.1 * k for k in range(9)]  # spread 0.8
+    assert len(read_gaia_epoch_astrometry(write_csv(tmp_path / "b.csv", transits(narrow)))) == 9
+    _raises(write_csv(tmp_path / "c.csv", transits([*seven, 0.0])), "only radians explain",
+            column="scan_pos_angle")
+    wide = [*seven, 7.0]  # one value beyond 2 pi: degrees
+    assert len(read_gaia_epoch_astrometry(write_csv(tmp_path / "d.csv", transits(wide)))) == 8

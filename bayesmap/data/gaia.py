@@ -22,6 +22,22 @@ regard to case; other columns are ignored.  A column that carries a unit (ECSV,
 VOTable, FITS) is converted from it (a unit that astropy does not know is taken to be the
 one above, with a warning); a column without one (CSV) is taken to be in the unit above.
 
+Scan angles in radians without a unit
+-------------------------------------
+A ``scan_pos_angle`` column without a unit (or with one astropy does not know) is taken
+to be in degrees, but it is refused (:class:`~bayesmap.data.files.DataFileError`) as
+radians when its used values come from at least 8 transits
+(:data:`RADIANS_MIN_TRANSITS`), all lie within ±2π and spread over at least 1 (max − min
+>= :data:`RADIANS_MIN_SPREAD`).  Read as degrees such values would put every transit's scan
+within a 12.6° window while still differing by a degree or more, which Gaia's scanning law
+does not do: the scan direction over a source precesses with a period of ~63 d, so a
+source's transits, taken in groups over the mission, span tens to hundreds of degrees
+(the gaiasupdate sample: −166.7° to 178.3° over its 77 transits with used values).  In
+radians the real angles all lie in [−π, 2π] and spread over radians.  A few transits from
+one visit (angles within a fraction of a degree) or a narrow spread can be either unit and
+are read as degrees.  A column with a unit (``rad`` included) is converted and never
+refused on these grounds.
+
 Quirks of the archive's files that are handled
 -----------------------------------------------
 * CSV writes arrays as ``"(a, b, …)"`` strings and ECSV as ``"[a,b,…]"`` strings;
@@ -103,6 +119,10 @@ FLAG_COLUMN = "used_by_agis_al"
 #: Per-transit scalar columns and their units (``None``: dimensionless).
 TRANSIT_COLUMNS: dict[str, str | None] = {"parallax_factor_al": None, "obs_time_bary_corr": "ns"}
 REQUIRED_COLUMNS = ("source_id", *CCD_COLUMNS, FLAG_COLUMN, *TRANSIT_COLUMNS)
+#: Scan angles without a unit are refused as radians (module docstring) when the used
+#: values span at least this many transits, all |ψ| <= 2π and max − min >= this spread.
+RADIANS_MIN_TRANSITS = 8
+RADIANS_MIN_SPREAD = 1.0
 
 _MISSING = frozenset({"", "nan", "null", "none", "--", "masked"})
 _TRUE = frozenset({"true", "t", "1"})
@@ -144,7 +164,9 @@ def read_gaia_epoch_astrometry(
         ``source_id``; a ``source_id`` not in the file (the message lists those that
         are); no usable CCD value; an error <= 0 or outside [1e-12, 1e100] mas, a scan
         angle outside [-360, 360) deg or a ``|w| / sigma`` above 1e100 on a used value
-        (row and CCD named); a column whose unit does not convert to the one expected.
+        (row and CCD named); a column whose unit does not convert to the one expected; a
+        ``scan_pos_angle`` column without a unit whose values only radians explain (module
+        docstring).
     TypeError
         ``source_id`` that is not an integer.
     FileNotFoundError
@@ -200,6 +222,8 @@ def read_gaia_epoch_astrometry(
                       f"parallax_factor_al (table rows {', '.join(map(str, bad_rows[:10]))}"
                       f"{' ...' if bad_rows.size > 10 else ''})", UserWarning, stacklevel=2)
         keep &= ~no_plx
+    if not _has_unit(table[cols["scan_pos_angle"]]):
+        _check_not_radians(p, cols["scan_pos_angle"], sid, psi_deg[keep], row_of[keep])
     _check_values(p, w[keep], sigma[keep], psi_deg[keep], row_of[keep], ccd_of[keep])
 
     order = np.flatnonzero(keep)[np.argsort(times[keep], kind="stable")]
@@ -349,6 +373,37 @@ def _unit_scale(p: str, name: str, col: Any, unit: str | None) -> float:
         raise DataFileError(
             p, None, name, f"expected a unit convertible to {unit or 'dimensionless'}; got {own}"
         ) from None
+
+
+def _has_unit(col: Any) -> bool:
+    """Whether the column states a unit astropy knows (else the documented one is assumed)."""
+    from astropy import units as u
+
+    own = getattr(col, "unit", None)
+    if isinstance(own, u.UnrecognizedUnit):
+        own = u.Unit(str(own), parse_strict="silent")
+    return own is not None and not isinstance(own, u.UnrecognizedUnit)
+
+
+def _check_not_radians(
+    p: str, name: str, sid: int, psi: FloatArray, rows: NDArray[np.int64]
+) -> None:
+    """Refuse scan angles without a unit that only radians explain (module docstring)."""
+    transits = np.unique(rows).size
+    if transits < RADIANS_MIN_TRANSITS or psi.size == 0:
+        return
+    lo, hi = float(psi.min()), float(psi.max())
+    if max(-lo, hi) <= 2 * np.pi and hi - lo >= RADIANS_MIN_SPREAD:
+        raise DataFileError(
+            p, None, name,
+            f"the column has no unit, so it is taken to be in degrees, but all {psi.size} used "
+            f"values of source_id {sid} ({transits} transits) lie in [{lo:.6g}, {hi:.6g}]: "
+            f"within +-2 pi yet spread over {hi - lo:.3g}, which only radians explain "
+            "(in degrees a source's scan angles span tens to hundreds of degrees over its "
+            "transits). State the unit: in ECSV add 'unit: rad' to the column's header entry, "
+            "in VOTable or FITS give the column the unit 'rad' (FITS: TUNITn = 'rad'); or "
+            "convert the column to degrees (CSV has no units)",
+        )
 
 
 def _tokens(text: str) -> list[str] | None:

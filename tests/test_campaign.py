@@ -140,6 +140,85 @@ def test_a_corrupt_data_file_fails_its_task_only_and_is_retried_on_request(tmp_p
     assert _digest(out / "tasks" / "star0" / "posterior.nc") == done0
 
 
+def _damage(path: Path, how: str) -> None:
+    data = path.read_bytes()
+    if how == "half":
+        path.write_bytes(data[:len(data) // 2])
+    elif how == "empty":
+        path.write_bytes(b"")
+    elif how == "garbage":
+        path.write_bytes(np.random.default_rng(0).bytes(len(data)))
+    else:  # "metadata": whole length and a valid superblock, the bytes after it overwritten
+        path.write_bytes(data[:96] + np.random.default_rng(1).bytes(len(data) // 2)
+                         + data[96 + len(data) // 2:])
+
+
+@pytest.mark.filterwarnings("ignore::pytest.PytestUnraisableExceptionWarning")  # h5netcdf's close
+@pytest.mark.parametrize("how", ["half", "empty", "garbage", "metadata"])
+def test_check_run_file_finds_a_damaged_posterior_without_loading_it(tmp_path: Path,
+                                                                     how: str) -> None:
+    from bayesmap.campaign.task import check_run_file
+
+    src = Path(__file__).parent / "fixtures" / "legacy" / "campaign" / "tasks" / "sim0"
+    nc = tmp_path / "posterior.nc"
+    nc.write_bytes((src / "posterior.nc").read_bytes())
+    assert check_run_file(nc) is None
+    _damage(nc, how)
+    problem = check_run_file(nc)
+    assert problem is not None
+    with pytest.raises(Exception):  # noqa: B017 - a damaged file does not load either
+        bm.load(nc)
+    expect = {"half": "truncated: ", "empty": "empty file (0 bytes)",
+              "garbage": "not an HDF5", "metadata": "cannot be opened"}[how]
+    assert expect in problem
+    if how == "half":
+        assert f"{nc.stat().st_size} bytes of the {2 * nc.stat().st_size}" in problem
+    assert check_run_file(tmp_path / "none.nc") == "missing"
+
+
+def test_a_task_whose_output_does_not_load_is_not_done_and_is_rerun(tmp_path: Path,
+                                                                    capsys) -> None:
+    from bayesmap.campaign.report import render_campaign_report
+
+    tasks = _tiny_sbc(5)
+    run_campaign(tasks, tmp_path, executor="process", n_workers=2, seed=2, progress=False,
+                 kind="sbc", meta={"mode": "joint", "L": 2})
+    before = _table(tmp_path)
+    keep = _digest(tmp_path / "tasks" / "sim4" / "posterior.nc")
+    task_dir = tmp_path / "tasks"
+    _damage(task_dir / "sim0" / "posterior.nc", "half")
+    _damage(task_dir / "sim1" / "posterior.nc", "empty")
+    _damage(task_dir / "sim2" / "record.json", "half")
+    (task_dir / "sim3" / "record.json").write_bytes(b"")
+    st = campaign_status(tmp_path)
+    assert (st["done"], st["pending"], st["failed"]) == (1, 4, 0)
+    why = dict(st["unloadable"])
+    assert sorted(why) == ["sim0", "sim1", "sim2", "sim3"]
+    assert why["sim0"].startswith("posterior.nc: truncated")
+    assert why["sim1"] == "posterior.nc: empty file (0 bytes)"
+    assert why["sim2"].startswith("record.json: not valid JSON")
+    assert why["sim3"].startswith("record.json: empty file")
+    capsys.readouterr()
+    assert main(["campaign", "status", str(tmp_path)]) == 0
+    out = capsys.readouterr().out
+    assert "1 done, 0 failed, 4 pending" in out
+    assert "4 tasks' output did not load" in out and "will be rerun" in out
+    assert "did not load sim1: posterior.nc: empty file (0 bytes)" in out
+    page = render_campaign_report(tmp_path).read_text(encoding="utf-8")
+    assert "5 tasks: 1 done, 0 failed, 4 pending" in page
+    assert "Tasks whose output did not load" in page
+    assert "1 finished simulation: not enough simulations to judge" in page
+    assert "output did not load (posterior.nc: truncated" in page  # its row in the table
+    res = run_campaign(tasks, tmp_path, executor="process", n_workers=2, seed=2,
+                       progress=False, kind="sbc", meta={"mode": "joint", "L": 2})
+    assert (res.ran, res.skipped, res.done, res.rerun_unloadable) == (4, 1, 5, 4)
+    assert campaign_status(tmp_path)["unloadable"] == []
+    assert _table(tmp_path) == before  # the same seeds: the same fits again
+    assert _digest(task_dir / "sim4" / "posterior.nc") == keep
+    for t in tasks:
+        bm.load(task_dir / t.id / "posterior.nc")
+
+
 @pytest.mark.parametrize("header,row,expect", [
     ("id,astrometry,L", "a,ast0.csv,2", "expected a 'period' column"),
     ("id,astrometry,period,L", "a,ast0.csv,fast,2",
@@ -274,6 +353,68 @@ def test_uniformity_accepts_uniform_ranks_and_rejects_biased_ones() -> None:
     # overdispersed
     narrow = uniformity("x", np.clip(np.round(rng.normal(50, 10, 200)), 0, 99).astype(int), 100)
     assert not narrow.passed
+
+
+def test_sbc_power_is_what_a_miscalibrated_posterior_shows(monkeypatch) -> None:
+    """The figures of sbc_power, checked with the real tests (uniformity) on ranks of truths among
+    actual draws of a too-narrow posterior, on other random numbers."""
+    import functools
+
+    from bayesmap.campaign import sbc
+
+    monkeypatch.setattr(sbc, "ecdf_band", functools.lru_cache(sbc.ecdf_band))
+    n, n_values = 60, 50
+    pw = sbc.sbc_power(n, n_values)
+    assert pw.bins == 5 and 1.2 < pw.narrow < 2.5 and 0.2 < pw.bias < 1.0
+    rng = np.random.default_rng(42)
+
+    def caught(k: float, shift: float = 0.0, reps: int = 150) -> float:
+        truth = rng.standard_normal((reps, n, 1))
+        draws = shift + rng.standard_normal((reps, n, n_values - 1)) / k
+        ranks = np.sum(draws < truth, axis=2)
+        return float(np.mean([not sbc.uniformity("x", r, n_values).passed for r in ranks]))
+
+    assert 0.68 < caught(pw.narrow) < 0.92
+    assert caught(np.sqrt(pw.narrow)) < 0.6  # half as far (in log k) from calibrated: missed
+    assert 0.68 < caught(1.0, pw.bias) < 0.92
+    assert caught(1.0) < 0.12  # the false-alarm rate of the two tests together (~5%)
+    big = sbc.sbc_power(400, 100)
+    assert big.narrow < pw.narrow and big.bias < pw.bias  # more simulations see smaller errors
+    assert abs(pw.coverage90 - (2 * float(__import__("scipy").stats.norm.cdf(
+        1.6448536 / pw.narrow)) - 1)) < 1e-6
+
+
+def test_sbc_verdicts_carry_n_and_power_and_refuse_to_judge_few_simulations(tmp_path: Path,
+                                                                            capsys) -> None:
+    from bayesmap.campaign.sbc import sbc_power, summary_lines, verdict
+
+    rng = np.random.default_rng(0)
+    few = uniformity("beta", rng.integers(0, 100, 6), 100)
+    assert few.passed  # the tests alone would say calibrated
+    text = verdict(few, sbc_power(6, 100))
+    assert text.startswith("not enough simulations to judge (N = 6, 2 bins")
+    assert "N = 6 simulations, 2 bins: detects (80% power) intervals ≥" in text
+    many = uniformity("beta", rng.integers(0, 100, 200), 100)
+    text = verdict(many, sbc_power(200, 100))
+    assert text.startswith("no miscalibration detected (N = 200 simulations, 20 bins: detects")
+    assert "too narrow" in text and "smaller miscalibration can go unseen" in text
+    assert summary_lines({"beta": [3]}, 10) == [
+        "SBC: 1 finished simulation: not enough simulations to judge (a verdict needs N ≥ 20)"]
+    out = tmp_path / "sbc"
+    args = ["campaign", "sbc", "--n", "6", "--L", "2", "--n-epochs", "25", "--nwalkers", "8",
+            "--nsteps", "150", "--burn", "50", "--rank-draws", "9", "--out", str(out),
+            "--executor", "process", "--workers", "2", "--seed", "1"]
+    assert main(args) == 0
+    said = capsys.readouterr().out
+    assert "calibration (rank uniformity):" in said and "calibrated: yes" not in said
+    for name in ("beta", "log10_lam", "kappa"):
+        assert f"  {name}: not enough simulations to judge (N = 6, 2 bins" in said
+    assert main(["campaign", "status", str(out)]) == 0
+    assert "beta: not enough simulations to judge (N = 6" in capsys.readouterr().out
+    assert main(["campaign", "report", str(out)]) == 0
+    page = (out / "report.html").read_text(encoding="utf-8")
+    assert "not enough simulations to judge" in page and "N = 6 simulations, 2 bins" in page
+    assert ">calibrated<" not in page and ">yes</td></tr>" not in page
 
 
 @pytest.mark.slow

@@ -21,8 +21,20 @@ from typing import Any
 import numpy as np
 
 from bayesmap._version import __version__
-from bayesmap.campaign.runner import campaign_status, load_campaign, read_records, table_rows
-from bayesmap.campaign.sbc import plot_sbc, uniformity
+from bayesmap.campaign.runner import (
+    campaign_status,
+    load_campaign,
+    read_records,
+    table_rows,
+    unloadable_note,
+)
+from bayesmap.campaign.sbc import (
+    MIN_SIMULATIONS,
+    plot_sbc,
+    sbc_power,
+    summary_lines,
+    uniformity,
+)
 from bayesmap.output.html import figure_png, html_table
 from bayesmap.util.files import atomic_write
 from bayesmap.util.types import PathLike
@@ -100,24 +112,47 @@ def _sbc_section(records: Sequence[Mapping[str, Any]], folder: Path,
     ranks, n_values = sbc_results(records)
     if not ranks:
         return "<h2>Simulation-based calibration</h2><p>No finished simulations yet.</p>"
-    tests = [uniformity(n, r, n_values) for n, r in ranks.items()]
+    n = min(len(r) for r in ranks.values())
+    if n < 2:
+        return ("<h2>Simulation-based calibration</h2><p class=\"key\">"
+                f"{html.escape(summary_lines(ranks, n_values)[0])}</p>")
+    tests = [uniformity(name, r, n_values) for name, r in ranks.items()]
+    powers = {(u.n, u.bins): sbc_power(u.n, n_values, bins=u.bins) for u in tests if u.bins >= 2}
     meta = spec.get("meta", {})
     title = (f"SBC, {meta.get('mode', '')} data, L = {meta.get('L', '')}: {tests[0].n} "
              f"simulations, ranks among {n_values - 1} thinned draws")
     png = figure_png(plot_sbc(ranks, n_values, title), dpi=_DPI)
     atomic_write(folder / "sbc_ranks.png", png)
-    rows = [{"parameter": u.name, "simulations": u.n, "bins": u.bins, "χ²": f"{u.chi2:.1f}",
-             "dof": u.bins - 1, "p": f"{u.p_value:.3f}",
-             "ECDF in 95% band": "yes" if u.ecdf_inside else "no",
-             "max excursion": f"{u.max_excursion:.3f}", "calibrated": "yes" if u.passed else "NO"}
-            for u in tests]
-    table = _records_table(list(rows[0]), rows, left=("parameter",))
-    return ("<h2>Simulation-based calibration (Talts et al. 2018)</h2>" + table
+    rows = []
+    for u in tests:
+        pw = powers.get((u.n, u.bins))
+        rows.append({"parameter": u.name, "simulations": u.n, "bins": u.bins,
+                     "χ²": f"{u.chi2:.1f}", "dof": u.bins - 1, "p": f"{u.p_value:.3f}",
+                     "ECDF in 95% band": "yes" if u.ecdf_inside else "no",
+                     "max excursion": f"{u.max_excursion:.3f}",
+                     "detectable (80%): too narrow by": "" if pw is None or not np.isfinite(
+                         pw.narrow) else f"≥ {pw.narrow:.2g}× (90% covers ≤ {pw.coverage90:.0%})",
+                     "shift by": "" if pw is None or not np.isfinite(pw.bias)
+                     else f"≥ {pw.bias:.2g} sd",
+                     "verdict": ("not enough simulations to judge"
+                                 if u.n < MIN_SIMULATIONS or u.bins < 2
+                                 else "no miscalibration detected" if u.passed
+                                 else "NO: miscalibrated")})
+    statements = "".join(f"<li>{html.escape(line)}</li>"
+                         for line in summary_lines(ranks, n_values, powers))
+    table = _records_table(list(rows[0]), rows, left=("parameter", "verdict"))
+    return ("<h2>Simulation-based calibration (Talts et al. 2018)</h2>"
+            f'<ul class="key">{statements}</ul>' + table
             + '<p class="small">Each simulation draws the parameters from the prior, the map from '
             "the GMRF prior, and data with a fixed noise σ; the rank of each truth among thinned "
             "posterior draws is uniform if the posterior is right. χ² on the rank histogram "
             "(pass: p &gt; 0.01) and the simultaneous 95% band of the ECDF of the fractional ranks "
-            "(Säilynoja et al. 2022, as drawn by arviz.plot_ecdf).</p>"
+            "(Säilynoja et al. 2022, as drawn by arviz.plot_ecdf). A pass only rules out "
+            "miscalibration the tests can see at this number of simulations: the detectable "
+            "columns give, from rank sets simulated from a known wrong posterior "
+            "(bayesmap.campaign.sbc.sbc_power), the smallest interval narrowing and shift that "
+            "the two tests together catch 80% of the time. Below "
+            f"{MIN_SIMULATIONS} simulations no verdict is given.</p>"
             f'<img alt="SBC rank histograms and ECDF differences" src="data:image/png;base64,'
             f'{base64.b64encode(png).decode()}">')
 
@@ -140,6 +175,11 @@ def render_campaign_report(out_dir: PathLike) -> Path:
                         "interval of each task against its true value (grey: equality).</p>"
                         '<img alt="recovery" src="data:image/png;base64,'
                         f'{base64.b64encode(png).decode()}">')
+    if st["unloadable"]:
+        rows = [{"task": t, "problem": e} for t, e in st["unloadable"]]
+        sections.append("<h2>Tasks whose output did not load (not counted as done; the next run "
+                        "of the campaign redoes them)</h2>"
+                        + _records_table(["task", "problem"], rows, left=("task", "problem")))
     if st["failures"]:
         rows = [{"task": t, "error": e} for t, e in st["failures"]]
         sections.append("<h2>Failed tasks</h2>"
@@ -148,8 +188,9 @@ def render_campaign_report(out_dir: PathLike) -> Path:
     note = f" The first {_MAX_ROWS} of {len(rows)} rows are shown." if len(rows) > _MAX_ROWS else ""
     wall = (f"; {st['mean_wall_s']:.1f} s per fit on average" if st["mean_wall_s"] is not None
             else "")
+    bad = unloadable_note(st["unloadable"])
     key = (f"{st['n_tasks']} tasks: {st['done']} done, {st['failed']} failed, "
-           f"{st['pending']} pending (seed {st['seed']}){wall}")
+           f"{st['pending']} pending (seed {st['seed']}){wall}" + (f". {bad}" if bad else ""))
     command = spec.get("meta", {}).get("command", "")
     footer = (f"bayesmap {__version__}; rendered "
               f"{_dt.datetime.now(_dt.UTC).isoformat(timespec='seconds')}"

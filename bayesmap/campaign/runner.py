@@ -25,7 +25,9 @@ with ``executor="process"``, a :class:`concurrent.futures.ProcessPoolExecutor` r
 same task function; any ``concurrent.futures.Executor`` (or a dask ``Client``) may be
 passed.  Both go through :func:`concurrent.futures.as_completed`.
 
-**Resuming.**  A task whose record says ``done`` is skipped; a ``failed`` one is retried
+**Resuming.**  A task whose record says ``done`` is skipped (if its record and run file
+load: a truncated, empty or garbage ``posterior.nc`` or ``record.json`` makes it pending
+again, see :func:`read_records`); a ``failed`` one is retried
 only with ``retry_failed=True`` — except one that failed while the campaign was being
 interrupted (Ctrl-C tears its worker down under it): that record is dropped, so it runs
 again.  Each task writes its own files before the campaign hears of it, so a campaign
@@ -49,7 +51,14 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from bayesmap.campaign.task import RECORD_FILE, Task, execute, read_record, write_json
+from bayesmap.campaign.task import (
+    RECORD_FILE,
+    Task,
+    execute,
+    load_record,
+    read_record,
+    write_json,
+)
 from bayesmap.util.files import atomic_write
 from bayesmap.util.types import PathLike
 
@@ -62,6 +71,7 @@ __all__ = [
     "load_campaign",
     "read_records",
     "run_campaign",
+    "unloadable_note",
     "write_table",
 ]
 
@@ -83,6 +93,8 @@ class CampaignResult:
     skipped: int
     ran: int
     seconds: float
+    #: tasks run again because their output did not load (:func:`read_records`)
+    rerun_unloadable: int = 0
 
     @property
     def table(self) -> Path:
@@ -134,14 +146,25 @@ def _check_same(old: Mapping[str, Any], new: Mapping[str, Any], where: Path) -> 
 def read_records(out_dir: PathLike,
                  tasks: Sequence[Mapping[str, Any] | Task]) -> list[dict[str, Any]]:
     """One record per task (a :class:`Task` or its dict), in task order; a task without one is
-    ``pending``."""
+    ``pending``.
+
+    So is a task whose output does not load (:func:`bayesmap.campaign.task.load_record`: a
+    record that does not parse, or a ``done`` one whose ``posterior.nc`` is truncated, empty
+    or not HDF5): its record is ``pending`` with ``unloadable`` saying why, and it is run
+    again.
+    """
     base = Path(out_dir) / "tasks"
     out = []
     for k, t in enumerate(tasks):
         tid = str(t.id if isinstance(t, Task) else t["id"])
-        rec = read_record(base / tid)
-        out.append(rec if rec is not None
-                   else {"id": tid, "index": k, "status": "pending", "error": ""})
+        rec, problem = load_record(base / tid)
+        if problem is not None:
+            out.append({"id": tid, "index": k, "status": "pending", "unloadable": problem,
+                        "error": f"output did not load ({problem}): will be rerun"})
+        elif rec is None:
+            out.append({"id": tid, "index": k, "status": "pending", "error": ""})
+        else:
+            out.append(rec)
     return out
 
 
@@ -222,7 +245,18 @@ def campaign_status(out_dir: PathLike) -> dict[str, Any]:
     walls = [float(r["wall_s"]) for r in recs if r["status"] == "done" and "wall_s" in r]
     return {"kind": spec.get("kind"), "seed": spec["seed"], "n_tasks": len(recs), **counts,
             "failures": [(r["id"], r.get("error", "")) for r in recs if r["status"] == "failed"],
+            "unloadable": [(r["id"], r["unloadable"]) for r in recs if r.get("unloadable")],
             "mean_wall_s": sum(walls) / len(walls) if walls else None}
+
+
+def unloadable_note(items: Sequence[tuple[str, str]]) -> str:
+    """One line for the tasks whose output did not load, e.g. ``1 task's output did not load
+    (posterior.nc: truncated ...): will be rerun``; empty if there are none."""
+    if not items:
+        return ""
+    what = "1 task's output" if len(items) == 1 else f"{len(items)} tasks' output"
+    why = items[0][1] if len(items) == 1 else f"e.g. {items[0][0]}: {items[0][1]}"
+    return f"{what} did not load ({why}): will be rerun"
 
 
 # ------------------------------------------------------------------------------ executors
@@ -404,6 +438,7 @@ def run_campaign(tasks: Sequence[Task], out_dir: PathLike, *, executor: Any = No
     else:
         write_json(out / CAMPAIGN_FILE, spec)
     records = read_records(out, spec["tasks"])
+    unloadable = sum(bool(r.get("unloadable")) for r in records)
     todo = [k for k, r in enumerate(records)
             if r["status"] == "pending" or (retry_failed and r["status"] == "failed")]
     skipped = len(tasks) - len(todo)
@@ -423,4 +458,4 @@ def run_campaign(tasks: Sequence[Task], out_dir: PathLike, *, executor: Any = No
     done = sum(r["status"] == "done" for r in records)
     failed = sum(r["status"] == "failed" for r in records)
     return CampaignResult(out, len(tasks), done, failed, skipped, len(todo),
-                          time.perf_counter() - clock)
+                          time.perf_counter() - clock, unloadable)

@@ -21,6 +21,14 @@ the statistics.  Uniformity is tested twice (:func:`uniformity`):
 * the simultaneous 95% band of the ECDF of the fractional ranks (Säilynoja, Bürkner and
   Vehtari 2022), computed by arviz (``arviz.stats.ecdf_utils.ecdf_confidence_band``,
   the same band that ``arviz.plot_ecdf`` draws).
+
+**What a pass means depends on the number of simulations.**  :func:`sbc_power` finds, by
+simulating rank sets from a known miscalibrated posterior, the smallest miscalibration the
+two tests together catch with 80% probability at that N: intervals too narrow by a factor
+k (the fitted posterior's sd is the right one over k; its nominal 90% interval then covers
+2Φ(1.645/k) − 1) and a shift of the posterior by δ of its sds.  :func:`verdict` states the
+result with N, the bins and those figures, and below :data:`MIN_SIMULATIONS` says that there
+are not enough simulations to judge.
 """
 
 from __future__ import annotations
@@ -35,8 +43,8 @@ from scipy import stats as _stats
 from bayesmap.forward.design import design_matrix
 from bayesmap.model.priors import prior_variance
 
-__all__ = ["Uniformity", "ecdf_band", "fixed_sigma", "plot_sbc", "rank_bins", "ranks_of_truth",
-           "uniformity"]
+__all__ = ["MIN_SIMULATIONS", "Power", "Uniformity", "ecdf_band", "fixed_sigma", "plot_sbc",
+           "rank_bins", "ranks_of_truth", "sbc_power", "summary_lines", "uniformity", "verdict"]
 
 # the default prior's medians (β: cos prior on [0, π/2])
 _TYPICAL = {"beta": np.pi / 6, "lam": 1e4, "kappa": 4.5}
@@ -175,3 +183,144 @@ def plot_sbc(ranks: Mapping[str, Sequence[int]], n_values: int, title: str = "")
         ax2.set_xlabel("fractional rank")
     fig.suptitle(title)
     return fig
+
+
+#: below this many simulations a rank test cannot tell a calibrated posterior from a badly
+#: miscalibrated one (fewer than 10 expected counts in each of 2 bins): no verdict is given
+MIN_SIMULATIONS = 20
+_LEVEL = 0.8  # the detection probability at which the power is quoted
+_Z90 = 1.6448536269514722  # the 95% normal quantile: a central 90% interval is ±1.645 sd
+
+
+@dataclass(frozen=True)
+class Power:
+    """The smallest miscalibrations detected with probability ``level`` by :func:`uniformity`'s
+    tests at ``n`` simulations (``inf``: none within the range searched, k ≤ 100, δ ≤ 10)."""
+
+    n: int
+    n_values: int
+    bins: int
+    level: float
+    narrow: float  # intervals too narrow by this factor (posterior sd = right sd / narrow)
+    bias: float  # posterior shifted by this many of its sds
+    replicates: int
+
+    @property
+    def coverage90(self) -> float:
+        """Actual coverage of a nominal 90% interval that is ``narrow`` times too narrow."""
+        return (float(2 * _stats.norm.cdf(_Z90 / self.narrow) - 1) if np.isfinite(self.narrow)
+                else 0.0)
+
+    def describe(self) -> str:
+        """E.g. ``N = 200 simulations, 20 bins: detects (80%) intervals ≥ 1.25× too narrow (90%
+        intervals covering ≤ 81%) or a shift ≥ 0.35 sd``."""
+        head = f"N = {self.n} simulations, {self.bins} bins"
+        if not np.isfinite(self.narrow):
+            narrow = "cannot detect intervals even 100× too narrow"
+        else:
+            narrow = (f"detects ({self.level:.0%} power) intervals ≥ {self.narrow:.2g}× too narrow "
+                      f"(90% intervals covering ≤ {self.coverage90:.0%})")
+        bias = (f"a shift ≥ {self.bias:.2g} posterior sd" if np.isfinite(self.bias)
+                else "no shift up to 10 sd")
+        return f"{head}: {narrow} or {bias}; smaller miscalibration can go unseen"
+
+
+def _detected(ranks: np.ndarray, n_values: int, bins: int, lo: np.ndarray,
+              hi: np.ndarray) -> np.ndarray:
+    """Per replicate (row of ``ranks``): does :func:`uniformity` fail (χ² p ≤ 0.01 or the ECDF
+    leaves the band)?"""
+    reps, n = ranks.shape
+    offset = np.arange(reps)[:, None]
+    per_value = np.bincount((ranks + offset * n_values).ravel(),
+                            minlength=reps * n_values).reshape(reps, n_values)
+    counts = per_value.reshape(reps, bins, n_values // bins).sum(axis=2) if (
+        n_values % bins == 0) else np.bincount(
+        (ranks * bins // n_values + offset * bins).ravel(), minlength=reps * bins
+    ).reshape(reps, bins)
+    expect = n / bins
+    chi2 = ((counts - expect) ** 2 / expect).sum(axis=1)
+    p = _stats.chi2.sf(chi2, bins - 1)
+    ecdf = np.cumsum(per_value, axis=1) / n
+    outside = np.any((lo - ecdf > 1e-12) | (ecdf - hi > 1e-12), axis=1)
+    return ~(p > 0.01) | outside  # as Uniformity.passed (a NaN p fails)
+
+
+def sbc_power(n: int, n_values: int, *, bins: int | None = None, level: float = _LEVEL,
+              replicates: int = 400, seed: int = 0) -> Power:
+    """The smallest miscalibrations :func:`uniformity` detects with probability ``level`` at ``n``
+    simulations of ``n_values`` possible ranks (module notes).
+
+    Each replicate draws ``n`` truths z ~ N(0, 1) in units of the right posterior's sd and
+    the rank of each among ``n_values`` − 1 draws of a wrong posterior: N(0, 1/k²) (too
+    narrow by k) or N(δ, 1) (shifted), i.e. rank ~ Binomial(n_values − 1, Φ(k z)) or
+    Binomial(n_values − 1, Φ(z − δ)).  The same random numbers serve every k and δ, and a
+    bisection finds where the fraction of replicates failing the tests reaches ``level``.
+    """
+    n, n_values = int(n), int(n_values)
+    b = rank_bins(n, n_values) if bins is None else int(bins)
+    _, lo, hi = ecdf_band(n, n_values)
+    rng = np.random.default_rng(seed)
+    z = rng.standard_normal((replicates, n))
+    w = rng.uniform(size=(replicates, n))
+    draws = n_values - 1
+
+    def rate(u: np.ndarray) -> float:
+        ranks = _stats.binom.ppf(w, draws, np.clip(u, 0.0, 1.0)).astype(int)
+        return float(np.mean(_detected(np.clip(ranks, 0, draws), n_values, b, lo, hi)))
+
+    def smallest(make: Any, top: float, bottom: float, log: bool) -> float:
+        if rate(make(top)) < level:
+            return float("inf")
+        a, c = bottom, top
+        for _ in range(14):
+            mid = float(np.sqrt(a * c)) if log else 0.5 * (a + c)
+            if rate(make(mid)) >= level:
+                c = mid
+            else:
+                a = mid
+        return c
+
+    narrow = smallest(lambda k: _stats.norm.cdf(k * z), 100.0, 1.0, True)
+    bias = smallest(lambda d: _stats.norm.cdf(z - d), 10.0, 0.0, False)
+    return Power(n, n_values, b, level, narrow, bias, replicates)
+
+
+def verdict(u: Uniformity, power: Power | None = None) -> str:
+    """The SBC statement for one parameter, always with its number of simulations and power.
+
+    ``"not enough simulations to judge (N = 6 < 20)"`` below :data:`MIN_SIMULATIONS`;
+    ``"NO: miscalibrated (...)"`` when a test fails; else ``"no miscalibration detected
+    (N = ..., detects ...)"`` with :meth:`Power.describe`.
+    """
+    if u.n < MIN_SIMULATIONS or u.bins < 2:
+        tail = f"; {power.describe()}" if power is not None else ""
+        return (f"not enough simulations to judge (N = {u.n}, {u.bins} bins; a verdict "
+                f"needs N ≥ {MIN_SIMULATIONS} and 2 bins or more){tail}")
+    what = power.describe() if power is not None else f"N = {u.n} simulations, {u.bins} bins"
+    if not u.passed:
+        where = "inside" if u.ecdf_inside else "outside"
+        return f"NO: miscalibrated (χ² p = {u.p_value:.3g}, ECDF {where} the band; {what})"
+    return f"no miscalibration detected ({what})"
+
+
+def summary_lines(ranks: Mapping[str, Sequence[int]], n_values: int,
+                  powers: dict[tuple[int, int], Power] | None = None) -> list[str]:
+    """One line per parameter, ``name: verdict`` (:func:`verdict`, with :func:`sbc_power` when the
+    ranks allow a test); a single line if fewer than 2 simulations have finished.
+
+    ``powers`` caches :func:`sbc_power` by (simulations, bins) and is filled here.
+    """
+    n = min((len(r) for r in ranks.values()), default=0)
+    if n < 2:
+        plural = "s" if n != 1 else ""
+        line = (f"SBC: {n} finished simulation{plural}: not enough simulations to judge "
+                f"(a verdict needs N ≥ {MIN_SIMULATIONS})")
+        return [line]
+    powers = {} if powers is None else powers
+    lines = []
+    for name, r in ranks.items():
+        u = uniformity(name, r, n_values)
+        if u.bins >= 2 and (u.n, u.bins) not in powers:
+            powers[u.n, u.bins] = sbc_power(u.n, n_values, bins=u.bins)
+        lines.append(f"{name}: {verdict(u, powers.get((u.n, u.bins)))}")
+    return lines

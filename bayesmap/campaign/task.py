@@ -74,8 +74,8 @@ from bayesmap.sphere.harmonics import band_limit
 from bayesmap.util.blas import small_matrix_blas
 from bayesmap.util.files import atomic_write
 
-__all__ = ["MODES", "RECORD_FILE", "RUN_FILE", "SBC_SAMPLER", "Task", "execute", "read_record",
-           "sbc_tasks", "task_seed", "write_json"]
+__all__ = ["MODES", "RECORD_FILE", "RUN_FILE", "SBC_SAMPLER", "Task", "check_run_file", "execute",
+           "load_record", "read_record", "sbc_tasks", "task_seed", "write_json"]
 
 MODES = ("joint", "photometry", "astrometry")
 RUN_FILE = "posterior.nc"
@@ -143,12 +143,98 @@ def write_json(path: Path, obj: Any) -> None:
 
 def read_record(folder: Path) -> dict[str, Any] | None:
     """A task's record, or None if it has none (or an unreadable one: the task is redone)."""
-    try:
-        with open(folder / RECORD_FILE, encoding="utf-8") as fh:
-            rec = json.load(fh)
-    except (OSError, ValueError):
+    return load_record(folder)[0]
+
+
+_HDF5_SIGNATURE = b"\x89HDF\r\n\x1a\n"
+
+
+def _hdf5_end(header: bytes) -> tuple[int, int] | None:
+    """(base address, end-of-file address) from an HDF5 superblock (versions 0-3), or None."""
+    if len(header) < 12 or not header.startswith(_HDF5_SIGNATURE):
         return None
-    return rec if isinstance(rec, dict) else None
+    version = header[8]
+    if version in (0, 1):
+        size = header[13] if len(header) > 13 else 0
+        start = 24 if version == 0 else 28
+    elif version in (2, 3):
+        size = header[9]
+        start = 12
+    else:
+        return None
+    if size not in (2, 4, 8) or len(header) < start + 3 * size:
+        return None
+    fields = [int.from_bytes(header[start + i * size:start + (i + 1) * size], "little")
+              for i in range(3)]
+    # v0/1: base, free-space, end of file; v2/3: base, superblock extension, end of file
+    return fields[0], fields[2]
+
+
+def check_run_file(path: Path) -> str | None:
+    """Why the run file at ``path`` would not load, or None if it looks whole.
+
+    Cheap (no data are read): the HDF5 signature, the end-of-file address that the
+    superblock stores against the file's size (a truncated file is shorter), then the root
+    group's metadata and its ``posterior`` and ``sample_stats`` groups through h5py
+    (checksummed metadata: bytes overwritten there are caught too).  Damage inside a
+    compressed data chunk is found only when the file is read whole
+    (:func:`bayesmap.inference.results.load`).
+    """
+    try:
+        size = path.stat().st_size
+        with open(path, "rb") as fh:
+            header = fh.read(64)
+    except FileNotFoundError:
+        return "missing"
+    except OSError as exc:
+        return f"cannot be read ({exc.strerror or exc})"
+    if size == 0:
+        return "empty file (0 bytes)"
+    end = _hdf5_end(header)
+    if end is None:
+        return f"not an HDF5 (netCDF-4) file: no valid superblock in its first {len(header)} bytes"
+    base, eof = end
+    if size < base + eof:
+        return f"truncated: {size} bytes of the {base + eof} its header records"
+    import h5py
+
+    try:
+        with h5py.File(path, "r") as h5:
+            missing = [g for g in ("posterior", "sample_stats") if g not in h5]
+    except Exception as exc:  # noqa: BLE001 - h5py raises OSError, RuntimeError, KeyError, ...
+        return f"cannot be opened ({type(exc).__name__}: {exc})"
+    if missing:
+        return f"incomplete: no {' or '.join(missing)} group"
+    return None
+
+
+def load_record(folder: Path) -> tuple[dict[str, Any] | None, str | None]:
+    """(record, problem) of a task folder: its record if it loads, and why its output would not.
+
+    No ``record.json``: (None, None), the task has not finished.  A record that does not
+    parse, or a ``done`` one whose ``posterior.nc`` fails :func:`check_run_file`: (the record
+    or None, ``"record.json: ..."`` or ``"posterior.nc: ..."``), and the task is redone.
+    """
+    path = folder / RECORD_FILE
+    try:
+        text = path.read_bytes()
+    except FileNotFoundError:
+        return None, None
+    except OSError as exc:
+        return None, f"{RECORD_FILE}: cannot be read ({exc.strerror or exc})"
+    if not text.strip():
+        return None, f"{RECORD_FILE}: empty file ({len(text)} bytes)"
+    try:
+        rec = json.loads(text.decode("utf-8"))
+    except (UnicodeDecodeError, ValueError) as exc:
+        return None, f"{RECORD_FILE}: not valid JSON ({exc})"
+    if not isinstance(rec, dict) or not isinstance(rec.get("status"), str):
+        return None, f"{RECORD_FILE}: expected a JSON object with a status"
+    if rec["status"] == "done":
+        problem = check_run_file(folder / RUN_FILE)
+        if problem is not None:
+            return rec, f"{RUN_FILE}: {problem}"
+    return rec, None
 
 
 def sbc_tasks(n: int, L: int, mode: str, *, n_epochs: int = 60, n_rotations: float = 3.0,

@@ -27,7 +27,12 @@ from dataclasses import replace
 from typing import Any
 
 from bayesmap.campaign.manifest import read_manifest
-from bayesmap.campaign.runner import CampaignResult, campaign_status, run_campaign
+from bayesmap.campaign.runner import (
+    CampaignResult,
+    campaign_status,
+    run_campaign,
+    unloadable_note,
+)
 from bayesmap.campaign.task import MODES, SBC_SAMPLER, sbc_tasks
 from bayesmap.cli.options import fixed_option, law_option, prior_option
 
@@ -126,6 +131,8 @@ def _executor(args: argparse.Namespace) -> Any:
 def _finish(res: CampaignResult) -> int:
     print(f"campaign {res.out_dir}: {res.done} of {res.n_tasks} done, {res.failed} failed "
           f"({res.ran} run now, {res.skipped} skipped) in {res.seconds:.1f} s; table {res.table}")
+    if res.rerun_unloadable:
+        print(f"{res.rerun_unloadable} of those run now had output that did not load: rerun")
     if res.failed:
         print(f"see `bayesmap campaign status {res.out_dir}` for the failures' messages")
     return 0
@@ -140,6 +147,12 @@ def _status(folder: str) -> int:
           f"{st['done']} done, {st['failed']} failed, {st['pending']} pending{wall}")
     for tid, err in st["failures"]:
         print(f"  failed {tid}: {err}")
+    if st["unloadable"]:
+        print(f"  {unloadable_note(st['unloadable'])}")
+        for tid, why in st["unloadable"]:
+            print(f"  did not load {tid}: {why}")
+    if st["kind"] == "sbc":
+        _sbc_summary(folder)
     return 0
 
 
@@ -181,4 +194,20 @@ def run(args: argparse.Namespace, command: str) -> int:
         executor=_executor(args), n_workers=args.workers, seed=args.seed,
         retry_failed=args.retry_failed, progress=True, kind=kind, meta=meta,
     )
-    return _finish(res)
+    _finish(res)
+    if kind == "sbc":
+        _sbc_summary(args.out)
+    return 0
+
+
+def _sbc_summary(folder: str) -> None:
+    """The SBC verdict of each parameter, with its number of simulations and the tests' power."""
+    from bayesmap.campaign.report import sbc_results
+    from bayesmap.campaign.runner import load_campaign, read_records
+    from bayesmap.campaign.sbc import summary_lines
+
+    ranks, n_values = sbc_results(read_records(folder, load_campaign(folder)["tasks"]))
+    if ranks:
+        print("calibration (rank uniformity):")
+        for line in summary_lines(ranks, n_values):
+            print(f"  {line}")

@@ -4,7 +4,9 @@ r"""Campaigns: many independent fits on Dask (or a process pool), resumable, fai
 
     from bayesmap.campaign.runner import run_campaign
     from bayesmap.campaign.task import sbc_tasks
-    run_campaign(sbc_tasks(200, 6, "joint"), "sbc-joint", n_workers=2, seed=1)
+
+    if __name__ == "__main__":  # in a script: dask and process workers re-import it
+        run_campaign(sbc_tasks(200, 6, "joint"), "sbc-joint", n_workers=2, seed=1)
 
 **Layout of a campaign folder.**
 

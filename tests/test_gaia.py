@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import csv
 import math
+import warnings
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -801,3 +802,78 @@ def test_few_transits_or_a_narrow_spread_are_read_as_degrees(tmp_path: Path) -> 
             column="scan_pos_angle")
     wide = [*seven, 7.0]  # one value beyond 2 pi: degrees
     assert len(read_gaia_epoch_astrometry(write_csv(tmp_path / "d.csv", transits(wide)))) == 8
+
+
+# --------------------------------------------------------------- truncated and ragged rows
+def _line_starts(data: bytes) -> list[int]:
+    """Byte offset of each line (index 0 = line 1)."""
+    return [0] + [i + 1 for i, b in enumerate(data) if b == ord("\n")]
+
+
+def _cut(src: Path, dst: Path, offset: int) -> Path:
+    dst.write_bytes(src.read_bytes()[:offset])
+    return dst
+
+
+def _used_in_first_rows(n: int) -> int:
+    """Used CCD values of the sample's first ``n`` transits (by astropy, whole file)."""
+    t = Table.read(SAMPLE_CSV, format="ascii.csv")
+    return sum(cell.count("true") for cell in t["used_by_agis_al"][:n])
+
+
+@pytest.mark.parametrize(("where", "line", "match"), [
+    ("mid-array", 42, r"table row 40, starting at line 42, is cut short"),
+    ("mid-number", 42,
+     r"expected 14 fields in table row 40, as in the header \(line 1\); got 2, fewer"),
+    ("after-a-field", 42, r"expected 14 fields in table row 40, .*; got 3, fewer"),
+])
+def test_csv_cut_inside_a_row_names_the_line(tmp_path: Path, where: str, line: int,
+                                             match: str) -> None:
+    """astropy drops a row cut inside a quoted array (40 rows) and fills one cut in a number
+    with masked cells; either must be an error naming the line (header = line 1)."""
+    data = SAMPLE_CSV.read_bytes()
+    start = _line_starts(data)[line - 1]
+    offset = {"mid-array": data.index(b'"(', start + 30) + 40,  # inside centroid_pos_al
+              "mid-number": start + 5,  # "1,102" of obs_time_bary_corr 102...
+              "after-a-field": data.index(b",", start + 2) + 1}[where]  # "1,102…,"
+    path = _cut(SAMPLE_CSV, tmp_path / "cut.csv", offset)
+    err = _raises(path, match)
+    assert err.line == line
+    assert "truncated" in str(err)
+
+
+def test_csv_short_row_inside_the_file_names_its_line(tmp_path: Path) -> None:
+    lines = SAMPLE_CSV.read_text().splitlines(keepends=True)
+    lines[11] = lines[11].rsplit(",", 1)[0] + "\n"  # table row 10 loses its last field
+    path = tmp_path / "short.csv"
+    path.write_text("".join(lines))
+    err = _raises(path, r"expected 14 fields in table row 10, .*; got 13, fewer")
+    assert err.line == 12
+    lines[11] = lines[11].rstrip("\n") + ",1.0,2.0\n"  # now one field too many
+    path.write_text("".join(lines))
+    assert _raises(path, r"got 15, more than the header").line == 12
+
+
+def test_csv_cut_at_the_end_of_a_row_is_a_complete_file(tmp_path: Path) -> None:
+    data = SAMPLE_CSV.read_bytes()
+    end = _line_starts(data)[42]  # just after line 42's line break: 41 transits
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        got = read_gaia_epoch_astrometry(_cut(SAMPLE_CSV, tmp_path / "a.csv", end))
+    assert len(got) == _used_in_first_rows(41)
+    with pytest.warns(UserWarning, match=r"last line \(42, table row 40\) has no line break"):
+        got = read_gaia_epoch_astrometry(_cut(SAMPLE_CSV, tmp_path / "b.csv", end - 1))
+    assert len(got) == _used_in_first_rows(41)
+
+
+def test_ecsv_cut_inside_a_row_names_the_line(tmp_path: Path) -> None:
+    data = SAMPLE_ECSV.read_bytes()
+    starts = _line_starts(data)
+    header = next(n for n, s in enumerate(starts) if data[s:s + 1] != b"#")  # 0-based
+    start = starts[header + 41]  # table row 40
+    err = _raises(_cut(SAMPLE_ECSV, tmp_path / "cut.ecsv", start + 5),
+                  r"expected 14 fields in table row 40, .*; got 2, fewer")
+    assert err.line == header + 42
+    got = read_gaia_epoch_astrometry(_cut(SAMPLE_ECSV, tmp_path / "end.ecsv",
+                                          starts[header + 42]))
+    assert len(got) == _used_in_first_rows(41)

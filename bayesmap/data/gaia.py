@@ -38,6 +38,18 @@ one visit (angles within a fraction of a degree) or a narrow spread can be eithe
 are read as degrees.  A column with a unit (``rad`` included) is converted and never
 refused on these grounds.
 
+Truncated and ragged text rows
+------------------------------
+astropy silently drops a CSV row cut inside a quoted array (and everything after it) and
+fills a CSV row with too few fields with masked cells, which would read as missing values.
+So CSV and ECSV files are also parsed record by record with :mod:`csv` (quotes honoured,
+ECSV comment lines skipped): a record cut short (the file ends inside a quoted field), a
+record with more or fewer fields than the header, or a number of records other than the
+table's rows raises :class:`~bayesmap.data.files.DataFileError` naming the line (1-based,
+as editors count) and the table row.  A file whose last line has no line break is read,
+with a warning: cut there, its last value could be incomplete without any other sign.
+VOTable and FITS files are left to astropy.
+
 Quirks of the archive's files that are handled
 -----------------------------------------------
 * CSV writes arrays as ``"(a, b, …)"`` strings and ECSV as ``"[a,b,…]"`` strings;
@@ -72,6 +84,8 @@ counted from 0, CCDs within a transit from 0.
 
 from __future__ import annotations
 
+import csv
+import io
 import numbers
 import os
 import re
@@ -124,6 +138,8 @@ REQUIRED_COLUMNS = ("source_id", *CCD_COLUMNS, FLAG_COLUMN, *TRANSIT_COLUMNS)
 RADIANS_MIN_TRANSITS = 8
 RADIANS_MIN_SPREAD = 1.0
 
+_TEXT_FORMATS = ("ascii.csv", "ascii.ecsv")
+
 _MISSING = frozenset({"", "nan", "null", "none", "--", "masked"})
 _TRUE = frozenset({"true", "t", "1"})
 _FALSE = frozenset({"false", "f", "0"}) | _MISSING
@@ -165,7 +181,8 @@ def read_gaia_epoch_astrometry(
         are); no usable CCD value; an error <= 0 or outside [1e-12, 1e100] mas, a scan
         angle outside [-360, 360) deg or a ``|w| / sigma`` above 1e100 on a used value
         (row and CCD named); a column whose unit does not convert to the one expected; a
-        ``scan_pos_angle`` column without a unit whose values only radians explain (module
+        ``scan_pos_angle`` column without a unit whose values only radians explain; a CSV or
+        ECSV row cut short or with more or fewer fields than the header (line named; module
         docstring).
     TypeError
         ``source_id`` that is not an integer.
@@ -176,7 +193,8 @@ def read_gaia_epoch_astrometry(
     -----
     UserWarning
         Used CCD values dropped because their transit's parallax factor is missing; a
-        column unit that astropy does not know (the documented unit is assumed).
+        column unit that astropy does not know (the documented unit is assumed); a CSV or
+        ECSV file whose last line has no line break.
     """
     p = os.fspath(path)
     is_integer = isinstance(source_id, numbers.Integral) and not isinstance(source_id, bool)
@@ -278,9 +296,85 @@ def _read_table(p: str) -> Any:
 
     kwargs: dict[str, Any] = {"use_names_over_ids": True} if fmt == "votable" else {}
     try:
-        return Table.read(p, format=fmt, **kwargs)
+        table = Table.read(p, format=fmt, **kwargs)
     except (ValueError, TypeError, KeyError, IndexError, OSError) as exc:  # astropy's parse errors
+        if fmt in _TEXT_FORMATS:
+            _check_text_rows(p, fmt, None)  # a cut-short or ragged row, named by its line
         raise DataFileError(p, None, None, f"cannot read as {fmt}: {exc}") from None
+    if fmt in _TEXT_FORMATS:
+        _check_text_rows(p, fmt, len(table))
+    return table
+
+
+def _check_text_rows(p: str, fmt: str, n_table: int | None) -> None:
+    """Parse a CSV or ECSV file's records independently of astropy, which silently drops a
+    row cut inside a quoted field and fills a short CSV row with masked values: a record
+    cut short (the file ends inside a quoted field), one with more or fewer fields than the
+    header, or a count of records other than astropy's table rows (``n_table``) is refused,
+    naming its line.  A last line without a line break is warned about."""
+    with open(p, "rb") as fh:
+        text = fh.read().decode("utf-8", errors="replace").removeprefix("\ufeff")
+    lines = io.StringIO(text, newline="").readlines()
+    delimiter = ","
+    if fmt == "ascii.ecsv":
+        if not text.startswith("# %ECSV"):
+            return  # not ECSV at all: astropy's message says so
+        delimiter = " "
+        for line in lines:
+            m = re.fullmatch(r"#\s*delimiter:\s*(['\"]?)(.)\1\s*", line.rstrip("\r\n"))
+            if m:
+                delimiter = m.group(2)
+        # comment lines become blank ones (keeping the line count); a space-delimited
+        # line loses trailing blanks (which would read as an empty last field)
+        lines = ["\n" if line.startswith("#") else
+                 line.rstrip(" \t\r\n") + "\n" if delimiter == " " else line
+                 for line in lines]
+    reader = csv.reader(lines, delimiter=delimiter, quotechar='"', strict=True,
+                        skipinitialspace=delimiter == " ")
+    header: tuple[int, int] | None = None  # (line, fields)
+    rows: list[int] = []  # the line each data record starts on
+    end = 0
+    while True:
+        start = end + 1
+        try:
+            record = next(reader)
+        except StopIteration:
+            break
+        except csv.Error as exc:
+            where = (f"table row {len(rows)}, starting at line {start}" if header is not None
+                     else f"the header, starting at line {start}")
+            raise DataFileError(
+                p, start, None,
+                f"{where}, is cut short ({exc}: the file ends inside a quoted field); is the "
+                "file truncated? Download it again",
+            ) from None
+        end = reader.line_num
+        if not record or (len(record) == 1 and not record[0].strip()):
+            continue  # a blank line
+        if header is None:
+            header = (start, len(record))
+            continue
+        if len(record) != header[1]:
+            short = "fewer" if len(record) < header[1] else "more"
+            hint = "; is the file truncated?" if short == "fewer" else ""
+            raise DataFileError(
+                p, start, None,
+                f"expected {header[1]} fields in table row {len(rows)}, as in the header "
+                f"(line {header[0]}); got {len(record)}, {short} than the header{hint}",
+            )
+        rows.append(start)
+    if n_table is not None and len(rows) != n_table:
+        raise DataFileError(
+            p, None, None,
+            f"astropy read {n_table} table row(s), but the file has {len(rows)} data "
+            f"record(s){f' (lines {rows[0]}-{rows[-1]})' if rows else ''}",
+        )
+    if rows and not text.endswith(("\n", "\r")):
+        warnings.warn(
+            f"{p}: the last line ({end}, table row {len(rows) - 1}) has no line break; if "
+            "the file was cut short, its last value may be incomplete",
+            UserWarning, stacklevel=4,
+        )
 
 
 def _find_columns(p: str, table: Any) -> dict[str, str]:

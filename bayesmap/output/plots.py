@@ -51,17 +51,57 @@ __all__ = [
     "sky_to_body",
 ]
 
-_UNITS = {"x": r"$X$ [$R_*$]", "y": r"$Y$ [$R_*$]", "flux": r"flux $F$"}
+#: The unit of intensities and fluxes: those of the unspotted star (a unit map, F = 1).
+UNSPOTTED = "unspotted = 1"
+_INTENSITY = f"intensity [{UNSPOTTED}]"
+_STAR = "R★"
 
 
-def _axis_label(model: SurfaceModel, channel: Channel) -> str:
-    """A channel's axis label with its unit: mas for astrometry of a model with θ★."""
-    angular = model.angular_radius is not None
-    if channel.kind == "along_scan":
-        return "along-scan $w$ [mas]" if angular else r"along-scan $w$ [$R_*$]"
-    if channel.kind == "astrometry" and angular:
-        return f"${channel.name.upper()}$ [mas]"
-    return _UNITS.get(channel.name, channel.name)
+def _position_unit(model: SurfaceModel, scale: str) -> str:
+    """The unit of a first moment X or Y scaled by the parameter ``scale`` ('' for none)."""
+    if scale == "angular_radius":
+        return "mas" if model.angular_radius is not None else _STAR
+    return _STAR if not scale else f"{_STAR} × {scale}"
+
+
+def _channel_unit(model: SurfaceModel, index: int) -> str:
+    """The unit of channel ``index``'s values, from its kind and the weights it uses.
+
+    X and Y moments are in mas for a model with an angular radius θ★ (they are scaled by
+    it), else in stellar radii R★; the flux is in units of the unspotted star's; a
+    channel whose weights mix the two says which is which.
+    """
+    ch, kind = model.channels[index], model.kinds[index]
+    pos, flux = set(), set()
+    for col, term in kind.terms:
+        if not np.any(ch.projection[:, col] != 0):
+            continue
+        if term.kernel == "f":
+            flux.add(UNSPOTTED if not term.scale else f"{UNSPOTTED} (× {term.scale})")
+        else:
+            pos.add(_position_unit(model, term.scale))
+    if pos and flux:
+        return f"X, Y in {', '.join(sorted(pos))}; F in {', '.join(sorted(flux))}"
+    return ", ".join(sorted(pos | flux)) or "no weights"
+
+
+def _axis_label(model: SurfaceModel, index: int) -> str:
+    """Channel ``index``'s axis label with its unit (:func:`_channel_unit`)."""
+    ch = model.channels[index]
+    unit = _channel_unit(model, index)
+    kind = model.kinds[index].name
+    if kind == "along_scan":
+        return f"along-scan $w$ [{unit}]"
+    if kind == "astrometry" and ch.name in ("x", "y"):
+        return f"${ch.name.upper()}$ [{unit}]"
+    if kind == "photometry":
+        return f"flux $F$ [{unit}]"
+    return f"{ch.name} [{unit}]"
+
+
+def _time_unit(model: SurfaceModel) -> str:
+    """' d' for a model with along-scan data (times in days), else '' (the data's unit)."""
+    return " d" if any(k.name == "along_scan" for k in model.kinds) else ""
 
 
 # ---------------------------------------------------------------------------- geometry
@@ -124,6 +164,13 @@ def _root_figure(ax: Axes) -> Figure:
     return cast("Figure", fig)
 
 
+def _legend_above(ax: Axes, **kwargs: Any) -> None:
+    """The axes' legend in one row above its top right corner, off the data."""
+    n = len(kwargs["labels"]) if "labels" in kwargs else len(ax.get_legend_handles_labels()[1])
+    ax.legend(loc="lower right", bbox_to_anchor=(1.0, 1.0), borderaxespad=0.2, frameon=False,
+              fontsize=8, ncols=max(n, 1), **kwargs)
+
+
 def _edges(centres: FloatArray, lo: float, hi: float) -> FloatArray:
     c = np.asarray(centres, dtype=float)
     if c.size == 1:
@@ -152,12 +199,19 @@ def _mollweide(ax: Axes | None, values: FloatArray, lat: FloatArray, lon: FloatA
                          np.ma.masked_invalid(v), cmap=_cmap(cmap), vmin=vmin, vmax=vmax,
                          shading="flat", rasterized=True)
     import matplotlib.patheffects as pe
+    from matplotlib.ticker import FuncFormatter, NullFormatter
 
     ax.grid(True, color="0.6", lw=0.4, alpha=0.6)
-    ax.tick_params(axis="x", labelsize=7)
     ax.tick_params(axis="y", labelsize=7)
-    for lbl in ax.get_xticklabels():  # longitude labels sit on the map: outline them for contrast
-        lbl.set_path_effects([pe.withStroke(linewidth=2, foreground="white")])
+    # grid lines every 15° / 30°, labels every 30° of latitude and 60° of longitude: at
+    # matplotlib's spacing the longitude labels touch and ±75° crowds the title
+    ax.yaxis.set_major_formatter(FuncFormatter(
+        lambda y, _: f"{round(np.degrees(y)):.0f}°" if round(np.degrees(y)) % 30 == 0 else ""))
+    ax.xaxis.set_major_formatter(NullFormatter())
+    for lon_deg in range(-120, 180, 60):  # on the map, above the marks, outlined for contrast
+        ax.annotate(f"{lon_deg}°", (np.radians(lon_deg), 0.0), xytext=(0, 2),
+                    textcoords="offset points", ha="center", va="bottom", fontsize=7, zorder=5,
+                    path_effects=[pe.withStroke(linewidth=2, foreground="white")])
     if title is not None:
         ax.set_title(title)
     if colorbar:
@@ -207,7 +261,7 @@ def plot_map(coeffs: ArrayLike, *, kind: str = "mollweide", beta: float = 0.0, p
     if kind == "mollweide":
         lat, lon = lat_lon_grid(nlat, nlon)
         return _mollweide(ax, evaluate_grid(c, lat, lon), lat, lon, cmap=cmap, vmin=vmin, vmax=vmax,
-                          title=title, colorbar=colorbar, label="intensity")
+                          title=title, colorbar=colorbar, label=_INTENSITY)
     if kind != "orthographic":
         raise ValueError(f"expected kind 'mollweide' or 'orthographic'; got {kind!r}")
     b = float(_validate.latitude_of_sub_observer(beta))
@@ -238,12 +292,12 @@ def plot_map(coeffs: ArrayLike, *, kind: str = "mollweide", beta: float = 0.0, p
     ax.set_xlim(-1.05, 1.05)
     ax.set_ylim(-1.05, 1.05)
     ax.set_aspect("equal")
-    ax.set_xlabel(r"sky $X$ [$R_*$]")
-    ax.set_ylabel(r"sky $Y$ [$R_*$]")
+    ax.set_xlabel(f"sky $X$ [{_STAR}]")
+    ax.set_ylabel(f"sky $Y$ [{_STAR}]")
     ax.set_title(title if title is not None
                  else rf"$\beta$ = {np.degrees(b):.0f}°, phase = {np.degrees(ph) % 360:.0f}°")
     if colorbar:
-        fig.colorbar(im, ax=ax, shrink=0.8, label="intensity")
+        fig.colorbar(im, ax=ax, shrink=0.8, label=_INTENSITY)
     return fig
 
 
@@ -290,15 +344,16 @@ def plot_map_posterior(map_post: MapPosterior, *, truth: ArrayLike | None = None
     k = 0
     if truth_map is not None:
         _mollweide(axes[0], truth_map, lat, lon, cmap=cmap, vmin=vmin, vmax=vmax, title="truth",
-                   colorbar=True, label="intensity")
+                   colorbar=True, label=_INTENSITY)
         tla, tlo = (float(v[0])
                     for v in darkest_point(_check_coeffs(np.asarray(truth, dtype=float))))
         axes[0].plot(tlo, tla, "X", mfc="w", mec="k", ms=9, mew=0.8)
         k = 1
     _mollweide(axes[k], map_post.mean_map, lat, lon, cmap=cmap, vmin=vmin, vmax=vmax,
-               title="posterior mean", colorbar=True, label="intensity")
+               title="posterior mean", colorbar=True, label=_INTENSITY)
     _mollweide(axes[k + 1], map_post.std_map, lat, lon, cmap="viridis", vmin=0.0, vmax=None,
-               title="posterior std (uncertainty)", colorbar=True, label="std of intensity")
+               title="posterior std (uncertainty)", colorbar=True,
+               label=f"std of intensity [{UNSPOTTED}]")
     (lat_m, la0, la1), (lon_m, lo0, lo1) = map_post.interval().values()  # degrees
     mla, lat_bar, mlo = np.radians(lat_m), np.radians([la0, la1]), np.radians(_wrap_deg(lon_m))
     arc = np.radians(_wrap_deg(np.linspace(lo0, lo1, 90)))
@@ -341,7 +396,7 @@ def plot_disc_views(map_post: MapPosterior, beta: float, *, truth: ArrayLike | N
                      title=f"{label}, phase {np.degrees(ph):.0f}°")
             if k:
                 axes[r, k].set_ylabel("")
-    fig.colorbar(axes[0, 0].get_images()[0], ax=axes[:, -1].tolist(), shrink=0.8, label="intensity")
+    fig.colorbar(axes[0, 0].get_images()[0], ax=axes[:, -1].tolist(), shrink=0.8, label=_INTENSITY)
     fig.suptitle("disc seen by the observer at the posterior-median "
                  rf"$\beta$ = {np.degrees(beta):.1f}°"
                  r" (sky $X$ right, $Y$ up; + north pole)", fontsize=11)
@@ -468,18 +523,60 @@ def plot_data_fit(result: SampleResult, *, map_post: MapPosterior | None = None,
                     elinewidth=0.8, label=label, zorder=1)
         ax.fill_between(xp, lo, hi, color="C1", alpha=0.35, lw=0, label="90% band", zorder=2)
         ax.plot(xp, med, color="C1", lw=1.6, label=f"median (χ²/N = {chi2:.2f})", zorder=3)
-        ax.set_ylabel(_axis_label(model, ch))
+        ax.set_ylabel(_axis_label(model, i))
         ax.set_title(f"channel {ch.name!r} ({ch.size} epochs)", fontsize=10, loc="left")
-        ax.legend(fontsize=8, loc="best", ncols=3)
-    axes[-1, 0].set_xlabel(rf"rotational phase $((t - t_0)/P)$ mod 1   (P = {P:g}, $t_0$ = {t0:g})")
+        _legend_above(ax)
+    tu = _time_unit(model)
+    axes[-1, 0].set_xlabel(rf"rotational phase $((t - t_0)/P)$ mod 1 [cycles]   "
+                           rf"(P = {P:g}{tu}, $t_0$ = {t0:g}{tu})")
     axes[-1, 0].set_xlim(0, 1)
     return fig
 
 
 # ---------------------------------------------------------------------------- inclination
-#: How the evidence plot's title writes the model's fixed arguments.
-_SYMBOLS = {"lam": "λ", "gamma": "γ", "kappa": "κ", "position_angle": "Ω",
-            "angular_radius": "θ★ [mas]", "period": "P"}
+#: How the evidence plot's title writes the model's fixed arguments (symbol, unit).
+_SYMBOLS = {"lam": ("λ", ""), "gamma": ("γ", ""), "kappa": ("κ", ""),
+            "position_angle": ("Ω", "°"), "angular_radius": ("θ★", " mas"), "period": ("P", "")}
+
+
+def _argument_text(model: SurfaceModel, name: str, value: float) -> str:
+    """``symbol = value unit`` for a model argument: Ω in degrees, θ★ in mas, P in the data's
+    time unit; other arguments by their parameter's label (and unit, if it names one)."""
+    v = float(value)
+    if name == "position_angle":
+        return f"Ω = {np.degrees(v) % 360:.1f}°"
+    if name == "period":
+        return f"P = {v:.4g}{_time_unit(model)}"
+    if name in _SYMBOLS:
+        sym, unit = _SYMBOLS[name]
+        return f"{sym} = {v:.3g}{unit}"
+    p = next((q for q in model.parameters if q.argument == name), None)
+    if p is None:
+        return f"{name} = {v:.3g}"
+    sym, _, rest = p.label.partition(" [")
+    unit = rest.rstrip("]") if rest else p.text.partition("[")[2].partition("]")[0]
+    return f"{sym} = {v:.3g}" + (f" {unit}" if unit else "")
+
+
+def _wrapped(fig: Figure, parts: Sequence[str], fontsize: float, fraction: float = 0.85) -> str:
+    """``parts`` joined by ", " into lines no wider than ``fraction`` of the figure, measured
+    as rendered (a part wider than that gets a line of its own)."""
+    limit = fraction * fig.bbox.width
+
+    def width(text: str) -> float:
+        probe = fig.text(0.0, 0.0, text, fontsize=fontsize)
+        try:
+            return float(probe.get_window_extent().width)
+        finally:
+            probe.remove()
+
+    lines: list[str] = []
+    for part in parts:
+        if lines and width(f"{lines[-1]}, {part}") <= limit:
+            lines[-1] = f"{lines[-1]}, {part}"
+        else:
+            lines.append(part)
+    return ",\n".join(lines)
 
 
 def plot_evidence(model: SurfaceModel, betas: ArrayLike, lam: float | None = None,
@@ -516,17 +613,19 @@ def plot_evidence(model: SurfaceModel, betas: ArrayLike, lam: float | None = Non
     ax.plot(deg, dz, color="C0", lw=1.8, label=r"log evidence $\log Z(\beta)$")
     ax.plot(deg, do, color="C2", lw=1.4, ls="--",
             label=r"grid-MAP objective $-\frac{1}{2}y^TC^{-1}y$")
-    ax.plot(deg[np.argmax(dz)], 0.0, "o", color="C0", ms=5)
-    ax.plot(deg[np.argmax(do)], 0.0, "s", color="C2", ms=4, mfc="none")
+    ax.plot(deg[np.argmax(dz)], 0.0, "o", color="C0", ms=5, clip_on=False)
+    ax.plot(deg[np.argmax(do)], 0.0, "s", color="C2", ms=4, mfc="none", clip_on=False)
     if truth is not None:
         ax.axvline(np.degrees(float(truth)), color="k", lw=1.0, ls=":",
                    label=f"truth ({np.degrees(truth):.1f}°)")
     lowest = float(min(np.min(dz), np.min(do)))
     ax.set_ylim(max(lowest, -60.0) * 1.05 - 1.0, 0.05 * max(1.0, -max(lowest, -60.0)) + 0.5)
     ax.set_xlabel(r"sub-observer latitude $\beta$ [deg]")
-    ax.set_ylabel("each curve less its maximum")
-    fixed = ", ".join(f"{_SYMBOLS.get(k, k)} = {float(v):.3g}" for k, v in named.items())
-    ax.set_title(f"at {fixed}" if fixed else "", fontsize=10)
+    ax.set_ylabel("each curve less its maximum [nats]")
+    parts = [_argument_text(model, k, v) for k, v in named.items()]
+    if parts:
+        parts[0] = f"at {parts[0]}"
+        ax.set_title(_wrapped(fig, parts, 10), fontsize=10)
     ax.set_xlim(deg.min(), deg.max())
     def flip(x: Any) -> Any:
         return 90.0 - np.asarray(x)
@@ -582,5 +681,6 @@ def plot_sensitivity(L: int, beta: float, *, channels: Sequence[str] = ("x", "y"
         a.set_xlabel("coefficient index n = l² + l + m")
         a.set_ylabel("row m")
         a.set_title(rf"$|B^{{{ch}}}(\beta={np.degrees(float(beta)):.0f}°)|$")
-        fig.colorbar(im, ax=a, shrink=0.85)
+        unit = UNSPOTTED if ch == "flux" else _STAR
+        fig.colorbar(im, ax=a, shrink=0.85, label=f"|B| [{unit} per unit coefficient]")
     return fig

@@ -12,7 +12,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from bayesmap.inference.results import SampleResult
-from bayesmap.output.plots import _new_axes
+from bayesmap.output.plots import _channel_unit, _legend_above, _new_axes
 from bayesmap.output.summaries import MapPosterior, circular_unwrap, map_posterior
 from bayesmap.util import validate as _validate
 
@@ -53,17 +53,18 @@ def plot_sky_orientation(beta: ArrayLike, position_angle: ArrayLike, *, n_lines:
     ax.plot([-ex, ex], [-ny, ny], color="C3", lw=2.5, label=label)
     ax.plot(ex, ny, "o", color="C3", ms=8, mfc="C3" if bm_ > 0 else "white", mew=2,
             label="north pole (visible)" if bm_ > 0 else "north pole end (south pole faces us)")
-    ax.annotate("N", (0, 1.18), ha="center", fontsize=12)
-    ax.annotate("E", (-1.2, 0), va="center", ha="center", fontsize=12)
-    ax.arrow(0.0, 1.02, 0.0, 0.1, head_width=0.04, color="k")
-    ax.arrow(-1.02, 0.0, -0.1, 0.0, head_width=0.04, color="k")
-    ax.set_xlim(-1.35, 1.35)
-    ax.set_ylim(-1.35, 1.35)
+    # the arrows end at 1.02 + 0.1 + their heads' 0.06; the letters sit clear of the tips
+    ax.annotate("N", (0, 1.21), ha="center", va="bottom", fontsize=12)
+    ax.annotate("E", (-1.21, 0), va="center", ha="right", fontsize=12)
+    ax.arrow(0.0, 1.02, 0.0, 0.1, head_width=0.04, head_length=0.06, color="k")
+    ax.arrow(-1.02, 0.0, -0.1, 0.0, head_width=0.04, head_length=0.06, color="k")
+    ax.set_xlim(-1.42, 1.42)
+    ax.set_ylim(-1.42, 1.42)
     ax.set_aspect("equal")
     ax.set_xticks([])
     ax.set_yticks([])
     ax.set_title("projected spin axis on the sky (north up, east left)", fontsize=10)
-    ax.legend(fontsize=8, loc="lower right")
+    ax.legend(fontsize=8, loc="upper center", bbox_to_anchor=(0.5, 0.0), frameon=False)
     return fig
 
 
@@ -117,9 +118,11 @@ def plot_along_scan_residuals(
         )
         axes[1].plot(c.times, (c.values - med[sl]) / c.sigma, "o", ms=2.5, color="C0")
     handles, labels = axes[0].get_legend_handles_labels()
-    axes[0].legend(handles[:2], labels[:2], fontsize=8)
-    axes[0].set_ylabel("w − N b̄ [data unit]")
+    _legend_above(axes[0], handles=handles[:2], labels=labels[:2])
+    units = sorted({_channel_unit(model, i) for i in k})
+    axes[0].set_ylabel(f"w − N b̄ [{', '.join(units)}]")
+    axes[0].set_title("along-scan data less the mean motion", fontsize=10, loc="left")
     axes[1].axhline(0.0, color="k", lw=0.8)
-    axes[1].set_ylabel("residual / σ")
+    axes[1].set_ylabel("(w − median model) / σ")
     axes[1].set_xlabel("time [d]")
     return fig

@@ -33,7 +33,7 @@ NOISY_ARGS = {"lam": 6.63e3, "gamma": 1.0, "kappa": 3.52, "position_angle": 2.13
               "excess_noise_along_scan": 0.0567}
 
 #: Axis labels of dimensionless quantities, which carry no unit.
-DIMENSIONLESS = {"(w − median model) / σ", "coefficient index n = l² + l + m", "row m"}
+DIMENSIONLESS = {"coefficient index n = l² + l + m", "row m"}
 
 
 @pytest.fixture(autouse=True)

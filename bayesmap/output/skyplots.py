@@ -79,7 +79,7 @@ def plot_along_scan_residuals(
     own (β, Ω, θ★): the prediction is the map's signal plus that draw's motion, so offsets
     traded between the map's m = 0 terms and the nuisances do not widen the band.  Top:
     w − N b̄ with the 90% range of the predictions minus N b̄ at each epoch; bottom:
-    (w − median prediction)/σ.
+    w − median prediction in units of σ.
     """
     import matplotlib.pyplot as plt
 
@@ -123,6 +123,6 @@ def plot_along_scan_residuals(
     axes[0].set_ylabel(f"w − N b̄ [{', '.join(units)}]")
     axes[0].set_title("along-scan data less the mean motion", fontsize=10, loc="left")
     axes[1].axhline(0.0, color="k", lw=0.8)
-    axes[1].set_ylabel("(w − median model) / σ")
+    axes[1].set_ylabel("w − median model [σ]")
     axes[1].set_xlabel("time [d]")
     return fig

@@ -24,6 +24,9 @@ from bayesmap.cli.commands import main
 from bayesmap.data.files import write_astrometry, write_photometry
 
 TINY = {"nwalkers": 8, "nsteps": 150, "burn": 50}
+#: a whole run file (committed fixture)
+LEGACY_RUN = (Path(__file__).parent / "fixtures" / "legacy" / "campaign" / "tasks" / "sim0"
+              / "posterior.nc")
 VOLATILE = {"wall_s"}  # timing differs between runs; everything else must not
 
 
@@ -159,9 +162,8 @@ def test_check_run_file_finds_a_damaged_posterior_without_loading_it(tmp_path: P
                                                                      how: str) -> None:
     from bayesmap.campaign.task import check_run_file
 
-    src = Path(__file__).parent / "fixtures" / "legacy" / "campaign" / "tasks" / "sim0"
     nc = tmp_path / "posterior.nc"
-    nc.write_bytes((src / "posterior.nc").read_bytes())
+    nc.write_bytes(LEGACY_RUN.read_bytes())
     assert check_run_file(nc) is None
     _damage(nc, how)
     problem = check_run_file(nc)
@@ -259,6 +261,8 @@ def test_a_fit_failing_under_ctrl_c_is_done_again_but_a_real_failure_is_kept(tmp
             time.sleep(0.3)  # tasks 0 and 1 (one thread: already finished) are collected first
             rec["error"] = "RuntimeError: ConnectionPool is closed"
         (Path(folder) / "tasks" / tid).mkdir(parents=True, exist_ok=True)
+        if k == 0:  # a done task has its run file (any whole one: it is not read here)
+            (Path(folder) / "tasks" / tid / "posterior.nc").write_bytes(LEGACY_RUN.read_bytes())
         (Path(folder) / "tasks" / tid / "record.json").write_text(json.dumps(rec))
         if k == 2:
             raise KeyboardInterrupt
@@ -455,6 +459,54 @@ def test_report_shows_the_sbc_tests_and_a_gallery_shows_recovery(tmp_path: Path,
     assert [float(rows[f"g{k}"]["beta_truth"]) for k in range(2)] == [0.3, 0.9]
     # a spot has no GMRF truth
     assert "beta_truth" in rows["g0"] and "log10_lam_truth" not in rows["g0"]
+
+
+def _visible_columns(page: str) -> tuple[int, int]:
+    """(columns shown by default, all columns) of a report's campaign table."""
+    import re
+
+    head = page[page.index('<table class="campaign">'):]
+    head = head[:head.index("</tr>")]
+    groups = re.findall(r'<th class="c-(\w+)', head)
+    ticked = set(re.findall(r'<input type="checkbox" id="col-(\w+)" checked>', page))
+    return sum(g in ticked for g in groups), len(groups)
+
+
+def test_the_report_table_groups_its_columns_and_shows_gaia_nuisances(tmp_path: Path) -> None:
+    from bayesmap.data.files import write_along_scan
+
+    lines = ["id,along_scan,period,L,angular_radius"]
+    for k in range(2):
+        t, psi, fpar = bm.gaia_scan_law(n_pairs=20, rng=k)
+        d = bm.observe_along_scan(bm.spot(2, 0.3, 0.5, 0.2), 0.7, t, psi, sigma=0.02,
+                                  angular_radius=0.5, parallax_factor=fpar, period=7.3,
+                                  astrometric={"parallax": 2.0, "pmra": -1.0}, rng=k)
+        write_along_scan(tmp_path / f"as{k}.csv", d)
+        lines.append(f"s{k},as{k}.csv,7.3,2,0.5")
+    (tmp_path / "stars.csv").write_text("\n".join(lines) + "\n", encoding="utf-8")
+    out = tmp_path / "gaia"
+    assert main(["campaign", "fit", str(tmp_path / "stars.csv"), "--out", str(out), "--nwalkers",
+                 "12", "--nsteps", "80", "--executor", "process", "--workers", "2"]) == 0
+    rows = _table(out)
+    for name in ("ra_offset", "dec_offset", "parallax", "pmra", "pmdec"):
+        assert all(r[f"{name}_{s}"] for r in rows for s in ("mean", "sd", "q5", "q95"))
+    assert all(abs(float(r["parallax_mean"]) - 2.0) < 0.1 for r in rows)
+    assert main(["campaign", "report", str(out)]) == 0
+    page = (out / "report.html").read_text(encoding="utf-8")
+    assert 'id="col-nuis" checked' in page and "Gaia nuisances (Δα*, Δδ, ϖ, μα*, μδ)" in page
+    assert "±" in page  # a nuisance's mean ± sd
+    assert 'id="col-hyper">' in page and "#col-hyper:not(:checked)~.scroll .c-hyper" in page
+    shown, total = _visible_columns(page)
+    assert total > 45 and shown <= 16, (shown, total)  # every column there, a screenful shown
+    # an SBC study: the hyperparameters' truths and ranks are shown too, no nuisances
+    sbc = tmp_path / "sbc"
+    run_campaign(_tiny_sbc(2), sbc, executor="process", n_workers=2, seed=9, progress=False,
+                 kind="sbc", meta={"mode": "joint", "L": 2})
+    assert main(["campaign", "report", str(sbc)]) == 0
+    page = (sbc / "report.html").read_text(encoding="utf-8")
+    assert 'id="col-hyper" checked' in page and "col-nuis" not in page
+    shown, total = _visible_columns(page)
+    assert total >= 31 and shown <= 18, (shown, total)
 
 
 def test_task_specs_are_checked() -> None:

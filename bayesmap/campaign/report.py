@@ -60,6 +60,117 @@ def _records_table(fields: Sequence[str], rows: Sequence[Mapping[str, Any]], *,
                       left=[i for i, f in enumerate(fields) if f in left], cell_class=status_class)
 
 
+#: the column groups of the campaign table: key, label, shown by default
+_GROUPS = (("task", "task and status", True), ("incl", "inclination and orientation", True),
+           ("other", "other parameters", True), ("nuis", "nuisances", True),
+           ("checks", "map checks", True), ("hyper", "hyperparameters", False),
+           ("quality", "chain quality: short chain, τ, ESS", False),
+           ("nuisdetail", "nuisance mean, sd, 90% interval", False),
+           ("run", "sampler and timing", False))
+_TASK_FIELDS = ("id", "status", "error")
+_RUN_FIELDS = ("index", "seed", "wall_s", "nwalkers", "nsteps", "burn", "acceptance")
+_INCLINATION = ("beta", "position_angle")
+_HYPER = ("log10_lam", "gamma", "kappa")
+_LABELS = {"beta": "β", "log10_lam": "log₁₀ λ", "gamma": "γ", "kappa": "κ", "position_angle": "Ω",
+           "angular_radius": "θ★", "period": "P", "ra_offset": "Δα*", "dec_offset": "Δδ",
+           "parallax": "ϖ", "pmra": "μα*", "pmdec": "μδ", "x_offset": "ΔX", "y_offset": "ΔY",
+           "short_chain": "short<br>chain"}
+_GAIA = ("ra_offset", "dec_offset", "parallax", "pmra", "pmdec")
+_LEFT = ("id", "status", "error")
+
+
+def _short(text: str) -> str:
+    """A table value as shown: a decimal number to 4 significant digits (the CSV keeps them
+    all)."""
+    if any(c in text for c in ".e") and text not in ("nan", "inf", "-inf"):
+        try:
+            return f"{float(text):.4g}"
+        except ValueError:
+            return text
+    return text
+
+
+def _plus_minus(mean: str, sd: str) -> str:
+    """``mean ± sd`` with sd to 2 significant digits and the mean to the same decimal place."""
+    try:
+        m, e = float(mean), float(sd)
+    except ValueError:
+        return _short(mean)
+    if not (np.isfinite(m) and np.isfinite(e)) or e <= 0:
+        return f"{m:.4g} ± {e:.2g}"
+    d = int(np.clip(1 - np.floor(np.log10(e)), 0, 12))
+    return f"{m:.{d}f} ± {e:.{d}f}"
+
+
+def _columns(fields: Sequence[str], records: Sequence[Mapping[str, Any]]
+             ) -> list[tuple[str, str, str, Any]]:
+    """(group, header HTML, title, value of a row) of each column of the campaign table: the
+    fields of :func:`table_rows`, and before a nuisance's own columns one of "mean ± sd"."""
+    params = list(dict.fromkeys(p for r in records for p in r.get("free", ())))
+    nuis = list(dict.fromkeys(n for r in records for n in dict(r.get("nuisances") or {})))
+    names = sorted(params + nuis, key=len, reverse=True)  # longest first: kappa before k...
+    out: list[tuple[str, str, str, Any]] = []
+    for f in fields:
+        group, head = "checks", _LABELS.get(f, html.escape(f))
+        if f in _TASK_FIELDS or f in _RUN_FIELDS or f == "short_chain":
+            group = "task" if f in _TASK_FIELDS else "run" if f in _RUN_FIELDS else "quality"
+        else:
+            name = next((n for n in names if f.startswith(f"{n}_")), None)
+            if name is not None:
+                stat = f[len(name) + 1:]
+                group = ("nuisdetail" if name in nuis else "quality" if stat in ("tau", "ess")
+                         else "incl" if name in _INCLINATION else "hyper" if name in _HYPER
+                         else "other")
+                head = (f"{html.escape(_LABELS.get(name, name))}<br>"
+                        f'<span class="stat">{html.escape(stat)}</span>')
+                if name in nuis and stat == "mean":
+                    def both(r: Mapping[str, Any], n: str = name) -> str:
+                        return _plus_minus(str(r.get(f"{n}_mean", "")), str(r.get(f"{n}_sd", "")))
+                    label = (f"{html.escape(_LABELS.get(name, name))}<br>"
+                             '<span class="stat">mean ± sd</span>')
+                    out.append(("nuis", label, f"{name}_mean ± sd", both))
+        out.append((group, head, f, lambda r, f=f: _short(str(r.get(f, "")))))
+    return out
+
+
+def _grouped_table(fields: Sequence[str], rows: Sequence[Mapping[str, Any]],
+                   records: Sequence[Mapping[str, Any]], *, show: Sequence[str] = ()
+                   ) -> tuple[str, str]:
+    """(HTML, CSS) of the campaign table with a column chooser: a checkbox per group of columns
+    (pure CSS: a group is hidden while its box is unticked), the key groups (and ``show``)
+    ticked."""
+    cols = _columns(fields, records)
+    nuis = list(dict.fromkeys(n for r in records for n in dict(r.get("nuisances") or {})))
+    boxes, css = [], []
+    for key, label, shown in _GROUPS:
+        count = sum(c[0] == key for c in cols)
+        if not count:
+            continue
+        if key == "nuis":
+            kind = "Gaia nuisances" if any(n in _GAIA for n in nuis) else "nuisances"
+            label = f"{kind} ({', '.join(_LABELS.get(n, n) for n in nuis)})"
+        shown = shown or key in show
+        boxes.append(f'<input type="checkbox" id="col-{key}"{" checked" if shown else ""}>'
+                     f'<label for="col-{key}">{html.escape(label)} '
+                     f'<span class="stat">({count})</span></label>')
+        css.append(f"#col-{key}:not(:checked)~.scroll .c-{key}{{display:none}}")
+
+    def cell(tag: str, col: tuple[str, str, str, Any], text: str, extra: str = "") -> str:
+        group, _, f, _ = col
+        cls = [f"c-{group}", "l" if f in _LEFT else "", "err" if f == "error" else ""]
+        if tag == "td" and f == "status":
+            cls.append("good" if text == "done" else "bad" if text == "failed" else "")
+        return f'<{tag} class="{" ".join(c for c in cls if c)}"{extra}>{text}</{tag}>'
+
+    head = "".join(cell("th", c, c[1], f' title="{html.escape(c[2])}"') for c in cols)
+    body = "".join("<tr>" + "".join(cell("td", c, html.escape(c[3](r))) for c in cols) + "</tr>"
+                   for r in rows)
+    chooser = ('<div class="chooser"><span class="small">Columns:</span>' + "".join(boxes)
+               + f'<div class="scroll"><table class="campaign"><tr>{head}</tr>{body}</table>'
+               "</div></div>")
+    return chooser, "\n".join(css)
+
+
 def sbc_results(records: Sequence[Mapping[str, Any]]) -> tuple[dict[str, list[int]], int]:
     """(ranks by parameter over the finished simulations, number of rank values =
     rank_draws + 1)."""
@@ -185,6 +296,9 @@ def render_campaign_report(out_dir: PathLike) -> Path:
         sections.append("<h2>Failed tasks</h2>"
                         + _records_table(["task", "error"], rows, left=("task", "error")))
     fields, rows = table_rows(records)
+    # an SBC study ranks every parameter: its hyperparameters are key columns too
+    table, table_style = _grouped_table(fields, rows[:_MAX_ROWS], records,
+                                        show=("hyper",) if kind == "sbc" else ())
     note = f" The first {_MAX_ROWS} of {len(rows)} rows are shown." if len(rows) > _MAX_ROWS else ""
     wall = (f"; {st['mean_wall_s']:.1f} s per fit on average" if st["mean_wall_s"] is not None
             else "")
@@ -199,8 +313,7 @@ def render_campaign_report(out_dir: PathLike) -> Path:
                            .read_text("utf-8"))
     page = tmpl.substitute(title=html.escape(f"{kind} — {folder.name}"), key=html.escape(key),
                            sections="\n".join(sections),
-                           table=_records_table(fields, rows[:_MAX_ROWS],
-                                                left=("id", "status", "error")),
+                           table=table, table_style=table_style,
                            table_note=note, footer=footer)
     path = folder / "report.html"
     atomic_write(path, page)

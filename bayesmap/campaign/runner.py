@@ -15,7 +15,9 @@ r"""Campaigns: many independent fits on Dask (or a process pool), resumable, fai
 * ``tasks/<id>/posterior.nc`` — the run file (:mod:`bayesmap.inference.results`, atomic) and
   ``tasks/<id>/record.json`` — status, error, timing, summary (:mod:`bayesmap.campaign.task`).
 * ``campaign.csv`` — one row per task (:data:`TABLE_FIELDS`, then per parameter its
-  median, 5% and 95% quantiles, τ, ESS, and for simulations the truth and rank).  It is
+  median, 5% and 95% quantiles, τ, ESS, and for simulations the truth and rank; then per
+  marginalised nuisance, e.g. Gaia's offsets, parallax and proper motion, its posterior mean,
+  sd, 5% and 95% quantiles).  It is
   rebuilt from the records and replaced atomically every few seconds while the campaign
   runs and at its end; the records are the truth (``campaign status`` reads them).
 
@@ -82,6 +84,8 @@ TABLE_FILE = "campaign.csv"
 TABLE_FIELDS = ("id", "index", "status", "error", "seed", "wall_s", "nwalkers", "nsteps", "burn",
                 "acceptance", "short_chain")
 _STAT_FIELDS = ("median", "q5", "q95", "tau", "ess")
+#: per marginalised nuisance (Gaia's ra_offset, dec_offset, parallax, pmra, pmdec)
+_NUISANCE_FIELDS = ("mean", "sd", "q5", "q95")
 
 
 @dataclass(frozen=True)
@@ -211,6 +215,11 @@ def table_rows(records: Sequence[Mapping[str, Any]]) -> tuple[list[str], list[di
             fields.append(f"{p}_truth")
         if any(p in r.get("ranks", {}) for r in records):
             fields.append(f"{p}_rank")
+    nuisances: list[str] = []
+    for r in records:
+        nuisances.extend(n for n in dict(r.get("nuisances") or {}) if n not in nuisances)
+    for n in nuisances:
+        fields += [f"{n}_{s}" for s in _NUISANCE_FIELDS]
     if any(isinstance(r.get("checks"), Mapping) for r in records):
         fields += list(_CHECK_FIELDS)
     rows = []
@@ -222,6 +231,8 @@ def table_rows(records: Sequence[Mapping[str, Any]]) -> tuple[list[str], list[di
         row.update({f"{p}_truth": _fmt(v) for p, v in dict(r.get("truth", {})).items()
                     if f"{p}_truth" in fields})
         row.update({f"{p}_rank": _fmt(v) for p, v in dict(r.get("ranks", {})).items()})
+        for n, st in dict(r.get("nuisances") or {}).items():
+            row.update({f"{n}_{s}": _fmt(st.get(s)) for s in _NUISANCE_FIELDS})
         row.update({f: _fmt(v) for f, v in _check_fields(r).items()})
         rows.append({f: row.get(f, "") for f in fields})
     return fields, rows

@@ -9,9 +9,10 @@ rank of each true value is taken.
 
 :func:`execute` fits one task and writes, in ``<out>/tasks/<id>/``, first
 ``posterior.nc`` (through :func:`bayesmap.inference.results.save`, atomic) and then
-``record.json`` (atomic): its status, timing, per-parameter summary and, for a
-simulation, the truth and the ranks.  A record says ``done`` only once the run file is
-whole, so a task killed at any moment is simply redone.  Any exception inside the task
+``record.json`` (atomic): its status, timing, per-parameter summary, the marginalised
+nuisances' summary (``nuisances``: Gaia offsets, parallax, proper motion) when the model has
+them and, for a simulation, the truth and the ranks.  A record says ``done`` only once the
+run file is whole, so a task killed at any moment is simply redone.  Any exception inside the task
 (a corrupt data file, a bad configuration) is caught and recorded as ``failed`` with
 its message; it never takes the campaign down.
 
@@ -385,6 +386,16 @@ def _stats(result: Any, idata: Any) -> dict[str, dict[str, float]]:
                 "ess": float(table.loc[n, "ess_emcee"])} for n in result.space.free}
 
 
+def _nuisances(result: Any) -> dict[str, dict[str, float]]:
+    """The marginalised linear nuisances (Gaia: ra_offset, dec_offset, parallax, pmra, pmdec):
+    name -> mean, sd, q5, q95 of their mixture posterior; empty for a model without any."""
+    from bayesmap.output.summaries import nuisance_summary
+
+    table = nuisance_summary(result)
+    return {n: dict(zip(("mean", "sd", "q5", "q95"), map(float, v)))
+            for n, v in (table or {}).items()}
+
+
 def _fit(task: Task, folder: Path, child: np.random.SeedSequence) -> dict[str, Any]:
     from bayesmap.campaign.sbc import ranks_of_truth
     from bayesmap.inference.results import annotate, save, to_inference_data
@@ -414,6 +425,9 @@ def _fit(task: Task, folder: Path, child: np.random.SeedSequence) -> dict[str, A
                            "fit_seed": fit_seed, "nwalkers": res.nwalkers, "nsteps": res.nsteps,
                            "burn": res.burn, "acceptance": float(np.mean(res.acceptance)),
                            "short_chain": short}
+    nuis = _nuisances(res)
+    if nuis:
+        rec["nuisances"] = nuis
     if truth:
         rec["truth"] = {k: v for k, v in truth.items() if k != "coeffs"}
     if task.simulation is not None and task.simulation.get("kind") == "spots":

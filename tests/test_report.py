@@ -87,8 +87,12 @@ def test_summary_table_matches_the_posterior(written: Path, result: bm.SampleRes
     idata = az.from_netcdf(written / "posterior.nc")
     beta = idata.posterior["beta"].values.ravel()
     lo, med, hi = np.percentile(beta, [5, 50, 95])
-    for v in (med, lo, hi):  # at least 4 significant digits, more when the spread needs them
-        assert any(f"{v:.{k}g}" in table for k in range(4, 9)), v
+    # to the decimal place of the sd's second significant digit, the sd to two digits
+    sd = float(np.std(beta))
+    decimals = int(max(0, 1 - np.floor(np.log10(sd))))
+    for v in (med, lo, hi):
+        assert f"{v:.{decimals}f}" in table, (v, sd)
+    assert f"{sd:.2g}" in table
     # emcee's tau and ESS for beta, from bayesmap.summary
     tau = result.tau["beta"]
     assert f"{tau:.3g}" in table
@@ -105,11 +109,12 @@ def test_spot_intervals_and_provenance(written: Path, result: bm.SampleResult) -
     text = (written / "report.html").read_text()
     idata = az.from_netcdf(written / "posterior.nc")
     spot = _section(text, "Spot location")
-    assert "latitude [deg]" in spot and "longitude [deg]" in spot
-    # the spot table formats the stored per-draw spot positions: the same draws as posterior.nc
-    lat = idata.posterior["spot_lat_deg"].values.ravel()
-    lo, med, hi = np.percentile(lat, [5, 50, 95])
-    assert f"<td>{med:.1f}</td><td>{lo:.1f}</td><td>{hi:.1f}</td>" in spot
+    # this short run on 30 epochs does not map the spot (tests/test_diagnostics.py has the
+    # table of a mapped one): the report says so instead of printing the prior's darkest point
+    z = json.loads((written / "diagnostics.json").read_text())["map_max_significance"]
+    assert z < 3 and "No spot location: the map is prior-dominated" in spot
+    assert "latitude [deg]" not in spot
+    assert idata.posterior["spot_lat_deg"].size  # the draws' spots are still stored
     prov = text.split("<h2>Provenance</h2>")[1]
     assert "bayesmap fit data.csv --L 3" in prov
     import emcee

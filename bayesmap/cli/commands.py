@@ -65,7 +65,7 @@ from bayesmap.inference.results import SampleResult
 from bayesmap.inference.sampling import DEFAULT_TEMPERING, MAX_TEMPERING, ResumeWarning, sample
 from bayesmap.model.photocentre import relinearize
 from bayesmap.model.surface import SurfaceModel
-from bayesmap.output.summaries import circular_unwrap
+from bayesmap.output.summaries import circular_centred
 from bayesmap.sim.simulate import observe, spot
 from bayesmap.sphere.kernels import physical_limb_darkening
 from bayesmap.util.blas import small_matrix_blas
@@ -163,14 +163,28 @@ def _print_result(
     print(f"sub-observer latitude beta = {beta[1]:.1f}° "
           f"(90% interval {beta[0]:.1f}°–{beta[2]:.1f}°){t_beta}")
     if "position_angle" in res.free:
-        om = np.degrees(np.percentile(circular_unwrap(p["position_angle"], 2 * np.pi), [5, 50, 95]))
-        print(f"position angle of the spin axis Omega = {om[1] % 360:.1f}° "
-              f"(90% interval {om[0]:.1f}° to {om[2]:.1f}°, about the circular mean; "
-              "north through east)")
+        om = np.percentile(circular_centred(np.degrees(p["position_angle"]), 360.0, 0.0),
+                           [5, 50, 95])
+        wraps = " (the interval runs through 0°)" if om[0] < 0 or om[2] >= 360 else ""
+        print(f"position angle of the spin axis Omega = {om[1]:.1f}° "
+              f"(90% interval {om[0]:.1f}° to {om[2]:.1f}°{wraps}; north through east)")
+    for statement in _diagnostics(report.parent):
+        print(f"note: {statement}")
     taus = ", ".join(f"{k} {v:.0f}" for k, v in res.tau.items())
     print(f"{res.nwalkers} walkers x {res.nsteps} steps (burn-in {res.burn}, "
           f"tempering T = {res.tempering:g}), autocorrelation times: {taus}; {timing}")
     print(f"report: {report}")
+
+
+def _diagnostics(out: Path) -> list[str]:
+    """The report's statements: prior-dominated quantities and misfits (``diagnostics.json``)."""
+    from bayesmap.output.report import DIAGNOSTICS_FILE
+
+    try:
+        data = json.loads((out / DIAGNOSTICS_FILE).read_text())
+    except (OSError, ValueError):
+        return []
+    return [str(t) for t in data.get("statements", [])]
 
 
 @contextmanager
@@ -330,6 +344,11 @@ def _cmd_fit(args: argparse.Namespace, command: str) -> int:
         if args.mean_variance is not None:
             extra["mean_variance"] = args.mean_variance
         extra["limb_darkening"] = args.limb_darkening
+        # --noise-scale / --excess-noise: given alone, every kind; or the kinds named
+        for name in ("noise_scale", "excess_noise"):
+            value = getattr(args, name)
+            if value is not None:
+                extra[name] = True if not value else value
         # along-scan data stay in mas; θ★ scales the model (and may get a --prior)
         if scan is not None:
             extra.update(along_scan=scan, angular_radius=theta)
@@ -493,6 +512,14 @@ def _parser() -> argparse.ArgumentParser:
                    help="linear (default): fit the first moments (X, Y), i.e. F = 1; "
                    "exact: fit (X, Y)/F, relinearised about the flux of the MAP mean map "
                    "(3 iterations) before sampling")
+    f.add_argument("--noise-scale", nargs="*", default=None, metavar="KIND",
+                   help="sample a noise scale s per channel kind (sigma -> s sigma; prior "
+                   "log-uniform on [0.1, 10]): for real data whose errors are not exact. Alone: "
+                   "every kind; or name them (along_scan, astrometry, photometry)")
+    f.add_argument("--excess-noise", nargs="*", default=None, metavar="KIND",
+                   help="sample an excess noise e per channel kind (sigma^2 -> sigma^2 + e^2, "
+                   "as Gaia's astrometric excess noise; prior half-normal, scale 3x the median "
+                   "sigma). Alone: every kind; or name them")
     f.add_argument("--truth", default=None, help="truth.json of a simulation, shown in the report")
     g = f.add_mutually_exclusive_group()
     g.add_argument("--restart", action="store_true",

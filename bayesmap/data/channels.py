@@ -354,12 +354,17 @@ class AlongScanData:
         proper-motion time is :math:`\tau_k = (t_k - t_\mathrm{ref}) / 365.25` Julian years.
     drop_nan : bool, optional
         Drop rows holding NaN/inf (with a warning) instead of raising.
+    unit : str, optional
+        The unit of ``w`` and ``sigma`` when known: ``"mas"`` from the Gaia and along-scan
+        readers, which a model then refuses without the star's angular radius; ``""``
+        (default) for values in stellar radii or a unit the model is told.
 
     Attributes
     ----------
     times, w, sigma, scan_angle : ndarray (N,)
     parallax_factor : ndarray (N,) or None
     reference_epoch : float
+    unit : str
 
     Raises
     ------
@@ -375,8 +380,12 @@ class AlongScanData:
 
     def __init__(self, times: ArrayLike, w: ArrayLike, sigma: ArrayLike, scan_angle: ArrayLike,
                  parallax_factor: ArrayLike | None = None, reference_epoch: float = 0.0,
-                 *, drop_nan: bool = False) -> None:
+                 *, drop_nan: bool = False, unit: str = "") -> None:
         label = "along-scan data"
+        if not isinstance(unit, str):
+            raise TypeError(f"expected {label} unit as a string (e.g. 'mas'); "
+                            f"got {type(unit).__name__}")
+        self.unit = unit
         psi = _validate.real_array(scan_angle, f"{label} scan_angle", allow_nan=True)
         with np.errstate(invalid="ignore"):
             out_of_range = np.isfinite(psi) & ((psi < -2 * np.pi) | (psi >= 2 * np.pi))

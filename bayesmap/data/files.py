@@ -456,14 +456,16 @@ def read_along_scan(path: PathLike) -> AlongScanData:
     An optional ``parallax_factor`` column is read as well.  The CSV/ECSV layout of
     :class:`~bayesmap.AlongScanData`: one row per CCD value, times in days (from the
     proper-motion reference epoch), ``w`` and ``sigma`` in one angular unit (mas for Gaia),
-    ``scan_angle`` ψ in radians.  For the Gaia archive's own product use
+    ``scan_angle`` ψ in radians (the data's ``unit`` is then ``"mas"``, and a model needs the
+    star's angular radius).  For the Gaia archive's own product use
     :func:`bayesmap.read_gaia_epoch_astrometry`.  Raises :class:`DataFileError` as the
     other readers do.
     """
     tab = _load(path, ALONG_SCAN_COLUMNS, ("parallax_factor",), ("sigma",), (("w", "sigma"),))
     c = tab.columns
     return AlongScanData(
-        c["time"], c["w"], c["sigma"], c["scan_angle"], parallax_factor=c.get("parallax_factor")
+        c["time"], c["w"], c["sigma"], c["scan_angle"], parallax_factor=c.get("parallax_factor"),
+        unit="mas",
     )
 
 

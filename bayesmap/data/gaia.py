@@ -246,7 +246,8 @@ def read_gaia_epoch_astrometry(
 
     order = np.flatnonzero(keep)[np.argsort(times[keep], kind="stable")]
     return AlongScanData(
-        times[order], w[order], sigma[order], np.radians(psi_deg[order]), plx[order], 0.0
+        times[order], w[order], sigma[order], np.radians(psi_deg[order]), plx[order], 0.0,
+        unit="mas",
     )
 
 

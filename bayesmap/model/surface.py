@@ -77,7 +77,7 @@ from bayesmap.util import validate as _validate
 from bayesmap.util.registry import checked_config
 from bayesmap.util.types import FloatArray
 
-__all__ = ["Posterior", "SurfaceModel"]
+__all__ = ["Fitted", "Posterior", "SurfaceModel"]
 
 # the arguments every model accepts, whether or not it samples them (defaults below)
 _COMMON = ("position_angle", "angular_radius", "period", "u1", "u2")
@@ -196,6 +196,11 @@ class SurfaceModel:
         self.sky = _sky_orientation(self.channels, self.kinds, sky_orientation)
         self.angular_radius = None if angular_radius is None else \
             _validate.positive_scalar(angular_radius, "angular_radius")
+        if along_scan is not None and along_scan.unit == "mas" and self.angular_radius is None:
+            raise ValueError("expected angular_radius (θ★ in mas) for along-scan data in mas "
+                             "(read from a Gaia or along-scan file); got none: without it the "
+                             "star would be 1 mas across. SurfaceModel(..., along_scan=data, "
+                             "angular_radius=θ★), or a prior on angular_radius")
         self._set_limb_darkening(limb_darkening)
         self.noise = NoiseModel.create([k.name for k in self.kinds], noise_scale, excess_noise)
         self.parameters = self._declare_parameters()
@@ -318,6 +323,7 @@ class SurfaceModel:
                           self._positional_order(by_arg))
 
     def _warn_aliasing(self) -> None:
+        self._warn_sampling()
         if self.L == 0 and any(k.astrometric for k in self.kinds):
             warnings.warn("degree L=0: astrometry sees no degree-0 harmonic and carries no "
                           "information; use L >= 1", AliasingWarning, stacklevel=3)
@@ -326,6 +332,27 @@ class SurfaceModel:
                 warnings.warn(
                     f"channel {c.name!r} has {c.size} epochs, fewer than 2L+1 = {2 * self.L + 1}: "
                     f"degree L={self.L} is aliased", AliasingWarning, stacklevel=3)
+
+    def _warn_sampling(self) -> None:
+        """A period the epochs cannot sample: shorter than twice their smallest spacing, or
+        longer than 100 times their span."""
+        t = np.unique(np.concatenate([c.times for c in self.channels]))
+        if t.size < 2:
+            return
+        spacing, span = float(np.min(np.diff(t))), float(t[-1] - t[0])
+        P = self.period
+        if P < 2 * spacing:
+            warnings.warn(
+                f"period {P:g} is shorter than twice the smallest spacing between epochs "
+                f"({2 * spacing:g}, in the units of the times): no two epochs are close enough "
+                "in phase to follow the rotation, so the fit will say nothing about the surface "
+                "(check the period's unit)", AliasingWarning, stacklevel=4)
+        elif P > 100 * span:
+            warnings.warn(
+                f"period {P:g} is longer than 100 times the span of the epochs ({span:g}, in the "
+                "units of the times): the star turns by less than 4° while it is observed, so "
+                "the data cannot tell its longitudes apart and the fit will say nothing about "
+                "the surface (check the period's unit)", AliasingWarning, stacklevel=4)
 
     def _build_engine(self) -> EvidenceEngine:
         """The terms the channels use (in canonical order), each row's weights on them, and the
@@ -664,6 +691,28 @@ class SurfaceModel:
         linear = Nuisances(names, np.zeros((0, len(names))), np.sqrt(var[n:]))
         return nuisance_gaussian(V, var[:n], linear, v)
 
+    def fitted(self, *args: Any, **params: Any) -> Fitted:
+        r"""The posterior-mean prediction of every data row at fixed parameters: the map, the
+        nuisances and the components together, with each row's leverage and noise sd.
+
+        The leverage of row i is :math:`H_{ii} = x_i^T\,\mathrm{Cov}\,x_i/\sigma_i^2`, the
+        diagonal of the hat matrix of the joint conditional posterior (x_i the row of
+        [A, nuisance columns, component columns]); summed over a channel's rows it is the
+        number of parameters that channel's data effectively fit, so a channel's degrees
+        of freedom are N_c − Σ H_ii.  σ_i is the noise model's (the formal σ without one).
+        """
+        batch = self._one(args, params)
+        post = self.joint_posterior(*args, **params)
+        cols = [self.engine.design(batch), self.nuisances.columns]
+        C = self.engine.component_columns(batch)
+        if C is not None:
+            cols.append(C[0])
+        X = np.concatenate(cols, axis=1)
+        noise = self.engine.noise_sigma(batch)
+        sd = np.sqrt(self.noise_variance) if noise is None else noise[0]
+        leverage = np.einsum("ij,jk,ik->i", X, post.cov, X, optimize=True) / sd**2
+        return Fitted(X @ post.mean, np.clip(leverage, 0.0, 1.0), sd)
+
     def channel_weights(self, position_angle: float = 0.0) -> list[FloatArray]:
         """Each channel's weights of the model's (X, Y, F), (N, 3): sky-frame weights turned
         back by Ω."""
@@ -712,6 +761,16 @@ class SurfaceModel:
             basis = _basis(c.times, weights, self.L, period, self.t0)
             out.append((basis @ B @ a.T).T)
         return out
+
+
+@dataclass(frozen=True)
+class Fitted:
+    """:meth:`SurfaceModel.fitted`: per stacked data row, the posterior-mean prediction, the
+    leverage H_ii and the noise sd (the noise model's)."""
+
+    prediction: FloatArray
+    leverage: FloatArray
+    sigma: FloatArray
 
 
 # ------------------------------------------------------------------------------ assembly helpers

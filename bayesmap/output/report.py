@@ -17,6 +17,7 @@ from __future__ import annotations
 import base64
 import datetime as _dt
 import html
+import json
 import os
 import platform
 import string
@@ -54,10 +55,12 @@ from bayesmap.util.types import PathLike
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
 
-__all__ = ["POSTERIOR_FILE", "REPORT_FILE", "render_report", "write_report"]
+__all__ = ["DIAGNOSTICS_FILE", "POSTERIOR_FILE", "REPORT_FILE", "render_report", "write_report"]
 
 POSTERIOR_FILE = "posterior.nc"
 REPORT_FILE = "report.html"
+#: What the data constrain and how well they fit (:mod:`bayesmap.output.diagnostics`), as JSON.
+DIAGNOSTICS_FILE = "diagnostics.json"
 FIGURES = ("maps", "disc", "corner", "data_fit", "evidence")
 _DPI = 100
 
@@ -107,6 +110,80 @@ def _figures(res: SampleResult, summ: RunSummary, truth: Mapping[str, Any]) -> d
 
 
 # ------------------------------------------------------------------------------ html
+_SPOT_NOTE = (
+    '<p class="small">Median and 90% interval, over the stored posterior samples, of the '
+    "spot position of each sample's exact coefficient draw: the darkest point of the "
+    "sample's conditional mean map (searched over the latitudes ever visible at its β), "
+    "moved by one Newton step of the draw's map, so that the interval holds the map's own "
+    "conditional uncertainty as well as what the inclination and the hyperparameters "
+    "contribute (longitude is circular, unwrapped about its circular mean). The last "
+    "column is the darkest point of the mixture posterior-mean map.</p>")
+
+
+def _fmt_by_sd(x: Any, sd: Any) -> str:
+    """``x`` to the decimal place of the second significant digit of ``sd`` (3.0724 ± 0.021)."""
+    try:
+        v, s = float(x), float(sd)
+    except (TypeError, ValueError):
+        return _fmt(x)
+    if not np.isfinite(v):
+        return "—"
+    if not (np.isfinite(s) and s > 0) or abs(v) >= 1e7 or (v != 0 and abs(v) < 1e-4 and s < 1e-4):
+        return _fmt(v, max(3, significant_digits(v, s)) if np.isfinite(s) and s > 0 else 4)
+    decimals = int(max(0, 1 - np.floor(np.log10(s))))
+    return f"{v:.{min(decimals, 12)}f}"
+
+
+def _fmt_sd(sd: Any) -> str:
+    """An sd to two significant digits."""
+    return _fmt(sd, 2)
+
+
+def _constraint_text(name: str, summ: RunSummary) -> str:
+    d = summ.diagnostics
+    if d is None or name not in d.contraction:
+        return "—"
+    c = d.contraction[name]
+    words = "prior-dominated" if name in d.prior_dominated else "data"
+    return f"{words} ({max(c, 0.0):.0%})" if np.isfinite(c) else words
+
+
+def _misfit_table(summ: RunSummary) -> str:
+    d = summ.diagnostics
+    if d is None or not d.misfit:
+        return ""
+    noise = d.noise_model
+    head = ["channel", "kind", "values", "dof", "χ²/dof (formal σ)"] + \
+        (["χ²/dof (noise model)"] if noise else []) + ["verdict"]
+    rows = []
+    for m in d.misfit:
+        verdict = m.verdict(noise=noise) or "consistent"
+        rows.append([html.escape(m.channel), html.escape(m.kind), str(m.n), f"{m.dof:.1f}",
+                     f"{m.ratio:.3f}"] + ([f"{m.ratio_noise:.3f}"] if noise else [])
+                    + [html.escape(verdict)])
+    return html_table(head, rows)
+
+
+def _constraint_section(summ: RunSummary) -> str:
+    d = summ.diagnostics
+    if d is None:
+        return ""
+    e = html.escape
+    statements = d.statements()
+    lines = "".join(f"<li>{e(t)}</li>" for t in statements)
+    body = (f'<ul class="warn">{lines}</ul>' if statements else
+            '<p>Every sampled parameter and the map are constrained by the data, and every '
+            "channel fits its noise.</p>")
+    return (body + _misfit_table(summ)
+            + '<p class="small">Prior-dominated: for a parameter, the data removed less than half '
+            "of its prior variance (the % is 1 − posterior variance / prior variance, circular for "
+            "an angle); for the map, nowhere on the surface does the posterior mean (less the "
+            "mean intensity) stand 3 posterior sd from zero. χ²/dof: the residuals of the "
+            "posterior-mean model (map, nuisances and components at the posterior medians) in "
+            "units of σ, per channel, with dof = values − the rows' leverage; a verdict is a χ² "
+            "beyond the 0.1% tails of its χ² distribution.</p>")
+
+
 def _fmt(x: Any, nd: int = 4) -> str:
     if x is None:
         return "—"
@@ -158,22 +235,27 @@ def _html(res: SampleResult, summ: RunSummary, images: Mapping[str, bytes],
     t = summ.table
     truths = {name: _truth_of(name, res, truth) for name in t.index}
     key = ""
+    diag = summ.diagnostics
     if "inc_deg" in t.index:
         r = t.loc["inc_deg"]
         key = (f"Inclination <b>i = {r['median']:.1f}°</b> "
                f"(90% interval {r['q5']:.1f}°–{r['q95']:.1f}°)")
+        if diag is not None and "beta" in diag.prior_dominated:
+            key = ("Inclination: <b>prior-dominated</b>, the data do not constrain it (posterior "
+                   f"median {r['median']:.1f}°, 90% interval {r['q5']:.1f}°–{r['q95']:.1f}°, "
+                   "about the prior's)")
         if truths["inc_deg"] is not None:
             key += f"; truth {truths['inc_deg']:.1f}°"
     else:
         key = f"β fixed at {res.fixed.get('beta', float('nan')):.4g} rad"
     has_truth = any(v is not None for v in truths.values())
-    head = ["parameter", "median", "5%", "95%", "mean", "sd", "τ (emcee, steps)", "ESS (emcee)",
-            "ESS (arviz bulk)"] + (["truth"] if has_truth else [])
-    def nd(r: Any) -> int:  # enough digits to show the spread (a period of 1.0004 ± 5e-4)
-        return max(4, significant_digits(float(r["median"]), float(r["sd"])))
-
-    rows = [[e(res.space.text(n)), _fmt(r["median"], nd(r)), _fmt(r["q5"], nd(r)),
-             _fmt(r["q95"], nd(r)), _fmt(r["mean"], nd(r)), _fmt(r["sd"], 3),
+    head = ["parameter", "median", "5%", "95%", "mean", "sd", "constrained by",
+            "τ (emcee, steps)", "ESS (emcee)", "ESS (arviz bulk)"]
+    head += ["truth"] if has_truth else []
+    rows = [[e(res.space.text(n)), _fmt_by_sd(r["median"], r["sd"]),
+             _fmt_by_sd(r["q5"], r["sd"]), _fmt_by_sd(r["q95"], r["sd"]),
+             _fmt_by_sd(r["mean"], r["sd"]), _fmt_sd(r["sd"]),
+             e(_constraint_text(res.space.source(n), summ)),
              _fmt(r["tau_emcee"], 3), _fmt(r["ess_emcee"], 4), _fmt(r.get("ess_bulk"), 4)]
             + ([_fmt(truths[n])] if has_truth else []) for n, r in t.iterrows()]
     st = truth.get("spot_lat_deg"), truth.get("spot_lon_deg")
@@ -218,7 +300,7 @@ def _html(res: SampleResult, summ: RunSummary, images: Mapping[str, bytes],
                 "spin axis, north through east; β &lt; 0 turns the south pole toward us.</p>"
                 f'<img alt="spin axis on the sky" src="data:image/png;base64,{fields["fig_sky"]}">')
     if summ.nuisances:
-        rows_n = [[e(n), _fmt(m, 8), _fmt(sd, 3), _fmt(lo, 8), _fmt(hi, 8)]
+        rows_n = [[e(n), _fmt_by_sd(m, sd), _fmt_sd(sd), _fmt_by_sd(lo, sd), _fmt_by_sd(hi, sd)]
                   for n, (m, sd, lo, hi) in summ.nuisances.items()]
         sky += ("<h2>Linear nuisances</h2>"
                 + html_table(["nuisance", "mean", "sd", "5%", "95%"], rows_n)
@@ -243,8 +325,15 @@ def _html(res: SampleResult, summ: RunSummary, images: Mapping[str, bytes],
                  "one at Ω + π (the abscissae are identical), so the mean map averages the two "
                  "and Ω may show two modes 180° apart: add photometry to fix the sign.")
     fields["warning"] = f'<p class="warn">{e(warn.strip())}</p>' if warn.strip() else ""
+    if diag is not None and diag.map_prior_dominated:
+        spot_section = (f'<p class="warn">No spot location: the map is prior-dominated (the '
+                        f"largest |posterior mean|/sd on the surface is {diag.map_z:.2f} &lt; 3), "
+                        "so its darkest point is the prior's noise, not a spot. The maps below "
+                        "share one intensity scale for that reason.</p>")
+    else:
+        spot_section = html_table(spot_head, spot_rows) + _SPOT_NOTE
     fields.update(key=key, summary_table=html_table(head, rows),
-                  spot_table=html_table(spot_head, spot_rows),
+                  spot_section=spot_section, constraint_section=_constraint_section(summ),
                   setup_table=_kv_table(setup), provenance_table=_kv_table(info),
                   versions_table=html_table(["package", "version (run)", "version (render)"],
                                             ver_rows))
@@ -253,19 +342,37 @@ def _html(res: SampleResult, summ: RunSummary, images: Mapping[str, bytes],
 
 # ------------------------------------------------------------------------------ public
 def _render(res: SampleResult, idata: Any, out: Path, map_post: MapPosterior | None = None
-            ) -> tuple[dict[str, bytes], str]:
-    """The figures (PNG bytes) and the HTML of a report, in memory: nothing is written here."""
+            ) -> tuple[dict[str, bytes], str, str]:
+    """The figures (PNG bytes), the HTML and the diagnostics (JSON) of a report, in memory:
+    nothing is written here."""
     with small_matrix_blas():
         summ = summarize(res, idata, map_post)
         prov = results.provenance(idata)
         prov["file"] = os.fspath(out / POSTERIOR_FILE)
         images = _figures(res, summ, prov["truth"])
-    return images, _html(res, summ, images, prov["truth"], prov)
+    return images, _html(res, summ, images, prov["truth"], prov), _diagnostics_json(summ)
 
 
-def _write_files(out: Path, images: Mapping[str, bytes], text: str) -> Path:
+def _diagnostics_json(summ: RunSummary) -> str:
+    """What ``diagnostics.json`` holds: the statements, the contraction, the map's significance
+    and the misfit of each channel (read by the CLI)."""
+    d = summ.diagnostics
+    if d is None:
+        return "{}"
+    return json.dumps({
+        "prior_dominated": list(d.prior_dominated),
+        "contraction": {k: float(v) for k, v in d.contraction.items()},
+        "map_max_significance": d.map_z,
+        "misfit": [{"channel": m.channel, "kind": m.kind, "n": m.n, "dof": m.dof,
+                    "chi2_per_dof": m.ratio, "chi2_per_dof_noise_model": m.ratio_noise,
+                    "verdict": m.verdict(noise=d.noise_model)} for m in d.misfit],
+        "statements": d.statements()}, indent=2, allow_nan=True)
+
+
+def _write_files(out: Path, images: Mapping[str, bytes], text: str, diagnostics: str) -> Path:
     for name, data in images.items():
         atomic_write(out / f"{name}.png", data)
+    atomic_write(out / DIAGNOSTICS_FILE, diagnostics)
     path = out / REPORT_FILE
     atomic_write(path, text)
     return path
@@ -337,9 +444,9 @@ def write_report(result_or_idata: SampleResult | Any, out_dir: PathLike, *,
     results.annotate(idata, truth=tr or None, command=command, versions=_versions(),
                      created=_dt.datetime.now(_dt.UTC).isoformat(timespec="seconds"))
     # everything first, so an interrupt leaves the old files whole
-    images, text = _render(res, idata, out, mp)
+    images, text, diagnostics = _render(res, idata, out, mp)
     results.save(idata, out / POSTERIOR_FILE)
-    return _write_files(out, images, text)
+    return _write_files(out, images, text, diagnostics)
 
 
 def render_report(out_dir: PathLike) -> Path:

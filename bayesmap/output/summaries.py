@@ -49,6 +49,12 @@ from typing import Any
 import numpy as np
 
 from bayesmap.inference.results import SampleResult, spot_and_draws, to_inference_data
+from bayesmap.output.diagnostics import (
+    CONTRACTION_MIN,
+    Diagnostics,
+    diagnose,
+    parameter_contraction,
+)
 from bayesmap.sphere.harmonics import basis, lat_lon_grid
 from bayesmap.sphere.spots import darkest_point
 from bayesmap.util import seeds as _random
@@ -58,6 +64,7 @@ from bayesmap.util.types import FloatArray
 __all__ = [
     "MapPosterior",
     "RunSummary",
+    "circular_centred",
     "circular_unwrap",
     "corner_plot",
     "map_posterior",
@@ -132,7 +139,7 @@ def spot_interval(
     out = {}
     angles = (
         ("spot_lat_deg", np.asarray(lat)),
-        ("spot_lon_deg", circular_unwrap(lon, 2 * np.pi)),
+        ("spot_lon_deg", circular_centred(lon, 2 * np.pi, -np.pi)),
     )
     for name, v in angles:
         a, m, b = np.percentile(np.degrees(v), p)
@@ -191,6 +198,21 @@ def circular_unwrap(values: Any, period: float) -> FloatArray:
     return c + np.angle(np.exp(1j * k * (v - c))) / k
 
 
+def circular_centred(values: Any, period: float, lowest: float) -> FloatArray:
+    """:func:`circular_unwrap`, then shifted by whole periods so that the median lies in
+    [lowest, lowest + period): a median and its interval printed from these are consistent
+    (Ω = 267.9° with its 90% interval 108.8° to 430.9°, never −251.2° to 70.9°)."""
+    v = circular_unwrap(values, period)
+    if v.size == 0:
+        return v
+    return v - period * np.floor((np.median(v) - lowest) / period)
+
+
+def _lowest(space: Any, name: str) -> float:
+    lo = float(space[space.source(name)].domain[0])
+    return float(np.degrees(lo)) if name.endswith("_deg") else lo
+
+
 def _period_of(space: Any, name: str) -> float | None:
     """The period of a periodic parameter (radians) or of its derived degrees; None otherwise."""
     p = space[space.source(name)]
@@ -228,7 +250,7 @@ def summary(result: SampleResult, idata: Any | None = None) -> Any:
     # an angle: centre on its circular mean, so quantiles and moments mean something
     for n, per in period.items():
         if per is not None:
-            vals[n] = circular_unwrap(vals[n], per)
+            vals[n] = circular_centred(vals[n], per, _lowest(space, n))
             table.loc[n, "mean"] = float(np.mean(vals[n]))
             table.loc[n, "sd"] = float(np.std(vals[n]))
     q = {n: np.percentile(vals[n], [5, 50, 95]) for n in names}
@@ -239,6 +261,11 @@ def summary(result: SampleResult, idata: Any | None = None) -> Any:
     table["tau_emcee"] = taus
     kept = result.kept_steps * result.nwalkers
     table["ess_emcee"] = [kept / t if np.isfinite(t) and t > 0 else np.nan for t in taus]
+    # how far the data moved each parameter from its prior (bayesmap.output.diagnostics)
+    contraction = parameter_contraction(result)
+    table["contraction"] = [contraction.get(space.source(n), np.nan) for n in table.index]
+    table["constraint"] = ["prior-dominated" if not c >= CONTRACTION_MIN else "data"
+                           for c in table["contraction"]]
     return table
 
 
@@ -256,6 +283,7 @@ class RunSummary:
     short_chain: str | None
     medians: Mapping[str, float]
     nuisances: Mapping[str, tuple[float, float, float, float]] | None = None
+    diagnostics: Diagnostics | None = None
 
 
 def nuisance_summary(result: SampleResult, *, max_draws: int = 300, seed: int | None = None
@@ -312,9 +340,13 @@ def summarize(
     # an angle's median about its circular mean
     for k, v in result.draws(thin=None, flat=True).items():
         per = _period_of(result.space, k)
-        medians[k] = float(np.median(v if per is None else circular_unwrap(v, per)))
+        medians[k] = float(np.median(v if per is None
+                                     else circular_centred(v, per, _lowest(result.space, k))))
+    with small_matrix_blas():
+        diag = diagnose(result, mp.mean, mp.cov, medians)
     return RunSummary(
-        table, mp, mp.interval(), mp.mean_map_darkest(), short, medians, nuisance_summary(result)
+        table, mp, mp.interval(), mp.mean_map_darkest(), short, medians, nuisance_summary(result),
+        diag,
     )
 
 

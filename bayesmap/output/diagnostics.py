@@ -1,0 +1,227 @@
+r"""What the data said: how far the posterior moved from the prior, and how well the model fits.
+
+Real data can be silent.  A Gaia source without a detectable spot gives a posterior of the
+inclination equal to its prior, and a map that is the prior's noise; a summary that prints
+medians and intervals, and a report that draws a mean map and a spot table, then look like a
+measurement.  This module measures, for each quantity, whether the data moved it, and the
+report, the summary and the CLI say "prior-dominated" in those words when they did not.
+
+**Parameters: the posterior contraction** (Schad, Betancourt & Vasishth 2021),
+
+.. math:: c = 1 - \mathrm{Var}_\mathrm{post}/\mathrm{Var}_\mathrm{prior},
+
+the fraction of the prior's variance that the data removed (1: pinned down, 0: the prior).
+The prior's variance is that of the prior the run used, truncated to the parameter's domain
+and bounds, from its quantiles on a grid of 4,000 points (no random draws).  For an angle
+(the position angle Ω) both variances are circular, 1 − |E e^{iθ}|.  A parameter is
+**prior-dominated when c < 0.5**: its posterior sd is more than 1/√2 ≈ 71% of the prior's.
+Under tempering T the posterior is wider by design; c is that of the tempered posterior.
+
+**The map: the largest feature significance.**  Each point x of the surface gets
+:math:`z(x) = |\bar I(x)|/\mathrm{sd}\,I(x)` for the map less its mean intensity (degree 0),
+from the mixture posterior's mean and covariance; the map is **prior-dominated when
+max z < 3**: nowhere does the posterior mean stand three posterior sd from zero, so no
+bright or dark feature is detected.  (A variance ratio does not serve for the map: the null
+space of light-curve and astrometric mapping stays at the prior however good the data, so
+even a well-mapped spot leaves most of the map's prior variance in place.)
+
+**Misfit: χ²/dof per channel** of the posterior-mean model (map, nuisances and components
+at the posterior medians of the parameters), with the formal σ, and with the noise model's σ
+when the run samples one.  A channel's degrees of freedom are N_c − Σ H_ii, its rows' share
+of the hat matrix's trace (:meth:`bayesmap.SurfaceModel.fitted`).  A χ² above the 99.9%
+point of its χ² distribution says the data scatter more than their σ (σ underestimated,
+excess noise, or signal the model lacks); below the 0.1% point, less (σ overestimated).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import stats
+
+from bayesmap.inference.results import SampleResult
+from bayesmap.sphere.harmonics import basis, lat_lon_grid
+from bayesmap.util.types import FloatArray
+
+__all__ = [
+    "CONTRACTION_MIN",
+    "MAP_Z_MIN",
+    "ChannelMisfit",
+    "Diagnostics",
+    "channel_misfit",
+    "diagnose",
+    "map_significance",
+    "parameter_contraction",
+]
+
+#: Below this posterior contraction a parameter is prior-dominated.
+CONTRACTION_MIN = 0.5
+#: Below this largest feature significance (posterior mean / sd) the map is prior-dominated.
+MAP_Z_MIN = 3.0
+#: χ² beyond these tail probabilities of its distribution is a misfit.
+MISFIT_TAIL = 1e-3
+_GRID = 4000
+
+
+@dataclass(frozen=True)
+class ChannelMisfit:
+    """χ² of one channel's residuals from the posterior-mean model.
+
+    ``chi2`` with the formal σ, ``chi2_noise`` with the noise model's σ (None without a noise
+    model); ``dof`` = n − the rows' leverage.
+    """
+
+    channel: str
+    kind: str
+    n: int
+    dof: float
+    chi2: float
+    chi2_noise: float | None = None
+
+    @property
+    def ratio(self) -> float:
+        return self.chi2 / self.dof if self.dof > 0 else float("nan")
+
+    @property
+    def ratio_noise(self) -> float | None:
+        if self.chi2_noise is None:
+            return None
+        return self.chi2_noise / self.dof if self.dof > 0 else float("nan")
+
+    def verdict(self, noise: bool = False) -> str:
+        """"too large", "too small" or "" for the χ² (``noise``: with the noise model's σ)."""
+        chi2 = self.chi2_noise if noise and self.chi2_noise is not None else self.chi2
+        if not self.dof > 0:
+            return ""
+        if stats.chi2.sf(chi2, self.dof) < MISFIT_TAIL:
+            return "too large"
+        if stats.chi2.cdf(chi2, self.dof) < MISFIT_TAIL:
+            return "too small"
+        return ""
+
+
+@dataclass(frozen=True)
+class Diagnostics:
+    """:func:`diagnose`: contraction by parameter, the map's significance, the misfits, and the
+    statements they make."""
+
+    contraction: Mapping[str, float]
+    map_z: float
+    misfit: tuple[ChannelMisfit, ...]
+    noise_model: bool
+
+    @property
+    def prior_dominated(self) -> tuple[str, ...]:
+        """The free parameters (and "map") that the data did not constrain."""
+        out = [n for n, c in self.contraction.items() if not c >= CONTRACTION_MIN]
+        if not self.map_z >= MAP_Z_MIN:
+            out.append("map")
+        return tuple(out)
+
+    @property
+    def map_prior_dominated(self) -> bool:
+        return not self.map_z >= MAP_Z_MIN
+
+    def statements(self) -> list[str]:
+        """One plain sentence per prior-dominated quantity and per misfit."""
+        out = []
+        for n, c in self.contraction.items():
+            if not c >= CONTRACTION_MIN:
+                out.append(f"{n}: prior-dominated (the data removed {max(c, 0.0):.0%} of the "
+                           "prior's variance)")
+        if self.map_prior_dominated:
+            out.append(f"map: prior-dominated (no feature is detected: the largest "
+                       f"|posterior mean|/sd on the surface is {self.map_z:.2f} < {MAP_Z_MIN:g})")
+        for m in self.misfit:
+            out += misfit_statements(m, self.noise_model)
+        return out
+
+
+def misfit_statements(m: ChannelMisfit, noise_model: bool) -> list[str]:
+    verdict = m.verdict()
+    if not verdict:
+        return []
+    where = f"channel {m.channel!r} ({m.kind}, {m.n} values)"
+    if verdict == "too small":
+        return [(f"{where}: χ²/dof = {m.ratio:.2f} with the formal σ, below its 0.1% point: "
+                 "the data scatter less than their σ say (σ overestimated?)")]
+    text = (f"{where}: χ²/dof = {m.ratio:.2f} with the formal σ, beyond its 99.9% point: the "
+            "data scatter more than their σ say")
+    if not noise_model:
+        text += ("; the intervals assume σ exact and are too narrow: sample a noise scale or "
+                 "an excess noise (SurfaceModel(noise_scale=True) or excess_noise=True; "
+                 "CLI --noise-scale / --excess-noise)")
+    elif m.ratio_noise is not None:
+        text += f"; with the sampled noise model χ²/dof = {m.ratio_noise:.2f}"
+        if m.verdict(noise=True):
+            text += f", still {m.verdict(noise=True)}"
+    return [text]
+
+
+def _variance(x: FloatArray, periodic: tuple[float, float] | None) -> float:
+    if periodic is None:
+        return float(np.var(x))
+    lo, hi = periodic
+    k = 2 * np.pi / (hi - lo)
+    return float(1.0 - np.abs(np.mean(np.exp(1j * k * x))))
+
+
+def parameter_contraction(result: SampleResult) -> dict[str, float]:
+    """1 − Var_post/Var_prior of each free parameter (circular for an angle)."""
+    space = result.space
+    draws = result.draws(thin=None, flat=True)
+    q = (np.arange(_GRID) + 0.5) / _GRID
+    out = {}
+    for name in space.free:
+        p = space[name]
+        periodic = p.domain if p.periodic else None
+        prior = _variance(np.asarray(space.priors[name].sample_quantiles(q), dtype=float), periodic)
+        post = _variance(np.asarray(draws[name], dtype=float), periodic)
+        out[name] = 1.0 - post / prior if prior > 0 else float("nan")
+    return out
+
+
+def map_significance(mean: FloatArray, cov: FloatArray, L: int, *, nlat: int = 60,
+                     nlon: int = 120) -> float:
+    """max over the surface of |mean|/sd of the map less its degree-0 part."""
+    m = np.array(mean, dtype=float)
+    C = np.array(cov, dtype=float)
+    m[0] = 0.0
+    C[0, :] = 0.0
+    C[:, 0] = 0.0
+    lat, lon = lat_lon_grid(nlat, nlon)
+    Y = basis(L, lat[:, None], lon[None, :])
+    var = np.einsum("ijn,nm,ijm->ij", Y, C, Y, optimize=True)
+    mu = np.abs(Y @ m)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        z = np.where(var > 0, mu / np.sqrt(np.clip(var, 0.0, None)), 0.0)
+    return float(np.max(z))
+
+
+def channel_misfit(result: SampleResult, medians: Mapping[str, float]) -> tuple[ChannelMisfit, ...]:
+    """:class:`ChannelMisfit` of every channel at the posterior ``medians``."""
+    model, space = result.model, result.space
+    named = {n: np.asarray([medians[n]]) for n in space.names if n in medians}
+    args = {k: float(np.ravel(v)[0]) for k, v in space.arguments(named).items()}
+    fit = model.fitted(**args)
+    formal = np.sqrt(model.noise_variance)
+    out, o = [], 0
+    noise = model.noise.active
+    for c, kind in zip(model.channels, model.kinds):
+        rows = slice(o, o + c.size)
+        r = model.y[rows] - fit.prediction[rows]
+        out.append(ChannelMisfit(
+            c.name, kind.name, c.size, float(c.size - np.sum(fit.leverage[rows])),
+            float(np.sum((r / formal[rows]) ** 2)),
+            float(np.sum((r / fit.sigma[rows]) ** 2)) if noise else None))
+        o += c.size
+    return tuple(out)
+
+
+def diagnose(result: SampleResult, mean: FloatArray, cov: FloatArray,
+             medians: Mapping[str, float]) -> Diagnostics:
+    """Contraction, the map's significance (from the mixture ``mean``, ``cov``) and the misfits."""
+    return Diagnostics(parameter_contraction(result), map_significance(mean, cov, result.model.L),
+                       channel_misfit(result, medians), result.model.noise.active)

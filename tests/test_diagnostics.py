@@ -199,3 +199,21 @@ def test_the_cli_samples_the_noise_model_and_says_so(tmp_path, capsys) -> None:
     assert "with the sampled noise model χ²/dof" in text
     res, _ = bm.load(out / "posterior.nc")
     assert {"noise_scale_along_scan", "excess_noise_along_scan"} <= set(res.free)
+
+
+def test_a_prior_dominated_map_is_drawn_on_one_scale_without_a_spot(real_runs) -> None:
+    from bayesmap.output.plots import plot_map_posterior, shared_range
+
+    mp = real_runs["formal"][1].map
+    fig = plot_map_posterior(mp, prior_dominated=True)
+    (mean_img,), (std_img,) = (ax.collections or ax.images for ax in fig.axes[:2])
+    lo, hi = shared_range(mp)
+    assert mean_img.get_clim() == pytest.approx((lo, hi))
+    assert std_img.get_clim() == pytest.approx((0.0, hi - lo))  # the same intensity per colour
+    assert hi - lo > 20 * np.ptp(mp.mean_map)  # the mean's prior noise is flat on that scale
+    assert not any(line.get_label().startswith("median darkest") for ax in fig.axes
+                   for line in ax.get_lines())
+    free = plot_map_posterior(mp)  # constrained maps keep their own scales and the spot
+    assert free.axes[0].collections[0].get_clim()[1] < hi
+    assert any(line.get_label().startswith("median darkest") for ax in free.axes
+               for line in ax.get_lines())

@@ -321,13 +321,28 @@ def _wrap_deg(x: ArrayLike) -> FloatArray:
     return np.asarray((np.asarray(x, dtype=float) + 180.0) % 360.0 - 180.0)
 
 
+def shared_range(map_post: MapPosterior) -> tuple[float, float]:
+    """The intensity range of a prior-dominated map's mean panels: the mean intensity ± the
+    largest posterior sd, so that the mean's variations are seen on the scale of its
+    uncertainty."""
+    centre = float(np.nanmean(map_post.mean_map))
+    spread = float(np.nanmax(map_post.std_map))
+    spread = spread if np.isfinite(spread) and spread > 0 else 1.0
+    return centre - spread, centre + spread
+
+
 def plot_map_posterior(map_post: MapPosterior, *, truth: ArrayLike | None = None,
-                       cmap: Any = "inferno") -> Figure:
+                       cmap: Any = "inferno", prior_dominated: bool = False) -> Figure:
     """Truth (if given), posterior-mean and posterior-std maps of a :class:`~bayesmap.MapPosterior`.
 
     The posterior median of the darkest point (the spot) is marked with a cyan circle, its
     90% latitude and longitude intervals with cyan bars, and the darkest point of the truth
     with a white cross.  Truth and mean share one colour scale.
+
+    ``prior_dominated`` (:mod:`bayesmap.output.diagnostics`): the mean and std panels share
+    one intensity scale (the mean over :func:`shared_range`, the std over [0, 2 max sd], the
+    same intensity per colour step) and no spot is marked: the darkest point of a map the
+    data did not constrain is the prior's noise.
     """
     import matplotlib.pyplot as plt
 
@@ -341,6 +356,10 @@ def plot_map_posterior(map_post: MapPosterior, *, truth: ArrayLike | None = None
     stack = [map_post.mean_map] + ([truth_map] if truth_map is not None else [])
     vmin = float(min(np.nanmin(s) for s in stack))
     vmax = float(max(np.nanmax(s) for s in stack))
+    std_max = None
+    if prior_dominated:
+        lo, hi = shared_range(map_post)
+        vmin, vmax, std_max = min(vmin, lo), max(vmax, hi), hi - lo
     k = 0
     if truth_map is not None:
         _mollweide(axes[0], truth_map, lat, lon, cmap=cmap, vmin=vmin, vmax=vmax, title="truth",
@@ -350,10 +369,15 @@ def plot_map_posterior(map_post: MapPosterior, *, truth: ArrayLike | None = None
         axes[0].plot(tlo, tla, "X", mfc="w", mec="k", ms=9, mew=0.8)
         k = 1
     _mollweide(axes[k], map_post.mean_map, lat, lon, cmap=cmap, vmin=vmin, vmax=vmax,
-               title="posterior mean", colorbar=True, label=_INTENSITY)
-    _mollweide(axes[k + 1], map_post.std_map, lat, lon, cmap="viridis", vmin=0.0, vmax=None,
-               title="posterior std (uncertainty)", colorbar=True,
-               label=f"std of intensity [{UNSPOTTED}]")
+               title="posterior mean" + (" (prior-dominated)" if prior_dominated else ""),
+               colorbar=True, label=_INTENSITY)
+    _mollweide(axes[k + 1], map_post.std_map, lat, lon, cmap="viridis", vmin=0.0, vmax=std_max,
+               title="posterior std (uncertainty)" + (", same scale" if prior_dominated else ""),
+               colorbar=True, label=f"std of intensity [{UNSPOTTED}]")
+    if prior_dominated:
+        fig.suptitle("prior-dominated map: mean and std on one intensity scale; no spot is "
+                     "marked", fontsize=10)
+        return fig
     (lat_m, la0, la1), (lon_m, lo0, lo1) = map_post.interval().values()  # degrees
     mla, lat_bar, mlo = np.radians(lat_m), np.radians([la0, la1]), np.radians(_wrap_deg(lon_m))
     arc = np.radians(_wrap_deg(np.linspace(lo0, lo1, 90)))
@@ -373,9 +397,10 @@ def plot_map_posterior(map_post: MapPosterior, *, truth: ArrayLike | None = None
 
 
 def plot_disc_views(map_post: MapPosterior, beta: float, *, truth: ArrayLike | None = None,
-                    phases_deg: Sequence[float] = (0.0, 90.0, 180.0, 270.0)) -> Figure:
+                    phases_deg: Sequence[float] = (0.0, 90.0, 180.0, 270.0),
+                    prior_dominated: bool = False) -> Figure:
     """The posterior-mean map (and the truth, if given) as the observer sees it at ``beta``, at
-    several phases."""
+    several phases.  ``prior_dominated``: on the scale of :func:`shared_range`."""
     import matplotlib.pyplot as plt
 
     truth_c = None if truth is None else _check_coeffs(truth)
@@ -389,6 +414,9 @@ def plot_disc_views(map_post: MapPosterior, beta: float, *, truth: ArrayLike | N
     if truth_c is not None:
         vals.append(evaluate_grid(truth_c, map_post.lat, map_post.lon).ravel())
     vmin, vmax = float(min(v.min() for v in vals)), float(max(v.max() for v in vals))
+    if prior_dominated:
+        lo, hi = shared_range(map_post)
+        vmin, vmax = min(vmin, lo), max(vmax, hi)
     for r, (label, c) in enumerate(rows):
         for k, ph in enumerate(phases):
             plot_map(c, kind="orthographic", beta=beta, phase=float(ph), ax=axes[r, k],

@@ -20,6 +20,7 @@ import html
 import json
 import os
 import platform
+import re
 import string
 from collections.abc import Callable, Mapping
 from importlib import resources
@@ -89,9 +90,11 @@ def _figures(res: SampleResult, summ: RunSummary, truth: Mapping[str, Any]) -> d
     others: dict[str, Any] = {p.argument: float(p.to_argument(np.asarray(med[p.name])))
                               for p in res.space.parameters if p.name != "beta"}
     truths = {k: float(v) for k, v in truth.items() if isinstance(v, (int, float))}
+    vague = summ.diagnostics is not None and summ.diagnostics.map_prior_dominated
     makers: dict[str, Callable[[], Figure]] = {
-        "maps": lambda: plot_map_posterior(summ.map, truth=coeffs),
-        "disc": lambda: plot_disc_views(summ.map, med["beta"], truth=coeffs),
+        "maps": lambda: plot_map_posterior(summ.map, truth=coeffs, prior_dominated=vague),
+        "disc": lambda: plot_disc_views(summ.map, med["beta"], truth=coeffs,
+                                        prior_dominated=vague),
         "corner": lambda: plot_corner(res, truths=truths or None),
         "data_fit": lambda: plot_data_fit(res, map_post=summ.map, n_draws=100, seed=res.seed),
         "evidence": lambda: plot_evidence(res.model,
@@ -131,12 +134,27 @@ def _fmt_by_sd(x: Any, sd: Any) -> str:
     if not (np.isfinite(s) and s > 0) or abs(v) >= 1e7 or (v != 0 and abs(v) < 1e-4 and s < 1e-4):
         return _fmt(v, max(3, significant_digits(v, s)) if np.isfinite(s) and s > 0 else 4)
     decimals = int(max(0, 1 - np.floor(np.log10(s))))
+    if v != 0:  # and never fewer than two significant digits of the value (λ's 5% of 1e-3)
+        decimals = max(decimals, int(1 - np.floor(np.log10(abs(v)))))
     return f"{v:.{min(decimals, 12)}f}"
 
 
 def _fmt_sd(sd: Any) -> str:
-    """An sd to two significant digits."""
-    return _fmt(sd, 2)
+    """An sd to two significant digits, without an exponent between 1e-4 and 1e7 (Ω's sd of
+    104° is "100", not "1e+02")."""
+    try:
+        s = float(sd)
+    except (TypeError, ValueError):
+        return _fmt(sd)
+    if not np.isfinite(s) or s <= 0 or s >= 1e7 or s < 1e-4:
+        return _fmt(s, 2)
+    r = float(f"{s:.2g}")
+    return f"{r:.{max(0, 1 - int(np.floor(np.log10(r))))}f}"
+
+
+def _short_floats(text: str) -> str:
+    """Long decimals in a text (a prior's bounds, 1.5707963267948966) to four digits."""
+    return re.sub(r"-?\d+\.\d{5,}(?:e[+-]?\d+)?", lambda m: f"{float(m.group()):.4g}", text)
 
 
 def _constraint_text(name: str, summ: RunSummary) -> str:
@@ -148,6 +166,17 @@ def _constraint_text(name: str, summ: RunSummary) -> str:
     return f"{words} ({max(c, 0.0):.0%})" if np.isfinite(c) else words
 
 
+def _nowrap(cell: str) -> str:
+    return f'<span style="white-space:nowrap">{cell}</span>'
+
+
+def _unit_of(name: str, res: SampleResult) -> str:
+    """The unit of a linear nuisance: the astrometry's, per Julian year for proper motions."""
+    m = res.model
+    unit = "mas" if m.angular_radius is not None else "R★"
+    return f"{unit}/yr" if name.startswith("pm") else unit
+
+
 def _misfit_table(summ: RunSummary) -> str:
     d = summ.diagnostics
     if d is None or not d.misfit:
@@ -157,7 +186,9 @@ def _misfit_table(summ: RunSummary) -> str:
         (["χ²/dof (noise model)"] if noise else []) + ["verdict"]
     rows = []
     for m in d.misfit:
-        verdict = m.verdict(noise=noise) or "consistent"
+        verdict = m.verdict() or "consistent"
+        if noise:
+            verdict = f"formal σ: {verdict}; noise model: {m.verdict(noise=True) or 'consistent'}"
         rows.append([html.escape(m.channel), html.escape(m.kind), str(m.n), f"{m.dof:.1f}",
                      f"{m.ratio:.3f}"] + ([f"{m.ratio_noise:.3f}"] if noise else [])
                     + [html.escape(verdict)])
@@ -171,7 +202,7 @@ def _constraint_section(summ: RunSummary) -> str:
     e = html.escape
     statements = d.statements()
     lines = "".join(f"<li>{e(t)}</li>" for t in statements)
-    body = (f'<ul class="warn">{lines}</ul>' if statements else
+    body = (f'<div class="warn"><ul>{lines}</ul></div>' if statements else
             '<p>Every sampled parameter and the map are constrained by the data, and every '
             "channel fits its noise.</p>")
     return (body + _misfit_table(summ)
@@ -255,7 +286,7 @@ def _html(res: SampleResult, summ: RunSummary, images: Mapping[str, bytes],
     rows = [[e(res.space.text(n)), _fmt_by_sd(r["median"], r["sd"]),
              _fmt_by_sd(r["q5"], r["sd"]), _fmt_by_sd(r["q95"], r["sd"]),
              _fmt_by_sd(r["mean"], r["sd"]), _fmt_sd(r["sd"]),
-             e(_constraint_text(res.space.source(n), summ)),
+             _nowrap(e(_constraint_text(res.space.source(n), summ))),
              _fmt(r["tau_emcee"], 3), _fmt(r["ess_emcee"], 4), _fmt(r.get("ess_bulk"), 4)]
             + ([_fmt(truths[n])] if has_truth else []) for n, r in t.iterrows()]
     st = truth.get("spot_lat_deg"), truth.get("spot_lon_deg")
@@ -269,14 +300,19 @@ def _html(res: SampleResult, summ: RunSummary, images: Mapping[str, bytes],
     spot_head = (["darkest point", "median", "5%", "95%", "of the mean map"]
                  + (["truth"] if show_t else []))
     m = res.model
-    chans = ", ".join(f"{c.name} ({c.size} epochs, median σ = {np.median(c.sigma):.3g})"
-                      for c in m.channels)
-    priors = "; ".join(f"{n}: {res.space.priors[n]}" for n in res.free)
+    ast_unit = "mas" if m.angular_radius is not None else "R★"
+    chans = ", ".join(f"{c.name} ({c.size} epochs, median σ = {np.median(c.sigma):.3g} "
+                      f"{ast_unit if k.astrometric else 'flux'})"
+                      for c, k in zip(m.channels, m.kinds))
+    priors = _short_floats("; ".join(f"{n}: {res.space.priors[n]}" for n in res.free))
+    time_unit = " d" if any(c.kind == "along_scan" for c in m.channels) else \
+        " (units of the times)"
     if any(n in res.free for n in ("u1", "u2")):  # the model's support restricts (u1, u2) jointly
         priors += ("; (u1, u2) restricted to the physical triangle u1 ≥ 0, u1 + u2 ≤ 1, "
                    "u1 + 2 u2 ≥ 0"
                    if m.n_limb == 2 else "; u1 in [0, 1]")
-    setup = [("degree L", str(m.L)), ("period P", _fmt(m.period)), ("t0", _fmt(m.t0)),
+    setup = [("degree L", str(m.L)), ("period P", _fmt(m.period) + time_unit),
+             ("t0", _fmt(m.t0) + time_unit),
              ("channels", e(chans)),
              ("map prior", e(_part_text(m.prior.config()))),
              ("linear components", e("; ".join(_part_text(c.config()) for c in m.components)
@@ -296,14 +332,17 @@ def _html(res: SampleResult, summ: RunSummary, images: Mapping[str, bytes],
     fields = {f"fig_{k}": base64.b64encode(v).decode("ascii") for k, v in images.items()}
     sky = ""
     if "sky" in images:
+        vague = diag is not None and "position_angle" in diag.prior_dominated
         sky += ('<h2>Sky orientation</h2><p class="small">Position angle Ω of the projected '
-                "spin axis, north through east; β &lt; 0 turns the south pole toward us.</p>"
+                "spin axis, north through east; β &lt; 0 turns the south pole toward us."
+                + (" <b>Ω is prior-dominated</b>: the red line is the median of a posterior "
+                   "that is its prior, not a measured orientation." if vague else "") + "</p>"
                 f'<img alt="spin axis on the sky" src="data:image/png;base64,{fields["fig_sky"]}">')
     if summ.nuisances:
-        rows_n = [[e(n), _fmt_by_sd(m, sd), _fmt_sd(sd), _fmt_by_sd(lo, sd), _fmt_by_sd(hi, sd)]
-                  for n, (m, sd, lo, hi) in summ.nuisances.items()]
+        rows_n = [[e(n), e(_unit_of(n, res)), _fmt_by_sd(m, sd), _fmt_sd(sd), _fmt_by_sd(lo, sd),
+                   _fmt_by_sd(hi, sd)] for n, (m, sd, lo, hi) in summ.nuisances.items()]
         sky += ("<h2>Linear nuisances</h2>"
-                + html_table(["nuisance", "mean", "sd", "5%", "95%"], rows_n)
+                + html_table(["nuisance", "unit", "mean", "sd", "5%", "95%"], rows_n)
                 + '<p class="small">Marginalised analytically with the map; the mixture over the '
                 "posterior samples of each one's conditional Gaussian. Offsets and parallax in the "
                 "data's unit (mas for Gaia), proper motions per Julian year.</p>")

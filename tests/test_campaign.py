@@ -567,3 +567,13 @@ def test_campaign_fit_takes_priors_fixed_values_and_limb_darkening(tmp_path: Pat
     assert {"period", "u1", "u2"} <= set(res.free) and res.fixed["kappa"] == 3.0
     assert main(["campaign", "fit", str(man), "--out", str(tmp_path / "bad"),
                  "--limb-darkening", "cubic"]) == 2
+
+
+def test_a_campaign_task_on_real_gaia_data_samples_the_noise_model(tmp_path: Path) -> None:
+    sample = Path(__file__).parent / "data" / "gaiasupdate" / "epoch_astrometry_sample.csv"
+    task = Task("real", {"L": 2, "period": 3.0, "angular_radius": 0.1, "noise_scale": True},
+                {**TINY, "nwalkers": 12}, data={"gaia": str(sample)})
+    run_campaign([task], tmp_path, executor="process", n_workers=1, seed=3, progress=False)
+    res, _ = bm.load(tmp_path / "tasks" / "real" / "posterior.nc")
+    assert "noise_scale_along_scan" in res.free
+    assert res.model.config()["noise"]["noise_scale"] == ["along_scan"]

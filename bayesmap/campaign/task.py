@@ -83,7 +83,7 @@ RUN_FILE = "posterior.nc"
 RECORD_FILE = "record.json"
 _DATA_KEYS = ("astrometry", "photometry", "along_scan", "gaia")
 _MODEL_KEYS = ("L", "period", "t0", "angular_radius", "mean_variance", "limb_darkening",
-               "source_id")
+               "source_id", "noise_scale", "excess_noise")
 _SAMPLER_KEYS = ("nwalkers", "nsteps", "burn", "priors", "fixed", "tempering")
 #: the sampler of an SBC fit: 32 walkers x 1200 steps, burn 300 (τ ≈ 10-15 steps at L = 6:
 #: ~70 τ kept), untempered: SBC checks the exact posterior on data the model assumes
@@ -287,6 +287,9 @@ def _model(task: Task, channels: Mapping[str, Any]) -> SurfaceModel:
     if m.get("limb_darkening"):
         ld = m["limb_darkening"]
         extra["limb_darkening"] = ld if isinstance(ld, str) else tuple(float(u) for u in ld)
+    for name in ("noise_scale", "excess_noise"):  # True, or the channel kinds by name
+        if m.get(name):
+            extra[name] = m[name] if isinstance(m[name], (bool, str)) else list(m[name])
     return SurfaceModel(int(m["L"]), float(m.get("period", 1.0)), float(m.get("t0", 0.0)),
                         **channels, **extra)
 

@@ -198,3 +198,37 @@ def test_noise_parameters_are_declared_with_priors_units_and_a_config() -> None:
         warnings.simplefilter("ignore")
         model.log_evidence(beta=BETA, lam=LAM, gamma=GAMMA, kappa=KAPPA,
                            excess_noise_astrometry=1e-3)
+
+
+def test_real_gaia_data_under_the_noise_model_stay_on_the_certified_cholesky(monkeypatch) -> None:
+    # the five nuisances' broad priors put diag(S) near 1e10; the Jacobi-scaled certificate keeps
+    # those sets off the O(N r²) QR, and the result is the standard engine's on rescaled σ
+    from pathlib import Path
+
+    from bayesmap.model import engine as engine_module
+
+    sample = Path(__file__).parent / "data" / "gaiasupdate" / "epoch_astrometry_sample.csv"
+    data = bm.read_gaia_epoch_astrometry(sample)
+    model = bm.SurfaceModel(3, 3.0, along_scan=data, angular_radius=0.1, noise_scale=True,
+                            excess_noise=True)
+    rng = np.random.default_rng(2)
+    K = 16
+    args = {"beta": rng.uniform(-1.2, 1.2, K), "lam": 10 ** rng.uniform(0, 4, K), "gamma": 1.0,
+            "kappa": rng.uniform(0, 4, K), "position_angle": rng.uniform(0, 6.28, K),
+            "noise_scale_along_scan": rng.uniform(0.8, 1.6, K),
+            "excess_noise_along_scan": rng.uniform(0.0, 0.1, K)}
+    calls = []
+    real_qr = engine_module.ev.qr_terms
+    monkeypatch.setattr(engine_module.ev, "qr_terms",
+                        lambda *a, **k: calls.append(1) or real_qr(*a, **k))
+    got = model.log_evidence(**args)
+    assert len(calls) == 0
+    for k in range(4):
+        sd = np.sqrt((args["noise_scale_along_scan"][k] * data.sigma) ** 2
+                     + args["excess_noise_along_scan"][k] ** 2)
+        rescaled = bm.AlongScanData(data.times, data.w, sd, data.scan_angle, data.parallax_factor,
+                                    unit="mas")
+        ref = bm.SurfaceModel(3, 3.0, along_scan=rescaled, angular_radius=0.1)
+        one = {n: (v[k] if np.ndim(v) else v) for n, v in args.items()
+               if not n.startswith(("noise", "excess"))}
+        assert got[k] == pytest.approx(ref.log_evidence(**one), rel=1e-11, abs=1e-8)

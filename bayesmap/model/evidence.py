@@ -146,25 +146,41 @@ def frame(Z: FloatArray, omega: FloatArray | None, scales: Sequence[tuple[int, F
 
 def fast_terms(R: FloatArray, G: FloatArray, h: FloatArray, base: float, total: float | FloatArray,
                logdet_D: float | FloatArray) -> tuple[FloatArray, FloatArray, NDArray[np.bool_]]:
-    """(quad, logdet, ok) by a Cholesky of S = I + RᵀGR, for the sets whose S has a modest spread.
+    r"""(quad, logdet, ok) by a Cholesky of S = I + RᵀGR, for the sets whose S is certified.
 
     ``G`` is (r, r) or (K, r, r), ``h`` (r,) or (K, r); quad = base + max(total − |x|², 0)
     with (base, total) = (χ²₀, |v|²) at a fixed period and (0, yᵀD⁻¹y) at a free one (``total``
     may be (K,), one per set, when the data are shifted by a prior mean; ``logdet_D`` (K,)
-    under a noise model).  A
-    prior far above the noise makes S ill-conditioned (measured: diag(S) ~ 3e11 at λ = 1e-6
-    loses 3e-9 of the log evidence, ~1e16 rounds it indefinite): those sets get ok = False.
+    under a noise model).  The certificate is that of :func:`cholesky_terms`: a Cholesky of
+    :math:`S - \mu\Delta^2` (Δ² = diag S, μ = 1/``SCALED_CONDITION_MAX``) succeeds only if the
+    Jacobi-scaled :math:`	ilde S = \Delta^{-1}S\Delta^{-1}` has λmin > μ, and then Cholesky's
+    errors are governed by :math:`\|	ilde S^{-1}\| < 1/\mu`, not by the spread of diag(S):
+    broad nuisance priors (diag S ~ 1e10 for Gaia's offsets) stay on this path, while a
+    prior far above the noise with nearly collinear columns (measured: diag(S) ~ 3e11 at
+    λ = 1e-6, where the unscaled S loses 3e-9 of the log evidence and ~1e16 rounds it
+    indefinite) fails the certificate.  Those sets get ok = False (callers take the exact
+    QR).  Callers keep ``total`` below ``CANCELLATION_SAFE`` for the |x|² cancellation.
     """
     S = np.swapaxes(R, 1, 2) @ (G @ R)
     d = np.arange(S.shape[1])
-    ok = np.max(S[:, d, d], axis=-1) < CANCELLATION_SAFE
+    S[:, d, d] += 1.0
+    D2 = S[:, d, d].copy()
+    ok = np.isfinite(D2).all(axis=-1)
+    shifted = S.copy()
+    shifted[:, d, d] -= D2 / SCALED_CONDITION_MAX
+    try:
+        np.linalg.cholesky(shifted[ok])
+    except np.linalg.LinAlgError:  # find the sets that fail, one by one
+        for i in np.flatnonzero(ok):
+            try:
+                np.linalg.cholesky(shifted[i])
+            except np.linalg.LinAlgError:
+                ok[i] = False
     quad = np.full(R.shape[0], np.nan)
     logdet = np.full(R.shape[0], np.nan)
     if ok.any():
-        Sf = S[ok]
-        Sf[:, d, d] += 1.0
         try:
-            C = np.linalg.cholesky(Sf)
+            C = np.linalg.cholesky(S[ok])
         except np.linalg.LinAlgError:
             return quad, logdet, np.zeros_like(ok)
         hR = (h @ R[ok]) if h.ndim == 1 else np.einsum("kr,krc->kc", h[ok], R[ok])

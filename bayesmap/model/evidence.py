@@ -165,7 +165,7 @@ def fast_terms(R: FloatArray, G: FloatArray, h: FloatArray, base: float, total: 
     d = np.arange(S.shape[1])
     S[:, d, d] += 1.0
     D2 = S[:, d, d].copy()
-    ok = np.isfinite(D2).all(axis=-1)
+    ok: NDArray[np.bool_] = np.asarray(np.isfinite(D2).all(axis=-1))
     shifted = S.copy()
     shifted[:, d, d] -= D2 / SCALED_CONDITION_MAX
     try:

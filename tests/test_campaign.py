@@ -497,7 +497,8 @@ def test_the_report_table_groups_its_columns_and_shows_gaia_nuisances(tmp_path: 
     assert "±" in page  # a nuisance's mean ± sd
     assert 'id="col-hyper">' in page and "#col-hyper:not(:checked)~.scroll .c-hyper" in page
     shown, total = _visible_columns(page)
-    assert total > 45 and shown <= 16, (shown, total)  # every column there, a screenful shown
+    # every column there, a screenful shown (with prior-dominated and χ²/dof)
+    assert total > 45 and shown <= 18, (shown, total)
     # an SBC study: the hyperparameters' truths and ranks are shown too, no nuisances
     sbc = tmp_path / "sbc"
     run_campaign(_tiny_sbc(2), sbc, executor="process", n_workers=2, seed=9, progress=False,
@@ -506,7 +507,7 @@ def test_the_report_table_groups_its_columns_and_shows_gaia_nuisances(tmp_path: 
     page = (sbc / "report.html").read_text(encoding="utf-8")
     assert 'id="col-hyper" checked' in page and "col-nuis" not in page
     shown, total = _visible_columns(page)
-    assert total >= 31 and shown <= 18, (shown, total)
+    assert total >= 31 and shown <= 20, (shown, total)
 
 
 def test_task_specs_are_checked() -> None:
@@ -577,3 +578,8 @@ def test_a_campaign_task_on_real_gaia_data_samples_the_noise_model(tmp_path: Pat
     res, _ = bm.load(tmp_path / "tasks" / "real" / "posterior.nc")
     assert "noise_scale_along_scan" in res.free
     assert res.model.config()["noise"]["noise_scale"] == ["along_scan"]
+    # the table says which parameters the data left at their prior, and the misfit
+    (row,) = _table(tmp_path)
+    assert "beta" in row["prior_dominated"].split() and "position_angle" in row["prior_dominated"]
+    assert row["chi2_dof"].startswith("w ") and 1.6 < float(row["chi2_dof"].split()[1]) < 1.9
+    assert float(row["beta_contraction"]) < 0.5 < float(row["noise_scale_along_scan_contraction"])

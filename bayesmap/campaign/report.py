@@ -61,7 +61,9 @@ def _records_table(fields: Sequence[str], rows: Sequence[Mapping[str, Any]], *,
 
 
 #: the column groups of the campaign table: key, label, shown by default
-_GROUPS = (("task", "task and status", True), ("incl", "inclination and orientation", True),
+_GROUPS = (("task", "task and status", True),
+           ("honest", "what the data constrain: prior-dominated, χ²/dof", True),
+           ("incl", "inclination and orientation", True),
            ("other", "other parameters", True), ("nuis", "nuisances", True),
            ("checks", "map checks", True), ("hyper", "hyperparameters", False),
            ("quality", "chain quality: short chain, τ, ESS", False),
@@ -74,9 +76,11 @@ _HYPER = ("log10_lam", "gamma", "kappa")
 _LABELS = {"beta": "β", "log10_lam": "log₁₀ λ", "gamma": "γ", "kappa": "κ", "position_angle": "Ω",
            "angular_radius": "θ★", "period": "P", "ra_offset": "Δα*", "dec_offset": "Δδ",
            "parallax": "ϖ", "pmra": "μα*", "pmdec": "μδ", "x_offset": "ΔX", "y_offset": "ΔY",
-           "short_chain": "short<br>chain"}
+           "short_chain": "short<br>chain", "prior_dominated": "prior-<br>dominated",
+           "chi2_dof": "χ²/dof"}
 _GAIA = ("ra_offset", "dec_offset", "parallax", "pmra", "pmdec")
-_LEFT = ("id", "status", "error")
+_LEFT = ("id", "status", "error", "prior_dominated", "chi2_dof")
+_HONEST_FIELDS = ("prior_dominated", "chi2_dof")
 
 
 def _short(text: str) -> str:
@@ -87,6 +91,14 @@ def _short(text: str) -> str:
             return f"{float(text):.4g}"
         except ValueError:
             return text
+    return text
+
+
+def _honest(field: str, row: Mapping[str, Any]) -> str:
+    """The prior-dominated parameters by their symbols (β Ω log₁₀ λ), or the χ²/dof as is."""
+    text = str(row.get(field, ""))
+    if field == "prior_dominated":
+        return " ".join(_LABELS.get(n, n) for n in text.split()) or "none"
     return text
 
 
@@ -112,13 +124,17 @@ def _columns(fields: Sequence[str], records: Sequence[Mapping[str, Any]]
     out: list[tuple[str, str, str, Any]] = []
     for f in fields:
         group, head = "checks", _LABELS.get(f, html.escape(f))
+        if f in _HONEST_FIELDS:
+            out.append(("honest", head, f, lambda r, f=f: _honest(f, r)))
+            continue
         if f in _TASK_FIELDS or f in _RUN_FIELDS or f == "short_chain":
             group = "task" if f in _TASK_FIELDS else "run" if f in _RUN_FIELDS else "quality"
         else:
             name = next((n for n in names if f.startswith(f"{n}_")), None)
             if name is not None:
                 stat = f[len(name) + 1:]
-                group = ("nuisdetail" if name in nuis else "quality" if stat in ("tau", "ess")
+                group = ("nuisdetail" if name in nuis
+                         else "quality" if stat in ("tau", "ess", "contraction")
                          else "incl" if name in _INCLINATION else "hyper" if name in _HYPER
                          else "other")
                 head = (f"{html.escape(_LABELS.get(name, name))}<br>"

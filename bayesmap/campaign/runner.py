@@ -15,7 +15,8 @@ r"""Campaigns: many independent fits on Dask (or a process pool), resumable, fai
 * ``tasks/<id>/posterior.nc`` — the run file (:mod:`bayesmap.inference.results`, atomic) and
   ``tasks/<id>/record.json`` — status, error, timing, summary (:mod:`bayesmap.campaign.task`).
 * ``campaign.csv`` — one row per task (:data:`TABLE_FIELDS`, then per parameter its
-  median, 5% and 95% quantiles, τ, ESS, and for simulations the truth and rank; then per
+  median, 5% and 95% quantiles, τ, ESS, posterior contraction, and for simulations the truth
+  and rank, after the prior-dominated parameters and each channel's χ²/dof; then per
   marginalised nuisance, e.g. Gaia's offsets, parallax and proper motion, its posterior mean,
   sd, 5% and 95% quantiles).  It is
   rebuilt from the records and replaced atomically every few seconds while the campaign
@@ -83,7 +84,7 @@ CAMPAIGN_FILE = "campaign.json"
 TABLE_FILE = "campaign.csv"
 TABLE_FIELDS = ("id", "index", "status", "error", "seed", "wall_s", "nwalkers", "nsteps", "burn",
                 "acceptance", "short_chain")
-_STAT_FIELDS = ("median", "q5", "q95", "tau", "ess")
+_STAT_FIELDS = ("median", "q5", "q95", "tau", "ess", "contraction")
 #: per marginalised nuisance (Gaia's ra_offset, dec_offset, parallax, pmra, pmdec)
 _NUISANCE_FIELDS = ("mean", "sd", "q5", "q95")
 
@@ -209,6 +210,8 @@ def table_rows(records: Sequence[Mapping[str, Any]]) -> tuple[list[str], list[di
     for r in records:
         params.extend(p for p in r.get("free", ()) if p not in params)
     fields = list(TABLE_FIELDS)
+    if any("misfit" in r for r in records):
+        fields += ["prior_dominated", "chi2_dof"]
     for p in params:
         fields += [f"{p}_{s}" for s in _STAT_FIELDS]
         if any(p in r.get("truth", {}) for r in records):
@@ -234,8 +237,21 @@ def table_rows(records: Sequence[Mapping[str, Any]]) -> tuple[list[str], list[di
         for n, st in dict(r.get("nuisances") or {}).items():
             row.update({f"{n}_{s}": _fmt(st.get(s)) for s in _NUISANCE_FIELDS})
         row.update({f: _fmt(v) for f, v in _check_fields(r).items()})
+        if "misfit" in r:
+            row.update(_honesty_fields(r))
         rows.append({f: row.get(f, "") for f in fields})
     return fields, rows
+
+
+def _honesty_fields(r: Mapping[str, Any]) -> dict[str, str]:
+    """The parameters the data did not constrain (posterior contraction below
+    :data:`~bayesmap.output.diagnostics.CONTRACTION_MIN`) and each channel's χ²/dof."""
+    from bayesmap.output.diagnostics import CONTRACTION_MIN
+
+    vague = [p for p, st in dict(r.get("stats", {})).items()
+             if not float(st.get("contraction", "nan")) >= CONTRACTION_MIN]
+    return {"prior_dominated": " ".join(vague),
+            "chi2_dof": " ".join(f"{c} {float(v):.3g}" for c, v in dict(r["misfit"]).items())}
 
 
 def write_table(out_dir: PathLike, records: Sequence[Mapping[str, Any]]) -> Path:

@@ -386,7 +386,17 @@ def _stats(result: Any, idata: Any) -> dict[str, dict[str, float]]:
     table = summary(result, idata)
     return {n: {"median": float(table.loc[n, "median"]), "q5": float(table.loc[n, "q5"]),
                 "q95": float(table.loc[n, "q95"]), "tau": float(table.loc[n, "tau_emcee"]),
-                "ess": float(table.loc[n, "ess_emcee"])} for n in result.space.free}
+                "ess": float(table.loc[n, "ess_emcee"]),
+                "contraction": float(table.loc[n, "contraction"])} for n in result.space.free}
+
+
+def _misfit(result: Any) -> dict[str, float]:
+    """χ²/dof of each channel's residuals from the posterior-mean model, with the formal σ
+    (:mod:`bayesmap.output.diagnostics`)."""
+    from bayesmap.output.diagnostics import channel_misfit
+    from bayesmap.output.summaries import posterior_medians
+
+    return {m.channel: m.ratio for m in channel_misfit(result, posterior_medians(result))}
 
 
 def _nuisances(result: Any) -> dict[str, dict[str, float]]:
@@ -428,6 +438,7 @@ def _fit(task: Task, folder: Path, child: np.random.SeedSequence) -> dict[str, A
                            "fit_seed": fit_seed, "nwalkers": res.nwalkers, "nsteps": res.nsteps,
                            "burn": res.burn, "acceptance": float(np.mean(res.acceptance)),
                            "short_chain": short}
+    rec["misfit"] = _misfit(res)
     nuis = _nuisances(res)
     if nuis:
         rec["nuisances"] = nuis

@@ -69,6 +69,7 @@ __all__ = [
     "corner_plot",
     "map_posterior",
     "nuisance_summary",
+    "posterior_medians",
     "spot_interval",
     "summarize",
     "summary",
@@ -336,18 +337,24 @@ def summarize(
             f"autocorrelation times (max τ = {max(finite):.1f} steps): run longer before "
             "trusting the intervals."
         )
-    medians = {}
-    # an angle's median about its circular mean
-    for k, v in result.draws(thin=None, flat=True).items():
-        per = _period_of(result.space, k)
-        medians[k] = float(np.median(v if per is None
-                                     else circular_centred(v, per, _lowest(result.space, k))))
+    medians = posterior_medians(result)
     with small_matrix_blas():
         diag = diagnose(result, mp.mean, mp.cov, medians)
     return RunSummary(
         table, mp, mp.interval(), mp.mean_map_darkest(), short, medians, nuisance_summary(result),
         diag,
     )
+
+
+def posterior_medians(result: SampleResult) -> dict[str, float]:
+    """The median of every parameter and derived quantity over the kept draws, an angle's
+    about its circular mean (:func:`circular_centred`)."""
+    medians = {}
+    for k, v in result.draws(thin=None, flat=True).items():
+        per = _period_of(result.space, k)
+        medians[k] = float(np.median(v if per is None
+                                     else circular_centred(v, per, _lowest(result.space, k))))
+    return medians
 
 
 def significant_digits(value: float, spread: float, *, least: int = 3) -> int:

@@ -232,3 +232,58 @@ def test_real_gaia_data_under_the_noise_model_stay_on_the_certified_cholesky(mon
         one = {n: (v[k] if np.ndim(v) else v) for n, v in args.items()
                if not n.startswith(("noise", "excess"))}
         assert got[k] == pytest.approx(ref.log_evidence(**one), rel=1e-11, abs=1e-8)
+
+
+def _parallax_interval(model: bm.SurfaceModel, fixed: dict, s_grid: np.ndarray | None
+                       ) -> tuple[float, float]:
+    """The exact 90% interval of the parallax at fixed (β, Ω, λ, κ): the mixture over the
+    noise scale's grid posterior (log-uniform prior: uniform on the log grid), or σ exact."""
+    if s_grid is None:
+        post = model.nuisance_posterior(**fixed)
+        j = post.names.index("parallax")
+        return (post.mean[j] - 1.6449 * post.std[j], post.mean[j] + 1.6449 * post.std[j])
+    logz = model.log_evidence(**fixed, noise_scale_along_scan=s_grid)
+    w = np.exp(logz - logz.max())
+    w /= w.sum()
+    from scipy import stats as st
+
+    parts = []
+    for s, wk in zip(s_grid, w):
+        if wk > 1e-6:
+            post = model.nuisance_posterior(**fixed, noise_scale_along_scan=float(s))
+            j = post.names.index("parallax")
+            parts.append((wk, post.mean[j], post.std[j]))
+    wk, m, sd = (np.array(v) for v in zip(*parts))
+    xs = np.linspace((m - 6 * sd).min(), (m + 6 * sd).max(), 4001)
+    cdf = np.sum(wk[:, None] * st.norm.cdf((xs[None] - m[:, None]) / sd[:, None]), axis=0)
+    cdf /= cdf[-1]
+    return float(np.interp(0.05, cdf, xs)), float(np.interp(0.95, cdf, xs))
+
+
+def test_the_noise_scale_makes_parallax_intervals_honest_when_sigma_is_understated() -> None:
+    # Gaia-like data of a spotted star (a spot, not a draw from the prior) whose stated σ is
+    # 1.5x too small: with σ taken as exact the 90% parallax intervals cover ~73% (|z| <
+    # 1.645/1.5; measured 0.727 on 300 stars); with the noise scale marginalised, ~90%
+    rng = np.random.default_rng(7)
+    truth = bm.spot(3, 0.35, 0.6, 0.4)
+    s_grid = np.exp(np.linspace(np.log(0.7), np.log(3.0), 48))
+    hits_exact = hits_noise = 0
+    n_stars = 200
+    for _ in range(n_stars):
+        t, psi, fpar = bm.gaia_scan_law(n_pairs=30, rng=rng)
+        parallax = float(rng.uniform(2.0, 20.0))
+        data = bm.observe_along_scan(truth, 0.5, t, psi, sigma=0.06, angular_radius=0.2,
+                                     parallax_factor=fpar, period=4.1, position_angle=1.0,
+                                     astrometric={"parallax": parallax, "pmra": 5.0}, rng=rng)
+        stated = bm.AlongScanData(data.times, data.w, data.sigma / 1.5, data.scan_angle,
+                                  data.parallax_factor)
+        fixed = {"beta": 0.5, "lam": 30.0, "gamma": 1.0, "kappa": 2.0, "position_angle": 1.0}
+        exact = bm.SurfaceModel(3, 4.1, along_scan=stated, angular_radius=0.2)
+        noisy = bm.SurfaceModel(3, 4.1, along_scan=stated, angular_radius=0.2, noise_scale=True)
+        lo, hi = _parallax_interval(exact, fixed, None)
+        hits_exact += lo <= parallax <= hi
+        lo, hi = _parallax_interval(noisy, fixed, s_grid)
+        hits_noise += lo <= parallax <= hi
+    # binomial sd at n = 200: 0.021 at 0.9, 0.031 at 0.73
+    assert 0.82 <= hits_noise / n_stars <= 0.97, hits_noise
+    assert hits_exact / n_stars <= 0.82, hits_exact

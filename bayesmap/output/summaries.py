@@ -230,8 +230,12 @@ def summary(result: SampleResult, idata: Any | None = None) -> Any:
     ...), the median and the central 90% interval (``median``, ``q5``, ``q95``), and
     for an angle (the position angle) the mean, sd and quantiles about its circular mean
     (:func:`circular_unwrap`); then
-    emcee's τ (``tau_emcee``, steps) and ESS (``ess_emcee``).  ``idata`` may pass the
-    run's InferenceData to avoid rebuilding it.
+    emcee's τ (``tau_emcee``, steps) and ESS (``ess_emcee``); then the posterior contraction
+    1 − Var_post/Var_prior of the row's parameter (``contraction``) and ``constraint``:
+    ``"prior-dominated"`` below 0.5, else ``"data"`` (:mod:`bayesmap.output.diagnostics`).
+    An angle's median lies in its domain and its quantiles about it (Ω = 268° with q5 = 109°
+    and q95 = 431°, never −251°).  ``idata`` may pass the run's InferenceData to avoid
+    rebuilding it.
     """
     import arviz as az
 

@@ -246,3 +246,32 @@ def test_resume_refuses_different_data_or_period(joint, tmp_path):
     other = bm.AstrometricData(ast.times, ast.x * 1.01, ast.y, ast.sigma)
     with pytest.raises(bm.BackendMismatchError, match="data_sha256"):
         _run(bm.SurfaceModel(5, astrometry=other), nsteps=40, seed=5, backend=path)
+
+
+def test_the_walkers_angles_stay_in_their_domain_through_long_runs_and_resumes(tmp_path) -> None:
+    # the evidence is periodic in Ω but emcee's moves are not: unwrapped, the walkers' spread
+    # in Ω grew geometrically (|Ω| ~ 1e21 after 500 steps on the real Gaia sample, overflow
+    # past 2,000); wrapped after every step it stays within a step of [0, 2π)
+    from pathlib import Path
+
+    sample = Path(__file__).parent / "data" / "gaiasupdate" / "epoch_astrometry_sample.csv"
+    model = bm.SurfaceModel(2, 3.0, along_scan=bm.read_gaia_epoch_astrometry(sample),
+                            angular_radius=0.1)
+    run = tmp_path / "chain.h5"
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        first = bm.sample(model, nwalkers=16, nsteps=300, seed=4, progress=False, backend=run)
+        longer = bm.sample(model, nwalkers=16, nsteps=600, seed=4, progress=False, backend=run)
+    j = first.space.free.index("position_angle")
+    for res in (first, longer):
+        omega = res.chain[..., j]
+        assert np.all((omega >= 0) & (omega < 2 * np.pi))
+    # the run file's steps precede their wrap: a move or two from the domain, never growing
+    import h5py
+
+    with h5py.File(run) as f:
+        stored = np.concatenate([np.asarray(g["chain"])[..., j].ravel() for g in f.values()
+                                 if isinstance(g, h5py.Group) and "chain" in g])
+    assert stored.size == 600 * 16 and np.abs(stored).max() < 40 * np.pi
+    np.testing.assert_array_equal(longer.chain[:300], first.chain)  # resumed, not restarted
+    assert np.isfinite(longer.tau["position_angle"])

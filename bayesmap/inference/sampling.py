@@ -56,7 +56,7 @@ import os
 import signal
 import threading
 import warnings
-from collections.abc import Iterator, Mapping
+from collections.abc import Iterator, Mapping, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass
 from typing import Any
@@ -277,11 +277,58 @@ def _deferred_interrupt() -> Iterator[list[bool]]:
         signal.signal(signal.SIGINT, previous)
 
 
-def _run(sampler: emcee.EnsembleSampler, start: Any, steps: int, progress: bool) -> None:
+def _periodic_columns(space: ParameterSpace) -> list[tuple[int, float, float]]:
+    """(column of the free vector, lower end, upper end) of each free angle."""
+    return [(space.free.index(p.name), float(p.domain[0]), float(p.domain[1]))
+            for p in space.parameters if p.periodic and p.name in space.free]
+
+
+def _wrap(coords: FloatArray, periodic: Sequence[tuple[int, float, float]]) -> None:
+    """Angles of the walkers back into their domain, in place."""
+    for j, lo, hi in periodic:
+        coords[:, j] = lo + np.mod(coords[:, j] - lo, hi - lo)
+
+
+def _run(sampler: emcee.EnsembleSampler, start: Any, steps: int, progress: bool,
+         periodic: Sequence[tuple[int, float, float]] = ()) -> None:
+    """``steps`` steps from ``start``, the walkers' angles wrapped after every step.
+
+    The log probability is periodic in an angle, but emcee's moves are not: unwrapped, the
+    walkers' spread in Ω grows geometrically (measured: |Ω| ~ 1e135 after 2,000 steps, then
+    overflow), until the stored value no longer holds an angle.  Wrapping is a bijection of
+    the circle that leaves the target unchanged, and the ensemble moves, symmetric on the
+    line, stay symmetric on the circle, so the chain's stationary distribution is the same;
+    the stored step is the one before its wrap (within a step's move of the domain).
+    """
+    first = start if isinstance(start, emcee.State) else emcee.State(np.array(start, dtype=float))
+    _wrap(first.coords, periodic)
     with _deferred_interrupt() as interrupted:
-        for _ in sampler.sample(start, iterations=steps, progress=progress, store=True):
+        for state in sampler.sample(first, iterations=steps, progress=progress, store=True):
+            _wrap(state.coords, periodic)  # the generator steps on from this very state
             if interrupted[0]:
                 raise KeyboardInterrupt
+
+
+def integrated_times(chain: FloatArray, space: ParameterSpace) -> FloatArray:
+    """emcee's integrated autocorrelation time of each free parameter (steps); an angle's is the
+    larger of those of its cosine and sine, so that crossing the seam is not a jump."""
+    columns, owner = [], []
+    periodic = {j: (lo, hi) for j, lo, hi in _periodic_columns(space)}
+    for j in range(chain.shape[-1]):
+        if j in periodic:
+            lo, hi = periodic[j]
+            phase = 2 * np.pi * (chain[..., j] - lo) / (hi - lo)
+            columns += [np.cos(phase), np.sin(phase)]
+            owner += [j, j]
+        else:
+            columns.append(chain[..., j])
+            owner.append(j)
+    with np.errstate(invalid="ignore", divide="ignore"):  # a walker-constant chain has no τ
+        tau = np.asarray(emcee.autocorr.integrated_time(np.stack(columns, axis=-1), tol=0,
+                                                        quiet=True))
+    tau = np.where(np.isfinite(tau), tau, np.inf)
+    return np.array([max(t for t, o in zip(tau, owner) if o == j)
+                     for j in range(chain.shape[-1])])
 
 
 def sample(model: SurfaceModel, nwalkers: int = 32, nsteps: int = 2000, seed: int = 0,
@@ -390,20 +437,21 @@ def sample(model: SurfaceModel, nwalkers: int = 32, nsteps: int = 2000, seed: in
                 sampler.random_state = _random.legacy_state(seed, "emcee")
                 p0 = _initial_state(target, nwalkers,
                                     np.random.default_rng(_random.stream(seed, "start")))
-                _run(sampler, p0, nsteps, progress)
+                _run(sampler, p0, nsteps, progress, _periodic_columns(space))
             elif done < nsteps:
-                _run(sampler, sampler.get_last_sample(), nsteps - done, progress)
+                _run(sampler, sampler.get_last_sample(), nsteps - done, progress,
+                     _periodic_columns(space))
     except KeyboardInterrupt as exc:
         if backend is not None and be is not None:
             exc.add_note(f"bayesmap: the {be.iteration} steps so far are in "
                          f"{os.fspath(backend)}; call sample() again with the same backend and "
                          "settings to resume")
         raise
-    chain = sampler.get_chain()[:nsteps]
+    chain = np.array(sampler.get_chain()[:nsteps])
+    # the stored steps precede their wrap: within a move or two of the domain
+    _wrap(chain.reshape(-1, chain.shape[-1]), _periodic_columns(space))
     log_prob = sampler.get_log_prob()[:nsteps]
-    with np.errstate(invalid="ignore", divide="ignore"):  # a walker-constant chain has no τ
-        tau_arr = np.asarray(emcee.autocorr.integrated_time(chain[burn:], tol=0, quiet=True))
-    tau_arr = np.where(np.isfinite(tau_arr), tau_arr, np.inf)
+    tau_arr = integrated_times(np.asarray(chain[burn:]), space)
     tau = {name: float(t) for name, t in zip(space.free, tau_arr)}
     kept = nsteps - burn
     if kept < 50 * max(tau_arr):

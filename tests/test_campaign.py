@@ -583,3 +583,25 @@ def test_a_campaign_task_on_real_gaia_data_samples_the_noise_model(tmp_path: Pat
     assert "beta" in row["prior_dominated"].split() and "position_angle" in row["prior_dominated"]
     assert row["chi2_dof"].startswith("w ") and 1.6 < float(row["chi2_dof"].split()[1]) < 1.9
     assert float(row["beta_contraction"]) < 0.5 < float(row["noise_scale_along_scan_contraction"])
+
+
+def test_a_manifest_can_ask_for_the_noise_model(tmp_path: Path) -> None:
+    from bayesmap.campaign.manifest import ManifestError, read_manifest
+
+    sample = Path(__file__).parent / "data" / "gaiasupdate" / "epoch_astrometry_sample.csv"
+    (tmp_path / "stars.csv").write_text(
+        "id,gaia,period,L,angular_radius,noise_scale,excess_noise\n"
+        f"a,{sample},3.0,2,0.1,true,\n"
+        f"b,{sample},3.0,2,0.1,,along_scan\n", encoding="utf-8")
+    a, b = read_manifest(tmp_path / "stars.csv")
+    assert a.model["noise_scale"] is True and "excess_noise" not in a.model
+    assert b.model["excess_noise"] == ["along_scan"] and "noise_scale" not in b.model
+    out = tmp_path / "out"
+    assert main(["campaign", "fit", str(tmp_path / "stars.csv"), "--out", str(out),
+                 "--nwalkers", "12", "--nsteps", "60", "--workers", "1"]) == 0
+    res, _ = bm.load(out / "tasks" / "b" / "posterior.nc")
+    assert "excess_noise_along_scan" in res.free
+    (tmp_path / "bad.csv").write_text(f"id,gaia,period,L,noise_scale\nc,{sample},3.0,2,flux\n",
+                                      encoding="utf-8")
+    with pytest.raises(ManifestError, match=r"row 1, column 'noise_scale': expected true, false"):
+        read_manifest(tmp_path / "bad.csv")

@@ -217,3 +217,47 @@ def test_a_prior_dominated_map_is_drawn_on_one_scale_without_a_spot(real_runs) -
     assert free.axes[0].collections[0].get_clim()[1] < hi
     assert any(line.get_label().startswith("median darkest") for ax in free.axes
                for line in ax.get_lines())
+
+
+def test_an_orientation_known_modulo_half_a_turn_is_not_called_prior_dominated() -> None:
+    # along-scan data alone: Ω and Ω + π fit equally (a dark spot or a bright one), so the
+    # posterior has two modes half a turn apart; θ's circular variance calls that the prior,
+    # 2θ's does not
+    L, beta, omega = 3, np.radians(40.0), 1.0
+    truth = bm.spot(L, radius=0.3, lat=np.radians(30.0), lon=0.5, contrast=0.8)
+    t, psi, fpar = bm.gaia_scan_law(rng=1)
+    clean = bm.observe_along_scan(truth, beta, t, psi, position_angle=omega, angular_radius=0.1,
+                                  sigma=1e-12, parallax_factor=fpar, period=3.0, rng=3)
+    sigma = float(np.sqrt(np.mean(clean.w**2))) / 20
+    data = bm.observe_along_scan(truth, beta, t, psi, position_angle=omega, angular_radius=0.1,
+                                 sigma=sigma, parallax_factor=fpar, period=3.0, rng=3)
+    model = bm.SurfaceModel(L, 3.0, along_scan=data, angular_radius=0.1)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        res = bm.sample(model, nwalkers=24, nsteps=800, seed=0, progress=False)
+    pairs = diagnostics._contractions(res)
+    assert pairs["position_angle"][0] < 0.5 < pairs["position_angle"][1]
+    assert diagnostics.half_turn_only(res) == ("position_angle",)
+    assert diagnostics.parameter_contraction(res)["position_angle"] > 0.5
+    om = res.draws(flat=True)["position_angle"]
+    near = np.minimum(np.abs(np.angle(np.exp(1j * (om - omega)))),
+                      np.abs(np.angle(np.exp(1j * (om - omega - np.pi)))))
+    assert np.median(near) < 0.3  # the two modes sit at the truth and half a turn from it
+
+
+def test_the_models_warnings_reach_the_report(tmp_path) -> None:
+    t = np.linspace(0.0, 10.0, 40)
+    phot = bm.PhotometricData(t, 1.0 + 0.01 * np.sin(t), 0.01)
+    with pytest.warns(bm.AliasingWarning, match="shorter than twice"):
+        model = bm.SurfaceModel(2, 1e-9, photometry=phot)
+    assert any("shorter than twice" in n for n in model.notes)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        res = bm.sample(model, nwalkers=8, nsteps=40, seed=0, progress=False)
+        page = write_report(res, tmp_path).read_text()
+    assert "The model warns: period 1e-09 is shorter than twice" in page
+    # a model rebuilt from the run file keeps the note without warning again
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        again, _ = bm.load(tmp_path / "posterior.nc")
+    assert any("shorter than twice" in n for n in again.model.notes)

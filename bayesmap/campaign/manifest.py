@@ -8,6 +8,9 @@ A CSV or ECSV table with the columns
 * ``period`` (required) and optionally ``L``, ``t0``, ``angular_radius`` (mas for
   along-scan data; for 2-D astrometry the unit of its file), ``mean_variance``,
   ``source_id`` (an integer, for a Gaia file with several sources);
+* optionally ``noise_scale`` and ``excess_noise`` (:mod:`bayesmap.model.noise`): ``true``
+  (every channel kind of the star), ``false`` or empty (σ exact), or channel kinds
+  separated by spaces or semicolons (``along_scan``, ``photometry``, ``astrometry``);
 * optionally ``id`` (default: ``row<k>``, 1-based), used as the task's folder name.
 
 Every problem is a :class:`ManifestError` naming the manifest, the row and the column,
@@ -26,11 +29,13 @@ from typing import Any
 from bayesmap.campaign.task import Task
 from bayesmap.util.types import PathLike
 
-__all__ = ["DATA_COLUMNS", "NUMBER_COLUMNS", "ManifestError", "read_manifest"]
+__all__ = ["DATA_COLUMNS", "NOISE_COLUMNS", "NUMBER_COLUMNS", "ManifestError", "read_manifest"]
 
 DATA_COLUMNS = ("astrometry", "photometry", "along_scan", "gaia")
 NUMBER_COLUMNS = ("L", "period", "t0", "angular_radius", "mean_variance", "source_id")
-_KNOWN = ("id", *DATA_COLUMNS, *NUMBER_COLUMNS)
+NOISE_COLUMNS = ("noise_scale", "excess_noise")
+_KNOWN = ("id", *DATA_COLUMNS, *NUMBER_COLUMNS, *NOISE_COLUMNS)
+_KINDS = ("along_scan", "astrometry", "photometry")
 
 
 class ManifestError(ValueError):
@@ -124,6 +129,10 @@ def read_manifest(path: PathLike, *, L: int | None = None,
             raise ManifestError(f"{p}, row {k}: expected a positive period and angular radius; got "
                                 f"{row.get('period')!r} and {row.get('angular_radius')!r}")
         model.setdefault("L", L)
+        for c in NOISE_COLUMNS:
+            value = _noise(p, k, c, row.get(c) or "")
+            if value:
+                model[c] = value
         tid = row.get("id") or f"row{k}"
         try:
             tasks.append(Task(tid, model, dict(sampler or {}), data=data))
@@ -134,3 +143,18 @@ def read_manifest(path: PathLike, *, L: int | None = None,
     if dup:
         raise ManifestError(f"{p}: expected unique ids; repeated: {dup[:5]}")
     return tasks
+
+
+def _noise(p: Path, k: int, column: str, text: str) -> bool | list[str]:
+    """A noise column's value: true/false, or channel kinds by name."""
+    word = text.strip().lower()
+    if word in ("", "false", "no", "0"):
+        return False
+    if word in ("true", "yes", "1"):
+        return True
+    kinds = [w for w in word.replace(";", " ").split() if w]
+    unknown = [w for w in kinds if w not in _KINDS]
+    if unknown:
+        raise ManifestError(f"{p}, row {k}, column {column!r}: expected true, false or channel "
+                            f"kinds among {list(_KINDS)}; got {text!r}")
+    return kinds

@@ -212,6 +212,9 @@ class SurfaceModel:
                 self.channels, self.y, astrometry=astrometry, along_scan=along_scan,
                 offsets=(along_scan is not None) if nuisances is None else bool(nuisances),
                 extra=nuisance_columns, scale=nuisance_scale)
+        #: what the set-up warned about (aliasing, a period the epochs cannot sample), kept for
+        #: reports: a model rebuilt from a run file does not warn again
+        self.notes: list[str] = []
         self._warn_aliasing()
         self.engine = self._build_engine()
         self._declarations = self._declare_arguments()
@@ -322,16 +325,19 @@ class SurfaceModel:
                           frozenset(order), order, bounded, tuple(self.prior.arguments),
                           self._positional_order(by_arg))
 
+    def _note(self, text: str, stacklevel: int) -> None:
+        self.notes.append(text)
+        warnings.warn(text, AliasingWarning, stacklevel=stacklevel + 1)
+
     def _warn_aliasing(self) -> None:
         self._warn_sampling()
         if self.L == 0 and any(k.astrometric for k in self.kinds):
-            warnings.warn("degree L=0: astrometry sees no degree-0 harmonic and carries no "
-                          "information; use L >= 1", AliasingWarning, stacklevel=3)
+            self._note("degree L=0: astrometry sees no degree-0 harmonic and carries no "
+                       "information; use L >= 1", stacklevel=3)
         for c in self.channels:
             if c.size < 2 * self.L + 1:
-                warnings.warn(
-                    f"channel {c.name!r} has {c.size} epochs, fewer than 2L+1 = {2 * self.L + 1}: "
-                    f"degree L={self.L} is aliased", AliasingWarning, stacklevel=3)
+                self._note(f"channel {c.name!r} has {c.size} epochs, fewer than 2L+1 = "
+                           f"{2 * self.L + 1}: degree L={self.L} is aliased", stacklevel=3)
 
     def _warn_sampling(self) -> None:
         """A period the epochs cannot sample: shorter than twice their smallest spacing, or
@@ -342,17 +348,17 @@ class SurfaceModel:
         spacing, span = float(np.min(np.diff(t))), float(t[-1] - t[0])
         P = self.period
         if P < 2 * spacing:
-            warnings.warn(
+            self._note(
                 f"period {P:g} is shorter than twice the smallest spacing between epochs "
                 f"({2 * spacing:g}, in the units of the times): no two epochs are close enough "
                 "in phase to follow the rotation, so the fit will say nothing about the surface "
-                "(check the period's unit)", AliasingWarning, stacklevel=4)
+                "(check the period's unit)", stacklevel=4)
         elif P > 100 * span:
-            warnings.warn(
+            self._note(
                 f"period {P:g} is longer than 100 times the span of the epochs ({span:g}, in the "
                 "units of the times): the star turns by less than 4° while it is observed, so "
                 "the data cannot tell its longitudes apart and the fit will say nothing about "
-                "the surface (check the period's unit)", AliasingWarning, stacklevel=4)
+                "the surface (check the period's unit)", stacklevel=4)
 
     def _build_engine(self) -> EvidenceEngine:
         """The terms the channels use (in canonical order), each row's weights on them, and the

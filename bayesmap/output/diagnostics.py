@@ -13,7 +13,10 @@ report, the summary and the CLI say "prior-dominated" in those words when they d
 the fraction of the prior's variance that the data removed (1: pinned down, 0: the prior).
 The prior's variance is that of the prior the run used, truncated to the parameter's domain
 and bounds, from its quantiles on a grid of 4,000 points (no random draws).  For an angle
-(the position angle Ω) both variances are circular, 1 − |E e^{iθ}|.  A parameter is
+(the position angle Ω) both variances are circular, 1 − |E e^{iθ}|, and c is the larger of
+the contractions of θ and of 2θ: astrometry alone leaves two modes half a turn apart (a dark
+spot at Ω, a bright one at Ω + π), which the first calls prior-dominated though the data
+fixed the axis; such an angle is reported as constrained only modulo half a turn.  A parameter is
 **prior-dominated when c < 0.5**: its posterior sd is more than 1/√2 ≈ 71% of the prior's.
 Under tempering T the posterior is wider by design; c is that of the tempered posterior.
 
@@ -52,6 +55,7 @@ __all__ = [
     "Diagnostics",
     "channel_misfit",
     "diagnose",
+    "half_turn_only",
     "map_significance",
     "parameter_contraction",
 ]
@@ -111,6 +115,7 @@ class Diagnostics:
     map_z: float
     misfit: tuple[ChannelMisfit, ...]
     noise_model: bool
+    half_turn: tuple[str, ...] = ()
 
     @property
     def prior_dominated(self) -> tuple[str, ...]:
@@ -131,6 +136,10 @@ class Diagnostics:
             if not c >= CONTRACTION_MIN:
                 out.append(f"{n}: prior-dominated (the data removed {max(c, 0.0):.0%} of the "
                            "prior's variance)")
+        for n in self.half_turn:
+            out.append(f"{n}: constrained only modulo half a turn (two modes 180° apart: "
+                       "astrometry alone cannot tell a dark spot at Ω from a bright one at Ω + π; "
+                       "photometry can)")
         if self.map_prior_dominated:
             out.append(f"map: prior-dominated (no feature is detected: the largest "
                        f"|posterior mean|/sd on the surface is {self.map_z:.2f} < {MAP_Z_MIN:g})")
@@ -160,16 +169,17 @@ def misfit_statements(m: ChannelMisfit, noise_model: bool) -> list[str]:
     return [text]
 
 
-def _variance(x: FloatArray, periodic: tuple[float, float] | None) -> float:
+def _variance(x: FloatArray, periodic: tuple[float, float] | None, harmonic: int = 1) -> float:
     if periodic is None:
         return float(np.var(x))
     lo, hi = periodic
-    k = 2 * np.pi / (hi - lo)
+    k = 2 * np.pi * harmonic / (hi - lo)
     return float(1.0 - np.abs(np.mean(np.exp(1j * k * x))))
 
 
-def parameter_contraction(result: SampleResult) -> dict[str, float]:
-    """1 − Var_post/Var_prior of each free parameter (circular for an angle)."""
+def _contractions(result: SampleResult) -> dict[str, tuple[float, float]]:
+    """(contraction, contraction of the doubled angle) of each free parameter (the second NaN
+    for a parameter that is not an angle)."""
     space = result.space
     draws = result.draws(thin=None, flat=True)
     q = (np.arange(_GRID) + 0.5) / _GRID
@@ -177,10 +187,28 @@ def parameter_contraction(result: SampleResult) -> dict[str, float]:
     for name in space.free:
         p = space[name]
         periodic = p.domain if p.periodic else None
-        prior = _variance(np.asarray(space.priors[name].sample_quantiles(q), dtype=float), periodic)
-        post = _variance(np.asarray(draws[name], dtype=float), periodic)
-        out[name] = 1.0 - post / prior if prior > 0 else float("nan")
+        prior_draws = np.asarray(space.priors[name].sample_quantiles(q), dtype=float)
+        post_draws = np.asarray(draws[name], dtype=float)
+        pair = []
+        for harmonic in (1, 2) if periodic else (1,):
+            prior = _variance(prior_draws, periodic, harmonic)
+            post = _variance(post_draws, periodic, harmonic)
+            pair.append(1.0 - post / prior if prior > 0 else float("nan"))
+        out[name] = (pair[0], pair[1] if len(pair) > 1 else float("nan"))
     return out
+
+
+def parameter_contraction(result: SampleResult) -> dict[str, float]:
+    """1 − Var_post/Var_prior of each free parameter; for an angle the larger of the circular
+    contractions of θ and of 2θ, so that two modes half a turn apart (the (β, Ω + π)
+    degeneracy of astrometry alone) count as constrained."""
+    return {n: float(np.nanmax(pair)) for n, pair in _contractions(result).items()}
+
+
+def half_turn_only(result: SampleResult) -> tuple[str, ...]:
+    """The angles constrained only modulo half a turn: 2θ contracts, θ does not."""
+    return tuple(n for n, (one, two) in _contractions(result).items()
+                 if not one >= CONTRACTION_MIN and two >= CONTRACTION_MIN)
 
 
 def map_significance(mean: FloatArray, cov: FloatArray, L: int, *, nlat: int = 60,
@@ -224,4 +252,5 @@ def diagnose(result: SampleResult, mean: FloatArray, cov: FloatArray,
              medians: Mapping[str, float]) -> Diagnostics:
     """Contraction, the map's significance (from the mixture ``mean``, ``cov``) and the misfits."""
     return Diagnostics(parameter_contraction(result), map_significance(mean, cov, result.model.L),
-                       channel_misfit(result, medians), result.model.noise.active)
+                       channel_misfit(result, medians), result.model.noise.active,
+                       half_turn_only(result))

@@ -333,10 +333,14 @@ def _html(res: SampleResult, summ: RunSummary, images: Mapping[str, bytes],
     sky = ""
     if "sky" in images:
         vague = diag is not None and "position_angle" in diag.prior_dominated
+        half = diag is not None and "position_angle" in diag.half_turn
         sky += ('<h2>Sky orientation</h2><p class="small">Position angle Ω of the projected '
                 "spin axis, north through east; β &lt; 0 turns the south pole toward us."
                 + (" <b>Ω is prior-dominated</b>: the red line is the median of a posterior "
-                   "that is its prior, not a measured orientation." if vague else "") + "</p>"
+                   "that is its prior, not a measured orientation." if vague else "")
+                + (" <b>Ω is constrained only modulo 180°</b>: its two modes half a turn apart "
+                   "are one axis seen with a dark spot or a bright one." if half else "")
+                + "</p>"
                 f'<img alt="spin axis on the sky" src="data:image/png;base64,{fields["fig_sky"]}">')
     if summ.nuisances:
         rows_n = [[e(n), e(_unit_of(n, res)), _fmt_by_sd(m, sd), _fmt_sd(sd), _fmt_by_sd(lo, sd),
@@ -358,7 +362,8 @@ def _html(res: SampleResult, summ: RunSummary, images: Mapping[str, bytes],
         '<img alt="data with posterior predictive bands" src="data:image/png;base64,'
         f'{fields["fig_data_fit"]}">' if "fig_data_fit" in fields else
         '<p class="small">Along-scan data only: see "Along-scan residuals".</p>')
-    warn = summ.short_chain or ""
+    warn = " ".join(f"The model warns: {n}." for n in res.model.notes)
+    warn += " " + (summ.short_chain or "")
     if res.model.sky and "flux" not in res.model.used_channels:
         warn += (" Astrometry alone cannot tell a dark spot at position angle Ω from a bright "
                  "one at Ω + π (the abscissae are identical), so the mean map averages the two "
@@ -400,11 +405,14 @@ def _diagnostics_json(summ: RunSummary) -> str:
         return "{}"
     return json.dumps({
         "prior_dominated": list(d.prior_dominated),
+        "constrained_modulo_half_turn": list(d.half_turn),
         "contraction": {k: float(v) for k, v in d.contraction.items()},
         "map_max_significance": d.map_z,
         "misfit": [{"channel": m.channel, "kind": m.kind, "n": m.n, "dof": m.dof,
                     "chi2_per_dof": m.ratio, "chi2_per_dof_noise_model": m.ratio_noise,
-                    "verdict": m.verdict(noise=d.noise_model)} for m in d.misfit],
+                    "verdict": m.verdict() or "consistent",
+                    "verdict_noise_model": (m.verdict(noise=True) or "consistent")
+                    if d.noise_model else None} for m in d.misfit],
         "statements": d.statements()}, indent=2, allow_nan=True)
 
 

@@ -261,3 +261,19 @@ def test_the_models_warnings_reach_the_report(tmp_path) -> None:
         warnings.simplefilter("error")
         again, _ = bm.load(tmp_path / "posterior.nc")
     assert any("shorter than twice" in n for n in again.model.notes)
+
+
+def test_the_data_figures_use_the_noise_models_sigma(real_runs) -> None:
+    from bayesmap.output.plots import plot_data_fit
+    from bayesmap.output.skyplots import plot_along_scan_residuals
+
+    for which, spread in (("formal", (1.2, 1.45)), ("scale", (0.9, 1.1))):
+        res, summ = real_runs[which]
+        fig = plot_data_fit(res, map_post=summ.map, n_draws=40, seed=0)
+        labels = [line.get_label() for ax in fig.axes for line in ax.get_lines()]
+        assert any(("noise model" in lbl) == (which == "scale") and "χ²/N" in lbl
+                   for lbl in labels), labels
+        nmean = np.array([summ.nuisances[n][0] for n in res.model.nuisances.names])
+        fig = plot_along_scan_residuals(res, nmean, map_post=summ.map, n_draws=40, seed=0)
+        resid = fig.axes[1].get_lines()[0].get_ydata()
+        assert spread[0] < np.std(resid) < spread[1], (which, np.std(resid))

@@ -719,6 +719,14 @@ class SurfaceModel:
         leverage = np.einsum("ij,jk,ik->i", X, post.cov, X, optimize=True) / sd**2
         return Fitted(X @ post.mean, np.clip(leverage, 0.0, 1.0), sd)
 
+    def noise_sd(self, *args: Any, **params: Any) -> FloatArray:
+        """Each stacked row's noise sd at the named parameters: the noise model's
+        √(s²σ² + ε²) (:mod:`bayesmap.model.noise`), the formal σ without one or where its
+        parameters are not given."""
+        batch = self._one(args, params, geometry_only=True)
+        sd = self.engine.noise_sigma(batch)
+        return np.sqrt(self.noise_variance) if sd is None else sd[0]
+
     def channel_weights(self, position_angle: float = 0.0) -> list[FloatArray]:
         """Each channel's weights of the model's (X, Y, F), (N, 3): sky-frame weights turned
         back by Ω."""

@@ -500,8 +500,9 @@ def plot_data_fit(result: SampleResult, *, map_post: MapPosterior | None = None,
     median parameters, and its band comes from one exact joint draw of the map and the
     linear terms per sample (less the same mean), at the data times.  A channel whose
     weights change from epoch to epoch (e.g. along-scan astrometry) is also predicted at
-    its data times only.  The legend gives χ²/N of
-    the median prediction.  ``channels`` picks channels by index (default: all).
+    its data times only.  The legend gives χ²/N of the median prediction, with the formal σ
+    and, under a noise model, with its σ at the median parameters (the report's table gives
+    χ²/dof of the posterior-mean model).  ``channels`` picks channels by index (default: all).
     """
     import matplotlib.pyplot as plt
 
@@ -523,6 +524,7 @@ def plot_data_fit(result: SampleResult, *, map_post: MapPosterior | None = None,
     else:
         linear = np.zeros(model.y.size)
     rows = np.cumsum([0] + [c.size for c in model.channels])
+    noise_sd = model.noise_sd(**middle)
     P, t0 = middle["period"], model.t0  # fold on the median period
     fig, axes = plt.subplots(len(picked), 1, figsize=(9.0, 2.3 * len(picked) + 0.6), sharex=True,
                              layout="constrained", squeeze=False)
@@ -536,6 +538,10 @@ def plot_data_fit(result: SampleResult, *, map_post: MapPosterior | None = None,
             at_data = _predict(model, arguments, draws, ch)
         med_data = np.median(at_data, axis=0)
         chi2 = float(np.mean(((values - med_data) / ch.sigma) ** 2))
+        fit_text = f"χ²/N = {chi2:.2f}"
+        if model.noise.active:  # and with the noise model's σ at the median parameters
+            sd = noise_sd[rows[i]:rows[i + 1]]
+            fit_text += f" formal σ, {np.mean(((values - med_data) / sd) ** 2):.2f} noise model"
         if np.allclose(ch.projection, ch.projection[0]) and not joint:
             fine = np.linspace(0.0, 1.0, 301)
             grid = replace(ch, times=t0 + P * fine, values=np.zeros(fine.size),
@@ -550,7 +556,7 @@ def plot_data_fit(result: SampleResult, *, map_post: MapPosterior | None = None,
         ax.errorbar(phase, values, yerr=ch.sigma, fmt="o", ms=3, color="0.25", ecolor="0.6",
                     elinewidth=0.8, label=label, zorder=1)
         ax.fill_between(xp, lo, hi, color="C1", alpha=0.35, lw=0, label="90% band", zorder=2)
-        ax.plot(xp, med, color="C1", lw=1.6, label=f"median (χ²/N = {chi2:.2f})", zorder=3)
+        ax.plot(xp, med, color="C1", lw=1.6, label=f"median ({fit_text})", zorder=3)
         ax.set_ylabel(_axis_label(model, i))
         ax.set_title(f"channel {ch.name!r} ({ch.size} epochs)", fontsize=10, loc="left")
         _legend_above(ax)

@@ -212,7 +212,8 @@ def _constraint_section(summ: RunSummary) -> str:
             "mean intensity) stand 3 posterior sd from zero. χ²/dof: the residuals of the "
             "posterior-mean model (map, nuisances and components at the posterior medians) in "
             "units of σ, per channel, with dof = values − the rows' leverage; a verdict is a χ² "
-            "beyond the 0.1% tails of its χ² distribution.</p>")
+            "beyond the 0.1% tails of its χ² distribution. (The data-fit figure's χ²/N is that "
+            "of the median predictive draw over all N values, so it differs a little.)</p>")
 
 
 def _fmt(x: Any, nd: int = 4) -> str:

@@ -104,6 +104,10 @@ def plot_along_scan_residuals(
         preds.append(A @ z[:n] + N @ z[n:])
     lo, med, hi = np.percentile(np.array(preds), [5, 50, 95], axis=0)
     rows = np.cumsum([0] + [c.size for c in model.channels])
+    # residuals in the noise model's σ at the median parameters (the formal σ without one)
+    middle = result.space.arguments({name: np.asarray([np.median(v[: len(preds)])])
+                                     for name, v in mp.params.items()})
+    sd = model.noise_sd(**{a: float(np.ravel(v)[0]) for a, v in middle.items()})
     fig, axes = plt.subplots(2, 1, figsize=(9.0, 5.2), sharex=True, layout="constrained",
                              gridspec_kw={"height_ratios": [2, 1]})
     for i in k:
@@ -116,7 +120,7 @@ def plot_along_scan_residuals(
             c.times, y, yerr=c.sigma, fmt="o", ms=2.5, color="0.2", ecolor="0.6", elinewidth=0.8,
             label="data − mean motion",
         )
-        axes[1].plot(c.times, (c.values - med[sl]) / c.sigma, "o", ms=2.5, color="C0")
+        axes[1].plot(c.times, (c.values - med[sl]) / sd[sl], "o", ms=2.5, color="C0")
     handles, labels = axes[0].get_legend_handles_labels()
     _legend_above(axes[0], handles=handles[:2], labels=labels[:2])
     units = sorted({_channel_unit(model, i) for i in k})
@@ -124,5 +128,8 @@ def plot_along_scan_residuals(
     axes[0].set_title("along-scan data less the mean motion", fontsize=10, loc="left")
     axes[1].axhline(0.0, color="k", lw=0.8)
     axes[1].set_ylabel("w − median model [σ]")
+    if model.noise.active:
+        axes[1].set_title("residuals in units of the noise model's σ (median parameters)",
+                          fontsize=9, loc="left")
     axes[1].set_xlabel("time [d]")
     return fig

@@ -277,3 +277,20 @@ def test_the_data_figures_use_the_noise_models_sigma(real_runs) -> None:
         fig = plot_along_scan_residuals(res, nmean, map_post=summ.map, n_draws=40, seed=0)
         resid = fig.axes[1].get_lines()[0].get_ydata()
         assert spread[0] < np.std(resid) < spread[1], (which, np.std(resid))
+
+
+def test_what_the_reader_drops_is_said_as_a_bayesmap_note(tmp_path, capsys) -> None:
+    lines = SAMPLE.read_text().splitlines()
+    head, first = lines[0], lines[1]
+    start = first.index('"(') + 2  # the first transit's centroid_pos_al array
+    cells = first[start:].split(", ", 2)
+    lines[1] = first[:start] + cells[0] + ", NaN, " + cells[2]  # its second (used) CCD value
+    bad = tmp_path / "nan.csv"
+    bad.write_text("\n".join([head, *lines[1:]]) + "\n")
+    code = cli.main(["fit", "--gaia", str(bad), "--angular-radius", "0.1", "--L", "2",
+                     "--period", "3.0", "--out", str(tmp_path / "run"), "--nsteps", "40",
+                     "--nwalkers", "12"])
+    assert code == 0
+    err = capsys.readouterr().err
+    assert "bayesmap: warning: UserWarning:" in err
+    assert "dropping 1 CCD value(s) with used_by_agis_al true" in err and "table rows 0" in err

@@ -27,6 +27,11 @@ from bayesmap.data.files import DataFileError
 from bayesmap.data.gaia import J2017_5_DAYS_AFTER_J2010, read_gaia_epoch_astrometry
 
 NAN = math.nan
+# the fixture's NaN and empty CCD values carry used_by_agis_al true: the reader says it drops
+# them (asserted in test_reads_the_used_finite_values_of_one_source; quiet elsewhere)
+pytestmark = pytest.mark.filterwarnings(
+    r"ignore:.*dropping \d+ CCD value\(s\) with used_by_agis_al true:UserWarning")
+
 SRC_A, SRC_B = 5853498713190525696, 4295806720
 NS_DAY = 86_400 * 10**9
 TCB_J2017_5 = 236_682_000_000_000_000  # 2739.375 d in ns
@@ -235,7 +240,11 @@ def test_j2017_5_is_2739_375_days_after_j2010_tcb() -> None:
 @pytest.mark.parametrize("fmt", list(WRITERS))
 def test_reads_the_used_finite_values_of_one_source(tmp_path: Path, fmt: str) -> None:
     path = WRITERS[fmt](tmp_path)
-    _check(read_gaia_epoch_astrometry(path, source_id=SRC_A), _expected(SRC_A))
+    # the used values that are NaN or empty are dropped, and said
+    with pytest.warns(UserWarning, match=r"dropping 5 CCD value\(s\) with used_by_agis_al true "
+                      r"whose position, error, scan angle or time is missing .* rows 3, 4, 5\)"):
+        a = read_gaia_epoch_astrometry(path, source_id=SRC_A)
+    _check(a, _expected(SRC_A))
     _check(read_gaia_epoch_astrometry(path, source_id=np.int64(SRC_B)), _expected(SRC_B))
 
 

@@ -325,15 +325,15 @@ def _cmd_fit(args: argparse.Namespace, command: str) -> int:
         raise _UsageError(
             "expected --angular-radius only with astrometry (it scales positions, not flux)"
         )
-    ast = None
-    if args.astrometry:
-        ast = read_astrometry(args.astrometry, angular_radius=args.angular_radius)
-    scan = None
-    if args.gaia:
-        scan = read_gaia_epoch_astrometry(args.gaia, source_id=args.source_id)
-    elif args.along_scan:
-        scan = read_along_scan(args.along_scan)
-    ph = read_photometry(args.photometry) if args.photometry else None
+    ast = scan = None
+    with _warnings_as_notes():  # what the readers drop or doubt, as bayesmap notes
+        if args.astrometry:
+            ast = read_astrometry(args.astrometry, angular_radius=args.angular_radius)
+        if args.gaia:
+            scan = read_gaia_epoch_astrometry(args.gaia, source_id=args.source_id)
+        elif args.along_scan:
+            scan = read_along_scan(args.along_scan)
+        ph = read_photometry(args.photometry) if args.photometry else None
     truth = _read_truth(args.truth)
     fixed = dict(args.fixed)
     out = Path(args.out)

@@ -227,6 +227,13 @@ def read_gaia_epoch_astrometry(
             f"no usable CCD value for source_id {sid}: {len(rows)} transit(s), "
             f"{flag.size} CCD value(s), {why}",
         )
+    missing = flag & ~keep  # used by AGIS, yet NaN/empty here: said, not dropped silently
+    if missing.any():
+        bad_rows = np.unique(row_of[missing])
+        warnings.warn(f"{p}: dropping {int(missing.sum())} CCD value(s) with used_by_agis_al true "
+                      "whose position, error, scan angle or time is missing or not finite "
+                      f"(table rows {', '.join(map(str, bad_rows[:10]))}"
+                      f"{' ...' if bad_rows.size > 10 else ''})", UserWarning, stacklevel=2)
     no_plx = keep & ~np.isfinite(plx)
     if no_plx.any():
         if no_plx.sum() == keep.sum():

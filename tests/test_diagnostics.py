@@ -294,3 +294,20 @@ def test_what_the_reader_drops_is_said_as_a_bayesmap_note(tmp_path, capsys) -> N
     err = capsys.readouterr().err
     assert "bayesmap: warning: UserWarning:" in err
     assert "dropping 1 CCD value(s) with used_by_agis_al true" in err and "table rows 0" in err
+
+
+@pytest.mark.parametrize(("extra", "message"), [
+    (["--noise-scale", "--prior", "noise_scale_along_scan=uniform:-5,-1"],
+     "expected the prior of 'noise_scale_along_scan'"),
+    (["--noise-scale", "--fixed", "noise_scale_along_scan=0"], "expected fixed noise_scale"),
+    (["--fixed", "noise_scale_along_scan=1.3"], "needs a noise model"),
+])
+def test_bad_noise_settings_are_refused_before_anything_is_written(tmp_path, capsys, extra,
+                                                                   message) -> None:
+    out = tmp_path / "run"
+    code = cli.main(["fit", "--gaia", str(SAMPLE), "--angular-radius", "0.1", "--L", "2",
+                     "--period", "3.0", "--out", str(out), "--nsteps", "40", *extra])
+    assert code != 0
+    captured = capsys.readouterr()
+    assert message in captured.err, captured.err
+    assert "fitting" not in captured.out and not out.exists()

@@ -63,6 +63,7 @@ from bayesmap.data.files import (
 from bayesmap.data.gaia import read_gaia_epoch_astrometry
 from bayesmap.inference.results import SampleResult
 from bayesmap.inference.sampling import DEFAULT_TEMPERING, MAX_TEMPERING, ResumeWarning, sample
+from bayesmap.model.parameters import ParameterSpace
 from bayesmap.model.photocentre import relinearize
 from bayesmap.model.surface import SurfaceModel
 from bayesmap.output.summaries import circular_centred
@@ -337,7 +338,6 @@ def _cmd_fit(args: argparse.Namespace, command: str) -> int:
     truth = _read_truth(args.truth)
     fixed = dict(args.fixed)
     out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
     chain = out / CHAIN_FILE
     with _warnings_as_notes():
         extra: dict[str, Any] = {}
@@ -355,6 +355,9 @@ def _cmd_fit(args: argparse.Namespace, command: str) -> int:
         model = SurfaceModel(args.L, args.period, args.t0, ast, ph, **extra)
         if args.photocentre == "exact":
             model = _relinearized(model, priors, fixed, args.seed)
+        # the priors and fixed values checked before anything is printed or written
+        ParameterSpace.create(model.parameters, priors=priors, fixed=fixed)
+        out.mkdir(parents=True, exist_ok=True)
         if chain.exists() and args.restart:
             _note(f"starting afresh (--restart); the previous chain is kept as {chain}.bak")
         progress = _progress_available()

@@ -208,6 +208,10 @@ class ParameterSpace:
             if name in by_arg:
                 return by_arg[name]
             hint = _NEEDS.get(name, "")
+            if name.startswith(("noise_scale_", "excess_noise_")):
+                option = "--noise-scale" if name.startswith("noise") else "--excess-noise"
+                hint = (f"a noise model: SurfaceModel({name.rsplit('_', 2)[0]}=...), "
+                        f"CLI {option}")
             raise ValueError(f"expected {what} among the model's parameters {known}; got {name!r}"
                              + (f" ({name} needs {hint})" if hint else ""))
 
@@ -259,7 +263,11 @@ class ParameterSpace:
                                  "or bm.LogUniform(lo, hi); got none")
             prior = user_priors.get(p.name, p.prior)
             # an angle's prior wraps instead
-            pri[p.name] = prior if p.periodic else prior.truncate(*p.domain)
+            try:
+                pri[p.name] = prior if p.periodic else prior.truncate(*p.domain)
+            except ValueError as exc:
+                raise ValueError(f"expected the prior of {p.name!r} ({p.text}) to overlap its "
+                                 f"domain {p.domain}; got {prior}") from exc
         for key, bd in (bounds or {}).items():
             p = lookup(key, "bounds")
             if p.name not in pri:

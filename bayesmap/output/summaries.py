@@ -199,6 +199,16 @@ def circular_unwrap(values: Any, period: float) -> FloatArray:
     return c + np.angle(np.exp(1j * k * (v - c))) / k
 
 
+def _shortest_interval(values: FloatArray, mass: float) -> tuple[float, float]:
+    """The shortest interval holding ``mass`` of the draws (the HDI of a unimodal sample)."""
+    v = np.sort(np.asarray(values, dtype=float))
+    k = max(1, int(np.ceil(mass * v.size)))
+    if k >= v.size:
+        return float(v[0]), float(v[-1])
+    i = int(np.argmin(v[k - 1:] - v[: v.size - k + 1]))
+    return float(v[i]), float(v[i + k - 1])
+
+
 def circular_centred(values: Any, period: float, lowest: float) -> FloatArray:
     """:func:`circular_unwrap`, then shifted by whole periods so that the median lies in
     [lowest, lowest + period): a median and its interval printed from these are consistent
@@ -227,9 +237,9 @@ def summary(result: SampleResult, idata: Any | None = None) -> Any:
     """Table (pandas) of every free parameter and its derived quantities.
 
     Columns: arviz's ``az.summary`` of the run file's draws (mean, sd, 90% HDI, ESS,
-    ...), the median and the central 90% interval (``median``, ``q5``, ``q95``), and
-    for an angle (the position angle) the mean, sd and quantiles about its circular mean
-    (:func:`circular_unwrap`); then
+    ...; not R-hat, which treats emcee's walkers as independent chains), the median and
+    the central 90% interval (``median``, ``q5``, ``q95``), and for an angle (the position
+    angle) the mean, sd, HDI and quantiles on the range of :func:`circular_centred`; then
     emcee's τ (``tau_emcee``, steps) and ESS (``ess_emcee``); then the posterior contraction
     1 − Var_post/Var_prior of the row's parameter (``contraction``) and ``constraint``:
     ``"prior-dominated"`` below 0.5, else ``"data"`` (:mod:`bayesmap.output.diagnostics`).
@@ -250,6 +260,8 @@ def summary(result: SampleResult, idata: Any | None = None) -> Any:
     with warnings.catch_warnings():
         warnings.filterwarnings("ignore", message="More chains .* than draws", category=UserWarning)
         table = az.summary(idata, var_names=names, hdi_prob=0.9, kind="all", round_to="none")
+    # emcee's walkers are not independent chains: arviz's R-hat over them says nothing
+    table = table.drop(columns=[c for c in ("r_hat",) if c in table.columns])
     period = {n: _period_of(space, n) for n in names}
     vals = {n: np.asarray(idata.posterior[n].values, dtype=float).ravel() for n in names}
     # an angle: centre on its circular mean, so quantiles and moments mean something
@@ -258,6 +270,7 @@ def summary(result: SampleResult, idata: Any | None = None) -> Any:
             vals[n] = circular_centred(vals[n], per, _lowest(space, n))
             table.loc[n, "mean"] = float(np.mean(vals[n]))
             table.loc[n, "sd"] = float(np.std(vals[n]))
+            table.loc[n, ["hdi_5%", "hdi_95%"]] = _shortest_interval(vals[n], 0.9)
     q = {n: np.percentile(vals[n], [5, 50, 95]) for n in names}
     table["median"] = [q[n][1] for n in table.index]
     table["q5"] = [q[n][0] for n in table.index]
@@ -422,13 +435,22 @@ def corner_plot(
     opts.update(kwargs)
     for j, name in enumerate(space.free):
         per = _period_of(space, name)
-        if per is not None:
-            samples[:, j] = circular_unwrap(samples[:, j], per)
+        if per is not None:  # on the same range as the summary table (median in the domain)
+            samples[:, j] = circular_centred(samples[:, j], per, _lowest(space, name))
             t_j = None if tr is None else tr[j]
             if tr is not None and t_j is not None:
                 c = float(np.mean(samples[:, j]))
                 tr[j] = c + float(np.angle(np.exp(1j * (t_j - c))))
-    fig = corner.corner(samples, truths=tr, **opts)
+    import logging
+
+    # corner logs "Too few points to create valid contours" for a narrow or short chain
+    quiet = logging.getLogger()
+    level = quiet.level
+    quiet.setLevel(max(level, logging.ERROR))
+    try:
+        fig = corner.corner(samples, truths=tr, **opts)
+    finally:
+        quiet.setLevel(level)
     if not opts.get("show_titles"):
         _titles(fig, samples, list(opts["labels"]))
     return fig

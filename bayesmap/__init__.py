@@ -39,6 +39,13 @@ from bayesmap.inference.sampling import BackendMismatchError, ShortChainWarning,
 from bayesmap.model import parameters, photocentre
 from bayesmap.model.components import LinearComponent, register_component
 from bayesmap.model.kinds import ChannelKind, Term, register_kind
+from bayesmap.model.orbits import (
+    KeplerOrbit,
+    campbell,
+    eccentric_anomaly,
+    planet_mass,
+    thiele_innes,
+)
 from bayesmap.model.parameters import (
     PARAMETERS,
     Cosine,
@@ -92,6 +99,7 @@ __all__ = [
     "DataFileError",
     "GMRFPrior",
     "GridMAP",
+    "KeplerOrbit",
     "LinearComponent",
     "LogUniform",
     "MapPosterior",
@@ -111,12 +119,14 @@ __all__ = [
     "Uniform",
     "__version__",
     "basis",
+    "campbell",
     "complex_to_real",
     "corner_plot",
     "darkest_point",
     "decompose",
     "degrees_orders",
     "design_matrix",
+    "eccentric_anomaly",
     "evaluate",
     "evaluate_grid",
     "evidence_curve",
@@ -142,6 +152,7 @@ __all__ = [
     "observe_along_scan",
     "parameters",
     "photocentre",
+    "planet_mass",
     "plots",
     "prior_variance",
     "rank",
@@ -164,6 +175,7 @@ __all__ = [
     "spots",
     "summarize",
     "summary",
+    "thiele_innes",
     "to_inference_data",
     "to_starry",
     "wigner_d",

@@ -102,6 +102,11 @@ class LinearComponent:
     kind: str = ""
     parameters: tuple[Any, ...] = ()
     names: tuple[str, ...] = ()
+    #: Non-empty: the component acts on rows of these channel frames (e.g. ``("sky",)`` for an
+    #: orbit on the celestial sphere); it is then given each row's weights of (X, Y, F)
+    #: (``projection``, (N, 3)) and frame (``frames``, (N,)) as keywords of :meth:`columns`,
+    #: and a model without an astrometric channel in those frames refuses it.
+    frames: tuple[str, ...] = ()
 
     @property
     def arguments(self) -> tuple[str, ...]:

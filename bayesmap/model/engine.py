@@ -112,13 +112,17 @@ class EvidenceEngine:
     noise : NoiseModel, optional
         Sampled noise scales and excess noises (:mod:`bayesmap.model.noise`).
     row_kinds : (N,) each row's channel kind (for the noise model)
+    row_projection, row_frames : (N, 3) each row's weights of (X, Y, F) and (N,) its frame
+        (for components that act on some frames)
     """
 
     def __init__(self, L: int, period: float, t0: float, terms: Sequence[Term], times: FloatArray,
                  weights: FloatArray, sigma: FloatArray, y: FloatArray, row_channels: NDArray[Any],
                  nuisances: Nuisances, components: Sequence[LinearComponent], prior: MapPrior,
                  sky: bool, noise: NoiseModel | None = None,
-                 row_kinds: Sequence[str] | None = None) -> None:
+                 row_kinds: Sequence[str] | None = None,
+                 row_projection: FloatArray | None = None,
+                 row_frames: Sequence[str] | None = None) -> None:
         self.L, self.period, self.t0 = L, period, t0
         self.terms = tuple(terms)
         # the kernel of each term
@@ -156,6 +160,10 @@ class EvidenceEngine:
         phase = kernel_parts(L, np.zeros(()), self.ids, np.zeros(0))[1][:, 0]
         self.columns = ev.WhitenedColumns(self.data.Lg, self.layout, self.r_map, nuisances.sd,
                                           phase)
+        # what components acting on some frames are given (LinearComponent.frames)
+        self.row_projection = np.zeros((self.n_data, 3)) if row_projection is None \
+            else row_projection
+        self.row_frames = tuple(row_frames) if row_frames is not None else ("",) * self.n_data
         self.noise = NoiseModel() if noise is None else noise
         self.row_kinds = tuple(str(k) for k in (row_kinds if row_kinds is not None
                                                 else ("",) * self.n_data))
@@ -262,9 +270,13 @@ class EvidenceEngine:
         if not self.components:
             return None
         K, N = batch.size, self.times.size
-        blocks = [checked_columns(c, c.columns(self.times, self.row_channels,
-                                               {a: batch.extra[a] for a in c.arguments}), K, N)
-                  for c in self.components]
+        blocks = []
+        for c in self.components:
+            args = {a: batch.extra[a] for a in c.arguments}
+            rows = {"projection": self.row_projection, "frames": self.row_frames} \
+                if c.frames else {}
+            blocks.append(checked_columns(c, c.columns(self.times, self.row_channels, args,
+                                                       **rows), K, N))
         return np.concatenate([np.broadcast_to(b, (batch.size,) + b.shape[-2:]) for b in blocks],
                               axis=-1)
 

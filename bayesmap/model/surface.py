@@ -194,6 +194,7 @@ class SurfaceModel:
         self.channels = _gather_channels(astrometry, photometry, along_scan, channels)
         self.kinds = tuple(_kind_of(c) for c in self.channels)
         self.sky = _sky_orientation(self.channels, self.kinds, sky_orientation)
+        _check_component_frames(self.components, self.channels, self.kinds)
         self.angular_radius = None if angular_radius is None else \
             _validate.positive_scalar(angular_radius, "angular_radius")
         if along_scan is not None and along_scan.unit == "mas" and self.angular_radius is None:
@@ -385,7 +386,11 @@ class SurfaceModel:
                                     for c, k in zip(self.channels, self.kinds)])
         engine = EvidenceEngine(self.L, self.period, self.t0, terms, t, weights, sigma, self.y,
                                 rows, self.nuisances, self.components, self.prior, self.sky,
-                                noise=self.noise, row_kinds=tuple(row_kinds.tolist()))
+                                noise=self.noise, row_kinds=tuple(row_kinds.tolist()),
+                                row_projection=np.concatenate([c.projection
+                                                               for c in self.channels]),
+                                row_frames=tuple(f for c in self.channels
+                                                 for f in [c.frame] * c.size))
         self.n_data = engine.n_data
         self.noise_variance = sigma**2
         return engine
@@ -488,8 +493,8 @@ class SurfaceModel:
         order of :attr:`positional`, or one mapping.  Unknown names, complex or non-numeric
         values and arguments the model does not have raise ``ValueError``; values outside
         the support are flagged (the evidence is then −inf).  ``geometry_only`` lets the
-        prior's and the noise model's arguments be left out (for the design and the
-        sensitivity).
+        prior's, the noise model's and the components' arguments be left out (for the design
+        and the sensitivity).
         """
         named = self._named(args, params)
         decl = self._declarations
@@ -500,7 +505,8 @@ class SurfaceModel:
         self._refuse_absent(named)
         missing = decl.required - named.keys()
         if geometry_only:
-            missing -= {*self.prior.arguments, *self.noise.arguments}
+            missing -= {*self.prior.arguments, *self.noise.arguments,
+                        *(a for c in self.components for a in c.arguments)}
         if missing:
             if "u1" in missing or "u2" in missing:
                 raise ValueError("expected u1, u2 for a model whose limb darkening is sampled; "
@@ -539,9 +545,10 @@ class SurfaceModel:
             else np.zeros((ok.size, 0))
         if self.n_limb:
             ok &= physical_limb_darkening(law)
-        extra = {a: flat[a] for c in self.components for a in c.arguments}
+        extra = {a: flat[a] for c in self.components for a in c.arguments if a in flat}
         for c in self.components:
-            ok &= np.asarray(c.support({a: flat[a] for a in c.arguments}), dtype=bool)
+            if all(a in flat for a in c.arguments):  # absent only for the geometry
+                ok &= np.asarray(c.support({a: flat[a] for a in c.arguments}), dtype=bool)
         scales = {name: flat[name] for _, name in self.engine.scaled}
         noise = {a: flat[a] for a in self.noise.arguments if a in flat}
         batch = Batch(flat["beta"], prior_args, flat["position_angle"] if self.sky else None,
@@ -842,6 +849,19 @@ def _checked_component(c: Any) -> LinearComponent:
         raise TypeError(f"expected LinearComponent objects in components; got {type(c).__name__}")
     checked_config(c, COMPONENTS, "component")
     return c
+
+
+def _check_component_frames(components: Sequence[LinearComponent], channels: Sequence[Channel],
+                            kinds: Sequence[ChannelKind]) -> None:
+    """A component that acts on some frames (an orbit on the sky) needs astrometry there."""
+    for comp in components:
+        if comp.frames and not any(k.astrometric and c.frame in comp.frames
+                                   for c, k in zip(channels, kinds)):
+            have = sorted({f"{c.name} ({k.name}, frame {c.frame!r})"
+                           for c, k in zip(channels, kinds)})
+            raise ValueError(f"expected astrometry in frame {' or '.join(comp.frames)} for "
+                             f"{type(comp).__name__} (kind {comp.kind!r}): it moves the "
+                             f"photocentre on the sky; the model has {have}")
 
 
 def _gather_channels(astrometry: AstrometricData | None, photometry: PhotometricData | None,

@@ -1,0 +1,237 @@
+r"""Keplerian orbits of the star's photocentre, marginalised with the map: planets in the jitter.
+
+A planet of period P and eccentricity e moves the photocentre on a Keplerian ellipse
+(``shared/CONVENTIONS.md``, "Planets").  With the mean anomaly
+:math:`M(t) = M_0 + 2\pi(t - t_\mathrm{ref})/P` and the eccentric anomaly E of Kepler's
+equation :math:`E - e\sin E = M`, write :math:`X_K = \cos E - e` and
+:math:`Y_K = \sqrt{1 - e^2}\sin E`.  The Thiele–Innes constants A, B, F, G (mas, as in Gaia
+DR3's non-single-star tables) add
+
+.. math:: \Delta\alpha^*_\mathrm{orb} = B X_K + G Y_K,\qquad
+          \Delta\delta_\mathrm{orb} = A X_K + F Y_K
+
+to the celestial offsets, so a sky-frame row with weights (p_x, p_y) on (X'', Y'') =
+(−Δα*, Δδ) gains :math:`-p_x\Delta\alpha^* + p_y\Delta\delta`; on an along-scan row,
+(p_x, p_y) = (−sin ψ, cos ψ), that is :math:`\Delta\alpha^*\sin\psi + \Delta\delta\cos\psi`.
+
+The orbit is linear in (A, B, F, G) once (P, e, M₀) are fixed, so :class:`KeplerOrbit` is a
+:class:`~bayesmap.model.components.LinearComponent`: its four columns depend on the sampled
+``orbital_period`` (days), ``eccentricity`` and ``mean_anomaly`` (radians at t_ref), and the
+Thiele–Innes constants are marginalised with the map and the nuisances under a Gaussian
+prior N(0, s²) each (``thiele_innes_sd``, mas).  The evidence stays exact; the columns cost
+O(N) per walker (one Kepler solve per epoch) and augment the Gram by four columns
+(:mod:`bayesmap.model.engine`).
+
+Priors (the defaults, each replaceable by the user's):
+
+* ``orbital_period``: log-uniform on [max(2 × the smallest spacing between epochs,
+  span/1000), 2 × span], the periods the data sample (:meth:`KeplerOrbit.for_times`);
+* ``eccentricity``: uniform on [0, 0.95] (e ≥ 1 is outside the domain);
+* ``mean_anomaly``: uniform on the circle.
+
+A Gaussian prior on (A, B, F, G) is not an isotropic orientation with a chosen mass
+prior: :func:`campbell` turns each conditional draw into (a₀, i_orb, Ω_orb, ω), and
+:func:`planet_mass` solves the mass function for the planet's mass.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import replace
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from bayesmap.model.components import LinearComponent, register_component
+from bayesmap.model.distributions import LogUniform, Uniform
+from bayesmap.model.parameters import Parameter
+from bayesmap.util.types import FloatArray
+
+__all__ = ["KeplerOrbit", "campbell", "eccentric_anomaly", "planet_mass", "thiele_innes"]
+
+#: Newton steps of :func:`eccentric_anomaly` (each at least doubles the correct digits near
+#: the root from the starting point used; 12 reach rounding for every e < 0.99 tested)
+_NEWTON_STEPS = 12
+ECCENTRICITY_MAX = 0.95
+
+_PERIOD = Parameter("orbital_period", LogUniform(1.0, 1e4), (0.0, np.inf), r"$P_\mathrm{orb}$",
+                    "orbital period P_orb [d]", open_bounds=(True, False))
+_ECC = Parameter("eccentricity", Uniform(0.0, ECCENTRICITY_MAX), (0.0, 1.0), r"$e$",
+                 "orbital eccentricity e", open_bounds=(False, True))
+_ANOMALY = Parameter("mean_anomaly", Uniform(0.0, 2 * np.pi), (0.0, 2 * np.pi), r"$M_0$",
+                     "mean anomaly M₀ at the reference epoch [rad]", open_bounds=(False, True),
+                     periodic=True)
+
+
+def eccentric_anomaly(mean_anomaly: ArrayLike, eccentricity: ArrayLike) -> FloatArray:
+    """E solving Kepler's equation E − e sin E = M, elementwise (broadcast), for 0 ≤ e < 1.
+
+    Newton's method from E₀ = M + e sin M / (1 − sin(M + e) + sin M) (Danby's start, which
+    keeps the iteration monotone) on M reduced to [−π, π]; the result is E for the reduced
+    M plus the removed whole turns.  Accurate to ~1e-15 rad for e < 0.99 (tested against a
+    bisection to rounding).
+    """
+    M = np.asarray(mean_anomaly, dtype=float)
+    e = np.asarray(eccentricity, dtype=float)
+    turns = np.round(M / (2 * np.pi))
+    m = M - 2 * np.pi * turns  # [−π, π]
+    E = m + 0.85 * e * np.sign(np.where(m == 0, 1.0, m))  # Danby (1987)'s starting value
+    for _ in range(_NEWTON_STEPS):
+        f = E - e * np.sin(E) - m
+        fp = 1.0 - e * np.cos(E)
+        E = E - f / fp
+    return E + 2 * np.pi * turns
+
+
+def thiele_innes(a0: ArrayLike, inclination: ArrayLike, node: ArrayLike, periastron: ArrayLike
+                 ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    """(A, B, F, G) from the Campbell elements (a₀, i_orb, Ω_orb, ω), as in the conventions."""
+    a, i, W, w = (np.asarray(v, dtype=float) for v in (a0, inclination, node, periastron))
+    ci = np.cos(i)
+    A = a * (np.cos(w) * np.cos(W) - np.sin(w) * np.sin(W) * ci)
+    B = a * (np.cos(w) * np.sin(W) + np.sin(w) * np.cos(W) * ci)
+    F = -a * (np.sin(w) * np.cos(W) + np.cos(w) * np.sin(W) * ci)
+    G = -a * (np.sin(w) * np.sin(W) - np.cos(w) * np.cos(W) * ci)
+    return A, B, F, G
+
+
+def campbell(A: ArrayLike, B: ArrayLike, F: ArrayLike, G: ArrayLike
+             ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    """(a₀, i_orb, Ω_orb, ω) from the Thiele–Innes constants: the inverse of :func:`thiele_innes`.
+
+    From the conventions' formulas, A + G = a₀(1 + cos i) cos(ω + Ω),
+    B − F = a₀(1 + cos i) sin(ω + Ω), A − G = a₀(1 − cos i) cos(ω − Ω) and
+    B + F = −a₀(1 − cos i) sin(ω − Ω); so ω + Ω = atan2(B − F, A + G) and
+    ω − Ω = atan2(−B − F, A − G).  The invariants k = (A² + B² + F² + G²)/2 = a₀²(1 + cos²i)/2
+    and j = AG − BF = a₀² cos i give a₀² = k + √(k² − j²) and cos i = j / a₀².
+    Ω_orb is put in [0, π) with ω shifted by π alongside, the pair astrometry cannot tell
+    from (ω + π, Ω + π); i_orb in [0, π].
+    """
+    A, B, F, G = (np.asarray(v, dtype=float) for v in (A, B, F, G))
+    k = 0.5 * (A**2 + B**2 + F**2 + G**2)
+    j = A * G - B * F
+    a2 = k + np.sqrt(np.clip(k**2 - j**2, 0.0, None))
+    a0 = np.sqrt(a2)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        inc = np.arccos(np.clip(np.where(a2 > 0, j / a2, 1.0), -1.0, 1.0))
+    plus = np.arctan2(B - F, A + G)    # ω + Ω
+    minus = np.arctan2(-B - F, A - G)  # ω − Ω
+    node = 0.5 * (plus - minus)
+    peri = 0.5 * (plus + minus)
+    # (ω, Ω) and (ω + π, Ω + π) give the same constants: Ω in [0, π)
+    shift = np.floor(node / np.pi)
+    node = node - np.pi * shift
+    peri = np.mod(peri - np.pi * shift, 2 * np.pi)
+    return a0, inc, node, peri
+
+
+def planet_mass(a0_mas: ArrayLike, parallax_mas: ArrayLike, period_days: ArrayLike,
+                stellar_mass: ArrayLike) -> FloatArray:
+    """The companion's mass (M☉) from the photocentre orbit of a dark companion.
+
+    (a₀/ϖ)³ / P_yr² = m³/(M★ + m)² (AU, Julian years, M☉), solved as it stands: the left
+    side f is the mass function, and m is the one positive root of m³ − f(M★ + m)² = 0
+    (increasing in m for m > 0), found by Newton's method from above
+    (m₀ = f^{1/3} M★^{2/3} + f, an upper bound), to rounding.  NaN where ϖ ≤ 0 or M★ ≤ 0.
+    """
+    a0, plx, P, Ms = np.broadcast_arrays(*(np.asarray(v, dtype=float)
+                                           for v in (a0_mas, parallax_mas, period_days,
+                                                     stellar_mass)))
+    ok = (plx > 0) & (Ms > 0) & (P > 0) & (a0 >= 0)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        f = np.where(ok, (a0 / plx) ** 3 / (P / 365.25) ** 2, np.nan)
+        m = np.cbrt(f) * np.cbrt(Ms) ** 2 + f  # ≥ the root: m³ = f (M + m)² ≤ ...
+        for _ in range(60):
+            g = m**3 - f * (Ms + m) ** 2
+            gp = 3 * m**2 - 2 * f * (Ms + m)
+            step = np.where(gp > 0, g / gp, 0.0)
+            m = m - step
+    return np.where(ok, m, np.nan)
+
+
+def _with_suffix(p: Parameter, suffix: str, **changes: Any) -> Parameter:
+    name = p.name + suffix
+    return replace(p, name=name, argument=name, **changes)
+
+
+@register_component
+class KeplerOrbit(LinearComponent):
+    """A Keplerian orbit of the photocentre on the model's sky-frame astrometry.
+
+    Parameters
+    ----------
+    index : int
+        1 for the first planet (parameter names ``orbital_period``, ...), k for the k-th
+        (``orbital_period_k``, ...).
+    period_range : (float, float)
+        The default log-uniform prior of ``orbital_period`` (days); :meth:`for_times` sets it
+        from the data.
+    thiele_innes_sd : float
+        Prior sd of each Thiele–Innes constant (mas, the astrometry's unit).
+    reference_epoch : float
+        t_ref of the mean anomaly, on the data's time scale (Gaia: 0, J2017.5).
+    """
+
+    kind = "kepler_orbit"
+    frames = ("sky",)
+
+    def __init__(self, index: int = 1, period_range: Sequence[float] = (1.0, 1e4),
+                 thiele_innes_sd: float = 10.0, reference_epoch: float = 0.0) -> None:
+        self.index = int(index)
+        if self.index < 1:
+            raise ValueError(f"expected a planet index >= 1; got {index}")
+        lo, hi = (float(v) for v in period_range)
+        if not (np.isfinite(lo) and np.isfinite(hi) and 0 < lo < hi):
+            raise ValueError(f"expected a period range 0 < lo < hi (days); got {period_range}")
+        self.period_range = (lo, hi)
+        self.thiele_innes_sd = float(thiele_innes_sd)
+        if not (np.isfinite(self.thiele_innes_sd) and self.thiele_innes_sd > 0):
+            raise ValueError(f"expected thiele_innes_sd > 0 (mas); got {thiele_innes_sd}")
+        self.reference_epoch = float(reference_epoch)
+        suffix = "" if self.index == 1 else f"_{self.index}"
+        self.suffix = suffix
+        self.parameters = (_with_suffix(_PERIOD, suffix, prior=LogUniform(lo, hi)),
+                           _with_suffix(_ECC, suffix), _with_suffix(_ANOMALY, suffix))
+        self.names = tuple(f"thiele_innes_{c}{suffix}" for c in "ABFG")
+
+    @classmethod
+    def for_times(cls, times: ArrayLike, index: int = 1, **kwargs: Any) -> KeplerOrbit:
+        """An orbit whose period prior spans what epochs at ``times`` sample: log-uniform on
+        [max(2 × the smallest spacing, span/1000), 2 × span]."""
+        t = np.unique(np.asarray(times, dtype=float))
+        if t.size < 3:
+            raise ValueError(f"expected at least 3 distinct epochs for an orbit; got {t.size}")
+        span = float(t[-1] - t[0])
+        lo = max(2.0 * float(np.min(np.diff(t))), span / 1000.0)
+        return cls(index, (lo, 2.0 * span), **kwargs)
+
+    def columns(self, times: FloatArray, channels: Sequence[str], args: Mapping[str, FloatArray],
+                projection: FloatArray | None = None, frames: Sequence[str] | None = None
+                ) -> FloatArray:
+        if projection is None or frames is None:
+            raise ValueError("expected the rows' sky-frame weights: a KeplerOrbit needs the "
+                             "model's projection (it is given by SurfaceModel)")
+        P = args[f"orbital_period{self.suffix}"][:, None]
+        e = args[f"eccentricity{self.suffix}"][:, None]
+        M0 = args[f"mean_anomaly{self.suffix}"][:, None]
+        M = M0 + 2 * np.pi * (times[None, :] - self.reference_epoch) / P
+        E = eccentric_anomaly(M, e)
+        XK = np.cos(E) - e
+        YK = np.sqrt(1.0 - e**2) * np.sin(E)
+        on = np.asarray(frames) == "sky"
+        px = np.where(on, projection[:, 0], 0.0)[None, :]
+        py = np.where(on, projection[:, 1], 0.0)[None, :]
+        # a row gains −p_x Δα* + p_y Δδ with Δα* = B X_K + G Y_K and Δδ = A X_K + F Y_K
+        return np.stack([py * XK, -px * XK, py * YK, -px * YK], axis=-1)
+
+    def sd(self, y: FloatArray) -> FloatArray:
+        return np.full(4, self.thiele_innes_sd)
+
+    def support(self, args: Mapping[str, FloatArray]) -> Any:
+        e = args[f"eccentricity{self.suffix}"]
+        return (e >= 0) & (e < 1) & (args[f"orbital_period{self.suffix}"] > 0)
+
+    def config(self) -> dict[str, Any]:
+        return {"kind": self.kind, "index": self.index, "period_range": list(self.period_range),
+                "thiele_innes_sd": self.thiele_innes_sd, "reference_epoch": self.reference_epoch}

@@ -1,0 +1,196 @@
+"""Keplerian orbits marginalised with the map (bayesmap.model.orbits).
+
+References built independently: Kepler's equation by bisection, the orbit on the sky from
+the conventions' formulas with scipy's root finder, the nine-parameter weighted least
+squares, and the dense Gaussian.
+"""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import pytest
+from scipy import optimize, stats
+
+import bayesmap as bm
+
+L, THETA, P_ROT = 3, 0.3, 3.1
+
+
+def _kepler_by_bisection(M: float, e: float) -> float:
+    m = (M + np.pi) % (2 * np.pi) - np.pi
+    E = optimize.brentq(lambda x: x - e * np.sin(x) - m, -np.pi - 1, np.pi + 1, xtol=1e-16,
+                        rtol=4 * np.finfo(float).eps, maxiter=500)
+    return E + (M - m)
+
+
+def _orbit_offsets(t: np.ndarray, P: float, e: float, M0: float, ti: tuple) -> tuple:
+    """(Δα*, Δδ) of the photocentre from the conventions, Kepler solved per epoch by brentq."""
+    A, B, F, G = ti
+    E = np.array([_kepler_by_bisection(M0 + 2 * np.pi * tk / P, e) for tk in t])
+    XK, YK = np.cos(E) - e, np.sqrt(1 - e**2) * np.sin(E)
+    return B * XK + G * YK, A * XK + F * YK
+
+
+def _star(rng: np.random.Generator, *, coeffs: np.ndarray | None, orbit: dict | None,
+          sigma: float = 0.01, n_pairs: int = 40, motion: float = 1.0) -> bm.AlongScanData:
+    t, psi, fpar = bm.gaia_scan_law(n_pairs=n_pairs, rng=rng)
+    w = np.zeros(t.size)
+    if coeffs is not None:
+        w += THETA * bm.design_matrix(L, 0.6, t, period=P_ROT, kind="along_scan",
+                                      position_angle=2.2, scan_angle=psi) @ coeffs
+    if orbit is not None:
+        da, dd = _orbit_offsets(t, orbit["P"], orbit["e"], orbit["M0"], orbit["ti"])
+        w += da * np.sin(psi) + dd * np.cos(psi)
+    w += motion * (4.0 * np.sin(psi) - 3.0 * np.cos(psi) + 12.0 * fpar + 0.002 * t * np.sin(psi))
+    return bm.AlongScanData(t, w + sigma * rng.standard_normal(t.size), sigma, psi,
+                            parallax_factor=fpar, unit="mas")
+
+
+@pytest.mark.parametrize("e", [0.0, 0.3, 0.7, 0.9, 0.98])
+def test_the_kepler_solver_is_exact_to_1e_12(e: float) -> None:
+    M = np.random.default_rng(1).uniform(-30.0, 30.0, 400)
+    E = bm.eccentric_anomaly(M, e)
+    ref = np.array([_kepler_by_bisection(m, e) for m in M])
+    assert np.max(np.abs(E - ref)) < 1e-12
+    # vectorised over walkers: (K, 1) eccentricities against (K, N) anomalies
+    batch = bm.eccentric_anomaly(np.stack([M, M]), np.array([[e], [0.5]]))
+    np.testing.assert_array_equal(batch[0], E)
+
+
+def test_campbell_elements_round_trip_through_thiele_innes() -> None:
+    rng = np.random.default_rng(2)
+    a0 = rng.uniform(0.01, 2.0, 200)
+    inc = np.arccos(rng.uniform(-0.99, 0.99, 200))
+    node = rng.uniform(0, np.pi, 200)
+    peri = rng.uniform(0, 2 * np.pi, 200)
+    back = bm.campbell(*bm.thiele_innes(a0, inc, node, peri))
+    for got, want in zip(back, (a0, inc, node, peri)):
+        np.testing.assert_allclose(got, want, rtol=1e-9, atol=1e-9)
+    # (ω + π, Ω + π) gives the same constants and the same elements back
+    np.testing.assert_allclose(bm.thiele_innes(a0, inc, node + np.pi, peri + np.pi),
+                               bm.thiele_innes(a0, inc, node, peri), atol=1e-12)
+
+
+def test_the_planet_mass_solves_the_full_mass_function() -> None:
+    # Jupiter around the Sun seen from 10 pc: a0 = (m/(M+m)) 5.2 AU, P = 11.86 yr
+    m_j, a_au, P_yr, plx = 9.546e-4, 5.2026, 11.862, 100.0
+    a0 = m_j / (1 + m_j) * a_au * plx
+    assert bm.planet_mass(a0, plx, P_yr * 365.25, 1.0) == pytest.approx(m_j, rel=2e-3)
+    # a companion not small against the star: the equation holds exactly
+    a0s = np.array([5.0, 30.0, 200.0])
+    m = bm.planet_mass(a0s, 50.0, 400.0, 0.8)
+    f = (a0s / 50.0) ** 3 / (400.0 / 365.25) ** 2
+    np.testing.assert_allclose(m**3 / (0.8 + m) ** 2, f, rtol=1e-12)
+    assert np.all(np.isnan(bm.planet_mass(1.0, [0.0, 5.0], 100.0, [1.0, 0.0])))
+
+
+def test_with_the_map_off_the_orbit_and_nuisances_are_the_weighted_least_squares() -> None:
+    rng = np.random.default_rng(3)
+    orbit = {"P": 410.0, "e": 0.35, "M0": 1.1, "ti": (0.3, -0.2, 0.15, 0.25)}
+    data = _star(rng, coeffs=None, orbit=orbit)
+    comp = bm.KeplerOrbit(period_range=(50.0, 3000.0), thiele_innes_sd=1e4)
+    model = bm.SurfaceModel(L, P_ROT, along_scan=data, angular_radius=THETA, components=[comp])
+    args = {"beta": 0.6, "lam": 1e14, "gamma": 1.0, "kappa": 2.0, "position_angle": 2.2,
+            "orbital_period": orbit["P"], "eccentricity": orbit["e"], "mean_anomaly": orbit["M0"]}
+    post = model.nuisance_posterior(**args)
+    # the nine-column weighted least squares, columns from the conventions
+    t, psi = data.times, data.scan_angle
+    E = np.array([_kepler_by_bisection(orbit["M0"] + 2 * np.pi * tk / orbit["P"], orbit["e"])
+                  for tk in t])
+    XK, YK = np.cos(E) - orbit["e"], np.sqrt(1 - orbit["e"] ** 2) * np.sin(E)
+    names, five = data.nuisance_design()
+    X = np.column_stack([five, XK * np.cos(psi), XK * np.sin(psi), YK * np.cos(psi),
+                         YK * np.sin(psi)])
+    Xw, yw = X / data.sigma[:, None], data.w / data.sigma
+    cov = np.linalg.inv(Xw.T @ Xw)
+    mean = cov @ Xw.T @ yw
+    assert post.names == (*names, "thiele_innes_A", "thiele_innes_B", "thiele_innes_F",
+                          "thiele_innes_G")
+    np.testing.assert_allclose(post.mean, mean, rtol=1e-6, atol=1e-9)
+    np.testing.assert_allclose(post.cov, cov, rtol=1e-5, atol=1e-14)
+    assert np.all(np.abs(post.mean[-4:] - orbit["ti"]) < 5 * np.sqrt(np.diag(cov))[-4:])
+
+
+def test_with_spots_the_evidence_is_the_dense_gaussian() -> None:
+    rng = np.random.default_rng(4)
+    orbit = {"P": 700.0, "e": 0.5, "M0": 4.0, "ti": (0.05, 0.02, -0.04, 0.03)}
+    # motions of the size of the signals keep the float64 reference itself exact (mas-size ones
+    # make its yᵀC⁻¹y ~ 1e10 cancel against the Woodbury term at ~1e-6: tests/test_nuisances.py)
+    data = _star(rng, coeffs=bm.spot(L, 0.3, 0.5, 0.2), orbit=orbit, sigma=2e-3, n_pairs=30,
+                 motion=1e-3)
+    comp = bm.KeplerOrbit(period_range=(50.0, 3000.0), thiele_innes_sd=0.1)
+    model = bm.SurfaceModel(L, P_ROT, along_scan=data, angular_radius=THETA, components=[comp])
+    for P, e, M0 in ((700.0, 0.5, 4.0), (123.0, 0.1, 0.3), (2500.0, 0.9, 2.0)):
+        args = {"beta": 0.6, "lam": 50.0, "gamma": 1.0, "kappa": 2.0, "position_angle": 2.2,
+                "orbital_period": P, "eccentricity": e, "mean_anomaly": M0}
+        got = model.log_evidence(**args)
+        t, psi = data.times, data.scan_angle
+        E = np.array([_kepler_by_bisection(M0 + 2 * np.pi * tk / P, e) for tk in t])
+        XK, YK = np.cos(E) - e, np.sqrt(1 - e**2) * np.sin(E)
+        C = np.column_stack([XK * np.cos(psi), XK * np.sin(psi), YK * np.cos(psi),
+                             YK * np.sin(psi)]) * 0.1
+        A = model.design(0.6, 2.2, THETA)
+        cov0 = (np.diag(data.sigma**2) + A @ np.diag(bm.prior_variance(L, 50.0, 1.0, 2.0)) @ A.T
+                + C @ C.T)
+        N = model.nuisances.columns * model.nuisances.sd
+        Lc = np.linalg.cholesky(cov0)
+        Gn = np.linalg.solve(Lc, N)
+        u = Gn.T @ np.linalg.solve(Lc, model.y)
+        Mn = np.eye(N.shape[1]) + Gn.T @ Gn
+        ref = (float(stats.multivariate_normal(np.zeros(model.y.size), cov0).logpdf(model.y))
+               - 0.5 * np.linalg.slogdet(Mn)[1] + 0.5 * float(u @ np.linalg.solve(Mn, u)))
+        assert got == pytest.approx(ref, rel=1e-8), (P, e, M0)
+
+
+def test_the_evidence_finds_an_injected_orbit_and_the_orbit_survives_a_run_file(tmp_path) -> None:
+    rng = np.random.default_rng(5)
+    orbit = {"P": 520.0, "e": 0.2, "M0": 2.0, "ti": (0.4, 0.1, -0.3, 0.2)}
+    data = _star(rng, coeffs=bm.spot(L, 0.3, 0.5, 0.2), orbit=orbit, sigma=0.01)
+    comp = bm.KeplerOrbit.for_times(data.times, thiele_innes_sd=1.0)
+    lo, hi = comp.period_range
+    assert lo < 520.0 < hi
+    model = bm.SurfaceModel(L, P_ROT, along_scan=data, angular_radius=THETA, components=[comp])
+    periods = np.exp(np.linspace(np.log(100.0), np.log(2000.0), 400))
+    base = {"beta": 0.6, "lam": 50.0, "gamma": 1.0, "kappa": 2.0, "position_angle": 2.2}
+    best = [max(model.log_evidence(**base, orbital_period=P, eccentricity=0.2,
+                                   mean_anomaly=np.linspace(0, 2 * np.pi, 24, endpoint=False))
+                ) for P in periods]
+    assert abs(periods[int(np.argmax(best))] / 520.0 - 1) < 0.02
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        res = bm.sample(model, nwalkers=16, nsteps=60, seed=1, progress=False,
+                        priors={"orbital_period": bm.Normal(520.0, 10.0)})
+    path = tmp_path / "posterior.nc"
+    bm.save(res, path)
+    again, _ = bm.load(path)
+    assert again.model.components[0].config() == comp.config()
+    assert again.model.log_evidence(**base, orbital_period=500.0, eccentricity=0.1,
+                                    mean_anomaly=1.0) == pytest.approx(
+        model.log_evidence(**base, orbital_period=500.0, eccentricity=0.1, mean_anomaly=1.0),
+        rel=1e-12)
+
+
+def test_an_orbit_is_refused_where_it_cannot_act_and_out_of_its_domain() -> None:
+    t = np.linspace(0.0, 100.0, 50)
+    phot = bm.PhotometricData(t, np.ones(50), 0.01)
+    with pytest.raises(ValueError, match="expected astrometry in frame sky for KeplerOrbit"):
+        bm.SurfaceModel(2, 3.0, photometry=phot, components=[bm.KeplerOrbit()])
+    with pytest.raises(ValueError, match="period range"):
+        bm.KeplerOrbit(period_range=(0.0, 10.0))
+    with pytest.raises(ValueError, match="thiele_innes_sd"):
+        bm.KeplerOrbit(thiele_innes_sd=-1.0)
+    data = _star(np.random.default_rng(6), coeffs=None, orbit=None)
+    model = bm.SurfaceModel(2, P_ROT, along_scan=data, angular_radius=THETA,
+                            components=[bm.KeplerOrbit(), bm.KeplerOrbit(index=2)])
+    names = [p.name for p in model.parameters]
+    assert {"orbital_period", "eccentricity_2", "mean_anomaly_2"} <= set(names)
+    base = {"beta": 0.6, "lam": 50.0, "gamma": 1.0, "kappa": 2.0, "position_angle": 2.2,
+            "orbital_period": 300.0, "mean_anomaly": 1.0, "orbital_period_2": 900.0,
+            "eccentricity_2": 0.1, "mean_anomaly_2": 0.0}
+    assert model.log_evidence(**base, eccentricity=1.0) == -np.inf
+    assert model.log_evidence(**base, eccentricity=-0.1) == -np.inf
+    assert np.isfinite(model.log_evidence(**base, eccentricity=0.5))
+    with pytest.raises(ValueError, match="expected fixed eccentricity"):
+        bm.ParameterSpace.create(model.parameters, fixed={"eccentricity": 1.2})

@@ -194,3 +194,68 @@ def test_an_orbit_is_refused_where_it_cannot_act_and_out_of_its_domain() -> None
     assert np.isfinite(model.log_evidence(**base, eccentricity=0.5))
     with pytest.raises(ValueError, match="expected fixed eccentricity"):
         bm.ParameterSpace.create(model.parameters, fixed={"eccentricity": 1.2})
+
+
+def test_the_thiele_innes_prior_implies_the_derived_orientation_prior() -> None:
+    rng = np.random.default_rng(7)
+    ti = rng.normal(0.0, 0.5, (4, 200_000))
+    a0, inc, _, _ = bm.campbell(*ti)
+    c = np.cos(inc)
+    # the marginal of cos i: ∫ a³(1 − c²) exp(−a²(1 + c²)/2s²) da ∝ (1 − c²)/(1 + c²)²
+    grid = np.linspace(-1, 1, 20001)
+    cdf = np.cumsum((1 - grid**2) / (1 + grid**2) ** 2)
+    cdf /= cdf[-1]
+    assert stats.kstest(c, lambda x: np.interp(x, grid, cdf)).pvalue > 1e-3
+    # and a0 at fixed c: a³ exp(−a²(1 + c²)/2s²), i.e. a²(1 + c²)/s² ~ χ²₄
+    assert stats.kstest(a0**2 * (1 + c**2) / 0.25, stats.chi2(4).cdf).pvalue > 1e-3
+
+
+def test_the_isotropic_reweighting_gives_uniform_cos_i_and_log_uniform_mass() -> None:
+    from bayesmap.model.orbits import isotropic_weights
+
+    rng = np.random.default_rng(8)
+    sd, plx, P, Ms = 0.5, 20.0, 800.0, 0.9
+    ti = rng.normal(0.0, sd, (4, 400_000))
+    a0, inc, _, _ = bm.campbell(*ti)
+    m = bm.planet_mass(a0, plx, P, Ms)
+    lo, hi = np.percentile(m, [20, 80])  # a range the prior draws cover well
+    w = isotropic_weights(a0, np.cos(inc), m, plx, P, Ms, sd, (lo, hi))
+    assert w.sum() == pytest.approx(1.0) and np.all(w[(m < lo) | (m > hi)] == 0)
+    n_eff = 1.0 / np.sum(w**2)
+    assert n_eff > 1000
+
+    def weighted_ks(x: np.ndarray, cdf) -> float:
+        order = np.argsort(x)
+        ecdf = np.cumsum(w[order])
+        return float(np.max(np.abs(ecdf - cdf(x[order]))))
+
+    bound = 2.0 / np.sqrt(n_eff)  # ~99.9% for a KS distance
+    assert weighted_ks(np.cos(inc), lambda x: (x + 1) / 2) < bound
+    logm = np.log(m)
+    assert weighted_ks(logm, lambda x: np.clip((x - np.log(lo)) / np.log(hi / lo), 0, 1)) < bound
+
+
+def test_planet_posterior_gives_the_campbell_elements_and_the_mass_of_a_run() -> None:
+    from bayesmap.output.planets import planet_posterior, planet_table
+
+    rng = np.random.default_rng(9)
+    a0, inc, node, peri = 0.6, np.radians(60.0), np.radians(40.0), np.radians(100.0)
+    ti = bm.thiele_innes(a0, inc, node, peri)
+    orbit = {"P": 520.0, "e": 0.2, "M0": 2.0, "ti": ti}
+    data = _star(rng, coeffs=None, orbit=orbit, sigma=0.01, n_pairs=60)
+    comp = bm.KeplerOrbit.for_times(data.times, thiele_innes_sd=1.0)
+    model = bm.SurfaceModel(2, P_ROT, along_scan=data, angular_radius=THETA, components=[comp])
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        res = bm.sample(model, nwalkers=20, nsteps=300, seed=2, progress=False,
+                        priors={"orbital_period": bm.Normal(520.0, 5.0),
+                                "eccentricity": bm.Uniform(0.1, 0.3)})
+    draws = planet_posterior(res, stellar_mass=bm.Normal(1.0, 0.05), max_draws=200)
+    d = draws[1]
+    assert np.median(d["a0_mas"]) == pytest.approx(a0, rel=0.1)
+    assert np.median(d["inclination_deg"]) == pytest.approx(60.0, abs=10.0)
+    expected = bm.planet_mass(a0, 12.0, 520.0, 1.0)  # the injected parallax is 12 mas
+    assert np.median(d["mass"]) == pytest.approx(expected, rel=0.2)
+    assert d["weight_isotropic"].sum() == pytest.approx(1.0)
+    rows = planet_table(draws)
+    assert {r["quantity"] for r in rows} >= {"a0_mas", "mass_mjup", "orbital_period"}

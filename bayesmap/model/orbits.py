@@ -30,8 +30,11 @@ Priors (the defaults, each replaceable by the user's):
 * ``mean_anomaly``: uniform on the circle.
 
 A Gaussian prior on (A, B, F, G) is not an isotropic orientation with a chosen mass
-prior: :func:`campbell` turns each conditional draw into (a₀, i_orb, Ω_orb, ω), and
-:func:`planet_mass` solves the mass function for the planet's mass.
+prior: it implies p(a₀, cos i) ∝ a₀³ (1 − cos²i) exp[−a₀²(1 + cos²i)/2s²]
+(:func:`implied_log_prior`, derived there), which favours edge-on orbits.
+:func:`campbell` turns each conditional draw into (a₀, i_orb, Ω_orb, ω), :func:`planet_mass`
+solves the mass function for the planet's mass, and :func:`isotropic_weights` reweights
+the draws to an isotropic orientation with a log-uniform mass.
 """
 
 from __future__ import annotations
@@ -48,7 +51,8 @@ from bayesmap.model.distributions import LogUniform, Uniform
 from bayesmap.model.parameters import Parameter
 from bayesmap.util.types import FloatArray
 
-__all__ = ["KeplerOrbit", "campbell", "eccentric_anomaly", "planet_mass", "thiele_innes"]
+__all__ = ["KeplerOrbit", "campbell", "eccentric_anomaly", "implied_log_prior",
+           "isotropic_weights", "planet_mass", "thiele_innes"]
 
 #: Newton steps of :func:`eccentric_anomaly` (each at least doubles the correct digits near
 #: the root from the starting point used; 12 reach rounding for every e < 0.99 tested)
@@ -148,6 +152,51 @@ def planet_mass(a0_mas: ArrayLike, parallax_mas: ArrayLike, period_days: ArrayLi
             step = np.where(gp > 0, g / gp, 0.0)
             m = m - step
     return np.where(ok, m, np.nan)
+
+
+def implied_log_prior(a0: ArrayLike, cos_i: ArrayLike, sd: float) -> FloatArray:
+    r"""log p(a₀, cos i) (up to a constant; uniform in ω and Ω) implied by independent
+    N(0, sd²) priors on the Thiele–Innes constants.
+
+    With r± = a₀(1 ± cos i) and φ± = ω ± Ω, (A + G, B − F) = r₊(cos φ₊, sin φ₊) and
+    (A − G, −B − F) = r₋(cos φ₋, sin φ₋), so dA dB dF dG ∝ r₊ r₋ dr₊ dr₋ dφ₊ dφ₋ and, with
+    ∂(r₊, r₋)/∂(a₀, cos i) = 2a₀ and ∂(φ₊, φ₋)/∂(ω, Ω) = 2,
+    :math:`dA\,dB\,dF\,dG \propto a_0^3(1 - \cos^2 i)\,da_0\,d\!\cos i\,d\omega\,d\Omega`.
+    With A² + B² + F² + G² = a₀²(1 + cos²i):
+    :math:`p \propto a_0^3 (1 - \cos^2 i)\exp[-a_0^2(1 + \cos^2 i)/2s^2]`: edge-on orbits are
+    favoured, and the orientation is coupled to the size (not isotropic).
+    """
+    a, c = np.asarray(a0, dtype=float), np.asarray(cos_i, dtype=float)
+    with np.errstate(divide="ignore"):
+        return 3 * np.log(a) + np.log1p(-c**2) - a**2 * (1 + c**2) / (2 * sd**2)
+
+
+def isotropic_weights(a0: ArrayLike, cos_i: ArrayLike, mass: ArrayLike, parallax: ArrayLike,
+                      period_days: ArrayLike, stellar_mass: ArrayLike, sd: float,
+                      mass_range: tuple[float, float]) -> FloatArray:
+    r"""Importance weights (normalised to sum 1) that turn draws made under the Thiele–Innes
+    Gaussian prior into draws under an isotropic orientation (uniform cos i, ω, Ω) with a
+    log-uniform planet mass on ``mass_range`` (M☉).
+
+    The target density in (a₀, cos i) is :math:`(1/m)\,\partial m/\partial a_0` on the range
+    (zero outside), with m(a₀) of :func:`planet_mass`:
+    :math:`\partial m/\partial a_0 = 3f(M_\star + m)^2 / [a_0(3m^2 - 2f(M_\star + m))]`,
+    f = (a₀/ϖ)³/P_yr²; the weight is that over :func:`implied_log_prior`'s density.
+    """
+    a, c, m, plx, P, Ms = np.broadcast_arrays(*(np.asarray(v, dtype=float) for v in
+                                                (a0, cos_i, mass, parallax, period_days,
+                                                 stellar_mass)))
+    lo, hi = (float(v) for v in mass_range)
+    with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
+        f = (a / plx) ** 3 / (P / 365.25) ** 2
+        dm_da = 3 * f * (Ms + m) ** 2 / (a * (3 * m**2 - 2 * f * (Ms + m)))
+        log_w = np.log(dm_da / m) - implied_log_prior(a, c, sd)
+    inside = (m >= lo) & (m <= hi) & np.isfinite(log_w)
+    w = np.zeros(a.shape)
+    if inside.any():
+        w[inside] = np.exp(log_w[inside] - np.max(log_w[inside]))
+        w /= w.sum()
+    return w
 
 
 def _with_suffix(p: Parameter, suffix: str, **changes: Any) -> Parameter:

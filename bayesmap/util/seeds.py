@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-STREAMS = ("start", "emcee", "coeffs", "subset")
+STREAMS = ("start", "emcee", "coeffs", "subset", "planets")
 
 __all__ = ["STREAMS", "generator", "legacy_state", "stream"]
 

@@ -259,3 +259,28 @@ def test_planet_posterior_gives_the_campbell_elements_and_the_mass_of_a_run() ->
     assert d["weight_isotropic"].sum() == pytest.approx(1.0)
     rows = planet_table(draws)
     assert {r["quantity"] for r in rows} >= {"a0_mas", "mass_mjup", "orbital_period"}
+
+
+def test_the_cli_fits_a_planet_and_reports_its_mass(tmp_path, capsys) -> None:
+    from bayesmap.cli import commands as cli
+    from bayesmap.data.files import write_along_scan
+
+    rng = np.random.default_rng(10)
+    ti = bm.thiele_innes(0.6, np.radians(60.0), np.radians(40.0), np.radians(100.0))
+    data = _star(rng, coeffs=bm.spot(L, 0.3, 0.5, 0.2), orbit={"P": 520.0, "e": 0.2, "M0": 2.0,
+                                                                 "ti": ti}, n_pairs=50)
+    write_along_scan(tmp_path / "as.csv", data)
+    out = tmp_path / "run"
+    code = cli.main(["fit", "--along-scan", str(tmp_path / "as.csv"), "--angular-radius", "0.3",
+                     "--L", "2", "--period", str(P_ROT), "--out", str(out), "--nsteps", "80",
+                     "--nwalkers", "20", "--planets", "1", "--stellar-mass", "0.9,0.05",
+                     "--prior", "orbital_period=normal:520,5", "--thiele-innes-sd", "1"])
+    assert code == 0
+    page = (out / "report.html").read_text()
+    assert "<h2>Planets</h2>" in page and "mass [M_Jup]" in page and "N(0.9, 0.05)" in page
+    res, _ = bm.load(out / "posterior.nc")
+    assert res.model.components[0].stellar_mass == (0.9, 0.05)
+    assert cli.main(["fit", "--along-scan", str(tmp_path / "as.csv"), "--angular-radius", "0.3",
+                     "--L", "2", "--period", "3", "--out", str(out), "--stellar-mass", "0,1",
+                     "--planets", "1"]) == 2
+    assert "expected MEAN,SD, both positive" in capsys.readouterr().err

@@ -47,6 +47,7 @@ from bayesmap.cli.options import coefficients_option as _coefficients_option
 from bayesmap.cli.options import fixed_option as _fixed_option
 from bayesmap.cli.options import law_option as _law_option
 from bayesmap.cli.options import nonneg_int as _nonneg_int
+from bayesmap.cli.options import pair_option as _pair_option
 from bayesmap.cli.options import positive_float as _positive_float
 from bayesmap.cli.options import positive_int as _positive_int
 from bayesmap.cli.options import prior_option as _prior_option
@@ -63,6 +64,7 @@ from bayesmap.data.files import (
 from bayesmap.data.gaia import read_gaia_epoch_astrometry
 from bayesmap.inference.results import SampleResult
 from bayesmap.inference.sampling import DEFAULT_TEMPERING, MAX_TEMPERING, ResumeWarning, sample
+from bayesmap.model.orbits import KeplerOrbit
 from bayesmap.model.parameters import ParameterSpace
 from bayesmap.model.photocentre import relinearize
 from bayesmap.model.surface import SurfaceModel
@@ -352,6 +354,14 @@ def _cmd_fit(args: argparse.Namespace, command: str) -> int:
         # along-scan data stay in mas; θ★ scales the model (and may get a --prior)
         if scan is not None:
             extra.update(along_scan=scan, angular_radius=theta)
+        if args.planets:
+            if scan is None:
+                raise _UsageError("expected --gaia or --along-scan with --planets: an orbit "
+                                  "moves the photocentre on the sky")
+            extra["components"] = [
+                KeplerOrbit.for_times(scan.times, index=k + 1, stellar_mass=args.stellar_mass,
+                                      thiele_innes_sd=args.thiele_innes_sd)
+                for k in range(args.planets)]
         model = SurfaceModel(args.L, args.period, args.t0, ast, ph, **extra)
         if args.photocentre == "exact":
             model = _relinearized(model, priors, fixed, args.seed)
@@ -523,6 +533,16 @@ def _parser() -> argparse.ArgumentParser:
                    help="sample an excess noise e per channel kind (sigma^2 -> sigma^2 + e^2, "
                    "as Gaia's astrometric excess noise; prior half-normal, scale 3x the median "
                    "sigma). Alone: every kind; or name them")
+    f.add_argument("--planets", type=_nonneg_int, default=0, metavar="N",
+                   help="fit N Keplerian orbits with the surface (along-scan data): "
+                   "orbital_period (log-uniform over the periods the epochs sample), "
+                   "eccentricity (uniform on [0, 0.95]) and mean_anomaly sampled, the "
+                   "Thiele-Innes constants marginalised; the 2nd planet's names end in _2")
+    f.add_argument("--stellar-mass", type=_pair_option, default=(1.0, 0.1), metavar="MEAN,SD",
+                   help="the host's mass in solar masses (a Gaussian) for the planets' masses "
+                   "(default 1,0.1)")
+    f.add_argument("--thiele-innes-sd", type=_positive_float, default=10.0, metavar="MAS",
+                   help="prior sd of each Thiele-Innes constant in mas (default 10)")
     f.add_argument("--truth", default=None, help="truth.json of a simulation, shown in the report")
     g = f.add_mutually_exclusive_group()
     g.add_argument("--restart", action="store_true",

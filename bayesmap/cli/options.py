@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import math
 from typing import Any
 
 import numpy as np
@@ -15,6 +16,7 @@ __all__ = [
     "law_option",
     "nonneg_int",
     "number",
+    "pair_option",
     "positive_float",
     "positive_int",
     "prior_option",
@@ -131,3 +133,16 @@ def tempering_option(text: str) -> float:
     if v > MAX_TEMPERING:
         raise argparse.ArgumentTypeError(f"expected {what}; got {v}")
     return float(v)
+
+
+def pair_option(text: str) -> tuple[float, float]:
+    """``MEAN,SD`` with both positive (e.g. a stellar mass 0.8,0.05)."""
+    parts = text.split(",")
+    try:
+        values = tuple(float(v) for v in parts)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected MEAN,SD as two numbers; got {text!r}") from None
+    if len(values) != 2 or not all(math.isfinite(v) and v > 0 for v in values):
+        raise argparse.ArgumentTypeError("expected MEAN,SD, both positive and finite; "
+                                         f"got {text!r}")
+    return values[0], values[1]

@@ -220,13 +220,17 @@ class KeplerOrbit(LinearComponent):
         Prior sd of each Thiele–Innes constant (mas, the astrometry's unit).
     reference_epoch : float
         t_ref of the mean anomaly, on the data's time scale (Gaia: 0, J2017.5).
+    stellar_mass : (float, float)
+        Mean and sd (M☉) of the host's mass, a Gaussian truncated at 0, for the planet's
+        mass (:func:`bayesmap.output.planets.planet_posterior`); it does not enter the fit.
     """
 
     kind = "kepler_orbit"
     frames = ("sky",)
 
     def __init__(self, index: int = 1, period_range: Sequence[float] = (1.0, 1e4),
-                 thiele_innes_sd: float = 10.0, reference_epoch: float = 0.0) -> None:
+                 thiele_innes_sd: float = 10.0, reference_epoch: float = 0.0,
+                 stellar_mass: Sequence[float] = (1.0, 0.1)) -> None:
         self.index = int(index)
         if self.index < 1:
             raise ValueError(f"expected a planet index >= 1; got {index}")
@@ -238,6 +242,11 @@ class KeplerOrbit(LinearComponent):
         if not (np.isfinite(self.thiele_innes_sd) and self.thiele_innes_sd > 0):
             raise ValueError(f"expected thiele_innes_sd > 0 (mas); got {thiele_innes_sd}")
         self.reference_epoch = float(reference_epoch)
+        ms = tuple(float(v) for v in stellar_mass)
+        if len(ms) != 2 or not all(np.isfinite(ms)) or ms[0] <= 0 or ms[1] <= 0:
+            raise ValueError("expected stellar_mass as (mean, sd) in M☉, both > 0; "
+                             f"got {tuple(stellar_mass)}")
+        self.stellar_mass = ms
         suffix = "" if self.index == 1 else f"_{self.index}"
         self.suffix = suffix
         self.parameters = (_with_suffix(_PERIOD, suffix, prior=LogUniform(lo, hi)),
@@ -283,4 +292,5 @@ class KeplerOrbit(LinearComponent):
 
     def config(self) -> dict[str, Any]:
         return {"kind": self.kind, "index": self.index, "period_range": list(self.period_range),
-                "thiele_innes_sd": self.thiele_innes_sd, "reference_epoch": self.reference_epoch}
+                "thiele_innes_sd": self.thiele_innes_sd, "reference_epoch": self.reference_epoch,
+                "stellar_mass": list(self.stellar_mass)}

@@ -49,13 +49,14 @@ def planet_posterior(result: SampleResult, *, stellar_mass: Prior | None = None,
     """Per planet index, draws of P, e, a₀ (mas), i_orb, Ω_orb, ω (degrees) and, with a
     parallax among the nuisances, the mass (M☉, and ``mass_mjup``, ``mass_mearth``).
 
-    ``stellar_mass`` is the prior of M★ (default Normal(1, 0.1) M☉, truncated at 0); at most
-    ``max_draws`` kept draws (a seeded subset) are used.
+    ``stellar_mass`` is the prior of M★ (default: the first orbit's ``stellar_mass``, a
+    Normal truncated at 0); at most ``max_draws`` kept draws (a seeded subset) are used.
     """
     orbits = orbits_of(result)
     if not orbits:
         return {}
-    prior = (Normal(1.0, 0.1) if stellar_mass is None else stellar_mass).truncate(0.0, np.inf)
+    prior = (Normal(*orbits[0].stellar_mass) if stellar_mass is None
+             else stellar_mass).truncate(0.0, np.inf)
     rng = np.random.default_rng(_random.stream(result.seed if seed is None else seed, "planets"))
     flat = result.draws(thin=None, flat=True, derived=False)
     total = next(iter(flat.values())).size

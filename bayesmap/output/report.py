@@ -195,6 +195,57 @@ def _misfit_table(summ: RunSummary) -> str:
     return html_table(head, rows)
 
 
+_PLANET_ROWS = (("orbital_period", "orbital period P [d]"), ("eccentricity", "eccentricity e"),
+                ("a0_mas", "photocentre semi-major axis a₀ [mas]"),
+                ("inclination_deg", "orbital inclination i [deg]"),
+                ("node_deg", "ascending node Ω_orb [deg] (mod 180°)"),
+                ("periastron_deg", "argument of periastron ω [deg]"),
+                ("mass_mjup", "mass [M_Jup]"), ("mass_mearth", "mass [M_Earth]"))
+
+
+def _planets_section(res: SampleResult) -> str:
+    """The planets' Campbell elements and masses (:mod:`bayesmap.output.planets`)."""
+    from bayesmap.output.planets import orbits_of, planet_posterior
+
+    orbits = orbits_of(res)
+    if not orbits:
+        return ""
+    draws = planet_posterior(res)
+    rows = []
+    for orbit in orbits:
+        d = draws[orbit.index]
+        for key, label in _PLANET_ROWS:
+            if key not in d:
+                continue
+            v = np.asarray(d[key], dtype=float)
+            v = v[np.isfinite(v)]
+            if not v.size:
+                continue
+            lo, med, hi = np.percentile(v, [5, 50, 95])
+            sd = float(np.std(v))
+            iso = ""
+            if key.startswith("mass") and "weight_isotropic" in d:
+                w = np.asarray(d["weight_isotropic"])
+                ok = np.isfinite(d[key])
+                if w[ok].sum() > 0:
+                    order = np.argsort(np.asarray(d[key])[ok])
+                    cdf = np.cumsum(w[ok][order]) / w[ok].sum()
+                    iso = _fmt_by_sd(float(np.asarray(d[key])[ok][order][np.searchsorted(
+                        cdf, 0.5)]), sd)
+            rows.append([str(orbit.index), html.escape(label), _fmt_by_sd(med, sd),
+                         _fmt_by_sd(lo, sd), _fmt_by_sd(hi, sd), iso or "—"])
+    ms = orbits[0].stellar_mass
+    return ("<h2>Planets</h2>"
+            + html_table(["planet", "quantity", "median", "5%", "95%",
+                          "median, isotropic prior"], rows, left=(0, 1))
+            + '<p class="small">From each kept draw: an exact joint draw of the parallax and the '
+            "Thiele–Innes constants from their conditional Gaussian, turned into Campbell "
+            f"elements; masses from the full mass function with M★ ~ N({ms[0]:g}, {ms[1]:g}) M☉. "
+            "The Gaussian prior on the Thiele–Innes constants favours edge-on orbits "
+            "(p(a₀, cos i) ∝ a₀³(1 − cos²i) exp[−a₀²(1 + cos²i)/2s²]); the last column "
+            "reweights to an isotropic orientation with a log-uniform mass.</p>")
+
+
 def _constraint_section(summ: RunSummary) -> str:
     d = summ.diagnostics
     if d is None:
@@ -351,6 +402,7 @@ def _html(res: SampleResult, summ: RunSummary, images: Mapping[str, bytes],
                 + '<p class="small">Marginalised analytically with the map; the mixture over the '
                 "posterior samples of each one's conditional Gaussian. Offsets and parallax in the "
                 "data's unit (mas for Gaia), proper motions per Julian year.</p>")
+    sky += _planets_section(res)
     if "along_scan" in images:
         sky += ('<h2>Along-scan residuals</h2>'
                 '<img alt="along-scan data and residuals against time" '

@@ -12,7 +12,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from bayesmap.inference.results import SampleResult
-from bayesmap.output.plots import _channel_unit, _legend_above, _new_axes
+from bayesmap.output.plots import _channel_unit, _legend_above, _linear_rows, _new_axes
 from bayesmap.output.summaries import MapPosterior, circular_unwrap, map_posterior
 from bayesmap.util import validate as _validate
 
@@ -101,7 +101,7 @@ def plot_along_scan_residuals(
             scalar["beta"], scalar.get("position_angle", 0.0), scalar.get("angular_radius"),
             scalar.get("period"), scalar.get("u1"), scalar.get("u2"),
         )
-        preds.append(A @ z[:n] + N @ z[n:])
+        preds.append(A @ z[:n] + _linear_rows(model, scalar, z[n:]))  # nuisances, orbits
     lo, med, hi = np.percentile(np.array(preds), [5, 50, 95], axis=0)
     rows = np.cumsum([0] + [c.size for c in model.channels])
     # residuals in the noise model's σ at the median parameters (the formal σ without one)

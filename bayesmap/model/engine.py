@@ -373,11 +373,12 @@ class EvidenceEngine:
             at = batch.period == P
             Ww = (np.concatenate([self.basis(float(P)), self.nuisances.columns], axis=1)
                   * iv[:, None])
-            g = np.einsum("nr,knm->krm", Ww, Cf[at])
+            g = np.matmul(Ww.T, Cf[at])  # (K_at, r, m), batched BLAS
             Ga[at, :r, r:] = g
             Ga[at, r:, :r] = np.swapaxes(g, 1, 2)
-        Ga[:, r:, r:] = np.einsum("knm,knp->kmp", Cf, Cw)
-        ha[:, r:] = np.einsum("knm,n->km", Cf, yw)
+        CfT = np.swapaxes(Cf, 1, 2)
+        Ga[:, r:, r:] = CfT @ Cw
+        ha[:, r:] = CfT @ yw
         sd = np.concatenate(self.component_sd)
         Ra = np.zeros((K_, r + m, R.shape[2] + m))
         Ra[:, :r, : R.shape[2]] = R

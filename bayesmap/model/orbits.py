@@ -54,9 +54,10 @@ from bayesmap.util.types import FloatArray
 __all__ = ["KeplerOrbit", "campbell", "eccentric_anomaly", "implied_log_prior",
            "isotropic_weights", "planet_mass", "thiele_innes"]
 
-#: Newton steps of :func:`eccentric_anomaly` (each at least doubles the correct digits near
-#: the root from the starting point used; 12 reach rounding for every e < 0.99 tested)
-_NEWTON_STEPS = 12
+#: Newton steps of :func:`eccentric_anomaly` at most (each at least doubles the correct digits
+#: near the root from the starting point used; it stops once every step is below 1e-15 rad,
+#: after 4-6 steps for e < 0.9; 30 is a bound never reached for e < 0.99)
+_NEWTON_STEPS = 30
 ECCENTRICITY_MAX = 0.95
 
 _PERIOD = Parameter("orbital_period", LogUniform(1.0, 1e4), (0.0, np.inf), r"$P_\mathrm{orb}$",
@@ -71,9 +72,9 @@ _ANOMALY = Parameter("mean_anomaly", Uniform(0.0, 2 * np.pi), (0.0, 2 * np.pi), 
 def eccentric_anomaly(mean_anomaly: ArrayLike, eccentricity: ArrayLike) -> FloatArray:
     """E solving Kepler's equation E − e sin E = M, elementwise (broadcast), for 0 ≤ e < 1.
 
-    Newton's method from E₀ = M + e sin M / (1 − sin(M + e) + sin M) (Danby's start, which
-    keeps the iteration monotone) on M reduced to [−π, π]; the result is E for the reduced
-    M plus the removed whole turns.  Accurate to ~1e-15 rad for e < 0.99 (tested against a
+    Newton's method from Danby's start E₀ = M + 0.85 e sgn(M) on M reduced to [−π, π],
+    until every step is below 1e-15 rad; the result is E for the reduced M plus the removed
+    whole turns.  Accurate to ~1e-15 rad for e < 0.99 (tested against a
     bisection to rounding).
     """
     M = np.asarray(mean_anomaly, dtype=float)
@@ -82,9 +83,10 @@ def eccentric_anomaly(mean_anomaly: ArrayLike, eccentricity: ArrayLike) -> Float
     m = M - 2 * np.pi * turns  # [−π, π]
     E = m + 0.85 * e * np.sign(np.where(m == 0, 1.0, m))  # Danby (1987)'s starting value
     for _ in range(_NEWTON_STEPS):
-        f = E - e * np.sin(E) - m
-        fp = 1.0 - e * np.cos(E)
-        E = E - f / fp
+        step = (E - e * np.sin(E) - m) / (1.0 - e * np.cos(E))
+        E = E - step
+        if not np.max(np.abs(step), initial=0.0) > 1e-15:  # quadratic: the next is ~1e-30
+            break
     return E + 2 * np.pi * turns
 
 

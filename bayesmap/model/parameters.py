@@ -267,7 +267,7 @@ class ParameterSpace:
                 pri[p.name] = prior if p.periodic else prior.truncate(*p.domain)
             except ValueError as exc:
                 raise ValueError(f"expected the prior of {p.name!r} ({p.text}) to overlap its "
-                                 f"domain {p.domain}; got {prior}") from exc
+                                 f"domain {p.domain}; got {prior} ({exc})") from exc
         for key, bd in (bounds or {}).items():
             p = lookup(key, "bounds")
             if p.name not in pri:

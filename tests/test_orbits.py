@@ -284,3 +284,44 @@ def test_the_cli_fits_a_planet_and_reports_its_mass(tmp_path, capsys) -> None:
                      "--L", "2", "--period", "3", "--out", str(out), "--stellar-mass", "0,1",
                      "--planets", "1"]) == 2
     assert "expected MEAN,SD, both positive" in capsys.readouterr().err
+
+
+def test_large_motions_take_the_residual_form_and_agree_with_the_rows(monkeypatch) -> None:
+    # parallax and offsets of mas against 0.01 mas noise: yᵀD⁻¹y ~ 1e9, beyond the Gram route's
+    # cancellation limit; the residual form must match whitening the rows of each set
+    from bayesmap.model import engine as engine_module
+    from bayesmap.model import evidence as ev
+
+    rng = np.random.default_rng(11)
+    orbit = {"P": 300.0, "e": 0.4, "M0": 0.5, "ti": (0.2, 0.1, -0.1, 0.3)}
+    data = _star(rng, coeffs=bm.spot(L, 0.3, 0.5, 0.2), orbit=orbit, sigma=0.01, motion=3.0)
+    comp = bm.KeplerOrbit.for_times(data.times, thiele_innes_sd=1.0)
+    model = bm.SurfaceModel(L, P_ROT, along_scan=data, angular_radius=THETA, components=[comp])
+    eng = model.engine
+    assert eng.data.chi2_0 + eng.data.vv > ev.CANCELLATION_SAFE
+    K = 8
+    args = {"beta": rng.uniform(-1, 1, K), "lam": 10 ** rng.uniform(0, 3, K), "gamma": 1.0,
+            "kappa": rng.uniform(0, 4, K), "position_angle": rng.uniform(0, 6.28, K),
+            "orbital_period": rng.uniform(100, 1000, K), "eccentricity": rng.uniform(0, 0.9, K),
+            "mean_anomaly": rng.uniform(0, 6.28, K)}
+    used = []
+    real = engine_module.EvidenceEngine._component_whitened
+    monkeypatch.setattr(engine_module.EvidenceEngine, "_component_whitened",
+                        lambda self, C: used.append(C.shape[0]) or real(self, C))
+    got = model.log_evidence(**args)
+    assert sum(used) == K
+    _, batch, _ = model.batch(**args)
+    R = eng.frame(ev.prior_factor(*_factors(eng, batch), eng.layout, eng.r_map, eng.L), batch,
+                  columns=True)
+    C = eng.component_columns(batch)
+    _, _, Ra = eng._augment(batch, eng.data.G, eng.data.h, R, C)
+    for j in range(K):
+        w = eng.whiten(P_ROT, C[j])
+        q, d = ev.qr_terms(Ra[j:j + 1], w.Lg, w.v, w.chi2_0, eng.logdet_D)
+        ref = -0.5 * (q[0] + d[0] + model.n_data * np.log(2 * np.pi))
+        assert got[j] == pytest.approx(ref, rel=1e-10, abs=1e-7)
+
+
+def _factors(eng, batch):
+    p0, pf, phase = eng.factors(batch)
+    return phase.real * p0, phase[None] * pf

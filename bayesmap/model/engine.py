@@ -145,6 +145,8 @@ class EvidenceEngine:
         self._period_gram: PeriodGram | None = None
         # the last other period's whitened data
         self._other: tuple[float, WhitenedData] | None = None
+        # Lg⁺ of the model period's whitened data (for components, built when first asked)
+        self._lg_pinv: FloatArray | None = None
         # r-index layout of M for the frequency blocks
         nh = len(self.terms)
         f = np.arange(1, L + 1)
@@ -347,6 +349,15 @@ class EvidenceEngine:
             quad, logdet, ok = ev.fast_terms(R, G, h, 0.0, total, logdet_D)
             rest = ~ok
         sd = None if rows is None else self.sigma / np.sqrt(rows)
+        # components at the model's period (σ as given, no prior mean): the exact residual
+        # form, N-independent once the columns are projected
+        residual = rest & (batch.period == self.period) if C is not None and rows is None \
+            and mean is None else np.zeros(batch.size, dtype=bool)
+        if C is not None and residual.any():
+            Lg, v, chi2 = self._component_whitened(C[residual])
+            quad[residual], logdet[residual] = ev.qr_whitened(
+                np.swapaxes(Lg, 1, 2) @ R[residual], v, chi2, self.logdet_D)
+            rest &= ~residual
         for j in np.flatnonzero(rest):  # exact, from the rows of that set (rare: costs O(N r²))
             one = batch.take(np.array([j]))
             extra = None if C is None else C[j]
@@ -356,6 +367,46 @@ class EvidenceEngine:
                                float(np.atleast_1d(logdet_D)[j if np.ndim(logdet_D) else 0]))
             quad[j], logdet[j] = q[0], d[0]
         return quad, logdet
+
+    def _component_whitened(self, C: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+        r"""The data whitened on [W̃, nuisances, C] per set, from the model period's whitened data
+        and the columns C (K, N, m): (Lg (K, r + m, q + m), v (K, q + m), χ²₀ (K,)).
+
+        With the fixed basis X₀ = Q₀T₀ (G = LgLgᵀ, Lg = T₀ᵀ, v = Q₀ᵀy, residual r₀), the
+        columns' share in span X₀ is B = Q₀ᵀC = Lg⁺X₀ᵀC, the rest C⊥ = C − Q₀B has
+        S = C⊥ᵀC⊥ = CᵀC − BᵀB = VΛVᵀ, and the data's share along it is
+        c = Λ^{-1/2}VᵀC⊥ᵀr₀ with C⊥ᵀr₀ = Cᵀy − Bᵀv (r₀ ⊥ Q₀).  Then
+        Lg_aug = [[Lg, 0], [Bᵀ, VΛ^{1/2}]], v_aug = [v, c] and χ²₀ − |c|²: the data enter as
+        residuals, so nothing cancels at the scale of yᵀD⁻¹y (the route of :func:`fast_terms`
+        cancels there, and gives up above ``CANCELLATION_SAFE``).  Directions of C inside
+        span X₀ (λ below 1e-12 of CᵀC's diagonal) add nothing and are left out.
+        """
+        data = self.data
+        Ww, yw = self._whitened_rows(self.period)
+        Cw = C / self.sigma[None, :, None]
+        g = np.matmul(Ww.T, Cw)  # X₀ᵀC, (K, r, m)
+        pinv = self._lg_pinv
+        if pinv is None:
+            pinv = self._lg_pinv = np.asarray(np.linalg.pinv(data.Lg), dtype=float)
+        B = np.matmul(pinv, g)  # (K, q, m)
+        Bt = np.swapaxes(B, 1, 2)
+        CtC = np.swapaxes(Cw, 1, 2) @ Cw
+        S = CtC - Bt @ B
+        rc = np.swapaxes(Cw, 1, 2) @ yw - Bt @ data.v  # C⊥ᵀr₀, (K, m)
+        lam, V = np.linalg.eigh(S)
+        scale = np.max(np.einsum("kii->ki", CtC), axis=-1, keepdims=True)
+        keep = lam > 1e-12 * scale
+        root = np.where(keep, np.sqrt(np.where(keep, lam, 1.0)), 0.0)
+        c = np.where(keep, (np.swapaxes(V, 1, 2) @ rc[..., None])[..., 0] / np.where(
+            keep, root, 1.0), 0.0)
+        K_, r, m = g.shape
+        q = data.Lg.shape[1]
+        Lg = np.zeros((K_, r + m, q + m))
+        Lg[:, :r, :q] = data.Lg
+        Lg[:, r:, :q] = Bt
+        Lg[:, r:, q:] = V * root[:, None, :]
+        v = np.concatenate([np.broadcast_to(data.v, (K_, q)), c], axis=1)
+        return Lg, v, np.maximum(data.chi2_0 - np.sum(c * c, axis=1), 0.0)
 
     def _augment(self, batch: Batch, G: FloatArray, h: FloatArray, R: FloatArray, C: FloatArray,
                  rows: FloatArray | None = None) -> tuple[FloatArray, FloatArray, FloatArray]:

@@ -198,11 +198,12 @@ def qr_terms(R: FloatArray, Lg: FloatArray, v: FloatArray, chi2_0: float, logdet
     return qr_whitened(Lg.T @ R, v, chi2_0, logdet_D)
 
 
-def qr_whitened(P: FloatArray, v: FloatArray, chi2_0: float, logdet_D: float
+def qr_whitened(P: FloatArray, v: FloatArray, chi2_0: float | FloatArray, logdet_D: float
                 ) -> tuple[FloatArray, FloatArray]:
     """(quad, logdet) without cancellation, for near-noiseless data or ill-conditioned S.
 
-    One QR of [[P, v], [I, 0]] (P = Lgᵀ R, (K, q, r')).  Its R factor is [[Rr, ·], [0, ρ]] with
+    One QR of [[P, v], [I, 0]] (P = Lgᵀ R, (K, q, r'); v (q,) or (K, q) and χ²₀ a float or
+    (K,), one per set).  Its R factor is [[Rr, ·], [0, ρ]] with
     Rrᵀ Rr = I + PᵀP (log|S| = 2 Σ log|diag Rr|) and ρ² = min_z |v − P z|² + |z|²
     = vᵀ(I + PPᵀ)⁻¹v: no cancellation at all.
     """

@@ -605,3 +605,21 @@ def test_a_manifest_can_ask_for_the_noise_model(tmp_path: Path) -> None:
                                       encoding="utf-8")
     with pytest.raises(ManifestError, match=r"row 1, column 'noise_scale': expected true, false"):
         read_manifest(tmp_path / "bad.csv")
+
+
+def test_a_manifest_can_fit_planets(tmp_path: Path) -> None:
+    from bayesmap.campaign.manifest import read_manifest
+
+    sample = Path(__file__).parent / "data" / "gaiasupdate" / "epoch_astrometry_sample.csv"
+    (tmp_path / "stars.csv").write_text(
+        f"id,gaia,period,L,angular_radius,planets\na,{sample},3.0,2,0.1,1\n", encoding="utf-8")
+    (task,) = read_manifest(tmp_path / "stars.csv")
+    assert task.model["planets"] == 1
+    out = tmp_path / "out"
+    assert main(["campaign", "fit", str(tmp_path / "stars.csv"), "--out", str(out),
+                 "--nwalkers", "16", "--nsteps", "40", "--workers", "1"]) == 0
+    res, _ = bm.load(out / "tasks" / "a" / "posterior.nc")
+    assert {"orbital_period", "eccentricity", "mean_anomaly"} <= set(res.free)
+    (row,) = _table(out)
+    assert row["orbital_period_median"] and float(row["planet1_mass_mjup_median"]) > 0
+    assert row["planet1_a0_mas_q95"]

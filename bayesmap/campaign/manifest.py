@@ -7,7 +7,8 @@ A CSV or ECSV table with the columns
   ``gaia`` (DR4 EPOCH_ASTROMETRY);
 * ``period`` (required) and optionally ``L``, ``t0``, ``angular_radius`` (mas for
   along-scan data; for 2-D astrometry the unit of its file), ``mean_variance``,
-  ``source_id`` (an integer, for a Gaia file with several sources);
+  ``source_id`` (an integer, for a Gaia file with several sources), ``planets`` (how many
+  Keplerian orbits to fit with the surface, :mod:`bayesmap.model.orbits`);
 * optionally ``noise_scale`` and ``excess_noise`` (:mod:`bayesmap.model.noise`): ``true``
   (every channel kind of the star), ``false`` or empty (σ exact), or channel kinds
   separated by spaces or semicolons (``along_scan``, ``photometry``, ``astrometry``);
@@ -32,7 +33,8 @@ from bayesmap.util.types import PathLike
 __all__ = ["DATA_COLUMNS", "NOISE_COLUMNS", "NUMBER_COLUMNS", "ManifestError", "read_manifest"]
 
 DATA_COLUMNS = ("astrometry", "photometry", "along_scan", "gaia")
-NUMBER_COLUMNS = ("L", "period", "t0", "angular_radius", "mean_variance", "source_id")
+NUMBER_COLUMNS = ("L", "period", "t0", "angular_radius", "mean_variance", "source_id",
+                  "planets")
 NOISE_COLUMNS = ("noise_scale", "excess_noise")
 _KNOWN = ("id", *DATA_COLUMNS, *NUMBER_COLUMNS, *NOISE_COLUMNS)
 _KINDS = ("along_scan", "astrometry", "photometry")
@@ -121,7 +123,7 @@ def read_manifest(path: PathLike, *, L: int | None = None,
         model: dict[str, Any] = {}
         for c in NUMBER_COLUMNS:
             if row.get(c):
-                model[c] = _number(p, k, c, row[c], integer=c in ("L", "source_id"))
+                model[c] = _number(p, k, c, row[c], integer=c in ("L", "source_id", "planets"))
             elif c == "period":
                 raise ManifestError(f"{p}, row {k}, column 'period': expected a number; "
                                     "got an empty value")

@@ -223,6 +223,11 @@ def table_rows(records: Sequence[Mapping[str, Any]]) -> tuple[list[str], list[di
         nuisances.extend(n for n in dict(r.get("nuisances") or {}) if n not in nuisances)
     for n in nuisances:
         fields += [f"{n}_{s}" for s in _NUISANCE_FIELDS]
+    planets: list[str] = []
+    for r in records:
+        planets.extend(q for q in dict(r.get("planets") or {}) if q not in planets)
+    for q in planets:
+        fields += [f"{q}_{s}" for s in ("median", "q5", "q95")]
     if any(isinstance(r.get("checks"), Mapping) for r in records):
         fields += list(_CHECK_FIELDS)
     rows = []
@@ -236,6 +241,8 @@ def table_rows(records: Sequence[Mapping[str, Any]]) -> tuple[list[str], list[di
         row.update({f"{p}_rank": _fmt(v) for p, v in dict(r.get("ranks", {})).items()})
         for n, st in dict(r.get("nuisances") or {}).items():
             row.update({f"{n}_{s}": _fmt(st.get(s)) for s in _NUISANCE_FIELDS})
+        for q, st in dict(r.get("planets") or {}).items():
+            row.update({f"{q}_{s}": _fmt(st.get(s)) for s in ("median", "q5", "q95")})
         row.update({f: _fmt(v) for f, v in _check_fields(r).items()})
         if "misfit" in r:
             row.update(_honesty_fields(r))

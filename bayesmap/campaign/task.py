@@ -83,7 +83,7 @@ RUN_FILE = "posterior.nc"
 RECORD_FILE = "record.json"
 _DATA_KEYS = ("astrometry", "photometry", "along_scan", "gaia")
 _MODEL_KEYS = ("L", "period", "t0", "angular_radius", "mean_variance", "limb_darkening",
-               "source_id", "noise_scale", "excess_noise")
+               "source_id", "noise_scale", "excess_noise", "planets")
 _SAMPLER_KEYS = ("nwalkers", "nsteps", "burn", "priors", "fixed", "tempering")
 #: the sampler of an SBC fit: 32 walkers x 1200 steps, burn 300 (τ ≈ 10-15 steps at L = 6:
 #: ~70 τ kept), untempered: SBC checks the exact posterior on data the model assumes
@@ -290,6 +290,15 @@ def _model(task: Task, channels: Mapping[str, Any]) -> SurfaceModel:
     for name in ("noise_scale", "excess_noise"):  # True, or the channel kinds by name
         if m.get(name):
             extra[name] = m[name] if isinstance(m[name], (bool, str)) else list(m[name])
+    if m.get("planets"):  # Keplerian orbits on the along-scan data (bayesmap.model.orbits)
+        from bayesmap.model.orbits import KeplerOrbit
+
+        scan = channels.get("along_scan")
+        if scan is None:
+            raise ValueError(f"task {task.id!r}: expected along-scan or Gaia data for planets; "
+                             "an orbit moves the photocentre on the sky")
+        extra["components"] = [KeplerOrbit.for_times(scan.times, index=k + 1)
+                               for k in range(int(m["planets"]))]
     return SurfaceModel(int(m["L"]), float(m.get("period", 1.0)), float(m.get("t0", 0.0)),
                         **channels, **extra)
 
@@ -390,6 +399,19 @@ def _stats(result: Any, idata: Any) -> dict[str, dict[str, float]]:
                 "contraction": float(table.loc[n, "contraction"])} for n in result.space.free}
 
 
+def _planets(result: Any) -> dict[str, dict[str, float]]:
+    """Each planet's period, eccentricity, a₀, inclination and mass (median and 90%), as
+    ``planet<k>_<quantity>`` (:mod:`bayesmap.output.planets`); empty without orbits."""
+    from bayesmap.output.planets import orbits_of, planet_posterior, planet_table
+
+    if not orbits_of(result):
+        return {}
+    keep = ("orbital_period", "eccentricity", "a0_mas", "inclination_deg", "mass_mjup")
+    return {f"planet{r['planet']}_{r['quantity']}": {k: r[k] for k in ("median", "q5", "q95")}
+            for r in planet_table(planet_posterior(result, max_draws=200))
+            if r["quantity"] in keep}
+
+
 def _misfit(result: Any) -> dict[str, float]:
     """χ²/dof of each channel's residuals from the posterior-mean model, with the formal σ
     (:mod:`bayesmap.output.diagnostics`)."""
@@ -442,6 +464,9 @@ def _fit(task: Task, folder: Path, child: np.random.SeedSequence) -> dict[str, A
     nuis = _nuisances(res)
     if nuis:
         rec["nuisances"] = nuis
+    planets = _planets(res)
+    if planets:
+        rec["planets"] = planets
     if truth:
         rec["truth"] = {k: v for k, v in truth.items() if k != "coeffs"}
     if task.simulation is not None and task.simulation.get("kind") == "spots":

@@ -325,3 +325,25 @@ def test_large_motions_take_the_residual_form_and_agree_with_the_rows(monkeypatc
 def _factors(eng, batch):
     p0, pf, phase = eng.factors(batch)
     return phase.real * p0, phase[None] * pf
+
+
+def test_the_evidence_periodogram_peaks_at_the_injected_period() -> None:
+    from bayesmap.model.orbits import orbit_periodogram
+
+    rng = np.random.default_rng(12)
+    orbit = {"P": 333.0, "e": 0.4, "M0": 1.0, "ti": (0.1, -0.15, 0.12, 0.05)}
+    data = _star(rng, coeffs=bm.spot(L, 0.3, 0.5, 0.2), orbit=orbit, sigma=0.01)
+    model = bm.SurfaceModel(L, P_ROT, along_scan=data, angular_radius=THETA,
+                            components=[bm.KeplerOrbit.for_times(data.times, thiele_innes_sd=1.0)])
+    fixed = {"beta": 0.6, "lam": 50.0, "gamma": 1.0, "kappa": 2.0, "position_angle": 2.2}
+    periods = np.exp(np.linspace(np.log(50.0), np.log(2000.0), 300))
+    pg = orbit_periodogram(model, periods, fixed=fixed)
+    for key in ("max", "marginal"):
+        best = pg["period"][int(np.argmax(pg[key]))]
+        assert abs(best / 333.0 - 1) < 0.02, (key, best)
+    assert np.all(pg["marginal"] <= pg["max"] + 1e-9)
+    # the peak stands far above the rest of the grid
+    away = np.abs(np.log(pg["period"] / 333.0)) > 0.1
+    assert pg["max"].max() - pg["max"][away].max() > 20
+    with pytest.raises(ValueError, match="expected eccentricities in"):
+        orbit_periodogram(model, periods[:3], fixed=fixed, eccentricities=(1.2,))

@@ -52,7 +52,7 @@ from bayesmap.model.parameters import Parameter
 from bayesmap.util.types import FloatArray
 
 __all__ = ["KeplerOrbit", "campbell", "eccentric_anomaly", "implied_log_prior",
-           "isotropic_weights", "planet_mass", "thiele_innes"]
+           "isotropic_weights", "orbit_periodogram", "planet_mass", "thiele_innes"]
 
 #: Newton steps of :func:`eccentric_anomaly` at most (each at least doubles the correct digits
 #: near the root from the starting point used; it stops once every step is below 1e-15 rad,
@@ -296,3 +296,40 @@ class KeplerOrbit(LinearComponent):
         return {"kind": self.kind, "index": self.index, "period_range": list(self.period_range),
                 "thiele_innes_sd": self.thiele_innes_sd, "reference_epoch": self.reference_epoch,
                 "stellar_mass": list(self.stellar_mass)}
+
+
+def orbit_periodogram(model: Any, periods: ArrayLike, *, fixed: Mapping[str, float],
+                      eccentricities: ArrayLike = (0.0, 0.2, 0.4, 0.6, 0.8),
+                      mean_anomalies: int = 16, index: int = 1) -> dict[str, FloatArray]:
+    r"""The evidence periodogram of planet ``index``: log Z on a grid of periods, the map, the
+    nuisances and the Thiele–Innes constants marginalised, at the other parameters ``fixed``.
+
+    For each period, log Z on the grid of ``eccentricities`` × ``mean_anomalies`` values of
+    M₀ in [0, 2π) gives ``max`` (maximised over (e, M₀)) and ``marginal``
+    (log of the mean of Z over that grid: the marginal under uniform priors on the grid,
+    up to the grid's spacing); each grid point is one evidence evaluation, all of one period
+    in one batch.  ``fixed`` holds every other argument of the model (β, λ, γ, κ, Ω, …,
+    and the other planets' orbits).  Returns ``{"period", "max", "marginal",
+    "best_eccentricity", "best_mean_anomaly"}``.
+    """
+    P = np.asarray(periods, dtype=float).ravel()
+    if P.size == 0 or not np.all(np.isfinite(P) & (P > 0)):
+        raise ValueError(f"expected positive, finite periods; got {np.asarray(periods)!r}")
+    e = np.asarray(eccentricities, dtype=float).ravel()
+    if e.size == 0 or not np.all((e >= 0) & (e < 1)):
+        raise ValueError(f"expected eccentricities in [0, 1); got {e.tolist()}")
+    M0 = np.linspace(0.0, 2 * np.pi, int(mean_anomalies), endpoint=False)
+    suffix = "" if index == 1 else f"_{index}"
+    ee, mm = (a.ravel() for a in np.meshgrid(e, M0, indexing="ij"))
+    out = {k: np.empty(P.size) for k in ("max", "marginal", "best_eccentricity",
+                                         "best_mean_anomaly")}
+    for k, p in enumerate(P):
+        logz = np.asarray(model.log_evidence(**fixed, **{
+            f"orbital_period{suffix}": np.full(ee.size, p), f"eccentricity{suffix}": ee,
+            f"mean_anomaly{suffix}": mm}))
+        j = int(np.argmax(logz))
+        top = logz[j]
+        out["max"][k] = top
+        out["marginal"][k] = top + np.log(np.mean(np.exp(logz - top)))
+        out["best_eccentricity"][k], out["best_mean_anomaly"][k] = ee[j], mm[j]
+    return {"period": P, **out}

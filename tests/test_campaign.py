@@ -623,3 +623,7 @@ def test_a_manifest_can_fit_planets(tmp_path: Path) -> None:
     (row,) = _table(out)
     assert row["orbital_period_median"] and float(row["planet1_mass_mjup_median"]) > 0
     assert row["planet1_a0_mas_q95"]
+    assert main(["campaign", "report", str(out)]) == 0
+    page = (out / "report.html").read_text(encoding="utf-8")
+    assert 'id="col-planets" checked' in page and 'class="c-planets' in page
+    assert "mass_mjup (1)" in page

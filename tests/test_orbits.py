@@ -186,6 +186,10 @@ def test_an_orbit_is_refused_where_it_cannot_act_and_out_of_its_domain() -> None
                             components=[bm.KeplerOrbit(), bm.KeplerOrbit(index=2)])
     names = [p.name for p in model.parameters]
     assert {"orbital_period", "eccentricity_2", "mean_anomaly_2"} <= set(names)
+    texts = {p.name: p.text for p in model.parameters}
+    assert texts["orbital_period_2"].endswith("(planet 2)") and "planet" not in \
+        texts["orbital_period"]
+    assert np.isnan(bm.eccentric_anomaly(1.0, 1.2)) and np.isnan(bm.eccentric_anomaly(1.0, -0.1))
     base = {"beta": 0.6, "lam": 50.0, "gamma": 1.0, "kappa": 2.0, "position_angle": 2.2,
             "orbital_period": 300.0, "mean_anomaly": 1.0, "orbital_period_2": 900.0,
             "eccentricity_2": 0.1, "mean_anomaly_2": 0.0}
@@ -278,6 +282,8 @@ def test_the_cli_fits_a_planet_and_reports_its_mass(tmp_path, capsys) -> None:
     assert code == 0
     page = (out / "report.html").read_text()
     assert "<h2>Planets</h2>" in page and "mass [M_Jup]" in page and "N(0.9, 0.05)" in page
+    assert "not detected" not in page and "tempered posterior (T = 4)" in page
+    assert "planet 1: P = 52" in capsys.readouterr().out  # the console's planet line
     res, _ = bm.load(out / "posterior.nc")
     assert res.model.components[0].stellar_mass == (0.9, 0.05)
     assert cli.main(["fit", "--along-scan", str(tmp_path / "as.csv"), "--angular-radius", "0.3",
@@ -347,3 +353,26 @@ def test_the_evidence_periodogram_peaks_at_the_injected_period() -> None:
     assert pg["max"].max() - pg["max"][away].max() > 20
     with pytest.raises(ValueError, match="expected eccentricities in"):
         orbit_periodogram(model, periods[:3], fixed=fixed, eccentricities=(1.2,))
+
+
+def test_a_planet_on_the_real_sample_is_reported_as_not_detected(tmp_path) -> None:
+    from pathlib import Path
+
+    from bayesmap.output.report import write_report
+    from bayesmap.output.summaries import summarize
+
+    sample = Path(__file__).parent / "data" / "gaiasupdate" / "epoch_astrometry_sample.csv"
+    data = bm.read_gaia_epoch_astrometry(sample)
+    model = bm.SurfaceModel(2, 3.0, along_scan=data, angular_radius=0.1,
+                            components=[bm.KeplerOrbit.for_times(data.times)])
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        res = bm.sample(model, nwalkers=24, nsteps=300, seed=3, progress=False)
+        d = summarize(res).diagnostics
+        page = write_report(res, tmp_path).read_text()
+    # measured in log P (its linear variance said 93% contraction on a flat log P posterior)
+    assert d.contraction["orbital_period"] < 0.7
+    P = res.draws(flat=True)["orbital_period"]
+    assert np.percentile(P, 95) > 2 * np.percentile(P, 5)  # no period found
+    assert "Planet 1: not detected: its period" in page
+    assert "conditional on the planets existing" in page

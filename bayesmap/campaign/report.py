@@ -12,6 +12,7 @@ from __future__ import annotations
 import base64
 import datetime as _dt
 import html
+import re
 import string
 from collections.abc import Mapping, Sequence
 from importlib import resources
@@ -65,6 +66,7 @@ _GROUPS = (("task", "task and status", True),
            ("honest", "what the data constrain: prior-dominated, χ²/dof", True),
            ("incl", "inclination and orientation", True),
            ("other", "other parameters", True), ("nuis", "nuisances", True),
+           ("planets", "planets: period, e, a₀, inclination, mass", True),
            ("checks", "map checks", True), ("hyper", "hyperparameters", False),
            ("quality", "chain quality: short chain, τ, ESS", False),
            ("nuisdetail", "nuisance mean, sd, 90% interval", False),
@@ -126,6 +128,13 @@ def _columns(fields: Sequence[str], records: Sequence[Mapping[str, Any]]
         group, head = "checks", _LABELS.get(f, html.escape(f))
         if f in _HONEST_FIELDS:
             out.append(("honest", head, f, lambda r, f=f: _honest(f, r)))
+            continue
+        planet = re.match(r"planet(\d+)_(.+)_(median|q5|q95)$", f)
+        if planet:  # planet1_mass_mjup_median -> "mass_mjup (1)" over "median"
+            k, quantity, stat = planet.groups()
+            head = (f"{html.escape(quantity)} ({k})<br>"
+                    f'<span class="stat">{html.escape(stat)}</span>')
+            out.append(("planets", head, f, lambda r, f=f: _short(str(r.get(f, "")))))
             continue
         if f in _TASK_FIELDS or f in _RUN_FIELDS or f == "short_chain":
             group = "task" if f in _TASK_FIELDS else "run" if f in _RUN_FIELDS else "quality"

@@ -171,12 +171,34 @@ def _print_result(
         wraps = " (the interval runs through 0°)" if om[0] < 0 or om[2] >= 360 else ""
         print(f"position angle of the spin axis Omega = {om[1]:.1f}° "
               f"(90% interval {om[0]:.1f}° to {om[2]:.1f}°{wraps}; north through east)")
+    _print_planets(res)
     for statement in _diagnostics(report.parent):
         print(f"note: {statement}")
     taus = ", ".join(f"{k} {v:.0f}" for k, v in res.tau.items())
     print(f"{res.nwalkers} walkers x {res.nsteps} steps (burn-in {res.burn}, "
           f"tempering T = {res.tempering:g}), autocorrelation times: {taus}; {timing}")
     print(f"report: {report}")
+
+
+def _print_planets(res: SampleResult) -> None:
+    """Each planet's period, a₀ and mass (medians and 90% intervals; the report says more)."""
+    from bayesmap.output.planets import orbits_of, planet_posterior, planet_table
+
+    if not orbits_of(res):
+        return
+    rows = {(r["planet"], r["quantity"]): r
+            for r in planet_table(planet_posterior(res, max_draws=200))}
+    for orbit in orbits_of(res):
+        parts = []
+        for q, label, unit, fmt in (("orbital_period", "P", " d", ".4g"),
+                                    ("a0_mas", "a0", " mas", ".3g"),
+                                    ("mass_mjup", "mass", " M_Jup", ".3g")):
+            r = rows.get((orbit.index, q))
+            if r is not None:
+                parts.append(f"{label} = {r['median']:{fmt}}{unit} "
+                             f"(90%: {r['q5']:{fmt}}–{r['q95']:{fmt}})")
+        print(f"planet {orbit.index}: " + ", ".join(parts)
+              + " — conditional on the planet existing; see the report's Planets section")
 
 
 def _diagnostics(out: Path) -> list[str]:

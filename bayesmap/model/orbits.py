@@ -79,13 +79,15 @@ def eccentric_anomaly(mean_anomaly: ArrayLike, eccentricity: ArrayLike) -> Float
     """
     M = np.asarray(mean_anomaly, dtype=float)
     e = np.asarray(eccentricity, dtype=float)
+    e = np.where((e >= 0) & (e < 1), e, np.nan)  # not an ellipse: NaN, never a wrong E
     turns = np.round(M / (2 * np.pi))
     m = M - 2 * np.pi * turns  # [−π, π]
     E = m + 0.85 * e * np.sign(np.where(m == 0, 1.0, m))  # Danby (1987)'s starting value
     for _ in range(_NEWTON_STEPS):
         step = (E - e * np.sin(E) - m) / (1.0 - e * np.cos(E))
         E = E - step
-        if not np.max(np.abs(step), initial=0.0) > 1e-15:  # quadratic: the next is ~1e-30
+        finite = np.abs(step[np.isfinite(step)])
+        if not np.max(finite, initial=0.0) > 1e-15:  # quadratic: the next is ~1e-30
             break
     return E + 2 * np.pi * turns
 
@@ -202,8 +204,13 @@ def isotropic_weights(a0: ArrayLike, cos_i: ArrayLike, mass: ArrayLike, parallax
 
 
 def _with_suffix(p: Parameter, suffix: str, **changes: Any) -> Parameter:
-    name = p.name + suffix
-    return replace(p, name=name, argument=name, **changes)
+    """``p`` for planet ``suffix`` (``""``: the first): name, argument and labels marked."""
+    if not suffix:
+        return replace(p, **changes)
+    name, k = p.name + suffix, suffix.lstrip("_")
+    label = p.label[:-1] + rf"\,({k})$" if p.label.endswith("$") else f"{p.label} ({k})"
+    return replace(p, name=name, argument=name, label=label, text=f"{p.text} (planet {k})",
+                   **changes)
 
 
 @register_component

@@ -12,12 +12,15 @@ report, the summary and the CLI say "prior-dominated" in those words when they d
 
 the fraction of the prior's variance that the data removed (1: pinned down, 0: the prior).
 The prior's variance is that of the prior the run used, truncated to the parameter's domain
-and bounds, from its quantiles on a grid of 4,000 points (no random draws).  For an angle
-(the position angle Ω) both variances are circular, 1 − |E e^{iθ}|, and c is the larger of
-the contractions of θ and of 2θ: astrometry alone leaves two modes half a turn apart (a dark
-spot at Ω, a bright one at Ω + π), which the first calls prior-dominated though the data
-fixed the axis; such an angle is reported as constrained only modulo half a turn.  A parameter is
-**prior-dominated when c < 0.5**: its posterior sd is more than 1/√2 ≈ 71% of the prior's.
+and bounds, from its quantiles on a grid of 4,000 points (no random draws); under a
+log-uniform prior (a scale: an orbital period, a noise scale) both variances are of the
+logarithm, so a posterior flat in log P over most of the prior's decades is prior-dominated.
+For an angle (the position angle Ω) both variances are circular, 1 − |E e^{iθ}|, and c is the
+larger of the contractions of θ and of 2θ: astrometry alone leaves two modes half a turn
+apart (a dark spot at Ω, a bright one at Ω + π), which the first calls prior-dominated though
+the data fixed the axis; such an angle is reported as constrained only modulo half a turn.
+A parameter is **prior-dominated when c < 0.5**: its posterior sd is more than 1/√2 ≈ 71% of
+the prior's.
 Under tempering T the posterior is wider by design; c is that of the tempered posterior.
 
 **The map: the largest feature significance.**  Each point x of the surface gets
@@ -45,6 +48,7 @@ import numpy as np
 from scipy import stats
 
 from bayesmap.inference.results import SampleResult
+from bayesmap.model.distributions import LogUniform
 from bayesmap.sphere.harmonics import basis, lat_lon_grid
 from bayesmap.util.types import FloatArray
 
@@ -189,6 +193,8 @@ def _contractions(result: SampleResult) -> dict[str, tuple[float, float]]:
         periodic = p.domain if p.periodic else None
         prior_draws = np.asarray(space.priors[name].sample_quantiles(q), dtype=float)
         post_draws = np.asarray(draws[name], dtype=float)
+        if isinstance(space.priors[name], LogUniform):  # a scale: its variance in log
+            prior_draws, post_draws = np.log(prior_draws), np.log(post_draws)
         pair = []
         for harmonic in (1, 2) if periodic else (1,):
             prior = _variance(prior_draws, periodic, harmonic)

@@ -203,7 +203,44 @@ _PLANET_ROWS = (("orbital_period", "orbital period P [d]"), ("eccentricity", "ec
                 ("mass_mjup", "mass [M_Jup]"), ("mass_mearth", "mass [M_Earth]"))
 
 
-def _planets_section(res: SampleResult) -> str:
+def _planet_notes(res: SampleResult, summ: RunSummary, indices: list[int]) -> list[str]:
+    """What the Planets table must be read with: detection, convergence, tempering."""
+    d = summ.diagnostics
+    notes = []
+    draws = res.draws(flat=True)
+    for k in indices:
+        name = "orbital_period" + ("" if k == 1 else f"_{k}")
+        lo, hi = np.percentile(draws[name], [5, 95])
+        vague = d is not None and name in d.prior_dominated
+        if vague or hi > 2 * lo:
+            why = "its period is prior-dominated" if vague else \
+                f"its period's 90% interval spans a factor {hi / lo:.0f} ({lo:.3g}–{hi:.3g} d)"
+            notes.append(f"Planet {k}: not detected: {why}, so no orbit was found and a₀ and the "
+                         "mass below say how large an orbit the data allow, not that one exists "
+                         "(a Gaussian on the Thiele–Innes constants keeps a₀ > 0, p(a₀) ∝ a₀³ "
+                         "near zero, with or without a planet).")
+    notes.append("No Bayes factor of planet against no planet is computed yet: every row is "
+                 "conditional on the planets existing.")
+    acc = float(np.nanmean(res.acceptance))
+    stuck = [n for n, t in res.tau.items() if not np.isfinite(t)]
+    if acc < 0.05 or stuck:
+        notes.append(f"The chain has not converged (mean acceptance {acc:.1%}"
+                     + (f"; τ undefined for {', '.join(stuck)}" if stuck else "") + "). "
+                     + ("With several planets their labels can switch between modes: start "
+                        "each from a peak of bayesmap.model.orbits.orbit_periodogram (a narrow "
+                        "period prior) and run longer." if len(indices) > 1 else
+                        "Run longer, or start from a peak of "
+                        "bayesmap.model.orbits.orbit_periodogram (a narrow period prior)."))
+    if res.tempering != 1:
+        notes.append(f"P, e and M₀ are from the tempered posterior (T = {res.tempering:g}), which "
+                     "widens their intervals; a₀, the angles and the mass are exact conditional "
+                     "draws at those values. --tempering 1 gives the exact posterior.")
+    notes.append("Masses assume a dark companion: one above ~0.08 M☉ would shine, and move the "
+                 "photocentre less than the star.")
+    return notes
+
+
+def _planets_section(res: SampleResult, summ: RunSummary) -> str:
     """The planets' Campbell elements and masses (:mod:`bayesmap.output.planets`)."""
     from bayesmap.output.planets import orbits_of, planet_posterior
 
@@ -235,15 +272,18 @@ def _planets_section(res: SampleResult) -> str:
             rows.append([str(orbit.index), html.escape(label), _fmt_by_sd(med, sd),
                          _fmt_by_sd(lo, sd), _fmt_by_sd(hi, sd), iso or "—"])
     ms = orbits[0].stellar_mass
-    return ("<h2>Planets</h2>"
+    notes = "".join(f"<li>{html.escape(t)}</li>"
+                    for t in _planet_notes(res, summ, [o.index for o in orbits]))
+    return ("<h2>Planets</h2>" + f'<div class="warn"><ul>{notes}</ul></div>'
             + html_table(["planet", "quantity", "median", "5%", "95%",
-                          "median, isotropic prior"], rows, left=(0, 1))
+                          "median, isotropic prior (masses)"], rows, left=(0, 1))
             + '<p class="small">From each kept draw: an exact joint draw of the parallax and the '
             "Thiele–Innes constants from their conditional Gaussian, turned into Campbell "
             f"elements; masses from the full mass function with M★ ~ N({ms[0]:g}, {ms[1]:g}) M☉. "
             "The Gaussian prior on the Thiele–Innes constants favours edge-on orbits "
             "(p(a₀, cos i) ∝ a₀³(1 − cos²i) exp[−a₀²(1 + cos²i)/2s²]); the last column "
-            "reweights to an isotropic orientation with a log-uniform mass.</p>")
+            "reweights the masses to an isotropic orientation with a log-uniform mass "
+            "(0.1 M_Earth to 0.08 M☉).</p>")
 
 
 def _constraint_section(summ: RunSummary) -> str:
@@ -367,8 +407,8 @@ def _html(res: SampleResult, summ: RunSummary, images: Mapping[str, bytes],
              ("t0", _fmt(m.t0) + time_unit),
              ("channels", e(chans)),
              ("map prior", e(_part_text(m.prior.config()))),
-             ("linear components", e("; ".join(_part_text(c.config()) for c in m.components)
-                                     or "none")),
+             ("linear components", e(_short_floats("; ".join(_part_text(c.config())
+                                                             for c in m.components)) or "none")),
              ("free parameters and priors", e(priors)),
              ("fixed", e(", ".join(f"{k} = {v:.4g}" for k, v in res.fixed.items()) or "none")),
              ("walkers × steps",
@@ -402,7 +442,7 @@ def _html(res: SampleResult, summ: RunSummary, images: Mapping[str, bytes],
                 + '<p class="small">Marginalised analytically with the map; the mixture over the '
                 "posterior samples of each one's conditional Gaussian. Offsets and parallax in the "
                 "data's unit (mas for Gaia), proper motions per Julian year.</p>")
-    sky += _planets_section(res)
+    sky += _planets_section(res, summ)
     if "along_scan" in images:
         sky += ('<h2>Along-scan residuals</h2>'
                 '<img alt="along-scan data and residuals against time" '

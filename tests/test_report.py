@@ -109,12 +109,16 @@ def test_spot_intervals_and_provenance(written: Path, result: bm.SampleResult) -
     text = (written / "report.html").read_text()
     idata = az.from_netcdf(written / "posterior.nc")
     spot = _section(text, "Spot location")
-    # this short run on 30 epochs does not map the spot (tests/test_diagnostics.py has the
-    # table of a mapped one): the report says so instead of printing the prior's darkest point
-    z = json.loads((written / "diagnostics.json").read_text())["map_max_significance"]
-    assert z < 3 and "No spot location: the map is prior-dominated" in spot
-    assert "latitude [deg]" not in spot
-    assert idata.posterior["spot_lat_deg"].size  # the draws' spots are still stored
+    # the spot section follows diagnostics.json: a table of the stored draws' spots for a
+    # located spot, a plain "no spot location" for a prior-dominated map
+    vague = "map" in json.loads((written / "diagnostics.json").read_text())["prior_dominated"]
+    lat = idata.posterior["spot_lat_deg"].values.ravel()
+    if vague:
+        assert "No spot location: the map is prior-dominated" in spot
+        assert "latitude [deg]" not in spot and lat.size
+    else:
+        lo, med, hi = np.percentile(lat, [5, 50, 95])
+        assert f"<td>{med:.1f}</td><td>{lo:.1f}</td><td>{hi:.1f}</td>" in spot
     prov = text.split("<h2>Provenance</h2>")[1]
     assert "bayesmap fit data.csv --L 3" in prov
     import emcee

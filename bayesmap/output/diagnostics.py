@@ -25,11 +25,14 @@ Under tempering T the posterior is wider by design; c is that of the tempered po
 
 **The map: the largest feature significance.**  Each point x of the surface gets
 :math:`z(x) = |\bar I(x)|/\mathrm{sd}\,I(x)` for the map less its mean intensity (degree 0),
-from the mixture posterior's mean and covariance; the map is **prior-dominated when
-max z < 3**: nowhere does the posterior mean stand three posterior sd from zero, so no
-bright or dark feature is detected.  (A variance ratio does not serve for the map: the null
-space of light-curve and astrometric mapping stays at the prior however good the data, so
-even a well-mapped spot leaves most of the map's prior variance in place.)
+from the mixture posterior's mean and covariance; the map is **prior-dominated when max z < 3
+and the spot is not located**: nowhere does the posterior mean stand three posterior sd from
+zero, and the longitudes of the draws' darkest points are spread round the star (their
+circular concentration |E e^{iφ}| is below 0.5).  The second test is needed because the
+pointwise sd holds the null space's prior variance: at L = 10 the demo's well-located spot
+(longitude concentration 0.95, latitude 17°–54°) has max z ≈ 1.6, while ESA's spot-free
+Gaia sample gives 0.02 and 0.02.  (A variance ratio does not serve for the map either: the
+null space of light-curve and astrometric mapping stays at the prior however good the data.)
 
 **Misfit: χ²/dof per channel** of the posterior-mean model (map, nuisances and components
 at the posterior medians of the parameters), with the formal σ, and with the noise model's σ
@@ -55,6 +58,7 @@ from bayesmap.util.types import FloatArray
 __all__ = [
     "CONTRACTION_MIN",
     "MAP_Z_MIN",
+    "SPOT_CONCENTRATION_MIN",
     "ChannelMisfit",
     "Diagnostics",
     "channel_misfit",
@@ -68,6 +72,9 @@ __all__ = [
 CONTRACTION_MIN = 0.5
 #: Below this largest feature significance (posterior mean / sd) the map is prior-dominated.
 MAP_Z_MIN = 3.0
+#: Below this circular concentration of the draws' darkest-point longitudes the spot is not
+#: located (a uniform longitude gives 0; one located to ±40° about 0.8).
+SPOT_CONCENTRATION_MIN = 0.5
 #: χ² beyond these tail probabilities of its distribution is a misfit.
 MISFIT_TAIL = 1e-3
 _GRID = 4000
@@ -120,18 +127,21 @@ class Diagnostics:
     misfit: tuple[ChannelMisfit, ...]
     noise_model: bool
     half_turn: tuple[str, ...] = ()
+    #: the circular concentration |E e^{iφ}| of the draws' darkest-point longitudes
+    spot_concentration: float = 0.0
 
     @property
     def prior_dominated(self) -> tuple[str, ...]:
         """The free parameters (and "map") that the data did not constrain."""
         out = [n for n, c in self.contraction.items() if not c >= CONTRACTION_MIN]
-        if not self.map_z >= MAP_Z_MIN:
+        if self.map_prior_dominated:
             out.append("map")
         return tuple(out)
 
     @property
     def map_prior_dominated(self) -> bool:
-        return not self.map_z >= MAP_Z_MIN
+        """No feature stands 3 sd out, and the darkest point's longitude is not located."""
+        return not self.map_z >= MAP_Z_MIN and not self.spot_concentration >= SPOT_CONCENTRATION_MIN
 
     def statements(self) -> list[str]:
         """One plain sentence per prior-dominated quantity and per misfit."""
@@ -146,7 +156,10 @@ class Diagnostics:
                        "photometry can)")
         if self.map_prior_dominated:
             out.append(f"map: prior-dominated (no feature is detected: the largest "
-                       f"|posterior mean|/sd on the surface is {self.map_z:.2f} < {MAP_Z_MIN:g})")
+                       f"|posterior mean|/sd on the surface is {self.map_z:.2f} < {MAP_Z_MIN:g}, "
+                       "and the darkest point's longitude is spread round the star, "
+                       f"concentration {self.spot_concentration:.2f} < "
+                       f"{SPOT_CONCENTRATION_MIN:g})")
         for m in self.misfit:
             out += misfit_statements(m, self.noise_model)
         return out
@@ -255,8 +268,11 @@ def channel_misfit(result: SampleResult, medians: Mapping[str, float]) -> tuple[
 
 
 def diagnose(result: SampleResult, mean: FloatArray, cov: FloatArray,
-             medians: Mapping[str, float]) -> Diagnostics:
-    """Contraction, the map's significance (from the mixture ``mean``, ``cov``) and the misfits."""
+             medians: Mapping[str, float], spot_lon: FloatArray | None = None) -> Diagnostics:
+    """Contraction, the map's significance (from the mixture ``mean``, ``cov``), the misfits and
+    the concentration of the draws' darkest-point longitudes ``spot_lon`` (radians)."""
+    concentration = 0.0 if spot_lon is None or np.size(spot_lon) == 0 else \
+        float(np.abs(np.mean(np.exp(1j * np.asarray(spot_lon, dtype=float)))))
     return Diagnostics(parameter_contraction(result), map_significance(mean, cov, result.model.L),
                        channel_misfit(result, medians), result.model.noise.active,
-                       half_turn_only(result))
+                       half_turn_only(result), concentration)

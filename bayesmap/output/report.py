@@ -300,7 +300,8 @@ def _constraint_section(summ: RunSummary) -> str:
             + '<p class="small">Prior-dominated: for a parameter, the data removed less than half '
             "of its prior variance (the % is 1 − posterior variance / prior variance, circular for "
             "an angle); for the map, nowhere on the surface does the posterior mean (less the "
-            "mean intensity) stand 3 posterior sd from zero. χ²/dof: the residuals of the "
+            "mean intensity) stand 3 posterior sd from zero, and the darkest point's longitude "
+            "is not located (circular concentration below 0.5). χ²/dof: the residuals of the "
             "posterior-mean model (map, nuisances and components at the posterior medians) in "
             "units of σ, per channel, with dof = values − the rows' leverage; a verdict is a χ² "
             "beyond the 0.1% tails of its χ² distribution. (The data-fit figure's χ²/N is that "
@@ -468,7 +469,9 @@ def _html(res: SampleResult, summ: RunSummary, images: Mapping[str, bytes],
     fields["warning"] = f'<p class="warn">{e(warn.strip())}</p>' if warn.strip() else ""
     if diag is not None and diag.map_prior_dominated:
         spot_section = (f'<p class="warn">No spot location: the map is prior-dominated (the '
-                        f"largest |posterior mean|/sd on the surface is {diag.map_z:.2f} &lt; 3), "
+                        f"largest |posterior mean|/sd on the surface is {diag.map_z:.2f} &lt; 3 "
+                        "and the darkest point's longitude is spread round the star, "
+                        f"concentration {diag.spot_concentration:.2f}), "
                         "so its darkest point is the prior's noise, not a spot. The maps below "
                         "share one intensity scale for that reason.</p>")
     else:

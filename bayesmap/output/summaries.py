@@ -356,7 +356,7 @@ def summarize(
         )
     medians = posterior_medians(result)
     with small_matrix_blas():
-        diag = diagnose(result, mp.mean, mp.cov, medians)
+        diag = diagnose(result, mp.mean, mp.cov, medians, mp.spot_lon)
     return RunSummary(
         table, mp, mp.interval(), mp.mean_map_darkest(), short, medians, nuisance_summary(result),
         diag,

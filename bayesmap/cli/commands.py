@@ -34,7 +34,7 @@ import shlex
 import sys
 import time
 import warnings
-from collections.abc import Iterator, Sequence
+from collections.abc import Iterator, Mapping, Sequence
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
@@ -171,8 +171,9 @@ def _print_result(
         wraps = " (the interval runs through 0°)" if om[0] < 0 or om[2] >= 360 else ""
         print(f"position angle of the spin axis Omega = {om[1]:.1f}° "
               f"(90% interval {om[0]:.1f}° to {om[2]:.1f}°{wraps}; north through east)")
-    _print_planets(res)
-    for statement in _diagnostics(report.parent):
+    diagnostics = _diagnostics(report.parent)
+    _print_planets(res, diagnostics.get("planets", []))
+    for statement in diagnostics.get("statements", []):
         print(f"note: {statement}")
     taus = ", ".join(f"{k} {v:.0f}" for k, v in res.tau.items())
     print(f"{res.nwalkers} walkers x {res.nsteps} steps (burn-in {res.burn}, "
@@ -180,14 +181,14 @@ def _print_result(
     print(f"report: {report}")
 
 
-def _print_planets(res: SampleResult) -> None:
-    """Each planet's period, a₀ and mass (medians and 90% intervals; the report says more)."""
-    from bayesmap.output.planets import orbits_of, planet_posterior, planet_table
+def _print_planets(res: SampleResult, table: Sequence[Mapping[str, Any]]) -> None:
+    """Each planet's period, a₀ and mass (medians and 90% intervals of the report's ``table``;
+    the report says more)."""
+    from bayesmap.output.planets import orbits_of
 
     if not orbits_of(res):
         return
-    rows = {(r["planet"], r["quantity"]): r
-            for r in planet_table(planet_posterior(res, max_draws=200))}
+    rows = {(int(r["planet"]), str(r["quantity"])): r for r in table}
     for orbit in orbits_of(res):
         parts = []
         for q, label, unit, fmt in (("orbital_period", "P", " d", ".4g"),
@@ -201,15 +202,16 @@ def _print_planets(res: SampleResult) -> None:
               + " — conditional on the planet existing; see the report's Planets section")
 
 
-def _diagnostics(out: Path) -> list[str]:
-    """The report's statements: prior-dominated quantities and misfits (``diagnostics.json``)."""
+def _diagnostics(out: Path) -> dict[str, Any]:
+    """The report's ``diagnostics.json``: the statements (prior-dominated quantities, misfits)
+    and the planets' table; empty if it does not load."""
     from bayesmap.output.report import DIAGNOSTICS_FILE
 
     try:
         data = json.loads((out / DIAGNOSTICS_FILE).read_text())
     except (OSError, ValueError):
-        return []
-    return [str(t) for t in data.get("statements", [])]
+        return {}
+    return data if isinstance(data, dict) else {}
 
 
 @contextmanager

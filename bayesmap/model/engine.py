@@ -147,6 +147,8 @@ class EvidenceEngine:
         self._other: tuple[float, WhitenedData] | None = None
         # Lg⁺ of the model period's whitened data (for components, built when first asked)
         self._lg_pinv: FloatArray | None = None
+        # the rows at the model's period divided by σ (_whitened_rows), built when first asked
+        self._rows: tuple[FloatArray, FloatArray] | None = None
         # r-index layout of M for the frequency blocks
         nh = len(self.terms)
         f = np.arange(1, L + 1)
@@ -200,16 +202,24 @@ class EvidenceEngine:
         return whiten(np.concatenate(cols, axis=1), y, self.sigma if sigma is None else sigma)
 
     def _whitened_rows(self, period: float) -> tuple[FloatArray, FloatArray]:
-        """The rows [W̃(period), nuisances] and the data, divided by the formal σ."""
+        """The rows [W̃(period), nuisances] and the data, divided by the formal σ (kept for the
+        model's period, which components and the noise model ask for at every evaluation)."""
+        if period == self.period and self._rows is not None:
+            return self._rows
         iv = 1.0 / self.sigma
         Ww = np.concatenate([self.basis(period), self.nuisances.columns], axis=1) * iv[:, None]
-        return Ww, self.y * iv
+        rows = (Ww, self.y * iv)
+        if period == self.period:
+            self._rows = rows
+        return rows
 
     def noise_sigma(self, batch: Batch) -> FloatArray | None:
-        """Each set's noise standard deviations (K, N), or None without a noise model."""
-        if not self.noise.active:
+        """Each set's noise standard deviations (K, N), or None without a noise model: the
+        formal σ over the square root of the layout's factor on D⁻¹ of each row."""
+        layout = self.noise_layout
+        if layout is None:
             return None
-        return np.sqrt(self.noise.variance(self.sigma, self.row_kinds, batch.noise))
+        return self.sigma / np.sqrt(layout.row_factors(layout.factors(batch.noise, batch.size)))
 
     def _noise_data(self, batch: Batch) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray,
                                                   FloatArray]:
@@ -422,8 +432,7 @@ class EvidenceEngine:
         ha[:, :r] = h
         for P in np.unique(batch.period):
             at = batch.period == P
-            Ww = (np.concatenate([self.basis(float(P)), self.nuisances.columns], axis=1)
-                  * iv[:, None])
+            Ww = self._whitened_rows(float(P))[0]
             g = np.matmul(Ww.T, Cf[at])  # (K_at, r, m), batched BLAS
             Ga[at, :r, r:] = g
             Ga[at, r:, :r] = np.swapaxes(g, 1, 2)

@@ -136,22 +136,6 @@ class NoiseModel:
     def config(self) -> dict[str, list[str]]:
         return {"noise_scale": list(self.scale), "excess_noise": list(self.excess)}
 
-    def variance(self, sigma: FloatArray, row_kinds: Sequence[str],
-                 args: Mapping[str, FloatArray]) -> FloatArray:
-        """The rows' noise variances (K, N) for argument arrays (K,): s²σ² + ε² per kind."""
-        K = next(iter(args.values())).size if args else 1
-        out = np.broadcast_to(sigma**2, (K, sigma.size)).copy()
-        kinds = np.asarray(row_kinds)
-        for k in self.kinds:
-            rows = kinds == k
-            s = args.get(f"noise_scale_{k}")
-            e = args.get(f"excess_noise_{k}")
-            if s is not None:
-                out[:, rows] *= (s**2)[:, None]
-            if e is not None:
-                out[:, rows] += (e**2)[:, None]
-        return out
-
 
 class NoiseLayout:
     """The rows grouped into blocks of one noise factor, with their Gram pieces at one basis.

@@ -663,7 +663,9 @@ class SurfaceModel:
     def joint_posterior(self, *args: Any, **params: Any) -> Posterior:
         """Conditional Gaussian of the map coefficients, the nuisances and the components'
         amplitudes, (n + k + m,)."""
-        batch = self._one(args, params)
+        return self._joint_posterior(self._one(args, params))
+
+    def _joint_posterior(self, batch: Batch) -> Posterior:
         # overflowing prior variances: refused below
         with np.errstate(over="ignore", invalid="ignore"):
             V, v, var, root, mu = self.engine.whitened_system(batch)
@@ -715,7 +717,7 @@ class SurfaceModel:
         of freedom are N_c − Σ H_ii.  σ_i is the noise model's (the formal σ without one).
         """
         batch = self._one(args, params)
-        post = self.joint_posterior(*args, **params)
+        post = self._joint_posterior(batch)
         cols = [self.engine.design(batch), self.nuisances.columns]
         C = self.engine.component_columns(batch)
         if C is not None:

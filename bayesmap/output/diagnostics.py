@@ -217,16 +217,21 @@ def _contractions(result: SampleResult) -> dict[str, tuple[float, float]]:
     return out
 
 
-def parameter_contraction(result: SampleResult) -> dict[str, float]:
+def parameter_contraction(result: SampleResult, pairs: Mapping[str, tuple[float, float]] | None
+                          = None) -> dict[str, float]:
     """1 − Var_post/Var_prior of each free parameter; for an angle the larger of the circular
     contractions of θ and of 2θ, so that two modes half a turn apart (the (β, Ω + π)
-    degeneracy of astrometry alone) count as constrained."""
-    return {n: float(np.nanmax(pair)) for n, pair in _contractions(result).items()}
+    degeneracy of astrometry alone) count as constrained.  ``pairs``: :func:`_contractions`
+    already computed."""
+    pairs = _contractions(result) if pairs is None else pairs
+    return {n: float(np.nanmax(pair)) for n, pair in pairs.items()}
 
 
-def half_turn_only(result: SampleResult) -> tuple[str, ...]:
+def half_turn_only(result: SampleResult, pairs: Mapping[str, tuple[float, float]] | None = None
+                   ) -> tuple[str, ...]:
     """The angles constrained only modulo half a turn: 2θ contracts, θ does not."""
-    return tuple(n for n, (one, two) in _contractions(result).items()
+    pairs = _contractions(result) if pairs is None else pairs
+    return tuple(n for n, (one, two) in pairs.items()
                  if not one >= CONTRACTION_MIN and two >= CONTRACTION_MIN)
 
 
@@ -273,6 +278,8 @@ def diagnose(result: SampleResult, mean: FloatArray, cov: FloatArray,
     the concentration of the draws' darkest-point longitudes ``spot_lon`` (radians)."""
     concentration = 0.0 if spot_lon is None or np.size(spot_lon) == 0 else \
         float(np.abs(np.mean(np.exp(1j * np.asarray(spot_lon, dtype=float)))))
-    return Diagnostics(parameter_contraction(result), map_significance(mean, cov, result.model.L),
+    pairs = _contractions(result)
+    return Diagnostics(parameter_contraction(result, pairs),
+                       map_significance(mean, cov, result.model.L),
                        channel_misfit(result, medians), result.model.noise.active,
-                       half_turn_only(result), concentration)
+                       half_turn_only(result, pairs), concentration)

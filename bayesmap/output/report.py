@@ -240,14 +240,15 @@ def _planet_notes(res: SampleResult, summ: RunSummary, indices: list[int]) -> li
     return notes
 
 
-def _planets_section(res: SampleResult, summ: RunSummary) -> str:
-    """The planets' Campbell elements and masses (:mod:`bayesmap.output.planets`)."""
-    from bayesmap.output.planets import orbits_of, planet_posterior
+def _planets_section(res: SampleResult, summ: RunSummary,
+                     draws: Mapping[int, Mapping[str, Any]]) -> str:
+    """The planets' Campbell elements and masses, from their ``draws``
+    (:func:`bayesmap.output.planets.planet_posterior`)."""
+    from bayesmap.output.planets import orbits_of
 
     orbits = orbits_of(res)
     if not orbits:
         return ""
-    draws = planet_posterior(res)
     rows = []
     for orbit in orbits:
         d = draws[orbit.index]
@@ -354,7 +355,8 @@ def _tempering_text(T: float) -> str:
 
 
 def _html(res: SampleResult, summ: RunSummary, images: Mapping[str, bytes],
-          truth: Mapping[str, Any], prov: Mapping[str, Any]) -> str:
+          truth: Mapping[str, Any], prov: Mapping[str, Any],
+          planets: Mapping[int, Mapping[str, Any]]) -> str:
     e = html.escape
     t = summ.table
     truths = {name: _truth_of(name, res, truth) for name in t.index}
@@ -443,7 +445,7 @@ def _html(res: SampleResult, summ: RunSummary, images: Mapping[str, bytes],
                 + '<p class="small">Marginalised analytically with the map; the mixture over the '
                 "posterior samples of each one's conditional Gaussian. Offsets and parallax in the "
                 "data's unit (mas for Gaia), proper motions per Julian year.</p>")
-    sky += _planets_section(res, summ)
+    sky += _planets_section(res, summ, planets)
     if "along_scan" in images:
         sky += ('<h2>Along-scan residuals</h2>'
                 '<img alt="along-scan data and residuals against time" '
@@ -489,21 +491,28 @@ def _render(res: SampleResult, idata: Any, out: Path, map_post: MapPosterior | N
             ) -> tuple[dict[str, bytes], str, str]:
     """The figures (PNG bytes), the HTML and the diagnostics (JSON) of a report, in memory:
     nothing is written here."""
+    from bayesmap.output.planets import planet_posterior
+
     with small_matrix_blas():
         summ = summarize(res, idata, map_post)
         prov = results.provenance(idata)
         prov["file"] = os.fspath(out / POSTERIOR_FILE)
         images = _figures(res, summ, prov["truth"])
-    return images, _html(res, summ, images, prov["truth"], prov), _diagnostics_json(summ)
+        planets = planet_posterior(res)  # {} without orbits; shared by the HTML and the JSON
+    return (images, _html(res, summ, images, prov["truth"], prov, planets),
+            _diagnostics_json(summ, planets))
 
 
-def _diagnostics_json(summ: RunSummary) -> str:
-    """What ``diagnostics.json`` holds: the statements, the contraction, the map's significance
-    and the misfit of each channel (read by the CLI)."""
+def _diagnostics_json(summ: RunSummary, planets: Mapping[int, Mapping[str, Any]]) -> str:
+    """What ``diagnostics.json`` holds: the statements, the contraction, the map's significance,
+    the misfit of each channel and the planets' summaries (read by the CLI)."""
+    from bayesmap.output.planets import planet_table
+
     d = summ.diagnostics
     if d is None:
         return "{}"
     return json.dumps({
+        "planets": planet_table(planets),
         "prior_dominated": list(d.prior_dominated),
         "constrained_modulo_half_turn": list(d.half_turn),
         "contraction": {k: float(v) for k, v in d.contraction.items()},

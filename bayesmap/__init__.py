@@ -43,6 +43,7 @@ from bayesmap.model.orbits import (
     KeplerOrbit,
     campbell,
     eccentric_anomaly,
+    orbit_modes,
     planet_mass,
     thiele_innes,
 )
@@ -150,6 +151,7 @@ __all__ = [
     "observables",
     "observe",
     "observe_along_scan",
+    "orbit_modes",
     "parameters",
     "photocentre",
     "planet_mass",

@@ -178,6 +178,66 @@ def run_config(model: SurfaceModel, space: ParameterSpace, seed: int, nwalkers: 
 _START_WINDOW = 25.0  # nats below the best prior draw that a starting point may lie
 
 
+_MODE_WINDOW = 10.0  # nats below the best periodogram mode that a mode may start walkers
+_MODE_JITTER = {"orbital_period": 0.02, "eccentricity": 0.03, "mean_anomaly": 0.05}
+
+
+def _orbit_candidates(target: _Target, cand: FloatArray, lp: FloatArray, nwalkers: int,
+                      rng: np.random.Generator) -> tuple[FloatArray, FloatArray]:
+    """Prior draws cannot find a planet: its period's posterior is a peak of width ~P²/span
+    in a log-uniform prior over decades.  For each orbit with a free period, in index
+    order, the evidence periodogram at the best candidate so far
+    (:func:`bayesmap.model.orbits.orbit_modes`) gives its leading modes; the best
+    candidates, with that planet's (P, e, M₀) moved to each mode (a small jitter: 2% of a
+    peak's width in frequency, 0.03 in e, 0.05 rad in M₀), join the pool, and the 25-nat
+    window then keeps the modes that compete.  Modes more than 10 nats below the best are
+    not used: walkers started there hold a chain's intervals without carrying posterior
+    mass (measured: 5% of the draws of a two-planet run stayed 15 nats down at 33 d)."""
+    from bayesmap.model.orbits import KeplerOrbit, orbit_modes
+
+    space = target.space
+    for orbit in (c for c in target.model.components if isinstance(c, KeplerOrbit)):
+        s = orbit.suffix
+        if f"orbital_period{s}" not in space.free:
+            continue
+        best = cand[int(np.argmax(lp))]
+        fixed = {k: float(np.ravel(v)[0])
+                 for k, v in space.arguments(space.unpack(best[None])).items()}
+        lo, hi = space.priors[f"orbital_period{s}"].sample_quantiles((1e-4, 1 - 1e-4))
+        pr = space.priors[f"orbital_period{s}"]
+        lo, hi = max(float(lo), pr.lo if pr.finite else 0.0), min(float(hi), pr.hi)
+        if not 0 < lo < hi:
+            continue
+        for name in (f"eccentricity{s}", f"mean_anomaly{s}"):
+            if name in space.free:
+                fixed.pop(name)
+        found = orbit_modes(target.model, fixed, index=orbit.index, period_range=(lo, hi))
+        span = float(np.ptp(np.concatenate([c.times for c in target.model.channels])))
+        top = cand[np.argsort(-lp)[:max(nwalkers, 8)]]
+        new = []
+        for mode in found.modes:
+            if mode["log_evidence"] < found.modes[0]["log_evidence"] - _MODE_WINDOW:
+                continue  # a posterior mass below e^-10 of the best mode's
+            c = top.copy()
+            for key, value in (("orbital_period", mode["period"]),
+                               ("eccentricity", mode["eccentricity"]),
+                               ("mean_anomaly", mode["mean_anomaly"])):
+                if key + s not in space.free:
+                    continue
+                j = space.free.index(key + s)
+                scale = _MODE_JITTER[key] * (value**2 / span if key == "orbital_period" else 1.0)
+                c[:, j] = value + scale * rng.standard_normal(c.shape[0])
+            j = space.free.index(f"eccentricity{s}") if f"eccentricity{s}" in space.free else None
+            if j is not None:
+                c[:, j] = np.abs(c[:, j])
+            new.append(c)
+        if new:
+            extra = np.concatenate(new)
+            cand = np.concatenate([cand, extra])
+            lp = np.concatenate([lp, target(extra)])
+    return cand, lp
+
+
 def _initial_state(target: _Target, nwalkers: int, rng: np.random.Generator) -> FloatArray:
     """Walkers start at the best points of a prior draw, within 25 nats of the best one.
 
@@ -191,6 +251,7 @@ def _initial_state(target: _Target, nwalkers: int, rng: np.random.Generator) -> 
     cand = target.space.draw(rng, n)
     # bounded memory
     lp = np.concatenate([target(chunk) for chunk in np.array_split(cand, -(-n // 256))])
+    cand, lp = _orbit_candidates(target, cand, lp, nwalkers, rng)
     order = np.argsort(-lp)
     if not np.isfinite(lp[order[0]]):
         raise ValueError("could not find starting points with finite probability; "

@@ -40,7 +40,7 @@ the draws to an isotropic orientation with a log-uniform mass.
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-from dataclasses import replace
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -51,8 +51,9 @@ from bayesmap.model.distributions import LogUniform, Uniform
 from bayesmap.model.parameters import Parameter
 from bayesmap.util.types import FloatArray
 
-__all__ = ["KeplerOrbit", "campbell", "eccentric_anomaly", "implied_log_prior",
-           "isotropic_weights", "orbit_periodogram", "planet_mass", "thiele_innes"]
+__all__ = ["KeplerOrbit", "OrbitModes", "campbell", "eccentric_anomaly", "implied_log_prior",
+           "isotropic_weights", "orbit_modes", "orbit_periodogram", "planet_mass",
+           "thiele_innes"]
 
 #: Newton steps of :func:`eccentric_anomaly` at most (each at least doubles the correct digits
 #: near the root from the starting point used; it stops once every step is below 1e-15 rad,
@@ -340,3 +341,109 @@ def orbit_periodogram(model: Any, periods: ArrayLike, *, fixed: Mapping[str, flo
         out["marginal"][k] = top + np.log(np.mean(np.exp(logz - top)))
         out["best_eccentricity"][k], out["best_mean_anomaly"][k] = ee[j], mm[j]
     return {"period": P, **out}
+
+
+@dataclass(frozen=True)
+class OrbitModes:
+    """The circular evidence periodogram of one planet and its leading modes.
+
+    ``frequency`` (1/d) and ``log_evidence`` are the periodogram at e = 0;  ``modes`` holds
+    one ``{"period", "eccentricity", "mean_anomaly", "log_evidence"}`` per peak, best first,
+    each refined on a grid of (P, e, M₀) around its peak.
+    """
+
+    index: int
+    frequency: FloatArray
+    log_evidence: FloatArray
+    modes: tuple[dict[str, float], ...]
+
+    @property
+    def peak_height(self) -> FloatArray:
+        """Each mode's log Z above the periodogram's median (nats)."""
+        floor = float(np.median(self.log_evidence))
+        return np.array([m["log_evidence"] - floor for m in self.modes])
+
+
+def _period_grid(times: FloatArray, lo: float, hi: float, oversample: float) -> FloatArray:
+    """Frequencies from 1/hi to 1/lo spaced by 1/(oversample × span): a peak of width
+    ~1/span is sampled ``oversample`` times."""
+    span = float(np.ptp(times))
+    step = 1.0 / (oversample * span)
+    n = int(np.ceil((1.0 / lo - 1.0 / hi) / step)) + 1
+    return np.linspace(1.0 / hi, 1.0 / lo, max(n, 2))
+
+
+def orbit_modes(model: Any, fixed: Mapping[str, Any], *, index: int = 1,
+                period_range: Sequence[float] | None = None, n_modes: int = 4,
+                oversample: float = 5.0,
+                eccentricities: ArrayLike = (0.0, 0.15, 0.3, 0.45, 0.6, 0.75, 0.9),
+                mean_anomalies: int = 24, batch: int = 2048) -> OrbitModes:
+    r"""Where planet ``index``'s period may be: the circular evidence periodogram and its peaks.
+
+    At e = 0 the orbit's two column pairs are cos M and sin M, whose span does not depend
+    on M₀, and the Thiele–Innes prior is invariant under the rotation that M₀ applies to
+    (A, F) and (B, G); so the evidence of a circular orbit depends on the period alone, and
+    the periodogram costs one evaluation per frequency, evaluated in batches.  The grid is
+    uniform in frequency, spaced by 1/(``oversample`` × the data's span) between the ends of
+    ``period_range`` (default: the orbit's prior range).  The ``n_modes`` highest local
+    maxima, at least three grid steps apart, are each refined on 7 periods within one step
+    × ``eccentricities`` × ``mean_anomalies`` values of M₀; an eccentric orbit's evidence
+    peaks at its period in the circular periodogram too, as the fundamental carries most
+    of its power for e ≲ 0.8.
+
+    ``fixed`` holds every other argument of the model (β, λ, γ, κ, Ω, the other planets'
+    orbits, ...); the planet's own ``eccentricity`` or ``mean_anomaly``, if in ``fixed``,
+    are kept at that value instead of being searched.
+    """
+    orbit = next((c for c in getattr(model, "components", ())
+                  if isinstance(c, KeplerOrbit) and c.index == int(index)), None)
+    if orbit is None:
+        raise ValueError(f"expected a model with planet {index}; it has none")
+    s = orbit.suffix
+    lo, hi = orbit.period_range if period_range is None else (float(v) for v in period_range)
+    if not (np.isfinite(lo) and np.isfinite(hi) and 0 < lo < hi):
+        raise ValueError(f"expected a period range 0 < lo < hi (days); got {(lo, hi)}")
+    if oversample <= 0 or int(n_modes) < 1:
+        raise ValueError(f"expected oversample > 0 and n_modes >= 1; got {oversample}, {n_modes}")
+    base = {k: v for k, v in fixed.items()
+            if k not in (f"orbital_period{s}", f"eccentricity{s}", f"mean_anomaly{s}")}
+    e_fixed = fixed.get(f"eccentricity{s}")
+    m_fixed = fixed.get(f"mean_anomaly{s}")
+    times = np.concatenate([c.times for c in model.channels])
+    freq = _period_grid(times, lo, hi, oversample)
+
+    def logz(P: FloatArray, e: FloatArray, M0: FloatArray) -> FloatArray:
+        parts = [np.asarray(model.log_evidence(**base, **{
+            f"orbital_period{s}": P[k:k + batch], f"eccentricity{s}": e[k:k + batch],
+            f"mean_anomaly{s}": M0[k:k + batch]}), dtype=float) for k in range(0, P.size, batch)]
+        out = np.concatenate(parts)
+        return np.where(np.isfinite(out), out, -np.inf)
+
+    e0 = 0.0 if e_fixed is None else float(np.ravel(e_fixed)[0])
+    m0 = 0.0 if m_fixed is None else float(np.ravel(m_fixed)[0])
+    curve = logz(1.0 / freq, np.full(freq.size, e0), np.full(freq.size, m0))
+    inner = np.r_[False, (curve[1:-1] >= curve[:-2]) & (curve[1:-1] >= curve[2:]), False]
+    inner[0] = curve[0] >= curve[1]
+    inner[-1] = curve[-1] >= curve[-2]
+    peaks: list[int] = []
+    for j in np.flatnonzero(inner)[np.argsort(-curve[inner])]:
+        if all(abs(int(j) - k) >= 3 for k in peaks):
+            peaks.append(int(j))
+        if len(peaks) == int(n_modes):
+            break
+    ee = (np.asarray(eccentricities, dtype=float).ravel() if e_fixed is None else np.array([e0]))
+    if ee.size == 0 or not np.all((ee >= 0) & (ee < 1)):
+        raise ValueError(f"expected eccentricities in [0, 1); got {ee.tolist()}")
+    mm = (np.linspace(0.0, 2 * np.pi, int(mean_anomalies), endpoint=False) if m_fixed is None
+          else np.array([m0]))
+    step = freq[1] - freq[0]
+    modes = []
+    for j in peaks:
+        f = np.clip(freq[j] + step * np.linspace(-1.0, 1.0, 7), 1.0 / hi, 1.0 / lo)
+        F, E, M = (a.ravel() for a in np.meshgrid(f, ee, mm, indexing="ij"))
+        z = logz(1.0 / F, E, M)
+        k = int(np.argmax(z))
+        modes.append({"period": float(1.0 / F[k]), "eccentricity": float(E[k]),
+                      "mean_anomaly": float(M[k]), "log_evidence": float(z[k])})
+    modes.sort(key=lambda m: -m["log_evidence"])
+    return OrbitModes(int(index), freq, curve, tuple(modes))

@@ -188,14 +188,16 @@ class ParameterSpace:
     @classmethod
     def create(cls, parameters: Sequence[Parameter], *, priors: Mapping[str, Any] | None = None,
                fixed: Mapping[str, float | None] | None = None,
-               bounds: Mapping[str, tuple[float, float]] | None = None) -> ParameterSpace:
+               bounds: Mapping[str, tuple[float, float]] | None = None,
+               allow_empty: bool = False) -> ParameterSpace:
         """Combine declarations with user choices.
 
         ``fixed`` is merged into the declarations' defaults (``None`` frees one); a
         parameter may be fixed by its model argument too (``{"lam": 1e3}``).  A parameter
         given a prior is sampled.  ``bounds`` truncates a prior.  Raises ``ValueError``
         for an unknown name, a value outside the domain, or a parameter both fixed and
-        given a prior.
+        given a prior, and for a space with nothing free unless ``allow_empty`` (an evidence
+        at fixed values, :func:`bayesmap.inference.nested.nested_evidence`).
         """
         params = tuple(parameters)
         by_name = {p.name: p for p in params}
@@ -295,7 +297,7 @@ class ParameterSpace:
                                  f"got ({lo}, {hi})")
             pri[p.name] = pri[p.name].truncate(lo, hi)
         free = tuple(p.name for p in params if p.name in pri)
-        if not free:
+        if not free and not allow_empty:
             raise ValueError("expected at least one free parameter; every parameter was fixed")
         return cls(params, free, dict(fx), pri)
 

@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-STREAMS = ("start", "emcee", "coeffs", "subset", "planets")
+STREAMS = ("start", "emcee", "coeffs", "subset", "planets", "nested")
 
 __all__ = ["STREAMS", "generator", "legacy_state", "stream"]
 

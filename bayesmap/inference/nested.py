@@ -182,8 +182,8 @@ def planet_bayes_factor(model: SurfaceModel, **kwargs: Any) -> BayesFactor:
     none = without_planets(model)
     own = {p.name for p in model.parameters} - {p.name for p in none.parameters}
     own |= {p.argument for p in model.parameters if p.name in own}
-    reduced = {k: ({n: v for n, v in kwargs[k].items() if n not in own}
-                   if isinstance(kwargs.get(k), Mapping) else kwargs.get(k))
-               for k in ("priors", "fixed", "bounds")}
-    rest = {k: v for k, v in kwargs.items() if k not in reduced}
-    return BayesFactor(nested_evidence(model, **kwargs), nested_evidence(none, **reduced, **rest))
+    reduced: dict[str, Any] = dict(kwargs)
+    for key in ("priors", "fixed", "bounds"):
+        if isinstance(kwargs.get(key), Mapping):
+            reduced[key] = {n: v for n, v in kwargs[key].items() if n not in own}
+    return BayesFactor(nested_evidence(model, **kwargs), nested_evidence(none, **reduced))

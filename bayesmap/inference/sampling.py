@@ -227,9 +227,9 @@ def _orbit_candidates(target: _Target, cand: FloatArray, lp: FloatArray, nwalker
                 j = space.free.index(key + s)
                 scale = _MODE_JITTER[key] * (value**2 / span if key == "orbital_period" else 1.0)
                 c[:, j] = value + scale * rng.standard_normal(c.shape[0])
-            j = space.free.index(f"eccentricity{s}") if f"eccentricity{s}" in space.free else None
-            if j is not None:
-                c[:, j] = np.abs(c[:, j])
+            if f"eccentricity{s}" in space.free:  # reflected at e = 0
+                k = space.free.index(f"eccentricity{s}")
+                c[:, k] = np.abs(c[:, k])
             new.append(c)
         if new:
             extra = np.concatenate(new)

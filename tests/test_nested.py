@@ -79,3 +79,30 @@ def test_nested_evidence_is_seeded_and_refuses_bad_settings() -> None:
         nested_evidence(model, priors=kw["priors"], fixed=FIXED, tempering=0.5)
     with pytest.raises(ValueError, match="expected a model with at least one KeplerOrbit"):
         planet_bayes_factor(none, fixed=fixed)
+
+
+@pytest.mark.slow
+def test_the_periodogram_bayes_factor_matches_nested_sampling() -> None:
+    """With λ free in both models and (P, e, M₀) under the orbit's default priors, the
+    expectation over the no-planet posterior of the orbit's grid integral agrees with
+    dynesty's ratio of the two evidences."""
+    import warnings
+
+    from bayesmap.inference.nested import periodogram_bayes_factor
+
+    rng = np.random.default_rng(5)
+    orbit = {"P": 520.0, "e": 0.2, "M0": 2.0, "ti": (0.006, 0.0015, -0.0045, 0.003)}
+    data = _star(rng, coeffs=bm.spot(L, 0.3, 0.5, 0.2), orbit=orbit, sigma=0.01)
+    comp = bm.KeplerOrbit(1, (400.0, 700.0), thiele_innes_sd=0.01)
+    model = bm.SurfaceModel(L, P_ROT, along_scan=data, angular_radius=THETA, components=[comp])
+    fixed = {"beta": 0.6, "gamma": 1.0, "kappa": 2.0, "position_angle": 2.2}
+    priors = {"log10_lam": bm.Uniform(0.0, 3.0)}
+    bf = planet_bayes_factor(model, priors=priors, fixed=fixed, nlive=200, seed=2)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        null = bm.sample(without_planets(model), nwalkers=8, nsteps=400, seed=1, progress=False,
+                         priors=priors, fixed=fixed, tempering=1.0)
+    grid = periodogram_bayes_factor(model, null, n_draws=24, oversample=8, seed=0)
+    tol = 3 * np.hypot(bf.log_bf_err, grid["log_bf_err"]) + 0.05
+    assert abs(grid["log_bf"] - bf.log_bf) < tol, (grid["log_bf"], grid["log_bf_err"], bf.log_bf,
+                                                   bf.log_bf_err)

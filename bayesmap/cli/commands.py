@@ -378,6 +378,15 @@ def _cmd_fit(args: argparse.Namespace, command: str) -> int:
         # along-scan data stay in mas; θ★ scales the model (and may get a --prior)
         if scan is not None:
             extra.update(along_scan=scan, angular_radius=theta)
+        if args.bayes_factor and args.planets != 1:
+            raise _UsageError(f"expected --bayes-factor with --planets 1; got --planets "
+                              f"{args.planets} (for several planets, or orbit priors of your "
+                              "own: bayesmap.inference.nested.planet_bayes_factor, dynesty)")
+        if args.bayes_factor and any(k.startswith(("orbital_period", "eccentricity",
+                                                   "mean_anomaly")) for k in (*priors, *fixed)):
+            raise _UsageError("expected --bayes-factor with the orbit's default priors (its grid "
+                              "integrates them); for your own: "
+                              "bayesmap.inference.nested.planet_bayes_factor (dynesty)")
         if args.planets:
             if scan is None:
                 raise _UsageError("expected --gaia or --along-scan with --planets: an orbit "
@@ -402,14 +411,35 @@ def _cmd_fit(args: argparse.Namespace, command: str) -> int:
             priors=priors, fixed=fixed, backend=chain, restart=args.restart, burn=args.burn,
             tempering=args.tempering,
         )
+        bf = _bayes_factor(model, res, args, priors, fixed) if args.bayes_factor else None
         t_fit = time.perf_counter()
         _report_note(res, args.thin)
         report_truth = _report_truth(truth, args.L) if truth else None
-        report = write_report(res, out, truth=report_truth, command=command, thin=args.thin)
+        report = write_report(res, out, truth=report_truth, command=command, thin=args.thin,
+                              bayes_factor=bf)
     t_end = time.perf_counter()
     timing = f"reading and sampling {t_fit - t_start:.1f} s, report {t_end - t_fit:.1f} s"
     _print_result(res, truth, report, timing)
     return 0
+
+
+def _bayes_factor(model: SurfaceModel, res: SampleResult, args: argparse.Namespace,
+                  priors: Mapping[str, Any], fixed: Mapping[str, Any]) -> dict[str, Any]:
+    """The planet's Bayes factor: the no-planet model sampled with the run's settings, then
+    :func:`bayesmap.inference.nested.periodogram_bayes_factor` over 8 of its draws (6 × 12
+    points in e and M₀ per frequency: minutes for a Gaia source's 700 rows)."""
+    from bayesmap.inference.nested import periodogram_bayes_factor, without_planets
+
+    print("the Bayes factor: sampling the model without the planet ...", flush=True)
+    none = without_planets(model)
+    null = sample(none, nwalkers=args.nwalkers, nsteps=args.nsteps, seed=args.seed,
+                  progress=False, priors=priors, fixed=fixed, burn=args.burn,
+                  tempering=args.tempering)
+    bf = periodogram_bayes_factor(model, null, n_draws=8, eccentricities=6, mean_anomalies=12,
+                                  seed=args.seed)
+    print(f"ln B (planet against none) = {bf['log_bf']:.2f} ± {bf['log_bf_err']:.2f}: "
+          f"{bf['verdict']}", flush=True)
+    return bf
 
 
 def _relinearized(
@@ -562,6 +592,10 @@ def _parser() -> argparse.ArgumentParser:
                    "orbital_period (log-uniform over the periods the epochs sample), "
                    "eccentricity (uniform on [0, 0.95]) and mean_anomaly sampled, the "
                    "Thiele-Innes constants marginalised; the 2nd planet's names end in _2")
+    f.add_argument("--bayes-factor", action="store_true",
+                   help="with --planets 1: the Bayes factor of the planet against none (the "
+                   "no-planet model is sampled too, then the orbit integrated on a grid over "
+                   "8 of its draws: minutes for a Gaia source), in the report")
     f.add_argument("--stellar-mass", type=_pair_option, default=(1.0, 0.1), metavar="MEAN,SD",
                    help="the host's mass in solar masses (a Gaussian) for the planets' masses "
                    "(default 1,0.1)")

@@ -37,13 +37,24 @@ from bayesmap.util import seeds as _random
 from bayesmap.util import validate as _validate
 from bayesmap.util.blas import small_matrix_blas
 
-__all__ = ["BayesFactor", "NestedEvidence", "nested_evidence", "planet_bayes_factor",
-           "without_planets"]
+__all__ = ["DETECTION_LOG_BF", "BayesFactor", "NestedEvidence", "nested_evidence",
+           "periodogram_bayes_factor", "planet_bayes_factor", "verdict", "without_planets"]
 
 #: Kass & Raftery (1995) on ln B: below 1 "not worth more than a bare mention", to 3
 #: "positive", to 5 "strong", above "very strong".
 _SCALE = ((1.0, "no evidence worth mentioning"), (3.0, "positive evidence"),
           (5.0, "strong evidence"), (np.inf, "very strong evidence"))
+
+
+#: ln B above which the report calls a planet detected ("strong" on the Kass–Raftery scale)
+DETECTION_LOG_BF = 3.0
+
+
+def verdict(log_bf: float) -> str:
+    """The Kass–Raftery reading of ln B, for the planets (or against them if ln B < 0)."""
+    words = next(w for top, w in _SCALE if abs(log_bf) < top)
+    side = "for the planet(s)" if log_bf > 0 else "against the planet(s)"
+    return words if abs(log_bf) < 1.0 else f"{words} {side}"
 
 
 @dataclass(frozen=True)
@@ -75,14 +86,12 @@ class BayesFactor:
 
     @property
     def verdict(self) -> str:
-        """The Kass–Raftery reading of ln B, for the planets (or against them if ln B < 0)."""
-        b = self.log_bf
-        words = next(w for top, w in _SCALE if abs(b) < top)
-        side = "for the planet(s)" if b > 0 else "against the planet(s)"
-        return words if abs(b) < 1.0 else f"{words} {side}"
+        return verdict(self.log_bf)
 
     def to_dict(self) -> dict[str, Any]:
         return {"log_bf": self.log_bf, "log_bf_err": self.log_bf_err, "verdict": self.verdict,
+                "method": (f"dynesty nested sampling, {self.planets.n_live} live points, "
+                           f"{self.planets.n_calls + self.none.n_calls} evaluations"),
                 "log_z_planets": self.planets.log_z, "log_z_planets_err": self.planets.log_z_err,
                 "log_z_none": self.none.log_z, "log_z_none_err": self.none.log_z_err,
                 "tempering": self.planets.tempering, "n_live": self.planets.n_live,
@@ -187,3 +196,76 @@ def planet_bayes_factor(model: SurfaceModel, **kwargs: Any) -> BayesFactor:
         if isinstance(kwargs.get(key), Mapping):
             reduced[key] = {n: v for n, v in kwargs[key].items() if n not in own}
     return BayesFactor(nested_evidence(model, **kwargs), nested_evidence(none, **reduced))
+
+
+def periodogram_bayes_factor(model: SurfaceModel, null_result: Any, *, n_draws: int = 8,
+                             oversample: float = 5.0, eccentricities: int = 10,
+                             mean_anomalies: int = 16, seed: int = 0,
+                             batch: int = 4096) -> dict[str, Any]:
+    r"""ln B of one planet against none by quadrature over its orbit, for many stars.
+
+    With θ the parameters both models share and φ = (P, e, M₀) the orbit's,
+
+    .. math:: B = \frac{\int \pi(\theta) Z_1(\theta)\, d\theta}{\int \pi(\theta) Z_0(\theta)\,
+              d\theta} = \mathrm{E}_{p_0(\theta \mid y)}\left[R(\theta)\right],\quad
+              R(\theta) = \int \pi(\phi) \left(\frac{Z_1(\theta, \phi)}{Z_0(\theta)}\right)^{1/T}
+              d\phi,
+
+    an identity: the expectation is over the posterior of the model *without* the planet
+    (``null_result``, a run of :func:`without_planets` of ``model`` at tempering T).  R is
+    integrated on a grid: frequencies spaced by 1/(``oversample`` × span) under the
+    log-uniform period prior of the orbit (trapezoid in ln P), the midpoints of
+    ``eccentricities`` bins of its uniform e prior, and ``mean_anomalies`` points of the
+    circle; the expectation is the mean over ``n_draws`` posterior draws, with its standard
+    error.  Each draw costs one batched evaluation per grid point, which makes this far
+    cheaper than nested sampling for a narrow, multi-modal period posterior; it assumes the
+    default priors of the orbit (log-uniform P, uniform e and M₀) and one planet.  Returns
+    ``{"log_bf", "log_bf_err", "draws", "grid"}``.
+    """
+    from bayesmap.model.orbits import KeplerOrbit, _period_grid
+
+    orbits = [c for c in model.components if isinstance(c, KeplerOrbit)]
+    if len(orbits) != 1:
+        raise ValueError(f"expected a model with one KeplerOrbit; it has {len(orbits)}")
+    orbit = orbits[0]
+    lo, hi = orbit.period_range
+    times = np.concatenate([c.times for c in model.channels])
+    f = _period_grid(times, lo, hi, oversample)
+    w = np.gradient(f) / f / np.log(hi / lo)  # trapezoid-like weights in ln P
+    w[[0, -1]] *= 0.5
+    e_hi = float(model.parameters[[p.name for p in model.parameters].index("eccentricity")]
+                 .prior.hi)
+    ee = (np.arange(int(eccentricities)) + 0.5) * e_hi / int(eccentricities)
+    mm = np.linspace(0.0, 2 * np.pi, int(mean_anomalies), endpoint=False)
+    F, E, M = (a.ravel() for a in np.meshgrid(f, ee, mm, indexing="ij"))
+    T = float(null_result.tempering)
+    flat = null_result.draws(thin=None, flat=True, derived=False)
+    total = next(iter(flat.values())).size
+    rng = np.random.default_rng(_random.stream(seed, "nested"))
+    pick = rng.choice(total, min(int(n_draws), total), replace=False)
+    args = null_result.space.arguments({k: v[pick] for k, v in flat.items()})
+    none = null_result.model
+    log_r = []
+    with small_matrix_blas():
+        for i in range(pick.size):
+            one = {k: float(np.ravel(v)[i]) for k, v in args.items()}
+            z0 = float(np.ravel(none.log_evidence(**one))[0])
+            parts = [np.asarray(model.log_evidence(**one, orbital_period=1.0 / F[k:k + batch],
+                                                   eccentricity=E[k:k + batch],
+                                                   mean_anomaly=M[k:k + batch]), dtype=float)
+                     for k in range(0, F.size, batch)]
+            z = (np.concatenate(parts).reshape(f.size, -1) - z0) / T
+            over = np.max(z, axis=1)
+            per_f = over + np.log(np.mean(np.exp(z - over[:, None]), axis=1))
+            top = float(np.max(per_f))
+            log_r.append(top + float(np.log(np.sum(w * np.exp(per_f - top)))))
+    lr = np.array(log_r)
+    top = float(np.max(lr))
+    ratio = np.exp(lr - top)
+    mean = float(np.mean(ratio))
+    se = float(np.std(ratio, ddof=1) / np.sqrt(ratio.size)) if ratio.size > 1 else np.inf
+    log_bf = top + float(np.log(mean))
+    return {"log_bf": log_bf, "log_bf_err": se / mean, "verdict": verdict(log_bf),
+            "method": (f"quadrature over the orbit ({F.size} grid points in P, e, M₀) averaged "
+                       f"over {pick.size} draws of the no-planet posterior"),
+            "tempering": T, "draws": lr.tolist(), "grid": int(F.size)}

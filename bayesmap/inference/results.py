@@ -327,12 +327,16 @@ def to_inference_data(result: SampleResult, *, thin: int | None = None, coeff_dr
 
 
 def annotate(idata: Any, *, truth: Mapping[str, Any] | None = None, command: str | None = None,
-             versions: Mapping[str, str] | None = None, created: str | None = None) -> Any:
+             versions: Mapping[str, str] | None = None, created: str | None = None,
+             bayes_factor: Mapping[str, Any] | None = None) -> Any:
     """Add provenance to the run file's attributes (JSON for structured values); returns
-    ``idata``."""
+    ``idata``.  ``bayes_factor`` is :meth:`bayesmap.inference.nested.BayesFactor.to_dict` of
+    the run's planets, computed on the same model and priors."""
     attrs = idata.posterior.attrs
     if truth:
         attrs["bayesmap_truth"] = json.dumps(dict(truth))
+    if bayes_factor:
+        attrs["bayesmap_bayes_factor"] = json.dumps(dict(bayes_factor))
     if command is not None:
         attrs["bayesmap_command"] = str(command)
     if versions is not None:
@@ -347,7 +351,7 @@ def provenance(idata: Any) -> dict[str, Any]:
     a = idata.posterior.attrs
     out: dict[str, Any] = {"command": a.get("bayesmap_command"),
                            "created": a.get("bayesmap_created")}
-    for key in ("truth", "versions"):
+    for key in ("truth", "versions", "bayes_factor"):
         try:
             out[key] = dict(json.loads(a[f"bayesmap_{key}"]))
         except (KeyError, TypeError, ValueError):

@@ -52,8 +52,8 @@ from bayesmap.model.parameters import Parameter
 from bayesmap.util.types import FloatArray
 
 __all__ = ["KeplerOrbit", "OrbitModes", "campbell", "eccentric_anomaly", "implied_log_prior",
-           "isotropic_weights", "orbit_modes", "orbit_periodogram", "planet_mass",
-           "thiele_innes"]
+           "isotropic_weights", "orbit_modes", "orbit_offsets", "orbit_periodogram",
+           "planet_mass", "thiele_innes"]
 
 #: Newton steps of :func:`eccentric_anomaly` at most (each at least doubles the correct digits
 #: near the root from the starting point used; it stops once every step is below 1e-15 rad,
@@ -91,6 +91,36 @@ def eccentric_anomaly(mean_anomaly: ArrayLike, eccentricity: ArrayLike) -> Float
         if not np.max(finite, initial=0.0) > 1e-15:  # quadratic: the next is ~1e-30
             break
     return E + 2 * np.pi * turns
+
+
+_ORBIT_KEYS = ("orbital_period", "eccentricity", "mean_anomaly", "thiele_innes")
+
+
+def orbit_offsets(times: ArrayLike, orbit: Mapping[str, Any], reference_epoch: float = 0.0
+                  ) -> tuple[FloatArray, FloatArray]:
+    """(Δα*, Δδ) of the photocentre at ``times`` (mas, the Thiele–Innes constants' unit) on
+    the orbit ``{"orbital_period": d, "eccentricity": e, "mean_anomaly": rad,
+    "thiele_innes": (A, B, F, G)}``: what :class:`KeplerOrbit`'s columns times (A, B, F, G)
+    give, for simulations."""
+    missing = [k for k in _ORBIT_KEYS if k not in orbit]
+    extra = sorted(set(orbit) - set(_ORBIT_KEYS))
+    if missing or extra:
+        raise ValueError(f"expected an orbit with the keys {list(_ORBIT_KEYS)}; got "
+                         f"{sorted(orbit)} (missing {missing}, unknown {extra})")
+    P, e, M0 = (float(orbit[k]) for k in _ORBIT_KEYS[:3])
+    ti = np.asarray(orbit["thiele_innes"], dtype=float)
+    if not (np.isfinite(P) and P > 0):
+        raise ValueError(f"expected orbital_period > 0 (days); got {P}")
+    if not 0.0 <= e < 1.0:
+        raise ValueError(f"expected eccentricity in [0, 1); got {e}")
+    if ti.shape != (4,) or not np.all(np.isfinite(ti)) or not np.isfinite(M0):
+        raise ValueError(f"expected a finite mean_anomaly and 4 finite Thiele–Innes constants "
+                         f"(A, B, F, G); got {M0}, {orbit['thiele_innes']!r}")
+    t = np.asarray(times, dtype=float)
+    E = eccentric_anomaly(M0 + 2 * np.pi * (t - reference_epoch) / P, e)
+    XK, YK = np.cos(E) - e, np.sqrt(1.0 - e**2) * np.sin(E)
+    A, B, F, G = ti
+    return B * XK + G * YK, A * XK + F * YK
 
 
 def thiele_innes(a0: ArrayLike, inclination: ArrayLike, node: ArrayLike, periastron: ArrayLike

@@ -22,7 +22,7 @@ import os
 import platform
 import re
 import string
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from importlib import resources
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -31,9 +31,11 @@ import numpy as np
 
 from bayesmap._version import __version__
 from bayesmap.inference import results
+from bayesmap.inference.nested import DETECTION_LOG_BF
 from bayesmap.inference.results import SampleResult
 from bayesmap.inference.sampling import DEFAULT_TEMPERING
 from bayesmap.output.html import figure_png, html_table
+from bayesmap.output.planets import JUPITER_MASS
 from bayesmap.output.plots import (
     plot_corner,
     plot_data_fit,
@@ -82,7 +84,8 @@ def _versions() -> dict[str, str]:
 
 
 # ------------------------------------------------------------------------------ figures
-def _figures(res: SampleResult, summ: RunSummary, truth: Mapping[str, Any]) -> dict[str, bytes]:
+def _figures(res: SampleResult, summ: RunSummary, truth: Mapping[str, Any],
+             planets: Mapping[int, Mapping[str, Any]], found: Sequence[Any]) -> dict[str, bytes]:
     coeffs = None if truth.get("coeffs") is None else np.asarray(truth["coeffs"], dtype=float)
     if coeffs is not None and coeffs.size != res.model.n_coeffs:
         coeffs = None  # a truth at another degree cannot be drawn on this grid
@@ -109,6 +112,14 @@ def _figures(res: SampleResult, summ: RunSummary, truth: Mapping[str, Any]) -> d
             nmean = np.array([summ.nuisances[n][0] for n in res.model.nuisances.names])
             makers["along_scan"] = lambda: plot_along_scan_residuals(res, nmean, map_post=summ.map,
                                                                      seed=res.seed)
+    if planets:
+        from bayesmap.output import planetplots
+
+        fits = planetplots.orbit_fit(res)
+        makers.update(periodogram=lambda: planetplots.plot_periodograms(list(found)),
+                      orbit_sky=lambda: planetplots.plot_orbit_sky(fits),
+                      orbit_folded=lambda: planetplots.plot_orbit_folded(fits),
+                      orbit_corner=lambda: planetplots.plot_orbit_corner(planets))
     return {name: figure_png(make(), dpi=_DPI) for name, make in makers.items()}
 
 
@@ -203,11 +214,16 @@ _PLANET_ROWS = (("orbital_period", "orbital period P [d]"), ("eccentricity", "ec
                 ("mass_mjup", "mass [M_Jup]"), ("mass_mearth", "mass [M_Earth]"))
 
 
-def _planet_notes(res: SampleResult, summ: RunSummary, indices: list[int]) -> list[str]:
+def _planet_notes(res: SampleResult, summ: RunSummary, indices: list[int],
+                  bayes_factor: Mapping[str, Any] | None) -> list[str]:
     """What the Planets table must be read with: detection, convergence, tempering."""
     d = summ.diagnostics
     notes = []
     draws = res.draws(flat=True)
+    allowed = ("so a₀ and the mass below say how large an orbit the data allow, not that one "
+               "exists (a Gaussian on the Thiele–Innes constants keeps a₀ > 0, p(a₀) ∝ a₀³ "
+               "near zero, with or without a planet).")
+    b = bayes_factor
     for k in indices:
         name = "orbital_period" + ("" if k == 1 else f"_{k}")
         lo, hi = np.percentile(draws[name], [5, 95])
@@ -215,22 +231,37 @@ def _planet_notes(res: SampleResult, summ: RunSummary, indices: list[int]) -> li
         if vague or hi > 2 * lo:
             why = "its period is prior-dominated" if vague else \
                 f"its period's 90% interval spans a factor {hi / lo:.0f} ({lo:.3g}–{hi:.3g} d)"
-            notes.append(f"Planet {k}: not detected: {why}, so no orbit was found and a₀ and the "
-                         "mass below say how large an orbit the data allow, not that one exists "
-                         "(a Gaussian on the Thiele–Innes constants keeps a₀ > 0, p(a₀) ∝ a₀³ "
-                         "near zero, with or without a planet).")
-    notes.append("No Bayes factor of planet against no planet is computed yet: every row is "
-                 "conditional on the planets existing.")
+            notes.append(f"Planet {k}: not detected: {why}, so no orbit was found; " + allowed)
+        elif b and b["log_bf"] < DETECTION_LOG_BF:
+            notes.append(f"Planet {k}: not detected: its period is narrow ({lo:.4g}–{hi:.4g} d), "
+                         f"but ln B = {b['log_bf']:.2f} < {DETECTION_LOG_BF:g}: the posterior "
+                         "given a planet always finds the data's best peak, noise or not; "
+                         + allowed)
+        elif not b:
+            notes.append(f"Planet {k}: detection not assessed: its period is narrow "
+                         f"({lo:.4g}–{hi:.4g} d), but the posterior given a planet finds the "
+                         "data's best peak whether or not it is a planet's; the Bayes factor "
+                         "(bayesmap fit --bayes-factor) says which.")
+    if b:
+        notes.append(f"Bayes factor of the planet(s) against none, the map marginalised in both: "
+                     f"ln B = {b['log_bf']:.2f} ± {b['log_bf_err']:.2f} ({b['verdict']}; "
+                     f"{b['method']}"
+                     + (f"; both evidences of the tempered likelihood, T = {b['tempering']:g}"
+                        if b["tempering"] != 1 else "")
+                     + f"). A planet is called detected at ln B ≥ {DETECTION_LOG_BF:g}.")
+    else:
+        notes.append("No Bayes factor of planet against none was computed (bayesmap fit "
+                     "--bayes-factor, or bayesmap.inference.nested): every row is conditional "
+                     "on the planets existing.")
     acc = float(np.nanmean(res.acceptance))
     stuck = [n for n, t in res.tau.items() if not np.isfinite(t)]
     if acc < 0.05 or stuck:
         notes.append(f"The chain has not converged (mean acceptance {acc:.1%}"
                      + (f"; τ undefined for {', '.join(stuck)}" if stuck else "") + "). "
-                     + ("With several planets their labels can switch between modes: start "
-                        "each from a peak of bayesmap.model.orbits.orbit_periodogram (a narrow "
-                        "period prior) and run longer." if len(indices) > 1 else
-                        "Run longer, or start from a peak of "
-                        "bayesmap.model.orbits.orbit_periodogram (a narrow period prior)."))
+                     + ("With several planets their labels can switch between modes: give "
+                        "each a narrow period prior about its mode in the table below and run "
+                        "longer." if len(indices) > 1 else
+                        "Run longer, or give the period a narrow prior about a mode below."))
     if res.tempering != 1:
         notes.append(f"P, e and M₀ are from the tempered posterior (T = {res.tempering:g}), which "
                      "widens their intervals; a₀, the angles and the mass are exact conditional "
@@ -241,9 +272,12 @@ def _planet_notes(res: SampleResult, summ: RunSummary, indices: list[int]) -> li
 
 
 def _planets_section(res: SampleResult, summ: RunSummary,
-                     draws: Mapping[int, Mapping[str, Any]]) -> str:
+                     draws: Mapping[int, Mapping[str, Any]],
+                     modes: Mapping[int, list[dict[str, Any]]],
+                     bayes_factor: Mapping[str, Any] | None, fields: Mapping[str, str]) -> str:
     """The planets' Campbell elements and masses, from their ``draws``
-    (:func:`bayesmap.output.planets.planet_posterior`)."""
+    (:func:`bayesmap.output.planets.planet_posterior`), the periodogram's ``modes``, the
+    Bayes factor if computed, and the orbit figures."""
     from bayesmap.output.planets import orbits_of
 
     orbits = orbits_of(res)
@@ -274,7 +308,17 @@ def _planets_section(res: SampleResult, summ: RunSummary,
                          _fmt_by_sd(lo, sd), _fmt_by_sd(hi, sd), iso or "—"])
     ms = orbits[0].stellar_mass
     notes = "".join(f"<li>{html.escape(t)}</li>"
-                    for t in _planet_notes(res, summ, [o.index for o in orbits]))
+                    for t in _planet_notes(res, summ, [o.index for o in orbits], bayes_factor))
+    mode_rows = [[str(k), _fmt(m["period"], 5), f"{m['eccentricity']:.2f}", f"{m['height']:.1f}",
+                  f"{m['share']:.0%}",
+                  (" – ".join(_fmt(v / JUPITER_MASS, 3) for v in (m["mass"][0], m["mass"][2]))
+                   + f" (median {_fmt(m['mass'][1] / JUPITER_MASS, 3)})") if "mass" in m else "—"]
+                 for k, rows in modes.items() for m in rows]
+
+    def img(name: str, alt: str) -> str:
+        key = f"fig_{name}"
+        return (f'<img alt="{alt}" src="data:image/png;base64,{fields[key]}">'
+                if key in fields else "")
     return ("<h2>Planets</h2>" + f'<div class="warn"><ul>{notes}</ul></div>'
             + html_table(["planet", "quantity", "median", "5%", "95%",
                           "median, isotropic prior (masses)"], rows, left=(0, 1))
@@ -284,7 +328,21 @@ def _planets_section(res: SampleResult, summ: RunSummary,
             "The Gaussian prior on the Thiele–Innes constants favours edge-on orbits "
             "(p(a₀, cos i) ∝ a₀³(1 − cos²i) exp[−a₀²(1 + cos²i)/2s²]); the last column "
             "reweights the masses to an isotropic orientation with a log-uniform mass "
-            "(0.1 M_Earth to 0.08 M☉).</p>")
+            "(0.1 M_Earth to 0.08 M☉).</p>"
+            + "<h3>Where the period may be</h3>" + img("periodogram", "evidence periodogram")
+            + html_table(["planet", "mode P [d]", "e", "ln Z above the median", "posterior share",
+                          "mass 90% [M_Jup] in the mode"], mode_rows)
+            + '<p class="small">The circular evidence periodogram (the map, the nuisances and '
+            "the Thiele–Innes constants marginalised) at the run's most probable sample, each "
+            "peak refined in (P, e, M₀); the sampler's walkers started in the modes. A mode's "
+            "share is the fraction of the posterior's draws within three grid steps of it in "
+            "frequency; its mass interval is from those draws alone.</p>"
+            + "<h3>The orbit</h3>" + img("orbit_sky", "orbit on the sky")
+            + img("orbit_folded", "along-scan residuals folded on the orbital period")
+            + '<p class="small">At the most probable sample: the conditional mean orbit, and '
+            "each row less the map, the nuisances and the other orbits (on the sky: a segment "
+            "along the row's scan direction from the orbit's position at its epoch).</p>"
+            + img("orbit_corner", "corner plot of P, e and mass"))
 
 
 def _constraint_section(summ: RunSummary) -> str:
@@ -356,7 +414,8 @@ def _tempering_text(T: float) -> str:
 
 def _html(res: SampleResult, summ: RunSummary, images: Mapping[str, bytes],
           truth: Mapping[str, Any], prov: Mapping[str, Any],
-          planets: Mapping[int, Mapping[str, Any]]) -> str:
+          planets: Mapping[int, Mapping[str, Any]], modes: Mapping[int, list[dict[str, Any]]],
+          bayes_factor: Mapping[str, Any] | None) -> str:
     e = html.escape
     t = summ.table
     truths = {name: _truth_of(name, res, truth) for name in t.index}
@@ -445,7 +504,7 @@ def _html(res: SampleResult, summ: RunSummary, images: Mapping[str, bytes],
                 + '<p class="small">Marginalised analytically with the map; the mixture over the '
                 "posterior samples of each one's conditional Gaussian. Offsets and parallax in the "
                 "data's unit (mas for Gaia), proper motions per Julian year.</p>")
-    sky += _planets_section(res, summ, planets)
+    sky += _planets_section(res, summ, planets, modes, bayes_factor, fields)
     if "along_scan" in images:
         sky += ('<h2>Along-scan residuals</h2>'
                 '<img alt="along-scan data and residuals against time" '
@@ -491,19 +550,25 @@ def _render(res: SampleResult, idata: Any, out: Path, map_post: MapPosterior | N
             ) -> tuple[dict[str, bytes], str, str]:
     """The figures (PNG bytes), the HTML and the diagnostics (JSON) of a report, in memory:
     nothing is written here."""
+    from bayesmap.output.planetplots import mode_table, periodograms
     from bayesmap.output.planets import planet_posterior
 
     with small_matrix_blas():
         summ = summarize(res, idata, map_post)
         prov = results.provenance(idata)
         prov["file"] = os.fspath(out / POSTERIOR_FILE)
-        images = _figures(res, summ, prov["truth"])
         planets = planet_posterior(res)  # {} without orbits; shared by the HTML and the JSON
-    return (images, _html(res, summ, images, prov["truth"], prov, planets),
-            _diagnostics_json(summ, planets))
+        found = periodograms(res) if planets else []
+        images = _figures(res, summ, prov["truth"], planets, found)
+    modes = {pg.index: mode_table(pg, planets[pg.index]) for pg in found}
+    bf = prov.get("bayes_factor") or None
+    return (images, _html(res, summ, images, prov["truth"], prov, planets, modes, bf),
+            _diagnostics_json(summ, planets, modes, bf))
 
 
-def _diagnostics_json(summ: RunSummary, planets: Mapping[int, Mapping[str, Any]]) -> str:
+def _diagnostics_json(summ: RunSummary, planets: Mapping[int, Mapping[str, Any]],
+                      modes: Mapping[int, list[dict[str, Any]]],
+                      bayes_factor: Mapping[str, Any] | None) -> str:
     """What ``diagnostics.json`` holds: the statements, the contraction, the map's significance,
     the misfit of each channel and the planets' summaries (read by the CLI)."""
     from bayesmap.output.planets import planet_table
@@ -513,6 +578,8 @@ def _diagnostics_json(summ: RunSummary, planets: Mapping[int, Mapping[str, Any]]
         return "{}"
     return json.dumps({
         "planets": planet_table(planets),
+        "planet_modes": {str(k): v for k, v in modes.items()},
+        "bayes_factor": dict(bayes_factor) if bayes_factor else None,
         "prior_dominated": list(d.prior_dominated),
         "constrained_modulo_half_turn": list(d.half_turn),
         "contraction": {k: float(v) for k, v in d.contraction.items()},
@@ -554,7 +621,7 @@ def _truth_dict(truth: Any) -> dict[str, Any]:
 
 def write_report(result_or_idata: SampleResult | Any, out_dir: PathLike, *,
                  truth: Mapping[str, Any] | None = None, command: str | None = None,
-                 thin: int | None = None) -> Path:
+                 thin: int | None = None, bayes_factor: Mapping[str, Any] | None = None) -> Path:
     """Write ``posterior.nc``, the PNG figures and ``report.html`` into ``out_dir``.
 
     Parameters
@@ -571,6 +638,10 @@ def write_report(result_or_idata: SampleResult | Any, out_dir: PathLike, *,
         The command line, for provenance.
     thin : int, optional
         Thinning of the stored draws (default :meth:`~bayesmap.SampleResult.default_thin`).
+    bayes_factor : dict, optional
+        The planets' Bayes factor (:mod:`bayesmap.inference.nested`: ``BayesFactor.to_dict()``
+        or :func:`~bayesmap.inference.nested.periodogram_bayes_factor`), stored in
+        ``posterior.nc`` and shown in the Planets section.
 
     Returns
     -------
@@ -598,7 +669,8 @@ def write_report(result_or_idata: SampleResult | Any, out_dir: PathLike, *,
     # fail early, before writing, on a foreign InferenceData
     res = results.from_inference_data(idata)
     results.annotate(idata, truth=tr or None, command=command, versions=_versions(),
-                     created=_dt.datetime.now(_dt.UTC).isoformat(timespec="seconds"))
+                     created=_dt.datetime.now(_dt.UTC).isoformat(timespec="seconds"),
+                     bayes_factor=bayes_factor)
     # everything first, so an interrupt leaves the old files whole
     images, text, diagnostics = _render(res, idata, out, mp)
     results.save(idata, out / POSTERIOR_FILE)

@@ -26,6 +26,9 @@ and a small taper can *raise* the central deficit by removing that ringing.  Wit
 
 from __future__ import annotations
 
+from collections.abc import Mapping, Sequence
+from typing import Any
+
 import numpy as np
 from numpy.typing import ArrayLike
 
@@ -273,6 +276,7 @@ def observe_along_scan(
     parallax_factor: ArrayLike | None = None, period: float = 1.0, t0: float = 0.0,
     astrometric: dict[str, float] | None = None, rng: np.random.Generator | int = 0,
     photocentre: str = "exact", limb_darkening: ArrayLike = (),
+    orbits: Sequence[Mapping[str, Any]] = (),
 ) -> AlongScanData:
     """Simulated along-scan abscissae: the spot's photocentre signal, the star's motion and noise.
 
@@ -282,8 +286,12 @@ def observe_along_scan(
     (``shared/CONVENTIONS.md``).  The sibling of :func:`observe` for Gaia-like data;
     ``photocentre="linear"`` drops the ``/ F`` (the linearised observable, as before), and
     "exact" raises ``ValueError`` where F ≤ 0.  Only the spot signal is divided by F: the
-    star's motion moves the whole disc.
+    star's motion moves the whole disc.  Each of ``orbits`` (planets, in the keys of
+    :func:`bayesmap.model.orbits.orbit_offsets`, Thiele–Innes constants in the unit of
+    ``angular_radius``) adds Δα* sin ψ + Δδ cos ψ.
     """
+    from bayesmap.model.orbits import orbit_offsets
+
     gen = _random.generator(rng)
     c = _validate.real_array(coeffs, "coeffs", ndim=1)
     _check_profile(limb_darkening)
@@ -303,5 +311,9 @@ def observe_along_scan(
     if extra:
         raise ValueError(f"expected astrometric parameters among {names}; got {sorted(extra)}")
     b = np.array([float((astrometric or {}).get(k, 0.0)) for k in names])
+    psi = np.asarray(scan_angle, dtype=float)
+    for orbit in orbits:
+        da, dd = orbit_offsets(t, orbit)
+        w = w + da * np.sin(psi) + dd * np.cos(psi)
     return AlongScanData(t, w + N @ b + s * gen.standard_normal(t.size), s, scan_angle,
                          parallax_factor=parallax_factor)

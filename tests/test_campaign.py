@@ -608,18 +608,21 @@ def test_a_manifest_can_ask_for_the_noise_model(tmp_path: Path) -> None:
 
 
 def test_a_manifest_can_fit_planets(tmp_path: Path) -> None:
-    from bayesmap.campaign.manifest import read_manifest
+    from bayesmap.campaign.manifest import ManifestError, read_manifest
 
     sample = Path(__file__).parent / "data" / "gaiasupdate" / "epoch_astrometry_sample.csv"
     (tmp_path / "stars.csv").write_text(
-        f"id,gaia,period,L,angular_radius,planets\na,{sample},3.0,2,0.1,1\n", encoding="utf-8")
+        f"id,gaia,period,L,angular_radius,planets,stellar_mass,stellar_mass_sd,thiele_innes_sd\n"
+        f"a,{sample},3.0,2,0.1,1,0.45,0.03,2\n", encoding="utf-8")
     (task,) = read_manifest(tmp_path / "stars.csv")
-    assert task.model["planets"] == 1
+    assert task.model["planets"] == 1 and task.model["stellar_mass"] == 0.45
     out = tmp_path / "out"
     assert main(["campaign", "fit", str(tmp_path / "stars.csv"), "--out", str(out),
                  "--nwalkers", "16", "--nsteps", "40", "--workers", "1"]) == 0
     res, _ = bm.load(out / "tasks" / "a" / "posterior.nc")
     assert {"orbital_period", "eccentricity", "mean_anomaly"} <= set(res.free)
+    assert res.model.components[0].stellar_mass == (0.45, 0.03)
+    assert res.model.components[0].thiele_innes_sd == 2.0
     (row,) = _table(out)
     assert row["orbital_period_median"] and float(row["planet1_mass_mjup_median"]) > 0
     assert row["planet1_a0_mas_q95"]
@@ -627,3 +630,7 @@ def test_a_manifest_can_fit_planets(tmp_path: Path) -> None:
     page = (out / "report.html").read_text(encoding="utf-8")
     assert 'id="col-planets" checked' in page and 'class="c-planets' in page
     assert "mass_mjup (1)" in page
+    (tmp_path / "bad.csv").write_text(f"gaia,period,L,planets,stellar_mass\n{sample},3.0,2,1,-1\n",
+                                      encoding="utf-8")
+    with pytest.raises(ManifestError, match=r"row 1, column 'stellar_mass': expected a positive"):
+        read_manifest(tmp_path / "bad.csv")

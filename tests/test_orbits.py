@@ -419,3 +419,48 @@ def test_a_planet_on_the_real_sample_is_reported_as_not_detected(tmp_path) -> No
     assert np.percentile(P, 95) > 2 * np.percentile(P, 5)  # no period found
     assert "Planet 1: not detected: its period" in page
     assert "conditional on the planets existing" in page
+
+
+def test_simulated_orbits_move_the_abscissae_as_the_conventions_say() -> None:
+    rng = np.random.default_rng(3)
+    t, psi, fpar = bm.gaia_scan_law(n_pairs=30, rng=rng)
+    orbit = {"orbital_period": 300.0, "eccentricity": 0.6, "mean_anomaly": 1.3,
+             "thiele_innes": (0.2, -0.1, 0.05, 0.3)}
+    common = {"position_angle": 0.4, "angular_radius": 0.2, "sigma": 1e-12, "rng": 0,
+              "parallax_factor": fpar, "period": 2.0}
+    coeffs = bm.spot(L, 0.3, 0.5, 0.2)
+    with_orbit = bm.observe_along_scan(coeffs, 0.5, t, psi, orbits=[orbit], **common).w
+    without = bm.observe_along_scan(coeffs, 0.5, t, psi, **common).w
+    da, dd = _orbit_offsets(t, 300.0, 0.6, 1.3, orbit["thiele_innes"])  # brentq, independent
+    np.testing.assert_allclose(with_orbit - without, da * np.sin(psi) + dd * np.cos(psi),
+                               atol=1e-11)
+    with pytest.raises(ValueError, match="expected an orbit with the keys"):
+        bm.observe_along_scan(coeffs, 0.5, t, psi, orbits=[{"period": 3.0}], **common)
+    with pytest.raises(ValueError, match=r"expected eccentricity in \[0, 1\)"):
+        bm.observe_along_scan(coeffs, 0.5, t, psi, orbits=[{**orbit, "eccentricity": 1.0}],
+                              **common)
+
+
+def test_a_circular_orbit_s_evidence_does_not_depend_on_its_mean_anomaly() -> None:
+    """The premise of the circular periodogram (bayesmap.orbit_modes): at e = 0, M₀ rotates the
+    (cos M, sin M) pair within its own span and the i.i.d. Thiele–Innes prior is invariant."""
+    rng = np.random.default_rng(4)
+    orbit = {"P": 140.0, "e": 0.3, "M0": 0.7, "ti": (0.05, 0.02, -0.03, 0.04)}
+    data = _star(rng, coeffs=bm.spot(L, 0.3, 0.5, 0.2), orbit=orbit, sigma=0.01)
+    model = bm.SurfaceModel(L, P_ROT, along_scan=data, angular_radius=THETA,
+                            components=[bm.KeplerOrbit.for_times(data.times, thiele_innes_sd=0.1)])
+    base = {"beta": 0.6, "lam": 50.0, "gamma": 1.0, "kappa": 2.0, "position_angle": 2.2}
+    M0 = np.linspace(0.0, 2 * np.pi, 9)
+    for P in (37.0, 140.0, 900.0):
+        z = model.log_evidence(**base, orbital_period=np.full(9, P), eccentricity=np.zeros(9),
+                               mean_anomaly=M0)
+        assert np.ptp(z) < 1e-8 * abs(z[0])
+        ez = model.log_evidence(**base, orbital_period=np.full(9, P),
+                                eccentricity=np.full(9, 0.5), mean_anomaly=M0)
+        assert np.ptp(ez) > 1e-3  # not so for an eccentric orbit
+    found = bm.orbit_modes(model, base, n_modes=3)
+    assert abs(found.modes[0]["period"] / 140.0 - 1) < 0.01
+    assert found.peak_height[0] > found.peak_height[1] + 20
+    assert np.all(np.diff([m["log_evidence"] for m in found.modes]) <= 0)
+    with pytest.raises(ValueError, match="expected a model with planet 2"):
+        bm.orbit_modes(model, base, index=2)

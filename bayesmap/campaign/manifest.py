@@ -8,7 +8,9 @@ A CSV or ECSV table with the columns
 * ``period`` (required) and optionally ``L``, ``t0``, ``angular_radius`` (mas for
   along-scan data; for 2-D astrometry the unit of its file), ``mean_variance``,
   ``source_id`` (an integer, for a Gaia file with several sources), ``planets`` (how many
-  Keplerian orbits to fit with the surface, :mod:`bayesmap.model.orbits`);
+  Keplerian orbits to fit with the surface, :mod:`bayesmap.model.orbits`), with
+  ``stellar_mass`` and ``stellar_mass_sd`` (the host's mass prior, M☉, for the planets'
+  masses; default 1 and 0.1) and ``thiele_innes_sd`` (mas; default 10);
 * optionally ``noise_scale`` and ``excess_noise`` (:mod:`bayesmap.model.noise`): ``true``
   (every channel kind of the star), ``false`` or empty (σ exact), or channel kinds
   separated by spaces or semicolons (``along_scan``, ``photometry``, ``astrometry``);
@@ -34,7 +36,7 @@ __all__ = ["DATA_COLUMNS", "NOISE_COLUMNS", "NUMBER_COLUMNS", "ManifestError", "
 
 DATA_COLUMNS = ("astrometry", "photometry", "along_scan", "gaia")
 NUMBER_COLUMNS = ("L", "period", "t0", "angular_radius", "mean_variance", "source_id",
-                  "planets")
+                  "planets", "stellar_mass", "stellar_mass_sd", "thiele_innes_sd")
 NOISE_COLUMNS = ("noise_scale", "excess_noise")
 _KNOWN = ("id", *DATA_COLUMNS, *NUMBER_COLUMNS, *NOISE_COLUMNS)
 _KINDS = ("along_scan", "astrometry", "photometry")
@@ -127,6 +129,11 @@ def read_manifest(path: PathLike, *, L: int | None = None,
             elif c == "period":
                 raise ManifestError(f"{p}, row {k}, column 'period': expected a number; "
                                     "got an empty value")
+        bad = [c for c in ("stellar_mass", "stellar_mass_sd", "thiele_innes_sd")
+               if c in model and not model[c] > 0]
+        if bad:
+            raise ManifestError(f"{p}, row {k}, column {bad[0]!r}: expected a positive number "
+                                f"(M☉ for masses, mas for thiele_innes_sd); got {row[bad[0]]!r}")
         if model["period"] <= 0 or model.get("angular_radius", 1.0) <= 0:
             raise ManifestError(f"{p}, row {k}: expected a positive period and angular radius; got "
                                 f"{row.get('period')!r} and {row.get('angular_radius')!r}")

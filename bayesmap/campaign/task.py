@@ -83,7 +83,8 @@ RUN_FILE = "posterior.nc"
 RECORD_FILE = "record.json"
 _DATA_KEYS = ("astrometry", "photometry", "along_scan", "gaia")
 _MODEL_KEYS = ("L", "period", "t0", "angular_radius", "mean_variance", "limb_darkening",
-               "source_id", "noise_scale", "excess_noise", "planets")
+               "source_id", "noise_scale", "excess_noise", "planets", "stellar_mass",
+               "stellar_mass_sd", "thiele_innes_sd")
 _SAMPLER_KEYS = ("nwalkers", "nsteps", "burn", "priors", "fixed", "tempering")
 #: the sampler of an SBC fit: 32 walkers x 1200 steps, burn 300 (τ ≈ 10-15 steps at L = 6:
 #: ~70 τ kept), untempered: SBC checks the exact posterior on data the model assumes
@@ -297,7 +298,10 @@ def _model(task: Task, channels: Mapping[str, Any]) -> SurfaceModel:
         if scan is None:
             raise ValueError(f"task {task.id!r}: expected along-scan or Gaia data for planets; "
                              "an orbit moves the photocentre on the sky")
-        extra["components"] = [KeplerOrbit.for_times(scan.times, index=k + 1)
+        host = (float(m.get("stellar_mass", 1.0)), float(m.get("stellar_mass_sd", 0.1)))
+        extra["components"] = [KeplerOrbit.for_times(scan.times, index=k + 1, stellar_mass=host,
+                                                     thiele_innes_sd=float(m.get(
+                                                         "thiele_innes_sd", 10.0)))
                                for k in range(int(m["planets"]))]
     return SurfaceModel(int(m["L"]), float(m.get("period", 1.0)), float(m.get("t0", 0.0)),
                         **channels, **extra)

@@ -10,9 +10,12 @@ in one vectorised call, at N = 700 (a Gaia DR4 source) and N = 10⁴ CCD values:
 * no planet: the fixed-period fast path;
 * one planet: each walker its own (P, e, M₀), the four Thiele–Innes columns augmenting the
   Gram per walker (:mod:`bayesmap.model.engine`);
-* the Kepler solve alone for the same batch (the columns' O(N) part).
+* the Kepler solve alone for the same batch (the columns' O(N) part);
+* the evidence periodogram that starts the sampler (``bm.orbit_modes``: the circular
+  periodogram over the prior's frequencies, then 4 peaks refined on 7 × 7 × 24 points).
 
-Figures of merit, in the same run: planet ÷ no planet per call, at each N.
+Figures of merit, in the same run: planet ÷ no planet per call, at each N; the
+periodogram's cost per grid point ÷ one walker's planet evaluation.
 """
 
 from __future__ import annotations
@@ -61,11 +64,18 @@ def _case(n: int, K: int, rng: np.random.Generator) -> dict[str, float]:
     M = kep["mean_anomaly"][:, None] + 2 * np.pi * data.times[None] / kep["orbital_period"][:, None]
     e = kep["eccentricity"][:, None]
     t_kepler = best_time(lambda: bm.eccentric_anomaly(M, e))["seconds"]
+    fixed = {k: float(np.ravel(v)[0]) for k, v in base.items()}
+    found: list[bm.model.orbits.OrbitModes] = []
+    t_modes = best_time(lambda: found.append(bm.orbit_modes(planet, fixed)), repeats=1)["seconds"]
+    points = found[0].frequency.size + 4 * 7 * 7 * 24
     row = {"N": len(data), "no_planet_s": t_plain, "planet_s": t_planet, "kepler_s": t_kepler,
-           "ratio": t_planet / t_plain}
+           "ratio": t_planet / t_plain, "periodogram_s": t_modes, "periodogram_points": points,
+           "periodogram_point_per_walker": t_modes / points / (t_planet / K)}
     print(f"N = {len(data):6d}: no planet {t_plain * 1e3:7.2f} ms, one planet "
           f"{t_planet * 1e3:7.2f} ms (×{row['ratio']:.2f}), Kepler solve "
-          f"{t_kepler * 1e3:6.2f} ms per {K}-walker call")
+          f"{t_kepler * 1e3:6.2f} ms per {K}-walker call; periodogram {t_modes:.2f} s for "
+          f"{points} points ({row['periodogram_point_per_walker']:.2f}× a walker's evaluation "
+          "each)")
     return row
 
 

@@ -36,6 +36,7 @@ from bayesmap.model.surface import SurfaceModel
 from bayesmap.util import seeds as _random
 from bayesmap.util import validate as _validate
 from bayesmap.util.blas import small_matrix_blas
+from bayesmap.util.types import FloatArray
 
 __all__ = ["DETECTION_LOG_BF", "BayesFactor", "NestedEvidence", "nested_evidence",
            "periodogram_bayes_factor", "planet_bayes_factor", "verdict", "without_planets"]
@@ -200,7 +201,7 @@ def planet_bayes_factor(model: SurfaceModel, **kwargs: Any) -> BayesFactor:
 
 def periodogram_bayes_factor(model: SurfaceModel, null_result: Any, *, n_draws: int = 8,
                              oversample: float = 5.0, eccentricities: int = 10,
-                             mean_anomalies: int = 16, seed: int = 0,
+                             mean_anomalies: int = 16, seed: int = 0, screen: float = 40.0,
                              batch: int = 4096) -> dict[str, Any]:
     r"""ln B of one planet against none by quadrature over its orbit, for many stars.
 
@@ -219,8 +220,17 @@ def periodogram_bayes_factor(model: SurfaceModel, null_result: Any, *, n_draws: 
     circle; the expectation is the mean over ``n_draws`` posterior draws, with its standard
     error.  Each draw costs one batched evaluation per grid point, which makes this far
     cheaper than nested sampling for a narrow, multi-modal period posterior; it assumes the
-    default priors of the orbit (log-uniform P, uniform e and M₀) and one planet.  Returns
-    ``{"log_bf", "log_bf_err", "draws", "grid"}``.
+    default priors of the orbit (log-uniform P, uniform e and M₀) and one planet.
+
+    A screen saves most of the grid when a peak stands out: the circular orbit (one
+    evaluation per frequency, its evidence independent of M₀) is evaluated first, and the
+    (e, M₀) grid only at frequencies whose circular ratio lies within ``screen`` nats of the
+    best one (and their neighbours); elsewhere the circular value stands for the (e, M₀)
+    mean.  Those frequencies then add at most n_f e^(−screen + g) relative to the total,
+    if no eccentric orbit there gains more than g nats over the circular one (n_f the
+    number of frequencies; with the default 40 nats and g = 10, below 1e-9 for 10⁴
+    frequencies).  Returns ``{"log_bf", "log_bf_err", "verdict", "method", "tempering",
+    "draws", "grid"}``.
     """
     from bayesmap.model.orbits import KeplerOrbit, _period_grid
 
@@ -237,7 +247,6 @@ def periodogram_bayes_factor(model: SurfaceModel, null_result: Any, *, n_draws: 
                  .prior.hi)
     ee = (np.arange(int(eccentricities)) + 0.5) * e_hi / int(eccentricities)
     mm = np.linspace(0.0, 2 * np.pi, int(mean_anomalies), endpoint=False)
-    F, E, M = (a.ravel() for a in np.meshgrid(f, ee, mm, indexing="ij"))
     T = float(null_result.tempering)
     flat = null_result.draws(thin=None, flat=True, derived=False)
     total = next(iter(flat.values())).size
@@ -245,18 +254,27 @@ def periodogram_bayes_factor(model: SurfaceModel, null_result: Any, *, n_draws: 
     pick = rng.choice(total, min(int(n_draws), total), replace=False)
     args = null_result.space.arguments({k: v[pick] for k, v in flat.items()})
     none = null_result.model
-    log_r = []
+
+    def logz(one: dict[str, float], P: FloatArray, e: FloatArray, M0: FloatArray) -> FloatArray:
+        parts = [np.asarray(model.log_evidence(**one, orbital_period=P[k:k + batch],
+                                               eccentricity=e[k:k + batch],
+                                               mean_anomaly=M0[k:k + batch]), dtype=float)
+                 for k in range(0, P.size, batch)]
+        return np.concatenate(parts)
+
+    log_r, evaluated = [], 0
     with small_matrix_blas():
         for i in range(pick.size):
             one = {k: float(np.ravel(v)[i]) for k, v in args.items()}
             z0 = float(np.ravel(none.log_evidence(**one))[0])
-            parts = [np.asarray(model.log_evidence(**one, orbital_period=1.0 / F[k:k + batch],
-                                                   eccentricity=E[k:k + batch],
-                                                   mean_anomaly=M[k:k + batch]), dtype=float)
-                     for k in range(0, F.size, batch)]
-            z = (np.concatenate(parts).reshape(f.size, -1) - z0) / T
+            per_f = (logz(one, 1.0 / f, np.zeros(f.size), np.zeros(f.size)) - z0) / T
+            near = per_f >= np.max(per_f) - screen
+            near |= np.r_[near[1:], False] | np.r_[False, near[:-1]]
+            F, E, M = (a.ravel() for a in np.meshgrid(f[near], ee, mm, indexing="ij"))
+            z = (logz(one, 1.0 / F, E, M).reshape(F.size // (ee.size * mm.size), -1) - z0) / T
             over = np.max(z, axis=1)
-            per_f = over + np.log(np.mean(np.exp(z - over[:, None]), axis=1))
+            per_f[near] = over + np.log(np.mean(np.exp(z - over[:, None]), axis=1))
+            evaluated += f.size + F.size
             top = float(np.max(per_f))
             log_r.append(top + float(np.log(np.sum(w * np.exp(per_f - top)))))
     lr = np.array(log_r)
@@ -266,6 +284,8 @@ def periodogram_bayes_factor(model: SurfaceModel, null_result: Any, *, n_draws: 
     se = float(np.std(ratio, ddof=1) / np.sqrt(ratio.size)) if ratio.size > 1 else np.inf
     log_bf = top + float(np.log(mean))
     return {"log_bf": log_bf, "log_bf_err": se / mean, "verdict": verdict(log_bf),
-            "method": (f"quadrature over the orbit ({F.size} grid points in P, e, M₀) averaged "
-                       f"over {pick.size} draws of the no-planet posterior"),
-            "tempering": T, "draws": lr.tolist(), "grid": int(F.size)}
+            "method": (f"quadrature over the orbit ({f.size} frequencies × {ee.size} e × "
+                       f"{mm.size} M₀ where within {screen:g} nats of the best circular orbit; "
+                       f"{evaluated} evaluations) averaged over {pick.size} draws of the "
+                       "no-planet posterior"),
+            "tempering": T, "draws": lr.tolist(), "grid": evaluated}

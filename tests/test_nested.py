@@ -79,6 +79,12 @@ def test_nested_evidence_is_seeded_and_refuses_bad_settings() -> None:
         nested_evidence(model, priors=kw["priors"], fixed=FIXED, tempering=0.5)
     with pytest.raises(ValueError, match="expected a model with at least one KeplerOrbit"):
         planet_bayes_factor(none, fixed=fixed)
+    from bayesmap.inference.nested import periodogram_bayes_factor
+
+    with_planet = bm.sample(model, nwalkers=8, nsteps=4, seed=0, progress=False,
+                            priors={"orbital_period": PRIOR}, fixed=FIXED, tempering=1.0)
+    with pytest.raises(ValueError, match="expected null_result to be a run of the model without"):
+        periodogram_bayes_factor(model, with_planet)
 
 
 @pytest.mark.slow

@@ -439,6 +439,13 @@ def test_simulated_orbits_move_the_abscissae_as_the_conventions_say() -> None:
     with pytest.raises(ValueError, match=r"expected eccentricity in \[0, 1\)"):
         bm.observe_along_scan(coeffs, 0.5, t, psi, orbits=[{**orbit, "eccentricity": 1.0}],
                               **common)
+    with pytest.raises(TypeError, match="expected orbits as a list of dicts"):
+        bm.observe_along_scan(coeffs, 0.5, t, psi, orbits=orbit, **common)
+    with pytest.raises(TypeError, match="expected an orbit as a dict"):
+        bm.observe_along_scan(coeffs, 0.5, t, psi, orbits=[None], **common)
+    with pytest.raises(ValueError, match="expected numbers for"):
+        bm.observe_along_scan(coeffs, 0.5, t, psi, orbits=[{**orbit, "thiele_innes": "abcd"}],
+                              **common)
 
 
 def test_a_circular_orbit_s_evidence_does_not_depend_on_its_mean_anomaly() -> None:
@@ -464,3 +471,21 @@ def test_a_circular_orbit_s_evidence_does_not_depend_on_its_mean_anomaly() -> No
     assert np.all(np.diff([m["log_evidence"] for m in found.modes]) <= 0)
     with pytest.raises(ValueError, match="expected a model with planet 2"):
         bm.orbit_modes(model, base, index=2)
+
+
+def test_a_circular_orbit_fixed_by_the_user_gets_its_report(tmp_path) -> None:
+    """e fixed (a common choice): the corner plot leaves the constant out instead of failing."""
+    from bayesmap.output.report import write_report
+
+    rng = np.random.default_rng(8)
+    orbit = {"P": 260.0, "e": 0.0, "M0": 0.7, "ti": (0.05, 0.02, -0.03, 0.04)}
+    data = _star(rng, coeffs=bm.spot(L, 0.3, 0.5, 0.2), orbit=orbit, sigma=0.01)
+    model = bm.SurfaceModel(L, P_ROT, along_scan=data, angular_radius=THETA,
+                            components=[bm.KeplerOrbit.for_times(data.times, thiele_innes_sd=0.1)])
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        res = bm.sample(model, nwalkers=16, nsteps=60, seed=2, progress=False,
+                        fixed={"eccentricity": 0.0})
+        page = write_report(res, tmp_path).read_text()
+    assert "corner plot of P, e and mass" in page and (tmp_path / "orbit_corner.png").is_file()
+    assert abs(np.median(res.draws(flat=True)["orbital_period"]) / 260.0 - 1) < 0.02

@@ -384,9 +384,11 @@ def _cmd_fit(args: argparse.Namespace, command: str) -> int:
                               "own: bayesmap.inference.nested.planet_bayes_factor, dynesty)")
         if args.bayes_factor and any(k.startswith(("orbital_period", "eccentricity",
                                                    "mean_anomaly")) for k in (*priors, *fixed)):
-            raise _UsageError("expected --bayes-factor with the orbit's default priors (its grid "
-                              "integrates them); for your own: "
-                              "bayesmap.inference.nested.planet_bayes_factor (dynesty)")
+            own = [k for k in (*priors, *fixed)
+                   if k.startswith(("orbital_period", "eccentricity", "mean_anomaly"))]
+            raise _UsageError(f"expected --bayes-factor with the orbit's default priors (its grid "
+                              f"integrates them); got --prior/--fixed on {', '.join(own)} (for "
+                              "your own: bayesmap.inference.nested.planet_bayes_factor, dynesty)")
         if args.planets:
             if scan is None:
                 raise _UsageError("expected --gaia or --along-scan with --planets: an orbit "
@@ -435,10 +437,15 @@ def _bayes_factor(model: SurfaceModel, res: SampleResult, args: argparse.Namespa
     null = sample(none, nwalkers=args.nwalkers, nsteps=args.nsteps, seed=args.seed,
                   progress=False, priors=priors, fixed=fixed, burn=args.burn,
                   tempering=args.tempering)
+    print("the Bayes factor: integrating the orbit on its grid over 8 of those draws (minutes "
+          "for a Gaia source) ...", flush=True)
     bf = periodogram_bayes_factor(model, null, n_draws=8, eccentricities=6, mean_anomalies=12,
                                   seed=args.seed)
+    tempered = (f", both evidences of the likelihood tempered at T = {bf['tempering']:g} as the "
+                "run's posterior (--tempering 1: the plain Bayes factor)"
+                if bf["tempering"] != 1 else "")
     print(f"ln B (planet against none) = {bf['log_bf']:.2f} ± {bf['log_bf_err']:.2f}: "
-          f"{bf['verdict']}", flush=True)
+          f"{bf['verdict']}{tempered}", flush=True)
     return bf
 
 

@@ -237,6 +237,9 @@ def periodogram_bayes_factor(model: SurfaceModel, null_result: Any, *, n_draws: 
     orbits = [c for c in model.components if isinstance(c, KeplerOrbit)]
     if len(orbits) != 1:
         raise ValueError(f"expected a model with one KeplerOrbit; it has {len(orbits)}")
+    if any(isinstance(c, KeplerOrbit) for c in getattr(null_result.model, "components", ())):
+        raise ValueError("expected null_result to be a run of the model without planets "
+                         "(bm.sample(without_planets(model))); got a run with an orbit")
     orbit = orbits[0]
     lo, hi = orbit.period_range
     times = np.concatenate([c.times for c in model.channels])

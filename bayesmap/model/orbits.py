@@ -49,6 +49,7 @@ from numpy.typing import ArrayLike
 from bayesmap.model.components import LinearComponent, register_component
 from bayesmap.model.distributions import LogUniform, Uniform
 from bayesmap.model.parameters import Parameter
+from bayesmap.util import validate as _validate
 from bayesmap.util.types import FloatArray
 
 __all__ = ["KeplerOrbit", "OrbitModes", "campbell", "eccentric_anomaly", "implied_log_prior",
@@ -102,13 +103,20 @@ def orbit_offsets(times: ArrayLike, orbit: Mapping[str, Any], reference_epoch: f
     the orbit ``{"orbital_period": d, "eccentricity": e, "mean_anomaly": rad,
     "thiele_innes": (A, B, F, G)}``: what :class:`KeplerOrbit`'s columns times (A, B, F, G)
     give, for simulations."""
+    if not isinstance(orbit, Mapping):
+        raise TypeError(f"expected an orbit as a dict with the keys {list(_ORBIT_KEYS)}; got "
+                        f"{type(orbit).__name__}")
     missing = [k for k in _ORBIT_KEYS if k not in orbit]
     extra = sorted(set(orbit) - set(_ORBIT_KEYS))
     if missing or extra:
         raise ValueError(f"expected an orbit with the keys {list(_ORBIT_KEYS)}; got "
                          f"{sorted(orbit)} (missing {missing}, unknown {extra})")
-    P, e, M0 = (float(orbit[k]) for k in _ORBIT_KEYS[:3])
-    ti = np.asarray(orbit["thiele_innes"], dtype=float)
+    try:
+        P, e, M0 = (_validate.finite_scalar(orbit[k], k) for k in _ORBIT_KEYS[:3])
+        ti = np.asarray(orbit["thiele_innes"], dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"expected numbers for {list(_ORBIT_KEYS[:3])} and 4 Thiele–Innes "
+                         f"constants (A, B, F, G); got {dict(orbit)!r} ({exc})") from None
     if not (np.isfinite(P) and P > 0):
         raise ValueError(f"expected orbital_period > 0 (days); got {P}")
     if not 0.0 <= e < 1.0:

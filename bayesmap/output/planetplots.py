@@ -142,14 +142,17 @@ def plot_periodograms(found: list[OrbitModes]) -> Any:
     for ax, pg in zip(axes[:, 0], found):
         floor = float(np.median(pg.log_evidence))
         ax.plot(1.0 / pg.frequency, pg.log_evidence - floor, color="C0", lw=0.8)
-        for m, h in zip(pg.modes, pg.peak_height):
+        for j, (m, h) in enumerate(zip(pg.modes, pg.peak_height)):
             ax.plot(m["period"], h, "v", color="C3", ms=6)
-            ax.annotate(f"{m['period']:.4g} d", (m["period"], h), textcoords="offset points",
-                        xytext=(4, 4), fontsize=8)
+            ax.annotate(f"{j + 1}: {m['period']:.4g} d, e = {m['eccentricity']:.2f}",
+                        (m["period"], h), textcoords="offset points", xytext=(6, -10 - 11 * j),
+                        fontsize=7, color="C3")
+        top = max([float(np.max(pg.log_evidence - floor)), *pg.peak_height])
+        ax.set_ylim(top=top + 0.15 * (top - float(np.min(pg.log_evidence - floor))))
         ax.set_xscale("log")
         ax.set_ylabel("ln Z − median")
-        ax.set_title(f"planet {pg.index}: evidence periodogram (circular orbits; marks: modes "
-                     "refined in P, e, M₀)", fontsize=9, loc="left")
+        ax.set_title(f"planet {pg.index}: evidence periodogram of circular orbits (line); "
+                     "marks: its peaks refined in P, e, M₀", fontsize=9, loc="left")
     axes[-1, 0].set_xlabel("orbital period [d]")
     return fig
 
@@ -209,19 +212,28 @@ def plot_orbit_folded(fits: list[OrbitFit]) -> Any:
     return fig
 
 
-def plot_orbit_corner(draws: Mapping[int, Mapping[str, FloatArray]]) -> Any:
-    """The corner plot of (P, e, mass) of each planet (a₀ without a parallax)."""
+def plot_orbit_corner(draws: Mapping[int, Mapping[str, FloatArray]]) -> Any | None:
+    """The corner plot of (P, e, mass) of each planet (a₀ without a parallax); a fixed
+    quantity is left out, and P or the mass spread over more than a factor 10 is drawn in
+    log₁₀.  ``None`` if nothing varies."""
     import corner
 
     cols, labels = [], []
     for index, d in draws.items():
         for key, label in (("orbital_period", "P [d]"), ("eccentricity", "e"),
                            ("mass_mjup", "M [M_Jup]"), ("a0_mas", "a₀ [mas]")):
-            if key == "a0_mas" and "mass_mjup" in d:
+            if key == "a0_mas" and "mass_mjup" in d or key not in d:
                 continue
-            if key in d:
-                cols.append(np.asarray(d[key], dtype=float))
-                labels.append(f"{label} ({index})" if len(draws) > 1 else label)
+            v = np.asarray(d[key], dtype=float)
+            ok = v[np.isfinite(v)]
+            if ok.size < 2 or np.ptp(ok) <= 1e-12 * max(1.0, float(np.max(np.abs(ok)))):
+                continue  # fixed, or one value: nothing to draw
+            if key != "eccentricity" and np.min(ok) > 0 and np.max(ok) > 10 * np.min(ok):
+                v, label = np.log10(v), f"log₁₀ {label}"
+            cols.append(v)
+            labels.append(f"{label} ({index})" if len(draws) > 1 else label)
+    if not cols:
+        return None
     data = np.stack(cols, axis=1)
     data = data[np.all(np.isfinite(data), axis=1)]
     return corner.corner(data, labels=labels, quantiles=(0.05, 0.5, 0.95), show_titles=True,

@@ -94,7 +94,7 @@ def _figures(res: SampleResult, summ: RunSummary, truth: Mapping[str, Any],
                               for p in res.space.parameters if p.name != "beta"}
     truths = {k: float(v) for k, v in truth.items() if isinstance(v, (int, float))}
     vague = summ.diagnostics is not None and summ.diagnostics.map_prior_dominated
-    makers: dict[str, Callable[[], Figure]] = {
+    makers: dict[str, Callable[[], Figure | None]] = {
         "maps": lambda: plot_map_posterior(summ.map, truth=coeffs, prior_dominated=vague),
         "disc": lambda: plot_disc_views(summ.map, med["beta"], truth=coeffs,
                                         prior_dominated=vague),
@@ -120,7 +120,8 @@ def _figures(res: SampleResult, summ: RunSummary, truth: Mapping[str, Any],
                       orbit_sky=lambda: planetplots.plot_orbit_sky(fits),
                       orbit_folded=lambda: planetplots.plot_orbit_folded(fits),
                       orbit_corner=lambda: planetplots.plot_orbit_corner(planets))
-    return {name: figure_png(make(), dpi=_DPI) for name, make in makers.items()}
+    figures = {name: make() for name, make in makers.items()}
+    return {name: figure_png(fig, dpi=_DPI) for name, fig in figures.items() if fig is not None}
 
 
 # ------------------------------------------------------------------------------ html
@@ -237,7 +238,12 @@ def _planet_notes(res: SampleResult, summ: RunSummary, indices: list[int],
                          f"but ln B = {b['log_bf']:.2f} < {DETECTION_LOG_BF:g}: the posterior "
                          "given a planet always finds the data's best peak, noise or not; "
                          + allowed)
-        elif not b:
+        elif b:
+            notes.append(f"Planet {k}: detected: its period is narrow ({lo:.4g}–{hi:.4g} d) and "
+                         f"ln B = {b['log_bf']:.2f} ≥ {DETECTION_LOG_BF:g}"
+                         + (f" (of the likelihood tempered at T = {b['tempering']:g})"
+                            if b["tempering"] != 1 else "") + ".")
+        else:
             notes.append(f"Planet {k}: detection not assessed: its period is narrow "
                          f"({lo:.4g}–{hi:.4g} d), but the posterior given a planet finds the "
                          "data's best peak whether or not it is a planet's; the Bayes factor "

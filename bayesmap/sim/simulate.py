@@ -312,6 +312,9 @@ def observe_along_scan(
         raise ValueError(f"expected astrometric parameters among {names}; got {sorted(extra)}")
     b = np.array([float((astrometric or {}).get(k, 0.0)) for k in names])
     psi = np.asarray(scan_angle, dtype=float)
+    if isinstance(orbits, Mapping) or not isinstance(orbits, Sequence):
+        raise TypeError("expected orbits as a list of dicts (one per planet); got "
+                        f"{type(orbits).__name__}")
     for orbit in orbits:
         da, dd = orbit_offsets(t, orbit)
         w = w + da * np.sin(psi) + dd * np.cos(psi)

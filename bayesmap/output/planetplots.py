@@ -137,16 +137,18 @@ def plot_periodograms(found: list[OrbitModes]) -> Any:
     """ln Z against period, one panel per planet, the modes marked."""
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(len(found), 1, figsize=(9.0, 2.6 * len(found)), squeeze=False,
+    fig, axes = plt.subplots(len(found), 1, figsize=(10.0, 2.6 * len(found)), squeeze=False,
                              layout="constrained")
     for ax, pg in zip(axes[:, 0], found):
         floor = float(np.median(pg.log_evidence))
         ax.plot(1.0 / pg.frequency, pg.log_evidence - floor, color="C0", lw=0.8)
         for j, (m, h) in enumerate(zip(pg.modes, pg.peak_height)):
             ax.plot(m["period"], h, "v", color="C3", ms=6)
-            ax.annotate(f"{j + 1}: {m['period']:.4g} d, e = {m['eccentricity']:.2f}",
-                        (m["period"], h), textcoords="offset points", xytext=(6, -10 - 11 * j),
-                        fontsize=7, color="C3")
+            ax.annotate(str(j + 1), (m["period"], h), textcoords="offset points",
+                        xytext=(0, 5), ha="center", fontsize=8, color="C3")
+        ax.text(1.01, 1.0, "\n".join(f"{j + 1}: {m['period']:.5g} d, e = {m['eccentricity']:.2f}"
+                                     for j, m in enumerate(pg.modes)),
+                transform=ax.transAxes, va="top", ha="left", fontsize=7, color="C3")
         top = max([float(np.max(pg.log_evidence - floor)), *pg.peak_height])
         ax.set_ylim(top=top + 0.15 * (top - float(np.min(pg.log_evidence - floor))))
         ax.set_xscale("log")

@@ -258,6 +258,57 @@ def table(records: list[dict[str, Any]]) -> str:
     return "\n".join(rows)
 
 
+def write_csv(records: list[dict[str, Any]], path: Path) -> None:
+    """One row per record: the truth and the intervals (injections) or ln B (spot-only)."""
+    import csv
+
+    cols = ["kind", "case", "draw", "model", "tempering", "jitter_mas", "sigma_mas",
+            "mass_true", "mass_q5", "mass_q50", "mass_q95", "mass_iso_q5", "mass_iso_q50",
+            "mass_iso_q95", "a0_true", "a0_q5", "a0_q50", "a0_q95", "period_q5", "period_q50",
+            "period_q95", "log_bf", "log_bf_err", "seconds"]
+    with path.open("w", newline="", encoding="utf-8") as fh:
+        out = csv.writer(fh)
+        out.writerow(cols)
+        for r in records:
+            t = r["truth"]
+            inj = "mass" in r
+            row = ["injection" if inj else "spot-only", r["case"], r["draw"], r["model"],
+                   r["tempering"], t["jitter_mas"], t["sigma_mas"], t.get("mass", ""),
+                   *(r["mass"] if inj else [""] * 3), *(r["mass_isotropic"] if inj else [""] * 3),
+                   t.get("a0_mas", ""), *(r["a0_mas"] if inj else [""] * 3),
+                   *(r["orbital_period"] if inj else [""] * 3), r.get("log_bf", ""),
+                   r.get("log_bf_err", ""), round(r["seconds"], 1)]
+            out.writerow([f"{v:.6g}" if isinstance(v, float) else v for v in row])
+
+
+def figure(records: list[dict[str, Any]], path: Path) -> None:
+    """The 90% intervals of mass / truth per injection, sorted by the median, per model."""
+    import matplotlib.pyplot as plt
+
+    cases = [c for c in CASES if any(r["case"] == c and "mass" in r for r in records)]
+    fig, axes = plt.subplots(len(cases), len(MODELS), figsize=(3.2 * len(MODELS),
+                             2.8 * len(cases)), squeeze=False, sharey=True,
+                             layout="constrained")
+    for i, c in enumerate(cases):
+        for j, kind in enumerate(MODELS):
+            ax = axes[i, j]
+            inj = [r for r in records if r["case"] == c and r["model"] == kind and "mass" in r]
+            if inj:
+                m = np.array([r["mass_isotropic"] for r in inj]) / \
+                    np.array([r["truth"]["mass"] for r in inj])[:, None]
+                order = np.argsort(m[:, 1])
+                x = np.arange(len(inj))
+                hit = (m[order, 0] <= 1) & (m[order, 2] >= 1)
+                ax.vlines(x, m[order, 0], m[order, 2], color=np.where(hit, "C0", "C3"), lw=1.2)
+                ax.plot(x, m[order, 1], ".", color="k", ms=3)
+                ax.set_title(f"{c}, {kind}: {hit.mean():.0%} cover", fontsize=8, loc="left")
+            ax.axhline(1.0, color="k", lw=0.8)
+            ax.set_yscale("log")
+            ax.set_xlabel("injection (sorted)", fontsize=8)
+        axes[i, 0].set_ylabel("mass / truth (90%, isotropic)", fontsize=8)
+    C.save(fig, path)
+
+
 def main(argv: list[str] | None = None) -> None:
     args = C.cli(__doc__, argv, draws=(int, 50, "injections per case"),
                  nulls=(int, 20, "spot-only stars per case"), jobs=(int, 1, "processes"),
@@ -265,7 +316,8 @@ def main(argv: list[str] | None = None) -> None:
                  tempered_draws=(int, 20, "injections per case also fitted at T = 4"),
                  cases=(str, ",".join(CASES), "comma-separated cases"))
     if args.fast:
-        args.draws, args.nulls, args.nsteps, args.tempered_draws = 2, 1, 300, 1
+        args.draws, args.nulls, args.nsteps, args.tempered_draws = 1, 1, 150, 1
+        args.cases = "sun_earth"
     folder = args.out / "planets_in_jitter"
     folder.mkdir(parents=True, exist_ok=True)
     cases = [c for c in args.cases.split(",") if c]
@@ -281,8 +333,11 @@ def main(argv: list[str] | None = None) -> None:
     else:
         for task in tasks:
             print("done", run_task(task, str(folder)), timer, flush=True)
-    text = table(load(folder))
+    records = load(folder)
+    text = table(records)
     (args.out / "planets_in_jitter.md").write_text(text + "\n")
+    write_csv(records, args.out / "planets_in_jitter.csv")
+    figure(records, args.out / "planets_in_jitter.png")
     print(text)
 
 

@@ -31,6 +31,8 @@ EXPECTED = {
                               "photocentre_bias.md"],
     "j_honest_intervals.py": ["honest_intervals.png", "honest_intervals.csv",
                               "honest_intervals.md"],
+    "k_planets_in_jitter.py": ["planets_in_jitter.png", "planets_in_jitter.csv",
+                               "planets_in_jitter.md"],
 }
 
 
@@ -40,7 +42,7 @@ def test_every_example_is_covered():
         f"examples without a smoke test: {sorted(scripts - set(EXPECTED))}")
 
 
-SLOW = {"f_reconstruct.py"}  # the longest: run in CI's slow set (pytest -m slow)
+SLOW = {"f_reconstruct.py", "k_planets_in_jitter.py"}  # the longest: CI's slow set (-m slow)
 
 
 @pytest.mark.parametrize("script", [pytest.param(s, marks=pytest.mark.slow) if s in SLOW else s

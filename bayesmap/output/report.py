@@ -271,7 +271,13 @@ def _planet_notes(res: SampleResult, summ: RunSummary, indices: list[int],
     if res.tempering != 1:
         notes.append(f"P, e and M₀ are from the tempered posterior (T = {res.tempering:g}), which "
                      "widens their intervals; a₀, the angles and the mass are exact conditional "
-                     "draws at those values. --tempering 1 gives the exact posterior.")
+                     "draws at those values. --tempering 1 gives the exact posterior; in the "
+                     "README's injection study T = 4 made the masses' intervals cover only "
+                     "0.65–0.80, T = 1 0.84–0.96.")
+    notes.append("Read the masses of the last column: in the README's injection study the "
+                 "Gaussian Thiele–Innes prior (its sd 3× a₀) biased a₀ and the mass up and its "
+                 "90% intervals covered 0.64–0.74 of the injections, the isotropic reweighting's "
+                 "0.84–0.96.")
     notes.append("Masses assume a dark companion: one above ~0.08 M☉ would shine, and move the "
                  "photocentre less than the star.")
     return notes

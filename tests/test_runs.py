@@ -233,13 +233,11 @@ def test_ctrl_c_in_a_real_process(sim: Path, tmp_path: Path) -> None:
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     chain = tmp_path / "chain.h5"
     deadline = time.monotonic() + 120
-    while time.monotonic() < deadline:
+    # the file is not opened while the run writes it: a reader's HDF5 lock can stall the
+    # writer (a CI run under load timed out after the SIGINT); its size says it has steps
+    while time.monotonic() < deadline and not (chain.exists() and chain.stat().st_size > 20_000):
         time.sleep(0.5)
-        try:
-            if chain.exists() and sampling.RunBackend(str(chain), read_only=True).iteration > 5:
-                break
-        except (OSError, KeyError):
-            continue
+    time.sleep(2.0)  # some hundred steps more
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 130, err

@@ -226,10 +226,20 @@ def test_ctrl_c_while_writing_the_report_keeps_the_old_files(
     assert not list(tmp_path.glob(".*part"))  # no temporary file left behind
 
 
+#: ``python -m bayesmap`` with SIGINT unblocked and handled, as from a shell.  A blocked SIGINT
+#: or SIG_IGN survives exec, and an earlier test in the same pytest-xdist worker (a dask
+#: cluster, a process pool) can leave either behind: the run then never sees the Ctrl-C (two
+#: CI runs timed out so).
+_INTERRUPTIBLE = ("import runpy, signal; "
+                  "signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT}); "
+                  "signal.signal(signal.SIGINT, signal.default_int_handler); "
+                  "runpy.run_module('bayesmap', run_name='__main__', alter_sys=True)")
+
+
 def test_ctrl_c_in_a_real_process(sim: Path, tmp_path: Path) -> None:
     """SIGINT to a running `bayesmap fit`: exit 130, one line on stderr, the chain resumable."""
     args = _fit_args(sim, tmp_path, nsteps=100000)
-    proc = subprocess.Popen([sys.executable, "-m", "bayesmap", *args], env=ENV,
+    proc = subprocess.Popen([sys.executable, "-c", _INTERRUPTIBLE, *args], env=ENV,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     chain = tmp_path / "chain.h5"
     deadline = time.monotonic() + 120

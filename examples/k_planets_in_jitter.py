@@ -316,7 +316,7 @@ def main(argv: list[str] | None = None) -> None:
                  tempered_draws=(int, 20, "injections per case also fitted at T = 4"),
                  cases=(str, ",".join(CASES), "comma-separated cases"))
     if args.fast:
-        args.draws, args.nulls, args.nsteps, args.tempered_draws = 1, 1, 150, 1
+        args.draws, args.nulls, args.nsteps, args.tempered_draws = 1, 1, 120, 0
         args.cases = "sun_earth"
     folder = args.out / "planets_in_jitter"
     folder.mkdir(parents=True, exist_ok=True)

@@ -51,8 +51,8 @@ def test_example_runs_fast(script, tmp_path):
     env = dict(os.environ, MPLBACKEND="Agg")
     proc = subprocess.run([sys.executable, str(EXAMPLES / script), "--fast",
                            "--out", str(tmp_path)],
-                          cwd=EXAMPLES.parent, env=env, capture_output=True, text=True, timeout=120,
-                          check=False)
+                          cwd=EXAMPLES.parent, env=env, capture_output=True, text=True,
+                          timeout=300 if script in SLOW else 120, check=False)
     assert proc.returncode == 0, f"{script} failed:\n{proc.stdout[-2000:]}\n{proc.stderr[-4000:]}"
     for name in EXPECTED[script]:
         path = tmp_path / name

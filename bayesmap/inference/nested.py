@@ -232,7 +232,7 @@ def periodogram_bayes_factor(model: SurfaceModel, null_result: Any, *, n_draws: 
     frequencies).  Returns ``{"log_bf", "log_bf_err", "verdict", "method", "tempering",
     "draws", "grid"}``.
     """
-    from bayesmap.model.orbits import KeplerOrbit, _period_grid
+    from bayesmap.model.orbits import KeplerOrbit, _period_grid, orbit_log_evidence
 
     orbits = [c for c in model.components if isinstance(c, KeplerOrbit)]
     if len(orbits) != 1:
@@ -259,11 +259,7 @@ def periodogram_bayes_factor(model: SurfaceModel, null_result: Any, *, n_draws: 
     none = null_result.model
 
     def logz(one: dict[str, float], P: FloatArray, e: FloatArray, M0: FloatArray) -> FloatArray:
-        parts = [np.asarray(model.log_evidence(**one, orbital_period=P[k:k + batch],
-                                               eccentricity=e[k:k + batch],
-                                               mean_anomaly=M0[k:k + batch]), dtype=float)
-                 for k in range(0, P.size, batch)]
-        return np.concatenate(parts)
+        return orbit_log_evidence(model, one, P, e, M0, suffix=orbit.suffix, batch=batch)
 
     log_r, evaluated = [], 0
     with small_matrix_blas():

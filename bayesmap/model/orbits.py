@@ -411,6 +411,17 @@ def _period_grid(times: FloatArray, lo: float, hi: float, oversample: float) -> 
     return np.linspace(1.0 / hi, 1.0 / lo, max(n, 2))
 
 
+def orbit_log_evidence(model: Any, base: Mapping[str, Any], P: FloatArray, e: FloatArray,
+                       M0: FloatArray, *, suffix: str = "", batch: int = 2048) -> FloatArray:
+    """log Z at the orbit elements (P, e, M₀) of the planet with ``suffix``, the other
+    arguments ``base``, in batches of ``batch`` evaluations; −inf where it is not finite."""
+    parts = [np.asarray(model.log_evidence(**base, **{
+        f"orbital_period{suffix}": P[k:k + batch], f"eccentricity{suffix}": e[k:k + batch],
+        f"mean_anomaly{suffix}": M0[k:k + batch]}), dtype=float) for k in range(0, P.size, batch)]
+    out = np.concatenate(parts)
+    return np.where(np.isfinite(out), out, -np.inf)
+
+
 def orbit_modes(model: Any, fixed: Mapping[str, Any], *, index: int = 1,
                 period_range: Sequence[float] | None = None, n_modes: int = 4,
                 oversample: float = 5.0,
@@ -451,11 +462,7 @@ def orbit_modes(model: Any, fixed: Mapping[str, Any], *, index: int = 1,
     freq = _period_grid(times, lo, hi, oversample)
 
     def logz(P: FloatArray, e: FloatArray, M0: FloatArray) -> FloatArray:
-        parts = [np.asarray(model.log_evidence(**base, **{
-            f"orbital_period{s}": P[k:k + batch], f"eccentricity{s}": e[k:k + batch],
-            f"mean_anomaly{s}": M0[k:k + batch]}), dtype=float) for k in range(0, P.size, batch)]
-        out = np.concatenate(parts)
-        return np.where(np.isfinite(out), out, -np.inf)
+        return orbit_log_evidence(model, base, P, e, M0, suffix=s, batch=batch)
 
     e0 = 0.0 if e_fixed is None else float(np.ravel(e_fixed)[0])
     m0 = 0.0 if m_fixed is None else float(np.ravel(m_fixed)[0])

@@ -14,6 +14,7 @@ from bayesmap.data.channels import (
     AstrometricData,
     Channel,
     PhotometricData,
+    RadialVelocityData,
 )
 from bayesmap.data.files import (
     DataFileError,
@@ -110,6 +111,7 @@ __all__ = [
     "ParameterSpace",
     "PhotometricData",
     "Posterior",
+    "RadialVelocityData",
     "RelinearizedModel",
     "RunFileError",
     "RunSummary",

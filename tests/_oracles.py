@@ -74,6 +74,33 @@ def oracle_design(L: int, beta: float, times: np.ndarray, period: float, t0: flo
     return {k: np.array(val) for k, val in out.items()}
 
 
+def oracle_rv(L: int, beta: float, times: np.ndarray, period: float, t0: float,
+              equatorial_velocity: float, convective_blueshift: float = 0.0,
+              limb_darkening: tuple[float, ...] = ()) -> dict[str, np.ndarray]:
+    """Brute-force RV rows by quadrature of I l(mu) mu v_los over the visible hemisphere.
+
+    v_los = -(w x r)_x v_eq with the spin axis w = R_y(beta) z in the sky frame (observer on +x,
+    positive receding, m/s from v_eq in km/s), and the convective term -dV_c mu.  Returns
+    {"linear": rows of (1/pi) int I l mu (v_los - dV_c mu) dS, "flux": the flux rows}, each
+    (N, (L+1)^2); the exact RV of a map a is (linear @ a) / (flux @ a).
+    """
+    v, wt = hemisphere_rule(L + len(limb_darkening) + 2)
+    mu = v[:, 0]
+    wt = wt * limb_profile(mu, tuple(limb_darkening))
+    axis = np.array([np.sin(beta), 0.0, np.cos(beta)])
+    v_los = -np.cross(axis, v)[:, 0] * 1000.0 * equatorial_velocity
+    los = v_los - convective_blueshift * mu
+    lin, flux = [], []
+    for t in times:
+        phase = 2.0 * np.pi * (t - t0) / period
+        R = Rotation.from_rotvec([0.0, beta, 0.0]) * Rotation.from_rotvec([0.0, 0.0, phase])
+        n = R.apply(v, inverse=True)
+        Yb = real_basis(L, np.arccos(np.clip(n[:, 2], -1.0, 1.0)), np.arctan2(n[:, 1], n[:, 0]))
+        lin.append((wt * mu * los) @ Yb / np.pi)
+        flux.append((wt * mu) @ Yb / np.pi)
+    return {"linear": np.array(lin), "flux": np.array(flux)}
+
+
 def complex_whitened_columns(W, p0, pf, T):
     """Pᵀ of :class:`bayesmap.model.evidence.WhitenedColumns` from the *complex* frequency factors.
 

@@ -40,8 +40,18 @@ from numpy.typing import ArrayLike
 from bayesmap.util import validate as _validate
 from bayesmap.util.types import FloatArray
 
-__all__ = ["MAX_SIGNIFICANCE", "SIGMA_MAX", "SIGMA_MIN", "AliasingWarning", "AlongScanData",
-           "AstrometricData", "Channel", "PhotometricData"]
+__all__ = [
+    "MAX_SIGNIFICANCE",
+    "RV_SIGMA_MIN",
+    "SIGMA_MAX",
+    "SIGMA_MIN",
+    "AliasingWarning",
+    "AlongScanData",
+    "AstrometricData",
+    "Channel",
+    "PhotometricData",
+    "RadialVelocityData",
+]
 
 #: Smallest accepted noise standard deviation (see the module docstring).
 SIGMA_MIN = 1e-12
@@ -448,3 +458,114 @@ class AlongScanData:
         px = "with" if self.parallax_factor is not None else "without"
         return (f"AlongScanData(N={len(self)}, {px} parallax factors, "
                 f"reference_epoch={self.reference_epoch:g})")
+
+
+#: The smallest RV uncertainty (m/s) taken as m/s: no spectrograph measures a star's RV to
+#: 1 cm/s, so a smaller σ is read as RVs given in km/s.
+RV_SIGMA_MIN = 0.01
+#: |RV| above this (m/s, 0.1 c) is not a star's velocity in m/s.
+RV_MAX = 3e7
+
+
+class RadialVelocityData:
+    """Radial velocities in m/s, positive receding, of one or several instruments.
+
+    The model's RV is the disc's intensity-weighted line-of-sight velocity
+    (``shared/CONVENTIONS.md``, "Radial velocities"): its linear form is
+    1000 v_eq cos β · X − δV_c · F_μ, with a constant offset per instrument (``rv_offset``)
+    marginalised.
+
+    Parameters
+    ----------
+    times : array_like, shape (N,)
+        Observation times, in the unit of the model's period (days).
+    rv : array_like, shape (N,)
+        Radial velocities in m/s, positive receding (any systemic velocity is absorbed by the
+        offsets).
+    sigma : float or array_like (N,)
+        Their uncertainties in m/s, at least :data:`RV_SIGMA_MIN` (1 cm/s).
+    instrument : str or sequence of str, optional
+        The instrument of each row (or one for all): each instrument gets its own channel
+        (``rv`` for one, ``rv_<instrument>`` for several) and its own offset.
+    drop_nan : bool, optional
+        Drop rows holding NaN/inf (with a warning) instead of raising.
+
+    Raises
+    ------
+    ValueError
+        Empty, ragged, complex, non-numeric or non-finite input; sigma <= 0; a median sigma
+        below 1 cm/s or |rv| above 3e7 m/s (RVs in km/s, or in cm/s: the message says so);
+        instrument labels that are not strings, empty, or not one per row.
+    """
+
+    def __init__(self, times: ArrayLike, rv: ArrayLike, sigma: ArrayLike, *,
+                 instrument: str | ArrayLike | None = None, drop_nan: bool = False) -> None:
+        label = "radial velocities"
+        n_in = np.size(times)
+        labels = _instrument_labels(instrument, n_in)
+        keep_index = np.arange(n_in, dtype=float)
+        cols = _columns(label, drop_nan, pairs=(("rv", "sigma"),), times=times, rv=rv,
+                        sigma=sigma, row=keep_index)
+        kept = cols["row"].astype(int)
+        sig = cols["sigma"]
+        med = float(np.median(sig))
+        if med < RV_SIGMA_MIN:
+            raise ValueError(
+                f"expected {label} in m/s with uncertainties of at least {RV_SIGMA_MIN:g} m/s; "
+                f"got a median sigma of {med:.3g}: are they in km/s? Multiply rv and sigma by "
+                "1000")
+        big = np.flatnonzero(np.abs(cols["rv"]) > RV_MAX)
+        if big.size:
+            raise ValueError(f"expected {label} in m/s, |rv| below {RV_MAX:g} (0.1 c); got "
+                             f"{float(cols['rv'][big[0]])!r} at row {int(kept[big[0]])}: are "
+                             "they in cm/s or mm/s?")
+        self.times = _frozen(cols["times"])
+        self.rv = _frozen(cols["rv"])
+        self.sigma = _frozen(sig)
+        self.instrument = tuple(labels[k] for k in kept)
+
+    def __len__(self) -> int:
+        return int(self.times.size)
+
+    @property
+    def instruments(self) -> tuple[str, ...]:
+        """The instruments in order of first appearance."""
+        return tuple(dict.fromkeys(self.instrument))
+
+    def channel_name(self, instrument: str) -> str:
+        return "rv" if len(self.instruments) == 1 else f"rv_{instrument}"
+
+    def channels(self, blueshift: bool = False) -> tuple[Channel, ...]:
+        """One channel of kind ``rv`` per instrument, with weights (1, 0, −1 if ``blueshift``
+        else 0) on (X, ·, F_μ): the kind scales them by 1000 v_eq cos β and δV_c."""
+        out = []
+        labels = np.asarray(self.instrument, dtype=object)
+        for inst in self.instruments:
+            on = labels == inst
+            proj = np.tile([1.0, 0.0, -1.0 if blueshift else 0.0], (int(on.sum()), 1))
+            out.append(Channel(self.channel_name(inst), _frozen(self.times[on]),
+                               _frozen(self.rv[on]), _frozen(self.sigma[on]), _frozen(proj),
+                               kind="rv"))
+        return tuple(out)
+
+    def __repr__(self) -> str:
+        return f"RadialVelocityData(N={len(self)}, instruments={list(self.instruments)})"
+
+
+def _instrument_labels(instrument: Any, n: int) -> list[str]:
+    """One label per row: ``None`` is one instrument, ``"rv"``; a string is that one for all."""
+    if instrument is None:
+        return ["rv"] * n
+    if isinstance(instrument, str):
+        items = [instrument] * n
+    else:
+        items = list(np.asarray(instrument, dtype=object).ravel())
+        if len(items) != n:
+            raise ValueError(f"expected one instrument label per RV row ({n}); got {len(items)}")
+    for i, v in enumerate(items):
+        if not isinstance(v, str) or not v.strip() or not v.replace("-", "").replace(
+                "_", "").replace(".", "").isalnum():
+            raise ValueError("expected instrument labels as non-empty strings of letters, "
+                             f"digits, '-', '_' or '.' (they name the channels and offsets); "
+                             f"got {v!r} at row {i}")
+    return [str(v).strip() for v in items]

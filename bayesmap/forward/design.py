@@ -39,7 +39,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from bayesmap.sphere.harmonics import degree_of, degrees_orders, index, n_packed, packed_index
-from bayesmap.sphere.kernels import CHANNELS, limb_darkening_weights, power_kernel
+from bayesmap.sphere.kernels import CHANNELS, KERNELS, limb_darkening_weights, power_kernel
 from bayesmap.sphere.kernels import limb_darkening as _limb_darkening
 from bayesmap.sphere.rotation import delta
 from bayesmap.util import validate as _validate
@@ -51,6 +51,7 @@ KINDS = {
     "x": ("x",),
     "y": ("y",),
     "flux": ("flux",),
+    "flux_mu": ("flux_mu",),
 }
 
 __all__ = [
@@ -64,6 +65,7 @@ __all__ = [
     "observables",
     "projected_design",
     "rotated_kernels",
+    "rv_weights",
     "sensitivity",
     "sin_row",
     "sinusoids",
@@ -115,7 +117,7 @@ def complex_sinusoids(
 
 
 # c^X is purely imaginary and c^Y, c^F are real (d is real, k^X imaginary, k^Y and k^F real).
-_CHANNEL_PHASE = {"x": 1j, "y": 1.0, "flux": 1.0}
+_CHANNEL_PHASE = {"x": 1j, "y": 1.0, "flux": 1.0, "flux_mu": 1.0}
 
 
 @lru_cache(maxsize=32)
@@ -126,8 +128,8 @@ def _trig_tables(L: int, power: int = 1) -> FloatArray:
     the packed (l, m>=0) index and k = -L..L; the kernel is that of weight μ^power
     (:func:`bayesmap.sphere.kernels.power_kernel`).
     """
-    T = np.zeros((len(CHANNELS), 2, n_packed(L), 2 * L + 1))
-    for h, ch in enumerate(CHANNELS):
+    T = np.zeros((len(KERNELS), 2, n_packed(L), 2 * L + 1))
+    for h, ch in enumerate(KERNELS):
         k_all = power_kernel(L, ch, power) / _CHANNEL_PHASE[ch]
         for l in range(L + 1):
             D = delta(l)
@@ -158,9 +160,9 @@ def _stacked_table(L: int, ids: tuple[int, ...]) -> FloatArray:
 def _channel_ids(channels: tuple[str, ...] | list[str]) -> list[int]:
     out = []
     for c in channels:
-        if c not in CHANNELS:
-            raise ValueError(f"expected channels from {CHANNELS}; got {c!r}")
-        out.append(CHANNELS.index(c))
+        if c not in KERNELS:
+            raise ValueError(f"expected channels from {KERNELS}; got {c!r}")
+        out.append(KERNELS.index(c))
     return out
 
 
@@ -202,7 +204,7 @@ def kernel_parts(
 
     β in [−π/2, π/2], channel indices, u as an array.
     """
-    phase = np.array([_CHANNEL_PHASE[CHANNELS[i]] for i in ids])[:, None]
+    phase = np.array([_CHANNEL_PHASE[KERNELS[i]] for i in ids])[:, None]
     k = np.arange(-L, L + 1)
     kb = b[..., None] * k
     cos, sin = np.cos(kb), np.sin(kb)
@@ -295,7 +297,7 @@ def factorized(
 
 
 def _kind(kind: str) -> tuple[str, ...]:
-    if kind in ("celestial", "along_scan"):
+    if kind in ("celestial", "along_scan", "rv"):
         raise ValueError(
             f"expected kind in {sorted(KINDS)} here; kind={kind!r} needs design_matrix"
         )
@@ -378,10 +380,40 @@ def _scan_angles(kind: str, scan_angle: ArrayLike | None, n: int) -> FloatArray 
     return psi
 
 
+def _rv_velocities(kind: str, equatorial_velocity: float | None, convective_blueshift: float
+                   ) -> tuple[float, float] | None:
+    """(v_eq in km/s, δV_c in m/s) for kind 'rv', validated; None, after refusing them, for the
+    other kinds."""
+    if kind != "rv":
+        if equatorial_velocity is not None or convective_blueshift != 0.0:
+            raise ValueError("expected equatorial_velocity and convective_blueshift only with "
+                             f"kind='rv'; got them with kind={kind!r}")
+        return None
+    if equatorial_velocity is None:
+        raise ValueError("expected equatorial_velocity (v_eq = 2πR★/P, km/s) for kind='rv'; "
+                         "got none")
+    v = _validate.finite_scalar(equatorial_velocity, "equatorial_velocity")
+    dv = _validate.finite_scalar(convective_blueshift, "convective_blueshift")
+    if v < 0 or dv < 0:
+        raise ValueError("expected equatorial_velocity >= 0 (km/s) and convective_blueshift >= 0 "
+                         f"(m/s, the quiet photosphere's blueshift); got {v!r} and {dv!r}")
+    return v, dv
+
+
+def rv_weights(beta: ArrayLike, equatorial_velocity: ArrayLike, convective_blueshift: ArrayLike
+               ) -> tuple[FloatArray, FloatArray]:
+    """The weights (w_X, w_F_μ) of the RV's linear form w_X·X − ... : ``1000 v_eq cos β`` (m/s per
+    stellar radius of X) and ``−δV_c`` (``shared/CONVENTIONS.md``, "Radial velocities")."""
+    b = np.asarray(beta, dtype=float)
+    return 1000.0 * np.asarray(equatorial_velocity, dtype=float) * np.cos(b), \
+        -np.asarray(convective_blueshift, dtype=float) + 0.0 * b
+
+
 def design_matrix(
     L: int, beta: ArrayLike, times: ArrayLike, period: float = 1.0, t0: float = 0.0,
     kind: str = "astrometry", *, position_angle: float = 0.0, scan_angle: ArrayLike | None = None,
-    limb_darkening: ArrayLike = (),
+    limb_darkening: ArrayLike = (), equatorial_velocity: float | None = None,
+    convective_blueshift: float = 0.0,
 ) -> FloatArray:
     r"""Design matrix on real coefficients: ``design_matrix(...) @ coeffs`` gives the observables.
 
@@ -396,7 +428,8 @@ def design_matrix(
         Observation times (any units, any spacing).
     period, t0 : float
         Rotation period (> 0) and reference epoch, in the units of ``times``.
-    kind : {"astrometry", "photometry", "x", "y", "flux", "celestial", "along_scan"}
+    kind : {"astrometry", "photometry", "x", "y", "flux", "flux_mu", "celestial", "along_scan", \
+"rv"}
         ``"astrometry"``: shape (2N, n), rows 0..N-1 are X(t_k), rows N..2N-1 are Y(t_k),
         first moments in stellar radii.  ``"photometry"``: shape (N, n), flux with a
         uniform unit map giving F = 1.  ``"celestial"``: shape (2N, n), rows Δα*(t_k)
@@ -408,6 +441,9 @@ def design_matrix(
 
         ``"along_scan"``: shape (N, n), row k the Gaia along-scan abscissa
         :math:`w_k = X\sin(\Omega-\psi_k) + Y\cos(\Omega-\psi_k)` at scan angle ψ_k.
+        ``"flux_mu"``: shape (N, n), :math:`F_\mu = (1/\pi)\int I\ell\mu^2 dS`.
+        ``"rv"``: shape (N, n), the radial velocity's linear form in m/s, positive receding,
+        :math:`1000\,v_{eq}\cos\beta\,X - \delta V_c F_\mu` (the exact RV divides it by F).
     position_angle : float
         Ω in [0, 2π), from celestial north through east (``celestial``, ``along_scan``).
     scan_angle : array_like (N,)
@@ -415,6 +451,10 @@ def design_matrix(
     limb_darkening : sequence of float
         (u_1, ..., u_K) of the polynomial law ℓ(μ) = [1 − Σ u_k (1 − μ)^k]/N(u) for every
         kind (``shared/CONVENTIONS.md``); ``()`` is none.  A uniform map keeps F = 1.
+    equatorial_velocity : float
+        v_eq = 2πR★/P in km/s (``rv`` only, required there).
+    convective_blueshift : float
+        δV_c ≥ 0, the quiet photosphere's convective blueshift in m/s (``rv`` only).
 
     Returns
     -------
@@ -425,9 +465,16 @@ def design_matrix(
     ValueError
         Negative or non-integer ``L``, non-finite or empty times, ``period <= 0``,
         β, Ω or ψ out of range, a scan angle per epoch missing or of the wrong shape,
-        an unknown ``kind``, or limb darkening that is not finite or has N(u) <= 0.
+        an unknown ``kind``, or limb darkening that is not finite or has N(u) <= 0;
+        ``rv`` without ``equatorial_velocity``, or velocities given for another kind.
     """
     om = _position_angle(kind, position_angle, scan_angle)
+    rv = _rv_velocities(kind, equatorial_velocity, convective_blueshift)
+    if rv is not None:
+        W, B = factorized(L, beta, times, period, t0, "x", limb_darkening)
+        Bmu = sensitivity(L, beta, ("flux_mu",), limb_darkening=limb_darkening)
+        wx, wf = rv_weights(beta, *rv)
+        return _stack(W, wx[..., None, None, None] * B + wf[..., None, None, None] * Bmu)
     if om is None:
         W, B = factorized(L, beta, times, period, t0, kind, limb_darkening)
         return _stack(W, B)
@@ -468,7 +515,8 @@ def _order_sums(L: int) -> tuple[FloatArray, NDArray[np.int64], NDArray[np.int64
 def observables(
     coeffs: ArrayLike, beta: ArrayLike, times: ArrayLike, period: float = 1.0, t0: float = 0.0, *,
     kind: str = "astrometry", position_angle: float = 0.0, scan_angle: ArrayLike | None = None,
-    limb_darkening: ArrayLike = (),
+    limb_darkening: ArrayLike = (), equatorial_velocity: float | None = None,
+    convective_blueshift: float = 0.0,
 ) -> FloatArray:
     r"""The observables ``design_matrix(L, beta, times, ...) @ coeffs``, without forming the matrix.
 
@@ -488,6 +536,8 @@ def observables(
         Real coefficients; they fix L.
     beta, times, period, t0, kind, position_angle, scan_angle, limb_darkening
         As in :func:`design_matrix` (β may be an array of shape (K,)).
+    equatorial_velocity, convective_blueshift
+        As in :func:`design_matrix` (kind ``"rv"``).
 
     Returns
     -------
@@ -505,7 +555,9 @@ def observables(
         raise ValueError(f"expected coeffs of shape ((L+1)**2,); got shape {s.shape}")
     L = degree_of(s.size)
     om = _position_angle(kind, position_angle, scan_angle)
-    channels = ("x", "y") if om is not None else _kind(kind)
+    rv = _rv_velocities(kind, equatorial_velocity, convective_blueshift)
+    channels = ("x", "y") if om is not None else ("x", "flux_mu") if rv is not None \
+        else _kind(kind)
     ph = _phase(times, period, t0)
     n = ph.size
     psi = None if om is None else _scan_angles(kind, scan_angle, n)
@@ -520,6 +572,9 @@ def observables(
         E[:, 1] = np.exp(1j * ph)
         np.cumprod(np.broadcast_to(E[:, 1:2], (n, L)), axis=1, out=E[:, 1:])
     h = (np.conj(z) @ E.T).real  # (..., nh, N)
+    if rv is not None:
+        wx, wf = rv_weights(beta, *rv)
+        return np.asarray(wx[..., None] * h[..., 0, :] + wf[..., None] * h[..., 1, :])
     if om is None:
         return h.reshape(h.shape[:-2] + (h.shape[-2] * n,))
     X, Y = h[..., 0, :], h[..., 1, :]

@@ -202,10 +202,12 @@ def _offsets(channels: Sequence[Channel], rows: Sequence[slice], which: Sequence
 def build(channels: Sequence[Channel], y: FloatArray, *, astrometry: AstrometricData | None,
           along_scan: AlongScanData | None, offsets: bool,
           extra: Mapping[str, ArrayLike] | None = None,
-          scale: float = DEFAULT_SCALE) -> Nuisances:
+          scale: float = DEFAULT_SCALE, rv_offsets: bool = True) -> Nuisances:
     """The nuisance columns of a model's channels (stacked in ``channels`` order) and their priors.
 
-    ``offsets`` adds the standard nuisances of the astrometry; ``extra`` adds columns by name.
+    ``offsets`` adds the standard nuisances of the astrometry; ``rv_offsets`` one offset per
+    RV channel (``rv_offset``, or ``rv_offset_<instrument>`` for several instruments, m/s);
+    ``extra`` adds columns by name.
     Raises ``ValueError`` for columns of the wrong length, non-finite or all-zero columns,
     or a repeated name.
     """
@@ -228,6 +230,13 @@ def build(channels: Sequence[Channel], y: FloatArray, *, astrometry: Astrometric
             full[rows[k]] = col
             names.append(name)
             cols.append(full)
+    if rv_offsets:
+        for ch, sl in zip(channels, rows):
+            if ch.kind == "rv":
+                col = np.zeros(total)
+                col[sl] = 1.0
+                names.append("rv_offset" + ch.name[2:])
+                cols.append(col)
     for name, col in (extra or {}).items():
         arr = _validate.real_array(col, f"nuisance column {name!r}", ndim=1)
         if arr.shape != (total,):

@@ -42,7 +42,7 @@ from bayesmap.model.kinds import Term
 from bayesmap.model.noise import NoiseLayout, NoiseModel
 from bayesmap.model.priors import MapPrior
 from bayesmap.sphere.harmonics import n_packed, packed_index
-from bayesmap.sphere.kernels import CHANNELS
+from bayesmap.sphere.kernels import KERNELS
 from bayesmap.util.types import FloatArray
 
 __all__ = ["Batch", "EvidenceEngine"]
@@ -126,14 +126,16 @@ class EvidenceEngine:
         self.L, self.period, self.t0 = L, period, t0
         self.terms = tuple(terms)
         # the kernel of each term
-        self.kernels = tuple(CHANNELS[t.kernel_index] for t in self.terms)
-        self.ids = tuple(t.kernel_index for t in self.terms)  # indices into CHANNELS
+        self.kernels = tuple(KERNELS[t.kernel_index] for t in self.terms)
+        self.ids = tuple(t.kernel_index for t in self.terms)  # indices into KERNELS
         self.times, self.weights, self.sigma, self.y = times, weights, sigma, y
         self.row_channels = tuple(str(r) for r in row_channels)  # what components are given
         self.nuisances, self.components, self.prior = nuisances, tuple(components), prior
         self.sky = sky
         self.turn = self._turned_pair() if sky else None
         self.scaled = tuple((i, t.scale) for i, t in enumerate(self.terms) if t.scale)
+        # (term, cos β factor, unit) of each scaled term (Term.projected, Term.unit)
+        self._gains = tuple((self.terms[i].projected, self.terms[i].unit) for i, _ in self.scaled)
         self.component_sd = [checked_sd(c, y) for c in self.components]
         nf = 2 * L + 1
         self.r_map = len(self.terms) * nf
@@ -252,7 +254,15 @@ class EvidenceEngine:
 
     # ---------------------------------------------------------------- pieces
     def scale_list(self, batch: Batch) -> list[tuple[int, FloatArray]]:
-        return [(i, batch.scales[name]) for i, name in self.scaled]
+        """Each scaled term's factor per set: its scale parameter, times cos β where the term
+        is projected, times its unit."""
+        out = []
+        for (i, name), (projected, unit) in zip(self.scaled, self._gains):
+            s = batch.scales[name]
+            if projected:
+                s = s * np.cos(batch.beta)
+            out.append((i, s * unit if unit != 1.0 else s))
+        return out
 
     def frame(self, Z: FloatArray, batch: Batch, *, columns: bool) -> FloatArray:
         """Z turned by Ω and scaled, with the nuisance block

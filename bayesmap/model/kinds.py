@@ -32,7 +32,9 @@ from bayesmap.model.parameters import PARAMETERS, Parameter
 
 __all__ = ["KINDS", "ChannelKind", "Term", "register_kind"]
 
-KERNELS = ("x", "y", "f")
+#: the kernels a term may use, in the order of :data:`bayesmap.sphere.kernels.KERNELS`: the
+#: moments X, Y, the flux F and F_μ (the flux with one more factor of μ)
+KERNELS = ("x", "y", "f", "fmu")
 
 
 @dataclass(frozen=True, order=True)
@@ -40,12 +42,16 @@ class Term:
     """One block of the model: a kernel, the parameter that scales it (or None) and
     whether Ω turns it.
 
-    Terms sort by kernel, then by scale name: the standard x, y, f come out in that order.
+    ``projected`` multiplies the scale by cos β (an equatorial velocity seen along the line
+    of sight: v sin i), and ``unit`` by a constant (1000 for km/s into m/s).  Terms sort by
+    kernel, then by scale name: the standard x, y, f come out in that order.
     """
 
     kernel: str
     scale: str = ""
     turned: bool = False
+    projected: bool = False
+    unit: float = 1.0
 
     @property
     def kernel_index(self) -> int:
@@ -66,12 +72,20 @@ class ChannelKind:
         The frames a channel of this kind may declare (``"spin"``, ``"sky"``).
     parameters : tuple of Parameter
         Scale parameters this kind introduces (θ★ is the model's own, not declared here).
+    ratio : bool or None
+        Whether the channel observes its moments divided by the flux F, as the photocentre
+        (X, Y)/F and the RV do (:mod:`bayesmap.model.photocentre` divides its rows by F̄);
+        None: decided by the weights (positions without flux).
+    unit : str
+        The unit of the values, for labels (astrometric kinds: mas or R★, from the model).
     """
 
     name: str
     terms: tuple[tuple[int, Term], ...]
     frames: tuple[str, ...] = ("spin",)
     parameters: tuple[Parameter, ...] = ()
+    ratio: bool | None = None
+    unit: str = "flux"
 
     @property
     def astrometric(self) -> bool:
@@ -109,9 +123,9 @@ def register_kind(kind: ChannelKind) -> ChannelKind:
 
 
 for _kind in (
-    ChannelKind("astrometry", _MOMENT_TERMS),
-    ChannelKind("along_scan", _MOMENT_TERMS, frames=("sky",)),
-    ChannelKind("photometry", ((2, Term("f")),), frames=("spin", "sky")),
+    ChannelKind("astrometry", _MOMENT_TERMS, ratio=True),
+    ChannelKind("along_scan", _MOMENT_TERMS, frames=("sky",), ratio=True),
+    ChannelKind("photometry", ((2, Term("f")),), frames=("spin", "sky"), ratio=False),
     ChannelKind("moments", (*_MOMENT_TERMS, (2, Term("f"))), frames=("spin", "sky")),
 ):
     register_kind(_kind)

@@ -47,6 +47,7 @@ from bayesmap.data.channels import (
     AstrometricData,
     Channel,
     PhotometricData,
+    RadialVelocityData,
 )
 from bayesmap.model.components import (
     COMPONENTS,
@@ -71,7 +72,14 @@ from bayesmap.model.priors import (
     MapPrior,
     prior_from_config,
 )
-from bayesmap.sphere.kernels import CHANNELS, LAWS, physical_limb_darkening
+from bayesmap.model.radial import (
+    CONVECTIVE_BLUESHIFT,
+    EQUATORIAL_VELOCITY,
+    velocity_config,
+    velocity_from_config,
+    velocity_parameter,
+)
+from bayesmap.sphere.kernels import KERNELS, LAWS, physical_limb_darkening
 from bayesmap.sphere.kernels import limb_darkening as _limb_darkening
 from bayesmap.util import validate as _validate
 from bayesmap.util.registry import checked_config
@@ -150,6 +158,13 @@ class SurfaceModel:
         ``None`` (the five standard ones for along-scan data), True (also x/y offsets for
         2-D astrometry), False, or a :class:`~bayesmap.model.components.Nuisances`; extra
         columns by name; the prior width factor.
+    radial_velocity : RadialVelocityData, optional
+        RVs in m/s (:mod:`bayesmap.model.radial`), one channel and one marginalised
+        ``rv_offset`` per instrument.
+    equatorial_velocity : float or Prior
+        v_eq = 2πR★/P in km/s, fixed, or sampled under the prior given (required with RVs).
+    convective_blueshift : float or Prior
+        δV_c in m/s (default 0: no convective term), fixed or sampled under the prior given.
     noise_scale, excess_noise : bool or sequence of str
         A noise model for real data (:mod:`bayesmap.model.noise`): for the channel kinds
         named (True: every kind), σ² → s²σ² + ε² with a sampled scale s
@@ -180,7 +195,10 @@ class SurfaceModel:
                  nuisance_scale: float = DEFAULT_NUISANCE_SCALE,
                  limb_darkening: Sequence[float] | str = (),
                  noise_scale: bool | Sequence[str] = False,
-                 excess_noise: bool | Sequence[str] = False) -> None:
+                 excess_noise: bool | Sequence[str] = False,
+                 radial_velocity: RadialVelocityData | None = None,
+                 equatorial_velocity: float | Any = None,
+                 convective_blueshift: float | Any = 0.0) -> None:
         self.L = _validate.degree(L)
         self.period = _validate.positive_scalar(period, "period")
         self.t0 = _validate.finite_scalar(t0, "t0")
@@ -191,8 +209,25 @@ class SurfaceModel:
         self.astrometry = _checked(astrometry, AstrometricData, "astrometry")
         self.photometry = _checked(photometry, PhotometricData, "photometry")
         along_scan = _checked(along_scan, AlongScanData, "along_scan")
-        self.channels = _gather_channels(astrometry, photometry, along_scan, channels)
+        radial_velocity = _checked(radial_velocity, RadialVelocityData, "radial_velocity")
+        self.velocities = {"convective_blueshift": velocity_parameter(CONVECTIVE_BLUESHIFT,
+                                                                      convective_blueshift)}
+        rv_channels: tuple[Channel, ...] = ()
+        if radial_velocity is not None:
+            blueshift = self.velocities["convective_blueshift"].fixed != 0.0
+            rv_channels = radial_velocity.channels(blueshift=blueshift)
+        self.channels = _gather_channels(astrometry, photometry, along_scan,
+                                         (*rv_channels, *channels))
         self.kinds = tuple(_kind_of(c) for c in self.channels)
+        if any(k.name == "rv" for k in self.kinds):
+            if equatorial_velocity is None:
+                raise ValueError(
+                    "expected equatorial_velocity for radial velocities: v_eq = 2πR★/P in km/s "
+                    "(a number), or a prior such as bm.Normal(3.0, 0.3) to sample it; got none "
+                    "(the RV's rotational term is 1000 v_eq cos β X)")
+            self.velocities["equatorial_velocity"] = velocity_parameter(EQUATORIAL_VELOCITY,
+                                                                        equatorial_velocity)
+            _check_rv_scale(self.channels, self.kinds, self.velocities["equatorial_velocity"])
         self.sky = _sky_orientation(self.channels, self.kinds, sky_orientation)
         _check_component_frames(self.components, self.channels, self.kinds)
         self.angular_radius = None if angular_radius is None else \
@@ -212,7 +247,7 @@ class SurfaceModel:
             self.nuisances = build_nuisances(
                 self.channels, self.y, astrometry=astrometry, along_scan=along_scan,
                 offsets=(along_scan is not None) if nuisances is None else bool(nuisances),
-                extra=nuisance_columns, scale=nuisance_scale)
+                extra=nuisance_columns, scale=nuisance_scale, rv_offsets=nuisances is not False)
         #: what the set-up warned about (aliasing, a period the epochs cannot sample), kept for
         #: reports: a model rebuilt from a run file does not warn again
         self.notes: list[str] = []
@@ -256,7 +291,7 @@ class SurfaceModel:
         if self.angular_radius is not None:
             out.append(replace(PARAMETERS["angular_radius"], fixed=self.angular_radius))
         for kind in dict.fromkeys(self.kinds):
-            out += kind.parameters
+            out += [self.velocities.get(p.name, p) for p in kind.parameters]
         out.append(replace(PARAMETERS["period"], fixed=self.period))
         for k in range(self.n_limb):
             p = PARAMETERS[f"u{k + 1}"]
@@ -288,7 +323,7 @@ class SurfaceModel:
             typical[k] = float(np.median(np.concatenate([c.sigma for c in chans])))
             kind = next(kind for kind in self.kinds if kind.name == k)
             units[k] = ("mas" if self.angular_radius is not None else "R★") \
-                if kind.astrometric else "flux"
+                if kind.astrometric else kind.unit
         return self.noise.parameters(typical, units)
 
     def _declare_arguments(self) -> _Arguments:
@@ -378,7 +413,7 @@ class SurfaceModel:
                     weights[o:o + c.size, terms.index(term)] = c.projection[:, col]
             o += c.size
         self.terms = tuple(terms)
-        self.used_channels = tuple(dict.fromkeys(CHANNELS[term.kernel_index] for term in terms))
+        self.used_channels = tuple(dict.fromkeys(KERNELS[term.kernel_index] for term in terms))
         sigma = np.concatenate([c.sigma for c in self.channels])
         t = np.concatenate([c.times for c in self.channels])
         rows = np.concatenate([np.full(c.size, c.name) for c in self.channels])
@@ -426,6 +461,8 @@ class SurfaceModel:
             out["components"] = [c.config() for c in self.components]
         if self.noise.active:
             out["noise"] = self.noise.config()
+        if "equatorial_velocity" in self.velocities:
+            out["radial_velocity"] = {k: velocity_config(p) for k, p in self.velocities.items()}
         return out
 
     @classmethod
@@ -440,6 +477,8 @@ class SurfaceModel:
             warnings.simplefilter("ignore", AliasingWarning)
             theta = config.get("angular_radius")
             noise = config.get("noise") or {}
+            rv: dict[str, Any] = {k: velocity_from_config(v) for k, v in
+                                  (config.get("radial_velocity") or {}).items()}
             return cls(int(config["L"]), float(config["period"]), float(config["t0"]),
                        channels=channels, mean_variance=mean_variance,
                        prior=prior_from_config(config.get("prior"), mean_variance),
@@ -449,7 +488,7 @@ class SurfaceModel:
                        nuisances=nuisances_from_record(config, cols),
                        limb_darkening=config.get("limb_darkening", ()),
                        noise_scale=noise.get("noise_scale", ()),
-                       excess_noise=noise.get("excess_noise", ()))
+                       excess_noise=noise.get("excess_noise", ()), **rv)
 
     def __repr__(self) -> str:
         names = ", ".join(f"{c.name}:{c.size}" for c in self.channels)
@@ -902,6 +941,23 @@ def _kind_of(c: Channel) -> ChannelKind:
         raise ValueError(f"expected channel {c.name!r} of kind {c.kind!r} in frame "
                          f"{' or '.join(kind.frames)}; got {c.frame!r}")
     return kind
+
+
+def _check_rv_scale(channels: Sequence[Channel], kinds: Sequence[ChannelKind],
+                    v_eq: Parameter) -> None:
+    """RVs whose spread is far below any spot signal of a fixed v_eq: km/s given as m/s."""
+    if v_eq.fixed is None or v_eq.fixed <= 0:
+        return
+    for c, k in zip(channels, kinds):
+        if k.name != "rv" or c.size < 3:
+            continue
+        spread = float(np.ptp(c.values))
+        if spread < 1e-4 * 1000.0 * v_eq.fixed:
+            raise ValueError(
+                f"expected RVs in m/s: channel {c.name!r} spans {spread:.3g} m/s, less than "
+                f"1e-4 of the rotation's 1000 v_eq = {1000.0 * v_eq.fixed:g} m/s (v_eq = "
+                f"{v_eq.fixed:g} km/s), which no spotted star does; are the RVs in km/s? "
+                "Multiply rv and sigma by 1000")
 
 
 def _sky_orientation(channels: Sequence[Channel], kinds: Sequence[ChannelKind],

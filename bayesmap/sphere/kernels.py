@@ -83,10 +83,14 @@ from bayesmap.util import validate as _validate
 from bayesmap.util.types import ComplexArray, FloatArray
 
 CHANNELS = ("x", "y", "flux")
+#: every kernel: the three moments and ``flux_mu``, the flux with one more factor of μ
+#: (F_μ of the convective blueshift, ``shared/CONVENTIONS.md``, "Radial velocities")
+KERNELS = (*CHANNELS, "flux_mu")
 LAWS = {"linear": 1, "quadratic": 2}  # the laws by name and their number of coefficients
 
 __all__ = [
     "CHANNELS",
+    "KERNELS",
     "LAWS",
     "degrees_seen",
     "kernel",
@@ -198,15 +202,21 @@ def _power_kernels(L: int, p: int) -> tuple[ComplexArray, ComplexArray, ComplexA
     return res  # type: ignore[return-value]
 
 
-def _channel(channel: str) -> int:
-    if channel not in CHANNELS:
-        raise ValueError(f"expected channel in {CHANNELS}; got {channel!r}")
-    return CHANNELS.index(channel)
+def _channel(channel: str) -> tuple[int, int]:
+    """(index among the moments' kernels, extra power of μ) of ``channel``: ``flux_mu`` is the
+    flux kernel of one more power."""
+    if channel not in KERNELS:
+        raise ValueError(f"expected channel in {KERNELS}; got {channel!r}")
+    return (2, 1) if channel == "flux_mu" else (CHANNELS.index(channel), 0)
 
 
 def power_kernel(L: int, channel: str, p: int = 1) -> ComplexArray:
-    """Kernel of weight μ^p (in place of μ) over the complex flat index; p = 1 is :func:`kernel`."""
-    return _power_kernels(_validate.degree(L), _power(p))[_channel(channel)]
+    """Kernel of weight μ^p (in place of μ) over the complex flat index; p = 1 is :func:`kernel`.
+
+    ``channel="flux_mu"`` is the flux kernel of weight μ^(p+1).
+    """
+    h, extra = _channel(channel)
+    return _power_kernels(_validate.degree(L), _power(p) + extra)[h]
 
 
 def limb_darkening(u: ArrayLike) -> FloatArray:
@@ -252,8 +262,9 @@ def kernel(L: int, channel: str, limb_darkening: ArrayLike = ()) -> ComplexArray
     ----------
     L : int
         Maximum degree.
-    channel : {"x", "y", "flux"}
-        Sky X moment, sky Y moment or flux.
+    channel : {"x", "y", "flux", "flux_mu"}
+        Sky X moment, sky Y moment, flux, or F_μ = (1/π)∫ I ℓ(μ) μ² dS (the flux with one
+        more factor of μ, for the convective blueshift).
     limb_darkening : sequence of float
         Coefficients (u_1, ..., u_K) of the polynomial law (``shared/CONVENTIONS.md``);
         ``()`` is none (ℓ = 1).
@@ -263,15 +274,15 @@ def kernel(L: int, channel: str, limb_darkening: ArrayLike = ()) -> ComplexArray
     ndarray, shape ((L+1)**2,), complex (read-only and cached without limb darkening).
     """
     L = _validate.degree(L)
-    h = _channel(channel)
+    _channel(channel)
     u = _checked_law(limb_darkening)
     if u.ndim != 1:
         raise ValueError("expected limb_darkening as one sequence (u_1, ..., u_K); "
                          f"got shape {u.shape}")
     if not u.size:
-        return _power_kernels(L, 1)[h]
+        return power_kernel(L, channel, 1)
     w = limb_darkening_weights(u)
-    total = sum(w[p - 1] * _power_kernels(L, p)[h] for p in range(1, u.size + 2))
+    total = sum(w[p - 1] * power_kernel(L, channel, p) for p in range(1, u.size + 2))
     return np.asarray(total)
 
 

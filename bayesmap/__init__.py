@@ -20,8 +20,10 @@ from bayesmap.data.files import (
     DataFileError,
     read_astrometry,
     read_photometry,
+    read_radial_velocity,
     write_astrometry,
     write_photometry,
+    write_radial_velocity,
 )
 from bayesmap.data.gaia import read_gaia_epoch_astrometry
 from bayesmap.forward import design as forward
@@ -165,6 +167,7 @@ __all__ = [
     "read_astrometry",
     "read_gaia_epoch_astrometry",
     "read_photometry",
+    "read_radial_velocity",
     "real_to_complex",
     "register_component",
     "register_kind",
@@ -186,5 +189,6 @@ __all__ = [
     "wigner_d_derivative",
     "write_astrometry",
     "write_photometry",
+    "write_radial_velocity",
     "write_report",
 ]

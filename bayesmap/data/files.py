@@ -41,6 +41,7 @@ from __future__ import annotations
 
 import codecs
 import os
+import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -54,6 +55,7 @@ from bayesmap.data.channels import (
     AlongScanData,
     AstrometricData,
     PhotometricData,
+    RadialVelocityData,
     sigma_problem,
     significance_message,
     significance_problem,
@@ -66,14 +68,17 @@ __all__ = [
     "read_along_scan",
     "read_astrometry",
     "read_photometry",
+    "read_radial_velocity",
     "write_along_scan",
     "write_astrometry",
     "write_photometry",
+    "write_radial_velocity",
 ]
 
 ASTROMETRY_COLUMNS = ("time", "x", "y", "sigma")
 PHOTOMETRY_COLUMNS = ("time", "flux", "sigma")
 ALONG_SCAN_COLUMNS = ("time", "w", "sigma", "scan_angle")
+RV_COLUMNS = ("time", "rv", "sigma")
 
 
 class DataFileError(ValueError):
@@ -104,6 +109,7 @@ class _Table:
     header_line: int
     columns: dict[str, FloatArray]
     lines: NDArray[np.int64]  # physical line of each row
+    text: dict[str, list[str]] | None = None  # string columns (instrument labels)
 
 
 # ------------------------------------------------------------------------------ text
@@ -232,7 +238,10 @@ def _read_csv(path: PathLike) -> tuple[int, list[str], list[tuple[int, list[str]
     return header_line, header, rows, comma
 
 
-def _parse(path: PathLike, required: Sequence[str], optional: Sequence[str] = ()) -> _Table:
+def _parse(path: PathLike, required: Sequence[str], optional: Sequence[str] = (),
+           text: Sequence[str] = (), empty_nan: bool = False) -> _Table:
+    """The numeric columns ``required`` and ``optional`` and the string columns ``text`` (each
+    optional) of a CSV file; ``empty_nan`` reads an empty numeric cell as NaN."""
     p = os.fspath(path)
     header_line, header, rows, comma = _read_csv(p)
     seen: set[str] = set()
@@ -254,8 +263,9 @@ def _parse(path: PathLike, required: Sequence[str], optional: Sequence[str] = ()
     if not rows:
         raise DataFileError(p, header_line + 1, None, "no data rows after the header")
     wanted = [n for n in (*required, *optional) if n in header]
-    idx = {n: header.index(n) for n in wanted}
+    idx = {n: header.index(n) for n in (*wanted, *(t for t in text if t in header))}
     out = {n: np.empty(len(rows)) for n in wanted}
+    strings: dict[str, list[str]] = {t: [] for t in text if t in header}
     lines = np.empty(len(rows), dtype=np.int64)
     sep = "comma-separated" if comma else "whitespace-separated"
     for r, (num, fields) in enumerate(rows):
@@ -269,13 +279,20 @@ def _parse(path: PathLike, required: Sequence[str], optional: Sequence[str] = ()
                                 f"({', '.join(header)}); got {len(fields)}")
         for n in wanted:
             cell = fields[idx[n]]
+            if cell == "" and empty_nan:
+                cell = "nan"
             if cell == "":
                 raise DataFileError(p, num, n, "empty cell; expected a number")
             try:
                 out[n][r] = float(cell)
             except ValueError:
                 raise DataFileError(p, num, n, f"expected a number; got {cell!r}") from None
-    return _Table(p, header_line, out, lines)
+        for t, vals in strings.items():
+            cell = fields[idx[t]]
+            if cell == "":
+                raise DataFileError(p, num, t, "empty cell; expected a label")
+            vals.append(cell)
+    return _Table(p, header_line, out, lines, strings)
 
 
 def _check_values(tab: _Table, positive: Sequence[str], pairs: Sequence[tuple[str, str]] = (),
@@ -316,7 +333,10 @@ def _check_values(tab: _Table, positive: Sequence[str], pairs: Sequence[tuple[st
                                 significance_message(vname, float(v[j]), float(sg[j])))
 
 
-def _read_ecsv(path: PathLike, required: Sequence[str], optional: Sequence[str]) -> _Table:
+def _read_ecsv(path: PathLike, required: Sequence[str], optional: Sequence[str],
+               text: Sequence[str] = (), units: dict[str, str] | None = None) -> _Table:
+    """As :func:`_parse`, from an ECSV file; a column named in ``units`` that carries a unit is
+    converted to that unit (refused if it cannot be)."""
     p = os.fspath(path)
     raw = _read_text(p)  # encoding, binary and compression errors with a line, before astropy
     table_cls = _astropy_table("reading")
@@ -351,8 +371,24 @@ def _read_ecsv(path: PathLike, required: Sequence[str], optional: Sequence[str])
             raise DataFileError(
                 p, header_line, name, f"expected a numeric column; got dtype {col.dtype}"
             ) from None
+        target = (units or {}).get(name)
+        if target is not None and getattr(col, "unit", None) is not None:
+            try:
+                vals = np.asarray(col.unit.to(target, vals), dtype=float)
+            except Exception as exc:  # astropy's UnitConversionError and kin
+                raise DataFileError(p, header_line, name, f"expected a unit convertible to "
+                                    f"{target}; got {col.unit} ({exc})") from None
         cols[name] = np.asarray(vals, dtype=float)
-    return _Table(p, header_line, cols, lines)
+    strings: dict[str, list[str]] = {}
+    for name in text:
+        if name in names:
+            col = t[names[name]]
+            vals_t = [str(v).strip() if not np.ma.is_masked(v) else "" for v in col]
+            for k, v in enumerate(vals_t):
+                if v in ("", "--"):
+                    raise DataFileError(p, int(lines[k]), name, "empty cell; expected a label")
+            strings[name] = vals_t
+    return _Table(p, header_line, cols, lines, strings)
 
 
 def _astropy_table(action: str) -> Any:
@@ -470,20 +506,26 @@ def read_along_scan(path: PathLike) -> AlongScanData:
 
 
 def _write(
-    path: PathLike, names: Sequence[str], cols: Sequence[FloatArray], comments: Sequence[str]
+    path: PathLike, names: Sequence[str], cols: Sequence[Any], comments: Sequence[str],
+    units: dict[str, str] | None = None,
 ) -> Path:
+    """Numeric columns (and string ones, written as they are) as CSV or ECSV; ``units`` by
+    column name for ECSV."""
     p = Path(os.fspath(path))
     if _is_ecsv(p):
         table_cls = _astropy_table("writing")
         t = table_cls([np.asarray(c) for c in cols], names=list(names))
+        for name, unit in (units or {}).items():
+            t[name].unit = unit
         t.meta["comments"] = list(comments)
         t.write(p, format="ascii.ecsv", overwrite=True)
         return p
-    data = np.column_stack([np.asarray(c, dtype=float) for c in cols])
+    cells = [[str(v) for v in c] if np.asarray(c).dtype.kind in "UO"
+             else [repr(float(v)) for v in np.asarray(c, dtype=float)] for c in cols]
     with open(p, "w", encoding="utf-8", newline="\n") as fh:
         fh.writelines(f"# {c}\n" for c in comments)
         fh.write(",".join(names) + "\n")
-        fh.writelines(",".join(repr(float(v)) for v in row) + "\n" for row in data)
+        fh.writelines(",".join(row) + "\n" for row in zip(*cells))
     return p
 
 
@@ -543,3 +585,61 @@ def write_along_scan(path: PathLike, data: AlongScanData) -> Path:
         "scan_angle [rad]"
     )
     return _write(path, names, cols, [note])
+
+
+def read_radial_velocity(path: PathLike, *, drop_nan: bool = False) -> RadialVelocityData:
+    """Read radial velocities with columns ``time, rv, sigma`` and an optional ``instrument``.
+
+    RVs and their errors are in m/s, positive receding (an ECSV column with a unit, e.g.
+    km/s, is converted to m/s); ``instrument`` labels each row's spectrograph, and each
+    instrument gets its own offset.  With ``drop_nan`` rows holding NaN, inf or an empty
+    cell (a spectrograph's failed exposures) are dropped with a warning instead of refused.
+
+    Raises
+    ------
+    DataFileError
+        A malformed file (as the other readers), an empty instrument label, or a unit that is
+        not a velocity; RVs that look like km/s (a median sigma below 1 cm/s) or like cm/s.
+    FileNotFoundError
+        No such file.
+    """
+    p = os.fspath(path)
+    units = {"rv": "m/s", "sigma": "m/s"}
+    tab = _read_ecsv(p, RV_COLUMNS, (), ("instrument",), units) if _is_ecsv(p) \
+        else _parse(p, RV_COLUMNS, (), ("instrument",), empty_nan=drop_nan)
+    keep = np.ones(tab.lines.size, dtype=bool)
+    if drop_nan:
+        keep = np.all([np.isfinite(v) for v in tab.columns.values()], axis=0)
+        if not keep.any():
+            raise DataFileError(p, tab.header_line + 1, None,
+                                "every row holds NaN or inf; expected at least one finite row")
+        if not keep.all():
+            bad = tab.lines[~keep]
+            warnings.warn(f"{p}: dropping {bad.size} row(s) with NaN or inf, on line(s) "
+                          f"{', '.join(map(str, bad[:10]))}{' ...' if bad.size > 10 else ''}",
+                          UserWarning, stacklevel=2)
+    labels = (tab.text or {}).get("instrument")
+    kept = _Table(p, tab.header_line, {k: v[keep] for k, v in tab.columns.items()},
+                  tab.lines[keep])
+    _check_values(kept, ("sigma",), (("rv", "sigma"),))
+    c = kept.columns
+    inst = None if labels is None else [v for v, k in zip(labels, keep) if k]
+    try:
+        return RadialVelocityData(c["time"], c["rv"], c["sigma"], instrument=inst)
+    except ValueError as exc:
+        raise DataFileError(p, None, None, str(exc)) from None
+
+
+def write_radial_velocity(path: PathLike, data: RadialVelocityData) -> Path:
+    """Write :class:`~bayesmap.RadialVelocityData` in the layout :func:`read_radial_velocity`
+    reads (with an ``instrument`` column when there are several instruments; ECSV carries
+    the unit m/s).  Values are written with full precision."""
+    if not isinstance(data, RadialVelocityData):
+        raise TypeError(f"expected RadialVelocityData; got {type(data).__name__}")
+    names: list[str] = list(RV_COLUMNS)
+    cols: list[Any] = [data.times, data.rv, data.sigma]
+    if len(data.instruments) > 1 or data.instruments != ("rv",):
+        names.append("instrument")
+        cols.append(np.asarray(data.instrument, dtype=str))
+    note = "bayesmap radial velocities: time [d], rv and sigma [m/s, positive receding]"
+    return _write(path, names, cols, [note], units={"rv": "m/s", "sigma": "m/s"})

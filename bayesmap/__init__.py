@@ -47,6 +47,7 @@ from bayesmap.model.orbits import (
     campbell,
     eccentric_anomaly,
     orbit_modes,
+    orbit_rv,
     planet_mass,
     thiele_innes,
 )
@@ -73,7 +74,15 @@ from bayesmap.output.summaries import (
     summary,
 )
 from bayesmap.sim import jitter
-from bayesmap.sim.simulate import gaia_scan_law, gmrf, observe, observe_along_scan, spot, spots
+from bayesmap.sim.simulate import (
+    gaia_scan_law,
+    gmrf,
+    observe,
+    observe_along_scan,
+    observe_rv,
+    spot,
+    spots,
+)
 from bayesmap.sphere import harmonics, interop, kernels, rotation
 from bayesmap.sphere.harmonics import (
     basis,
@@ -155,7 +164,9 @@ __all__ = [
     "observables",
     "observe",
     "observe_along_scan",
+    "observe_rv",
     "orbit_modes",
+    "orbit_rv",
     "parameters",
     "photocentre",
     "planet_mass",

@@ -104,7 +104,8 @@ class LinearComponent:
     names: tuple[str, ...] = ()
     #: Non-empty: the component acts on rows of these channel frames (e.g. ``("sky",)`` for an
     #: orbit on the celestial sphere); it is then given each row's weights of (X, Y, F)
-    #: (``projection``, (N, 3)) and frame (``frames``, (N,)) as keywords of :meth:`columns`,
+    #: (``projection``, (N, 3)), frame (``frames``, (N,)) and kind (``kinds``, (N,)) as
+    #: keywords of :meth:`columns`,
     #: and a model without an astrometric channel in those frames refuses it.
     frames: tuple[str, ...] = ()
 

@@ -295,8 +295,8 @@ class EvidenceEngine:
         blocks = []
         for c in self.components:
             args = {a: batch.extra[a] for a in c.arguments}
-            rows = {"projection": self.row_projection, "frames": self.row_frames} \
-                if c.frames else {}
+            rows = {"projection": self.row_projection, "frames": self.row_frames,
+                    "kinds": self.row_kinds} if c.frames else {}
             blocks.append(checked_columns(c, c.columns(self.times, self.row_channels, args,
                                                        **rows), K, N))
         return np.concatenate([np.broadcast_to(b, (batch.size,) + b.shape[-2:]) for b in blocks],

@@ -53,8 +53,8 @@ from bayesmap.util import validate as _validate
 from bayesmap.util.types import FloatArray
 
 __all__ = ["KeplerOrbit", "OrbitModes", "campbell", "eccentric_anomaly", "implied_log_prior",
-           "isotropic_weights", "orbit_modes", "orbit_offsets", "orbit_periodogram",
-           "planet_mass", "thiele_innes"]
+           "isotropic_weights", "orbit_modes", "orbit_offsets", "orbit_periodogram", "orbit_rv",
+           "planet_mass", "thiele_innes", "true_anomaly_terms"]
 
 #: Newton steps of :func:`eccentric_anomaly` at most (each at least doubles the correct digits
 #: near the root from the starting point used; it stops once every step is below 1e-15 rad,
@@ -129,6 +129,39 @@ def orbit_offsets(times: ArrayLike, orbit: Mapping[str, Any], reference_epoch: f
     XK, YK = np.cos(E) - e, np.sqrt(1.0 - e**2) * np.sin(E)
     A, B, F, G = ti
     return B * XK + G * YK, A * XK + F * YK
+
+
+_RV_ORBIT_KEYS = ("orbital_period", "eccentricity", "mean_anomaly", "semi_amplitude",
+                  "periastron")
+
+
+def true_anomaly_terms(E: FloatArray, e: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """(cos ν, sin ν) of the true anomaly from the eccentric anomaly E and the eccentricity e."""
+    d = 1.0 - e * np.cos(E)
+    return (np.cos(E) - e) / d, np.sqrt(1.0 - e**2) * np.sin(E) / d
+
+
+def orbit_rv(times: ArrayLike, orbit: Mapping[str, Any], reference_epoch: float = 0.0
+             ) -> FloatArray:
+    """The star's RV (m/s, positive receding) on the orbit ``{"orbital_period": d,
+    "eccentricity": e, "mean_anomaly": rad, "semi_amplitude": K (m/s), "periastron": ω (rad)}``:
+    K[cos(ν + ω) + e cos ω] (``shared/CONVENTIONS.md``, "Planets"), for simulations."""
+    if not isinstance(orbit, Mapping):
+        raise TypeError(f"expected an RV orbit as a dict with the keys {list(_RV_ORBIT_KEYS)}; "
+                        f"got {type(orbit).__name__}")
+    missing = [k for k in _RV_ORBIT_KEYS if k not in orbit]
+    extra = sorted(set(orbit) - set(_RV_ORBIT_KEYS) - {"thiele_innes"})
+    if missing or extra:
+        raise ValueError(f"expected an RV orbit with the keys {list(_RV_ORBIT_KEYS)}; got "
+                         f"{sorted(orbit)} (missing {missing}, unknown {extra})")
+    P, e, M0, K, w = (_validate.finite_scalar(orbit[k], k) for k in _RV_ORBIT_KEYS)
+    if not P > 0 or not 0.0 <= e < 1.0 or K < 0:
+        raise ValueError("expected orbital_period > 0 (days), eccentricity in [0, 1) and "
+                         f"semi_amplitude >= 0 (m/s); got {P}, {e}, {K}")
+    t = np.asarray(times, dtype=float)
+    E = eccentric_anomaly(M0 + 2 * np.pi * (t - reference_epoch) / P, e)
+    cn, sn = true_anomaly_terms(E, np.asarray(e))
+    return np.asarray(K * (np.cos(w) * (cn + e) - np.sin(w) * sn))
 
 
 def thiele_innes(a0: ArrayLike, inclination: ArrayLike, node: ArrayLike, periastron: ArrayLike
@@ -271,6 +304,15 @@ class KeplerOrbit(LinearComponent):
     stellar_mass : (float, float)
         Mean and sd (M☉) of the host's mass, a Gaussian truncated at 0, for the planet's
         mass (:func:`bayesmap.output.planets.planet_posterior`); it does not enter the fit.
+    astrometry : bool
+        Whether the orbit moves the sky-frame astrometry (the four Thiele–Innes columns).
+    radial_velocity : bool
+        Whether it moves the RV channels: K[cos(ν + ω) + e cos ω] =
+        (K cos ω)(cos ν + e) − (K sin ω) sin ν, two more columns ``rv_k_cos``, ``rv_k_sin``
+        (m/s) marginalised under N(0, ``semi_amplitude_sd``²) each, which makes K's prior a
+        Rayleigh of scale ``semi_amplitude_sd`` and ω's uniform.
+    semi_amplitude_sd : float
+        That prior's sd (m/s).
     """
 
     kind = "kepler_orbit"
@@ -278,7 +320,8 @@ class KeplerOrbit(LinearComponent):
 
     def __init__(self, index: int = 1, period_range: Sequence[float] = (1.0, 1e4),
                  thiele_innes_sd: float = 10.0, reference_epoch: float = 0.0,
-                 stellar_mass: Sequence[float] = (1.0, 0.1)) -> None:
+                 stellar_mass: Sequence[float] = (1.0, 0.1), astrometry: bool = True,
+                 radial_velocity: bool = False, semi_amplitude_sd: float = 100.0) -> None:
         self.index = int(index)
         if self.index < 1:
             raise ValueError(f"expected a planet index >= 1; got {index}")
@@ -299,7 +342,15 @@ class KeplerOrbit(LinearComponent):
         self.suffix = suffix
         self.parameters = (_with_suffix(_PERIOD, suffix, prior=LogUniform(lo, hi)),
                            _with_suffix(_ECC, suffix), _with_suffix(_ANOMALY, suffix))
-        self.names = tuple(f"thiele_innes_{c}{suffix}" for c in "ABFG")
+        self.astrometry, self.radial_velocity = bool(astrometry), bool(radial_velocity)
+        if not (self.astrometry or self.radial_velocity):
+            raise ValueError("expected an orbit on astrometry, on RVs or on both; got neither")
+        self.semi_amplitude_sd = float(semi_amplitude_sd)
+        if not (np.isfinite(self.semi_amplitude_sd) and self.semi_amplitude_sd > 0):
+            raise ValueError(f"expected semi_amplitude_sd > 0 (m/s); got {semi_amplitude_sd}")
+        self.names = (tuple(f"thiele_innes_{c}{suffix}" for c in "ABFG") if self.astrometry
+                      else ()) + ((f"rv_k_cos{suffix}", f"rv_k_sin{suffix}")
+                                  if self.radial_velocity else ())
 
     @classmethod
     def for_times(cls, times: ArrayLike, index: int = 1, **kwargs: Any) -> KeplerOrbit:
@@ -313,26 +364,35 @@ class KeplerOrbit(LinearComponent):
         return cls(index, (lo, 2.0 * span), **kwargs)
 
     def columns(self, times: FloatArray, channels: Sequence[str], args: Mapping[str, FloatArray],
-                projection: FloatArray | None = None, frames: Sequence[str] | None = None
-                ) -> FloatArray:
-        if projection is None or frames is None:
-            raise ValueError("expected the rows' sky-frame weights: a KeplerOrbit needs the "
-                             "model's projection (it is given by SurfaceModel)")
+                projection: FloatArray | None = None, frames: Sequence[str] | None = None,
+                kinds: Sequence[str] | None = None) -> FloatArray:
+        if projection is None or frames is None or kinds is None:
+            raise ValueError("expected the rows' sky-frame weights and kinds: a KeplerOrbit "
+                             "needs the model's projection (it is given by SurfaceModel)")
         P = args[f"orbital_period{self.suffix}"][:, None]
         e = args[f"eccentricity{self.suffix}"][:, None]
         M0 = args[f"mean_anomaly{self.suffix}"][:, None]
         M = M0 + 2 * np.pi * (times[None, :] - self.reference_epoch) / P
         E = eccentric_anomaly(M, e)
-        XK = np.cos(E) - e
-        YK = np.sqrt(1.0 - e**2) * np.sin(E)
-        on = np.asarray(frames) == "sky"
-        px = np.where(on, projection[:, 0], 0.0)[None, :]
-        py = np.where(on, projection[:, 1], 0.0)[None, :]
-        # a row gains −p_x Δα* + p_y Δδ with Δα* = B X_K + G Y_K and Δδ = A X_K + F Y_K
-        return np.stack([py * XK, -px * XK, py * YK, -px * YK], axis=-1)
+        cols = []
+        if self.astrometry:
+            XK = np.cos(E) - e
+            YK = np.sqrt(1.0 - e**2) * np.sin(E)
+            on = np.asarray(frames) == "sky"
+            px = np.where(on, projection[:, 0], 0.0)[None, :]
+            py = np.where(on, projection[:, 1], 0.0)[None, :]
+            # a row gains −p_x Δα* + p_y Δδ with Δα* = B X_K + G Y_K and Δδ = A X_K + F Y_K
+            cols += [py * XK, -px * XK, py * YK, -px * YK]
+        if self.radial_velocity:
+            rv = (np.asarray(kinds) == "rv")[None, :]
+            cn, sn = true_anomaly_terms(E, e)
+            # K[cos(ν + ω) + e cos ω] = (K cos ω)(cos ν + e) − (K sin ω) sin ν
+            cols += [np.where(rv, cn + e, 0.0), np.where(rv, -sn, 0.0)]
+        return np.stack(cols, axis=-1)
 
     def sd(self, y: FloatArray) -> FloatArray:
-        return np.full(4, self.thiele_innes_sd)
+        return np.array([self.thiele_innes_sd] * (4 if self.astrometry else 0)
+                        + [self.semi_amplitude_sd] * (2 if self.radial_velocity else 0))
 
     def support(self, args: Mapping[str, FloatArray]) -> Any:
         e = args[f"eccentricity{self.suffix}"]
@@ -341,7 +401,9 @@ class KeplerOrbit(LinearComponent):
     def config(self) -> dict[str, Any]:
         return {"kind": self.kind, "index": self.index, "period_range": list(self.period_range),
                 "thiele_innes_sd": self.thiele_innes_sd, "reference_epoch": self.reference_epoch,
-                "stellar_mass": list(self.stellar_mass)}
+                "stellar_mass": list(self.stellar_mass), "astrometry": self.astrometry,
+                "radial_velocity": self.radial_velocity,
+                "semi_amplitude_sd": self.semi_amplitude_sd}
 
 
 def orbit_periodogram(model: Any, periods: ArrayLike, *, fixed: Mapping[str, float],

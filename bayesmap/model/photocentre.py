@@ -28,6 +28,9 @@ unit photosphere there, a_00 = √(4π)), and of l ≥ 1 only the part that move
 photocentre.  The correction is then partial and only as good as that guess; a warning
 says so.  (Exact (X, Y)/F is also blind to the map's overall scale, which F = 1 fixes.)
 
+**Radial velocities** are a ratio to F too, :math:`\mathrm{RV} = (1000 v_{eq}\cos\beta X -
+\delta V_c F_\mu)/F` (:mod:`bayesmap.model.radial`): their rows are divided by the same F̄.
+
 **Why not multiply by the photometry?**  ``x · f`` with simultaneous photometry f is
 ≈ X, but (i) it needs photometry at every astrometric epoch (Gaia's CCD transits and a
 light curve are not simultaneous), (ii) its noise :math:`\sigma_x^2 f^2 + x^2\sigma_f^2`
@@ -102,13 +105,20 @@ class RelinearizedModel(SurfaceModel):
 
 
 def astrometric_channels(model: SurfaceModel) -> list[int]:
-    """Indices of the channels that observe a photocentre: X/Y weights and no F weight.
+    """Indices of the channels that observe a ratio to the flux: the photocentre (X, Y)/F and
+    the RV (its X and F_μ weights over F), as their kinds declare
+    (:attr:`~bayesmap.model.kinds.ChannelKind.ratio`); for a general ``moments`` channel, X/Y
+    weights and no F weight.
 
-    Raises ``ValueError`` for a channel that mixes position and flux (its division by F̄
-    would not be defined).
+    Raises ``ValueError`` for a ``moments`` channel that mixes position and flux (its
+    division by F̄ would not be defined).
     """
     out = []
-    for i, c in enumerate(model.channels):
+    for i, (c, kind) in enumerate(zip(model.channels, model.kinds)):
+        if kind.ratio is not None:
+            if kind.ratio:
+                out.append(i)
+            continue
         pos = np.any(c.projection[:, :2] != 0)
         if pos and np.any(c.projection[:, 2] != 0):
             raise ValueError("expected each channel to observe positions or flux, not both; "
@@ -295,8 +305,8 @@ def relinearize(model: SurfaceModel, params: Mapping[str, float] | None = None, 
         raise ValueError(f"expected iterations >= 1 (an integer); got {iterations!r}")
     which = astrometric_channels(model)
     if not which:
-        raise ValueError("expected a model with astrometry (2-D or along-scan); "
-                         "it has only photometry, which the photocentre does not affect")
+        raise ValueError("expected a model with astrometry (2-D or along-scan) or RVs; "
+                         "it has only photometry, which the division by F does not affect")
     if "flux" not in model.used_channels:
         warnings.warn("relinearising without photometry: the mean flux comes from the "
                       "astrometry-only posterior, which constrains the flux poorly; "

@@ -896,8 +896,11 @@ def _check_component_frames(components: Sequence[LinearComponent], channels: Seq
                             kinds: Sequence[ChannelKind]) -> None:
     """A component that acts on some frames (an orbit on the sky) needs astrometry there."""
     for comp in components:
-        if comp.frames and not any(k.astrometric and c.frame in comp.frames
-                                   for c, k in zip(channels, kinds)):
+        if getattr(comp, "radial_velocity", False) and not any(k.name == "rv" for k in kinds):
+            raise ValueError(f"expected RV channels for {type(comp).__name__} on radial "
+                             "velocities (radial_velocity=True); the model has none")
+        if comp.frames and getattr(comp, "astrometry", True) and not any(
+                k.astrometric and c.frame in comp.frames for c, k in zip(channels, kinds)):
             have = sorted({f"{c.name} ({k.name}, frame {c.frame!r})"
                            for c, k in zip(channels, kinds)})
             raise ValueError(f"expected astrometry in frame {' or '.join(comp.frames)} for "

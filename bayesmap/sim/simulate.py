@@ -32,7 +32,12 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
-from bayesmap.data.channels import AlongScanData, AstrometricData, PhotometricData
+from bayesmap.data.channels import (
+    AlongScanData,
+    AstrometricData,
+    PhotometricData,
+    RadialVelocityData,
+)
 from bayesmap.forward.design import design_matrix
 from bayesmap.model.priors import DEFAULT_MEAN_VARIANCE, prior_variance
 from bayesmap.sphere.harmonics import basis, degree_of, legendre
@@ -320,3 +325,42 @@ def observe_along_scan(
         w = w + da * np.sin(psi) + dd * np.cos(psi)
     return AlongScanData(t, w + N @ b + s * gen.standard_normal(t.size), s, scan_angle,
                          parallax_factor=parallax_factor)
+
+
+def observe_rv(
+    coeffs: ArrayLike, beta: float, times: ArrayLike, *, equatorial_velocity: float, sigma: float,
+    convective_blueshift: float = 0.0, period: float = 1.0, t0: float = 0.0,
+    offset: float = 0.0, rng: np.random.Generator | int = 0, photocentre: str = "exact",
+    limb_darkening: ArrayLike = (), orbits: Sequence[Mapping[str, Any]] = (),
+    noise: bool = True,
+) -> RadialVelocityData:
+    """Simulated RVs (m/s, positive receding): the spotted disc's velocity, orbits and noise.
+
+    ``rv = (1000 v_eq cos β X − δV_c F_μ)/F + offset + Σ orbits + N(0, σ²)``
+    (``shared/CONVENTIONS.md``, "Radial velocities"); ``photocentre="linear"`` drops the
+    ``/ F``.  Each of ``orbits`` has the keys of :func:`bayesmap.model.orbits.orbit_rv`
+    (``semi_amplitude`` K in m/s and ``periastron`` ω).  The sibling of :func:`observe`.
+    """
+    from bayesmap.model.orbits import orbit_rv
+
+    gen = _random.generator(rng)
+    c = _validate.real_array(coeffs, "coeffs", ndim=1)
+    _check_profile(limb_darkening)
+    t = _validate.times(times)
+    s = _validate.positive_scalar(sigma, "sigma")
+    L = degree_of(c.size)
+    rv = design_matrix(L, beta, t, period, t0, "rv", equatorial_velocity=equatorial_velocity,
+                       convective_blueshift=convective_blueshift,
+                       limb_darkening=limb_darkening) @ c
+    if _photocentre_mode(photocentre) == "exact":
+        F = design_matrix(L, beta, t, period, t0, "photometry", limb_darkening=limb_darkening)
+        rv = rv / _positive_flux(F @ c)
+    if isinstance(orbits, Mapping) or not isinstance(orbits, Sequence):
+        raise TypeError("expected orbits as a list of dicts (one per planet); got "
+                        f"{type(orbits).__name__}")
+    for orbit in orbits:
+        rv = rv + orbit_rv(t, {k: v for k, v in orbit.items() if k != "thiele_innes"})
+    rv = rv + _validate.finite_scalar(offset, "offset")
+    if noise:
+        rv = rv + s * gen.standard_normal(t.size)
+    return RadialVelocityData(t, rv, s)

@@ -21,7 +21,8 @@ P_ROT = 1.7
 
 
 def _rand_map(rng: np.random.Generator, L: int) -> np.ndarray:
-    a = rng.normal(size=(L + 1) ** 2) / (1.0 + np.repeat(np.arange(L + 1), 2 * np.arange(L + 1) + 1))
+    degree = np.repeat(np.arange(L + 1), 2 * np.arange(L + 1) + 1)
+    a = rng.normal(size=(L + 1) ** 2) / (1.0 + degree)
     a[0] = 3.5
     return a
 
@@ -322,3 +323,37 @@ def test_an_rv_model_survives_its_config() -> None:
     assert back.log_evidence(**args) == model.log_evidence(**args)
     p = {q.name: q for q in back.parameters}
     assert p["equatorial_velocity"].fixed is None and p["convective_blueshift"].fixed == 90.0
+
+
+@pytest.mark.parametrize("L", [3, 5])
+def test_rv_matches_jaxoplanet_surface_radial_velocity(rng, L) -> None:
+    """The peer: jaxoplanet.starry's ``surface_radial_velocity``, in the jax environment of the
+    light-curve test (skipped without it).  Mapping: starry's map y is ``bm.to_starry``'s,
+    inc = pi/2 - beta, theta = omega (t - t0); its v_eq = 2 pi radius / period in the units it
+    is given, taken here as km/s; it returns the exact RV (divided by the flux) times the map's
+    amplitude y_00, so the reference is divided by y_00."""
+    pytest.importorskip("jaxoplanet")
+    import jax
+
+    jax.config.update("jax_enable_x64", True)
+    from jaxoplanet.starry import Surface, Ylm
+    from jaxoplanet.starry.doppler import surface_radial_velocity
+
+    period, t0 = 1.7, 0.3
+    y = 0.3 * rng.normal(size=(L + 1) ** 2) / (1.0 + np.repeat(np.arange(L + 1),
+                                                               2 * np.arange(L + 1) + 1))
+    y[0] = 1.7
+    times = np.sort(rng.uniform(-2.0, 4.0, 25))
+    for beta, u in ((0.3, ()), (-0.7, (0.4, 0.2)), (1.2, (0.5,)), (-1.4, ())):
+        surface = Surface(y=Ylm.from_dense(y, normalize=False), inc=np.pi / 2 - beta, u=u,
+                          period=period, phase=-2 * np.pi * t0 / period, radius=0.8)
+        theta = surface.rotational_phase(times)
+        ref = np.asarray(jax.vmap(lambda th, s=surface: surface_radial_velocity(s, theta=th))(
+            theta)) / y[0]
+        a = bm.from_starry(y)
+        kw = {"limb_darkening": u}
+        rv = bm.observables(a, beta, times, period, t0, kind="rv",
+                            equatorial_velocity=float(surface.veq), **kw) \
+            / bm.observables(a, beta, times, period, t0, kind="photometry", **kw)
+        assert np.ptp(ref) > 1e-2
+        np.testing.assert_allclose(rv / 1000.0, ref, rtol=0, atol=1e-9 * np.max(np.abs(ref)))

@@ -46,6 +46,7 @@ from bayesmap.cli import campaign as cli_campaign
 from bayesmap.cli.options import coefficients_option as _coefficients_option
 from bayesmap.cli.options import fixed_option as _fixed_option
 from bayesmap.cli.options import law_option as _law_option
+from bayesmap.cli.options import nonneg_float as _nonneg_float
 from bayesmap.cli.options import nonneg_int as _nonneg_int
 from bayesmap.cli.options import pair_option as _pair_option
 from bayesmap.cli.options import positive_float as _positive_float
@@ -58,6 +59,7 @@ from bayesmap.data.files import (
     read_along_scan,
     read_astrometry,
     read_photometry,
+    read_radial_velocity,
     write_astrometry,
     write_photometry,
 )
@@ -323,10 +325,10 @@ def _cmd_fit(args: argparse.Namespace, command: str) -> int:
 
     t_start = time.perf_counter()
     sky = args.gaia or args.along_scan
-    if args.astrometry is None and not args.photometry and not sky:
+    if args.astrometry is None and not args.photometry and not sky and not args.rv:
         raise _UsageError(
-            "expected an astrometry file, --gaia FILE, --along-scan FILE or --photometry FILE; "
-            "got none"
+            "expected an astrometry file, --gaia FILE, --along-scan FILE, --photometry FILE or "
+            "--rv FILE; got none"
         )
     if sky and args.astrometry:
         raise _UsageError(
@@ -361,6 +363,7 @@ def _cmd_fit(args: argparse.Namespace, command: str) -> int:
         elif args.along_scan:
             scan = read_along_scan(args.along_scan)
         ph = read_photometry(args.photometry) if args.photometry else None
+        rv = read_radial_velocity(args.rv, drop_nan=True) if args.rv else None
     truth = _read_truth(args.truth)
     fixed = dict(args.fixed)
     out = Path(args.out)
@@ -389,13 +392,22 @@ def _cmd_fit(args: argparse.Namespace, command: str) -> int:
             raise _UsageError(f"expected --bayes-factor with the orbit's default priors (its grid "
                               f"integrates them); got --prior/--fixed on {', '.join(own)} (for "
                               "your own: bayesmap.inference.nested.planet_bayes_factor, dynesty)")
+        if rv is not None:
+            extra.update(radial_velocity=rv, **_velocities(args, priors))
+        elif args.equatorial_velocity is not None or args.convective_blueshift is not None:
+            raise _UsageError("expected --equatorial-velocity and --convective-blueshift only "
+                              "with --rv FILE")
         if args.planets:
-            if scan is None:
-                raise _UsageError("expected --gaia or --along-scan with --planets: an orbit "
-                                  "moves the photocentre on the sky")
+            if scan is None and rv is None:
+                raise _UsageError("expected --gaia, --along-scan or --rv with --planets: an "
+                                  "orbit moves the photocentre on the sky, or the star's RV")
+            times = np.concatenate([d.times for d in (scan, rv) if d is not None])
             extra["components"] = [
-                KeplerOrbit.for_times(scan.times, index=k + 1, stellar_mass=args.stellar_mass,
-                                      thiele_innes_sd=args.thiele_innes_sd)
+                KeplerOrbit.for_times(times, index=k + 1, stellar_mass=args.stellar_mass,
+                                      thiele_innes_sd=args.thiele_innes_sd,
+                                      astrometry=scan is not None,
+                                      radial_velocity=rv is not None,
+                                      semi_amplitude_sd=args.semi_amplitude_sd)
                 for k in range(args.planets)]
         model = SurfaceModel(args.L, args.period, args.t0, ast, ph, **extra)
         if args.photocentre == "exact":
@@ -423,6 +435,26 @@ def _cmd_fit(args: argparse.Namespace, command: str) -> int:
     timing = f"reading and sampling {t_fit - t_start:.1f} s, report {t_end - t_fit:.1f} s"
     _print_result(res, truth, report, timing)
     return 0
+
+
+def _velocities(args: argparse.Namespace, priors: Mapping[str, Any]) -> dict[str, Any]:
+    """The RV's v_eq and δV_c for the model: fixed at the option's value, or the --prior given
+    (sampled); v_eq must be one or the other."""
+    out: dict[str, Any] = {}
+    for name, value in (("equatorial_velocity", args.equatorial_velocity),
+                        ("convective_blueshift", args.convective_blueshift)):
+        if value is not None and name in priors:
+            raise _UsageError(f"expected --{name.replace('_', '-')} or --prior {name}=..., not "
+                              "both")
+        if name in priors:
+            out[name] = priors[name]
+        elif value is not None:
+            out[name] = value
+    if "equatorial_velocity" not in out:
+        raise _UsageError("expected --equatorial-velocity V (km/s, v_eq = 2 pi R*/P) or "
+                          "--prior equatorial_velocity=normal:MEAN,SD with --rv: the RV's "
+                          "rotational term is 1000 v_eq cos(beta) X")
+    return out
 
 
 def _bayes_factor(model: SurfaceModel, res: SampleResult, args: argparse.Namespace,
@@ -537,6 +569,18 @@ def _parser() -> argparse.ArgumentParser:
                    help="astrometry CSV (time, x, y, sigma or sigma_x, sigma_y); "
                    "omit for a photometry-only fit")
     f.add_argument("--photometry", help="photometry CSV (time, flux, sigma)")
+    f.add_argument("--rv", metavar="FILE",
+                   help="radial velocities CSV/ECSV (time, rv, sigma[, instrument]) in m/s, "
+                   "positive receding; one offset per instrument is marginalised; rows with "
+                   "NaN or empty cells are dropped with a note. Needs --equatorial-velocity or "
+                   "--prior equatorial_velocity=...")
+    f.add_argument("--equatorial-velocity", type=_nonneg_float, default=None, metavar="KM_S",
+                   help="with --rv: v_eq = 2 pi R*/P in km/s, fixed (or sample it with "
+                   "--prior equatorial_velocity=normal:MEAN,SD)")
+    f.add_argument("--convective-blueshift", type=_nonneg_float, default=None, metavar="M_S",
+                   help="with --rv: the quiet photosphere's convective blueshift in m/s, "
+                   "fixed (default 0: none; sample it with --prior "
+                   "convective_blueshift=uniform:0,500)")
     f.add_argument("--gaia", metavar="FILE",
                    help="Gaia DR4 EPOCH_ASTROMETRY file (CSV, ECSV, VOTable or FITS): "
                    "along-scan abscissae in mas, times in days from J2017.5; "
@@ -608,6 +652,9 @@ def _parser() -> argparse.ArgumentParser:
                    "(default 1,0.1)")
     f.add_argument("--thiele-innes-sd", type=_positive_float, default=10.0, metavar="MAS",
                    help="prior sd of each Thiele-Innes constant in mas (default 10)")
+    f.add_argument("--semi-amplitude-sd", type=_positive_float, default=100.0, metavar="M_S",
+                   help="with --planets and --rv: prior sd of K cos(omega) and K sin(omega) "
+                   "in m/s (default 100)")
     f.add_argument("--truth", default=None, help="truth.json of a simulation, shown in the report")
     g = f.add_mutually_exclusive_group()
     g.add_argument("--restart", action="store_true",

@@ -124,6 +124,7 @@ def prior_option(text: str) -> tuple[str, Prior]:
 positive_int = number(int, 1, "a positive integer")
 nonneg_int = number(int, 0, "a non-negative integer")
 positive_float = number(float, np.nextafter(0.0, 1.0), "a positive number")
+nonneg_float = number(float, 0.0, "a non-negative number")
 def tempering_option(text: str) -> float:
     """``--tempering T``: a number in [1, MAX_TEMPERING]."""
     from bayesmap.inference.sampling import MAX_TEMPERING

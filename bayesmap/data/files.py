@@ -375,7 +375,7 @@ def _read_ecsv(path: PathLike, required: Sequence[str], optional: Sequence[str],
         if target is not None and getattr(col, "unit", None) is not None:
             try:
                 vals = np.asarray(col.unit.to(target, vals), dtype=float)
-            except Exception as exc:  # astropy's UnitConversionError and kin
+            except ValueError as exc:  # astropy's UnitConversionError is one
                 raise DataFileError(p, header_line, name, f"expected a unit convertible to "
                                     f"{target}; got {col.unit} ({exc})") from None
         cols[name] = np.asarray(vals, dtype=float)

@@ -49,6 +49,9 @@ from bayesmap.model.orbits import (
     orbit_modes,
     orbit_rv,
     planet_mass,
+    rv_mass_function,
+    rv_semi_amplitude,
+    solve_mass_function,
     thiele_innes,
 )
 from bayesmap.model.parameters import (
@@ -187,8 +190,11 @@ __all__ = [
     "render_report",
     "results",
     "rotation",
+    "rv_mass_function",
+    "rv_semi_amplitude",
     "sample",
     "save",
+    "solve_mass_function",
     "spot",
     "spots",
     "summarize",

@@ -81,7 +81,9 @@ def test_the_planet_mass_solves_the_full_mass_function() -> None:
     # a companion not small against the star: the equation holds exactly
     a0s = np.array([5.0, 30.0, 200.0])
     m = bm.planet_mass(a0s, 50.0, 400.0, 0.8)
-    f = (a0s / 50.0) ** 3 / (400.0 / 365.25) ** 2
+    year = 2 * np.pi / np.sqrt(1.3271244e20 / 1.495978707e11**3) / 86400  # days, Gaussian
+    assert year == pytest.approx(365.2568983, abs=1e-6)
+    f = (a0s / 50.0) ** 3 / (400.0 / year) ** 2
     np.testing.assert_allclose(m**3 / (0.8 + m) ** 2, f, rtol=1e-12)
     assert np.all(np.isnan(bm.planet_mass(1.0, [0.0, 5.0], 100.0, [1.0, 0.0])))
 

@@ -357,3 +357,133 @@ def test_rv_matches_jaxoplanet_surface_radial_velocity(rng, L) -> None:
             / bm.observables(a, beta, times, period, t0, kind="photometry", **kw)
         assert np.ptp(ref) > 1e-2
         np.testing.assert_allclose(rv / 1000.0, ref, rtol=0, atol=1e-9 * np.max(np.abs(ref)))
+
+
+def test_the_mass_functions_follow_keplers_third_law() -> None:
+    """In SI from Kepler's third law (a³ = G(M + m)P²/4π², the star's orbit a m/(M + m)):
+    K, then m sin i back from the spectroscopic mass function, and K from the astrometric a₀."""
+    G_M_SUN, AU, DAY = 1.3271244e20, 1.495978707e11, 86400.0
+    for M, m, P, e, inc in [(1.0, 1e-3, 4332.6, 0.048, np.pi / 2), (0.3, 3e-5, 11.2, 0.1, 1.0),
+                            (1.1, 0.05, 300.0, 0.6, 0.3)]:
+        a = np.cbrt(G_M_SUN * (M + m) * (P * DAY) ** 2 / (4 * np.pi**2))
+        a_star = a * m / (M + m)
+        K = 2 * np.pi * a_star * np.sin(inc) / (P * DAY * np.sqrt(1 - e**2))
+        f = bm.rv_mass_function(K, P, e)
+        assert f == pytest.approx((m * np.sin(inc)) ** 3 / (M + m) ** 2, rel=1e-12)
+        assert bm.solve_mass_function(f / np.sin(inc) ** 3, M) == pytest.approx(m, rel=1e-10)
+        plx = 25.0  # mas: a₀ = a_star [AU] × ϖ
+        a0 = a_star / AU * plx
+        assert bm.rv_semi_amplitude(a0, inc, plx, P, e) == pytest.approx(K, rel=1e-12)
+        assert bm.planet_mass(a0, plx, P, M) == pytest.approx(m, rel=1e-10)
+    assert np.isnan(bm.solve_mass_function(-1.0, 1.0))
+    assert bm.rv_mass_function(12.5, 4332.6, 0.048) == pytest.approx(  # Jupiter: ~1 M_Jup
+        (1 / 1047.57) ** 3, rel=0.05)
+
+
+def test_the_orbit_on_the_sky_and_in_rv_is_one_orbit_in_space() -> None:
+    """The star's orbit built in space (x north, y east, z away from us, the visual-binary
+    convention), its sky offsets and the derivative of z: the Thiele–Innes offsets and
+    orbit_rv, with K from a₀, i and ϖ, and the same ω."""
+    P, e, M0, a0, inc, node, peri, plx = 37.0, 0.4, 0.8, 0.9, 1.1, 0.6, 2.3, 40.0
+    t = np.linspace(0.0, 2 * P, 301)
+    ti = bm.thiele_innes(a0, inc, node, peri)
+    K = float(bm.rv_semi_amplitude(a0, inc, plx, P, e))
+    orbit = {"orbital_period": P, "eccentricity": e, "mean_anomaly": M0}
+
+    def position(tt: np.ndarray) -> tuple:
+        E = np.array([_kepler(M0 + 2 * np.pi * tk / P, e) for tk in tt])
+        nu = 2 * np.arctan2(np.sqrt(1 + e) * np.sin(E / 2), np.sqrt(1 - e) * np.cos(E / 2))
+        r = a0 * (1 - e * np.cos(E))
+        u = nu + peri
+        north = r * (np.cos(u) * np.cos(node) - np.sin(u) * np.sin(node) * np.cos(inc))
+        east = r * (np.cos(u) * np.sin(node) + np.sin(u) * np.cos(node) * np.cos(inc))
+        return east, north, r * np.sin(u) * np.sin(inc)
+
+    east, north, _ = position(t)
+    da, dd = bm.model.orbits.orbit_offsets(t, {**orbit, "thiele_innes": ti})
+    np.testing.assert_allclose(da, east, atol=1e-12)
+    np.testing.assert_allclose(dd, north, atol=1e-12)
+    h = 1e-4  # days; z in mas → m via 1 AU per ϖ mas
+    dz = (position(t + h)[2] - position(t - h)[2]) / (2 * h) * 1.495978707e11 / plx / 86400.0
+    rv = bm.orbit_rv(t, {**orbit, "semi_amplitude": K, "periastron": peri})
+    np.testing.assert_allclose(rv, dz, atol=1e-6 * K)
+
+
+def test_one_planet_seen_by_astrometry_and_rv_gives_consistent_channels() -> None:
+    """A planet moving both the along-scan abscissae and the RV: the fit keeps the two sets of
+    constants apart, and the consistency draws say one orbit explains both (ω the same modulo
+    180°, K over the astrometric K near 1), with the mass from K and i_orb near the truth."""
+    from bayesmap.output.planets import planet_posterior
+
+    rng = np.random.default_rng(21)
+    P, e, M0, a0, inc, node, peri, plx, Ms = 210.0, 0.3, 1.2, 0.5, 1.0, 0.7, 2.0, 12.0, 1.0
+    t, psi, fpar = bm.gaia_scan_law(n_pairs=50, rng=rng)
+    ti = bm.thiele_innes(a0, inc, node, peri)
+    orbit = {"orbital_period": P, "eccentricity": e, "mean_anomaly": M0}
+    da, dd = bm.model.orbits.orbit_offsets(t, {**orbit, "thiele_innes": ti})
+    w = da * np.sin(psi) + dd * np.cos(psi) + 4.0 * np.sin(psi) - 3.0 * np.cos(psi) + plx * fpar
+    scan = bm.AlongScanData(t, w + 0.01 * rng.standard_normal(t.size), 0.01, psi,
+                            parallax_factor=fpar, unit="mas")
+    K = float(bm.rv_semi_amplitude(a0, inc, plx, P, e))
+    t_rv = np.sort(rng.uniform(0.0, 600.0, 40))
+    rv = bm.observe_rv(np.eye(16)[0] * 3.5, 0.4, t_rv, equatorial_velocity=2.0, sigma=2.0,
+                       period=3.1, rng=3, offset=12.0,
+                       orbits=[{**orbit, "semi_amplitude": K, "periastron": peri}])
+    comp = bm.KeplerOrbit(1, (100.0, 400.0), thiele_innes_sd=1.0, radial_velocity=True,
+                          semi_amplitude_sd=3 * K)
+    model = bm.SurfaceModel(3, 3.1, along_scan=scan, angular_radius=0.3, radial_velocity=rv,
+                            equatorial_velocity=2.0, components=[comp])
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        res = bm.sample(model, nwalkers=20, nsteps=250, seed=4, progress=False,
+                        priors={"orbital_period": bm.Normal(P, 2.0),
+                                "eccentricity": bm.Uniform(0.2, 0.4)})
+    d = planet_posterior(res, stellar_mass=bm.Normal(Ms, 0.02), max_draws=200)[1]
+    assert np.median(d["semi_amplitude"]) == pytest.approx(K, rel=0.05)
+    assert np.median(d["periastron_rv_deg"]) == pytest.approx(np.degrees(peri), abs=5.0)
+    assert abs(np.median(d["periastron_difference_deg"])) < 5.0
+    assert np.median(d["semi_amplitude_ratio"]) == pytest.approx(1.0, abs=0.1)
+    m_true = float(bm.planet_mass(a0, plx, P, Ms))
+    assert np.median(d["mass_rv_mjup"]) * bm.output.planets.JUPITER_MASS == pytest.approx(
+        m_true, rel=0.1)
+    # sin i = 1 in the mass function: m sin i is a little above m_true sin i
+    assert np.median(d["msini"]) == pytest.approx(m_true * np.sin(inc), rel=0.1)
+
+
+def test_the_cli_fits_a_planet_on_rv_and_reports_its_minimum_mass(tmp_path, capsys) -> None:
+    import re
+
+    from bayesmap.cli import commands as cli
+
+    rng = np.random.default_rng(5)
+    times = np.sort(rng.uniform(0.0, 120.0, 70))
+    orbit = {"orbital_period": 17.0, "eccentricity": 0.2, "mean_anomaly": 1.0,
+             "semi_amplitude": 6.0, "periastron": 1.2}
+    data = bm.observe_rv(bm.spot(3, 0.3, 0.6, 1.0, contrast=0.5), 0.5, times,
+                         equatorial_velocity=3.0, sigma=1.0, period=3.0, orbits=[orbit], rng=2,
+                         offset=5.0)
+    bm.write_radial_velocity(tmp_path / "rv.csv", data)
+    out = tmp_path / "run"
+    argv = ["fit", "--rv", str(tmp_path / "rv.csv"), "--equatorial-velocity", "3", "--L", "3",
+            "--period", "3", "--out", str(out), "--nsteps", "100", "--nwalkers", "20",
+            "--planets", "1", "--prior", "orbital_period=normal:17,0.3",
+            "--semi-amplitude-sd", "20"]
+    assert cli.main(argv) == 0
+    assert cli.main(["report", str(out)]) == 0  # the run reloads
+    page = re.sub(r"<[^>]+>", " ", (out / "report.html").read_text())
+    assert "minimum mass m sin i [M_Jup]" in page and "RV semi-amplitude K [m/s]" in page
+    assert re.search(r"rv_offset\s+m/s", page)  # the offset in the RV's unit
+    assert "Thiele–Innes" not in page.split("Planets")[1].split("Where the period")[0]
+    K = [float(v) for v in re.search(r"RV semi-amplitude K \[m/s\]\s+([\d.]+)\s+([\d.]+)\s+"
+                                     r"([\d.]+)", page).groups()]
+    assert K[1] < 6.0 < K[2]
+    capsys.readouterr()
+    # the RV needs v_eq; v_eq needs the RV
+    assert cli.main(["fit", "--rv", str(tmp_path / "rv.csv"), "--L", "2", "--period", "3",
+                     "--out", str(tmp_path / "y")]) == 2
+    assert "expected --equatorial-velocity V (km/s" in capsys.readouterr().err
+    _, phot, _ = bm.observe(bm.spot(2, 0.3, 0.6, 1.0), 0.5, times, period=3.0, rng=1)
+    bm.write_photometry(tmp_path / "ph.csv", phot)
+    assert cli.main(["fit", "--photometry", str(tmp_path / "ph.csv"), "--L", "2", "--period",
+                     "3", "--equatorial-velocity", "3", "--out", str(tmp_path / "z")]) == 2
+    assert "only with --rv FILE" in capsys.readouterr().err

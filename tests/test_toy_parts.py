@@ -17,7 +17,6 @@ matplotlib.use("Agg")
 
 import numpy as np
 import pytest
-from scipy import stats
 
 import bayesmap as bm
 from bayesmap.cli import commands as cli
@@ -34,9 +33,17 @@ def _coefficients() -> np.ndarray:
 
 def _dense_evidence(A: np.ndarray, cov: np.ndarray, noise: np.ndarray, y: np.ndarray,
                     mean: np.ndarray | None = None) -> float:
-    C = np.diag(noise) + A @ cov @ A.T
-    mu = np.zeros(y.size) if mean is None else A @ mean
-    return float(stats.multivariate_normal(mu, C).logpdf(y))
+    """log N(y; A mean, D + A cov Aᵀ), formed densely in whitened units: D^{-1/2} C D^{-1/2}
+    = I + G Gᵀ has eigenvalues ≥ 1, so its Cholesky factor stays exact however vague the
+    prior (scipy's logpdf of C itself loses ~1e-9 with a prior sd 10× the data's)."""
+    s = np.sqrt(noise)
+    w, V = np.linalg.eigh(cov)
+    G = (A @ (V * np.sqrt(np.clip(w, 0.0, None)))) / s[:, None]
+    r = (y - (0.0 if mean is None else A @ mean)) / s
+    Lc = np.linalg.cholesky(np.eye(y.size) + G @ G.T)
+    z = np.linalg.solve(Lc, r)
+    return float(-0.5 * (z @ z) - np.sum(np.log(np.diag(Lc))) - np.sum(np.log(s))
+                 - 0.5 * y.size * np.log(2 * np.pi))
 
 
 def _gmrf_cov(lam: float = LAM, gamma: float = GAMMA, kappa: float = KAPPA) -> np.ndarray:

@@ -52,9 +52,16 @@ from bayesmap.model.parameters import Parameter
 from bayesmap.util import validate as _validate
 from bayesmap.util.types import FloatArray
 
-__all__ = ["KeplerOrbit", "OrbitModes", "campbell", "eccentric_anomaly", "implied_log_prior",
+__all__ = ["KeplerOrbit", "OrbitModes", "astrometric_mass_function", "campbell",
+           "eccentric_anomaly", "implied_log_prior",
            "isotropic_weights", "orbit_modes", "orbit_offsets", "orbit_periodogram", "orbit_rv",
-           "planet_mass", "thiele_innes", "true_anomaly_terms"]
+           "planet_mass", "rv_mass_function", "rv_semi_amplitude", "solve_mass_function",
+           "thiele_innes", "true_anomaly_terms"]
+
+#: The astronomical unit (m), the day (s) and the Sun's GM (m³ s⁻², IAU 2015 nominal).
+AU = 1.495978707e11
+DAY = 86400.0
+GM_SUN = 1.3271244e20
 
 #: Newton steps of :func:`eccentric_anomaly` at most (each at least doubles the correct digits
 #: near the root from the starting point used; it stops once every step is below 1e-15 rad,
@@ -206,28 +213,69 @@ def campbell(A: ArrayLike, B: ArrayLike, F: ArrayLike, G: ArrayLike
     return a0, inc, node, peri
 
 
+def solve_mass_function(f: ArrayLike, stellar_mass: ArrayLike) -> FloatArray:
+    """The one positive root m of m³ = f(M★ + m)² (M☉): the companion's mass from a mass
+    function f (M☉), by Newton's method from above (m₀ = f^{1/3} M★^{2/3} + f, an upper bound;
+    the cubic less the square is increasing in m there), to rounding.  NaN where f or M★ is
+    not positive and finite."""
+    f, Ms = np.broadcast_arrays(np.asarray(f, dtype=float), np.asarray(stellar_mass, dtype=float))
+    ok = np.isfinite(f) & (f >= 0) & (Ms > 0) & np.isfinite(Ms)
+    f = np.where(ok, f, np.nan)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        m = np.cbrt(f) * np.cbrt(Ms) ** 2 + f  # ≥ the root: m³ = f (M + m)² ≤ ...
+        for _ in range(60):
+            g = m**3 - f * (Ms + m) ** 2
+            gp = 3 * m**2 - 2 * f * (Ms + m)
+            m = m - np.where(gp > 0, g / gp, 0.0)
+    return np.where(ok, m, np.nan)
+
+
 def planet_mass(a0_mas: ArrayLike, parallax_mas: ArrayLike, period_days: ArrayLike,
                 stellar_mass: ArrayLike) -> FloatArray:
     """The companion's mass (M☉) from the photocentre orbit of a dark companion.
 
-    (a₀/ϖ)³ / P_yr² = m³/(M★ + m)² (AU, Julian years, M☉), solved as it stands: the left
-    side f is the mass function, and m is the one positive root of m³ − f(M★ + m)² = 0
-    (increasing in m for m > 0), found by Newton's method from above
-    (m₀ = f^{1/3} M★^{2/3} + f, an upper bound), to rounding.  NaN where ϖ ≤ 0 or M★ ≤ 0.
+    (a₀/ϖ)³ / P_yr² = m³/(M★ + m)² (AU, years, M☉), solved as it stands: the left
+    side f is the mass function, and m its one positive root (:func:`solve_mass_function`).
+    The year is the one in which that holds, 2π/√(GM☉/AU³) (365.2569 d, the Gaussian year):
+    f = 4π² a₀³/(GM☉ P²) in SI, with the constants of :func:`rv_mass_function`, so that the
+    two channels' masses agree (a Julian year would put them 1.3e-5 apart).
+    NaN where ϖ ≤ 0 or M★ ≤ 0.
     """
     a0, plx, P, Ms = np.broadcast_arrays(*(np.asarray(v, dtype=float)
                                            for v in (a0_mas, parallax_mas, period_days,
                                                      stellar_mass)))
     ok = (plx > 0) & (Ms > 0) & (P > 0) & (a0 >= 0)
     with np.errstate(invalid="ignore", divide="ignore"):
-        f = np.where(ok, (a0 / plx) ** 3 / (P / 365.25) ** 2, np.nan)
-        m = np.cbrt(f) * np.cbrt(Ms) ** 2 + f  # ≥ the root: m³ = f (M + m)² ≤ ...
-        for _ in range(60):
-            g = m**3 - f * (Ms + m) ** 2
-            gp = 3 * m**2 - 2 * f * (Ms + m)
-            step = np.where(gp > 0, g / gp, 0.0)
-            m = m - step
-    return np.where(ok, m, np.nan)
+        f = np.where(ok, astrometric_mass_function(a0, plx, P), np.nan)
+    return solve_mass_function(f, Ms)
+
+
+def astrometric_mass_function(a0_mas: ArrayLike, parallax_mas: ArrayLike, period_days: ArrayLike
+                              ) -> FloatArray:
+    """f = 4π² (a₀/ϖ AU)³/(GM☉ P²) (M☉): (a₀/ϖ)³/P_yr² with the year in which Kepler's third
+    law holds for the constants of :func:`rv_mass_function`."""
+    a0, plx, P = (np.asarray(v, dtype=float) for v in (a0_mas, parallax_mas, period_days))
+    return np.asarray(4 * np.pi**2 * (a0 / plx * AU) ** 3 / (GM_SUN * (P * DAY) ** 2))
+
+
+def rv_mass_function(semi_amplitude: ArrayLike, period_days: ArrayLike, eccentricity: ArrayLike
+                     ) -> FloatArray:
+    """The spectroscopic mass function f = P K³ (1 − e²)^{3/2} / (2π G M☉) (M☉), with K in m/s
+    and P in days: f = (m sin i)³/(M★ + m)²."""
+    K, P, e = (np.asarray(v, dtype=float) for v in (semi_amplitude, period_days, eccentricity))
+    with np.errstate(invalid="ignore"):
+        return P * DAY * K**3 * (1.0 - e**2) ** 1.5 / (2 * np.pi * GM_SUN)
+
+
+def rv_semi_amplitude(a0_mas: ArrayLike, inclination: ArrayLike, parallax_mas: ArrayLike,
+                      period_days: ArrayLike, eccentricity: ArrayLike) -> FloatArray:
+    """The star's RV semi-amplitude K (m/s) that a photocentre orbit of a dark companion
+    implies: K = 2π a₀ sin i / (P √(1 − e²)), a₀ = a₀_mas/ϖ AU."""
+    a0, inc, plx, P, e = (np.asarray(v, dtype=float) for v in
+                          (a0_mas, inclination, parallax_mas, period_days, eccentricity))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        a_m = np.where(plx > 0, a0 / plx, np.nan) * AU
+        return 2 * np.pi * a_m * np.sin(inc) / (P * DAY * np.sqrt(1.0 - e**2))
 
 
 def implied_log_prior(a0: ArrayLike, cos_i: ArrayLike, sd: float) -> FloatArray:
@@ -257,14 +305,15 @@ def isotropic_weights(a0: ArrayLike, cos_i: ArrayLike, mass: ArrayLike, parallax
     The target density in (a₀, cos i) is :math:`(1/m)\,\partial m/\partial a_0` on the range
     (zero outside), with m(a₀) of :func:`planet_mass`:
     :math:`\partial m/\partial a_0 = 3f(M_\star + m)^2 / [a_0(3m^2 - 2f(M_\star + m))]`,
-    f = (a₀/ϖ)³/P_yr²; the weight is that over :func:`implied_log_prior`'s density.
+    f = (a₀/ϖ)³/P_yr² (:func:`astrometric_mass_function`); the weight is that over
+    :func:`implied_log_prior`'s density.
     """
     a, c, m, plx, P, Ms = np.broadcast_arrays(*(np.asarray(v, dtype=float) for v in
                                                 (a0, cos_i, mass, parallax, period_days,
                                                  stellar_mass)))
     lo, hi = (float(v) for v in mass_range)
     with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
-        f = (a / plx) ** 3 / (P / 365.25) ** 2
+        f = astrometric_mass_function(a, plx, P)
         dm_da = 3 * f * (Ms + m) ** 2 / (a * (3 * m**2 - 2 * f * (Ms + m)))
         log_w = np.log(dm_da / m) - implied_log_prior(a, c, sd)
     inside = (m >= lo) & (m <= hi) & np.isfinite(log_w)

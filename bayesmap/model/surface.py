@@ -322,9 +322,15 @@ class SurfaceModel:
             chans = [c for c, kind in zip(self.channels, self.kinds) if kind.name == k]
             typical[k] = float(np.median(np.concatenate([c.sigma for c in chans])))
             kind = next(kind for kind in self.kinds if kind.name == k)
-            units[k] = ("mas" if self.angular_radius is not None else "R★") \
-                if kind.astrometric else kind.unit
+            units[k] = self.unit_of(kind)
         return self.noise.parameters(typical, units)
+
+    def unit_of(self, kind: ChannelKind) -> str:
+        """The unit of a channel kind's values: mas (with an angular radius) or R★ for the
+        astrometric kinds, the kind's own otherwise (flux, m/s)."""
+        if kind.astrometric:
+            return "mas" if self.angular_radius is not None else "R★"
+        return kind.unit
 
     def _declare_arguments(self) -> _Arguments:
         """What :meth:`batch` accepts, requires and fills in, worked out once from the

@@ -23,23 +23,38 @@ from bayesmap.model.orbits import OrbitModes, orbit_modes, orbit_offsets
 from bayesmap.output.planets import orbits_of
 from bayesmap.util.types import FloatArray
 
-__all__ = ["OrbitFit", "mode_table", "orbit_fit", "periodograms", "plot_orbit_corner",
+__all__ = ["OrbitFit", "RowFit", "mode_table", "orbit_fit", "periodograms", "plot_orbit_corner",
            "plot_orbit_folded", "plot_orbit_sky", "plot_periodograms"]
 
 
 @dataclass(frozen=True)
+class RowFit:
+    """One planet's orbit on one family of rows (the sky-frame astrometry, or the RVs): each
+    row's epoch, the orbit's prediction, the row less everything else, and its sd."""
+
+    times: FloatArray
+    model: FloatArray
+    data: FloatArray
+    sigma: FloatArray
+    unit: str
+    label: str
+
+    @property
+    def size(self) -> int:
+        return int(self.times.size)
+
+
+@dataclass(frozen=True)
 class OrbitFit:
-    """One planet at the run's most probable sample: its elements, its Thiele–Innes mean,
-    and each sky-frame row's epoch, direction, orbit model and orbit-only data."""
+    """One planet at the run's most probable sample: its elements, its linear constants'
+    conditional mean, and its orbit on the sky-frame rows (``sky``, with each row's
+    direction) and on the RV rows (``rv``); a family the orbit does not move is empty."""
 
     index: int
     elements: dict[str, Any]
-    times: FloatArray
-    direction: FloatArray  # (N, 2): the row's unit vector in (Δα*, Δδ)
-    model: FloatArray      # the orbit's prediction on each row
-    data: FloatArray       # the row less the map, the nuisances and the other orbits
-    sigma: FloatArray
-    unit: str
+    direction: FloatArray  # (N_sky, 2): each sky row's unit vector in (Δα*, Δδ)
+    sky: RowFit
+    rv: RowFit
 
 
 def _best_arguments(result: SampleResult) -> dict[str, float]:
@@ -65,27 +80,38 @@ def orbit_fit(result: SampleResult) -> list[OrbitFit]:
     names = list(model.engine.component_names)
     total = model.design(**args) @ z[:n] + model.nuisances.columns @ z[n:n + k] + C @ z[n + k:]
     rows = np.cumsum([0] + [c.size for c in model.channels])
-    sky = np.concatenate([np.arange(rows[i], rows[i + 1])
-                          for i, c in enumerate(model.channels) if c.frame == "sky"])
+
+    def rows_where(keep: Any) -> FloatArray:
+        return np.concatenate([np.arange(rows[i], rows[i + 1]) for i, c in
+                               enumerate(model.channels) if keep(c)] + [np.zeros(0, int)])
+    sky = rows_where(lambda c: c.frame == "sky")
+    rv = rows_where(lambda c: c.kind == "rv")
     proj = np.concatenate([c.projection for c in model.channels])[sky]
     direction = np.stack([-proj[:, 0], proj[:, 1]], axis=1)
     norm = np.linalg.norm(direction, axis=1, keepdims=True)
     direction = direction / np.where(norm > 0, norm, 1.0)
-    times = np.concatenate([c.times for c in model.channels])[sky]
-    sigma = model.noise_sd(**args)[sky]
+    times = np.concatenate([c.times for c in model.channels])
+    sigma = model.noise_sd(**args)
     unit = "mas" if model.angular_radius is not None else "R★"
     out = []
     for orbit in orbits_of(result):
-        cols = [names.index(f"thiele_innes_{c}{orbit.suffix}") for c in "ABFG"]
-        own = C[:, cols] @ z[n + k + np.array(cols)]
+        cols = np.array([names.index(c) for c in orbit.names])
+        own = C[:, cols] @ z[n + k + cols]
+        rest = model.y - total + own
         s = orbit.suffix
+        ti = [names.index(f"thiele_innes_{c}{s}") for c in "ABFG"] if orbit.astrometry else []
         elements = {"orbital_period": args[f"orbital_period{s}"],
                     "eccentricity": args[f"eccentricity{s}"],
                     "mean_anomaly": args[f"mean_anomaly{s}"],
-                    "thiele_innes": tuple(float(v) for v in z[n + k + np.array(cols)]),
+                    "thiele_innes": tuple(float(v) for v in z[n + k + np.array(ti, int)]),
                     "reference_epoch": orbit.reference_epoch}
-        out.append(OrbitFit(orbit.index, elements, times, direction, own[sky],
-                            (model.y - total + own)[sky], sigma, unit))
+        sky_rows = sky if orbit.astrometry else sky[:0]
+        rv_rows = rv if orbit.radial_velocity else rv[:0]
+        out.append(OrbitFit(orbit.index, elements, direction[:sky_rows.size],
+                            RowFit(times[sky_rows], own[sky_rows], rest[sky_rows],
+                                   sigma[sky_rows], unit, "along the row"),
+                            RowFit(times[rv_rows], own[rv_rows], rest[rv_rows],
+                                   sigma[rv_rows], "m/s", "RV")))
     return out
 
 
@@ -159,10 +185,14 @@ def plot_periodograms(found: list[OrbitModes]) -> Any:
     return fig
 
 
-def plot_orbit_sky(fits: list[OrbitFit]) -> Any:
-    """Each planet's orbit on the sky (east left) with the rows' orbit-only data."""
+def plot_orbit_sky(fits: list[OrbitFit]) -> Any | None:
+    """Each planet's orbit on the sky (east left) with the rows' orbit-only data; ``None``
+    when no orbit moves the astrometry."""
     import matplotlib.pyplot as plt
 
+    fits = [f for f in fits if f.sky.size]
+    if not fits:
+        return None
     fig, axes = plt.subplots(1, len(fits), figsize=(4.6 * len(fits), 4.6), squeeze=False,
                              layout="constrained")
     for ax, fit in zip(axes[0], fits):
@@ -171,8 +201,8 @@ def plot_orbit_sky(fits: list[OrbitFit]) -> Any:
         orbit = {k: el[k] for k in ("orbital_period", "eccentricity", "mean_anomaly",
                                     "thiele_innes")}
         da, dd = orbit_offsets(grid, orbit, el["reference_epoch"])
-        pa, pd = orbit_offsets(fit.times, orbit, el["reference_epoch"])
-        resid = fit.data - fit.model
+        pa, pd = orbit_offsets(fit.sky.times, orbit, el["reference_epoch"])
+        resid = fit.sky.data - fit.sky.model
         ex, ey = pa + resid * fit.direction[:, 0], pd + resid * fit.direction[:, 1]
         ax.plot(np.stack([pa, ex]), np.stack([pd, ey]), color="0.6", lw=0.6)
         ax.plot(ex, ey, "o", ms=2.0, color="0.25", label="rows: model + residual along scan")
@@ -180,8 +210,8 @@ def plot_orbit_sky(fits: list[OrbitFit]) -> Any:
         ax.plot([0], [0], "+", color="k", ms=8)
         ax.invert_xaxis()
         ax.set_aspect("equal", adjustable="datalim")
-        ax.set_xlabel(f"Δα* [{fit.unit}] (east left)")
-        ax.set_ylabel(f"Δδ [{fit.unit}]")
+        ax.set_xlabel(f"Δα* [{fit.sky.unit}] (east left)")
+        ax.set_ylabel(f"Δδ [{fit.sky.unit}]")
         ax.set_title(f"planet {fit.index}: P = {el['orbital_period']:.4g} d, "
                      f"e = {el['eccentricity']:.2f}", fontsize=9, loc="left")
         ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.14), frameon=False)
@@ -189,25 +219,27 @@ def plot_orbit_sky(fits: list[OrbitFit]) -> Any:
 
 
 def plot_orbit_folded(fits: list[OrbitFit]) -> Any:
-    """Each planet's orbit-only data and model against orbital phase, and the residuals."""
+    """Each planet's orbit-only data and model against orbital phase, and the residuals: a
+    column per planet and family of rows (along the scan, RV)."""
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(2, len(fits), figsize=(4.8 * len(fits), 4.8), squeeze=False,
+    panels = [(fit, rows) for fit in fits for rows in (fit.sky, fit.rv) if rows.size]
+    fig, axes = plt.subplots(2, len(panels), figsize=(4.8 * len(panels), 4.8), squeeze=False,
                              sharex="col", layout="constrained",
                              gridspec_kw={"height_ratios": [2, 1]})
-    for j, fit in enumerate(fits):
+    for j, (fit, rows) in enumerate(panels):
         el = fit.elements
-        phase = np.mod((fit.times - el["reference_epoch"]) / el["orbital_period"]
+        phase = np.mod((rows.times - el["reference_epoch"]) / el["orbital_period"]
                        + el["mean_anomaly"] / (2 * np.pi), 1.0)
         top, bottom = axes[0, j], axes[1, j]
-        top.errorbar(phase, fit.data, yerr=fit.sigma, fmt="o", ms=2.0, color="0.25",
+        top.errorbar(phase, rows.data, yerr=rows.sigma, fmt="o", ms=2.0, color="0.25",
                      ecolor="0.75", elinewidth=0.6, label="data less map, nuisances, others")
-        top.plot(phase, fit.model, ".", ms=3.0, color="C3", label="orbit model on each row")
-        top.set_ylabel(f"along the row [{fit.unit}]")
-        top.set_title(f"planet {fit.index}: folded on P = {el['orbital_period']:.4g} d",
-                      fontsize=9, loc="left")
+        top.plot(phase, rows.model, ".", ms=3.0, color="C3", label="orbit model on each row")
+        top.set_ylabel(f"{rows.label} [{rows.unit}]")
+        top.set_title(f"planet {fit.index} ({rows.label}): folded on "
+                      f"P = {el['orbital_period']:.4g} d", fontsize=9, loc="left")
         top.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, 1.32), frameon=False)
-        bottom.plot(phase, (fit.data - fit.model) / fit.sigma, "o", ms=2.0, color="C0")
+        bottom.plot(phase, (rows.data - rows.model) / rows.sigma, "o", ms=2.0, color="C0")
         bottom.axhline(0.0, color="k", lw=0.8)
         bottom.set_ylabel("residual [σ]")
         bottom.set_xlabel("mean anomaly / 2π")
@@ -215,16 +247,20 @@ def plot_orbit_folded(fits: list[OrbitFit]) -> Any:
 
 
 def plot_orbit_corner(draws: Mapping[int, Mapping[str, FloatArray]]) -> Any | None:
-    """The corner plot of (P, e, mass) of each planet (a₀ without a parallax); a fixed
+    """The corner plot of (P, e, mass) of each planet (m sin i on RV alone, a₀ with neither a
+    parallax nor RV); a fixed
     quantity is left out, and P or the mass spread over more than a factor 10 is drawn in
     log₁₀.  ``None`` if nothing varies."""
     import corner
 
     cols, labels = [], []
     for index, d in draws.items():
+        size = next(((k, lab) for k, lab in (("mass_mjup", "M [M_Jup]"),
+                                             ("msini_mjup", "M sin i [M_Jup]"),
+                                             ("a0_mas", "a₀ [mas]")) if k in d), None)
         for key, label in (("orbital_period", "P [d]"), ("eccentricity", "e"),
-                           ("mass_mjup", "M [M_Jup]"), ("a0_mas", "a₀ [mas]")):
-            if key == "a0_mas" and "mass_mjup" in d or key not in d:
+                           *([size] if size else [])):
+            if key not in d:
                 continue
             v = np.asarray(d[key], dtype=float)
             ok = v[np.isfinite(v)]

@@ -15,6 +15,19 @@ parallax, each draw also gets ``weight_isotropic``
 (:func:`bayesmap.model.orbits.isotropic_weights`): the importance weight that turns these
 draws into those of an isotropic orientation with a log-uniform mass on
 ``mass_range`` (default 0.1 Earth masses to 0.08 M☉).
+
+On RV (``KeplerOrbit(radial_velocity=True)``) the draw also gives (K cos ω, K sin ω), hence
+K (``semi_amplitude``, m/s), the RV's ω (``periastron_rv_deg``) and the minimum mass
+m sin i from the spectroscopic mass function (:func:`bayesmap.model.orbits.rv_mass_function`),
+solved with sin i = 1 (``msini``: the true mass is at least this).  With astrometry as well,
+the orbit's inclination turns K into the true mass without the parallax (``mass_rv_mjup``),
+and the two channels are compared, not tied: ``periastron_difference_deg`` (the RV's ω less
+the astrometric one, modulo 180°, since astrometry cannot tell ω from ω + π) and, with a
+parallax, ``semi_amplitude_astrometric`` = 2π a₀ sin i/(P √(1 − e²)) and
+``semi_amplitude_ratio`` = K over it.  The tie is a nonlinear constraint between the six
+marginalised constants (K scales with a₀/ϖ, and ϖ is itself a marginalised nuisance), so
+imposing it would end the exact marginalisation: the fit keeps both sets free, and these
+consistency draws say whether one orbit explains both.
 """
 
 from __future__ import annotations
@@ -26,7 +39,15 @@ import numpy as np
 
 from bayesmap.inference.results import SampleResult
 from bayesmap.model.distributions import Normal, Prior
-from bayesmap.model.orbits import KeplerOrbit, campbell, isotropic_weights, planet_mass
+from bayesmap.model.orbits import (
+    KeplerOrbit,
+    campbell,
+    isotropic_weights,
+    planet_mass,
+    rv_mass_function,
+    rv_semi_amplitude,
+    solve_mass_function,
+)
 from bayesmap.util import seeds as _random
 from bayesmap.util.blas import small_matrix_blas
 from bayesmap.util.types import FloatArray
@@ -47,7 +68,9 @@ def planet_posterior(result: SampleResult, *, stellar_mass: Prior | None = None,
                      mass_range: tuple[float, float] = (0.1 * EARTH_MASS, 0.08)
                      ) -> dict[int, dict[str, FloatArray]]:
     """Per planet index, draws of P, e, a₀ (mas), i_orb, Ω_orb, ω (degrees) and, with a
-    parallax among the nuisances, the mass (M☉, and ``mass_mjup``, ``mass_mearth``).
+    parallax among the nuisances, the mass (M☉, and ``mass_mjup``, ``mass_mearth``); on RV,
+    K (m/s), the RV's ω, m sin i and, with astrometry, the consistency quantities of the
+    module's docstring.
 
     ``stellar_mass`` is the prior of M★ (default: the first orbit's ``stellar_mass``, a
     Normal truncated at 0); at most ``max_draws`` kept draws (a seeded subset) are used.
@@ -73,22 +96,50 @@ def planet_posterior(result: SampleResult, *, stellar_mass: Prior | None = None,
     masses = np.asarray(prior.sample_quantiles(rng.uniform(size=pick.size)), dtype=float)
     out: dict[int, dict[str, FloatArray]] = {}
     for orbit in orbits:
-        s = orbit.suffix
+        out[orbit.index] = _orbit_draws(orbit, z, names, flat, pick, masses, mass_range)
+    return out
+
+
+def _orbit_draws(orbit: KeplerOrbit, z: FloatArray, names: tuple[str, ...],
+                 flat: Mapping[str, FloatArray], pick: Any, masses: FloatArray,
+                 mass_range: tuple[float, float]) -> dict[str, FloatArray]:
+    """One planet's derived quantities from the draws ``z`` of the linear parts."""
+    s = orbit.suffix
+    d: dict[str, FloatArray] = {"orbital_period": flat[f"orbital_period{s}"][pick],
+                                "eccentricity": flat[f"eccentricity{s}"][pick],
+                                "stellar_mass": masses}
+    P, e = d["orbital_period"], d["eccentricity"]
+    plx = z[:, names.index("parallax")] if "parallax" in names else None
+    if orbit.astrometry:
         A, B, F, G = (z[:, names.index(f"thiele_innes_{c}{s}")] for c in "ABFG")
         a0, inc, node, peri = campbell(A, B, F, G)
-        d: dict[str, FloatArray] = {
-            "orbital_period": flat[f"orbital_period{s}"][pick],
-            "eccentricity": flat[f"eccentricity{s}"][pick],
-            "a0_mas": a0, "inclination_deg": np.degrees(inc), "node_deg": np.degrees(node),
-            "periastron_deg": np.degrees(peri), "stellar_mass": masses}
-        if "parallax" in names:
-            m = planet_mass(a0, z[:, names.index("parallax")], d["orbital_period"], masses)
+        d.update(a0_mas=a0, inclination_deg=np.degrees(inc), node_deg=np.degrees(node),
+                 periastron_deg=np.degrees(peri))
+        if plx is not None:
+            m = planet_mass(a0, plx, P, masses)
             d.update(mass=m, mass_mjup=m / JUPITER_MASS, mass_mearth=m / EARTH_MASS,
-                     weight_isotropic=isotropic_weights(
-                         a0, np.cos(inc), m, z[:, names.index("parallax")], d["orbital_period"],
-                         masses, orbit.thiele_innes_sd, mass_range))
-        out[orbit.index] = d
-    return out
+                     weight_isotropic=isotropic_weights(a0, np.cos(inc), m, plx, P, masses,
+                                                        orbit.thiele_innes_sd, mass_range))
+    if orbit.radial_velocity:
+        kc, ks = (z[:, names.index(f"rv_k_{c}{s}")] for c in ("cos", "sin"))
+        K = np.hypot(kc, ks)
+        f = rv_mass_function(K, P, e)
+        msini = solve_mass_function(f, masses)
+        d.update(semi_amplitude=K, periastron_rv_deg=np.degrees(np.mod(np.arctan2(ks, kc),
+                                                                      2 * np.pi)),
+                 msini=msini, msini_mjup=msini / JUPITER_MASS, msini_mearth=msini / EARTH_MASS)
+        if orbit.astrometry:
+            # K and i_orb together: the true mass without the parallax
+            with np.errstate(divide="ignore", invalid="ignore"):
+                m_rv = solve_mass_function(f / np.abs(np.sin(inc)) ** 3, masses)
+            # astrometry fixes ω only modulo π: the RV's ω less it, wrapped to [-90°, 90°)
+            dw = np.mod(np.degrees(np.arctan2(ks, kc) - peri) + 90.0, 180.0) - 90.0
+            d.update(mass_rv_mjup=m_rv / JUPITER_MASS, periastron_difference_deg=dw)
+            if plx is not None:
+                K_ast = rv_semi_amplitude(a0, inc, plx, P, e)
+                d.update(semi_amplitude_astrometric=K_ast,
+                         semi_amplitude_ratio=K / K_ast)
+    return d
 
 
 def planet_table(draws: Mapping[int, Mapping[str, FloatArray]]) -> list[dict[str, Any]]:

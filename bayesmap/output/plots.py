@@ -69,9 +69,12 @@ def _channel_unit(model: SurfaceModel, index: int) -> str:
 
     X and Y moments are in mas for a model with an angular radius θ★ (they are scaled by
     it), else in stellar radii R★; the flux is in units of the unspotted star's; a
-    channel whose weights mix the two says which is which.
+    channel whose weights mix the two says which is which; a kind with a unit of its own
+    (:class:`~bayesmap.ChannelKind`'s ``unit``, m/s for RV) has that.
     """
     ch, kind = model.channels[index], model.kinds[index]
+    if kind.unit != "flux":  # a kind with a physical unit of its own (RV: m/s)
+        return kind.unit
     pos, flux = set(), set()
     for col, term in kind.terms:
         if not np.any(ch.projection[:, col] != 0):
@@ -96,6 +99,8 @@ def _axis_label(model: SurfaceModel, index: int) -> str:
         return f"${ch.name.upper()}$ [{unit}]"
     if kind == "photometry":
         return f"flux $F$ [{unit}]"
+    if kind == "rv":
+        return f"RV{', ' + ch.name[3:] if ch.name != 'rv' else ''} [{unit}]"
     return f"{ch.name} [{unit}]"
 
 

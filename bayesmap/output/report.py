@@ -183,9 +183,14 @@ def _nowrap(cell: str) -> str:
 
 
 def _unit_of(name: str, res: SampleResult) -> str:
-    """The unit of a linear nuisance: the astrometry's, per Julian year for proper motions."""
+    """The unit of a linear nuisance: that of the rows it moves (per Julian year for proper
+    motions)."""
     m = res.model
-    unit = "mas" if m.angular_radius is not None else "R★"
+    col = m.nuisances.columns[:, m.nuisances.names.index(name)]
+    edges = np.cumsum([0] + [c.size for c in m.channels])
+    units = {m.unit_of(kind) for i, kind in enumerate(m.kinds)
+             if np.any(col[edges[i]:edges[i + 1]] != 0)}
+    unit = units.pop() if len(units) == 1 else "mixed"
     return f"{unit}/yr" if name.startswith("pm") else unit
 
 
@@ -212,18 +217,46 @@ _PLANET_ROWS = (("orbital_period", "orbital period P [d]"), ("eccentricity", "ec
                 ("inclination_deg", "orbital inclination i [deg]"),
                 ("node_deg", "ascending node Ω_orb [deg] (mod 180°)"),
                 ("periastron_deg", "argument of periastron ω [deg]"),
-                ("mass_mjup", "mass [M_Jup]"), ("mass_mearth", "mass [M_Earth]"))
+                ("mass_mjup", "mass [M_Jup]"), ("mass_mearth", "mass [M_Earth]"),
+                ("semi_amplitude", "RV semi-amplitude K [m/s]"),
+                ("periastron_rv_deg", "argument of periastron ω from the RV [deg]"),
+                ("msini_mjup", "minimum mass m sin i [M_Jup]"),
+                ("msini_mearth", "minimum mass m sin i [M_Earth]"),
+                ("mass_rv_mjup", "mass from K and i_orb [M_Jup]"),
+                ("periastron_difference_deg", "ω(RV) − ω(astrometry) [deg] (mod 180°)"),
+                ("semi_amplitude_astrometric", "K implied by a₀, i_orb, ϖ [m/s]"),
+                ("semi_amplitude_ratio", "K / K implied by astrometry"))
+
+
+_ASTROMETRIC_PLANET_NOTE = (
+    " The Thiele–Innes constants become Campbell elements. Their Gaussian prior favours "
+    "edge-on orbits (p(a₀, cos i) ∝ a₀³(1 − cos²i) exp[−a₀²(1 + cos²i)/2s²]); the last column "
+    "reweights the masses to an isotropic orientation with a log-uniform mass "
+    "(0.1 M_Earth to 0.08 M☉).")
+_RV_PLANET_NOTE = (
+    " On RV, (K cos ω, K sin ω) are drawn with the rest, under N(0, s²) each (K Rayleigh, ω "
+    "uniform); m sin i solves the spectroscopic mass function with sin i = 1 (the true mass is "
+    "at least this). With astrometry too, the two channels keep separate constants and are "
+    "compared, not tied (a tie is nonlinear in the marginalised parallax): ω(RV) − "
+    "ω(astrometry) near 0 (mod 180°) and K over the K implied by a₀, i_orb and ϖ near 1 mean "
+    "one orbit explains both; the mass from K and i_orb needs no parallax.")
 
 
 def _planet_notes(res: SampleResult, summ: RunSummary, indices: list[int],
                   bayes_factor: Mapping[str, Any] | None) -> list[str]:
     """What the Planets table must be read with: detection, convergence, tempering."""
+    from bayesmap.output.planets import orbits_of
+
     d = summ.diagnostics
     notes = []
     draws = res.draws(flat=True)
+    astrometric = any(o.astrometry for o in orbits_of(res))
     allowed = ("so a₀ and the mass below say how large an orbit the data allow, not that one "
                "exists (a Gaussian on the Thiele–Innes constants keeps a₀ > 0, p(a₀) ∝ a₀³ "
-               "near zero, with or without a planet).")
+               "near zero, with or without a planet)." if astrometric else
+               "so K and m sin i below say how large an orbit the data allow, not that one "
+               "exists (a Gaussian on (K cos ω, K sin ω) keeps K > 0, p(K) ∝ K near zero, "
+               "with or without a planet).")
     b = bayes_factor
     for k in indices:
         name = "orbital_period" + ("" if k == 1 else f"_{k}")
@@ -270,16 +303,18 @@ def _planet_notes(res: SampleResult, summ: RunSummary, indices: list[int],
                         "Run longer, or give the period a narrow prior about a mode below."))
     if res.tempering != 1:
         notes.append(f"P, e and M₀ are from the tempered posterior (T = {res.tempering:g}), which "
-                     "widens their intervals; a₀, the angles and the mass are exact conditional "
-                     "draws at those values. --tempering 1 gives the exact posterior; in the "
-                     "README's injection study T = 4 made the masses' intervals cover only "
-                     "0.65–0.80, T = 1 0.84–0.96.")
-    notes.append("Read the masses of the last column: in the README's injection study the "
-                 "Gaussian Thiele–Innes prior (its sd 3× a₀) biased a₀ and the mass up and its "
-                 "90% intervals covered 0.64–0.74 of the injections, the isotropic reweighting's "
-                 "0.84–0.96.")
-    notes.append("Masses assume a dark companion: one above ~0.08 M☉ would shine, and move the "
-                 "photocentre less than the star.")
+                     "widens their intervals; the orbit's constants, and so its size, angles and "
+                     "masses, are exact conditional draws at those values. --tempering 1 gives "
+                     "the exact posterior"
+                     + ("; in the README's injection study T = 4 made the masses' intervals "
+                        "cover only 0.65–0.80, T = 1 0.84–0.96." if astrometric else "."))
+    if astrometric:
+        notes.append("Read the masses of the last column: in the README's injection study the "
+                     "Gaussian Thiele–Innes prior (its sd 3× a₀) biased a₀ and the mass up and "
+                     "its 90% intervals covered 0.64–0.74 of the injections, the isotropic "
+                     "reweighting's 0.84–0.96.")
+        notes.append("Masses assume a dark companion: one above ~0.08 M☉ would shine, and move "
+                     "the photocentre less than the star.")
     return notes
 
 
@@ -334,23 +369,21 @@ def _planets_section(res: SampleResult, summ: RunSummary,
     return ("<h2>Planets</h2>" + f'<div class="warn"><ul>{notes}</ul></div>'
             + html_table(["planet", "quantity", "median", "5%", "95%",
                           "median, isotropic prior (masses)"], rows, left=(0, 1))
-            + '<p class="small">From each kept draw: an exact joint draw of the parallax and the '
-            "Thiele–Innes constants from their conditional Gaussian, turned into Campbell "
-            f"elements; masses from the full mass function with M★ ~ N({ms[0]:g}, {ms[1]:g}) M☉. "
-            "The Gaussian prior on the Thiele–Innes constants favours edge-on orbits "
-            "(p(a₀, cos i) ∝ a₀³(1 − cos²i) exp[−a₀²(1 + cos²i)/2s²]); the last column "
-            "reweights the masses to an isotropic orientation with a log-uniform mass "
-            "(0.1 M_Earth to 0.08 M☉).</p>"
-            + "<h3>Where the period may be</h3>" + img("periodogram", "evidence periodogram")
+            + '<p class="small">From each kept draw: an exact joint draw of the nuisances and '
+            "the orbit's constants from their conditional Gaussian; masses from the full mass "
+            f"function with M★ ~ N({ms[0]:g}, {ms[1]:g}) M☉."
+            + (_ASTROMETRIC_PLANET_NOTE if any(o.astrometry for o in orbits) else "")
+            + (_RV_PLANET_NOTE if any(o.radial_velocity for o in orbits) else "")
+            + "</p><h3>Where the period may be</h3>" + img("periodogram", "evidence periodogram")
             + html_table(["planet", "mode P [d]", "e", "ln Z above the median", "posterior share",
                           "mass 90% [M_Jup] in the mode"], mode_rows)
             + '<p class="small">The circular evidence periodogram (the map, the nuisances and '
-            "the Thiele–Innes constants marginalised) at the run's most probable sample, each "
+            "the orbit's constants marginalised) at the run's most probable sample, each "
             "peak refined in (P, e, M₀); the sampler's walkers started in the modes. A mode's "
             "share is the fraction of the posterior's draws within three grid steps of it in "
             "frequency; its mass interval is from those draws alone.</p>"
             + "<h3>The orbit</h3>" + img("orbit_sky", "orbit on the sky")
-            + img("orbit_folded", "along-scan residuals folded on the orbital period")
+            + img("orbit_folded", "the orbit-only data folded on the orbital period")
             + '<p class="small">At the most probable sample: the conditional mean orbit, and '
             "each row less the map, the nuisances and the other orbits (on the sky: a segment "
             "along the row's scan direction from the orbit's position at its epoch).</p>"
@@ -466,9 +499,8 @@ def _html(res: SampleResult, summ: RunSummary, images: Mapping[str, bytes],
     spot_head = (["darkest point", "median", "5%", "95%", "of the mean map"]
                  + (["truth"] if show_t else []))
     m = res.model
-    ast_unit = "mas" if m.angular_radius is not None else "R★"
     chans = ", ".join(f"{c.name} ({c.size} epochs, median σ = {np.median(c.sigma):.3g} "
-                      f"{ast_unit if k.astrometric else 'flux'})"
+                      f"{m.unit_of(k)})"
                       for c, k in zip(m.channels, m.kinds))
     priors = _short_floats("; ".join(f"{n}: {res.space.priors[n]}" for n in res.free))
     time_unit = " d" if any(c.kind == "along_scan" for c in m.channels) else \

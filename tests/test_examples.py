@@ -33,6 +33,7 @@ EXPECTED = {
                               "honest_intervals.md"],
     "k_planets_in_jitter.py": ["planets_in_jitter.png", "planets_in_jitter.csv",
                                "planets_in_jitter.md"],
+    "l_rv_m_dwarf.py": ["rv_m_dwarf.png", "rv_m_dwarf.csv", "rv_m_dwarf.md"],
 }
 
 
@@ -42,7 +43,8 @@ def test_every_example_is_covered():
         f"examples without a smoke test: {sorted(scripts - set(EXPECTED))}")
 
 
-SLOW = {"f_reconstruct.py", "k_planets_in_jitter.py"}  # the longest: CI's slow set (-m slow)
+# the longest: CI's slow set (-m slow)
+SLOW = {"f_reconstruct.py", "k_planets_in_jitter.py", "l_rv_m_dwarf.py"}
 
 
 @pytest.mark.parametrize("script", [pytest.param(s, marks=pytest.mark.slow) if s in SLOW else s

@@ -4,6 +4,8 @@
   matplotlib switched to the Agg backend.
 * :func:`spot_surface` — the paper's test surfaces: one dark circular spot plus a small
   random GMRF component, with the mean (l = 0) coefficient set to zero as in the paper.
+* :func:`record`, :func:`run_records`, :func:`write_study` — the studies' resumable JSON
+  records, run on a process pool, and their table, CSV and figure.
 * :func:`simulate` (noiseless signals, for printing), :func:`make_model` (data for one
   mode and signal-to-noise ratio, from :func:`bayesmap.observe`), :func:`reconstruct` —
   sample it with emcee and score the result
@@ -38,8 +40,11 @@ for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
 
 import argparse
+import json
 import time
 import warnings
+from collections.abc import Callable, Sequence
+from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -78,6 +83,44 @@ def save(fig: Any, path: Path, *, dpi: int = 130) -> Path:
     plt.close(fig)
     print(f"wrote {path}")
     return path
+
+
+def record(path: Path, make: Callable[[], dict[str, Any]]) -> str:
+    """A study's record at ``path``: ``make()`` written as JSON (atomically, so an interrupted
+    run leaves no half-written record) unless it exists, which resumes a run.  Its name."""
+    if not path.exists():
+        tmp = path.with_suffix(".tmp")
+        tmp.write_text(json.dumps(make(), default=float))
+        os.replace(tmp, path)
+    return path.name
+
+
+def run_records(run_task: Callable[[Any, str], str], tasks: Sequence[Any], folder: Path,
+                jobs: int) -> list[dict[str, Any]]:
+    """Run ``run_task(task, folder)`` for every task (on ``jobs`` processes), then every record
+    in ``folder``."""
+    timer = Timer()
+    if jobs > 1:
+        with ProcessPoolExecutor(jobs) as pool:
+            for name in pool.map(run_task, tasks, [str(folder)] * len(tasks)):
+                print("done", name, timer, flush=True)
+    else:
+        for task in tasks:
+            print("done", run_task(task, str(folder)), timer, flush=True)
+    return [json.loads(p.read_text()) for p in sorted(folder.glob("*.json"))]
+
+
+def write_study(out: Path, name: str, records: list[dict[str, Any]],
+                table: Callable[[list[dict[str, Any]]], str],
+                write_csv: Callable[[list[dict[str, Any]], Path], None],
+                figure: Callable[[list[dict[str, Any]], Path], None]) -> None:
+    """A study's results from its records: ``name``.md (the table, also printed), .csv and
+    .png in ``out``."""
+    text = table(records)
+    (out / f"{name}.md").write_text(text + "\n")
+    write_csv(records, out / f"{name}.csv")
+    figure(records, out / f"{name}.png")
+    print(text)
 
 
 class Timer:

@@ -43,11 +43,8 @@ stopped.  ``--draws`` injections and ``--nulls`` spot-only stars per case:
 
 from __future__ import annotations
 
-import json
-import os
 import time
 import warnings
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Any
 
@@ -206,20 +203,11 @@ def null(case_name: str, draw: int, kind: str, nsteps: int) -> dict[str, Any]:
 
 def run_task(task: tuple[str, str, int, str, int], folder: str) -> str:
     what, case_name, draw, kind, size = task
-    path = Path(folder) / f"{what}_{case_name}_{draw:03d}_{kind}.json"
-    if not path.exists():
-        rec = (injection if what == "inj" else null)(case_name, draw, kind, size)
-        tmp = path.with_suffix(".tmp")
-        tmp.write_text(json.dumps(rec, default=float))
-        os.replace(tmp, path)
-    return path.name
+    return C.record(Path(folder) / f"{what}_{case_name}_{draw:03d}_{kind}.json",
+                    lambda: (injection if what == "inj" else null)(case_name, draw, kind, size))
 
 
 # ----------------------------------------------------------------------------- the table
-def load(folder: Path) -> list[dict[str, Any]]:
-    return [json.loads(p.read_text()) for p in sorted(folder.glob("*.json"))]
-
-
 def table(records: list[dict[str, Any]]) -> str:
     rows = [("| case | model | n | mass: median rel. error | 90% coverage | 90% width / truth | "
              "isotropic-weighted coverage | P within 5% | a₀ coverage | false positives "
@@ -325,20 +313,8 @@ def main(argv: list[str] | None = None) -> None:
              for k in MODELS if k != "joint_T4" or d < args.tempered_draws]
     tasks += [("null", c, d, k, args.nsteps // 2) for d in range(args.nulls) for c in cases
               for k in ("white", "joint")]
-    timer = C.Timer()
-    if args.jobs > 1:
-        with ProcessPoolExecutor(args.jobs) as pool:
-            for name in pool.map(run_task, tasks, [str(folder)] * len(tasks)):
-                print("done", name, timer, flush=True)
-    else:
-        for task in tasks:
-            print("done", run_task(task, str(folder)), timer, flush=True)
-    records = load(folder)
-    text = table(records)
-    (args.out / "planets_in_jitter.md").write_text(text + "\n")
-    write_csv(records, args.out / "planets_in_jitter.csv")
-    figure(records, args.out / "planets_in_jitter.png")
-    print(text)
+    records = C.run_records(run_task, tasks, folder, args.jobs)
+    C.write_study(args.out, "planets_in_jitter", records, table, write_csv, figure)
 
 
 if __name__ == "__main__":

@@ -20,7 +20,8 @@ package's default tempering T = 4.  Reported: the error of the inclination i = 9
 of the spot's |latitude| (the posterior's median less the truth: both mirror under
 β → −β), their 90% coverage, and the RV jitter each fit predicts: the rms over the RV epochs
 of the fit's RV, 1000 v_eq cos β X(t), for 200 exact map draws, against the star's
-noiseless spot RV (the RV actually seen, less its 1 m/s noise).  Without V, v_eq is drawn
+noiseless spot RV (the RV actually seen, less its 1 m/s noise), and the fraction of the RV
+epochs at which that seen curve lies in the draws' pointwise 90% band.  Without V, v_eq is drawn
 from its prior.
 
 **Part 2, a planet on RV** (``--injections`` stars with 1-3 spots and a planet of K
@@ -42,11 +43,8 @@ Each record is a JSON file in ``--out``/records, so an interrupted run resumes:
 from __future__ import annotations
 
 import itertools
-import json
-import os
 import time
 import warnings
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Any
 
@@ -108,7 +106,7 @@ def simulate(seed: tuple[int, ...], n_spots: int | None, planet: bool) -> dict[s
                        period=P_ROT, offset=-12.0, orbits=orbits, rng=rng)
     truth["spot_rv_rms"] = float(np.std(spot_rv.rv))
     truth["rv_rms"] = float(np.std(rv.rv))
-    return {"A": scan, "F": phot, "V": rv, "truth": truth}
+    return {"A": scan, "F": phot, "V": rv, "spot_rv": spot_rv.rv, "truth": truth}
 
 
 def model_of(star: dict[str, Any], channels: str, *, L: int = L_FIT,
@@ -126,21 +124,26 @@ def model_of(star: dict[str, Any], channels: str, *, L: int = L_FIT,
                                excess_noise=["rv"] if excess else False, **kw)
 
 
-def predicted_rv_rms(res: bm.SampleResult, times: np.ndarray, seed: int) -> list[float]:
-    """5%, 50%, 95% of the rms over ``times`` of the fit's RV, 1000 v_eq cos β X, for 200 exact
-    map draws: the linear form the fits use (the data are normalised to F ≈ 1; the truth is
-    the exact X/F)."""
+def predicted_rv(res: bm.SampleResult, times: np.ndarray, seen: np.ndarray, seed: int
+                 ) -> tuple[list[float], float]:
+    """The fit's RV, 1000 v_eq cos β X, at ``times`` for 200 exact map draws (the linear form
+    the fits use; the data are normalised to F ≈ 1, the truth is the exact X/F): the 5%, 50%
+    and 95% of its rms over the epochs, and the fraction of epochs where the ``seen`` curve
+    lies in the draws' pointwise 90% band (both about their means: the offset is free)."""
     post = bm.map_posterior(res, n_samples=200, seed=seed)
     rng = np.random.default_rng(seed)
     v = post.params.get("equatorial_velocity")
     if v is None:  # a fit without RVs: v_eq from its prior
         v = np.asarray(V_PRIOR.sample_quantiles(rng.uniform(size=post.draws.shape[0])))
-    rms = []
-    for a, b, vk in zip(post.draws, post.params["beta"], v):
-        rv = bm.design_matrix(L_FIT, float(b), times, period=P_ROT, kind="rv",
-                              equatorial_velocity=float(vk)) @ a
-        rms.append(float(np.std(rv)))
-    return [float(q) for q in np.percentile(rms, [5, 50, 95])]
+    curves = np.array([bm.design_matrix(L_FIT, float(b), times, period=P_ROT, kind="rv",
+                                        equatorial_velocity=float(vk)) @ a
+                       for a, b, vk in zip(post.draws, post.params["beta"], v)])
+    curves -= curves.mean(axis=1, keepdims=True)
+    lo, hi = np.percentile(curves, [5, 95], axis=0)
+    centred = seen - seen.mean()
+    rms = np.std(curves, axis=1)
+    return ([float(q) for q in np.percentile(rms, [5, 50, 95])],
+            float(np.mean((lo <= centred) & (centred <= hi))))
 
 
 def combination(draw: int, what: str, nsteps: int) -> dict[str, Any]:
@@ -153,14 +156,15 @@ def combination(draw: int, what: str, nsteps: int) -> dict[str, Any]:
         res = bm.sample(model, nwalkers=24, nsteps=nsteps, seed=draw, progress=False,
                         tempering=float(T))
         post = bm.map_posterior(res, n_samples=300, seed=draw)
-        rv_rms = predicted_rv_rms(res, star["V"].times, draw)
+        rv_rms, curve = predicted_rv(res, star["V"].times, star["spot_rv"], draw)
     beta = np.abs(post.params["beta"])
     lat = np.abs(np.degrees(post.spot_lat))
     return {"part": "combination", "draw": draw, "channels": channels, "tempering": float(T),
             "seconds": time.perf_counter() - t0, "truth": star["truth"],
             "abs_beta": [float(v) for v in np.percentile(beta, [5, 50, 95])],
             "abs_lat_deg": [float(v) for v in np.percentile(lat, [5, 50, 95])],
-            "rv_rms": rv_rms, "acceptance": float(np.mean(res.acceptance))}
+            "rv_rms": rv_rms, "rv_curve_covered": curve,
+            "acceptance": float(np.mean(res.acceptance))}
 
 
 def injection(draw: int, kind: str, nsteps: int) -> dict[str, Any]:
@@ -188,14 +192,9 @@ def injection(draw: int, kind: str, nsteps: int) -> dict[str, Any]:
 
 def run_task(task: tuple[Any, ...], folder: str) -> str:
     part, draw, what, nsteps = task
-    path = Path(folder) / f"{part}_{draw:03d}_{what}.json"
-    if not path.exists():
-        rec = combination(draw, what, nsteps) if part == "combination" else \
-            injection(draw, what, nsteps)
-        tmp = path.with_suffix(".tmp")
-        tmp.write_text(json.dumps(rec, default=float))
-        os.replace(tmp, path)
-    return path.name
+    return C.record(Path(folder) / f"{part}_{draw:03d}_{what}.json",
+                    lambda: (combination if part == "combination" else injection)(
+                        draw, what, nsteps))
 
 
 # ----------------------------------------------------------------------------- the tables
@@ -207,8 +206,9 @@ def _covers(q: list[list[float]], truth: np.ndarray) -> float:
 def tables(records: list[dict[str, Any]]) -> str:
     lines = [("| channels | T | n | inclination: median abs. error [deg] | its 90% coverage "
               "| spot latitude (abs.): median abs. error [deg] | its 90% coverage | predicted "
-              "RV rms / seen: median | its 90% interval covers the seen |"),
-             "|---|---|---|---|---|---|---|---|---|"]
+              "RV rms / seen: median | its 90% interval covers the seen | seen RV curve "
+              "in the 90% band (epochs) |"),
+             "|---|---|---|---|---|---|---|---|---|---|"]
     for T, ch in itertools.product(TEMPERINGS, COMBINATIONS):
         rs = [r for r in records if r["part"] == "combination" and r["channels"] == ch
               and r["tempering"] == T]
@@ -224,7 +224,8 @@ def tables(records: list[dict[str, Any]]) -> str:
             ch, f"{T:g}", str(len(rs)), f"{np.degrees(np.median(np.abs(b[:, 1] - tb))):.1f}",
             f"{_covers(b.tolist(), tb):.2f}", f"{np.median(np.abs(la[:, 1] - tl)):.1f}",
             f"{_covers(la.tolist(), tl):.2f}", f"{np.median(rv[:, 1] / seen):.2f}",
-            f"{_covers(rv.tolist(), seen):.2f}"]) + " |")
+            f"{_covers(rv.tolist(), seen):.2f}",
+            f"{np.mean([r['rv_curve_covered'] for r in rs]):.2f}"]) + " |")
     lines += ["", ("| model | n | K: median rel. error | K 90% coverage | K 90% width / K | "
                    "P within 5% | median seconds |"), "|---|---|---|---|---|---|---|"]
     for kind in PLANET_MODELS:
@@ -247,8 +248,8 @@ def write_csv(records: list[dict[str, Any]], path: Path) -> None:
 
     cols = ["part", "draw", "model", "beta_true", "abs_beta_q5", "abs_beta_q50", "abs_beta_q95",
             "lat_true_deg", "abs_lat_q5", "abs_lat_q50", "abs_lat_q95", "spot_rv_rms",
-            "rv_rms_q5", "rv_rms_q50", "rv_rms_q95", "K_true", "K_q5", "K_q50", "K_q95",
-            "P_true", "P_q50", "seconds"]
+            "rv_rms_q5", "rv_rms_q50", "rv_rms_q95", "rv_curve_covered", "K_true", "K_q5",
+            "K_q50", "K_q95", "P_true", "P_q50", "seconds"]
     with path.open("w", newline="", encoding="utf-8") as fh:
         out = csv.writer(fh)
         out.writerow(cols)
@@ -259,7 +260,8 @@ def write_csv(records: list[dict[str, Any]], path: Path) -> None:
                    else r["model"], t["beta"],
                    *(r["abs_beta"] if comb else blank), t["spot_lat_deg"],
                    *(r["abs_lat_deg"] if comb else blank), t["spot_rv_rms"],
-                   *(r["rv_rms"] if comb else blank), t.get("semi_amplitude", ""),
+                   *(r["rv_rms"] if comb else blank), r["rv_curve_covered"] if comb else "",
+                   t.get("semi_amplitude", ""),
                    *(blank if comb else r["semi_amplitude"]), t.get("orbital_period", ""),
                    "" if comb else r["orbital_period"][1], round(r["seconds"], 1)]
             out.writerow([f"{v:.6g}" if isinstance(v, float) else v for v in row])
@@ -324,20 +326,8 @@ def main(argv: list[str] | None = None) -> None:
              itertools.product(range(args.stars), combos, TEMPERINGS)]
     tasks += [("planet", d, k, args.nsteps) for d, k in
               itertools.product(range(args.injections), PLANET_MODELS)]
-    timer = C.Timer()
-    if args.jobs > 1:
-        with ProcessPoolExecutor(args.jobs) as pool:
-            for name in pool.map(run_task, tasks, [str(folder)] * len(tasks)):
-                print("done", name, timer, flush=True)
-    else:
-        for task in tasks:
-            print("done", run_task(task, str(folder)), timer, flush=True)
-    records = [json.loads(p.read_text()) for p in sorted(folder.glob("*.json"))]
-    text = tables(records)
-    (args.out / "rv_m_dwarf.md").write_text(text + "\n")
-    write_csv(records, args.out / "rv_m_dwarf.csv")
-    figure(records, args.out / "rv_m_dwarf.png")
-    print(text)
+    records = C.run_records(run_task, tasks, folder, args.jobs)
+    C.write_study(args.out, "rv_m_dwarf", records, tables, write_csv, figure)
 
 
 if __name__ == "__main__":

@@ -1,4 +1,4 @@
-"""bayesmap: Bayesian stellar surface maps from astrometric jitter and light curves.
+"""bayesmap: Bayesian stellar surface maps from astrometric jitter, light curves and RVs.
 
 The public API (the contract in ``shared/CONVENTIONS.md``) and what a user calls are
 re-exported here, with the interfaces of the model's parts (:class:`ChannelKind`,

@@ -263,7 +263,8 @@ def test_a_real_format_file_with_gaps_nan_and_blank_lines(tmp_path) -> None:
     with pytest.raises(bm.DataFileError, match="line 7, column 'sigma': empty cell"):
         bm.read_radial_velocity(p)
     (tmp_path / "nan.csv").write_text("time,rv,sigma\n0.1,3.2,1.1\n0.9,nan,1.0\n")
-    with pytest.raises(bm.DataFileError, match="line 3, column 'rv': expected a finite"):
+    with pytest.raises(bm.DataFileError, match="line 3, column 'rv': expected a finite.*"
+                       "drop_nan=True"):
         bm.read_radial_velocity(tmp_path / "nan.csv")
     with pytest.warns(UserWarning, match="dropping 2 row"):
         d = bm.read_radial_velocity(p, drop_nan=True)
@@ -284,6 +285,8 @@ def test_bad_rv_input_gets_a_clear_error() -> None:
         bm.SurfaceModel(3, P_ROT, radial_velocity=data)
     with pytest.raises(ValueError, match="expected equatorial_velocity >= 0"):
         bm.SurfaceModel(3, P_ROT, radial_velocity=data, equatorial_velocity=-1.0)
+    with pytest.raises(ValueError, match="expected equatorial_velocity > 0 .* no rotational"):
+        bm.SurfaceModel(3, P_ROT, radial_velocity=data, equatorial_velocity=0.0)
     with pytest.raises(ValueError, match="a number .* or a prior"):
         bm.SurfaceModel(3, P_ROT, radial_velocity=data, equatorial_velocity="fast")
     # km/s given as m/s: by the uncertainties, and by the spread against v_eq
@@ -292,6 +295,16 @@ def test_bad_rv_input_gets_a_clear_error() -> None:
     tiny = bm.RadialVelocityData(t, rv / 1000.0, 0.05)
     with pytest.raises(ValueError, match="are the RVs in km/s"):
         bm.SurfaceModel(3, P_ROT, radial_velocity=tiny, equatorial_velocity=5.0)
+    with pytest.raises(ValueError, match=r"v_eq = 5 km/s \(the median of its prior\).*km/s"):
+        bm.SurfaceModel(3, P_ROT, radial_velocity=tiny, equatorial_velocity=bm.Normal(5.0, 0.5))
+    # cm/s given as m/s: a spread no rotation at v_eq makes (a warning: binaries do it)
+    huge = bm.RadialVelocityData(t, rv * 1e4, 100.0)
+    with pytest.warns(UserWarning, match="more than 3 times .* cm/s or mm/s"):
+        bm.SurfaceModel(3, P_ROT, radial_velocity=huge, equatorial_velocity=2.0)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        bm.SurfaceModel(3, P_ROT, radial_velocity=huge, equatorial_velocity=2.0,
+                        components=[bm.KeplerOrbit(astrometry=False, radial_velocity=True)])
     with pytest.raises(ValueError, match="NaN or inf"):
         bm.RadialVelocityData(t, np.where(t > 2, np.nan, rv), 1.0)
     with pytest.raises(ValueError, match="at least one epoch"):
@@ -487,3 +500,32 @@ def test_the_cli_fits_a_planet_on_rv_and_reports_its_minimum_mass(tmp_path, caps
     assert cli.main(["fit", "--photometry", str(tmp_path / "ph.csv"), "--L", "2", "--period",
                      "3", "--equatorial-velocity", "3", "--out", str(tmp_path / "z")]) == 2
     assert "only with --rv FILE" in capsys.readouterr().err
+
+
+def test_a_sky_fit_with_rvs_and_a_sampled_velocity_gets_its_report(tmp_path) -> None:
+    """Along-scan astrometry with RVs, v_eq and δV_c sampled: every figure is drawn (the
+    along-scan residuals' design takes every argument of the model)."""
+    rng = np.random.default_rng(8)
+    a = bm.spot(3, 0.4, 0.5, 1.0, contrast=0.6)
+    t, psi, fpar = bm.gaia_scan_law(n_pairs=25, rng=rng)
+    scan = bm.observe_along_scan(a, 0.5, t, psi, position_angle=1.0, angular_radius=0.4,
+                                 sigma=0.005, period=3.0, parallax_factor=fpar, rng=1)
+    rv = bm.observe_rv(a, 0.5, np.sort(rng.uniform(0, 30, 30)), equatorial_velocity=4.0,
+                       sigma=1.0, period=3.0, rng=2)
+    model = bm.SurfaceModel(3, 3.0, along_scan=scan, angular_radius=0.4, radial_velocity=rv,
+                            equatorial_velocity=bm.Normal(4.0, 0.3),
+                            convective_blueshift=bm.Uniform(0.0, 100.0))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        res = bm.sample(model, nwalkers=20, nsteps=40, seed=1, progress=False)
+        bm.write_report(res, tmp_path / "run")
+    for name in ("along_scan.png", "data_fit.png", "report.html", "posterior.nc"):
+        assert (tmp_path / "run" / name).stat().st_size > 0
+
+
+def test_a_misfit_with_less_than_one_degree_of_freedom_is_not_judged() -> None:
+    from bayesmap.output.diagnostics import ChannelMisfit
+
+    m = ChannelMisfit("rv", "rv", 1, 6e-7, 1e-9, None)
+    assert m.verdict() == ""
+    assert ChannelMisfit("rv", "rv", 40, 30.0, 300.0, None).verdict() == "too large"

@@ -184,8 +184,8 @@ def _print_result(
 
 
 def _print_planets(res: SampleResult, table: Sequence[Mapping[str, Any]]) -> None:
-    """Each planet's period, a₀ and mass (medians and 90% intervals of the report's ``table``;
-    the report says more)."""
+    """Each planet's period, K and m sin i (RV), a₀ and mass (astrometry) (medians and 90%
+    intervals of the report's ``table``; the report says more)."""
     from bayesmap.output.planets import orbits_of
 
     if not orbits_of(res):
@@ -194,6 +194,9 @@ def _print_planets(res: SampleResult, table: Sequence[Mapping[str, Any]]) -> Non
     for orbit in orbits_of(res):
         parts = []
         for q, label, unit, fmt in (("orbital_period", "P", " d", ".4g"),
+                                    ("semi_amplitude", "K", " m/s", ".3g"),
+                                    ("msini_mjup", "m sin i", " M_Jup", ".3g"),
+                                    ("mass_rv_mjup", "mass from K and i_orb", " M_Jup", ".3g"),
                                     ("a0_mas", "a0", " mas", ".3g"),
                                     ("mass_mjup", "mass", " M_Jup", ".3g")):
             r = rows.get((orbit.index, q))
@@ -394,9 +397,10 @@ def _cmd_fit(args: argparse.Namespace, command: str) -> int:
                               "your own: bayesmap.inference.nested.planet_bayes_factor, dynesty)")
         if rv is not None:
             extra.update(radial_velocity=rv, **_velocities(args, priors))
-        elif args.equatorial_velocity is not None or args.convective_blueshift is not None:
-            raise _UsageError("expected --equatorial-velocity and --convective-blueshift only "
-                              "with --rv FILE")
+        elif (args.equatorial_velocity is not None or args.convective_blueshift is not None
+              or {"equatorial_velocity", "convective_blueshift"} & set(priors)):
+            raise _UsageError("expected --equatorial-velocity, --convective-blueshift and their "
+                              "--prior only with --rv FILE")
         if args.planets:
             if scan is None and rv is None:
                 raise _UsageError("expected --gaia, --along-scan or --rv with --planets: an "
@@ -490,15 +494,17 @@ def _relinearized(
     """
     if not any(np.any(c.projection[:, :2] != 0) for c in model.channels):
         raise _UsageError(
-            "expected astrometry with --photocentre exact (it corrects positions, not flux)"
+            "expected astrometry or RVs with --photocentre exact (it divides the positions "
+            "and the RVs by the flux, not the flux itself)"
         )
-    print("relinearising the photocentre (X, Y)/F about the mean flux (MAP fits) ...", flush=True)
+    print("relinearising the photocentre (X, Y)/F and the RV about the mean flux (MAP fits) ...",
+          flush=True)
     out = relinearize(model, iterations=3, priors=priors, fixed=fixed, rng=seed)
     rec = out.photocentre
     flux = np.concatenate([f for f in rec["mean_flux"] if f is not None])
     change = rec["flux_change"]
     last = "" if change is None else f"; last relative change {change:.1e}"
-    print(f"mean flux F over the astrometric epochs {flux.min():.4f} to {flux.max():.4f}, "
+    print(f"mean flux F over the astrometric and RV epochs {flux.min():.4f} to {flux.max():.4f}, "
           f"after {rec['iterations']} iteration(s){last}", flush=True)
     return out
 
@@ -521,7 +527,8 @@ def _cmd_report(args: argparse.Namespace, command: str) -> int:
 # ------------------------------------------------------------------------------ parser
 def _parser() -> argparse.ArgumentParser:
     description = (
-        "Bayesian stellar surface maps and inclinations from astrometric jitter and light curves."
+        "Bayesian stellar surface maps and inclinations from astrometric jitter, light curves "
+        "and radial velocities."
     )
     ap = argparse.ArgumentParser(prog=PROG, description=description)
     ap.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
@@ -574,7 +581,7 @@ def _parser() -> argparse.ArgumentParser:
                    "positive receding; one offset per instrument is marginalised; rows with "
                    "NaN or empty cells are dropped with a note. Needs --equatorial-velocity or "
                    "--prior equatorial_velocity=...")
-    f.add_argument("--equatorial-velocity", type=_nonneg_float, default=None, metavar="KM_S",
+    f.add_argument("--equatorial-velocity", type=_positive_float, default=None, metavar="KM_S",
                    help="with --rv: v_eq = 2 pi R*/P in km/s, fixed (or sample it with "
                    "--prior equatorial_velocity=normal:MEAN,SD)")
     f.add_argument("--convective-blueshift", type=_nonneg_float, default=None, metavar="M_S",
@@ -627,9 +634,10 @@ def _parser() -> argparse.ArgumentParser:
                    help="prior variance of the l = 0 coefficient "
                    "(default 4 pi: unit sd on the mean intensity)")
     f.add_argument("--photocentre", choices=("linear", "exact"), default="linear",
-                   help="linear (default): fit the first moments (X, Y), i.e. F = 1; "
-                   "exact: fit (X, Y)/F, relinearised about the flux of the MAP mean map "
-                   "(3 iterations) before sampling")
+                   help="linear (default): fit the first moments (X, Y) and the RV's linear "
+                   "form, i.e. F = 1; exact: fit (X, Y)/F and RV/F, relinearised about the "
+                   "flux of the MAP mean map (3 iterations) before sampling; for large spots "
+                   "or RVs of m/s precision, exact")
     f.add_argument("--noise-scale", nargs="*", default=None, metavar="KIND",
                    help="sample a noise scale s per channel kind (sigma -> s sigma; prior "
                    "log-uniform on [0.1, 10]): for real data whose errors are not exact. Alone: "
@@ -639,7 +647,8 @@ def _parser() -> argparse.ArgumentParser:
                    "as Gaia's astrometric excess noise; prior half-normal, scale 3x the median "
                    "sigma). Alone: every kind; or name them")
     f.add_argument("--planets", type=_nonneg_int, default=0, metavar="N",
-                   help="fit N Keplerian orbits with the surface (along-scan data): "
+                   help="fit N Keplerian orbits with the surface (along-scan data, RVs or "
+                   "both): "
                    "orbital_period (log-uniform over the periods the epochs sample), "
                    "eccentricity (uniform on [0, 0.95]) and mean_anomaly sampled, the "
                    "Thiele-Innes constants marginalised; the 2nd planet's names end in _2")

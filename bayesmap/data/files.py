@@ -296,19 +296,21 @@ def _parse(path: PathLike, required: Sequence[str], optional: Sequence[str] = ()
 
 
 def _check_values(tab: _Table, positive: Sequence[str], pairs: Sequence[tuple[str, str]] = (),
-                  scale: float = 1.0) -> None:
+                  scale: float = 1.0, nan_hint: str = "") -> None:
     """Check a table's values, raising :class:`DataFileError` at the first that fails.
 
     Finite cells; the ``positive`` (sigma) columns, divided by ``scale``, within the accepted
     range; ``|value| / sigma`` of each ``(value, sigma)`` pair within
-    :data:`bayesmap.data.channels.MAX_SIGNIFICANCE`.
+    :data:`bayesmap.data.channels.MAX_SIGNIFICANCE`.  ``nan_hint`` follows the message of a
+    cell that is not finite (how to drop such rows, where the reader can).
     """
     for name, arr in tab.columns.items():
         bad = np.flatnonzero(~np.isfinite(arr))
         if bad.size:
             raise DataFileError(tab.path, int(tab.lines[bad[0]]), name,
                                 f"expected a finite number; got {float(arr[bad[0]])}"
-                                + (f" ({bad.size} such rows)" if bad.size > 1 else ""))
+                                + (f" ({bad.size} such rows)" if bad.size > 1 else "")
+                                + nan_hint)
     for name in positive:
         if name in tab.columns:
             arr = tab.columns[name]
@@ -615,13 +617,16 @@ def read_radial_velocity(path: PathLike, *, drop_nan: bool = False) -> RadialVel
                                 "every row holds NaN or inf; expected at least one finite row")
         if not keep.all():
             bad = tab.lines[~keep]
-            warnings.warn(f"{p}: dropping {bad.size} row(s) with NaN or inf, on line(s) "
+            warnings.warn(f"{p}: dropping {bad.size} row(s) with NaN, inf or an empty cell, "
+                          "on line(s) "
                           f"{', '.join(map(str, bad[:10]))}{' ...' if bad.size > 10 else ''}",
                           UserWarning, stacklevel=2)
     labels = (tab.text or {}).get("instrument")
     kept = _Table(p, tab.header_line, {k: v[keep] for k, v in tab.columns.items()},
                   tab.lines[keep])
-    _check_values(kept, ("sigma",), (("rv", "sigma"),))
+    _check_values(kept, ("sigma",), (("rv", "sigma"),),
+                  nan_hint="" if drop_nan else "; a failed exposure? read_radial_velocity(..., "
+                  "drop_nan=True), as bayesmap fit --rv does, drops such rows with a note")
     c = kept.columns
     inst = None if labels is None else [v for v, k in zip(labels, keep) if k]
     try:

@@ -336,7 +336,8 @@ def _with_suffix(p: Parameter, suffix: str, **changes: Any) -> Parameter:
 
 @register_component
 class KeplerOrbit(LinearComponent):
-    """A Keplerian orbit of the photocentre on the model's sky-frame astrometry.
+    """A Keplerian orbit of the star: its photocentre on the model's sky-frame astrometry,
+    its reflex velocity on the RVs, or both.
 
     Parameters
     ----------

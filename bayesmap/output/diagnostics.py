@@ -106,9 +106,11 @@ class ChannelMisfit:
         return self.chi2_noise / self.dof if self.dof > 0 else float("nan")
 
     def verdict(self, noise: bool = False) -> str:
-        """"too large", "too small" or "" for the χ² (``noise``: with the noise model's σ)."""
+        """"too large", "too small" or "" for the χ² (``noise``: with the noise model's σ); ""
+        with less than one degree of freedom left, which cannot be judged (a χ² with dof → 0
+        puts its mass at 0, so any residual would read as "too large")."""
         chi2 = self.chi2_noise if noise and self.chi2_noise is not None else self.chi2
-        if not self.dof > 0:
+        if not self.dof >= 1:
             return ""
         if stats.chi2.sf(chi2, self.dof) < MISFIT_TAIL:
             return "too large"

@@ -247,19 +247,18 @@ def plot_orbit_folded(fits: list[OrbitFit]) -> Any:
 
 
 def plot_orbit_corner(draws: Mapping[int, Mapping[str, FloatArray]]) -> Any | None:
-    """The corner plot of (P, e, mass) of each planet (m sin i on RV alone, a₀ with neither a
-    parallax nor RV); a fixed
+    """The corner plot of (P, e, mass) of each planet (the astrometric mass with a parallax, m sin i
+    on RV, a₀ with neither); a fixed
     quantity is left out, and P or the mass spread over more than a factor 10 is drawn in
     log₁₀.  ``None`` if nothing varies."""
     import corner
 
     cols, labels = [], []
     for index, d in draws.items():
-        size = next(((k, lab) for k, lab in (("mass_mjup", "M [M_Jup]"),
-                                             ("msini_mjup", "M sin i [M_Jup]"),
-                                             ("a0_mas", "a₀ [mas]")) if k in d), None)
-        for key, label in (("orbital_period", "P [d]"), ("eccentricity", "e"),
-                           *([size] if size else [])):
+        sizes = [(k, lab) for k, lab in (("mass_mjup", "M [M_Jup]"),
+                                         ("msini_mjup", "M sin i [M_Jup]")) if k in d] \
+            or [("a0_mas", "a₀ [mas]")]
+        for key, label in (("orbital_period", "P [d]"), ("eccentricity", "e"), *sizes):
             if key not in d:
                 continue
             v = np.asarray(d[key], dtype=float)

@@ -567,10 +567,14 @@ def _html(res: SampleResult, summ: RunSummary, images: Mapping[str, bytes],
         warn += (" Astrometry alone cannot tell a dark spot at position angle Ω from a bright "
                  "one at Ω + π (the abscissae are identical), so the mean map averages the two "
                  "and Ω may show two modes 180° apart: add photometry to fix the sign.")
-    if "flux" not in res.model.used_channels:
-        warn += (" Astrometry does not see the mean intensity (degree 0): the maps' overall "
-                 "level is the prior's (zero), and only the variations across the surface come "
-                 "from the data.")
+    blind = [name for name, has in (
+        ("astrometry", any(k.astrometric for k in res.model.kinds)),
+        ("RVs", any(k.name == "rv" for k in res.model.kinds)
+         and "flux_mu" not in res.model.used_channels)) if has]
+    if "flux" not in res.model.used_channels and blind:
+        warn += (f" Without photometry, {' and '.join(blind)} do not see the mean intensity "
+                 "(degree 0): the maps' overall level is the prior's (zero), and only the "
+                 "variations across the surface come from the data.")
     fields["warning"] = f'<p class="warn">{e(warn.strip())}</p>' if warn.strip() else ""
     if diag is not None and diag.map_prior_dominated:
         spot_section = (f'<p class="warn">No spot location: the map is prior-dominated (the '

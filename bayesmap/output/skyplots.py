@@ -97,10 +97,7 @@ def plot_along_scan_residuals(
         args = result.space.arguments({name: np.asarray(v[j]) for name, v in mp.params.items()})
         scalar = {a: float(v) for a, v in args.items()}
         z = model.joint_posterior(**scalar).draw(rng, 1)[0]
-        A = model.design(
-            scalar["beta"], scalar.get("position_angle", 0.0), scalar.get("angular_radius"),
-            scalar.get("period"), scalar.get("u1"), scalar.get("u2"),
-        )
+        A = model.design(**scalar)
         preds.append(A @ z[:n] + _linear_rows(model, scalar, z[n:]))  # nuisances, orbits
     lo, med, hi = np.percentile(np.array(preds), [5, 50, 95], axis=0)
     rows = np.cumsum([0] + [c.size for c in model.channels])

@@ -529,3 +529,29 @@ def test_a_misfit_with_less_than_one_degree_of_freedom_is_not_judged() -> None:
     m = ChannelMisfit("rv", "rv", 1, 6e-7, 1e-9, None)
     assert m.verdict() == ""
     assert ChannelMisfit("rv", "rv", 40, 30.0, 300.0, None).verdict() == "too large"
+
+
+def test_walkers_near_a_periodic_bound_wrap_instead_of_piling_on_it() -> None:
+    """The RV planet whose evidence peaks at M₀ ≈ 0 (seen in the M-dwarf study): the best
+    candidates sit at M₀ slightly below 0; clipped to the prior's [0, 2π) they all became 0 and
+    emcee refused the ensemble ('large condition number').  Wrapped, they stay distinct."""
+    from bayesmap.inference import sampling as S
+
+    rng = np.random.default_rng(3)
+    times = np.sort(rng.uniform(0.0, 60.0, 40))
+    orbit = {"orbital_period": 9.0, "eccentricity": 0.1, "mean_anomaly": 0.0,
+             "semi_amplitude": 30.0, "periastron": 0.5}
+    data = bm.observe_rv(np.eye(4)[0], 0.5, times, equatorial_velocity=2.0, sigma=0.5,
+                         period=3.0, orbits=[orbit], rng=1)
+    comp = bm.KeplerOrbit(1, (3.0, 30.0), astrometry=False, radial_velocity=True,
+                          semi_amplitude_sd=50.0)
+    model = bm.SurfaceModel(1, 3.0, radial_velocity=data, equatorial_velocity=2.0,
+                            components=[comp])
+    space = bm.ParameterSpace.create(model.parameters, fixed={"beta": 0.5, "log10_lam": 0.0,
+                                                               "kappa": 2.0, "gamma": 1.0})
+    start = S._initial_state(S._Target(model, space), 24, np.random.default_rng(0))
+    m0 = start[:, space.free.index("mean_anomaly")]
+    assert np.all((m0 >= 0) & (m0 < 2 * np.pi))
+    assert np.unique(m0).size == 24
+    # the walkers are near M₀ = 0 on both sides of the bound
+    assert np.mean(np.minimum(m0, 2 * np.pi - m0) < 0.5) > 0.9

@@ -204,11 +204,11 @@ def _covers(q: list[list[float]], truth: np.ndarray) -> float:
 
 
 def tables(records: list[dict[str, Any]]) -> str:
-    lines = [("| channels | T | n | inclination: median abs. error [deg] | its 90% coverage "
-              "| spot latitude (abs.): median abs. error [deg] | its 90% coverage | predicted "
-              "RV rms / seen: median | its 90% interval covers the seen | seen RV curve "
-              "in the 90% band (epochs) |"),
-             "|---|---|---|---|---|---|---|---|---|---|"]
+    lines = [("| channels | T | n | inclination: median abs. error [deg] | 90% width [deg] | "
+              "coverage | spot latitude (abs.): median abs. error [deg] | 90% width [deg] | "
+              "coverage | predicted RV rms / seen: median | its 90% interval covers the seen | "
+              "seen RV curve in the 90% band (epochs) |"),
+             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for T, ch in itertools.product(TEMPERINGS, COMBINATIONS):
         rs = [r for r in records if r["part"] == "combination" and r["channels"] == ch
               and r["tempering"] == T]
@@ -222,7 +222,8 @@ def tables(records: list[dict[str, Any]]) -> str:
         rv = np.array([r["rv_rms"] for r in rs])
         lines.append("| " + " | ".join([
             ch, f"{T:g}", str(len(rs)), f"{np.degrees(np.median(np.abs(b[:, 1] - tb))):.1f}",
-            f"{_covers(b.tolist(), tb):.2f}", f"{np.median(np.abs(la[:, 1] - tl)):.1f}",
+            f"{np.degrees(np.median(b[:, 2] - b[:, 0])):.1f}", f"{_covers(b.tolist(), tb):.2f}",
+            f"{np.median(np.abs(la[:, 1] - tl)):.1f}", f"{np.median(la[:, 2] - la[:, 0]):.1f}",
             f"{_covers(la.tolist(), tl):.2f}", f"{np.median(rv[:, 1] / seen):.2f}",
             f"{_covers(rv.tolist(), seen):.2f}",
             f"{np.mean([r['rv_curve_covered'] for r in rs]):.2f}"]) + " |")

@@ -267,12 +267,11 @@ def _initial_state(target: _Target, nwalkers: int, rng: np.random.Generator) -> 
     hi = np.array([space.priors[n].hi for n in space.free])
     # a periodic parameter (M₀, Ω) wraps: clipped at its bound, walkers near it would all sit
     # on it, one value in that column, and emcee refuses such an ensemble
-    periodic = np.array([space[n].periodic for n in space.free])
-    d_lo = np.array([space[n].domain[0] for n in space.free])
-    d_hi = np.array([space[n].domain[1] for n in space.free])
-    start = np.where(periodic, d_lo + np.mod(best + jitter - d_lo, np.where(periodic, d_hi - d_lo,
-                                                                              1.0)),
-                     np.clip(best + jitter, lo, hi))
+    start = np.clip(best + jitter, lo, hi)
+    for j, name in enumerate(space.free):
+        if space[name].periodic:
+            a, b = space[name].domain
+            start[:, j] = a + np.mod(best[:, j] + jitter[:, j] - a, b - a)
     # a jitter across a joint constraint (the limb-darkening triangle) would leave a walker at -inf,
     # where emcee's acceptance ratio is -inf - -inf: such walkers keep their candidate unjittered
     bad = ~np.isfinite(target(start))

@@ -497,14 +497,18 @@ def _relinearized(
             "expected astrometry or RVs with --photocentre exact (it divides the positions "
             "and the RVs by the flux, not the flux itself)"
         )
-    print("relinearising the photocentre (X, Y)/F and the RV about the mean flux (MAP fits) ...",
-          flush=True)
+    print("relinearising the photocentre (X, Y)/F"
+          + (" and the RV" if any(k.name == "rv" for k in model.kinds) else "")
+          + " about the mean flux (MAP fits) ...", flush=True)
     out = relinearize(model, iterations=3, priors=priors, fixed=fixed, rng=seed)
     rec = out.photocentre
     flux = np.concatenate([f for f in rec["mean_flux"] if f is not None])
     change = rec["flux_change"]
     last = "" if change is None else f"; last relative change {change:.1e}"
-    print(f"mean flux F over the astrometric and RV epochs {flux.min():.4f} to {flux.max():.4f}, "
+    which = " and ".join(w for w, has in (
+        ("astrometric", any(k.astrometric for k in model.kinds)),
+        ("RV", any(k.name == "rv" for k in model.kinds))) if has)
+    print(f"mean flux F over the {which} epochs {flux.min():.4f} to {flux.max():.4f}, "
           f"after {rec['iterations']} iteration(s){last}", flush=True)
     return out
 

@@ -494,7 +494,7 @@ class RadialVelocityData:
     ------
     ValueError
         Empty, ragged, complex, non-numeric or non-finite input; sigma <= 0; a median sigma
-        below 1 cm/s or |rv| above 3e7 m/s (RVs in km/s, or in cm/s: the message says so);
+        below 1 cm/s or :math:`|rv|` above 3e7 m/s (RVs in km/s, or in cm/s: the message says so);
         instrument labels that are not strings, empty, or not one per row.
     """
 

@@ -428,8 +428,9 @@ def design_matrix(
         Observation times (any units, any spacing).
     period, t0 : float
         Rotation period (> 0) and reference epoch, in the units of ``times``.
-    kind : {"astrometry", "photometry", "x", "y", "flux", "flux_mu", "celestial", "along_scan", \
-"rv"}
+    kind : str
+        One of ``"astrometry"``, ``"photometry"``, ``"x"``, ``"y"``, ``"flux"``,
+        ``"flux_mu"``, ``"celestial"``, ``"along_scan"`` and ``"rv"``.
         ``"astrometry"``: shape (2N, n), rows 0..N-1 are X(t_k), rows N..2N-1 are Y(t_k),
         first moments in stellar radii.  ``"photometry"``: shape (N, n), flux with a
         uniform unit map giving F = 1.  ``"celestial"``: shape (2N, n), rows Δα*(t_k)

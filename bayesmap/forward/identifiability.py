@@ -161,7 +161,7 @@ def rank_by_counting(
     rules), except where physics forces proportional rows: pole-on, X and Y trace a
     circle (rank 1 per order ±1) and the flux is constant (rank 1 at m = 0).
 
-    ``regime``: "equator" (β = 0), "interior" (0 < |β| < π/2) or "pole" (|β| = π/2).
+    ``regime``: "equator" (β = 0), "interior" (0 < abs(β) < π/2) or "pole" (abs(β) = π/2).
     ``limb_darkening``: the law (u_1, ..., u_K); the degrees each channel sees follow from
     the powers of μ it carries.
     """
@@ -239,31 +239,31 @@ def rank_formula(
     With limb darkening whose μ² weight u₁ + 2u₂ is non-zero, every channel sees every
     degree (l ≥ 1 for astrometry), β = 0 is no longer special, and for L >= 2
 
-    ======================  =====================
+    ======================  ==================================================
     regime / kind           any L
-    ======================  =====================
+    ======================  ==================================================
     equator or interior     astrometry 4L − 1, photometry 2L + 1, joint 6L − 4
     pole                    2 / 1 / 3
-    ======================  =====================
+    ======================  ==================================================
 
-    (per order m ≠ 0 the X and Y rows are independent except at |m| = L, where one degree
+    (per order m ≠ 0 the X and Y rows are independent except at :math:`|m| = L`, where one degree
     contributes; m = 0 has only its Y row).  One exception: a linear law at β = 0, where
     X (weight μ·y) and the μ² part of the flux share their u-integrals, and the joint rank is
     6L − 4 − 2⌊(L − 5)/2⌋ for L >= 5 (found by the numerical rank, explained by
     :func:`rank_by_counting`).  Other laws (u₁ + 2u₂ = 0) have no closed form
     here: use :func:`rank_by_counting`.
 
-    ======================  ===============  ===============
-    regime / kind           L odd            L even
-    ======================  ===============  ===============
-    equator, astrometry     2L + 5           2L + 3
-    equator, photometry     L + 2            L + 3
-    equator, joint          3L + 7           3L + 6
-    interior, astrometry    4L - 3           4L - 7
-    interior, photometry    2L - 1           2L + 1
-    interior, joint         6L - 4           6L - 6
-    pole, astro/photo/joint 2 / 1 / 3        2 / 1 / 3
-    ======================  ===============  ===============
+    ========================  ===============  ===============
+    regime / kind             L odd            L even
+    ========================  ===============  ===============
+    equator, astrometry       2L + 5           2L + 3
+    equator, photometry       L + 2            L + 3
+    equator, joint            3L + 7           3L + 6
+    interior, astrometry      4L - 3           4L - 7
+    interior, photometry      2L - 1           2L + 1
+    interior, joint           6L - 4           6L - 6
+    pole, astro/photo/joint   2 / 1 / 3        2 / 1 / 3
+    ========================  ===============  ===============
     """
     L = _validate.degree(L)
     if regime not in ("equator", "interior", "pole"):

@@ -18,7 +18,7 @@ likelihood.  With nothing free, Z is one exact evaluation.
 the map marginalised in both.  Its uncertainty is dynesty's, the two runs' added in
 quadrature.  With T > 1 the two evidences are those of the tempered likelihood, the one
 the run's intervals come from; that ratio is a power-likelihood ("safe") Bayes factor,
-which misspecification inflates less than the T = 1 one (the study in the README measures
+which misspecification inflates less than the T = 1 one (the study in the docs measures
 the rate of false detections of both).
 """
 

@@ -11,7 +11,7 @@ The parameters, their default priors and bounds are declared once, in
   (λ, γ) only through :math:`\gamma^\kappa/\lambda`, so γ is not identifiable (see
   :mod:`bayesmap.model.priors`).  ``fixed={"gamma": None}`` samples it anyway.
 * ``kappa`` — uniform on [−1, 8]: a spot's spectrum is flat (κ ≈ 0) below degree ~1/radius, and a
-  lower bound of 1 biased β on spotted stars (README, "Honest uncertainties").
+  lower bound of 1 biased β on spotted stars (docs, "Honest intervals").
 
 ``priors={"kappa": bm.Uniform(0, 8), "beta": bm.Normal(0.9, 0.1)}`` replaces a prior
 (a parameter given a prior is sampled); ``fixed={"lam": 1e3}`` fixes one (by name or
@@ -23,7 +23,7 @@ model argument; merged into the defaults, ``None`` frees); ``bounds=`` truncates
 T = 1 is the exact posterior: right when the star is a draw from the GMRF prior, and what
 simulation-based calibration checks.  Real spots are not: their harmonics are phase-coherent
 (a compact dark patch), which no Gaussian prior describes, and at the same data the exact
-posterior of β is then offset by one to several of its own widths (README, "Honest
+posterior of β is then offset by one to several of its own widths (docs, "Honest
 uncertainties": the same coefficients with random signs are calibrated, spots are not; no
 choice of prior spectrum, L, noise model or sampler removes it).  The default T = 4
 (:data:`DEFAULT_TEMPERING`) makes a near-Gaussian β posterior twice as wide; it was chosen

@@ -8,7 +8,7 @@ A star is seen at its photocentre (``shared/CONVENTIONS.md``, "Observables"),
 which is not linear in the map **a**.  :class:`bayesmap.SurfaceModel` fits the first
 moments X, i.e. it takes F = 1; the error is ≈ 1 − F, the spot's flux deficit (~6% of the
 signal for a 30% R★ spot of contrast 0.7), and it biases β and the map once that is above
-the noise (the table in the README, from ``examples/i_photocentre_bias.py``).
+the noise (the table of the docs' photocentre-bias study, from ``examples/i_photocentre_bias.py``).
 
 **Relinearisation.**  With a reference flux :math:`\bar F_k` the model
 
@@ -38,7 +38,7 @@ is correlated with the flux channel, which the model's diagonal noise cannot hol
 (iii) along-scan data hold the star's motion too: multiplying w by f puts photometric
 noise on the parallax and proper-motion columns (20 mas × 1e-3 = 20 µas, far above a
 µas spot signal).  Relinearisation divides only the map's rows.  The numbers are in the
-README's table.
+the docs' table.
 """
 
 from __future__ import annotations
@@ -282,7 +282,7 @@ def relinearize(model: SurfaceModel, params: Mapping[str, float] | None = None, 
         At most this many (≥ 1).  Two or three suffice: the error in F̄ falls by the
         (small) nonlinearity each time.
     tol : float
-        Stop when max |ΔF̄ / F̄| < tol.
+        Stop when :math:`\max|\Delta\bar F/\bar F|` < tol.
     refit : bool
         Refit the parameters in every iteration (after the first when ``params`` is given).
     priors, fixed, rng

@@ -18,7 +18,7 @@ for an effectively flat prior.
 **A degeneracy of the parameterisation.** Only :math:`\gamma^\kappa/\lambda` and κ enter:
 :math:`(\lambda, \gamma) \to (\lambda c^\kappa, c\gamma)` leaves every variance unchanged.
 So (λ, γ, κ) are not jointly identifiable from any data; :func:`bayesmap.sample` fixes
-γ by default and reports λ at that γ.  See the README.
+γ by default and reports λ at that γ.  See the docs (inference and priors).
 """
 
 from __future__ import annotations
@@ -101,7 +101,7 @@ class MapPrior:
 
     The prior must be invariant in form under rotation about the spin axis: coefficients
     of different orders m are independent, and the orders +m and −m share one covariance
-    block :math:`\Sigma_{|m|}` across the degrees l ≥ |m|.  That is what makes the
+    block :math:`\Sigma_{|m|}` across the degrees :math:`l \ge |m|`.  That is what makes the
     frequency-domain prior block-diagonal by order (:mod:`bayesmap.model.surface`).  A
     subclass declares
 

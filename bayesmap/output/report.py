@@ -306,13 +306,14 @@ def _planet_notes(res: SampleResult, summ: RunSummary, indices: list[int],
                      "widens their intervals; the orbit's constants, and so its size, angles and "
                      "masses, are exact conditional draws at those values. --tempering 1 gives "
                      "the exact posterior"
-                     + ("; in the README's injection study T = 4 made the masses' intervals "
-                        "cover only 0.65–0.80, T = 1 0.84–0.96." if astrometric else "."))
+                     + ("; in the planets-in-the-jitter study (docs) T = 4 made the masses' "
+                        "intervals cover only 0.65–0.80, T = 1 0.84–0.96." if astrometric
+                        else "."))
     if astrometric:
-        notes.append("Read the masses of the last column: in the README's injection study the "
-                     "Gaussian Thiele–Innes prior (its sd 3× a₀) biased a₀ and the mass up and "
-                     "its 90% intervals covered 0.64–0.74 of the injections, the isotropic "
-                     "reweighting's 0.84–0.96.")
+        notes.append("Read the masses of the last column: in the planets-in-the-jitter study "
+                     "(docs) the Gaussian Thiele–Innes prior (its sd 3× a₀) biased a₀ and the "
+                     "mass up and its 90% intervals covered 0.64–0.74 of the injections, the "
+                     "isotropic reweighting's 0.84–0.96.")
         notes.append("Masses assume a dark companion: one above ~0.08 M☉ would shine, and move "
                      "the photocentre less than the star.")
     return notes

@@ -27,7 +27,7 @@ it by one Newton step of the draw's map from x₀ (:func:`bayesmap.sphere.spots.
 The spread of x₀ alone is only the uncertainty that the inclination and the
 hyperparameters put on the spot; the step adds the map's own conditional uncertainty,
 to first order H⁻¹∇e for the conditional error e and the mean map's Hessian H, without
-which the intervals were too narrow on simulated spots (README, "Honest uncertainties").
+which the intervals were too narrow on simulated spots (docs, "Honest intervals").
 The global minimum of a draw is not used: draws carry the prior's unconstrained
 small-scale structure everywhere, and their minima scatter over the whole visible star
 (measured: a 90% interval of about −36° to 52° in latitude for the demo's spot at 35°).

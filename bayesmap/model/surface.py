@@ -253,8 +253,8 @@ class SurfaceModel:
                 self.channels, self.y, astrometry=astrometry, along_scan=along_scan,
                 offsets=(along_scan is not None) if nuisances is None else bool(nuisances),
                 extra=nuisance_columns, scale=nuisance_scale, rv_offsets=nuisances is not False)
-        #: what the set-up warned about (aliasing, a period the epochs cannot sample), kept for
-        #: reports: a model rebuilt from a run file does not warn again
+        #: What the set-up warned about (aliasing, a period the epochs cannot sample), kept for
+        #: reports, since a model rebuilt from a run file does not warn again.
         self.notes: list[str] = []
         self._warn_aliasing()
         self.engine = self._build_engine()

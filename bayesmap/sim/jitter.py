@@ -79,8 +79,8 @@ def reflex_amplitude_uas(
 
     Returns
     -------
-    alpha : float64 or ndarray
-        Reflex amplitude [µas]; prefactor :data:`REFLEX_UAS`.
+    float64 or ndarray
+        α, the reflex amplitude [µas]; prefactor :data:`REFLEX_UAS`.
     """
     mp = _positive(planet_mass_mearth, "planet_mass_mearth")
     a = _positive(semi_major_axis_au, "semi_major_axis_au")
@@ -136,8 +136,8 @@ def hz_reflex_amplitude_uas(
 
     Returns
     -------
-    alpha_hz : float64 or ndarray
-        Reflex amplitude [µas].
+    float64 or ndarray
+        α_HZ, the reflex amplitude [µas].
     """
     m = main_sequence_mass_msun(radius_rsun, radius_exponent=radius_exponent)
     a = hz_semi_major_axis_au(m, luminosity_exponent=luminosity_exponent)
@@ -169,8 +169,8 @@ def spot_jitter_uas(
 
     Returns
     -------
-    alpha_spot : float64 or ndarray
-        Jitter amplitude [µas].
+    float64 or ndarray
+        α_spot, the jitter amplitude [µas].
     """
     f = _fraction(spot_fraction, "spot_fraction")
     r = _positive(radius_rsun, "radius_rsun")

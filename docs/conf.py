@@ -99,7 +99,6 @@ if not _api.exists() or _api.read_text() != _api_page():
 # warning, and -W fails the build); the ones left out are the gaps listed in
 # docs/development.md ("Docstrings"): see there before adding to this set.
 numpydoc_validation_checks = {"all", "SA01", "EX01", "PR01", "RT01", "ES01", "SS06", "PR04",
-                              "PR08", "PR07", "GL02", "RT03", "SS02", "SS05", "PR03", "RT04",
-                              "GL08"}
+                              "PR08", "PR07", "GL02", "RT03", "SS02", "SS05", "PR03", "RT04"}
 # a class's docstring documents its constructor
 numpydoc_validation_exclude = {r"\.__init__$"}

@@ -244,6 +244,7 @@ class Channel:
 
     @property
     def size(self) -> int:
+        """Number of epochs (rows) of the channel."""
         return int(self.times.size)
 
 
@@ -282,6 +283,7 @@ class AstrometricData:
         return int(self.times.size)
 
     def channels(self) -> tuple[Channel, Channel]:
+        """The two channels ``x`` and ``y`` (kind ``astrometry``), for the model."""
         return (
             Channel("x", self.times, self.x, self.sigma,
                     _frozen(np.tile([1.0, 0.0, 0.0], (len(self), 1))), kind="astrometry"),
@@ -323,6 +325,7 @@ class PhotometricData:
         return int(self.times.size)
 
     def channels(self) -> tuple[Channel]:
+        """The one channel ``flux`` (kind ``photometry``), for the model."""
         return (Channel("flux", self.times, self.flux, self.sigma,
                         _frozen(np.tile([0.0, 0.0, 1.0], (len(self), 1))), kind="photometry"),)
 
@@ -533,6 +536,7 @@ class RadialVelocityData:
         return tuple(dict.fromkeys(self.instrument))
 
     def channel_name(self, instrument: str) -> str:
+        """The channel's name for an instrument: ``rv`` alone, ``rv_<instrument>`` for several."""
         return "rv" if len(self.instruments) == 1 else f"rv_{instrument}"
 
     def channels(self, blueshift: bool = False) -> tuple[Channel, ...]:

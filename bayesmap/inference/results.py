@@ -115,14 +115,17 @@ class SampleResult:
 
     @property
     def nwalkers(self) -> int:
+        """Number of emcee walkers."""
         return int(self.chain.shape[1])
 
     @property
     def free(self) -> tuple[str, ...]:
+        """The sampled parameters' names, in the order of the chain's columns."""
         return self.space.free
 
     @property
     def fixed(self) -> Mapping[str, float]:
+        """The fixed parameters and their values."""
         return self.space.fixed
 
     @property

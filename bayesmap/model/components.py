@@ -111,6 +111,7 @@ class LinearComponent:
 
     @property
     def arguments(self) -> tuple[str, ...]:
+        """The names of the model arguments the component's columns read."""
         return tuple(p.argument for p in self.parameters)
 
     def columns(self, times: FloatArray, channels: Sequence[str],

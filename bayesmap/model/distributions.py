@@ -79,6 +79,7 @@ class Prior:
 
     @property
     def finite(self) -> bool:
+        """Whether the support is bounded on both sides (then prior draws need no sd)."""
         return bool(np.isfinite(self.lo) and np.isfinite(self.hi))
 
     def to_dict(self) -> dict[str, Any]:

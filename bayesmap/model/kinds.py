@@ -55,6 +55,7 @@ class Term:
 
     @property
     def kernel_index(self) -> int:
+        """Position of the term's kernel in :data:`bayesmap.model.kinds.KERNELS`."""
         return KERNELS.index(self.kernel)
 
 

@@ -72,6 +72,7 @@ class Posterior:
 
     @property
     def std(self) -> FloatArray:
+        """The marginal standard deviations, the square root of the covariance's diagonal."""
         return np.sqrt(np.clip(np.diag(self.cov), 0.0, None))
 
     def draw(self, rng: np.random.Generator | int, size: int = 1) -> FloatArray:

@@ -416,6 +416,7 @@ class KeplerOrbit(LinearComponent):
     def columns(self, times: FloatArray, channels: Sequence[str], args: Mapping[str, FloatArray],
                 projection: FloatArray | None = None, frames: Sequence[str] | None = None,
                 kinds: Sequence[str] | None = None) -> FloatArray:
+        """The orbit's columns on every row, (K, N, n_columns), at the walkers' (P, e, M₀)."""
         if projection is None or frames is None or kinds is None:
             raise ValueError("expected the rows' sky-frame weights and kinds: a KeplerOrbit "
                              "needs the model's projection (it is given by SurfaceModel)")
@@ -441,14 +442,17 @@ class KeplerOrbit(LinearComponent):
         return np.stack(cols, axis=-1)
 
     def sd(self, y: FloatArray) -> FloatArray:
+        """Prior sd of each column's constant: mas (Thiele–Innes) and m/s (RV)."""
         return np.array([self.thiele_innes_sd] * (4 if self.astrometry else 0)
                         + [self.semi_amplitude_sd] * (2 if self.radial_velocity else 0))
 
     def support(self, args: Mapping[str, FloatArray]) -> Any:
+        """Which walkers' ``args`` are a bound orbit: 0 ≤ e < 1 and P > 0, (K,) booleans."""
         e = args[f"eccentricity{self.suffix}"]
         return (e >= 0) & (e < 1) & (args[f"orbital_period{self.suffix}"] > 0)
 
     def config(self) -> dict[str, Any]:
+        """The orbit's record for a run file (its constructor's arguments)."""
         return {"kind": self.kind, "index": self.index, "period_range": list(self.period_range),
                 "thiele_innes_sd": self.thiele_innes_sd, "reference_epoch": self.reference_epoch,
                 "stellar_mass": list(self.stellar_mass), "astrometry": self.astrometry,

@@ -59,6 +59,7 @@ class Derived:
 
 
 def _identity(x: FloatArray) -> FloatArray:
+    """The identity: a parameter sampled as its own model argument."""
     return x
 
 
@@ -119,6 +120,7 @@ class Parameter:
             object.__setattr__(self, "argument", self.name)
 
     def in_domain(self, x: FloatArray) -> FloatArray:
+        """Whether each value lies in the parameter's domain (open or closed bounds)."""
         lo, hi = self.domain
         ok_lo = x > lo if self.open_bounds[0] else x >= lo
         ok_hi = x < hi if self.open_bounds[1] else x <= hi
@@ -304,6 +306,7 @@ class ParameterSpace:
     # ---------------------------------------------------------------- lookups
     @property
     def names(self) -> tuple[str, ...]:
+        """Every parameter's name, in order."""
         return tuple(p.name for p in self.parameters)
 
     def __getitem__(self, name: str) -> Parameter:
@@ -314,6 +317,7 @@ class ParameterSpace:
 
     @property
     def n_free(self) -> int:
+        """Number of free (sampled) parameters."""
         return len(self.free)
 
     # ---------------------------------------------------------------- the one mapping

@@ -76,11 +76,13 @@ class RelinearizedModel(SurfaceModel):
         self.photocentre: dict[str, Any] = {"mode": "linear"}  # set by from_config
 
     def config(self) -> dict[str, Any]:
+        """The model's record for a run file: the linear model's and the mean flux."""
         return {**super().config(), "photocentre": self.photocentre}
 
     @classmethod
     def from_config(cls, config: Mapping[str, Any], channels: Sequence[Channel],
                     nuisance_columns: FloatArray | None = None) -> SurfaceModel:
+        """The model a run file's record describes (:meth:`config`)."""
         model = super().from_config(config, channels, nuisance_columns)
         record = config.get("photocentre")
         if not isinstance(record, Mapping) or record.get("mode") != "exact":

@@ -123,6 +123,7 @@ class MapPrior:
 
     @property
     def arguments(self) -> tuple[str, ...]:
+        """The names of the model arguments the prior reads (its hyperparameters)."""
         return tuple(p.argument for p in self.parameters)
 
     def degree_variance(self, L: int, args: Mapping[str, FloatArray]) -> FloatArray:
@@ -180,6 +181,7 @@ class MapPrior:
         return out if mean is None else out + mean[0]
 
     def config(self) -> dict[str, Any]:
+        """The prior's record for a run file (:func:`bayesmap.model.priors.prior_from_config`)."""
         return {"kind": self.kind}
 
     def __repr__(self) -> str:
@@ -202,13 +204,16 @@ class GMRFPrior(MapPrior):
         self.mean_variance = _validate.positive_scalar(mean_variance, "mean_variance")
 
     def degree_variance(self, L: int, args: Mapping[str, FloatArray]) -> FloatArray:
+        """Prior variance of each degree l = 0..L, (K, L + 1), at the walkers' ``args``."""
         return batched_degree_variance(L, args["lam"], args["gamma"], args["kappa"],
                                        self.mean_variance)
 
     def support(self, args: Mapping[str, FloatArray]) -> NDArray[np.bool_]:
+        """Which walkers' ``args`` lie where the prior is proper, (K,) booleans."""
         return np.asarray((args["lam"] > 0) & (args["gamma"] > 0))
 
     def config(self) -> dict[str, Any]:
+        """The prior's record for a run file (:func:`bayesmap.model.priors.prior_from_config`)."""
         return {"kind": self.kind, "mean_variance": self.mean_variance}
 
 

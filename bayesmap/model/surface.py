@@ -443,6 +443,7 @@ class SurfaceModel:
 
     @property
     def n_coeffs(self) -> int:
+        """Number of map coefficients, (L + 1)²."""
         return (self.L + 1) ** 2
 
     @property

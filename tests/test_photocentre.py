@@ -357,7 +357,8 @@ def test_cli_fit_photocentre_exact_relinearises_and_records_it(sim, tmp_path, ca
     code = cli.main(["fit", "--photocentre", "exact", "--photometry", str(sim / "photometry.csv"),
                      "--L", "3", "--period", "1", "--out", str(tmp_path / "ph"), "--nsteps", "5",
                      "--nwalkers", "8"])
-    assert code == 2 and "expected astrometry or RVs with --photocentre exact" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert code == 2 and "expected astrometry or RVs with --photocentre exact" in err
 
 
 def test_cli_simulate_linear_photocentre_is_the_old_data(tmp_path):

@@ -597,6 +597,18 @@ def read_radial_velocity(path: PathLike, *, drop_nan: bool = False) -> RadialVel
     instrument gets its own offset.  With ``drop_nan`` rows holding NaN, inf or an empty
     cell (a spectrograph's failed exposures) are dropped with a warning instead of refused.
 
+    Parameters
+    ----------
+    path : str or path-like
+        A CSV or ECSV file (``#`` comments and blank lines are skipped).
+    drop_nan : bool
+        Drop the rows with NaN, inf or an empty cell, with a warning naming their lines.
+
+    Returns
+    -------
+    RadialVelocityData
+        The RVs in m/s, one channel per instrument.
+
     Raises
     ------
     DataFileError
@@ -637,8 +649,23 @@ def read_radial_velocity(path: PathLike, *, drop_nan: bool = False) -> RadialVel
 
 def write_radial_velocity(path: PathLike, data: RadialVelocityData) -> Path:
     """Write :class:`~bayesmap.RadialVelocityData` in the layout :func:`read_radial_velocity`
-    reads (with an ``instrument`` column when there are several instruments; ECSV carries
-    the unit m/s).  Values are written with full precision."""
+    reads.
+
+    Values are written with full precision, with an ``instrument`` column when the data name
+    their instruments; an ``.ecsv`` path gets ECSV, which carries the unit m/s.
+
+    Parameters
+    ----------
+    path : str or path-like
+        The file to write (``.csv`` or ``.ecsv``); written atomically.
+    data : RadialVelocityData
+        The RVs (m/s) to write.
+
+    Returns
+    -------
+    pathlib.Path
+        The path written.
+    """
     if not isinstance(data, RadialVelocityData):
         raise TypeError(f"expected RadialVelocityData; got {type(data).__name__}")
     names: list[str] = list(RV_COLUMNS)

@@ -152,7 +152,24 @@ def orbit_rv(times: ArrayLike, orbit: Mapping[str, Any], reference_epoch: float 
              ) -> FloatArray:
     """The star's RV (m/s, positive receding) on the orbit ``{"orbital_period": d,
     "eccentricity": e, "mean_anomaly": rad, "semi_amplitude": K (m/s), "periastron": ω (rad)}``:
-    K[cos(ν + ω) + e cos ω] (``shared/CONVENTIONS.md``, "Planets"), for simulations."""
+    K[cos(ν + ω) + e cos ω] (``shared/CONVENTIONS.md``, "Planets"), for simulations.
+
+    Parameters
+    ----------
+    times : array_like
+        Epochs (days, on the data's time scale).
+    orbit : dict
+        The keys ``orbital_period`` (days, > 0), ``eccentricity`` (in [0, 1)),
+        ``mean_anomaly`` (rad, at ``reference_epoch``), ``semi_amplitude`` (K, m/s, ≥ 0)
+        and ``periastron`` (ω, rad: the star's, as in the Thiele–Innes constants).
+    reference_epoch : float
+        The epoch t_ref of the mean anomaly (days).
+
+    Returns
+    -------
+    ndarray
+        The RV at each epoch (m/s, positive receding).
+    """
     if not isinstance(orbit, Mapping):
         raise TypeError(f"expected an RV orbit as a dict with the keys {list(_RV_ORBIT_KEYS)}; "
                         f"got {type(orbit).__name__}")
@@ -216,8 +233,21 @@ def campbell(A: ArrayLike, B: ArrayLike, F: ArrayLike, G: ArrayLike
 def solve_mass_function(f: ArrayLike, stellar_mass: ArrayLike) -> FloatArray:
     """The one positive root m of m³ = f(M★ + m)² (M☉): the companion's mass from a mass
     function f (M☉), by Newton's method from above (m₀ = f^{1/3} M★^{2/3} + f, an upper bound;
-    the cubic less the square is increasing in m there), to rounding.  NaN where f or M★ is
-    not positive and finite."""
+    the cubic less the square is increasing in m there), to rounding.
+
+    Parameters
+    ----------
+    f : array_like
+        The mass function (M☉): astrometric, (a₀/ϖ)³/P_yr², or spectroscopic divided by
+        sin³ i.
+    stellar_mass : array_like
+        M★ (M☉); broadcast with ``f``.
+
+    Returns
+    -------
+    ndarray
+        The companion's mass m (M☉); NaN where f or M★ is not positive and finite.
+    """
     f, Ms = np.broadcast_arrays(np.asarray(f, dtype=float), np.asarray(stellar_mass, dtype=float))
     ok = np.isfinite(f) & (f >= 0) & (Ms > 0) & np.isfinite(Ms)
     f = np.where(ok, f, np.nan)
@@ -261,7 +291,23 @@ def astrometric_mass_function(a0_mas: ArrayLike, parallax_mas: ArrayLike, period
 def rv_mass_function(semi_amplitude: ArrayLike, period_days: ArrayLike, eccentricity: ArrayLike
                      ) -> FloatArray:
     """The spectroscopic mass function f = P K³ (1 − e²)^{3/2} / (2π G M☉) (M☉), with K in m/s
-    and P in days: f = (m sin i)³/(M★ + m)²."""
+    and P in days: f = (m sin i)³/(M★ + m)².
+
+    Parameters
+    ----------
+    semi_amplitude : array_like
+        The semi-amplitude K (m/s).
+    period_days : array_like
+        The orbital period P (days).
+    eccentricity : array_like
+        The eccentricity e, in [0, 1).
+
+    Returns
+    -------
+    ndarray
+        The mass function f (M☉); :func:`solve_mass_function` of it is m sin i with
+        sin i = 1 (a minimum mass), of f / sin³ i the true mass.
+    """
     K, P, e = (np.asarray(v, dtype=float) for v in (semi_amplitude, period_days, eccentricity))
     with np.errstate(invalid="ignore"):
         return P * DAY * K**3 * (1.0 - e**2) ** 1.5 / (2 * np.pi * GM_SUN)
@@ -270,7 +316,26 @@ def rv_mass_function(semi_amplitude: ArrayLike, period_days: ArrayLike, eccentri
 def rv_semi_amplitude(a0_mas: ArrayLike, inclination: ArrayLike, parallax_mas: ArrayLike,
                       period_days: ArrayLike, eccentricity: ArrayLike) -> FloatArray:
     """The star's RV semi-amplitude K (m/s) that a photocentre orbit of a dark companion
-    implies: K = 2π a₀ sin i / (P √(1 − e²)), a₀ = a₀_mas/ϖ AU."""
+    implies: K = 2π a₀ sin i / (P √(1 − e²)), a₀ = a₀_mas/ϖ AU.
+
+    Parameters
+    ----------
+    a0_mas : array_like
+        The photocentre's semi-major axis a₀ (mas).
+    inclination : array_like
+        The orbital inclination i_orb (rad).
+    parallax_mas : array_like
+        The parallax ϖ (mas); K is NaN where it is not positive.
+    period_days : array_like
+        The orbital period P (days).
+    eccentricity : array_like
+        The eccentricity e, in [0, 1).
+
+    Returns
+    -------
+    ndarray
+        The semi-amplitude K (m/s).
+    """
     a0, inc, plx, P, e = (np.asarray(v, dtype=float) for v in
                           (a0_mas, inclination, parallax_mas, period_days, eccentricity))
     with np.errstate(invalid="ignore", divide="ignore"):

@@ -29,7 +29,7 @@ prior together; the X row has no m = 0 part.  For along-scan data the offsets mi
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -189,14 +189,16 @@ def component_from_config(config: Mapping[str, Any]) -> LinearComponent:
     return COMPONENTS[kind](**{k: v for k, v in config.items() if k != "kind"})
 
 
-def _offsets(channels: Sequence[Channel], rows: Sequence[slice], which: Sequence[str],
-             total: int) -> tuple[list[str], list[FloatArray]]:
+def _offsets(channels: Sequence[Channel], rows: Sequence[slice], total: int,
+             keep: Callable[[Channel], bool], name: Callable[[Channel], str]
+             ) -> tuple[list[str], list[FloatArray]]:
+    """A constant offset, named ``name(channel)``, on the rows of each channel ``keep`` takes."""
     names, cols = [], []
     for c, sl in zip(channels, rows):
-        if c.name in which:
+        if keep(c):
             col = np.zeros(total)
             col[sl] = 1.0
-            names.append(f"{c.name}_offset")
+            names.append(name(c))
             cols.append(col)
     return names, cols
 
@@ -221,7 +223,8 @@ def build(channels: Sequence[Channel], y: FloatArray, *, astrometry: Astrometric
     names: list[str] = []
     cols: list[FloatArray] = []
     if offsets and astrometry is not None:
-        n, c = _offsets(channels, rows, ("x", "y"), total)
+        n, c = _offsets(channels, rows, total, lambda ch: ch.name in ("x", "y"),
+                        lambda ch: f"{ch.name}_offset")
         names += n
         cols += c
     if offsets and along_scan is not None:
@@ -232,13 +235,11 @@ def build(channels: Sequence[Channel], y: FloatArray, *, astrometry: Astrometric
             full[rows[k]] = col
             names.append(name)
             cols.append(full)
-    if rv_offsets:
-        for ch, sl in zip(channels, rows):
-            if ch.kind == "rv":
-                col = np.zeros(total)
-                col[sl] = 1.0
-                names.append("rv_offset" + ch.name[2:])
-                cols.append(col)
+    if rv_offsets:  # channel "rv" gets "rv_offset", "rv_HARPS" "rv_offset_HARPS"
+        n, c = _offsets(channels, rows, total, lambda ch: ch.kind == "rv",
+                        lambda ch: "rv_offset" + ch.name[2:])
+        names += n
+        cols += c
     for name, col in (extra or {}).items():
         arr = _validate.real_array(col, f"nuisance column {name!r}", ndim=1)
         if arr.shape != (total,):

@@ -134,7 +134,7 @@ class EvidenceEngine:
         self.sky = sky
         self.turn = self._turned_pair() if sky else None
         self.scaled = tuple((i, t.scale) for i, t in enumerate(self.terms) if t.scale)
-        # (term, cos β factor, unit) of each scaled term (Term.projected, Term.unit)
+        # (× cos β?, unit) of each scaled term: Term.projected, Term.unit
         self._gains = tuple((self.terms[i].projected, self.terms[i].unit) for i, _ in self.scaled)
         self.component_sd = [checked_sd(c, y) for c in self.components]
         nf = 2 * L + 1

@@ -25,17 +25,20 @@ the kernels against a brute-force quadrature of I ℓ μ v_los over the hemisphe
 
 from __future__ import annotations
 
+import warnings
+from collections.abc import Sequence
 from dataclasses import replace
 from typing import Any
 
 import numpy as np
 
+from bayesmap.data.channels import Channel
 from bayesmap.model.distributions import Prior, Uniform, prior_from_dict
 from bayesmap.model.kinds import ChannelKind, Term, register_kind
 from bayesmap.model.parameters import Parameter
 
-__all__ = ["CONVECTIVE_BLUESHIFT", "EQUATORIAL_VELOCITY", "RV_KIND", "velocity_config",
-           "velocity_from_config", "velocity_parameter"]
+__all__ = ["CONVECTIVE_BLUESHIFT", "EQUATORIAL_VELOCITY", "RV_KIND", "equatorial_velocity_of",
+           "velocity_config", "velocity_from_config", "velocity_parameter"]
 
 EQUATORIAL_VELOCITY = Parameter(
     "equatorial_velocity", Uniform(0.0, 100.0), (0.0, np.inf), r"$v_\mathrm{eq}$ [km/s]",
@@ -81,3 +84,52 @@ def velocity_config(p: Parameter) -> float | dict[str, Any]:
 
 def velocity_from_config(value: Any) -> float | Prior:
     return prior_from_dict(value) if isinstance(value, dict) else float(value)
+
+
+def equatorial_velocity_of(value: Any, channels: Sequence[Channel],
+                           kinds: Sequence[ChannelKind], *, orbit: bool) -> Parameter:
+    """``equatorial_velocity`` of a model with RV channels: required, > 0 when fixed, and
+    checked against the RVs' spread (``orbit``: an orbit moves the RVs).
+
+    Raises ``ValueError`` for no v_eq, v_eq ≤ 0 or RVs that look like km/s.
+    """
+    if value is None:
+        raise ValueError(
+            "expected equatorial_velocity for radial velocities: v_eq = 2πR★/P in km/s "
+            "(a number), or a prior such as bm.Normal(3.0, 0.3) to sample it; got none "
+            "(the RV's rotational term is 1000 v_eq cos β X)")
+    v_eq = velocity_parameter(EQUATORIAL_VELOCITY, value)
+    if v_eq.fixed is not None and v_eq.fixed <= 0:
+        raise ValueError("expected equatorial_velocity > 0 (km/s): at v_eq = 0 the RV has "
+                         "no rotational term and the map no RV signal; got 0")
+    _check_rv_scale(channels, kinds, v_eq, orbit=orbit)
+    return v_eq
+
+
+def _check_rv_scale(channels: Sequence[Channel], kinds: Sequence[ChannelKind],
+                    v_eq: Parameter, *, orbit: bool) -> None:
+    """RVs whose spread no spotted star at this v_eq (fixed, or its prior's median) makes: far
+    below it is km/s given as m/s (an error); far above it, with no orbit on the RVs, cm/s or
+    mm/s, or a companion not modelled (a warning: binaries do that)."""
+    v = float(v_eq.fixed) if v_eq.fixed is not None else \
+        float(np.ravel(v_eq.prior.sample_quantiles([0.5]))[0])
+    which = "" if v_eq.fixed is not None else " (the median of its prior)"
+    if not v > 0:
+        return
+    for c, k in zip(channels, kinds):
+        if k.name != "rv" or c.size < 3:
+            continue
+        spread = float(np.ptp(c.values))
+        if spread < 1e-4 * 1000.0 * v:
+            raise ValueError(
+                f"expected RVs in m/s: channel {c.name!r} spans {spread:.3g} m/s, less than "
+                f"1e-4 of the rotation's 1000 v_eq = {1000.0 * v:g} m/s (v_eq = {v:g} km/s"
+                f"{which}), which no spotted star does; are the RVs in km/s? Then multiply rv "
+                "(and sigma, if it is in km/s too) by 1000")
+        if spread > 3 * 2000.0 * v and not orbit:
+            warnings.warn(
+                f"channel {c.name!r} spans {spread:.3g} m/s, more than 3 times the most a "
+                f"spotted star rotating at v_eq = {v:g} km/s{which} can make (2000 v_eq = "
+                f"{2000.0 * v:g} m/s): are the RVs in cm/s or mm/s, is v_eq too small, or does a "
+                "companion move the star (add bm.KeplerOrbit(radial_velocity=True))?",
+                UserWarning, stacklevel=5)

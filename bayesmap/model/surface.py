@@ -74,7 +74,7 @@ from bayesmap.model.priors import (
 )
 from bayesmap.model.radial import (
     CONVECTIVE_BLUESHIFT,
-    EQUATORIAL_VELOCITY,
+    equatorial_velocity_of,
     velocity_config,
     velocity_from_config,
     velocity_parameter,
@@ -220,19 +220,9 @@ class SurfaceModel:
                                          (*rv_channels, *channels))
         self.kinds = tuple(_kind_of(c) for c in self.channels)
         if any(k.name == "rv" for k in self.kinds):
-            if equatorial_velocity is None:
-                raise ValueError(
-                    "expected equatorial_velocity for radial velocities: v_eq = 2πR★/P in km/s "
-                    "(a number), or a prior such as bm.Normal(3.0, 0.3) to sample it; got none "
-                    "(the RV's rotational term is 1000 v_eq cos β X)")
-            v_eq = velocity_parameter(EQUATORIAL_VELOCITY, equatorial_velocity)
-            if v_eq.fixed is not None and v_eq.fixed <= 0:
-                raise ValueError("expected equatorial_velocity > 0 (km/s): at v_eq = 0 the RV has "
-                                 "no rotational term and the map no RV signal; got 0")
-            self.velocities["equatorial_velocity"] = v_eq
-            _check_rv_scale(self.channels, self.kinds, v_eq,
-                            orbit=any(getattr(c, "radial_velocity", False)
-                                      for c in self.components))
+            self.velocities["equatorial_velocity"] = equatorial_velocity_of(
+                equatorial_velocity, self.channels, self.kinds,
+                orbit=any(getattr(c, "radial_velocity", False) for c in self.components))
         self.sky = _sky_orientation(self.channels, self.kinds, sky_orientation)
         _check_component_frames(self.components, self.channels, self.kinds)
         self.angular_radius = None if angular_radius is None else \
@@ -958,35 +948,6 @@ def _kind_of(c: Channel) -> ChannelKind:
         raise ValueError(f"expected channel {c.name!r} of kind {c.kind!r} in frame "
                          f"{' or '.join(kind.frames)}; got {c.frame!r}")
     return kind
-
-
-def _check_rv_scale(channels: Sequence[Channel], kinds: Sequence[ChannelKind],
-                    v_eq: Parameter, *, orbit: bool) -> None:
-    """RVs whose spread no spotted star at this v_eq (fixed, or its prior's median) makes: far
-    below it is km/s given as m/s (an error); far above it, with no orbit on the RVs, cm/s or
-    mm/s, or a companion not modelled (a warning: binaries do that)."""
-    v = float(v_eq.fixed) if v_eq.fixed is not None else \
-        float(np.ravel(v_eq.prior.sample_quantiles([0.5]))[0])
-    which = "" if v_eq.fixed is not None else " (the median of its prior)"
-    if not v > 0:
-        return
-    for c, k in zip(channels, kinds):
-        if k.name != "rv" or c.size < 3:
-            continue
-        spread = float(np.ptp(c.values))
-        if spread < 1e-4 * 1000.0 * v:
-            raise ValueError(
-                f"expected RVs in m/s: channel {c.name!r} spans {spread:.3g} m/s, less than "
-                f"1e-4 of the rotation's 1000 v_eq = {1000.0 * v:g} m/s (v_eq = {v:g} km/s"
-                f"{which}), which no spotted star does; are the RVs in km/s? Then multiply rv "
-                "(and sigma, if it is in km/s too) by 1000")
-        if spread > 3 * 2000.0 * v and not orbit:
-            warnings.warn(
-                f"channel {c.name!r} spans {spread:.3g} m/s, more than 3 times the most a "
-                f"spotted star rotating at v_eq = {v:g} km/s{which} can make (2000 v_eq = "
-                f"{2000.0 * v:g} m/s): are the RVs in cm/s or mm/s, is v_eq too small, or does a "
-                "companion move the star (add bm.KeplerOrbit(radial_velocity=True))?",
-                UserWarning, stacklevel=4)
 
 
 def _sky_orientation(channels: Sequence[Channel], kinds: Sequence[ChannelKind],

@@ -132,4 +132,4 @@ def _check_rv_scale(channels: Sequence[Channel], kinds: Sequence[ChannelKind],
                 f"spotted star rotating at v_eq = {v:g} km/s{which} can make (2000 v_eq = "
                 f"{2000.0 * v:g} m/s): are the RVs in cm/s or mm/s, is v_eq too small, or does a "
                 "companion move the star (add bm.KeplerOrbit(radial_velocity=True))?",
-                UserWarning, stacklevel=5)
+                UserWarning, stacklevel=4)
